@@ -1,0 +1,62 @@
+"""jde-schema: start one schema as its own process (the normal way, and for debugging)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from jde_runtime import params as parameters
+from jde_runtime.clock import ClockMode
+from jde_runtime.host import SchemaHost
+from jde_runtime.process import setup_logging, stop_on_signals
+from jde_runtime.protocol import Keys, check_name
+from jde_runtime.registry import SCHEMAS, resolve
+from jde_runtime.zenoh_session import add_zenoh_arguments, open_session, settings_from_args
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="jde-schema",
+        description="Run one JDE schema as its own process. It announces itself to the "
+                    "runtime over Zenoh, stays SLEPT until its parent (or jde-ctl) wakes it, "
+                    "and iterates every `period` seconds of sim time while awake.",
+        epilog=f"registered schemas: {', '.join(sorted(SCHEMAS))}")
+    parser.add_argument("name", help="schema name (a registered one, or any name with --class)")
+    parser.add_argument("--class", dest="schema_class", metavar="MODULE:CLASS",
+                        help="schema class to run under NAME (default: the registered one)")
+    parameters.add_params_arguments(parser)
+    parser.add_argument("--clock", choices=[mode.value for mode in ClockMode],
+                        default=ClockMode.AUTO.value,
+                        help="time base: sim (simulator clock only), wall, or auto (wall until "
+                             "a simulator clock is heard; default)")
+    add_zenoh_arguments(parser)
+    parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    log = setup_logging(f"jde.{args.name}", args.verbose)
+    stop = stop_on_signals()
+    try:
+        name = check_name(args.name, "schema name")
+        schema_type = resolve(args.schema_class or name)
+        node = schema_type.node or name
+        values = parameters.apply_overrides(parameters.node_params(node, args.params),
+                                            args.param, strict=bool(schema_type.node))
+        settings = settings_from_args(args)
+        keys = Keys(settings.robot)
+        session = open_session(settings, stop=stop)
+    except (ValueError, ConnectionError) as error:
+        print(f"jde-schema: {error}", file=sys.stderr)
+        return 2
+    try:
+        SchemaHost(session, keys, schema_type, name, values, ClockMode(args.clock), stop).run()
+    finally:
+        session.close()
+    log.info("stopped")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

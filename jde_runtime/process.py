@@ -1,0 +1,33 @@
+"""Process plumbing shared by every jde-nav program: logging and clean shutdown on signals."""
+
+from __future__ import annotations
+
+import logging
+import os
+import signal
+import threading
+
+
+def setup_logging(name: str, verbose: bool = False) -> logging.Logger:
+    """Log lines ``time level name: message`` on stderr; level from ``JDE_LOG`` or ``-v``."""
+    level = logging.DEBUG if verbose else os.environ.get("JDE_LOG", "INFO").upper()
+    logging.basicConfig(level=level, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    return logging.getLogger(name)
+
+
+def stop_on_signals() -> threading.Event:
+    """An event set by SIGINT or SIGTERM, so main loops end normally and close their sessions.
+
+    Zenoh joins its threads before ``atexit`` runs, so a process must leave its main loop
+    and close its session itself; raising from a signal handler inside a Zenoh call is not
+    safe, hence the event.
+    """
+    stop = threading.Event()
+
+    def handle(signum: int, _frame: object) -> None:
+        logging.getLogger("jde").info("received %s, shutting down", signal.Signals(signum).name)
+        stop.set()
+
+    signal.signal(signal.SIGINT, handle)
+    signal.signal(signal.SIGTERM, handle)
+    return stop

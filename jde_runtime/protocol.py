@@ -1,0 +1,476 @@
+"""Every key expression and every message type of jde-nav. Nothing else builds keys.
+
+All keys live under ``jde/<robot>/``, so several robots can share one router. Units: metres,
+radians, seconds; ``stamp`` fields are simulator time in seconds unless named ``wall_*``.
+Arrays travel as raw little-endian bytes with their shape beside them, never as lists of
+floats (see :func:`pack_array` / :func:`unpack_array`).
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+import numpy as np
+
+from jde_runtime.states import SchemaKind, SchemaState
+from jde_runtime.wire import Message, ParamsDict, checked_field
+
+ROOT = "jde"
+NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]{0,63}$")
+OPERATOR = ""
+"""The requester name of a human operator or tool (jde-ctl): the parent of root schemas."""
+
+_STATES = [state.value for state in SchemaState]
+_KINDS = [kind.value for kind in SchemaKind]
+
+
+def check_name(name: str, what: str = "name") -> str:
+    """Return ``name`` if it is a valid robot or schema name (it becomes a key chunk)."""
+    if not isinstance(name, str) or not NAME_PATTERN.match(name):
+        raise ValueError(f"invalid {what} {name!r}: use letters, digits, '-' or '_' (max 64)")
+    return name
+
+
+class Keys:
+    """Key expressions of one robot's namespace."""
+
+    def __init__(self, robot: str) -> None:
+        self.robot = check_name(robot, "robot name")
+        self.prefix = f"{ROOT}/{self.robot}"
+
+    @property
+    def everything(self) -> str:
+        """Every key of this robot (monitoring and tests)."""
+        return f"{self.prefix}/**"
+
+    # --- schema processes <-> runtime -------------------------------------------------
+    def schema_alive(self, name: str) -> str:
+        """Liveliness token held by a schema process while it runs."""
+        return f"{self.prefix}/schema/{check_name(name)}/alive"
+
+    def schema_describe(self, name: str) -> str:
+        """Queryable on a schema process: replies a :class:`SchemaDescription`."""
+        return f"{self.prefix}/schema/{check_name(name)}/describe"
+
+    def schema_command(self, name: str) -> str:
+        """Runtime → schema: :class:`SchemaCommand` (state and modulation)."""
+        return f"{self.prefix}/schema/{check_name(name)}/command"
+
+    def schema_report(self, name: str) -> str:
+        """Schema → runtime: :class:`IterationReport` after every iteration."""
+        return f"{self.prefix}/schema/{check_name(name)}/report"
+
+    def schema_arbitrate(self, name: str) -> str:
+        """Queryable on a parent: :class:`ArbitrationRequest` → :class:`ArbitrationReply`."""
+        return f"{self.prefix}/schema/{check_name(name)}/arbitrate"
+
+    def schema_motors(self, name: str) -> str:
+        """Schema → runtime: :class:`MotorCommand`, forwarded only for the motor owner."""
+        return f"{self.prefix}/schema/{check_name(name)}/motors"
+
+    def schema_status(self, name: str) -> str:
+        """A schema's own progress output (e.g. :class:`NavigationStatus`)."""
+        return f"{self.prefix}/schema/{check_name(name)}/status"
+
+    def schema_trace(self, name: str) -> str:
+        """Queryable on a schema that records runs: replies a :class:`RunTrace`."""
+        return f"{self.prefix}/schema/{check_name(name)}/trace"
+
+    @property
+    def any_schema_alive(self) -> str:
+        return f"{self.prefix}/schema/*/alive"
+
+    @property
+    def any_schema_report(self) -> str:
+        return f"{self.prefix}/schema/*/report"
+
+    @property
+    def any_schema_motors(self) -> str:
+        return f"{self.prefix}/schema/*/motors"
+
+    def schema_of(self, key: str) -> str | None:
+        """The schema name in a ``.../schema/<name>/...`` key of this robot, else None."""
+        parts = str(key).split("/")
+        if len(parts) == 5 and parts[:3] == [ROOT, self.robot, "schema"]:
+            return parts[3] if NAME_PATTERN.match(parts[3]) else None
+        return None
+
+    def stimulus(self, name: str) -> str:
+        """A perceptive schema's stimulus (published, and queryable for the latest one)."""
+        return f"{self.prefix}/stimulus/{check_name(name)}"
+
+    # --- runtime service ------------------------------------------------------------------
+    @property
+    def runtime_alive(self) -> str:
+        return f"{self.prefix}/runtime/alive"
+
+    @property
+    def runtime_request(self) -> str:
+        """Anyone → runtime: :class:`ActivationRequest` (wake, sleep, modulate)."""
+        return f"{self.prefix}/runtime/request"
+
+    @property
+    def runtime_tree(self) -> str:
+        """Queryable on the runtime: replies a :class:`TreeReply`."""
+        return f"{self.prefix}/runtime/tree"
+
+    def state(self, name: str) -> str:
+        """Runtime → all: :class:`StateChange` of one schema."""
+        return f"{self.prefix}/state/{check_name(name)}"
+
+    @property
+    def any_state(self) -> str:
+        return f"{self.prefix}/state/*"
+
+    @property
+    def motors(self) -> str:
+        """Runtime → simulator/robot: the gated :class:`MotorCommand` stream."""
+        return f"{self.prefix}/motors"
+
+    # --- simulator ------------------------------------------------------------------------
+    @property
+    def laser(self) -> str:
+        return f"{self.prefix}/sensors/laser"
+
+    @property
+    def pose(self) -> str:
+        return f"{self.prefix}/sensors/pose"
+
+    @property
+    def clock(self) -> str:
+        return f"{self.prefix}/sim/clock"
+
+    @property
+    def collision(self) -> str:
+        return f"{self.prefix}/sim/collision"
+
+    @property
+    def sim_control(self) -> str:
+        """Queryable on the simulator: :class:`SimReset` → :class:`SimReply`."""
+        return f"{self.prefix}/sim/control"
+
+    @property
+    def sim_alive(self) -> str:
+        return f"{self.prefix}/sim/alive"
+
+    @property
+    def map(self) -> str:
+        """Queryable on the simulator: replies the current :class:`OccupancyGrid`."""
+        return f"{self.prefix}/map"
+
+    @property
+    def intruder_motors(self) -> str:
+        """The teleoperated intruder robot's :class:`MotorCommand` input."""
+        return f"{self.prefix}/intruder/motors"
+
+    @property
+    def intruder_pose(self) -> str:
+        return f"{self.prefix}/intruder/pose"
+
+    @property
+    def sim_stats(self) -> str:
+        """Simulator → all: :class:`SimStats` (latency and rate figures), every second."""
+        return f"{self.prefix}/sim/stats"
+
+
+# ------------------------------------------------------------------------------------------
+# Arrays
+# ------------------------------------------------------------------------------------------
+def pack_array(array: np.ndarray, dtype: str = "<f4") -> bytes:
+    """Raw little-endian bytes of ``array`` (the shape travels in the message)."""
+    return np.ascontiguousarray(array, dtype=dtype).tobytes()
+
+
+def unpack_array(raw: bytes, shape: tuple[int, ...], dtype: str = "<f4") -> np.ndarray:
+    """Inverse of :func:`pack_array`; raises ValueError when the size does not match."""
+    expected = int(np.prod(shape)) * np.dtype(dtype).itemsize
+    if len(raw) != expected:
+        raise ValueError(f"array of {len(raw)} bytes does not match shape {shape} {dtype}")
+    return np.frombuffer(raw, dtype=dtype).reshape(shape)
+
+
+# ------------------------------------------------------------------------------------------
+# Runtime messages
+# ------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class SchemaDescription(Message):
+    name: str
+    kind: str = checked_field(choices=_KINDS)
+    period: float = checked_field(low=1e-3, high=3600.0)  # s, sim time
+    params: ParamsDict = checked_field({})
+    state: str = checked_field("SLEPT", choices=_STATES)
+    pid: int = checked_field(0, low=0)
+    host: str = ""
+
+
+@dataclass(frozen=True)
+class SchemaCommand(Message):
+    """Runtime → schema. ``params`` holds modulation values to merge (possibly none)."""
+
+    state: str = checked_field(choices=_STATES)
+    params: ParamsDict = checked_field({})
+    parent: str = ""
+    seq: int = checked_field(0, low=0)
+
+
+@dataclass(frozen=True)
+class IterationReport(Message):
+    """Schema → runtime after each iteration of an awake schema."""
+
+    name: str
+    iteration: int = checked_field(low=0)
+    stamp: float = checked_field(low=0.0)  # s, schema clock
+    preconditions: bool = True
+    state: str = checked_field("SLEPT", choices=_STATES)
+    duration_s: float = checked_field(0.0, low=0.0, high=3600.0)  # wall time of the iteration
+    seq: int = checked_field(0, low=0)  # last SchemaCommand.seq applied
+    wall_time: float = 0.0  # s, time.time() when the preconditions were evaluated
+
+
+@dataclass(frozen=True)
+class ActivationRequest(Message):
+    """Parent (or operator, requester "") → runtime."""
+
+    requester: str = checked_field(max_len=64)
+    target: str = checked_field(max_len=64)
+    action: str = checked_field(choices=["wake", "sleep", "modulate"])
+    params: ParamsDict = checked_field({})
+
+
+@dataclass(frozen=True)
+class StateChange(Message):
+    name: str
+    state: str = checked_field(choices=_STATES)
+    kind: str = checked_field(choices=_KINDS)
+    parent: str = ""
+    reason: str = ""
+    wall_time: float = 0.0  # s, time.time() at the runtime when the change was decided
+    seq: int = checked_field(0, low=0)
+
+
+@dataclass(frozen=True)
+class ArbitrationRequest(Message):
+    parent: str
+    ready: list[str] = checked_field([], max_len=256)
+    awake: list[str] = checked_field([], max_len=256)
+
+
+@dataclass(frozen=True)
+class ArbitrationReply(Message):
+    winner: str = ""  # "" = none of them
+
+
+@dataclass(frozen=True)
+class SchemaInfo(Message):
+    name: str
+    kind: str = checked_field(choices=_KINDS)
+    state: str = checked_field(choices=_STATES)
+    parent: str = ""
+    period: float = 0.0
+    alive: bool = True
+    iterations: int = 0
+    last_iteration_stamp: float = -1.0  # s, schema clock; -1 = never
+    last_iteration_wall: float = -1.0  # s, time.time(); -1 = never
+    last_duration_s: float = 0.0
+    params: ParamsDict = checked_field({})
+    preconditions: bool = False
+
+
+@dataclass(frozen=True)
+class TreeReply(Message):
+    schemas: list[SchemaInfo] = checked_field([], max_len=1024)
+    motor_owner: str = ""
+    dropped_messages: int = 0
+    MAX_BYTES = 4 * 1024 * 1024
+
+
+# ------------------------------------------------------------------------------------------
+# Motors, sensors and simulator
+# ------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class MotorCommand(Message):
+    v: float = checked_field(low=-10.0, high=10.0)  # m/s, forward
+    w: float = checked_field(low=-20.0, high=20.0)  # rad/s, counter-clockwise
+    source: str = ""  # schema name that computed it
+    stamp: float = checked_field(0.0, low=0.0)  # s, sim time of the sensor data used
+    seq: int = checked_field(0, low=0)  # laser seq the command was computed from, 0 = none
+
+
+@dataclass(frozen=True)
+class Clock(Message):
+    stamp: float = checked_field(low=0.0)  # s, sim time
+    rate: float = checked_field(1.0, low=0.0)  # measured sim seconds per wall second
+    run: int = checked_field(0, low=0)  # increments at every reset
+
+
+@dataclass(frozen=True)
+class LaserScan(Message):
+    stamp: float = checked_field(low=0.0)
+    seq: int = checked_field(low=0)
+    angle_min: float = checked_field(low=-7.0, high=7.0)  # rad, robot frame, 0 = ahead
+    angle_increment: float = checked_field(low=-1.0, high=1.0)  # rad
+    range_max: float = checked_field(low=0.0, high=1000.0)  # m
+    count: int = checked_field(low=1, high=100_000)
+    ranges: bytes = checked_field(max_len=400_000)  # <f4 × count, m; range_max = no echo
+    x: float = 0.0  # m, robot pose at the scan (world frame)
+    y: float = 0.0
+    theta: float = 0.0
+    MAX_BYTES = 512 * 1024
+
+    def ranges_array(self) -> np.ndarray:
+        return unpack_array(self.ranges, (self.count,))
+
+
+@dataclass(frozen=True)
+class Pose(Message):
+    stamp: float = checked_field(low=0.0)
+    x: float = 0.0  # m, world frame
+    y: float = 0.0
+    theta: float = 0.0  # rad
+    v: float = 0.0  # m/s, forward speed in the robot frame
+    w: float = 0.0  # rad/s
+    lateral: float = 0.0  # m/s, sideways slip speed in the robot frame
+    controller: str = ""  # source of the last motor command applied
+    collisions: int = 0  # total since the last reset
+
+
+@dataclass(frozen=True)
+class Collision(Message):
+    stamp: float = checked_field(low=0.0)
+    count: int = checked_field(low=0)  # total since the last reset
+    x: float = 0.0  # m, contact point
+    y: float = 0.0
+    other: str = ""  # "wall", "mover:<name>" or "intruder"
+
+
+@dataclass(frozen=True)
+class MoverSpec(Message):
+    name: str = ""
+    shape: str = checked_field("circle", choices=["circle", "box"])
+    size: list[float] = checked_field([0.3], max_len=2)  # m: [radius] or [length, width]
+    path: list[list[float]] = checked_field([], max_len=1000)  # [[x, y], ...] m
+    speed: float = checked_field(0.5, low=0.0, high=20.0)  # m/s
+    loop: bool = True
+
+
+@dataclass(frozen=True)
+class SimReset(Message):
+    """Reset or reconfigure the simulator without restarting it."""
+
+    map: str = ""  # map YAML path or shipped map name; "" = keep the current map
+    pose: list[float] = checked_field([], max_len=3)  # [x, y, theta]; [] = map default
+    movers: list[MoverSpec] = checked_field([], max_len=256)
+    intruder: list[float] = checked_field([], max_len=3)  # [x, y, theta]; [] = none
+
+
+@dataclass(frozen=True)
+class SimReply(Message):
+    ok: bool
+    error: str = checked_field("", max_len=1000)
+    run: int = 0
+    map_version: int = 0
+
+
+@dataclass(frozen=True)
+class SimStats(Message):
+    stamp: float = 0.0
+    rate: float = 0.0  # sim seconds per wall second over the last second
+    steps: int = 0
+    command_latency_p50_ms: float = 0.0  # scan publication → command reaching the simulator
+    command_latency_p99_ms: float = 0.0
+    command_latency_samples: int = 0
+
+
+@dataclass(frozen=True)
+class OccupancyGrid(Message):
+    """Row 0 is the BOTTOM of the map (y = origin_y), unlike the image files."""
+
+    name: str = checked_field(max_len=1000)
+    version: int = checked_field(low=0)
+    resolution: float = checked_field(low=1e-4, high=100.0)  # m per cell
+    width: int = checked_field(low=1, high=100_000)  # cells (columns)
+    height: int = checked_field(low=1, high=100_000)  # cells (rows)
+    cells: bytes = checked_field(max_len=200_000_000)  # u1 H×W: 0 free, 1 occupied, 2 unknown
+    origin_x: float = 0.0  # m, world coordinates of cell (0, 0)'s lower-left corner
+    origin_y: float = 0.0
+    MAX_BYTES = 256 * 1024 * 1024
+
+    def cells_array(self) -> np.ndarray:
+        return unpack_array(self.cells, (self.height, self.width), "u1")
+
+
+# ------------------------------------------------------------------------------------------
+# Navigation
+# ------------------------------------------------------------------------------------------
+GRADIENT_STATUSES = ["ok", "unreachable", "goal_in_obstacle", "goal_outside_map",
+                     "start_in_obstacle", "start_outside_map", "no_map"]
+
+
+@dataclass(frozen=True)
+class GradientField(Message):
+    """Build-Gradient's stimulus: the distance field, its target part and the route."""
+
+    goal_id: int = checked_field(low=0)
+    status: str = checked_field(choices=GRADIENT_STATUSES)
+    message: str = checked_field("", max_len=1000)
+    goal_x: float = 0.0  # m
+    goal_y: float = 0.0
+    start_x: float = 0.0
+    start_y: float = 0.0
+    map_version: int = 0
+    resolution: float = 0.1  # m per cell
+    origin_x: float = 0.0
+    origin_y: float = 0.0
+    width: int = 0
+    height: int = 0
+    field: bytes = checked_field(b"", max_len=400_000_000)  # <f4 height×width, inf = impassable
+    target: bytes = checked_field(b"", max_len=400_000_000)  # <f4, m to the goal, inf = not reached
+    route: bytes = checked_field(b"", max_len=10_000_000)  # <f4 N×2 world coordinates, m
+    build_time_s: float = 0.0
+    MAX_BYTES = 1024 * 1024 * 1024
+
+    def field_array(self) -> np.ndarray:
+        return unpack_array(self.field, (self.height, self.width))
+
+    def target_array(self) -> np.ndarray:
+        return unpack_array(self.target, (self.height, self.width))
+
+    def route_array(self) -> np.ndarray:
+        return unpack_array(self.route, (len(self.route) // 8, 2))
+
+
+NAVIGATION_PHASES = ["idle", "planning", "driving", "arrived", "failed"]
+FAILURE_REASONS = ["", "unreachable", "goal_in_obstacle", "goal_outside_map",
+                   "start_in_obstacle", "stuck", "timeout", "no_map", "cancelled", "no_pose"]
+
+
+@dataclass(frozen=True)
+class NavigationStatus(Message):
+    goal_id: int = checked_field(0, low=0)
+    phase: str = checked_field("idle", choices=NAVIGATION_PHASES)
+    reason: str = checked_field("", choices=FAILURE_REASONS)
+    message: str = checked_field("", max_len=1000)
+    goal_x: float = 0.0
+    goal_y: float = 0.0
+    distance_left: float = -1.0  # m along the field, -1 = unknown
+    speed: float = 0.0  # m/s
+    in_control: str = ""  # schema whose commands reach the motors
+    stamp: float = 0.0
+    elapsed_s: float = 0.0  # sim time since the goal was set
+
+
+@dataclass(frozen=True)
+class RunTrace(Message):
+    """One navigation run: pose samples tagged with the schema in control, route and field."""
+
+    goal_id: int = 0
+    phase: str = checked_field("idle", choices=NAVIGATION_PHASES)
+    reason: str = ""
+    controllers: list[str] = checked_field([], max_len=64)  # index → schema name
+    samples: bytes = b""  # <f4 N×5: stamp s, x m, y m, speed m/s, controller index (-1 none)
+    gradient: GradientField | None = None
+    MAX_BYTES = 1024 * 1024 * 1024
+
+    def samples_array(self) -> np.ndarray:
+        return unpack_array(self.samples, (len(self.samples) // 20, 5))

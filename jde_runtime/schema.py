@@ -1,0 +1,130 @@
+"""The schema base class: what a schema author writes, and what the framework promises.
+
+A schema is a small iterative unit (paper, section 2.1). Subclasses set ``kind`` and
+``node`` (the section of ``params.yaml`` holding their parameters, among them ``period``
+in seconds of sim time) and override some hooks. The framework (:mod:`jde_runtime.host`)
+owns the loop and calls the hooks from ONE thread, never concurrently, except
+:meth:`Schema.arbitrate`, which it calls from a transport thread as soon as the runtime asks.
+
+Per state:
+
+* SLEPT: no hook runs except ``setup`` (once, at start) and ``on_modulate``.
+* awake (CHECKING, READY, ACTIVE; perceptive schemas are only ever ACTIVE): every
+  ``period`` seconds of sim time, ``preconditions()`` (actuation schemas) then ``iterate()``.
+* Only while ACTIVE do ``ctx.command_motors`` and ``ctx.wake/sleep/modulate`` take effect;
+  otherwise they are dropped and return False. The runtime enforces the same rule.
+
+Hooks never touch Zenoh: everything goes through ``self.ctx`` (a :class:`SchemaContext`),
+so a schema can be tested with a fake context.
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import Any, ClassVar, Protocol, TypeVar
+
+from jde_runtime.protocol import Keys
+from jde_runtime.states import SchemaKind, SchemaState
+from jde_runtime.wire import Message
+
+M = TypeVar("M", bound=Message)
+
+
+class Latest(Protocol[M]):
+    """The most recent valid message received on a subscription (None before the first)."""
+
+    value: M | None
+    count: int
+
+
+class SchemaContext(Protocol):
+    """Everything a schema may do to the outside world."""
+
+    name: str
+    log: logging.Logger
+    keys: Keys
+
+    @property
+    def state(self) -> SchemaState: ...
+
+    @property
+    def active(self) -> bool: ...
+
+    def now(self) -> float:
+        """Seconds of the schema clock (sim time when a simulator runs)."""
+
+    def subscribe(self, key: str, message_type: type[M]) -> Latest[M]:
+        """Keep the latest valid ``message_type`` published on ``key``."""
+
+    def query(self, key: str, message_type: type[M], payload: Message | None = None,
+              timeout: float = 2.0) -> M | None:
+        """Ask a queryable and return its first valid reply, or None."""
+
+    def publish(self, key: str, message: Message) -> None:
+        """Publish an output (a status or a stimulus) on ``key``."""
+
+    def serve(self, key: str, reply: Any) -> None:
+        """Answer queries on ``key`` with ``reply()`` (a callable returning a Message or
+        None); it runs on the schema thread between iterations."""
+
+    def command_motors(self, v: float, w: float, stamp: float = 0.0, seq: int = 0) -> bool:
+        """Send V (m/s) and W (rad/s) to the runtime's motor gate; True if sent (ACTIVE)."""
+
+    def wake(self, child: str, **params: Any) -> bool:
+        """Ask the runtime to wake ``child`` (SLEPT → CHECKING/ACTIVE) with ``params``."""
+
+    def sleep(self, child: str) -> bool:
+        """Ask the runtime to put ``child`` and its subtree to sleep."""
+
+    def modulate(self, child: str, **params: Any) -> bool:
+        """Send new modulation parameters to an awake ``child``."""
+
+    def child_state(self, child: str) -> SchemaState:
+        """The last state the runtime published for ``child`` (SLEPT if never heard)."""
+
+
+class Schema:
+    """Base class of every JDE schema. Override the hooks you need."""
+
+    kind: ClassVar[SchemaKind] = SchemaKind.ACTUATION
+    node: ClassVar[str] = ""
+    """Section of params.yaml with this schema's parameters (``period`` among them)."""
+
+    def __init__(self, ctx: SchemaContext, params: dict[str, Any]) -> None:
+        self.ctx = ctx
+        self.params = params
+
+    @property
+    def period(self) -> float:
+        """Seconds of sim time between two iterations."""
+        return float(self.params.get("period", 0.1))
+
+    def setup(self) -> None:
+        """Once, when the process starts: subscribe to inputs, declare outputs."""
+
+    def on_wake(self) -> None:
+        """The parent woke this schema (SLEPT → awake)."""
+
+    def preconditions(self) -> bool:
+        """Actuation schemas: does the current situation lie in the activation region?"""
+        return True
+
+    def iterate(self) -> None:
+        """One iteration, every period while awake."""
+
+    def on_sleep(self) -> None:
+        """The schema is put back to sleep (by its parent, or because its parent lost
+        control). Actuation schemas need not stop the motors: the runtime does."""
+
+    def on_state(self, old: SchemaState, new: SchemaState) -> None:
+        """Any state change, after ``on_wake`` / before ``on_sleep``."""
+
+    def on_modulate(self, changed: dict[str, Any]) -> None:
+        """Modulation parameters changed; ``self.params`` already holds the new values."""
+
+    def arbitrate(self, ready: list[str], awake: list[str]) -> str | None:
+        """As a parent: choose the ACTIVE one among awake actuation children when zero or
+        several are READY. Called from a transport thread: keep it a quick function of its
+        arguments and ``self.params``. The default: the earliest woken READY child, or
+        nobody when none is READY."""
+        return ready[0] if ready else None

@@ -1,0 +1,312 @@
+"""jde-runtime: tracks every schema process, routes activation and runs action selection.
+
+One worker thread owns the :class:`~jde_runtime.hierarchy.Hierarchy`; Zenoh callbacks only
+queue what they hear. By default the runtime hosts the Zenoh router itself (no separate
+binary); ``--external-router`` makes it a client of a running ``zenohd`` instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import logging
+import queue
+import sys
+import threading
+import time
+from typing import Any
+
+import zenoh
+
+from jde_runtime import params as parameters
+from jde_runtime.hierarchy import Hierarchy, RequestRefused
+from jde_runtime.process import setup_logging, stop_on_signals
+from jde_runtime.protocol import (
+    OPERATOR,
+    ActivationRequest,
+    ArbitrationReply,
+    ArbitrationRequest,
+    IterationReport,
+    Keys,
+    MotorCommand,
+    SchemaCommand,
+    SchemaDescription,
+    SchemaInfo,
+    StateChange,
+    TreeReply,
+    check_name,
+)
+from jde_runtime.states import SchemaKind, SchemaState
+from jde_runtime.wire import DropCounter, MalformedMessage, decode_or_drop
+from jde_runtime.zenoh_session import (
+    ZenohSettings,
+    add_zenoh_arguments,
+    open_session,
+    settings_from_args,
+)
+
+log = logging.getLogger("jde.runtime")
+
+DESCRIBE_ATTEMPTS = 5
+DESCRIBE_RETRY_S = 0.2
+
+
+class RuntimeService:
+    """The runtime's Zenoh side: subscriptions, queryables and the worker thread."""
+
+    def __init__(self, session: zenoh.Session, keys: Keys, settings: dict[str, Any]) -> None:
+        self._session = session
+        self._keys = keys
+        self._arbitration_timeout = float(settings["arbitration_timeout_s"])
+        self._describe_timeout = float(settings["dead_after_s"])
+        self._events: queue.Queue[tuple[Any, ...]] = queue.Queue()
+        self._drops = DropCounter(log)
+        self._seq = itertools.count(1)
+        self._hierarchy = Hierarchy(self._notify, self._ask_parent)
+        self._motor_owner: str | None = None
+        self._publishers: dict[str, zenoh.Publisher] = {}
+        self._worker = threading.Thread(target=self._run, name="runtime-worker", daemon=True)
+        self._declared: list[Any] = []
+
+    # --- lifecycle ------------------------------------------------------------------------
+    def start(self) -> None:
+        keys, session = self._keys, self._session
+        self._motors = session.declare_publisher(keys.motors)
+        self._declared += [
+            session.declare_subscriber(keys.any_schema_report, self._on_report),
+            session.declare_subscriber(keys.runtime_request, self._on_request),
+            session.declare_subscriber(keys.any_schema_motors, self._on_motors),
+            session.declare_queryable(keys.runtime_tree, self._on_tree_query),
+            session.liveliness().declare_subscriber(keys.any_schema_alive, self._on_alive,
+                                                    history=True),
+            session.liveliness().declare_token(keys.runtime_alive),
+        ]
+        self._worker.start()
+        log.info("runtime up for robot %r", keys.robot)
+
+    def stop(self) -> None:
+        self._events.put(("stop",))
+        self._worker.join(timeout=2.0)
+        for entity in reversed(self._declared):
+            entity.undeclare()
+        self._declared.clear()
+
+    # --- Zenoh callbacks: queue only --------------------------------------------------------
+    def _on_alive(self, sample: zenoh.Sample) -> None:
+        name = self._keys.schema_of(str(sample.key_expr))
+        if name is None:
+            self._drops.drop(str(sample.key_expr), "not a schema liveliness key")
+            return
+        self._events.put(("alive", name, sample.kind == zenoh.SampleKind.PUT, 0))
+
+    def _on_report(self, sample: zenoh.Sample) -> None:
+        key = str(sample.key_expr)
+        report = decode_or_drop(IterationReport, sample.payload.to_bytes(), key, self._drops)
+        if report is not None:
+            if self._keys.schema_of(key) != report.name:
+                self._drops.drop(key, f"report names {report.name!r}")
+                return
+            self._events.put(("report", report))
+
+    def _on_request(self, sample: zenoh.Sample) -> None:
+        key = str(sample.key_expr)
+        request = decode_or_drop(ActivationRequest, sample.payload.to_bytes(), key, self._drops)
+        if request is not None:
+            self._events.put(("request", request))
+
+    def _on_motors(self, sample: zenoh.Sample) -> None:
+        key = str(sample.key_expr)
+        command = decode_or_drop(MotorCommand, sample.payload.to_bytes(), key, self._drops)
+        name = self._keys.schema_of(key)
+        if command is not None and name is not None:
+            self._events.put(("motors", name, command))
+
+    def _on_tree_query(self, query: zenoh.Query) -> None:
+        self._events.put(("tree", query))
+
+    # --- worker -----------------------------------------------------------------------------
+    def _run(self) -> None:
+        handlers = {
+            "alive": self._handle_alive,
+            "describe": self._handle_describe,
+            "report": self._handle_report,
+            "request": self._handle_request,
+            "motors": self._handle_motors,
+            "tree": self._handle_tree,
+        }
+        while True:
+            event = self._events.get()
+            if event[0] == "stop":
+                return
+            try:
+                handlers[event[0]](*event[1:])
+            except Exception:  # one bad event must not stop the runtime
+                log.exception("error while handling %s", event[0])
+
+    def _handle_alive(self, name: str, alive: bool, _attempt: int) -> None:
+        if alive:
+            self._handle_describe(name, 0)
+        else:
+            log.warning("schema %s is gone (liveliness lost)", name)
+            self._hierarchy.died(name)
+
+    def _handle_describe(self, name: str, attempt: int) -> None:
+        description = self._describe(name)
+        if description is None:
+            if attempt + 1 < DESCRIBE_ATTEMPTS:
+                timer = threading.Timer(DESCRIBE_RETRY_S, self._events.put,
+                                        args=(("describe", name, attempt + 1),))
+                timer.daemon = True
+                timer.start()
+            else:
+                log.error("schema %s holds a liveliness token but never described itself", name)
+            return
+        log.info("schema %s (%s, period %.3f s, pid %d on %s) is alive", name,
+                 description.kind, description.period, description.pid, description.host)
+        self._hierarchy.appeared(name, SchemaKind(description.kind), description.period,
+                                 description.params)
+
+    def _describe(self, name: str) -> SchemaDescription | None:
+        key = self._keys.schema_describe(name)
+        for reply in self._session.get(key, timeout=self._describe_timeout):
+            if reply.ok is None:
+                continue
+            try:
+                description = SchemaDescription.decode(reply.ok.payload.to_bytes())
+            except MalformedMessage as error:
+                self._drops.drop(key, str(error))
+                continue
+            if description.name == name:
+                return description
+        return None
+
+    def _handle_report(self, report: IterationReport) -> None:
+        self._hierarchy.report(report.name, preconditions=report.preconditions,
+                               stamp=report.stamp, wall=time.time(),
+                               duration=report.duration_s,
+                               reported_state=SchemaState(report.state))
+
+    def _handle_request(self, request: ActivationRequest) -> None:
+        try:
+            check_name(request.target, "schema name")
+            if request.requester != OPERATOR:
+                check_name(request.requester, "requester name")
+            self._hierarchy.request(request.requester, request.target, request.action,
+                                    request.params)
+        except (RequestRefused, ValueError) as error:
+            log.warning("refused %s of %s by %s: %s", request.action, request.target,
+                        request.requester or "operator", error)
+
+    def _handle_motors(self, name: str, command: MotorCommand) -> None:
+        if name != self._motor_owner:
+            self._drops.drop(self._keys.schema_motors(name), f"{name} does not own the motors")
+            return
+        self._motors.put(MotorCommand(v=command.v, w=command.w, source=name,
+                                      stamp=command.stamp, seq=command.seq).encode())
+
+    def _handle_tree(self, query: zenoh.Query) -> None:
+        owner = self._hierarchy.motor_owner() or ""
+        infos = [
+            SchemaInfo(name=r.name, kind=r.kind.value, state=r.state.value,
+                       parent=r.parent or "", period=r.period, alive=r.alive,
+                       iterations=r.iterations, last_iteration_stamp=r.last_stamp,
+                       last_iteration_wall=r.last_wall, last_duration_s=r.last_duration,
+                       params=r.params, preconditions=r.preconditions)
+            for r in sorted(self._hierarchy.schemas.values(), key=lambda r: r.name)
+        ]
+        reply = TreeReply(schemas=infos, motor_owner=owner, dropped_messages=self._drops.total)
+        query.reply(self._keys.runtime_tree, reply.encode())
+
+    # --- hierarchy callbacks ------------------------------------------------------------------
+    def _notify(self, name: str, state: SchemaState, params: dict[str, Any],
+                reason: str) -> None:
+        record = self._hierarchy.schemas.get(name)
+        seq = next(self._seq)
+        parent = record.parent if record is not None and record.parent is not None else ""
+        if record is None or record.alive:
+            self._publisher(self._keys.schema_command(name)).put(
+                SchemaCommand(state=state.value, params=params, parent=parent,
+                              seq=seq).encode())
+        kind = record.kind.value if record is not None else SchemaKind.ACTUATION.value
+        self._publisher(self._keys.state(name)).put(
+            StateChange(name=name, state=state.value, kind=kind, parent=parent,
+                        reason=reason, wall_time=time.time(), seq=seq).encode())
+        log.info("%s → %s (%s)", name, state.value, reason)
+        self._update_motor_owner()
+
+    def _update_motor_owner(self) -> None:
+        owner = self._hierarchy.motor_owner()
+        if owner == self._motor_owner:
+            return
+        log.info("motors: %s → %s", self._motor_owner or "nobody", owner or "nobody")
+        self._motor_owner = owner
+        if owner is None:
+            # Nobody drives any more: stop the robot instead of letting it coast on the
+            # last command until the simulator's watchdog fires.
+            self._motors.put(MotorCommand(v=0.0, w=0.0, source="runtime").encode())
+
+    def _ask_parent(self, parent: str, ready: list[str], awake: list[str]) -> str | None:
+        request = ArbitrationRequest(parent=parent, ready=ready, awake=awake).encode()
+        key = self._keys.schema_arbitrate(parent)
+        for reply in self._session.get(key, payload=request, timeout=self._arbitration_timeout):
+            if reply.ok is None:
+                continue
+            try:
+                return ArbitrationReply.decode(reply.ok.payload.to_bytes()).winner or None
+            except MalformedMessage as error:
+                self._drops.drop(key, str(error))
+        current = [name for name in awake
+                   if self._hierarchy.schemas[name].state is SchemaState.ACTIVE]
+        log.warning("%s did not arbitrate among %s in time: keeping %s", parent, ready,
+                    current[0] if current else "nobody")
+        return current[0] if current else None
+
+    def _publisher(self, key: str) -> zenoh.Publisher:
+        publisher = self._publishers.get(key)
+        if publisher is None:
+            publisher = self._publishers[key] = self._session.declare_publisher(key)
+        return publisher
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="jde-runtime",
+        description="The JDE runtime: tracks schema processes over Zenoh liveliness, routes "
+                    "wake/sleep/modulation from parents to children, runs the per-level "
+                    "action selection and gates motor commands. By default it hosts the "
+                    "Zenoh router on --router's endpoint.")
+    add_zenoh_arguments(parser)
+    parser.add_argument("--external-router", action="store_true",
+                        help="connect to an existing router (e.g. zenohd) instead of hosting it")
+    parameters.add_params_arguments(parser)
+    parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    setup_logging("jde.runtime", args.verbose)
+    stop = stop_on_signals()
+    try:
+        settings: ZenohSettings = settings_from_args(args)
+        keys = Keys(settings.robot)
+        config = parameters.apply_overrides(parameters.node_params("runtime", args.params),
+                                            args.param)
+        session = open_session(settings, host_router=not args.external_router, stop=stop)
+    except (ValueError, ConnectionError) as error:
+        print(f"jde-runtime: {error}", file=sys.stderr)
+        return 2
+    try:
+        service = RuntimeService(session, keys, config)
+        service.start()
+        if not args.external_router:
+            log.info("hosting the Zenoh router on %s", settings.router)
+        stop.wait()
+        service.stop()
+    finally:
+        session.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

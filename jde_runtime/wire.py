@@ -1,0 +1,234 @@
+"""Validated msgpack encoding for the message dataclasses of :mod:`jde_runtime.protocol`.
+
+Contract: ``Message.decode(raw)`` either returns a fully checked instance or raises
+:class:`MalformedMessage`. Every field is checked against its annotation (``float`` accepts
+ints but never bools, NaN or infinities; ``str`` and ``bytes`` are bounded in length; lists are
+bounded in length and checked element by element; nested messages are checked recursively),
+against an optional ``(low, high)`` range given as ``field(metadata={"range": ...})``, and against
+an optional set of allowed values given as ``metadata={"choices": ...}``. Unknown keys are
+rejected, so a wrong message on a key never half-decodes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import threading
+import time
+import types
+import typing
+from typing import Any, ClassVar, Self
+
+import msgpack
+
+MAX_STR = 256
+MAX_LIST = 100_000
+MAX_PARAMS = 64
+
+Scalar = bool | int | float | str
+ParamValue = Scalar | list[float]
+
+
+class MalformedMessage(ValueError):
+    """A payload that is not a valid message of the expected type."""
+
+
+def checked_field(default: Any = dataclasses.MISSING, *, low: float | None = None,
+                  high: float | None = None, choices: typing.Iterable[str] | None = None,
+                  max_len: int | None = None) -> Any:
+    """A dataclass field with validation limits (numeric range, allowed strings, length)."""
+    metadata: dict[str, Any] = {}
+    if low is not None or high is not None:
+        metadata["range"] = (low, high)
+    if choices is not None:
+        metadata["choices"] = frozenset(choices)
+    if max_len is not None:
+        metadata["max_len"] = max_len
+    if isinstance(default, (list, dict)):
+        return dataclasses.field(default_factory=lambda: type(default)(default), metadata=metadata)
+    return dataclasses.field(default=default, metadata=metadata)
+
+
+def _check_params(value: Any, where: str) -> dict[str, ParamValue]:
+    if not isinstance(value, dict):
+        raise MalformedMessage(f"{where}: expected a map of parameters")
+    if len(value) > MAX_PARAMS:
+        raise MalformedMessage(f"{where}: more than {MAX_PARAMS} parameters")
+    for key, item in value.items():
+        if not isinstance(key, str) or not key or len(key) > 64:
+            raise MalformedMessage(f"{where}: bad parameter name {key!r}")
+        if isinstance(item, list):
+            if len(item) > 64:
+                raise MalformedMessage(f"{where}.{key}: list too long")
+            for element in item:
+                _check_scalar(element, float, f"{where}.{key}")
+        elif isinstance(item, str):
+            if len(item) > MAX_STR * 4:
+                raise MalformedMessage(f"{where}.{key}: string too long")
+        elif isinstance(item, bool):
+            pass
+        elif isinstance(item, (int, float)):
+            _check_scalar(item, float, f"{where}.{key}")
+        else:
+            raise MalformedMessage(f"{where}.{key}: unsupported parameter type")
+    return value
+
+
+def _check_scalar(value: Any, kind: type, where: str) -> Any:
+    if kind is bool:
+        if not isinstance(value, bool):
+            raise MalformedMessage(f"{where}: expected a boolean")
+        return value
+    if kind is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise MalformedMessage(f"{where}: expected an integer")
+        return value
+    if kind is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise MalformedMessage(f"{where}: expected a number")
+        if not math.isfinite(value):
+            raise MalformedMessage(f"{where}: not a finite number")
+        return float(value)
+    if kind is str:
+        if not isinstance(value, str):
+            raise MalformedMessage(f"{where}: expected a string")
+        return value
+    if kind is bytes:
+        if not isinstance(value, (bytes, bytearray)):
+            raise MalformedMessage(f"{where}: expected bytes")
+        return bytes(value)
+    raise TypeError(f"unsupported field type {kind}")
+
+
+def _check_value(value: Any, annotation: Any, meta: typing.Mapping[str, Any], where: str) -> Any:
+    origin = typing.get_origin(annotation)
+    if annotation is ParamsDict:
+        return _check_params(value, where)
+    if origin is list:
+        (element_type,) = typing.get_args(annotation)
+        if not isinstance(value, list):
+            raise MalformedMessage(f"{where}: expected a list")
+        if len(value) > meta.get("max_len", MAX_LIST):
+            raise MalformedMessage(f"{where}: list too long")
+        return [_check_value(item, element_type, {}, f"{where}[{i}]")
+                for i, item in enumerate(value)]
+    if origin in (typing.Union, types.UnionType):
+        options = [arg for arg in typing.get_args(annotation) if arg is not type(None)]
+        if len(options) != 1:
+            raise TypeError("only optional (X | None) unions are supported")
+        return None if value is None else _check_value(value, options[0], meta, where)
+    if isinstance(annotation, type) and issubclass(annotation, Message):
+        return annotation.from_obj(value, where)
+    checked = _check_scalar(value, annotation, where)
+    if isinstance(checked, (str, bytes)) and len(checked) > meta.get("max_len", MAX_STR):
+        raise MalformedMessage(f"{where}: too long ({len(checked)})")
+    if "choices" in meta and checked not in meta["choices"]:
+        raise MalformedMessage(f"{where}: {checked!r} is not one of {sorted(meta['choices'])}")
+    if "range" in meta:
+        low, high = meta["range"]
+        if (low is not None and checked < low) or (high is not None and checked > high):
+            raise MalformedMessage(f"{where}: {checked} outside [{low}, {high}]")
+    return checked
+
+
+class ParamsDict(dict):
+    """Annotation marker: a map of modulation parameters (name → scalar or list of numbers)."""
+
+
+class Message:
+    """Base of every message: a dataclass that encodes to and decodes from checked msgpack."""
+
+    MAX_BYTES: ClassVar[int] = 64 * 1024
+
+    def encode(self) -> bytes:
+        return msgpack.packb(self.to_obj(), use_bin_type=True)
+
+    def to_obj(self) -> dict[str, Any]:
+        result = {}
+        for item in dataclasses.fields(self):  # type: ignore[arg-type]
+            value = getattr(self, item.name)
+            if isinstance(value, Message):
+                value = value.to_obj()
+            elif isinstance(value, tuple):
+                value = list(value)
+            elif isinstance(value, list) and value and isinstance(value[0], Message):
+                value = [element.to_obj() for element in value]
+            result[item.name] = value
+        return result
+
+    @classmethod
+    def decode(cls, raw: bytes) -> Self:
+        if len(raw) > cls.MAX_BYTES:
+            raise MalformedMessage(f"{cls.__name__}: payload of {len(raw)} bytes is too large")
+        try:
+            obj = msgpack.unpackb(raw, raw=False, strict_map_key=True)
+        except Exception as error:  # msgpack raises several unrelated exception types
+            raise MalformedMessage(f"{cls.__name__}: not msgpack ({error})") from None
+        return cls.from_obj(obj, cls.__name__)
+
+    @classmethod
+    def from_obj(cls, obj: Any, where: str) -> Self:
+        if not isinstance(obj, dict):
+            raise MalformedMessage(f"{where}: expected a map")
+        hints = _hints(cls)
+        fields = {item.name: item for item in dataclasses.fields(cls)}  # type: ignore[arg-type]
+        unknown = set(obj) - set(fields)
+        if unknown:
+            raise MalformedMessage(f"{where}: unknown fields {sorted(map(str, unknown))}")
+        values = {}
+        for name, item in fields.items():
+            if name not in obj:
+                has_default = (item.default is not dataclasses.MISSING
+                               or item.default_factory is not dataclasses.MISSING)
+                if not has_default:
+                    raise MalformedMessage(f"{where}: missing field {name!r}")
+                continue
+            values[name] = _check_value(obj[name], hints[name], item.metadata, f"{where}.{name}")
+        try:
+            return cls(**values)
+        except (TypeError, ValueError) as error:
+            raise MalformedMessage(f"{where}: {error}") from None
+
+
+_HINTS: dict[type, dict[str, Any]] = {}
+
+
+def _hints(cls: type) -> dict[str, Any]:
+    if cls not in _HINTS:
+        _HINTS[cls] = typing.get_type_hints(cls)
+    return _HINTS[cls]
+
+
+class DropCounter:
+    """Counts rejected payloads per key and logs at most one line per key per interval."""
+
+    def __init__(self, logger: logging.Logger, interval_s: float = 5.0) -> None:
+        self._logger = logger
+        self._interval_s = interval_s
+        self._lock = threading.Lock()
+        self._counts: dict[str, int] = {}
+        self._last_log: dict[str, float] = {}
+        self.total = 0
+
+    def drop(self, key: str, reason: str) -> None:
+        with self._lock:
+            self.total += 1
+            self._counts[key] = self._counts.get(key, 0) + 1
+            now = time.monotonic()
+            if now - self._last_log.get(key, -math.inf) < self._interval_s:
+                return
+            self._last_log[key] = now
+            count = self._counts[key]
+        self._logger.warning("dropped invalid message on %s (%d so far): %s", key, count,
+                             reason[:200])
+
+
+def decode_or_drop(message_type: type[Message], raw: bytes, key: str,
+                   drops: DropCounter) -> Message | None:
+    """Decode ``raw`` as ``message_type``; on failure count it in ``drops`` and return None."""
+    try:
+        return message_type.decode(raw)
+    except MalformedMessage as error:
+        drops.drop(key, str(error))
+        return None

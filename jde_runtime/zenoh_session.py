@@ -1,0 +1,108 @@
+"""Zenoh configuration in one place: router endpoint, mode and credentials from CLI or env.
+
+Every process takes ``--router ENDPOINT`` (env ``JDE_ROUTER``, default
+``tcp/127.0.0.1:7447``) and ``--robot NAME`` (env ``JDE_ROBOT``, default ``robot``).
+Credentials come from ``JDE_ZENOH_USER`` / ``JDE_ZENOH_PASSWORD`` (user/password
+authentication of the router). The runtime may host the router itself (``mode="router"``,
+listening on the endpoint); everybody else is a client of it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import threading
+from dataclasses import dataclass
+
+import zenoh
+
+DEFAULT_ROUTER = "tcp/127.0.0.1:7447"
+DEFAULT_ROBOT = "robot"
+CONNECT_ATTEMPT_S = 0.5
+
+log = logging.getLogger("jde.zenoh")
+
+
+@dataclass(frozen=True)
+class ZenohSettings:
+    router: str = DEFAULT_ROUTER
+    robot: str = DEFAULT_ROBOT
+    user: str | None = None
+    password: str | None = None
+
+
+def add_zenoh_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add ``--router`` and ``--robot`` (with their environment defaults) to ``parser``."""
+    parser.add_argument("--router", default=os.environ.get("JDE_ROUTER", DEFAULT_ROUTER),
+                        help="Zenoh router endpoint, e.g. tcp/10.0.0.2:7447 "
+                             "(env JDE_ROUTER; default %(default)s)")
+    parser.add_argument("--robot", default=os.environ.get("JDE_ROBOT", DEFAULT_ROBOT),
+                        help="robot name, the namespace of every key "
+                             "(env JDE_ROBOT; default %(default)s)")
+
+
+def settings_from_args(args: argparse.Namespace) -> ZenohSettings:
+    return ZenohSettings(router=args.router, robot=args.robot,
+                         user=os.environ.get("JDE_ZENOH_USER") or None,
+                         password=os.environ.get("JDE_ZENOH_PASSWORD") or None)
+
+
+def check_endpoint(endpoint: str) -> str:
+    """Return ``endpoint`` if it looks like ``proto/host:port``; else raise ValueError."""
+    proto, _, address = endpoint.partition("/")
+    host, _, port = address.rpartition(":")
+    if proto not in ("tcp", "udp", "tls", "quic", "ws") or not host or not port.isdigit():
+        raise ValueError(f"bad router endpoint {endpoint!r}: expected e.g. tcp/127.0.0.1:7447")
+    return endpoint
+
+
+def make_config(settings: ZenohSettings, *, host_router: bool = False,
+                timeout_ms: int = int(CONNECT_ATTEMPT_S * 1000)) -> zenoh.Config:
+    """A Zenoh config: a client of ``settings.router``, or the router itself."""
+    endpoint = check_endpoint(settings.router)
+    config = zenoh.Config()
+    config.insert_json5("mode", json.dumps("router" if host_router else "client"))
+    if host_router:
+        config.insert_json5("listen/endpoints", json.dumps([endpoint]))
+    else:
+        config.insert_json5("connect/endpoints", json.dumps([endpoint]))
+        config.insert_json5("connect/timeout_ms", json.dumps(timeout_ms))
+    # Multicast scouting does not cross containers or network namespaces: always connect.
+    config.insert_json5("scouting/multicast/enabled", "false")
+    if settings.user and settings.password:
+        config.insert_json5("transport/auth/usrpwd/user", json.dumps(settings.user))
+        config.insert_json5("transport/auth/usrpwd/password", json.dumps(settings.password))
+    return config
+
+
+def open_session(settings: ZenohSettings, *, host_router: bool = False,
+                 stop: threading.Event | None = None,
+                 wait_s: float | None = None) -> zenoh.Session:
+    """Open a session, retrying while the router is not up yet.
+
+    Retries until it connects, ``stop`` is set or ``wait_s`` seconds have passed (None =
+    forever); raises ``ConnectionError`` in the last two cases. Processes can therefore be
+    started in any order. The caller closes the session (``with`` block or ``close()``).
+    """
+    config_error: Exception | None = None
+    waited = 0.0
+    announced = False
+    while True:
+        try:
+            session = zenoh.open(make_config(settings, host_router=host_router))
+            if announced:
+                log.info("connected to router %s", settings.router)
+            return session
+        except zenoh.ZError as error:
+            config_error = error
+            if host_router:
+                raise ConnectionError(f"cannot host a router on {settings.router}: "
+                                      f"{error}") from None
+        if not announced:
+            log.info("waiting for router %s ...", settings.router)
+            announced = True
+        waited += CONNECT_ATTEMPT_S
+        if (stop is not None and stop.wait(0.05)) or (wait_s is not None and waited >= wait_s):
+            raise ConnectionError(f"no Zenoh router at {settings.router} ({config_error})")

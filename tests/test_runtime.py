@@ -1,0 +1,179 @@
+"""The runtime with toy schemas, each in its own process, over a real Zenoh router."""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.conftest import Processes, wait_until
+from tests.observer import Observer
+
+TOYS = "tests.toy_schemas"
+PERIOD = "period=0.05"
+
+
+def start_runtime(processes: Processes) -> None:
+    processes.start("runtime", "jde_runtime.service", "--external-router")
+
+
+def start_child(processes: Processes, name: str, ready_file: Path, v: float,
+                *extra: str) -> None:
+    processes.start(name, "jde_runtime.cli", name, "--class", f"{TOYS}:ToyChild",
+                    "--clock", "wall", "--param", PERIOD, "--param", f"ready_file={ready_file}",
+                    "--param", f"v={v}", *extra)
+
+
+def start_parent(processes: Processes, name: str, children: str, priority: str,
+                 ready_file: Path | None = None) -> None:
+    extra = ["--param", f"ready_file={ready_file}"] if ready_file else []
+    processes.start(name, "jde_runtime.cli", name, "--class", f"{TOYS}:ToyParent",
+                    "--clock", "wall", "--param", PERIOD, "--param", f"children={children}",
+                    "--param", f"priority={priority}", *extra)
+
+
+@pytest.fixture
+def observer(client, robot) -> Observer:
+    watcher = Observer(client, robot)
+    yield watcher
+    watcher.close()
+
+
+def wait_state(observer: Observer, name: str, state: str, timeout: float = 5.0) -> None:
+    wait_until(lambda: observer.state(name) == state, timeout,
+               what=f"{name} {state} (states so far: {observer.states(name)})")
+
+
+def wait_alive(observer: Observer, names: set[str], timeout: float = 15.0) -> None:
+    wait_until(lambda: names <= observer.alive_schemas(), timeout,
+               what=f"schemas {sorted(names)} known to the runtime")
+
+
+def test_action_selection_step_by_step(processes, observer, tmp_path):
+    ready_a, ready_b = tmp_path / "a.ready", tmp_path / "b.ready"
+    start_runtime(processes)
+    start_parent(processes, "parent", "a,b", "a,b")
+    start_child(processes, "a", ready_a, 1.0)
+    start_child(processes, "b", ready_b, 2.0)
+    wait_alive(observer, {"parent", "a", "b"})
+
+    # Woken by the operator, the parent's preconditions hold: CHECKING → READY → ACTIVE,
+    # and it wakes both children, whose preconditions do not hold yet.
+    observer.request("parent", "wake")
+    wait_state(observer, "parent", "ACTIVE")
+    assert observer.states("parent") == ["SLEPT", "CHECKING", "READY", "ACTIVE"]
+    wait_state(observer, "a", "CHECKING")
+    wait_state(observer, "b", "CHECKING")
+    time.sleep(0.3)
+    assert observer.state("a") == observer.state("b") == "CHECKING"
+
+    # One READY sibling: it becomes ACTIVE and only its commands reach the motors.
+    ready_b.touch()
+    wait_state(observer, "b", "ACTIVE")
+    assert observer.states("b") == ["SLEPT", "CHECKING", "READY", "ACTIVE"]
+
+    # Two READY siblings: the parent's priority (a before b) decides.
+    ready_a.touch()
+    wait_state(observer, "a", "ACTIVE")
+    assert observer.states("a") == ["SLEPT", "CHECKING", "READY", "ACTIVE"]
+    wait_state(observer, "b", "READY")
+
+    # a's preconditions turn false: it drops out and b takes over.
+    ready_a.unlink()
+    wait_state(observer, "b", "ACTIVE")
+    wait_state(observer, "a", "CHECKING")
+    assert observer.states("b")[-3:] == ["ACTIVE", "READY", "ACTIVE"]
+
+    # Parent asleep → whole subtree asleep, and the motors are told to stop.
+    mark = observer.mark()
+    observer.request("parent", "sleep")
+    for name in ("parent", "a", "b"):
+        wait_state(observer, name, "SLEPT")
+    wait_until(lambda: any(e.kind == "motors" and e.name == "runtime" and e.value == 0.0
+                           for e in observer.since(mark)), 2.0, what="zero velocity")
+
+
+@pytest.mark.parametrize("rogue", [False, True], ids=["polite", "rogue"])
+def test_only_the_winner_reaches_the_motors(processes, observer, tmp_path, rogue):
+    """Both siblings try to command all the time; across handovers only the ACTIVE one's
+    commands arrive. The rogue variant bypasses the framework's check: the runtime gate
+    alone must keep it out."""
+    ready_a, ready_b = tmp_path / "a.ready", tmp_path / "b.ready"
+    ready_b.touch()
+    start_runtime(processes)
+    start_parent(processes, "parent", "a,b", "a,b")
+    rogue_param = ["--param", "rogue=true"] if rogue else []
+    start_child(processes, "a", ready_a, 1.0, *rogue_param)
+    start_child(processes, "b", ready_b, 2.0, *rogue_param)
+    wait_alive(observer, {"parent", "a", "b"})
+    observer.request("parent", "wake")
+    wait_state(observer, "b", "ACTIVE")
+    for _ in range(3):  # handovers b → a → b, three times
+        ready_a.touch()
+        wait_state(observer, "a", "ACTIVE")
+        time.sleep(0.3)
+        ready_a.unlink()
+        wait_state(observer, "b", "ACTIVE")
+        time.sleep(0.3)
+
+    owner = None
+    seen = {"a": 0, "b": 0}
+    for event in observer.snapshot():
+        if event.kind == "state" and event.name in ("a", "b", "parent"):
+            if event.value == "ACTIVE" and event.name != "parent":
+                owner = event.name
+            elif event.name == owner:
+                owner = None
+        elif event.kind == "motors" and event.name != "runtime":
+            assert event.name == owner, f"{event.name} reached the motors while {owner} owned them"
+            assert event.value == {"a": 1.0, "b": 2.0}[event.name]
+            seen[event.name] += 1
+    assert seen["a"] > 5 and seen["b"] > 5, seen
+
+
+def test_killed_schema_is_detected_and_can_be_woken_again(processes, observer, tmp_path):
+    ready_mid, ready_leaf = tmp_path / "mid.ready", tmp_path / "leaf.ready"
+    ready_mid.touch()
+    ready_leaf.touch()
+    start_runtime(processes)
+    start_parent(processes, "top", "mid", "mid")
+    start_parent(processes, "mid", "leaf", "leaf", ready_file=ready_mid)
+    start_child(processes, "leaf", ready_leaf, 1.0)
+    wait_alive(observer, {"top", "mid", "leaf"})
+    observer.request("top", "wake")
+    wait_state(observer, "leaf", "ACTIVE")
+
+    mid = next(p for label, p in processes.started if label == "mid")
+    killed_at = time.time()
+    os.kill(mid.pid, signal.SIGKILL)
+    wait_state(observer, "mid", "SLEPT", timeout=2.0)
+    detected = next(e for e in reversed(observer.snapshot())
+                    if e.kind == "state" and e.name == "mid" and e.value == "SLEPT")
+    assert detected.reason == "dead"
+    assert detected.wall - killed_at < 0.2, f"detected after {detected.wall - killed_at:.3f} s"
+    wait_state(observer, "leaf", "SLEPT", timeout=1.0)
+    tree = observer.tree()
+    assert {s.name: s.alive for s in tree.schemas}["mid"] is False
+
+    # Restarted, it is SLEPT; its parent wakes it again and it wakes its own child.
+    mid.wait(5)
+    start_parent(processes, "mid", "leaf", "leaf", ready_file=ready_mid)
+    wait_state(observer, "mid", "ACTIVE", timeout=15.0)
+    wait_state(observer, "leaf", "ACTIVE")
+
+
+def test_perceptive_schema_is_only_slept_or_active(processes, observer, tmp_path):
+    start_runtime(processes)
+    processes.start("seer", "jde_runtime.cli", "seer", "--class", f"{TOYS}:ToyPerception",
+                    "--clock", "wall", "--param", PERIOD)
+    wait_alive(observer, {"seer"})
+    observer.request("seer", "wake")
+    wait_state(observer, "seer", "ACTIVE")
+    wait_until(lambda: next(s for s in observer.tree().schemas if s.name == "seer").iterations
+               >= 3, 5.0, what="perceptive iterations")
+    observer.request("seer", "sleep")
+    wait_state(observer, "seer", "SLEPT")
+    assert observer.states("seer") == ["SLEPT", "ACTIVE", "SLEPT"]

@@ -1,0 +1,63 @@
+"""Toy schemas for the runtime tests, started with ``jde-schema NAME --class tests.toy_schemas:X``.
+
+A child's preconditions are the existence of a file (``ready_file``), so a test flips them
+from outside without any extra Zenoh key.
+"""
+
+from __future__ import annotations
+
+import os
+
+from jde_runtime.protocol import MotorCommand
+from jde_runtime.schema import Schema
+from jde_runtime.states import SchemaKind, SchemaState
+
+
+class ToyChild(Schema):
+    """READY while ``ready_file`` exists; when ACTIVE commands the motors with V = ``v``.
+
+    With ``rogue`` it also publishes motor commands in every state, bypassing the
+    framework's own check, to prove that the runtime gate alone keeps them out.
+    """
+
+    def preconditions(self) -> bool:
+        return os.path.exists(self.params["ready_file"])
+
+    def iterate(self) -> None:
+        v = float(self.params.get("v", 0.0))
+        if self.params.get("rogue"):
+            self.ctx.publish(self.ctx.keys.schema_motors(self.ctx.name),
+                             MotorCommand(v=v, w=0.0, source=self.ctx.name))
+        else:
+            self.ctx.command_motors(v, 0.0)
+
+
+class ToyParent(Schema):
+    """Wakes the children listed in ``children`` (comma separated) while ACTIVE, re-waking
+    any that fell asleep; its arbitration prefers the order of ``priority``."""
+
+    def _names(self, param: str) -> list[str]:
+        return [name for name in str(self.params.get(param, "")).split(",") if name]
+
+    def preconditions(self) -> bool:
+        ready_file = self.params.get("ready_file", "")
+        return not ready_file or os.path.exists(ready_file)
+
+    def iterate(self) -> None:
+        if not self.ctx.active:
+            return
+        for child in self._names("children"):
+            if self.ctx.child_state(child) is SchemaState.SLEPT:
+                self.ctx.wake(child)
+
+    def arbitrate(self, ready: list[str], awake: list[str]) -> str | None:
+        for name in self._names("priority"):
+            if name in ready:
+                return name
+        return None
+
+
+class ToyPerception(Schema):
+    """A perceptive schema that only iterates."""
+
+    kind = SchemaKind.PERCEPTIVE
