@@ -61,6 +61,8 @@ class RuntimeService:
         self._describe_timeout = float(settings["dead_after_s"])
         self._events: queue.Queue[tuple[Any, ...]] = queue.Queue()
         self._drops = DropCounter(log)
+        # Commands of a schema that just lost the motors are normal during a handover.
+        self._gated = DropCounter(log, what="motor command of a non-owner", level=logging.DEBUG)
         self._seq = itertools.count(1)
         self._hierarchy = Hierarchy(self._notify, self._ask_parent)
         self._motor_owner: str | None = None
@@ -199,7 +201,7 @@ class RuntimeService:
 
     def _handle_motors(self, name: str, command: MotorCommand) -> None:
         if name != self._motor_owner:
-            self._drops.drop(self._keys.schema_motors(name), f"{name} does not own the motors")
+            self._gated.drop(self._keys.schema_motors(name), f"{name} does not own the motors")
             return
         self._motors.put(MotorCommand(v=command.v, w=command.w, source=name,
                                       stamp=command.stamp, seq=command.seq).encode())

@@ -203,8 +203,11 @@ def _hints(cls: type) -> dict[str, Any]:
 class DropCounter:
     """Counts rejected payloads per key and logs at most one line per key per interval."""
 
-    def __init__(self, logger: logging.Logger, interval_s: float = 5.0) -> None:
+    def __init__(self, logger: logging.Logger, interval_s: float = 5.0,
+                 what: str = "invalid message", level: int = logging.WARNING) -> None:
         self._logger = logger
+        self._what = what
+        self._level = level
         self._interval_s = interval_s
         self._lock = threading.Lock()
         self._counts: dict[str, int] = {}
@@ -220,8 +223,8 @@ class DropCounter:
                 return
             self._last_log[key] = now
             count = self._counts[key]
-        self._logger.warning("dropped invalid message on %s (%d so far): %s", key, count,
-                             reason[:200])
+        self._logger.log(self._level, "dropped %s on %s (%d so far): %s", self._what, key,
+                         count, reason[:200])
 
 
 def decode_or_drop(message_type: type[Message], raw: bytes, key: str,

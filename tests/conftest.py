@@ -17,6 +17,7 @@ import pytest
 import zenoh
 
 from jde_runtime.zenoh_session import ZenohSettings, make_config
+from tests.observer import Observer
 
 REPO = Path(__file__).resolve().parents[1]
 _robot_names = itertools.count(1)
@@ -65,6 +66,16 @@ def client(router_endpoint: str) -> Iterator[zenoh.Session]:
         yield session
     finally:
         session.close()
+
+
+@pytest.fixture
+def observer(client: zenoh.Session, robot: str) -> Iterator[Observer]:
+    """Records the robot's state changes and motor commands; acts as the operator."""
+    watcher = Observer(client, robot)
+    try:
+        yield watcher
+    finally:
+        watcher.close()
 
 
 class Processes:

@@ -35,13 +35,6 @@ def start_parent(processes: Processes, name: str, children: str, priority: str,
                     "--param", f"priority={priority}", *extra)
 
 
-@pytest.fixture
-def observer(client, robot) -> Observer:
-    watcher = Observer(client, robot)
-    yield watcher
-    watcher.close()
-
-
 def wait_state(observer: Observer, name: str, state: str, timeout: float = 5.0) -> None:
     wait_until(lambda: observer.state(name) == state, timeout,
                what=f"{name} {state} (states so far: {observer.states(name)})")

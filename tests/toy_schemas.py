@@ -61,3 +61,14 @@ class ToyPerception(Schema):
     """A perceptive schema that only iterates."""
 
     kind = SchemaKind.PERCEPTIVE
+
+
+class ToggleChild(Schema):
+    """Preconditions flip by themselves every ``toggle_every`` iterations (benchmarks)."""
+
+    def on_wake(self) -> None:
+        self._iterations = 0
+
+    def preconditions(self) -> bool:
+        self._iterations += 1
+        return (self._iterations // int(self.params["toggle_every"])) % 2 == 1
