@@ -35,6 +35,7 @@ from jde_runtime.protocol import (
 from jde_runtime.schema import Schema
 from jde_runtime.states import SchemaKind, SchemaState
 from jde_runtime.wire import DropCounter, MalformedMessage, Message, ParamValue, decode_or_drop
+from jde_runtime.zenoh_session import RELIABLE_DELIVERY
 
 MAX_WAIT_S = 0.05
 
@@ -305,7 +306,8 @@ class SchemaHost:
     def _publisher(self, key: str) -> zenoh.Publisher:
         publisher = self._publishers.get(key)
         if publisher is None:
-            publisher = self._publishers[key] = self._session.declare_publisher(key)
+            publisher = self._publishers[key] = self._session.declare_publisher(
+                key, congestion_control=RELIABLE_DELIVERY, express=True)
             self._declared.append(publisher)
         return publisher
 

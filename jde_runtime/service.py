@@ -39,6 +39,7 @@ from jde_runtime.protocol import (
 from jde_runtime.states import SchemaKind, SchemaState
 from jde_runtime.wire import DropCounter, MalformedMessage, decode_or_drop
 from jde_runtime.zenoh_session import (
+    RELIABLE_DELIVERY,
     ZenohSettings,
     add_zenoh_arguments,
     open_session,
@@ -73,7 +74,9 @@ class RuntimeService:
     # --- lifecycle ------------------------------------------------------------------------
     def start(self) -> None:
         keys, session = self._keys, self._session
-        self._motors = session.declare_publisher(keys.motors)
+        # Same priority as the state changes, so observers see both streams in decision order.
+        self._motors = session.declare_publisher(keys.motors, congestion_control=RELIABLE_DELIVERY,
+                                                 express=True)
         self._declared += [
             session.declare_subscriber(keys.any_schema_report, self._on_report),
             session.declare_subscriber(keys.runtime_request, self._on_request),
@@ -250,7 +253,8 @@ class RuntimeService:
     def _ask_parent(self, parent: str, ready: list[str], awake: list[str]) -> str | None:
         request = ArbitrationRequest(parent=parent, ready=ready, awake=awake).encode()
         key = self._keys.schema_arbitrate(parent)
-        for reply in self._session.get(key, payload=request, timeout=self._arbitration_timeout):
+        for reply in self._session.get(key, payload=request, timeout=self._arbitration_timeout,
+                                       express=True):
             if reply.ok is None:
                 continue
             try:
@@ -266,7 +270,8 @@ class RuntimeService:
     def _publisher(self, key: str) -> zenoh.Publisher:
         publisher = self._publishers.get(key)
         if publisher is None:
-            publisher = self._publishers[key] = self._session.declare_publisher(key)
+            publisher = self._publishers[key] = self._session.declare_publisher(
+                key, congestion_control=RELIABLE_DELIVERY, express=True)
         return publisher
 
 

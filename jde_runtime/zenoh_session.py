@@ -22,6 +22,10 @@ DEFAULT_ROUTER = "tcp/127.0.0.1:7447"
 DEFAULT_ROBOT = "robot"
 CONNECT_ATTEMPT_S = 0.5
 
+RELIABLE_DELIVERY = zenoh.CongestionControl.BLOCK
+"""Congestion control of every publisher: a command, a state change or a stimulus is never
+shed when a queue fills up (Zenoh's default drops); the sender waits instead."""
+
 log = logging.getLogger("jde.zenoh")
 
 
