@@ -1,0 +1,1 @@
+"""The JDE runtime: schemas as processes, states, hierarchy and action selection over Zenoh."""
