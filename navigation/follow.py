@@ -1,0 +1,149 @@
+"""Follow-Gradient: field vicinity direction → fuzzy controller → (V, W).
+
+The fuzzy drive controller is shared with VFF: proportional W on the angle error
+(saturating at w_max), no advance while the angle error is large, slower as the field value
+(distance to the goal) falls when speed control is on, slower near obstacles when a
+clearance is given, and a bounded change of V and W per iteration when drive control is on.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from navigation._params import from_mapping
+from navigation.fuzzy import both, defuzzify, falling, rising
+from navigation.grid import Origin, inside, world_to_cell
+from navigation.vicinity import vicinity_direction
+
+
+@dataclass(frozen=True)
+class DriveParams:
+    """Fuzzy drive controller parameters (the follow-gradient or vff section)."""
+
+    v_max: float  # m/s, aligned, far from goal and obstacles
+    v_near: float  # m/s, at the goal (speed control)
+    w_max: float  # rad/s
+    w_gain: float  # rad/s per rad of angle error
+    angle_ok: float  # rad: V not reduced up to this angle error
+    angle_stop: float  # rad: no advance from this angle error on
+    angle_linear: float  # rad: W proportional up to here
+    angle_saturate: float  # rad: W = ±w_max from here
+    speed_control: bool
+    slow_distance: float  # m of field value below which speed control slows down
+    drive_control: bool
+    max_dv: float  # m/s per iteration
+    max_dw: float  # rad/s per iteration
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.angle_ok < self.angle_stop <= math.pi:
+            raise ValueError("need 0 <= angle_ok < angle_stop <= pi")
+        if not 0 <= self.angle_linear < self.angle_saturate:
+            raise ValueError("need 0 <= angle_linear < angle_saturate")
+        if min(self.v_max, self.v_near, self.w_max, self.slow_distance) < 0:
+            raise ValueError("speeds and slow_distance must be >= 0")
+        if self.max_dv <= 0 or self.max_dw <= 0:
+            raise ValueError("max_dv and max_dw must be > 0")
+
+    @classmethod
+    def from_params(cls, mapping: Mapping[str, Any]) -> DriveParams:
+        return from_mapping(cls, mapping)
+
+
+@dataclass(frozen=True)
+class FollowParams:
+    """Follow-Gradient parameters (the ``follow-gradient`` section of params.yaml)."""
+
+    vicinity: int  # cells, 3 or 5
+    drive: DriveParams
+
+    def __post_init__(self) -> None:
+        if self.vicinity not in (3, 5):
+            raise ValueError("vicinity must be 3 or 5")
+
+    @classmethod
+    def from_params(cls, mapping: Mapping[str, Any]) -> FollowParams:
+        return cls(vicinity=int(mapping["vicinity"]), drive=DriveParams.from_params(mapping))
+
+
+@dataclass(frozen=True)
+class DriveCommand:
+    v: float  # m/s
+    w: float  # rad/s
+    direction: float | None  # rad, world frame, the direction followed (None: none)
+    angle_error: float  # rad, direction − heading, wrapped to (−π, π]
+
+
+def wrap_angle(angle: float) -> float:
+    """Angle in (−π, π]."""
+    wrapped = math.remainder(angle, 2.0 * math.pi)
+    return math.pi if wrapped == -math.pi else wrapped
+
+
+def fuzzy_drive(angle_error: float, distance: float, v: float, w: float,
+                params: DriveParams, clearance: float = math.inf,
+                clearance_stop: float = 0.0, clearance_slow: float = 0.0,
+                v_close: float = 0.0) -> tuple[float, float]:
+    """(V m/s, W rad/s) from the angle error (rad), the field value at the robot (m, ~ the
+    distance to the goal), the current speeds v (m/s), w (rad/s) and optionally the nearest
+    obstacle ahead (``clearance`` m; V falls to ``v_close`` between ``clearance_slow`` and
+    ``clearance_stop``)."""
+    e = abs(angle_error)
+    aligned = falling(e, params.angle_ok, params.angle_stop)
+    large = 1.0 - aligned
+    near = falling(distance, 0.0, params.slow_distance) if params.speed_control else 0.0
+    far = 1.0 - near
+    if clearance_slow > clearance_stop:
+        close = falling(clearance, clearance_stop, clearance_slow)
+    else:
+        close = 0.0
+    open_ = 1.0 - close
+    v_target = defuzzify([
+        (large, 0.0),
+        (both(aligned, open_, far), params.v_max),
+        (both(aligned, open_, near), min(params.v_near, params.v_max)),
+        (both(aligned, close), min(v_close, params.v_max)),
+    ])
+    proportional = falling(e, params.angle_linear, params.angle_saturate)
+    saturated = rising(e, params.angle_linear, params.angle_saturate)
+    w_target = defuzzify([
+        (proportional, params.w_gain * angle_error),
+        (saturated, math.copysign(params.w_max, angle_error)),
+    ])
+    w_target = max(-params.w_max, min(params.w_max, w_target))
+    if params.drive_control:
+        v_target = max(v - params.max_dv, min(v + params.max_dv, v_target))
+        w_target = max(w - params.max_dw, min(w + params.max_dw, w_target))
+    return v_target, w_target
+
+
+def follow_gradient(field: np.ndarray, resolution: float, origin: Origin,
+                    pose: tuple[float, float, float], v: float, w: float,
+                    params: FollowParams) -> DriveCommand:
+    """One Follow-Gradient iteration: pose (x m, y m, theta rad), current speeds v, w →
+    command. At the goal / a local minimum / off the field the robot brakes (V → 0, W → 0,
+    bounded by drive control)."""
+    x, y, theta = pose
+    row, col = world_to_cell(x, y, resolution, origin)
+    found = vicinity_direction(field, row, col, params.vicinity) if inside(
+        field.shape, row, col) else None
+    if found is None:
+        stop_v, stop_w = brake(v, w, params.drive)
+        return DriveCommand(stop_v, stop_w, None, 0.0)
+    here = float(field[row, col])
+    distance = here if math.isfinite(here) else found.value
+    error = wrap_angle(found.direction - theta)
+    cmd_v, cmd_w = fuzzy_drive(error, distance, v, w, params.drive)
+    return DriveCommand(cmd_v, cmd_w, found.direction, error)
+
+
+def brake(v: float, w: float, params: DriveParams) -> tuple[float, float]:
+    """(V, W) towards standstill: at once, or by max_dv / max_dw with drive control."""
+    if not params.drive_control:
+        return 0.0, 0.0
+    return (math.copysign(max(0.0, abs(v) - params.max_dv), v),
+            math.copysign(max(0.0, abs(w) - params.max_dw), w))

@@ -1,0 +1,142 @@
+"""Virtual Force Field: repulsion from laser points + attraction along the field gradient.
+
+Robot frame: x ahead, y to the left, angles CCW from ahead. VFF is READY while a laser point
+lies in the security rectangle (longer at the front). The robot follows the direction of
+the vector sum of the forces through the fuzzy drive controller of Follow-Gradient, slowing
+down as the nearest obstacle ahead gets close.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from navigation.follow import DriveParams, brake, fuzzy_drive, wrap_angle
+from navigation.grid import Origin, inside, world_to_cell
+from navigation.vicinity import vicinity_direction
+
+
+@dataclass(frozen=True)
+class SecurityArea:
+    front: float  # m ahead of the robot centre
+    back: float  # m behind it
+    half_width: float  # m to each side
+
+    def __post_init__(self) -> None:
+        if min(self.front, self.back, self.half_width) < 0:
+            raise ValueError("security rectangle sizes must be >= 0 m")
+
+
+@dataclass(frozen=True)
+class VffParams:
+    """VFF parameters (the ``vff`` section of params.yaml)."""
+
+    security: SecurityArea
+    window: float  # m: farther points do not repel
+    repulsion_gain: float  # per degree of scan, force of one point at 1 m (∝ 1/d²)
+    vicinity: int  # cells, window of the attraction direction (3 or 5)
+    clearance_stop: float  # m: nearest point ahead at which V = v_close
+    clearance_slow: float  # m: nearest point ahead from which V is not reduced
+    v_close: float  # m/s
+    drive: DriveParams
+
+    def __post_init__(self) -> None:
+        if self.window <= 0 or self.repulsion_gain < 0:
+            raise ValueError("window must be > 0 m and repulsion_gain >= 0")
+        if self.vicinity not in (3, 5):
+            raise ValueError("vicinity must be 3 or 5")
+        if not 0 <= self.clearance_stop < self.clearance_slow:
+            raise ValueError("need 0 <= clearance_stop < clearance_slow")
+
+    @classmethod
+    def from_params(cls, mapping: Mapping[str, Any]) -> VffParams:
+        security = SecurityArea(front=mapping["security_front"], back=mapping["security_back"],
+                                half_width=mapping["security_half_width"])
+        rest = {k: mapping[k] for k in ("window", "repulsion_gain", "vicinity",
+                                        "clearance_stop", "clearance_slow", "v_close")}
+        return cls(security=security, drive=DriveParams.from_params(mapping), **rest)
+
+
+@dataclass(frozen=True)
+class VffCommand:
+    v: float  # m/s
+    w: float  # rad/s
+    ready: bool  # a laser point is inside the security rectangle
+    direction: float | None  # rad, world frame, direction of the resultant (None: no force)
+    angle_error: float  # rad, direction − heading
+    clearance: float  # m, nearest laser point in the corridor ahead (inf: none)
+
+
+def laser_points(ranges: np.ndarray, angle_min: float, angle_increment: float,
+                 range_max: float) -> np.ndarray:
+    """(N, 2) robot-frame points (m) of the echoes; ranges ≥ range_max (no echo), ≤ 0 or
+    non-finite are dropped."""
+    ranges = np.asarray(ranges, np.float64).ravel()
+    angles = angle_min + angle_increment * np.arange(ranges.size)
+    echo = np.isfinite(ranges) & (ranges > 0.0) & (ranges < range_max)
+    r, a = ranges[echo], angles[echo]
+    return np.column_stack((r * np.cos(a), r * np.sin(a)))
+
+
+def in_security_area(points: np.ndarray, area: SecurityArea) -> bool:
+    """True when any robot-frame point lies in the rectangle −back ≤ x ≤ front, |y| ≤ half."""
+    points = np.asarray(points, np.float64).reshape(-1, 2)
+    inside_area = ((points[:, 0] <= area.front) & (points[:, 0] >= -area.back)
+                   & (np.abs(points[:, 1]) <= area.half_width))
+    return bool(inside_area.any())
+
+
+def vff_resultant(points: np.ndarray, attraction: float | None, angle_increment: float,
+                  params: VffParams) -> np.ndarray:
+    """Force vector (robot frame): a unit attraction towards ``attraction`` (rad, robot frame;
+    None = none) plus repulsion −p̂ · gain / d² from every point closer than ``window``,
+    the gain scaled by the scan's angular step so it does not depend on the laser."""
+    points = np.asarray(points, np.float64).reshape(-1, 2)
+    force = np.zeros(2)
+    if attraction is not None:
+        force += (math.cos(attraction), math.sin(attraction))
+    d = np.hypot(points[:, 0], points[:, 1])
+    near = (d < params.window) & (d > 1e-6)
+    if near.any():
+        gain = params.repulsion_gain * math.degrees(abs(angle_increment))
+        p, dn = points[near], d[near]
+        force -= (gain * p / dn[:, None] ** 3).sum(axis=0)  # p̂ / d² = p / d³
+    return force
+
+
+def clearance_ahead(points: np.ndarray, half_width: float) -> float:
+    """Distance (m) of the nearest point ahead (x > 0) within ±half_width; inf if none."""
+    points = np.asarray(points, np.float64).reshape(-1, 2)
+    ahead = (points[:, 0] > 0) & (np.abs(points[:, 1]) <= half_width)
+    return float(np.hypot(*points[ahead].T).min()) if ahead.any() else math.inf
+
+
+def vff_command(ranges: np.ndarray, angle_min: float, angle_increment: float,
+                range_max: float, field: np.ndarray, resolution: float, origin: Origin,
+                pose: tuple[float, float, float], v: float, w: float,
+                params: VffParams) -> VffCommand:
+    """One VFF iteration from a laser scan (robot frame), the distance field and the pose
+    (x m, y m, theta rad), with current speeds v (m/s), w (rad/s)."""
+    x, y, theta = pose
+    points = laser_points(ranges, angle_min, angle_increment, range_max)
+    ready = in_security_area(points, params.security)
+    row, col = world_to_cell(x, y, resolution, origin)
+    found = vicinity_direction(field, row, col, params.vicinity) if inside(
+        field.shape, row, col) else None
+    attraction = None if found is None else wrap_angle(found.direction - theta)
+    force = vff_resultant(points, attraction, angle_increment, params)
+    clear = clearance_ahead(points, params.security.half_width)
+    here = float(field[row, col]) if inside(field.shape, row, col) else math.inf
+    distance = here if math.isfinite(here) else (found.value if found else 0.0)
+    if math.hypot(*force) < 1e-9:
+        cmd_v, cmd_w = brake(v, w, params.drive)
+        return VffCommand(cmd_v, cmd_w, ready, None, 0.0, clear)
+    error = math.atan2(force[1], force[0])
+    cmd_v, cmd_w = fuzzy_drive(error, distance, v, w, params.drive, clearance=clear,
+                               clearance_stop=params.clearance_stop,
+                               clearance_slow=params.clearance_slow, v_close=params.v_close)
+    return VffCommand(cmd_v, cmd_w, ready, wrap_angle(theta + error), error, clear)

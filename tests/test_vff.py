@@ -1,0 +1,100 @@
+"""VFF: laser points, security rectangle, resultant force and command."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from jde_runtime.params import node_params
+from navigation.vff import (
+    VffParams,
+    clearance_ahead,
+    in_security_area,
+    laser_points,
+    vff_command,
+    vff_resultant,
+)
+
+N = 360
+INC = 2 * math.pi / N
+MAX = 8.0
+
+
+@pytest.fixture(scope="module")
+def params() -> VffParams:
+    return VffParams.from_params(node_params("vff"))
+
+
+def scan_with(points_at: dict[float, float]) -> np.ndarray:
+    """360-ray scan from angle −π with echoes {angle rad: range m}, no echo elsewhere."""
+    ranges = np.full(N, MAX, np.float32)
+    for angle, r in points_at.items():
+        ranges[round((angle + math.pi) / INC) % N] = r
+    return ranges
+
+
+def test_laser_points_frame_and_no_echo():
+    pts = laser_points(scan_with({0.0: 1.0, math.pi / 2: 2.0}), -math.pi, INC, MAX)
+    assert len(pts) == 2
+    assert sorted(map(tuple, np.round(pts, 6))) == [(0.0, 2.0), (1.0, 0.0)]
+
+
+def test_security_rectangle_is_longer_at_the_front(params):
+    area = params.security
+    assert area.front > area.back
+    between = 0.5 * (area.front + area.back)
+    assert in_security_area([[between, 0.0]], area)  # ahead: inside
+    assert not in_security_area([[-between, 0.0]], area)  # same distance behind: outside
+    assert in_security_area([[-0.9 * area.back, 0.0]], area)
+    assert in_security_area([[0.0, 0.9 * area.half_width]], area)
+    assert not in_security_area([[0.0, -1.1 * area.half_width]], area)
+    assert not in_security_area([[area.front * 1.05, 0.0]], area)
+    assert not in_security_area(np.empty((0, 2)), area)
+
+
+def test_resultant_points_away_from_a_close_obstacle(params):
+    # goal straight ahead, obstacle close on the front-left → turn right
+    pts = laser_points(scan_with({0.3: 0.4, 0.35: 0.4, 0.4: 0.4}), -math.pi, INC, MAX)
+    force = vff_resultant(pts, 0.0, INC, params)
+    assert force[1] < 0
+    alone = vff_resultant(np.empty((0, 2)), 0.0, INC, params)
+    assert alone == pytest.approx([1.0, 0.0])
+    far = laser_points(scan_with({0.3: params.window + 0.5}), -math.pi, INC, MAX)
+    assert vff_resultant(far, 0.0, INC, params) == pytest.approx([1.0, 0.0])
+    # repulsion grows as 1/d²
+    near1 = vff_resultant(laser_points(scan_with({math.pi: 0.5}), -math.pi, INC, MAX),
+                          None, INC, params)
+    near2 = vff_resultant(laser_points(scan_with({math.pi: 1.0}), -math.pi, INC, MAX),
+                          None, INC, params)
+    assert near1[0] == pytest.approx(4 * near2[0]) and near1[0] > 0
+
+
+def test_vff_command_ready_slows_and_turns_away(params):
+    field = np.tile(100.0 - np.arange(60, dtype=np.float32), (40, 1))  # goal far towards +x
+    ranges = scan_with({a: 0.45 for a in np.linspace(0.05, 0.5, 10)})
+    cmd = vff_command(ranges, -math.pi, INC, MAX, field, 0.1, (0.0, 0.0), (2.0, 2.0, 0.0),
+                      0.3, 0.0, params)
+    assert cmd.ready
+    assert cmd.w < 0 and cmd.angle_error < 0
+    clear = vff_command(scan_with({}), -math.pi, INC, MAX, field, 0.1, (0.0, 0.0),
+                        (2.0, 2.0, 0.0), 0.3, 0.0, params)
+    assert cmd.v < 0.3 + params.drive.max_dv  # slowed by the obstacle ahead
+    assert not clear.ready and clear.direction == pytest.approx(0.0)
+    assert clear.v > cmd.v
+    assert clearance_ahead([[0.5, 0.1], [0.3, 2.0]], params.security.half_width) == \
+        pytest.approx(math.hypot(0.5, 0.1))
+
+
+def test_vff_slows_down_near_obstacles(params):
+    field = np.tile(100.0 - np.arange(60, dtype=np.float32), (40, 1))
+    drive_free = VffParams(**{**params.__dict__,
+                              "drive": params.drive.__class__(**{**params.drive.__dict__,
+                                                                  "drive_control": False})})
+    speeds = []
+    for d in (0.35, 0.6, 1.2):
+        ranges = scan_with({0.0: d})
+        speeds.append(vff_command(ranges, -math.pi, INC, MAX, field, 0.1, (0.0, 0.0),
+                                  (2.0, 2.05, 0.0), 0.0, 0.0, drive_free).v)
+    assert speeds[0] < speeds[1] < speeds[2]
