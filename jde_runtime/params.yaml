@@ -7,12 +7,54 @@ runtime:
   arbitration_timeout_s: 0.5   # s, wall: a parent that does not answer keeps the old winner
 
 simulator:
-  {}
+  dt: 0.01                     # s, physics step (sim time); the periods below are multiples
+  clock_hz: 50.0               # Hz sim time, Clock publication
+  pose_hz: 20.0                # Hz sim time, Pose (robot and intruder)
+  laser_hz: 10.0               # Hz sim time, LaserScan
+  laser_beams: 180             # beams per scan
+  laser_fov_deg: 180.0         # deg, field of view centred ahead
+  laser_range: 8.0             # m, maximum range (= no echo)
+  laser_noise: 0.0             # m, std of the Gaussian range noise (0 = none)
+  watchdog_s: 0.3              # s sim time without a valid motor command → brake to a stop
+  robot_radius: 0.25           # m
+  intruder_radius: 0.25        # m, the teleoperated second robot
+  mass: 20.0                   # kg (inertia: a uniform disc)
+  max_speed: 2.0               # m/s, |V| limit
+  max_rotation: 3.0            # rad/s, |W| limit
+  accel: 1.5                   # m/s², motor-limited forward acceleration
+  brake: 2.5                   # m/s², forward deceleration (also the watchdog stop)
+  angular_accel: 6.0           # rad/s²
+  friction: 0.35               # tyre friction coefficient: lateral grip ≤ friction × g
+  seed: null                   # laser noise seed (null = random)
+  stats_period_s: 1.0          # s wall time between SimStats
+  latency_window: 2000         # samples in the command latency percentiles
 
 navigation:
-  {}
+  period: 0.2                  # s, sim time between iterations (paper: 200 ms)
+  goal_x: 0.0                  # m, world frame: the destination (modulation parameter)
+  goal_y: 0.0                  # m
+  goal_id: 0                   # >= 1: a new value is a new goal, even at the same place; 0 = none
+  proximity_threshold: 0.4     # m: the goal is reached (preconditions stop holding) this close
+  stuck_timeout_s: 20.0        # s sim time: failure "stuck" when distance_left has not fallen
+  stuck_progress: 0.5          #    by stuck_progress m within stuck_timeout_s
+  goal_timeout_s: 300.0        # s sim time from the goal to failure "timeout"
+  plan_timeout_s: 30.0         # s sim time allowed to capture the map and build the field
+  map_timeout_s: 2.0           # s wall: wait for one reply of the map query
+  planner: build-gradient      # perceptive child that builds the distance field
+  drivers: follow-gradient,vff # actuation children woken once the field is built
+  priority: vff,follow-gradient  # arbitration: the first READY of this list wins
+  default_driver: follow-gradient  # arbitration winner when no child is READY
+  trace_dir: traces            # directory of the run traces (npz + png), relative to the cwd
+  settle_s: 3.0                # s sim time: after the outcome keep recording the pose until the
+                               #    robot stops (speed < settle_speed), at most this long
+  settle_speed: 0.02           # m/s
 
 build-gradient:
+  period: 0.1                  # s, sim time between checks for a new goal (perceptive)
+  goal_x: 0.0                  # m, world frame: destination (modulation from Navigation)
+  goal_y: 0.0                  # m
+  goal_id: 0                   # goal the field is built for (modulation); 0 = none
+  map_timeout_s: 2.0           # s wall: wait for one reply of the map query
   robot_radius: 0.25           # m: cells closer than this to an occupied cell are impassable
   obstacle_influence: 1.0      # m: the obstacle field is zero beyond this distance from the
                                #    inflated obstacle boundary
@@ -26,6 +68,8 @@ build-gradient:
   route_step: 0.5              # cells: step of the gradient descent that draws the route
 
 follow-gradient:
+  goal_id: 0                   # goal whose field is followed (modulation from Navigation)
+  input_timeout_s: 0.5         # s sim time: an older pose is not used (the robot brakes)
   period: 0.1                  # s, sim time between iterations
   vicinity: 5                  # cells: side of the window searched for the lowest field value
                                #    (3 or 5)
@@ -45,12 +89,16 @@ follow-gradient:
   max_dw: 0.4                  # rad/s per iteration
 
 vff:
+  goal_id: 0                   # goal whose field attracts (modulation from Navigation)
+  input_timeout_s: 0.5         # s sim time: an older scan or pose is not used (preconditions
+                               #    false, the robot brakes)
   period: 0.1                  # s, sim time between iterations
   security_front: 0.7          # m: security rectangle ahead of the robot centre
   security_back: 0.25          # m: behind the robot centre
   security_half_width: 0.35    # m: to each side of the robot centre
   window: 1.5                  # m: laser points farther than this do not repel
-  repulsion_gain: 0.05         # per degree of scan: repulsion of one point at 1 m, relative to
+  vicinity: 5                  # cells: window giving the attraction direction (3 or 5)
+  repulsion_gain: 0.01         # per degree of scan: repulsion of one point at 1 m, relative to
                                #    the unit attraction along the field gradient (∝ 1/d²)
   v_max: 0.6                   # m/s: top translation speed under VFF
   v_near: 0.15                 # m/s: translation speed at the goal (speed control on)

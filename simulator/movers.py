@@ -1,0 +1,66 @@
+"""Scripted moving obstacles: a circle or a box following waypoints at a constant speed."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from jde_runtime.protocol import MoverSpec
+
+
+def check_mover(spec: MoverSpec) -> None:
+    """Raise ValueError unless ``spec`` describes a usable mover."""
+    label = spec.name or "mover"
+    expected = 1 if spec.shape == "circle" else 2
+    if len(spec.size) != expected or not all(value > 0 for value in spec.size):
+        what = "[radius]" if spec.shape == "circle" else "[length, width]"
+        raise ValueError(f"{label}: size must be {what} with positive values, got {spec.size}")
+    if not spec.path:
+        raise ValueError(f"{label}: path needs at least one waypoint")
+    for point in spec.path:
+        if len(point) != 2:
+            raise ValueError(f"{label}: waypoint {point} is not [x, y]")
+
+
+class MoverPath:
+    """Position along a polyline at a constant speed.
+
+    ``loop`` closes the polyline (last waypoint → first), so a two-point path goes back and
+    forth forever; otherwise the mover stops at the last waypoint. Heading (rad) is the
+    direction of the current segment, which orients a box mover.
+    """
+
+    def __init__(self, path: list[list[float]], speed: float, loop: bool) -> None:
+        points = np.asarray(path, dtype=np.float64).reshape(-1, 2)
+        if loop and len(points) > 1:
+            points = np.vstack([points, points[:1]])
+        self.points = points
+        self.speed = float(speed)  # m/s
+        self.loop = loop and len(points) > 1
+        segments = np.diff(points, axis=0)
+        self.lengths = np.hypot(segments[:, 0], segments[:, 1]) if len(points) > 1 else np.zeros(0)
+        self.cumulative = np.concatenate([[0.0], np.cumsum(self.lengths)])
+        self.total = float(self.cumulative[-1])
+
+    def at(self, t: float) -> tuple[float, float, float]:
+        """(x m, y m, heading rad) at sim time ``t`` s after the start."""
+        if self.total <= 0.0 or self.speed <= 0.0:
+            return float(self.points[0, 0]), float(self.points[0, 1]), self._heading(0)
+        s = self.speed * t
+        s = s % self.total if self.loop else min(s, self.total)
+        index = int(np.searchsorted(self.cumulative, s, side="right")) - 1
+        index = min(max(index, 0), len(self.lengths) - 1)
+        length = self.lengths[index]
+        fraction = (s - self.cumulative[index]) / length if length > 0 else 0.0
+        start, end = self.points[index], self.points[index + 1]
+        x = start[0] + (end[0] - start[0]) * fraction
+        y = start[1] + (end[1] - start[1]) * fraction
+        return float(x), float(y), self._heading(index)
+
+    def _heading(self, index: int) -> float:
+        for i in range(index, len(self.lengths)):
+            if self.lengths[i] > 0:
+                delta = self.points[i + 1] - self.points[i]
+                return math.atan2(delta[1], delta[0])
+        return 0.0

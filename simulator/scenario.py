@@ -1,0 +1,200 @@
+"""Scenario files: batches of (map, start, goal, moving obstacles) runs, fully validated.
+
+```yaml
+robot: {radius: 0.25}            # optional, m
+scenarios:
+  - name: office-remote
+    map: office.yaml             # relative to this file, or a shipped map name
+    start: [x, y, theta]         # m, m, rad
+    goal: [x, y]                 # m
+    timeout_s: 120               # s, sim time
+    success_radius: 0.5          # optional, m
+    obstacles:                   # optional moving obstacles
+      - {circle: 0.3, path: [[x, y], [x, y]], speed: 0.8, loop: true}
+      - {box: [0.6, 0.4], path: [[x, y], [x, y]], speed: 0.5, name: cart}
+```
+Every error names the file, the scenario and the key.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from jde_runtime.protocol import MoverSpec
+from maps import MapError, OccupancyMap, load_map, resolve_map_path
+
+DEFAULT_RADIUS = 0.25  # m
+DEFAULT_SUCCESS_RADIUS = 0.5  # m
+_TOP_KEYS = {"robot", "scenarios"}
+_ROBOT_KEYS = {"radius"}
+_SCENARIO_KEYS = {"name", "map", "start", "goal", "timeout_s", "success_radius", "obstacles"}
+_OBSTACLE_KEYS = {"circle", "box", "path", "speed", "loop", "name"}
+
+
+class ScenarioError(ValueError):
+    """A scenario file that cannot be used; the message names the scenario and the key."""
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    map_path: str  # resolved YAML path of the map
+    start: tuple[float, float, float]  # m, m, rad
+    goal: tuple[float, float]  # m
+    timeout_s: float  # s, sim time
+    success_radius: float = DEFAULT_SUCCESS_RADIUS  # m
+    obstacles: list[MoverSpec] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class ScenarioSet:
+    robot_radius: float  # m
+    scenarios: list[Scenario]
+
+    def get(self, name: str) -> Scenario:
+        for scenario in self.scenarios:
+            if scenario.name == name:
+                return scenario
+        known = ", ".join(s.name for s in self.scenarios)
+        raise ScenarioError(f"no scenario named {name!r} (known: {known})")
+
+
+def load_scenarios(path: str | Path) -> ScenarioSet:
+    """Parse and validate a scenario file; raise :class:`ScenarioError` on any problem."""
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except OSError as error:
+        raise ScenarioError(f"{path}: cannot read ({error.strerror})") from None
+    except yaml.YAMLError as error:
+        raise ScenarioError(f"{path}: not valid YAML ({str(error).splitlines()[0]})") from None
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{path}: expected a map with a 'scenarios' list")
+    _no_unknown(data, _TOP_KEYS, f"{path}")
+    robot = data.get("robot", {}) or {}
+    if not isinstance(robot, dict):
+        raise ScenarioError(f"{path}: robot must be a map, e.g. {{radius: 0.25}}")
+    _no_unknown(robot, _ROBOT_KEYS, f"{path}: robot")
+    radius = _positive(robot.get("radius", DEFAULT_RADIUS), f"{path}: robot.radius")
+    items = data.get("scenarios")
+    if not isinstance(items, list) or not items:
+        raise ScenarioError(f"{path}: 'scenarios' must be a non-empty list")
+    maps: dict[str, OccupancyMap] = {}
+    scenarios = []
+    names: set[str] = set()
+    for index, item in enumerate(items):
+        scenario = _scenario(item, index, path, radius, maps)
+        if scenario.name in names:
+            raise ScenarioError(f"{path}: scenario {scenario.name!r} appears twice")
+        names.add(scenario.name)
+        scenarios.append(scenario)
+    return ScenarioSet(robot_radius=radius, scenarios=scenarios)
+
+
+def _scenario(item: Any, index: int, path: Path, radius: float,
+              maps: dict[str, OccupancyMap]) -> Scenario:
+    where = f"{path}: scenario #{index + 1}"
+    if not isinstance(item, dict):
+        raise ScenarioError(f"{where}: expected a map")
+    name = item.get("name")
+    if not isinstance(name, str) or not name:
+        raise ScenarioError(f"{where}: name must be a non-empty string")
+    where = f"{path}: scenario {name!r}"
+    _no_unknown(item, _SCENARIO_KEYS, where)
+    if "map" not in item:
+        raise ScenarioError(f"{where}: missing key 'map'")
+    map_path = _map_path(item["map"], path, f"{where}: map")
+    if map_path not in maps:
+        try:
+            maps[map_path] = load_map(map_path)
+        except MapError as error:
+            raise ScenarioError(f"{where}: map: {error}") from None
+    occupancy = maps[map_path]
+    start = _numbers(item.get("start"), 3, f"{where}: start", "[x, y, theta]")
+    if not occupancy.contains(start[0], start[1]):
+        raise ScenarioError(f"{where}: start ({start[0]}, {start[1]}) is outside the map")
+    if not occupancy.disc_free(start[0], start[1], radius):
+        raise ScenarioError(f"{where}: start ({start[0]}, {start[1]}) is inside a wall "
+                            f"(robot radius {radius} m)")
+    goal = _numbers(item.get("goal"), 2, f"{where}: goal", "[x, y]")
+    if "timeout_s" not in item:
+        raise ScenarioError(f"{where}: missing key 'timeout_s'")
+    timeout = _positive(item["timeout_s"], f"{where}: timeout_s")
+    success = _positive(item.get("success_radius", DEFAULT_SUCCESS_RADIUS),
+                        f"{where}: success_radius")
+    obstacles = item.get("obstacles", []) or []
+    if not isinstance(obstacles, list):
+        raise ScenarioError(f"{where}: obstacles must be a list")
+    movers = [_obstacle(o, i, name, f"{where}: obstacles[{i}]") for i, o in enumerate(obstacles)]
+    return Scenario(name=name, map_path=map_path, start=(start[0], start[1], start[2]),
+                    goal=(goal[0], goal[1]), timeout_s=timeout, success_radius=success,
+                    obstacles=movers)
+
+
+def _map_path(value: Any, path: Path, where: str) -> str:
+    if not isinstance(value, str) or not value:
+        raise ScenarioError(f"{where}: expected a map file or a shipped map name")
+    relative = path.parent / value
+    if relative.is_file():
+        return str(relative.resolve())
+    try:
+        return str(resolve_map_path(value))
+    except MapError as error:
+        raise ScenarioError(f"{where}: {error}") from None
+
+
+def _obstacle(item: Any, index: int, scenario: str, where: str) -> MoverSpec:
+    if not isinstance(item, dict):
+        raise ScenarioError(f"{where}: expected a map")
+    _no_unknown(item, _OBSTACLE_KEYS, where)
+    if ("circle" in item) == ("box" in item):
+        raise ScenarioError(f"{where}: give exactly one of 'circle: RADIUS' or 'box: [L, W]'")
+    if "circle" in item:
+        shape, size = "circle", [_positive(item["circle"], f"{where}: circle")]
+    else:
+        shape = "box"
+        size = [_positive(v, f"{where}: box") for v in _numbers(item["box"], 2, f"{where}: box",
+                                                                 "[length, width]")]
+    points = item.get("path")
+    if not isinstance(points, list) or not points:
+        raise ScenarioError(f"{where}: path must be a non-empty list of [x, y]")
+    path = [list(_numbers(p, 2, f"{where}: path[{i}]", "[x, y]")) for i, p in enumerate(points)]
+    speed = item.get("speed", 0.5)
+    if not _is_number(speed) or not 0.0 <= speed <= 20.0:
+        raise ScenarioError(f"{where}: speed must be a number in [0, 20] m/s, got {speed!r}")
+    loop = item.get("loop", True)
+    if not isinstance(loop, bool):
+        raise ScenarioError(f"{where}: loop must be true or false, got {loop!r}")
+    name = item.get("name", f"{scenario}-{index}")
+    if not isinstance(name, str) or not name:
+        raise ScenarioError(f"{where}: name must be a non-empty string")
+    return MoverSpec(name=name, shape=shape, size=size, path=path, speed=float(speed), loop=loop)
+
+
+def _no_unknown(item: dict, allowed: set[str], where: str) -> None:
+    unknown = sorted(map(str, set(item) - allowed))
+    if unknown:
+        raise ScenarioError(f"{where}: unknown key(s) {', '.join(unknown)} "
+                            f"(allowed: {', '.join(sorted(allowed))})")
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _positive(value: Any, where: str) -> float:
+    if not _is_number(value) or value <= 0:
+        raise ScenarioError(f"{where}: expected a positive number, got {value!r}")
+    return float(value)
+
+
+def _numbers(value: Any, count: int, where: str, form: str) -> tuple[float, ...]:
+    if (not isinstance(value, (list, tuple)) or len(value) != count
+            or not all(_is_number(v) for v in value)):
+        raise ScenarioError(f"{where}: expected {form} (numbers), got {value!r}")
+    return tuple(float(v) for v in value)

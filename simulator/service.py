@@ -1,0 +1,290 @@
+"""jde-sim: the simulator process. Zenoh plumbing around :class:`simulator.engine.Simulation`.
+
+Publishes Clock, Pose, LaserScan, Collision, intruder Pose and SimStats; subscribes to the
+robot's and the intruder's MotorCommand; answers the map and sim-control queryables; holds the
+``sim_alive`` liveliness token. Zenoh callbacks only enqueue: the simulation thread (the main
+thread) applies commands, serves requests and replies to queries.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import threading
+import time
+from collections import deque
+from typing import Any
+
+import zenoh
+
+from jde_runtime.params import (
+    ParameterError,
+    add_params_arguments,
+    apply_overrides,
+    node_params,
+)
+from jde_runtime.process import setup_logging, stop_on_signals
+from jde_runtime.protocol import Keys, MotorCommand, SimReply, SimReset, SimStats
+from jde_runtime.wire import DropCounter, MalformedMessage, Message, decode_or_drop
+from jde_runtime.zenoh_session import add_zenoh_arguments, open_session, settings_from_args
+from maps import MapError
+from simulator.clock import Pacer
+from simulator.engine import SimConfig, Simulation, encode, reset_request
+from simulator.latency import LatencyTracker
+from simulator.scenario import ScenarioError, load_scenarios
+
+log = logging.getLogger("jde.sim")
+RATE_UPDATE_STEPS = 10  # physics steps between refreshes of the measured rate in Clock
+
+
+class MotorInbox:
+    """The latest valid command of one base; every arrival feeds the watchdog once."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._latest: MotorCommand | None = None
+
+    def put(self, command: MotorCommand) -> None:
+        with self._lock:
+            self._latest = command
+
+    def take(self) -> MotorCommand | None:
+        with self._lock:
+            command, self._latest = self._latest, None
+        return command
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="jde-sim",
+        description="2-D robot simulator: publishes laser, pose and the sim clock over Zenoh "
+                    "and drives a differential-drive robot from motor commands.")
+    parser.add_argument("--map", metavar="NAME|PATH",
+                        help="shipped map name (office, small) or map_server YAML "
+                             "(default: office, or the scenario's map)")
+    parser.add_argument("--rate", type=float, default=1.0,
+                        help="sim seconds per wall second: 1 real time, 10 ten times faster, "
+                             "0 as fast as possible (default %(default)s)")
+    parser.add_argument("--scenario", metavar="FILE",
+                        help="scenario file: take map, start pose and movers from a scenario")
+    parser.add_argument("--scenario-name", metavar="NAME",
+                        help="scenario of --scenario to load (default: the first)")
+    parser.add_argument("--pose", type=float, nargs=3, metavar=("X", "Y", "THETA"),
+                        help="start pose, m m rad (default: scenario start or near the "
+                             "map centre)")
+    parser.add_argument("--laser-beams", type=int, help="beams per scan (params: laser_beams)")
+    parser.add_argument("--laser-fov", type=float, metavar="DEG",
+                        help="laser field of view, degrees (params: laser_fov_deg)")
+    parser.add_argument("--laser-range", type=float, metavar="M",
+                        help="laser maximum range, m (params: laser_range)")
+    parser.add_argument("--laser-noise", type=float, metavar="M",
+                        help="std of the Gaussian range noise, m (params: laser_noise)")
+    parser.add_argument("--seed", type=int, help="random seed of the laser noise")
+    parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+    add_zenoh_arguments(parser)
+    add_params_arguments(parser)
+    return parser
+
+
+def _initial_request(args: argparse.Namespace, robot_radius: float) -> SimReset:
+    if args.scenario_name and not args.scenario:
+        raise ScenarioError("--scenario-name needs --scenario FILE")
+    if args.scenario:
+        scenarios = load_scenarios(args.scenario)
+        if args.scenario_name:
+            scenario = scenarios.get(args.scenario_name)
+        else:
+            scenario = scenarios.scenarios[0]
+        if abs(scenarios.robot_radius - robot_radius) > 1e-9:
+            log.warning("scenario robot radius %.3f m differs from the simulator's %.3f m",
+                        scenarios.robot_radius, robot_radius)
+        return reset_request(args.map or scenario.map_path, tuple(args.pose or scenario.start),
+                             scenario.obstacles)
+    return reset_request(args.map or "office", tuple(args.pose) if args.pose else None)
+
+
+def _config(args: argparse.Namespace) -> tuple[SimConfig, dict[str, Any]]:
+    params = apply_overrides(node_params("simulator", args.params), args.param)
+    config = SimConfig.from_params(params, laser_beams=args.laser_beams,
+                                   laser_fov_deg=args.laser_fov, laser_range=args.laser_range,
+                                   laser_noise=args.laser_noise, seed=args.seed)
+    return config, params
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = build_parser().parse_args(argv)
+    setup_logging("jde.sim", args.verbose)
+    try:
+        if args.rate < 0:
+            raise ValueError(f"--rate must be >= 0, got {args.rate}")
+        config, params = _config(args)
+        settings = settings_from_args(args)
+        keys = Keys(settings.robot)
+        request = _initial_request(args, config.robot.radius)
+        outlet = Outlet()
+        simulation = Simulation(config, keys, outlet.emit)
+        reply = simulation.configure(request)
+        if not reply.ok:
+            raise ValueError(reply.error)
+        stats_period = float(params["stats_period_s"])
+        tracker = LatencyTracker(int(params["latency_window"]))
+    except (ParameterError, ScenarioError, MapError, ValueError, KeyError, TypeError) as error:
+        print(f"jde-sim: error: {error}", file=sys.stderr)
+        sys.exit(2)
+    log.info("rate %s, dt %.3f s, laser %d beams over %.0f deg, %.1f m", args.rate or "max",
+             config.dt, config.laser.beams, config.laser.fov_deg, config.laser.range_max)
+    stop = stop_on_signals()
+    try:
+        session = open_session(settings, stop=stop)
+    except ConnectionError as error:
+        if stop.is_set():
+            return
+        print(f"jde-sim: error: {error}", file=sys.stderr)
+        sys.exit(1)
+    try:
+        SimService(session, simulation, outlet, tracker, args.rate, stats_period, stop).run()
+    finally:
+        session.close()
+
+
+class Outlet:
+    """Where the simulation's messages go: Zenoh publishers once the session is up."""
+
+    def __init__(self) -> None:
+        self.publishers: dict[str, zenoh.Publisher] = {}
+        self.on_publish: dict[str, Any] = {}
+
+    def emit(self, key: str, message: Message) -> None:
+        publisher = self.publishers.get(key)
+        if publisher is None:
+            return
+        publisher.put(encode(message))
+        hook = self.on_publish.get(key)
+        if hook is not None:
+            hook(message)
+
+
+class SimService:
+    """The simulation thread with its Zenoh declarations."""
+
+    def __init__(self, session: zenoh.Session, simulation: Simulation, outlet: Outlet,
+                 tracker: LatencyTracker, rate: float, stats_period: float,
+                 stop: threading.Event) -> None:
+        self.session = session
+        self.sim = simulation
+        self.keys = simulation.keys
+        self.outlet = outlet
+        self.tracker = tracker
+        self.stats_period = stats_period
+        self.stop = stop
+        self.pacer = Pacer(rate, sleep=stop.wait)
+        self.drops = DropCounter(log)
+        self.robot_inbox = MotorInbox()
+        self.intruder_inbox = MotorInbox()
+        self.requests: deque[tuple[str, zenoh.Query]] = deque()
+
+    def _on_motors(self, inbox: MotorInbox, sample: zenoh.Sample) -> None:
+        arrival = time.perf_counter()
+        command = decode_or_drop(MotorCommand, sample.payload.to_bytes(), str(sample.key_expr),
+                                 self.drops)
+        if command is not None:
+            inbox.put(command)
+            if inbox is self.robot_inbox:
+                self.tracker.received(command.seq, arrival)
+
+    def _on_query(self, kind: str, query: zenoh.Query) -> None:
+        self.requests.append((kind, query))
+
+    def _on_scan(self, scan: Message) -> None:
+        self.tracker.published(scan.seq, time.perf_counter())
+
+    def run(self) -> None:
+        keys, session = self.keys, self.session
+        for key in (keys.clock, keys.laser, keys.pose, keys.collision, keys.intruder_pose,
+                    keys.sim_stats):
+            self.outlet.publishers[key] = session.declare_publisher(key)
+        self.outlet.on_publish[keys.laser] = self._on_scan
+        declarations = [
+            session.declare_subscriber(keys.motors,
+                                       lambda s: self._on_motors(self.robot_inbox, s)),
+            session.declare_subscriber(keys.intruder_motors,
+                                       lambda s: self._on_motors(self.intruder_inbox, s)),
+            session.declare_queryable(keys.map, lambda q: self._on_query("map", q)),
+            session.declare_queryable(keys.sim_control, lambda q: self._on_query("control", q)),
+            session.liveliness().declare_token(keys.sim_alive),
+        ]
+        log.info("simulating robot %r (keys under %s)", keys.robot, keys.prefix)
+        try:
+            self._loop()
+        finally:
+            for declaration in declarations:
+                declaration.undeclare()
+            for publisher in self.outlet.publishers.values():
+                publisher.undeclare()
+            self.outlet.publishers.clear()
+
+    def _loop(self) -> None:
+        sim, pacer, stop = self.sim, self.pacer, self.stop
+        pacer.rebase(sim.time)
+        next_stats = time.perf_counter() + self.stats_period
+        steps = 0
+        while not stop.is_set():
+            while self.requests:
+                self._serve(*self.requests.popleft())
+            command = self.robot_inbox.take()
+            if command is not None:
+                sim.command(command)
+            command = self.intruder_inbox.take()
+            if command is not None:
+                sim.command(command, intruder=True)
+            sim.step()
+            pacer.pace(sim.time)
+            steps += 1
+            if steps % RATE_UPDATE_STEPS == 0:
+                sim.measured_rate = pacer.measured_rate()
+                now = time.perf_counter()
+                if now >= next_stats:
+                    next_stats = now + self.stats_period
+                    self._publish_stats()
+
+    def _publish_stats(self) -> None:
+        p50, p99, samples = self.tracker.percentiles()
+        self.outlet.emit(self.keys.sim_stats, SimStats(
+            stamp=self.sim.time, rate=self.sim.measured_rate, steps=self.sim.steps,
+            command_latency_p50_ms=p50, command_latency_p99_ms=p99,
+            command_latency_samples=samples))
+
+    def _serve(self, kind: str, query: zenoh.Query) -> None:
+        try:
+            if kind == "map":
+                query.reply(self.keys.map, self.sim.grid_message().encode())
+            else:
+                reply = self._control(query)
+                query.reply(self.keys.sim_control, reply.encode())
+        except zenoh.ZError as error:
+            log.warning("could not reply to a %s query: %s", kind, error)
+        finally:
+            query.drop()
+
+    def _control(self, query: zenoh.Query) -> SimReply:
+        raw = query.payload.to_bytes() if query.payload is not None else b""
+        try:
+            request = SimReset.decode(raw)
+        except MalformedMessage as error:
+            self.drops.drop(self.keys.sim_control, str(error))
+            return SimReply(ok=False, error=f"bad SimReset: {error}", run=self.sim.run,
+                            map_version=self.sim.map_version)
+        reply = self.sim.configure(request)
+        if reply.ok:
+            self.pacer.rebase(self.sim.time)
+            # Commands sent for the previous run must not drive the new one.
+            self.robot_inbox.take()
+            self.intruder_inbox.take()
+        else:
+            log.warning("refused reset: %s", reply.error)
+        return reply
+
+
+if __name__ == "__main__":
+    main()
