@@ -469,7 +469,8 @@ class RunTrace(Message):
     phase: str = checked_field("idle", choices=NAVIGATION_PHASES)
     reason: str = ""
     controllers: list[str] = checked_field([], max_len=64)  # index → schema name
-    samples: bytes = b""  # <f4 N×5: stamp s, x m, y m, speed m/s, controller index (-1 none)
+    # <f4 N×5: stamp s, x m, y m, speed m/s, controller index (-1 none)
+    samples: bytes = checked_field(b"", max_len=200_000_000)
     gradient: GradientField | None = None
     MAX_BYTES = 1024 * 1024 * 1024
 

@@ -1,0 +1,269 @@
+"""End-to-end figures of the whole multi-process stack (runtime hosting the router, simulator,
+Navigation, Build-Gradient, Follow-Gradient, VFF — seven processes with this one):
+
+1. scan → command latency: wall time from a LaserScan's publication by the simulator to the
+   MotorCommand VFF computed from it reaching the simulator through the runtime's motor gate
+   (measured by the simulator, read from SimStats). VFF's security rectangle is widened so it
+   stays READY and drives (it has priority) while the robot shuttles along the office map's
+   corridors. Target: p99 ≤ 5 ms.
+2. real-time factor: the stack restarted at increasing ``--rate``; achieved sim seconds per
+   wall second while a goal is driven (from Navigation's status stamps), and whether the robot
+   still arrives. Target: ≥ 20× with arrival.
+3. resident memory (VmRSS, and the peak VmHWM) of each process and of the whole stack, read
+   from /proc while the robot drives in part 1.
+
+    python benchmarks/e2e_bench.py [--samples 1000] [--latency-rate 1] [--rates 10 20 30 50 0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import socket
+import statistics
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import zenoh
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from jde_runtime.protocol import Keys, NavigationStatus, SimStats  # noqa: E402
+from jde_runtime.wire import MalformedMessage  # noqa: E402
+from jde_runtime.zenoh_session import ZenohSettings  # noqa: E402
+from services.client import connect, missing, new_goal_id, send_goal  # noqa: E402
+from services.launch import SCHEMAS, StackOptions, Supervisor, stack_specs  # noqa: E402
+
+ROBOT = "bench"
+MAP = "office"
+LEGS = ((20.0, 3.0), (20.0, 12.25))  # m: south along the north-south corridor and back
+VFF_BUSY = ["security_half_width=1.5", "security_front=1.5"]  # wider than the corridors
+STARTUP_S = 120.0  # s wall: first runs compile numba kernels
+LEG_TIMEOUT_S = 180.0  # s wall, at most, for one goal
+MEMORY_PERIOD_S = 1.0  # s wall between /proc samples
+
+
+def free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+class Recorder:
+    """SimStats and NavigationStatus as they arrive, with their wall reception time."""
+
+    def __init__(self, session: zenoh.Session, keys: Keys) -> None:
+        self._lock = threading.Lock()
+        self.stats: list[tuple[float, SimStats]] = []
+        self.statuses: list[tuple[float, NavigationStatus]] = []
+        self._subscribers = [
+            session.declare_subscriber(keys.sim_stats, self._on(SimStats, self.stats)),
+            session.declare_subscriber(keys.schema_status("navigation"),
+                                       self._on(NavigationStatus, self.statuses)),
+        ]
+
+    def _on(self, cls: type, into: list) -> Callable[[zenoh.Sample], None]:
+        def receive(sample: zenoh.Sample) -> None:
+            try:
+                message = cls.decode(sample.payload.to_bytes())
+            except MalformedMessage:
+                return
+            with self._lock:
+                into.append((time.monotonic(), message))
+        return receive
+
+    def close(self) -> None:
+        for subscriber in self._subscribers:
+            subscriber.undeclare()
+
+    def latest_stats(self) -> SimStats | None:
+        with self._lock:
+            return self.stats[-1][1] if self.stats else None
+
+    def of_goal(self, goal_id: int) -> list[tuple[float, NavigationStatus]]:
+        with self._lock:
+            return [(wall, s) for wall, s in self.statuses if s.goal_id == goal_id]
+
+
+@dataclass
+class Stack:
+    supervisor: Supervisor
+    session: zenoh.Session
+    keys: Keys
+    recorder: Recorder
+
+    def check_alive(self) -> None:
+        dead = self.supervisor.newly_dead()
+        if dead:
+            raise RuntimeError("\n".join(self.supervisor.death_report(c) for c in dead))
+
+
+@contextlib.contextmanager
+def running_stack(rate: float, schema_params: dict[str, list[str]],
+                  work: Path) -> Iterator[Stack]:
+    """The whole stack on a free loopback port (the runtime hosts the router); all stopped
+    at the end."""
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    options = StackOptions(router=endpoint, robot=ROBOT, map=MAP, rate=rate,
+                           schema_params=schema_params)
+    log_dir = work / f"rate-{rate:g}"
+    supervisor = Supervisor(stack_specs(options), output=None, log_dir=log_dir, cwd=work)
+    supervisor.start()
+    try:
+        session = connect(ZenohSettings(router=endpoint, robot=ROBOT), wait_s=STARTUP_S)
+        recorder = Recorder(session, Keys(ROBOT))
+        try:
+            stack = Stack(supervisor, session, Keys(ROBOT), recorder)
+            deadline = time.monotonic() + STARTUP_S
+            while absent := missing(session, stack.keys, SCHEMAS):
+                stack.check_alive()
+                if time.monotonic() > deadline:
+                    raise RuntimeError(f"stack not up after {STARTUP_S:.0f} s: {absent}")
+                time.sleep(0.3)
+            yield stack
+        finally:
+            recorder.close()
+            session.close()
+    finally:
+        supervisor.stop()
+
+
+def drive(stack: Stack, goal: tuple[float, float], timeout: float,
+          on_wait: Callable[[], None] | None = None) -> list[tuple[float, NavigationStatus]]:
+    """Send ``goal`` and wait for its outcome; the goal's statuses (last = outcome, unless the
+    wall ``timeout`` ran out)."""
+    goal_id = new_goal_id()
+    send_goal(stack.session, stack.keys, goal[0], goal[1], goal_id)
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        statuses = stack.recorder.of_goal(goal_id)
+        if statuses and statuses[-1][1].phase in ("arrived", "failed"):
+            return statuses
+        stack.check_alive()
+        if on_wait is not None:
+            on_wait()
+        time.sleep(0.1)
+    return stack.recorder.of_goal(goal_id)
+
+
+def memory(pid: int) -> tuple[int, int]:
+    """(VmRSS, VmHWM) of ``pid`` in KiB, (0, 0) when it is gone."""
+    values = {"VmRSS": 0, "VmHWM": 0}
+    with contextlib.suppress(OSError):
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            key, _, rest = line.partition(":")
+            if key in values:
+                values[key] = int(rest.split()[0])
+    return values["VmRSS"], values["VmHWM"]
+
+
+def latency_and_memory(args: argparse.Namespace, work: Path) -> None:
+    print(f"== scan → command latency, rate {args.latency_rate:g}, VFF kept READY "
+          f"({' '.join(VFF_BUSY)}), until {args.samples} samples")
+    rss: dict[str, int] = {}
+    last_sample = [0.0]
+    with running_stack(args.latency_rate, {"vff": VFF_BUSY}, work) as stack:
+        children = stack.supervisor.children
+
+        def sample_memory() -> None:
+            if time.monotonic() - last_sample[0] >= MEMORY_PERIOD_S:
+                last_sample[0] = time.monotonic()
+                for child in children:
+                    rss[child.name] = max(rss.get(child.name, 0), memory(child.pid)[0])
+
+        in_control: list[str] = []
+        legs = arrived = 0
+        began = time.monotonic()
+        while True:
+            stats = stack.recorder.latest_stats()
+            if stats is not None and stats.command_latency_samples >= args.samples:
+                break
+            if time.monotonic() - began > args.latency_budget:
+                print(f"   (wall budget {args.latency_budget:.0f} s spent)")
+                break
+            statuses = drive(stack, LEGS[legs % len(LEGS)], LEG_TIMEOUT_S, sample_memory)
+            legs += 1
+            arrived += bool(statuses) and statuses[-1][1].phase == "arrived"
+            in_control += [s.in_control for _, s in statuses if s.phase == "driving"]
+        peaks = {child.name: memory(child.pid)[1] for child in children}
+    stats = stack.recorder.latest_stats()
+    if stats is None or stats.command_latency_samples == 0:
+        print("   no latency samples (did VFF ever drive?)")
+    else:
+        p99s = [s.command_latency_p99_ms for _, s in stack.recorder.stats
+                if s.command_latency_samples]
+        print(f"   {stats.command_latency_samples} samples over {legs} goals "
+              f"({arrived} arrived): p50 {stats.command_latency_p50_ms:.2f} ms, "
+              f"p99 {stats.command_latency_p99_ms:.2f} ms (target p99 <= 5 ms; worst rolling "
+              f"p99 seen {max(p99s):.2f} ms)")
+    if in_control:
+        shares = {name: in_control.count(name) / len(in_control) for name in set(in_control)}
+        print("   in control while driving: " + ", ".join(
+            f"{name or 'nobody'} {share:.0%}" for name, share in sorted(shares.items())))
+    print("== resident memory (max VmRSS sampled while driving / peak VmHWM), MiB")
+    for name in rss:
+        print(f"   {name:<16} {rss[name] / 1024:7.1f} / {peaks.get(name, 0) / 1024:7.1f}")
+    print(f"   {'whole stack':<16} {sum(rss.values()) / 1024:7.1f} / "
+          f"{sum(peaks.values()) / 1024:7.1f}")
+
+
+def real_time_factor(args: argparse.Namespace, work: Path) -> None:
+    print("== real-time factor while driving office (20.0, 12.5) → "
+          f"{LEGS[0]} with default parameters")
+    print(f"   {'requested':>9}  {'achieved':>8}  {'sim rate (SimStats)':>19}  outcome")
+    best = 0.0
+    for rate in args.rates:
+        with running_stack(rate, {}, work) as stack:
+            statuses = drive(stack, LEGS[0], LEG_TIMEOUT_S)
+            stats = [s.rate for _, s in stack.recorder.stats]
+        driving = [(wall, s) for wall, s in statuses if s.phase in ("driving", "arrived",
+                                                                     "failed")]
+        requested = "max" if rate == 0 else f"{rate:g}x"
+        if len(driving) < 2:
+            print(f"   {requested:>9}  {'-':>8}  {'-':>19}  no run "
+                  f"({statuses[-1][1].phase if statuses else 'no status'})")
+            continue
+        (wall0, first), (wall1, last) = driving[0], driving[-1]
+        achieved = (last.stamp - first.stamp) / max(wall1 - wall0, 1e-9)
+        outcome = last.phase if last.phase != "failed" else f"failed ({last.reason})"
+        if last.phase == "arrived":
+            outcome += f" in {last.elapsed_s:.1f} s sim / {wall1 - wall0:.1f} s wall"
+            best = max(best, achieved)
+        sim_rate = f"{statistics.median(stats):.1f}x" if stats else "-"
+        print(f"   {requested:>9}  {achieved:7.1f}x  {sim_rate:>19}  {outcome}")
+    print(f"   highest real-time factor with arrival: {best:.1f}x (target >= 20x)")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--samples", type=int, default=1000,
+                        help="latency samples to collect (default %(default)s)")
+    parser.add_argument("--latency-rate", type=float, default=1.0,
+                        help="sim rate of the latency run (default %(default)s = real time)")
+    parser.add_argument("--latency-budget", type=float, default=600.0, metavar="S",
+                        help="wall seconds at most for the latency run (default %(default)s)")
+    parser.add_argument("--rates", type=float, nargs="+", default=[10, 20, 30, 50, 0],
+                        help="sim rates of the real-time-factor runs, 0 = as fast as possible")
+    parser.add_argument("--skip-latency", action="store_true")
+    parser.add_argument("--skip-rtf", action="store_true")
+    args = parser.parse_args(argv)
+    with tempfile.TemporaryDirectory(prefix="jde-e2e-") as tmp:
+        try:
+            if not args.skip_latency:
+                latency_and_memory(args, Path(tmp))
+            if not args.skip_rtf:
+                real_time_factor(args, Path(tmp))
+        except RuntimeError as error:
+            print(f"e2e_bench: {error}", file=sys.stderr)
+            return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

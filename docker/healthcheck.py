@@ -1,0 +1,58 @@
+"""jde-health: exit 0 when one process of the stack is up as seen through the Zenoh router.
+
+Used by the Compose health checks: ``router`` means a session to the router opens;
+``runtime``, ``sim`` and ``schema NAME`` mean that process's liveliness token is held, i.e.
+it is connected and announced itself. Exit 1 otherwise, with the reason on stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from jde_runtime.protocol import Keys
+from jde_runtime.zenoh_session import add_zenoh_arguments, open_session, settings_from_args
+
+WAIT_S = 2.0  # s, wall: for the router session and for the liveliness reply
+
+
+def token_key(keys: Keys, what: str, name: str | None) -> str | None:
+    """The liveliness key proving ``what`` is up (None for the router itself)."""
+    if what == "runtime":
+        return keys.runtime_alive
+    if what == "sim":
+        return keys.sim_alive
+    if what == "schema":
+        if not name:
+            raise ValueError("schema needs a NAME")
+        return keys.schema_alive(name)
+    return None
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="jde-health", description=__doc__.splitlines()[0])
+    parser.add_argument("what", choices=["router", "runtime", "sim", "schema"])
+    parser.add_argument("name", nargs="?", help="schema name (with `schema`)")
+    add_zenoh_arguments(parser)
+    args = parser.parse_args(argv)
+    try:
+        settings = settings_from_args(args)
+        key = token_key(Keys(settings.robot), args.what, args.name)
+        session = open_session(settings, wait_s=WAIT_S)
+    except (ValueError, ConnectionError) as error:
+        print(f"jde-health: {error}", file=sys.stderr)
+        return 1
+    try:
+        if key is None:
+            return 0
+        for reply in session.liveliness().get(key, timeout=WAIT_S):
+            if reply.ok is not None:
+                return 0
+        print(f"jde-health: no liveliness token on {key}", file=sys.stderr)
+        return 1
+    finally:
+        session.close()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,40 @@
+"""jde-router: a bare Zenoh router in its own process (the Compose stack's `router` service).
+
+The runtime can host the router itself; a separate router lets the runtime restart without
+cutting every other process off, and needs no `zenohd` binary or image.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from jde_runtime.process import setup_logging, stop_on_signals
+from jde_runtime.zenoh_session import add_zenoh_arguments, open_session, settings_from_args
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="jde-router",
+        description="Host a Zenoh router listening on --router's endpoint (e.g. "
+                    "tcp/0.0.0.0:7447 in a container) until SIGINT/SIGTERM.")
+    add_zenoh_arguments(parser)
+    parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+    args = parser.parse_args(argv)
+    log = setup_logging("jde.router", args.verbose)
+    stop = stop_on_signals()
+    try:
+        session = open_session(settings_from_args(args), host_router=True)
+    except (ValueError, ConnectionError) as error:
+        print(f"jde-router: {error}", file=sys.stderr)
+        return 2
+    try:
+        log.info("Zenoh router listening on %s", args.router)
+        stop.wait()
+    finally:
+        session.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,138 @@
+#!/usr/bin/env bash
+# End-to-end check of the Compose stack on this machine, with no container registry:
+#   1. installs docker.io, docker-compose and debootstrap with apt when missing (root only),
+#   2. starts dockerd when no engine answers (and stops it again at the end),
+#   3. builds the local base image with debootstrap (docker/base-image.sh; cached),
+#   4. builds wheels of jde-nav and every dependency on the host (pip wheel), so the image
+#      build installs them with --no-index and needs no network,
+#   5. builds the image and starts the stack (docker-compose up -d) on a free loopback port,
+#   6. waits until every service is healthy, sends a goal with jde-ctl from the host through
+#      the published router port and checks that it is reached (exit 0),
+#   7. tears everything down (containers, network, volume, our image) and prints timings.
+#
+# usage: sudo docker/verify.sh        env: JDE_VERIFY_GOAL ("X Y", default "20 3" on the
+#        office map: east-west corridor, then south), JDE_VERIFY_TIMEOUT (s for the goal, default 180), JDE_KEEP_IMAGE=1,
+#        JDE_KEEP_DOCKERD=1, JDE_HEALTH_TIMEOUT (s, default 180), PYTHON (host interpreter for wheels and jde-ctl, default python3).
+set -euo pipefail
+
+repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$repo"
+python="${PYTHON:-python3}"
+goal=(${JDE_VERIFY_GOAL:-20 3})
+goal_timeout="${JDE_VERIFY_TIMEOUT:-180}"
+health_timeout="${JDE_HEALTH_TIMEOUT:-180}"
+project="jdeverify$$"
+image="jde-nav:verify-$$"
+base_image="${JDE_BASE_IMAGE:-jde-nav-base:bookworm}"
+work="$(mktemp -d /tmp/jde-verify.XXXXXX)"
+started_dockerd=""
+compose_up=""
+t0=$SECONDS
+declare -a timings=()
+
+step() { echo "== $*"; step_start=$SECONDS; }
+done_step() { timings+=("$1: $((SECONDS - step_start)) s"); }
+compose() {
+    JDE_IMAGE="$image" JDE_BASE_IMAGE="$base_image" JDE_ROUTER_PORT="$port" \
+        JDE_HEALTH_INTERVAL=3s docker-compose -p "$project" -f compose.yaml "$@"
+}
+
+cleanup() {
+    local status=$?
+    set +e
+    if [[ -n "$compose_up" ]]; then
+        if (( status != 0 )); then
+            echo "== logs of the stack (last lines of each service)"
+            compose logs --no-color --tail=30 2>&1 | tail -200
+        fi
+        echo "== docker-compose down"
+        compose down -v --remove-orphans --timeout 10 >/dev/null 2>&1
+    fi
+    if [[ -z "${JDE_KEEP_IMAGE:-}" ]] && docker image inspect "$image" >/dev/null 2>&1; then
+        docker image rm "$image" >/dev/null
+        docker image prune -f --filter "label=jde-nav.stage=build" >/dev/null
+    fi
+    if [[ -n "$started_dockerd" && -z "${JDE_KEEP_DOCKERD:-}" ]]; then
+        kill "$started_dockerd" 2>/dev/null && wait "$started_dockerd" 2>/dev/null
+    fi
+    rm -rf "$work"
+    echo "== timings"
+    printf '   %s\n' "${timings[@]}" "total: $((SECONDS - t0)) s"
+    if (( status == 0 )); then echo "VERIFY OK"; else echo "VERIFY FAILED (status $status)"; fi
+    exit "$status"
+}
+trap cleanup EXIT
+trap 'exit 130' INT TERM
+
+[[ $(id -u) == 0 ]] || { echo "verify.sh: run as root (apt, dockerd, debootstrap)" >&2; exit 2; }
+
+step "tools"
+missing=()
+command -v dockerd >/dev/null || missing+=(docker.io)
+command -v docker-compose >/dev/null || missing+=(docker-compose)
+command -v debootstrap >/dev/null || missing+=(debootstrap)
+if (( ${#missing[@]} )); then
+    apt-get update -q >/dev/null
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -q "${missing[@]}" >/dev/null
+fi
+done_step "tools (${missing[*]:-none} installed)"
+
+step "docker engine"
+if ! docker info >/dev/null 2>&1; then
+    dockerd >"$work/dockerd.log" 2>&1 &
+    started_dockerd=$!
+    for _ in $(seq 60); do docker info >/dev/null 2>&1 && break; sleep 0.5; done
+    docker info >/dev/null 2>&1 || { tail "$work/dockerd.log" >&2; exit 1; }
+fi
+done_step "docker engine (${started_dockerd:+started}${started_dockerd:-already running})"
+
+step "base image $base_image"
+docker/base-image.sh "$base_image"
+done_step "base image"
+
+step "wheels (host: $("$python" --version))"
+# A stale build/lib would put deleted modules back into the jde-nav wheel.
+rm -rf build/lib build/bdist.* build/wheels/jde_nav-*.whl
+"$python" -m pip wheel -q . -w build/wheels
+done_step "wheels"
+
+port="$("$python" -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')"
+
+step "image $image"
+compose build -q router
+done_step "image build"
+
+step "docker-compose up (router on 127.0.0.1:$port)"
+compose_up=1
+compose up -d --no-build
+services=($(compose config --services))
+deadline=$((SECONDS + health_timeout))
+while :; do
+    unhealthy=()
+    for service in "${services[@]}"; do
+        id="$(compose ps -q "$service")"
+        health="$(docker inspect --format '{{if .State.Health}}{{.State.Health.Status}}{{else}}{{.State.Status}}{{end}}' "$id" 2>/dev/null || echo missing)"
+        [[ "$health" == healthy ]] || unhealthy+=("$service=$health")
+    done
+    (( ${#unhealthy[@]} == 0 )) && break
+    if (( SECONDS > deadline )); then
+        echo "verify.sh: not healthy after ${health_timeout} s: ${unhealthy[*]}" >&2; exit 1
+    fi
+    sleep 1
+done
+done_step "stack healthy (${#services[@]} services)"
+
+step "goal ${goal[*]} from the host"
+router="tcp/127.0.0.1:$port"
+if command -v jde-ctl >/dev/null && jde-ctl --help >/dev/null 2>&1; then
+    ctl=(jde-ctl)
+else
+    ctl=(env PYTHONPATH="$repo" "$python" -m services.ctl)
+fi
+timeout "$((goal_timeout + 30))" "${ctl[@]}" goal "${goal[@]}" --wait --timeout "$goal_timeout" \
+    --router "$router"
+done_step "goal reached"
+
+step "status"
+timeout 30 "${ctl[@]}" status --router "$router" || true
+done_step "status"

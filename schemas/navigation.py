@@ -1,0 +1,297 @@
+"""Navigation (paper, section 3.4): the root actuation schema of the behaviour.
+
+Its destination (``goal_x``, ``goal_y``, with ``goal_id`` naming the goal) is its modulation
+parameter; its preconditions hold while the robot is further than ``proximity_threshold``
+from it and the goal has not failed. When ACTIVE it captures the map, checks the goal
+against it, wakes Build-Gradient, waits for the field of this goal (the done flag), sleeps
+Build-Gradient and wakes Follow-Gradient and VFF; its arbitration gives VFF priority. It
+reports progress (NavigationStatus) every iteration, fails with a reason (a planner status,
+stuck, timeout, no_map, cancelled) and records each run as a trace (npz + Fig. 5 png) that it
+also serves as a RunTrace.
+
+Phases of a run: planning → driving → arrived | failed. Arrival makes the preconditions
+false, so the runtime sleeps the subtree and stops the motors; so does a failure.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from jde_runtime.protocol import (
+    FAILURE_REASONS,
+    GradientField,
+    NavigationStatus,
+    OccupancyGrid,
+    Pose,
+    RunTrace,
+)
+from jde_runtime.schema import Schema
+from jde_runtime.states import SchemaState
+from maps import OccupancyMap
+from navigation.grid import inside, world_to_cell
+from schemas.field_input import Field
+from schemas.trace import TraceRecorder, write_trace
+
+GOAL_PARAMS = ("goal_x", "goal_y", "goal_id")
+DONE = ("arrived", "failed")
+MAP_ATTEMPTS = 3  # failed map queries before the goal fails with no_map
+REWAKE_S = 1.0  # s sim time before a wake request that did not take effect is repeated
+
+
+@dataclass
+class Run:
+    """One goal, from its modulation to its outcome and trace."""
+
+    goal_id: int
+    goal: tuple[float, float]  # m, world
+    started: float  # s sim time
+    phase: str = "planning"
+    reason: str = ""
+    message: str = ""
+    ended: float | None = None  # s sim time of the outcome
+    map_failures: int = 0
+    map_checked: bool = False
+    planner_asked: float | None = None  # s sim time of the last wake of the planner
+    gradient: GradientField | None = None  # the planner's reply for this goal
+    field: Field | None = None  # decoded, when the reply is ok
+    best_distance: float = math.inf  # m, lowest distance_left by steps of stuck_progress
+    best_at: float = 0.0  # s sim time
+    recorder: TraceRecorder = dataclasses.field(default_factory=TraceRecorder)
+    written: bool = False
+
+
+def goal_problem(grid: OccupancyGrid, goal: tuple[float, float]) -> str:
+    """A failure reason when the goal is outside the map or on a blocked (occupied or
+    unknown) cell, else "". The robot radius is Build-Gradient's business."""
+    x, y = goal
+    occupancy = OccupancyMap.from_message(grid)
+    if not (math.isfinite(x) and math.isfinite(y)) or not occupancy.contains(x, y):
+        return "goal_outside_map"
+    return "goal_in_obstacle" if occupancy.blocked(x, y) else ""
+
+
+def distance_left(known: Field | None, x: float, y: float, goal: tuple[float, float]) -> float:
+    """m to the goal along the target field at (x, y) (the nearest finite value of the 5×5
+    vicinity when the robot's cell is impassable), else the straight-line distance."""
+    straight = math.hypot(goal[0] - x, goal[1] - y)
+    if known is None:
+        return straight
+    row, col = world_to_cell(x, y, known.resolution, known.origin)
+    target = known.target
+    if inside(target.shape, row, col) and math.isfinite(target[row, col]):
+        return float(target[row, col])
+    window = target[max(0, row - 2):max(0, row + 3), max(0, col - 2):max(0, col + 3)]
+    finite = window[np.isfinite(window)]
+    return float(finite.min()) if finite.size else straight
+
+
+def failure_reason(status: str) -> str:
+    """The NavigationStatus reason of a planner status other than ok."""
+    return status if status in FAILURE_REASONS else "unreachable"
+
+
+class Navigation(Schema):
+    node = "navigation"
+
+    def setup(self) -> None:
+        keys = self.ctx.keys
+        self._pose = self.ctx.subscribe(keys.pose, Pose)
+        self._gradient = self.ctx.subscribe(keys.stimulus("gradient"), GradientField)
+        self._status_key = keys.schema_status(self.ctx.name)
+        self._run: Run | None = None
+        self._trace: RunTrace | None = None
+        self.ctx.serve(keys.schema_trace(self.ctx.name), lambda: self._trace)
+
+    def _names(self, param: str) -> list[str]:
+        return [name.strip() for name in str(self.params[param]).split(",") if name.strip()]
+
+    # --- goals ----------------------------------------------------------------------------
+    def on_modulate(self, changed: dict[str, Any]) -> None:
+        if any(name in changed for name in GOAL_PARAMS):
+            self._new_goal()
+
+    def on_wake(self) -> None:
+        run, goal_id = self._run, int(self.params["goal_id"])
+        if run is None or run.goal_id != goal_id or run.reason == "cancelled":
+            self._new_goal()
+
+    def _new_goal(self) -> None:
+        previous = self._run
+        if previous is not None:
+            if previous.phase not in DONE:
+                self._finish(previous, "failed", "cancelled", "superseded by a new goal")
+            if not previous.written:
+                self._write(previous)
+        goal_id = int(self.params["goal_id"])
+        goal = (float(self.params["goal_x"]), float(self.params["goal_y"]))
+        now = self.ctx.now()
+        self._run = Run(goal_id, goal, now, best_at=now) if goal_id >= 1 else None
+        if self._run is not None:
+            self.ctx.log.info("goal %d: (%.2f, %.2f)", goal_id, *goal)
+
+    def on_sleep(self) -> None:
+        run = self._run
+        if run is None:
+            return
+        if run.phase not in DONE:
+            self._finish(run, "failed", "cancelled", "navigation put to sleep")
+            self._publish_status(run, self._pose.value, self.ctx.now())
+        if not run.written:
+            self._write(run)
+
+    # --- JDE hooks ------------------------------------------------------------------------
+    def preconditions(self) -> bool:
+        run, pose = self._run, self._pose.value
+        if run is None or run.phase in DONE or pose is None:
+            return False
+        if math.hypot(run.goal[0] - pose.x, run.goal[1] - pose.y) <= float(
+                self.params["proximity_threshold"]):
+            self._finish(run, "arrived", "", "")
+            return False
+        return True
+
+    def iterate(self) -> None:
+        now, run, pose = self.ctx.now(), self._run, self._pose.value
+        if run is not None:
+            if pose is not None and not run.written:
+                run.recorder.add(pose)
+            if run.phase not in DONE and now - run.started > float(
+                    self.params["goal_timeout_s"]):
+                self._finish(run, "failed", "timeout",
+                             f"not reached within {self.params['goal_timeout_s']} s")
+            if self.ctx.active and run.phase == "planning":
+                self._plan(run, now)
+            elif self.ctx.active and run.phase == "driving" and pose is not None:
+                self._drive(run, pose, now)
+            if run.phase in DONE and not run.written and self._settled(run, pose, now):
+                self._write(run)
+        self._publish_status(run, pose, now)
+
+    def arbitrate(self, ready: list[str], awake: list[str]) -> str | None:
+        for name in self._names("priority"):
+            if name in ready:
+                return name
+        if ready:
+            return ready[0]
+        default = str(self.params["default_driver"])
+        return default if default in awake else None
+
+    # --- phases ---------------------------------------------------------------------------
+    def _plan(self, run: Run, now: float) -> None:
+        # While planning Navigation owns the motors: hold the robot still.
+        self.ctx.command_motors(0.0, 0.0, stamp=now)
+        for driver in self._names("drivers"):
+            if self.ctx.child_state(driver) is not SchemaState.SLEPT:
+                self.ctx.sleep(driver)
+        if now - run.started > float(self.params["plan_timeout_s"]):
+            self._finish(run, "failed", "timeout",
+                         f"no distance field within {self.params['plan_timeout_s']} s")
+            return
+        if not run.map_checked and not self._check_map(run):
+            return
+        planner = str(self.params["planner"])
+        if run.planner_asked is None or (self.ctx.child_state(planner) is SchemaState.SLEPT
+                                         and now - run.planner_asked > REWAKE_S):
+            self.ctx.wake(planner, goal_x=run.goal[0], goal_y=run.goal[1],
+                          goal_id=run.goal_id)
+            run.planner_asked = now
+        message = self._gradient.value
+        if message is None or message.goal_id != run.goal_id:
+            return
+        run.gradient = message
+        self.ctx.sleep(planner)
+        if message.status != "ok":
+            self._finish(run, "failed", failure_reason(message.status), message.message)
+            return
+        run.field = Field.from_message(message)
+        for driver in self._names("drivers"):
+            self.ctx.wake(driver, goal_id=run.goal_id)
+        run.phase, run.message = "driving", message.message
+        run.best_at = now
+        pose = self._pose.value
+        if pose is not None:
+            run.best_distance = distance_left(run.field, pose.x, pose.y, run.goal)
+        self.ctx.log.info("goal %d: field built (%s), driving", run.goal_id, message.message)
+
+    def _check_map(self, run: Run) -> bool:
+        """Capture the map and check the goal on it; False while it cannot go on."""
+        grid = self.ctx.query(self.ctx.keys.map, OccupancyGrid,
+                              timeout=float(self.params["map_timeout_s"]))
+        if grid is None:
+            run.map_failures += 1
+            if run.map_failures >= MAP_ATTEMPTS:
+                self._finish(run, "failed", "no_map", "the map query got no reply")
+            return False
+        problem = goal_problem(grid, run.goal)
+        if problem:
+            self._finish(run, "failed", problem,
+                         f"goal ({run.goal[0]:.2f}, {run.goal[1]:.2f}) m on map {grid.name}")
+            return False
+        run.map_checked = True
+        return True
+
+    def _drive(self, run: Run, pose: Pose, now: float) -> None:
+        for driver in self._names("drivers"):
+            if self.ctx.child_state(driver) is SchemaState.SLEPT:
+                self.ctx.wake(driver, goal_id=run.goal_id)  # e.g. it was restarted
+        left = distance_left(run.field, pose.x, pose.y, run.goal)
+        if left < run.best_distance - float(self.params["stuck_progress"]):
+            run.best_distance, run.best_at = left, now
+        elif now - run.best_at > float(self.params["stuck_timeout_s"]):
+            self._finish(run, "failed", "stuck",
+                         f"{left:.2f} m left, no progress for {now - run.best_at:.1f} s")
+
+    def _finish(self, run: Run, phase: str, reason: str, message: str) -> None:
+        run.phase, run.reason, run.message = phase, reason, message
+        run.ended = self.ctx.now()
+        self.ctx.log.info("goal %d: %s %s %s", run.goal_id, phase, reason, message)
+
+    def _settled(self, run: Run, pose: Pose | None, now: float) -> bool:
+        """The robot has stopped after the outcome (so the trace shows any overshoot)."""
+        assert run.ended is not None
+        slow = pose is None or abs(pose.v) < float(self.params["settle_speed"])
+        return slow or now - run.ended > float(self.params["settle_s"]) or now < run.ended
+
+    def _write(self, run: Run) -> None:
+        run.written = True
+        self._trace = run.recorder.message(run.goal_id, run.phase, run.reason, run.gradient)
+        stem = f"run-{time.strftime('%Y%m%d-%H%M%S')}-goal{run.goal_id}"
+        try:
+            path = write_trace(self._trace, self.params["trace_dir"], stem)
+        except OSError as error:
+            self.ctx.log.error("cannot write the trace of goal %d: %s", run.goal_id, error)
+            return
+        self.ctx.log.info("goal %d: trace %s (%d samples)", run.goal_id, path,
+                          len(run.recorder))
+
+    # --- outputs --------------------------------------------------------------------------
+    def _in_control(self) -> str:
+        if not self.ctx.active:
+            return ""
+        for driver in self._names("drivers"):
+            if self.ctx.child_state(driver) is SchemaState.ACTIVE:
+                return driver
+        return self.ctx.name
+
+    def _publish_status(self, run: Run | None, pose: Pose | None, now: float) -> None:
+        if run is None:
+            status = NavigationStatus(stamp=now, speed=pose.v if pose else 0.0)
+        else:
+            left = -1.0
+            if pose is not None:
+                left = 0.0 if run.phase == "arrived" else distance_left(
+                    run.field, pose.x, pose.y, run.goal)
+            end = run.ended if run.ended is not None else now
+            status = NavigationStatus(
+                goal_id=run.goal_id, phase=run.phase, reason=run.reason,
+                message=run.message[:1000], goal_x=run.goal[0], goal_y=run.goal[1],
+                distance_left=left, speed=pose.v if pose else 0.0,
+                in_control=self._in_control(), stamp=now,
+                elapsed_s=max(0.0, end - run.started))
+        self.ctx.publish(self._status_key, status)

@@ -1,0 +1,172 @@
+"""The operator's side of the stack over Zenoh, shared by jde-ctl, ``jde up`` and jde-eval:
+find the runtime, send and cancel goals, read the map, the tree and the last run's trace,
+and draw the trace as the paper's Fig. 5."""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from os import PathLike
+from typing import Any
+
+import numpy as np
+import zenoh
+
+from jde_runtime.protocol import (
+    OPERATOR,
+    ActivationRequest,
+    Keys,
+    OccupancyGrid,
+    RunTrace,
+    SimReply,
+    SimReset,
+    TreeReply,
+)
+from jde_runtime.wire import MalformedMessage, Message
+from jde_runtime.zenoh_session import ZenohSettings, open_session
+from maps import OccupancyMap
+from navigation.figure import render_run_png
+
+NAVIGATION = "navigation"
+CONNECT_WAIT_S = 3.0  # s, wall: how long a tool waits for the router
+_goal_ids = itertools.count()
+
+
+class StackError(RuntimeError):
+    """The stack is not there or did not answer: a one-line message for the user."""
+
+
+def connect(settings: ZenohSettings, wait_s: float = CONNECT_WAIT_S) -> zenoh.Session:
+    """A client session to the router, or StackError after ``wait_s`` seconds."""
+    try:
+        return open_session(settings, wait_s=wait_s)
+    except ConnectionError:
+        raise StackError(f"no router at {settings.router}: is `jde up` running?") from None
+
+
+def query_one(session: zenoh.Session, key: str, message_type: type[Message],
+              payload: Message | None = None, timeout: float = 2.0) -> Any:
+    """The first valid reply to a query on ``key``, or None."""
+    raw = payload.encode() if payload is not None else None
+    for reply in session.get(key, payload=raw, timeout=timeout):
+        if reply.ok is None:
+            continue
+        try:
+            return message_type.decode(reply.ok.payload.to_bytes())
+        except MalformedMessage:
+            continue
+    return None
+
+
+def tree(session: zenoh.Session, keys: Keys, router: str, timeout: float = 2.0) -> TreeReply:
+    """The runtime's schema tree; StackError when no runtime answers."""
+    reply = query_one(session, keys.runtime_tree, TreeReply, timeout=timeout)
+    if reply is None:
+        raise StackError(f"no runtime at {router} for robot {keys.robot!r}: "
+                         f"is `jde up` running?")
+    return reply
+
+
+def require_navigation(session: zenoh.Session, keys: Keys, router: str) -> None:
+    """StackError unless the runtime knows a live Navigation schema."""
+    schemas = {info.name: info for info in tree(session, keys, router).schemas}
+    info = schemas.get(NAVIGATION)
+    if info is None:
+        raise StackError("the navigation schema is not running (not known to the runtime)")
+    if not info.alive:
+        raise StackError("the navigation schema is dead (its process is gone)")
+
+
+def grid(session: zenoh.Session, keys: Keys, timeout: float = 3.0) -> OccupancyGrid | None:
+    """The simulator's current map, or None when nobody serves it."""
+    return query_one(session, keys.map, OccupancyGrid, timeout=timeout)
+
+
+def check_goal(x: float, y: float, occupancy: OccupancyGrid | None) -> None:
+    """ValueError for a goal that is not finite or (when the map is known) outside it."""
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise ValueError(f"goal ({x}, {y}) is not a pair of finite numbers")
+    if occupancy is None:
+        return
+    x0, y0 = occupancy.origin_x, occupancy.origin_y
+    x1 = x0 + occupancy.width * occupancy.resolution
+    y1 = y0 + occupancy.height * occupancy.resolution
+    if not (x0 <= x < x1 and y0 <= y < y1):
+        raise ValueError(f"goal ({x:g}, {y:g}) is outside the map {occupancy.name!r} "
+                         f"(x in [{x0:g}, {x1:g}), y in [{y0:g}, {y1:g}))")
+
+
+def new_goal_id() -> int:
+    """A goal id no earlier goal of this stack used: milliseconds since 2024, plus a
+    per-process counter (several goals in the same millisecond stay distinct)."""
+    return int((time.time() - 1.7e9) * 1000) + next(_goal_ids)
+
+
+def send_goal(session: zenoh.Session, keys: Keys, x: float, y: float, goal_id: int) -> None:
+    """Wake (or modulate) Navigation with a destination, as the operator."""
+    session.put(keys.runtime_request, ActivationRequest(
+        requester=OPERATOR, target=NAVIGATION, action="wake",
+        params={"goal_x": float(x), "goal_y": float(y), "goal_id": int(goal_id)}).encode())
+
+
+def cancel(session: zenoh.Session, keys: Keys) -> None:
+    """Put Navigation (and with it its children) to sleep."""
+    session.put(keys.runtime_request, ActivationRequest(
+        requester=OPERATOR, target=NAVIGATION, action="sleep").encode())
+
+
+def reset_sim(session: zenoh.Session, keys: Keys, request: SimReset,
+              timeout: float = 10.0) -> SimReply:
+    """Reset the simulator; StackError when it does not answer."""
+    reply = query_one(session, keys.sim_control, SimReply, payload=request, timeout=timeout)
+    if reply is None:
+        raise StackError("the simulator did not answer the reset")
+    return reply
+
+
+def last_trace(session: zenoh.Session, keys: Keys, timeout: float = 5.0) -> RunTrace | None:
+    return query_one(session, keys.schema_trace(NAVIGATION), RunTrace, timeout=timeout)
+
+
+def draw_trace(trace: RunTrace, path: str | PathLike[str],
+               occupancy: OccupancyGrid | None = None) -> tuple[int, int]:
+    """Write the Fig. 5 figure of ``trace`` (field, route, who drove where) to ``path``.
+
+    ValueError when the trace holds no gradient field to draw on."""
+    gradient = trace.gradient
+    if gradient is None or gradient.width == 0 or not gradient.field:
+        raise ValueError("the last run has no gradient field to draw (no plan was built)")
+    samples = trace.samples_array()
+    names = list(trace.controllers)
+    owners = [names[int(i)] if 0 <= int(i) < len(names) else "" for i in samples[:, 4]]
+    blocked = None
+    if occupancy is not None and (occupancy.height, occupancy.width) == (gradient.height,
+                                                                         gradient.width):
+        blocked = OccupancyMap.from_message(occupancy).solid
+    route = gradient.route_array() if gradient.route else None
+    return render_run_png(path, gradient.field_array(), gradient.resolution,
+                          (gradient.origin_x, gradient.origin_y), route,
+                          points_xy=np.asarray(samples[:, 1:3], np.float64), point_owner=owners,
+                          goal=(gradient.goal_x, gradient.goal_y), blocked=blocked)
+
+
+def sim_alive(session: zenoh.Session, keys: Keys, timeout: float = 1.0) -> bool:
+    """True when the simulator holds its liveliness token."""
+    return any(reply.ok is not None
+               for reply in session.liveliness().get(keys.sim_alive, timeout=timeout))
+
+
+def missing(session: zenoh.Session, keys: Keys, schemas: tuple[str, ...] | list[str],
+            need_sim: bool = True) -> list[str]:
+    """Parts of the stack not up yet: "runtime", "sim" and the schemas the runtime does not
+    know alive (an empty list = the stack is complete)."""
+    reply = query_one(session, keys.runtime_tree, TreeReply, timeout=1.0)
+    if reply is None:
+        absent = ["runtime", *schemas]
+    else:
+        alive = {info.name for info in reply.schemas if info.alive}
+        absent = [name for name in schemas if name not in alive]
+    if need_sim and not sim_alive(session, keys):
+        absent.insert(0, "sim")
+    return absent

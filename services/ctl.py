@@ -1,0 +1,544 @@
+"""jde-ctl: the operator's tool (the paper's operator used the GUI). Talks to the stack over
+Zenoh only; every command takes ``--router`` / ``--robot`` (or JDE_ROUTER / JDE_ROBOT).
+
+Exit status: 0 done (goal reached), 1 failed (with the reason on stderr), 2 bad input or no
+stack, 3 ``goal --wait`` timed out (the goal stays active). Errors are one line on stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import math
+import os
+import queue
+import select
+import sys
+import termios
+import threading
+import time
+import tty
+from collections.abc import Iterator
+from typing import NoReturn
+
+import zenoh
+
+from jde_runtime.process import stop_on_signals
+from jde_runtime.protocol import (
+    Keys,
+    MotorCommand,
+    NavigationStatus,
+    Pose,
+    SchemaInfo,
+    SimReset,
+    StateChange,
+    TreeReply,
+)
+from jde_runtime.wire import MalformedMessage
+from jde_runtime.zenoh_session import ZenohSettings, add_zenoh_arguments, settings_from_args
+from services import client
+from services.client import NAVIGATION, StackError
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_TIMEOUT = 0, 1, 2, 3
+ACCEPT_WAIT_S = 5.0  # s, wall: Navigation must report the new goal within this
+PLAN_WAIT_S = 15.0  # s, wall: without --wait, how long to wait for the plan's verdict
+SILENCE_S = 3.0  # s, wall without any status while waiting → check that Navigation lives
+TELEOP_HZ = 10.0
+TELEOP_DV, TELEOP_DW = 0.1, 0.2  # m/s and rad/s per key press
+TELEOP_VMAX, TELEOP_WMAX = 2.0, 3.0  # m/s, rad/s
+
+
+class Failure(Exception):
+    """A command that could not do its job: message and exit status."""
+
+    def __init__(self, message: str, code: int = EXIT_FAILED) -> None:
+        super().__init__(message)
+        self.code = code
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
+
+
+def finite(text: str) -> float:
+    """argparse type: a finite number."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return value
+
+
+def positive(text: str) -> float:
+    value = finite(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be > 0")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    common = argparse.ArgumentParser(add_help=False)
+    add_zenoh_arguments(common)
+    parser = _Parser(
+        prog="jde-ctl",
+        description="Operate a running jde-nav stack (started by `jde up`) over Zenoh: send "
+                    "the robot to a destination, follow it, cancel it, inspect the schema "
+                    "tree, drive the intruder robot, draw the last run.",
+        epilog="exit status: 0 ok/arrived, 1 failed, 2 bad input or no stack, 3 timeout")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND",
+                                     parser_class=_Parser)
+    goal = commands.add_parser("goal", parents=[common], help="send the robot to X Y",
+                               description="Wake Navigation with destination X Y (world m). "
+                                           "With --wait, follow the run and exit 0 on arrival, "
+                                           "1 with the reason on failure, 3 on --timeout.")
+    goal.add_argument("x", type=finite, metavar="X", help="destination x, m (world frame)")
+    goal.add_argument("y", type=finite, metavar="Y", help="destination y, m (world frame)")
+    goal.add_argument("--wait", action="store_true",
+                      help="follow progress (distance left, speed, schema in control)")
+    goal.add_argument("--timeout", type=positive, metavar="S",
+                      help="with --wait: give up after S wall seconds (default: wait until "
+                           "Navigation arrives or fails)")
+    commands.add_parser("status", parents=[common], help="the live schema tree",
+                        description="Print every schema known to the runtime: kind, state, "
+                                    "parent, period, last iteration, iterations, whether its "
+                                    "process is alive, and who owns the motors.")
+    commands.add_parser("cancel", parents=[common], help="stop the current navigation",
+                        description="Put Navigation (and its children) to sleep; the robot "
+                                    "stops.")
+    teleop = commands.add_parser(
+        "teleop", parents=[common], help="drive the intruder robot from the keyboard",
+        description="Drive the intruder robot: arrows or WASD change V and W, space stops, "
+                    "q quits. Without a terminal, read commands from stdin, one per line: "
+                    "'v M/S', 'w RAD/S', 'stop', 'wait SECONDS', 'quit'.")
+    teleop.add_argument("--spawn", nargs=3, type=finite, metavar=("X", "Y", "THETA"),
+                        help="first reset the simulation with the intruder at X Y THETA (the "
+                             "robot keeps its pose; moving obstacles are removed)")
+    trace = commands.add_parser("trace", parents=[common], help="draw the last run (Fig. 5)",
+                                description="Draw the paper's Fig. 5 of Navigation's last run: "
+                                            "distance field, route and where each controller "
+                                            "drove.")
+    trace.add_argument("--out", required=True, metavar="FILE.png", help="output image")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    settings = settings_from_args(args)
+    command = {"goal": cmd_goal, "status": cmd_status, "cancel": cmd_cancel,
+               "teleop": cmd_teleop, "trace": cmd_trace}[args.command]
+    try:
+        code = command(args, settings)
+    except Failure as failure:
+        print(f"jde-ctl {args.command}: {failure}", file=sys.stderr)
+        code = failure.code
+    except StackError as error:
+        print(f"jde-ctl {args.command}: {error}", file=sys.stderr)
+        code = EXIT_USAGE
+    except ValueError as error:  # bad endpoint, robot name, goal outside the map
+        print(f"jde-ctl {args.command}: {error}", file=sys.stderr)
+        code = EXIT_USAGE
+    except KeyboardInterrupt:
+        code = 130
+    return code
+
+
+# --- goal -------------------------------------------------------------------------------------
+def cmd_goal(args: argparse.Namespace, settings: ZenohSettings) -> int:
+    keys = Keys(settings.robot)
+    with client.connect(settings) as session:
+        client.require_navigation(session, keys, settings.router)
+        client.check_goal(args.x, args.y, client.grid(session, keys))
+        statuses: queue.Queue[NavigationStatus] = queue.Queue()
+
+        def receive(sample: zenoh.Sample) -> None:
+            with contextlib.suppress(MalformedMessage):
+                statuses.put(NavigationStatus.decode(sample.payload.to_bytes()))
+
+        subscriber = session.declare_subscriber(keys.schema_status(NAVIGATION), receive)
+        try:
+            goal_id = client.new_goal_id()
+            client.send_goal(session, keys, args.x, args.y, goal_id)
+            progress = Progress(sys.stdout)
+            first = _next_status(statuses, goal_id, ACCEPT_WAIT_S)
+            if first is None:
+                raise Failure("Navigation did not take the goal (no status for it within "
+                              f"{ACCEPT_WAIT_S:g} s)")
+            if not args.wait:
+                # Past planning, a goal in an obstacle or out of reach has been refused.
+                deadline = time.monotonic() + PLAN_WAIT_S
+                while first.phase == "planning" and time.monotonic() < deadline:
+                    first = _next_status(statuses, goal_id, deadline - time.monotonic()) or first
+                if first.phase == "failed":
+                    raise Failure(_reason(first))
+                print(f"goal {goal_id} accepted: {first.phase} towards "
+                      f"({args.x:g}, {args.y:g}); follow with `jde-ctl goal ... --wait` or "
+                      f"`jde-ctl status`")
+                return EXIT_OK
+            return _follow(session, keys, settings, statuses, first, goal_id, args, progress)
+        finally:
+            subscriber.undeclare()
+
+
+def _next_status(statuses: queue.Queue[NavigationStatus], goal_id: int,
+                 wait_s: float) -> NavigationStatus | None:
+    deadline = time.monotonic() + wait_s
+    while (left := deadline - time.monotonic()) > 0:
+        try:
+            status = statuses.get(timeout=left)
+        except queue.Empty:
+            return None
+        if status.goal_id == goal_id:
+            return status
+    return None
+
+
+def _follow(session: zenoh.Session, keys: Keys, settings: ZenohSettings,
+            statuses: queue.Queue[NavigationStatus], status: NavigationStatus, goal_id: int,
+            args: argparse.Namespace, progress: Progress) -> int:
+    stop = stop_on_signals()
+    deadline = time.monotonic() + args.timeout if args.timeout else math.inf
+    while True:
+        progress.show(status)
+        if status.phase == "arrived":
+            progress.done(f"arrived at ({args.x:g}, {args.y:g}) in {status.elapsed_s:.1f} s "
+                          "(sim time)")
+            return EXIT_OK
+        if status.phase == "failed":
+            progress.done("")
+            raise Failure(_reason(status))
+        wait = min(SILENCE_S, deadline - time.monotonic())
+        if stop.is_set():
+            progress.done("")
+            raise Failure("interrupted (the goal stays active: `jde-ctl cancel` stops it)",
+                          130)
+        if wait <= 0:
+            progress.done("")
+            raise Failure(f"timeout: not there after {args.timeout:g} s "
+                          f"({status.distance_left:.1f} m left; the goal stays active, "
+                          "`jde-ctl cancel` stops it)", EXIT_TIMEOUT)
+        following = _next_status(statuses, goal_id, min(wait, 0.5))
+        if following is not None:
+            status = following
+            continue
+        if stop.is_set():
+            continue
+        if progress.silent_for() > SILENCE_S:
+            client.require_navigation(session, keys, settings.router)
+            schemas = {info.name: info for info in client.tree(session, keys,
+                                                               settings.router).schemas}
+            if schemas[NAVIGATION].state == "SLEPT":
+                progress.done("")
+                raise Failure("Navigation was put to sleep (cancelled)")
+
+
+def _reason(status: NavigationStatus) -> str:
+    words = {"unreachable": "the destination is unreachable",
+             "goal_in_obstacle": "the destination is inside an obstacle",
+             "goal_outside_map": "the destination is outside the map",
+             "start_in_obstacle": "the robot is inside an obstacle",
+             "stuck": "the robot is stuck", "timeout": "Navigation gave up (timeout)",
+             "no_map": "Navigation has no map", "cancelled": "cancelled",
+             "no_pose": "Navigation has no robot pose"}
+    text = words.get(status.reason, status.reason or f"navigation {status.phase}")
+    return f"failed: {text}" + (f" ({status.message})" if status.message else "")
+
+
+class Progress:
+    """One progress line: rewritten in place on a terminal, a line a second otherwise."""
+
+    def __init__(self, stream) -> None:  # noqa: ANN001 - any text stream
+        self.stream = stream
+        self.tty = stream.isatty()
+        self.last_print = 0.0
+        self.last_status = time.monotonic()
+        self.last_phase = ""
+
+    def silent_for(self) -> float:
+        return time.monotonic() - self.last_status
+
+    def show(self, status: NavigationStatus) -> None:
+        self.last_status = time.monotonic()
+        left = f"{status.distance_left:6.1f} m left" if status.distance_left >= 0 else "   ?"
+        line = (f"{status.phase:<8} {left}  {status.speed:4.2f} m/s  "
+                f"{status.in_control or '-':<16} t={status.elapsed_s:6.1f} s")
+        now = time.monotonic()
+        if self.tty:
+            self.stream.write("\r" + line)
+            self.stream.flush()
+        elif status.phase != self.last_phase or now - self.last_print >= 1.0:
+            self.stream.write(line + "\n")
+            self.stream.flush()
+            self.last_print = now
+        self.last_phase = status.phase
+
+    def done(self, message: str) -> None:
+        if self.tty:
+            self.stream.write("\n")
+        if message:
+            self.stream.write(message + "\n")
+        self.stream.flush()
+
+
+# --- status -----------------------------------------------------------------------------------
+def cmd_status(args: argparse.Namespace, settings: ZenohSettings) -> int:
+    keys = Keys(settings.robot)
+    with client.connect(settings) as session:
+        reply = client.tree(session, keys, settings.router)
+        sim = client.sim_alive(session, keys)
+    print(format_tree(reply, time.time(), sim, settings.router, keys.robot))
+    return EXIT_OK
+
+
+def format_tree(reply: TreeReply, now: float, sim: bool, router: str, robot: str) -> str:
+    """The schema tree as a table, children indented under their parent."""
+    rows = [("SCHEMA", "KIND", "STATE", "PARENT", "PERIOD", "ITER", "LAST", "ITER_MS", "PROCESS")]
+    for depth, info in _walk(reply.schemas):
+        age = f"{now - info.last_iteration_wall:.1f}s ago" if info.last_iteration_wall >= 0 \
+            else "never"
+        rows.append(("  " * depth + info.name, info.kind.lower(), info.state,
+                     info.parent or "-", f"{info.period:g}s", str(info.iterations), age,
+                     f"{info.last_duration_s * 1000:.1f}", "alive" if info.alive else "DEAD"))
+    widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
+    lines = [f"robot {robot!r} at {router}: simulator {'up' if sim else 'ABSENT'}, "
+             f"motors: {reply.motor_owner or 'nobody'}, dropped messages: "
+             f"{reply.dropped_messages}"]
+    lines += ["  ".join(cell.ljust(width) for cell, width in zip(row, widths, strict=True))
+              .rstrip() for row in rows]
+    if not reply.schemas:
+        lines.append("(no schema has announced itself yet)")
+    return "\n".join(lines)
+
+
+def _walk(schemas: list[SchemaInfo]) -> Iterator[tuple[int, SchemaInfo]]:
+    by_parent: dict[str, list[SchemaInfo]] = {}
+    names = {info.name for info in schemas}
+    for info in schemas:
+        parent = info.parent if info.parent in names else ""
+        by_parent.setdefault(parent, []).append(info)
+    seen: set[str] = set()
+
+    def visit(parent: str, depth: int) -> Iterator[tuple[int, SchemaInfo]]:
+        for info in sorted(by_parent.get(parent, []), key=lambda i: i.name):
+            if info.name not in seen:
+                seen.add(info.name)
+                yield depth, info
+                yield from visit(info.name, depth + 1)
+
+    yield from visit("", 0)
+    for info in schemas:  # a parent cycle would hide schemas: show them anyway
+        if info.name not in seen:
+            yield 0, info
+
+
+# --- cancel -----------------------------------------------------------------------------------
+def cmd_cancel(args: argparse.Namespace, settings: ZenohSettings) -> int:
+    keys = Keys(settings.robot)
+    with client.connect(settings) as session:
+        client.require_navigation(session, keys, settings.router)
+        slept = threading.Event()
+
+        def receive(sample: zenoh.Sample) -> None:
+            try:
+                if StateChange.decode(sample.payload.to_bytes()).state == "SLEPT":
+                    slept.set()
+            except MalformedMessage:
+                pass
+
+        subscriber = session.declare_subscriber(keys.state(NAVIGATION), receive)
+        try:
+            info = {i.name: i for i in client.tree(session, keys, settings.router).schemas}
+            if info[NAVIGATION].state == "SLEPT":
+                print("navigation was not running")
+                return EXIT_OK
+            client.cancel(session, keys)
+            if not slept.wait(3.0):
+                raise Failure("the runtime did not put navigation to sleep within 3 s")
+        finally:
+            subscriber.undeclare()
+    print("navigation cancelled: the robot stops")
+    return EXIT_OK
+
+
+# --- teleop -----------------------------------------------------------------------------------
+def cmd_teleop(args: argparse.Namespace, settings: ZenohSettings) -> int:
+    keys = Keys(settings.robot)
+    stop = stop_on_signals()
+    with client.connect(settings) as session:
+        intruder_seen = threading.Event()
+        robot_pose: list[Pose] = []
+
+        def on_intruder(_sample: zenoh.Sample) -> None:
+            intruder_seen.set()
+
+        def on_pose(sample: zenoh.Sample) -> None:
+            with contextlib.suppress(MalformedMessage):
+                robot_pose[:] = [Pose.decode(sample.payload.to_bytes())]
+
+        subscribers = [session.declare_subscriber(keys.intruder_pose, on_intruder),
+                       session.declare_subscriber(keys.pose, on_pose)]
+        publisher = session.declare_publisher(keys.intruder_motors)
+        try:
+            if args.spawn:
+                _spawn(session, keys, args.spawn, robot_pose)
+            if not intruder_seen.wait(2.0):
+                raise Failure("no intruder in the simulation: start one with `jde up "
+                              "--intruder X Y THETA` or `jde-ctl teleop --spawn X Y THETA`")
+            driver = Teleop(publisher)
+            if sys.stdin.isatty():
+                return driver.keyboard(stop)
+            return driver.script(sys.stdin, stop)
+        finally:
+            publisher.put(MotorCommand(v=0.0, w=0.0, source="teleop").encode())
+            publisher.undeclare()
+            for subscriber in subscribers:
+                subscriber.undeclare()
+
+
+def _spawn(session: zenoh.Session, keys: Keys, where: list[float],
+           robot_pose: list[Pose]) -> None:
+    deadline = time.monotonic() + 2.0
+    while not robot_pose and time.monotonic() < deadline:
+        time.sleep(0.05)
+    if not robot_pose:
+        raise Failure("no robot pose from the simulator: is it running?")
+    pose = robot_pose[0]
+    reply = client.reset_sim(session, keys, SimReset(pose=[pose.x, pose.y, pose.theta],
+                                                     intruder=list(where)))
+    if not reply.ok:
+        raise Failure(f"the simulator refused the intruder: {reply.error}")
+
+
+class Teleop:
+    """V/W of the intruder, republished at TELEOP_HZ (the simulator's watchdog stops a base
+    whose commands stop arriving)."""
+
+    ARROWS = {"\x1b[A": "up", "\x1b[B": "down", "\x1b[C": "right", "\x1b[D": "left"}
+    LETTERS = {"w": "up", "s": "down", "d": "right", "a": "left", " ": "stop", "q": "quit"}
+
+    def __init__(self, publisher: zenoh.Publisher) -> None:
+        self.publisher = publisher
+        self.v = 0.0
+        self.w = 0.0
+
+    def publish(self) -> None:
+        self.publisher.put(MotorCommand(v=self.v, w=self.w, source="teleop").encode())
+
+    def set(self, v: float | None = None, w: float | None = None) -> None:
+        if v is not None:
+            self.v = max(-TELEOP_VMAX, min(TELEOP_VMAX, v))
+        if w is not None:
+            self.w = max(-TELEOP_WMAX, min(TELEOP_WMAX, w))
+
+    def apply(self, action: str) -> bool:
+        """Apply a key action; False to quit."""
+        if action == "up":
+            self.set(v=self.v + TELEOP_DV)
+        elif action == "down":
+            self.set(v=self.v - TELEOP_DV)
+        elif action == "left":
+            self.set(w=self.w + TELEOP_DW)
+        elif action == "right":
+            self.set(w=self.w - TELEOP_DW)
+        elif action == "stop":
+            self.set(0.0, 0.0)
+        elif action == "quit":
+            return False
+        return True
+
+    def keyboard(self, stop: threading.Event) -> int:
+        fd = sys.stdin.fileno()
+        saved = termios.tcgetattr(fd)
+        print("intruder teleop: arrows/WASD change V/W, space stops, q quits")
+        try:
+            tty.setcbreak(fd)
+            buffer = ""
+            while not stop.is_set():
+                ready, _, _ = select.select([fd], [], [], 1.0 / TELEOP_HZ)
+                if ready:
+                    buffer += os.read(fd, 16).decode(errors="ignore")
+                buffer, actions = self._decode(buffer)
+                if not all(self.apply(action) for action in actions):
+                    break
+                self.publish()
+                sys.stdout.write(f"\rV {self.v:+.2f} m/s  W {self.w:+.2f} rad/s ")
+                sys.stdout.flush()
+        finally:
+            termios.tcsetattr(fd, termios.TCSADRAIN, saved)
+            print()
+        return EXIT_OK
+
+    def _decode(self, buffer: str) -> tuple[str, list[str]]:
+        actions = []
+        while buffer:
+            if buffer.startswith("\x1b"):
+                if len(buffer) < 3:
+                    return buffer, actions  # the rest of the escape sequence is on its way
+                actions.append(self.ARROWS.get(buffer[:3], ""))
+                buffer = buffer[3:]
+            else:
+                actions.append(self.LETTERS.get(buffer[0].lower(), ""))
+                buffer = buffer[1:]
+        return buffer, actions
+
+    def script(self, lines, stop: threading.Event) -> int:  # noqa: ANN001 - a text stream
+        """Commands from a pipe, one per line; EOF stops the intruder and ends."""
+        for number, raw in enumerate(lines, 1):
+            words = raw.split()
+            if not words or words[0].startswith("#"):
+                continue
+            try:
+                verb = words[0].lower()
+                if verb in ("v", "w") and len(words) == 2:
+                    value = finite(words[1])
+                    self.set(**{verb: value})
+                elif verb == "stop" and len(words) == 1:
+                    self.set(0.0, 0.0)
+                elif verb == "wait" and len(words) == 2:
+                    self._hold(finite(words[1]), stop)
+                elif verb == "quit" and len(words) == 1:
+                    break
+                else:
+                    raise argparse.ArgumentTypeError(f"unknown command {raw.strip()!r}")
+            except argparse.ArgumentTypeError as error:
+                raise Failure(f"stdin line {number}: {error} (expected 'v M/S', 'w RAD/S', "
+                              "'stop', 'wait SECONDS' or 'quit')", EXIT_USAGE) from None
+            self.publish()
+            if stop.is_set():
+                break
+        self.set(0.0, 0.0)
+        self.publish()
+        return EXIT_OK
+
+    def _hold(self, seconds: float, stop: threading.Event) -> None:
+        deadline = time.monotonic() + max(0.0, seconds)
+        while not stop.is_set() and time.monotonic() < deadline:
+            self.publish()
+            stop.wait(min(1.0 / TELEOP_HZ, max(0.0, deadline - time.monotonic())))
+
+
+# --- trace ------------------------------------------------------------------------------------
+def cmd_trace(args: argparse.Namespace, settings: ZenohSettings) -> int:
+    keys = Keys(settings.robot)
+    with client.connect(settings) as session:
+        client.require_navigation(session, keys, settings.router)
+        trace = client.last_trace(session, keys)
+        if trace is None:
+            raise Failure("Navigation served no trace (has it run yet?)")
+        occupancy = client.grid(session, keys)
+    try:
+        width, height = client.draw_trace(trace, args.out, occupancy)
+    except OSError as error:
+        raise Failure(f"cannot write {args.out}: {error.strerror}", EXIT_USAGE) from None
+    except ValueError as error:
+        raise Failure(str(error)) from None
+    samples = len(trace.samples) // 20
+    print(f"wrote {args.out} ({width}×{height} px): goal {trace.goal_id}, {trace.phase}"
+          f"{' (' + trace.reason + ')' if trace.reason else ''}, {samples} pose samples")
+    return EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,430 @@
+"""jde-eval: run a scenario file on the full multi-process stack, headless, and write one
+JSON record per scenario.
+
+The stack (runtime hosting a private router on a free loopback port unless ``--router``,
+simulator at ``--rate``, the four schemas) is started once; each scenario resets the
+simulator (map, start, moving obstacles), sends the goal and follows Navigation's status and
+the robot's poses in sim time until arrival, failure or the scenario's ``timeout_s``.
+
+Record fields: name, reached, reason ("" when reached; Navigation's failure reason,
+"timeout", "missed" = arrived outside success_radius, "stalled" = the sim clock stopped, or
+"sim_refused"), time_s (sim), path_length_m, collisions, min_clearance_m (smallest laser
+range minus the robot radius), mean_speed (path / time), peak_speed, vff_fraction (VFF's share
+of the time a schema drove).
+
+Exit status: 0 every scenario ran (whatever its outcome), 1 the stack failed, 2 bad input
+(nothing is started then).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import logging
+import math
+import os
+import queue
+import socket
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Any, NoReturn
+
+import zenoh
+
+from jde_runtime import params as parameters
+from jde_runtime.process import setup_logging, stop_on_signals
+from jde_runtime.protocol import (
+    Clock,
+    Keys,
+    LaserScan,
+    NavigationStatus,
+    Pose,
+    SimReset,
+)
+from jde_runtime.wire import MalformedMessage
+from jde_runtime.zenoh_session import ZenohSettings, check_endpoint, open_session
+from services import client
+from services.launch import SCHEMAS, StackOptions, Supervisor, stack_specs
+from services.metrics import RunMetrics
+from simulator.scenario import Scenario, ScenarioError, ScenarioSet, load_scenarios
+
+READY_WAIT_S = 120.0  # s, wall
+GOAL_MARGIN_S = 30.0  # s sim: Navigation's own goal timeout is beyond the scenario's
+STALL_S = 20.0  # s, wall without the sim clock advancing → "stalled"
+EXIT_OK, EXIT_STACK, EXIT_USAGE = 0, 1, 2
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
+
+
+class StackFailed(RuntimeError):
+    """The stack broke during the evaluation (a process died, nothing answers)."""
+
+
+def _rate(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value) or value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a number >= 0")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="jde-eval",
+        description="Run every scenario of SCENARIOS.yaml on the full multi-process stack "
+                    "(headless) and write a JSON list, one record per scenario: name, "
+                    "reached, reason, time_s, path_length_m, collisions, min_clearance_m, "
+                    "mean_speed, peak_speed, vff_fraction. Times are sim seconds.",
+        epilog="scenario file format: see simulator/scenario.py and scenarios/README.md")
+    parser.add_argument("scenarios", metavar="SCENARIOS.yaml", help="scenario file")
+    parser.add_argument("--json", required=True, metavar="OUT.json", help="results file")
+    parser.add_argument("--rate", type=_rate, default=10.0,
+                        help="sim seconds per wall second (0 = as fast as possible; "
+                             "default %(default)s)")
+    parser.add_argument("--png-dir", metavar="DIR", type=Path,
+                        help="also draw Fig. 5 of each run to DIR/NAME.png")
+    parser.add_argument("--only", action="append", metavar="NAME", default=[],
+                        help="run only this scenario (repeatable)")
+    parser.add_argument("--router", default=None, metavar="ENDPOINT",
+                        help="router endpoint for the private stack (default: a free "
+                             "loopback port)")
+    parser.add_argument("--robot", default="eval", help="robot name (default %(default)s)")
+    parser.add_argument("--params", metavar="FILE", default=os.environ.get("JDE_PARAMS"),
+                        help="parameter YAML keyed by node (env JDE_PARAMS)")
+    parser.add_argument("--log-dir", metavar="DIR", type=Path,
+                        help="keep every process's output in DIR/NAME.log (default: a "
+                             "temporary directory, shown when something fails)")
+    parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+    return parser
+
+
+def _free_endpoint() -> str:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        return f"tcp/127.0.0.1:{probe.getsockname()[1]}"
+
+
+def _select(scenarios: ScenarioSet, only: list[str]) -> list[Scenario]:
+    if not only:
+        return list(scenarios.scenarios)
+    return [scenarios.get(name) for name in only]
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        scenario_set = load_scenarios(args.scenarios)
+        selected = _select(scenario_set, args.only)
+        router = check_endpoint(args.router) if args.router else _free_endpoint()
+        Keys(args.robot)
+        if args.params:
+            parameters.load_all(args.params)
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        if args.png_dir is not None:
+            args.png_dir.mkdir(parents=True, exist_ok=True)
+    except (ScenarioError, ValueError, parameters.ParameterError) as error:
+        print(f"jde-eval: error: {error}", file=sys.stderr)
+        return EXIT_USAGE
+    except OSError as error:
+        print(f"jde-eval: error: {error.filename}: {error.strerror}", file=sys.stderr)
+        return EXIT_USAGE
+    setup_logging("jde.eval", args.verbose)
+    if not args.verbose:  # stderr belongs to the progress bar
+        logging.getLogger("jde").setLevel(logging.WARNING)
+    stop = stop_on_signals()
+    with tempfile.TemporaryDirectory(prefix="jde-eval-") as scratch:
+        log_dir = args.log_dir or Path(scratch) / "logs"
+        trace_dir = Path(scratch) / "traces"
+        goal_timeout = max(s.timeout_s for s in selected) + GOAL_MARGIN_S
+        options = StackOptions(
+            router=router, robot=args.robot, map=selected[0].map_path, rate=args.rate,
+            params=args.params, verbose=args.verbose,
+            schema_params={"navigation": [f"trace_dir={trace_dir}",
+                                          f"goal_timeout_s={goal_timeout}"]})
+        supervisor = Supervisor(stack_specs(options), output=None, log_dir=log_dir)
+        supervisor.start()
+        records: list[dict[str, Any]] = []
+        code = EXIT_OK
+        try:
+            settings = ZenohSettings(router=router, robot=args.robot)
+            records = Evaluation(settings, supervisor, scenario_set.robot_radius,
+                                 args.png_dir, stop).run(selected)
+        except StackFailed as error:
+            print(f"\njde-eval: the stack failed: {error}", file=sys.stderr)
+            if args.log_dir is None:
+                for child in supervisor.children:
+                    print(f"--- last output of {child.name}:\n" + "\n".join(
+                        list(child.tail)[-8:]), file=sys.stderr)
+            code = EXIT_STACK
+        finally:
+            supervisor.stop()
+    _write(args.json, records)
+    if code == EXIT_OK:
+        reached = sum(1 for r in records if r["reached"])
+        print(f"jde-eval: {reached}/{len(records)} scenarios reached; wrote {args.json}",
+              file=sys.stderr)
+    return code
+
+
+def _write(path: str, records: list[dict[str, Any]]) -> None:
+    Path(path).write_text(json.dumps(records, indent=2) + "\n")
+
+
+class ProgressBar:
+    """A one-line progress bar on stderr (a line per scenario when not a terminal)."""
+
+    WIDTH = 24
+
+    def __init__(self, total: int, stream=sys.stderr) -> None:  # noqa: ANN001 - text stream
+        self.total = total
+        self.stream = stream
+        self.tty = stream.isatty()
+        self.last = 0.0
+
+    def update(self, done: int, name: str, detail: str) -> None:
+        if not self.tty:
+            return
+        now = time.monotonic()
+        if now - self.last < 0.2:
+            return
+        self.last = now
+        filled = round(self.WIDTH * done / self.total)
+        bar = "#" * filled + "-" * (self.WIDTH - filled)
+        self.stream.write(f"\r[{bar}] {done}/{self.total} {name}: {detail}\x1b[K")
+        self.stream.flush()
+
+    def finished(self, done: int, record: dict[str, Any]) -> None:
+        outcome = "reached" if record["reached"] else f"NOT reached ({record['reason']})"
+        line = (f"[{done}/{self.total}] {record['name']}: {outcome} in {record['time_s']:.1f} s, "
+                f"{record['path_length_m']:.1f} m, {record['collisions']} collision(s)")
+        self.stream.write(("\r" + line + "\x1b[K\n") if self.tty else line + "\n")
+        self.stream.flush()
+
+
+class Evaluation:
+    """Runs scenarios one after the other on a started stack."""
+
+    def __init__(self, settings: ZenohSettings, supervisor: Supervisor, robot_radius: float,
+                 png_dir: Path | None, stop: threading.Event) -> None:
+        self.settings = settings
+        self.keys = Keys(settings.robot)
+        self.supervisor = supervisor
+        self.robot_radius = robot_radius
+        self.png_dir = png_dir
+        self.stop = stop
+        self.inbox: queue.Queue[tuple[str, Any]] = queue.Queue()
+
+    # --- Zenoh callbacks: decode and queue only ------------------------------------------
+    def _queue(self, kind: str, message_type: type) -> Any:
+        def receive(sample: zenoh.Sample) -> None:
+            try:
+                message = message_type.decode(sample.payload.to_bytes())
+            except MalformedMessage:
+                return
+            if kind == "scan":
+                ranges = message.ranges_array()
+                message = float(ranges.min()) if len(ranges) else math.inf
+            self.inbox.put((kind, message))
+        return receive
+
+    def run(self, scenarios: list[Scenario]) -> list[dict[str, Any]]:
+        try:
+            session = open_session(self.settings, stop=self.stop, wait_s=60.0)
+        except ConnectionError as error:
+            raise StackFailed(str(error)) from None
+        try:
+            keys = self.keys
+            for key, kind, message_type in ((keys.pose, "pose", Pose),
+                                            (keys.laser, "scan", LaserScan),
+                                            (keys.clock, "clock", Clock),
+                                            (keys.schema_status(client.NAVIGATION), "status",
+                                             NavigationStatus)):
+                session.declare_subscriber(key, self._queue(kind, message_type))
+            self._wait_ready(session)
+            bar = ProgressBar(len(scenarios))
+            records = []
+            for index, scenario in enumerate(scenarios):
+                if self.stop.is_set():
+                    raise StackFailed("interrupted")
+                record = self._run_one(session, scenario, index, bar)
+                records.append(record)
+                bar.finished(index + 1, record)
+            return records
+        finally:
+            session.close()
+
+    def _check_processes(self) -> None:
+        dead = self.supervisor.newly_dead()
+        if dead:
+            raise StackFailed("\n".join(self.supervisor.death_report(child) for child in dead))
+
+    def _wait_ready(self, session: zenoh.Session) -> None:
+        deadline = time.monotonic() + READY_WAIT_S
+        while True:
+            self._check_processes()
+            absent = client.missing(session, self.keys, SCHEMAS)
+            if not absent:
+                return
+            if time.monotonic() > deadline or self.stop.is_set():
+                raise StackFailed(f"not ready after {READY_WAIT_S:g} s: missing "
+                                  f"{', '.join(absent)}")
+            self.stop.wait(0.3)
+
+    def _sleep_navigation(self, session: zenoh.Session) -> None:
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline:
+            schemas = {i.name: i for i in client.tree(session, self.keys,
+                                                      self.settings.router).schemas}
+            if schemas[client.NAVIGATION].state == "SLEPT":
+                return
+            client.cancel(session, self.keys)
+            self.stop.wait(0.2)
+        raise StackFailed("Navigation does not go to sleep")
+
+    def _run_one(self, session: zenoh.Session, scenario: Scenario, index: int,
+                 bar: ProgressBar) -> dict[str, Any]:
+        self._sleep_navigation(session)
+        reply = client.reset_sim(session, self.keys, SimReset(
+            map=scenario.map_path, pose=list(scenario.start), movers=scenario.obstacles))
+        metrics = RunMetrics(self.robot_radius)
+        if not reply.ok:
+            return self._record(scenario, metrics, False, "sim_refused", 0.0)
+        follower = RunFollower(scenario, reply.run, metrics)
+        self._placed(follower)
+        goal_id = client.new_goal_id()
+        follower.goal_id = goal_id
+        client.send_goal(session, self.keys, scenario.goal[0], scenario.goal[1], goal_id)
+        last_progress = time.monotonic()
+        last_clock = -1.0
+        while follower.outcome is None:
+            self._check_processes()
+            if self.stop.is_set():
+                raise StackFailed("interrupted")
+            try:
+                kind, message = self.inbox.get(timeout=0.2)
+                follower.feed(kind, message)
+            except queue.Empty:
+                pass
+            if follower.clock > last_clock:
+                last_clock, last_progress = follower.clock, time.monotonic()
+            elif time.monotonic() - last_progress > STALL_S:
+                follower.end("stalled", follower.clock)
+            bar.update(index, scenario.name, follower.detail())
+        self._sleep_navigation(session)
+        reached, reason = follower.verdict()
+        record = self._record(scenario, metrics, reached, reason, follower.duration())
+        if self.png_dir is not None:
+            self._figure(session, goal_id, self.png_dir / f"{scenario.name}.png")
+        return record
+
+    def _placed(self, follower: RunFollower) -> None:
+        """Until a pose of the new run arrived (the schemas hear it too before the goal);
+        messages of the previous run are dropped on the way."""
+        deadline = time.monotonic() + 10.0
+        while follower.metrics.poses == 0:
+            self._check_processes()
+            if time.monotonic() > deadline:
+                raise StackFailed("no pose from the simulator after the reset")
+            with contextlib.suppress(queue.Empty):
+                follower.feed(*self.inbox.get(timeout=0.2))
+
+    @staticmethod
+    def _record(scenario: Scenario, metrics: RunMetrics, reached: bool, reason: str,
+                time_s: float) -> dict[str, Any]:
+        return {"name": scenario.name, "reached": reached, "reason": reason,
+                **metrics.summary(time_s)}
+
+    def _figure(self, session: zenoh.Session, goal_id: int, path: Path) -> None:
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline:
+            trace = client.last_trace(session, self.keys)
+            if trace is not None and trace.goal_id == goal_id:
+                try:
+                    client.draw_trace(trace, path, client.grid(session, self.keys))
+                except (OSError, ValueError) as error:
+                    print(f"\njde-eval: no figure for {path.stem}: {error}", file=sys.stderr)
+                return
+            time.sleep(0.3)
+        print(f"\njde-eval: no figure for {path.stem}: Navigation served no trace of the run",
+              file=sys.stderr)
+
+
+class RunFollower:
+    """One scenario's run as the messages arrive: metrics, Navigation's verdict, timeout."""
+
+    def __init__(self, scenario: Scenario, run: int, metrics: RunMetrics) -> None:
+        self.scenario = scenario
+        self.run = run
+        self.metrics = metrics
+        self.goal_id: int | None = None
+        self.in_run = False  # a Clock of the new run was seen: poses are of this run
+        self.clock = 0.0  # s, sim time of the run
+        self.started: float | None = None  # s sim, when the goal was sent
+        self.status: NavigationStatus | None = None
+        self.outcome: str | None = None  # None running, else the phase or our reason
+        self.ended = 0.0
+
+    def feed(self, kind: str, message: Any) -> None:
+        if kind == "clock":
+            if message.run == self.run:
+                self.in_run = True
+                self.clock = message.stamp
+                if self.goal_id is not None and self.started is None:
+                    self.started = message.stamp
+            elif message.run > self.run:
+                self.in_run = False
+        elif not self.in_run or self.outcome is not None:
+            return
+        elif kind == "pose":
+            self.metrics.add_pose(message.stamp, message.x, message.y, message.v,
+                                  message.controller, message.collisions)
+        elif kind == "scan":
+            self.metrics.add_scan(message)
+        elif kind == "status" and message.goal_id == self.goal_id:
+            self.status = message
+            if message.phase in ("arrived", "failed"):
+                self.end(message.phase, message.stamp)
+        if (self.outcome is None and self.started is not None
+                and self.clock - self.started > self.scenario.timeout_s):
+            self.end("timeout", self.clock)
+
+    def end(self, outcome: str, stamp: float) -> None:
+        self.outcome = outcome
+        self.ended = max(stamp, self.clock)
+
+    def duration(self) -> float:
+        return max(0.0, self.ended - (self.started or 0.0))
+
+    def verdict(self) -> tuple[bool, str]:
+        if self.outcome == "failed":
+            assert self.status is not None
+            return False, self.status.reason or "failed"
+        if self.outcome != "arrived":
+            return False, self.outcome or "unknown"
+        position = self.metrics.position
+        if position is None:
+            return False, "no_pose"
+        gx, gy = self.scenario.goal
+        if math.hypot(position[0] - gx, position[1] - gy) > self.scenario.success_radius:
+            return False, "missed"
+        return True, ""
+
+    def detail(self) -> str:
+        status = self.status
+        if status is None:
+            return "starting"
+        left = f"{status.distance_left:.1f} m left" if status.distance_left >= 0 else "?"
+        return f"{status.phase} {left}, t={self.clock - (self.started or 0.0):.0f} s"
+
+
+if __name__ == "__main__":
+    sys.exit(main())

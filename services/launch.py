@@ -1,0 +1,262 @@
+"""Process supervisor shared by ``jde up`` and ``jde-eval``: the stack as separate processes.
+
+Every child is ``python -m MODULE ...`` (``sys.executable``, never a fork of a process holding
+a Zenoh session), in its own session / process group so a terminal Ctrl-C reaches only the
+supervisor, which then stops the children itself: SIGTERM to each group, a bounded wait,
+SIGKILL for stragglers. Each output line is prefixed with the process name (and optionally
+copied to ``LOG_DIR/NAME.log``); the last lines of each child are kept so a death can be
+reported with its cause.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO
+
+REPO = Path(__file__).resolve().parents[1]
+SCHEMAS = ("navigation", "build-gradient", "follow-gradient", "vff")
+TAIL_LINES = 40
+STOP_GRACE_S = 5.0  # s, wall: SIGTERM → SIGKILL
+_PR_SET_PDEATHSIG = 1
+
+
+@dataclass(frozen=True)
+class ProcessSpec:
+    """One child: its label, its module and its arguments."""
+
+    name: str
+    module: str
+    args: tuple[str, ...] = ()
+    critical: bool = False  # its death brings the whole stack down (the router host)
+
+
+@dataclass(frozen=True)
+class StackOptions:
+    """What ``jde up`` and ``jde-eval`` start; None / False = the child's default."""
+
+    router: str
+    robot: str
+    external_router: bool = False
+    map: str | None = None
+    rate: float | None = None
+    scenario: str | None = None
+    scenario_name: str | None = None
+    params: str | None = None
+    sim: bool = True
+    schemas: tuple[str, ...] = SCHEMAS
+    verbose: bool = False
+    schema_params: dict[str, list[str]] = field(default_factory=dict)  # name → key=value
+
+
+def stack_specs(options: StackOptions) -> list[ProcessSpec]:
+    """The processes of the stack, in start order: runtime, simulator, schemas."""
+    common = ("--router", options.router, "--robot", options.robot)
+    params = ("--params", options.params) if options.params else ()
+    verbose = ("-v",) if options.verbose else ()
+    runtime = common + params + verbose + (("--external-router",)
+                                           if options.external_router else ())
+    specs = [ProcessSpec("runtime", "jde_runtime.service", runtime, critical=True)]
+    if options.sim:
+        sim = list(common + params + verbose)
+        if options.map:
+            sim += ["--map", options.map]
+        if options.rate is not None:
+            sim += ["--rate", repr(float(options.rate))]
+        if options.scenario:
+            sim += ["--scenario", options.scenario]
+        if options.scenario_name:
+            sim += ["--scenario-name", options.scenario_name]
+        specs.append(ProcessSpec("sim", "simulator.service", tuple(sim)))
+    for name in options.schemas:
+        overrides = tuple(arg for value in options.schema_params.get(name, [])
+                          for arg in ("--param", value))
+        specs.append(ProcessSpec(name, "jde_runtime.cli", (name, "--clock", "sim") + common
+                                 + params + verbose + overrides))
+    return specs
+
+
+def _child_setup() -> None:
+    """Runs in the child between fork and exec: die with the supervisor (Linux), so a
+    SIGKILLed supervisor does not leave the stack running."""
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+
+
+class Child:
+    """A running child process and the tail of its output."""
+
+    def __init__(self, spec: ProcessSpec, process: subprocess.Popen[bytes]) -> None:
+        self.spec = spec
+        self.process = process
+        self.tail: deque[str] = deque(maxlen=TAIL_LINES)
+        self.reader: threading.Thread | None = None
+        self.reported = False
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    @property
+    def pid(self) -> int:
+        return self.process.pid
+
+    def running(self) -> bool:
+        return self.process.poll() is None
+
+
+class Supervisor:
+    """Starts the children, relays their output, notices deaths and stops them all.
+
+    ``output``: where prefixed lines go (None = nowhere, e.g. headless ``jde-eval``);
+    ``log_dir``: also write each child's raw output to ``NAME.log`` there; ``cwd``: the
+    children's working directory (default: ours, so relative paths such as Navigation's
+    ``trace_dir`` are the user's); the repository is put on their PYTHONPATH.
+    """
+
+    def __init__(self, specs: list[ProcessSpec], *, output: IO[str] | None = sys.stdout,
+                 log_dir: Path | None = None, env: dict[str, str] | None = None,
+                 cwd: Path | None = None) -> None:
+        self.specs = specs
+        self.cwd = cwd
+        self.output = output
+        self.log_dir = log_dir
+        self.children: list[Child] = []
+        self._env = env
+        self._lock = threading.Lock()
+        self._width = max((len(spec.name) for spec in specs), default=8)
+        self.stopping = False
+
+    # --- start ----------------------------------------------------------------------------
+    def environment(self) -> dict[str, str]:
+        env = dict(os.environ if self._env is None else self._env)
+        path = env.get("PYTHONPATH", "")
+        env["PYTHONPATH"] = str(REPO) + (os.pathsep + path if path else "")
+        env["PYTHONUNBUFFERED"] = "1"
+        return env
+
+    def start(self) -> None:
+        """Start every child, then their output readers (no thread exists while forking)."""
+        if self.log_dir is not None:
+            self.log_dir.mkdir(parents=True, exist_ok=True)
+        env = self.environment()
+        try:
+            for spec in self.specs:
+                process = subprocess.Popen(
+                    [sys.executable, "-m", spec.module, *spec.args], cwd=self.cwd, env=env,
+                    stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                    start_new_session=True, preexec_fn=_child_setup)
+                self.children.append(Child(spec, process))
+        except OSError:
+            self.stop()
+            raise
+        for child in self.children:
+            child.reader = threading.Thread(target=self._relay, args=(child,),
+                                            name=f"relay-{child.name}", daemon=True)
+            child.reader.start()
+        self.say(f"started {', '.join(f'{c.name} (pid {c.pid})' for c in self.children)}")
+
+    def _relay(self, child: Child) -> None:
+        log_file = (open(self.log_dir / f"{child.name}.log", "a", encoding="utf-8")  # noqa: SIM115
+                    if self.log_dir is not None else None)
+        prefix = f"{child.name:<{self._width}} | "
+        try:
+            assert child.process.stdout is not None
+            for raw in child.process.stdout:
+                line = raw.decode("utf-8", errors="replace").rstrip("\n")
+                child.tail.append(line)
+                if log_file is not None:
+                    log_file.write(line + "\n")
+                    log_file.flush()
+                if self.output is not None:
+                    with self._lock:
+                        self.output.write(prefix + line + "\n")
+                        self.output.flush()
+        finally:
+            if log_file is not None:
+                log_file.close()
+
+    def say(self, message: str, *, stream: IO[str] | None = None) -> None:
+        """One line from the supervisor itself, in the same prefixed style."""
+        target = stream or self.output
+        if target is None:
+            return
+        with self._lock:
+            target.write(f"{'jde':<{self._width}} | {message}\n")
+            target.flush()
+
+    # --- watch ----------------------------------------------------------------------------
+    def newly_dead(self) -> list[Child]:
+        """Children that exited since the last call (when not stopping them ourselves)."""
+        dead = []
+        for child in self.children:
+            if not child.reported and not child.running() and not self.stopping:
+                child.reported = True
+                if child.reader is not None:
+                    child.reader.join(timeout=1.0)  # so the tail holds the last words
+                dead.append(child)
+        return dead
+
+    def death_report(self, child: Child, lines: int = 15) -> str:
+        """A loud multi-line report of a dead child: exit status and its last output."""
+        code = child.process.returncode
+        how = (f"killed by {signal.Signals(-code).name}" if code is not None and code < 0
+               else f"exit code {code}")
+        bar = "!" * 72
+        tail = "\n".join(f"    {line}" for line in list(child.tail)[-lines:]) or "    (no output)"
+        return (f"{bar}\n!!! PROCESS {child.name} (pid {child.pid}) DIED: {how}\n"
+                f"!!! last output of {child.name}:\n{tail}\n{bar}")
+
+    def alive(self) -> list[str]:
+        return [child.name for child in self.children if child.running()]
+
+    def wait_any_death(self, stop: threading.Event, on_death: Callable[[Child], None],
+                       period: float = 0.2) -> None:
+        """Block until ``stop`` is set, calling ``on_death`` for each child that dies."""
+        while not stop.wait(period):
+            for child in self.newly_dead():
+                on_death(child)
+
+    # --- stop -----------------------------------------------------------------------------
+    def stop(self, grace: float = STOP_GRACE_S) -> list[str]:
+        """SIGTERM every child's group, wait up to ``grace`` s, SIGKILL the rest; return the
+        names of those that had to be killed. Nothing is left running afterwards."""
+        self.stopping = True
+        for child in reversed(self.children):
+            self._signal(child, signal.SIGTERM)
+        deadline = time.monotonic() + grace
+        killed = []
+        for child in self.children:
+            try:
+                child.process.wait(max(0.05, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                killed.append(child.name)
+                self._signal(child, signal.SIGKILL)
+                child.process.wait(5.0)
+        for child in self.children:
+            if child.reader is not None:
+                child.reader.join(timeout=1.0)
+            if child.process.stdout is not None:
+                child.process.stdout.close()
+        return killed
+
+    @staticmethod
+    def _signal(child: Child, signum: int) -> None:
+        # Only a child not yet reaped: its pid (= its group id) cannot have been reused.
+        if not child.running():
+            return
+        try:
+            os.killpg(child.pid, signum)
+        except (ProcessLookupError, PermissionError):
+            with contextlib.suppress(ProcessLookupError):
+                child.process.send_signal(signum)

@@ -1,0 +1,347 @@
+"""``jde up``: the whole stack on this machine, no Docker.
+
+Starts the runtime (hosting the Zenoh router unless ``--external-router``), the simulator and
+every navigation schema as separate processes, prefixes their output with the process name,
+prints a one-line health summary now and then, reports a dying process loudly and, on
+Ctrl-C, stops all of them (nothing is left running). With ``--goal X Y`` it also sends the
+robot to a destination once the stack is up, follows the run and, with ``--figure``, draws
+the paper's Fig. 5 of it.
+
+Exit status: 0 stopped normally, 1 a process died on its own, 2 bad arguments.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import math
+import os
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import NoReturn
+
+import zenoh
+
+from jde_runtime import params as parameters
+from jde_runtime.process import setup_logging, stop_on_signals
+from jde_runtime.protocol import (
+    Keys,
+    NavigationStatus,
+    SimReset,
+    SimStats,
+    TreeReply,
+    check_name,
+)
+from jde_runtime.wire import MalformedMessage
+from jde_runtime.zenoh_session import (
+    ZenohSettings,
+    add_zenoh_arguments,
+    check_endpoint,
+    open_session,
+    settings_from_args,
+)
+from maps import MapError, resolve_map_path
+from services import client
+from services.launch import SCHEMAS, Child, StackOptions, Supervisor, stack_specs
+from simulator.scenario import ScenarioError, load_scenarios
+
+READY_WAIT_S = 120.0  # s, wall: first start compiles numba kernels; report what is missing
+EXIT_OK, EXIT_DIED, EXIT_USAGE = 0, 1, 2
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
+
+
+def _rate(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value) or value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a number >= 0")
+    return value
+
+
+def _finite(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="jde", description="jde-nav user commands.")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND",
+                                     parser_class=_Parser)
+    up = commands.add_parser(
+        "up", help="start the whole stack locally (runtime, simulator, schemas)",
+        description="Start the runtime (hosting the Zenoh router on --router unless "
+                    "--external-router), the simulator and the navigation schemas "
+                    f"({', '.join(SCHEMAS)}) as separate processes. Their output is "
+                    "prefixed with the process name; a health line is printed every "
+                    "--health-period seconds; a process that dies is reported loudly. "
+                    "Ctrl-C stops everything. Then operate it with jde-ctl.",
+        epilog="example: jde up --map office --goal 36 12 --figure run.png")
+    add_zenoh_arguments(up)
+    up.add_argument("--external-router", action="store_true",
+                    help="use a running router (e.g. zenohd) instead of hosting one")
+    up.add_argument("--map", metavar="NAME|PATH",
+                    help="shipped map name (office, small) or map_server YAML (default: "
+                         "office, or the scenario's map)")
+    up.add_argument("--rate", type=_rate, default=1.0,
+                    help="sim seconds per wall second: 1 real time, 10 faster, 0 as fast as "
+                         "possible (default %(default)s)")
+    up.add_argument("--scenario", metavar="FILE",
+                    help="scenario file: the world (map, start, moving obstacles) of one of "
+                         "its scenarios")
+    up.add_argument("--scenario-name", metavar="NAME",
+                    help="scenario of --scenario to load (default: the first)")
+    up.add_argument("--intruder", nargs=3, type=_finite, metavar=("X", "Y", "THETA"),
+                    help="add the teleoperated intruder robot here (drive it with "
+                         "`jde-ctl teleop`)")
+    up.add_argument("--goal", nargs=2, type=_finite, metavar=("X", "Y"),
+                    help="once the stack is up, send the robot to X Y and follow the run")
+    up.add_argument("--figure", metavar="FILE.png",
+                    help="with --goal: draw Fig. 5 of the run to FILE.png when it ends")
+    up.add_argument("--no-sim", action="store_true",
+                    help="do not start the simulator (e.g. a real robot publishes the sensors)")
+    up.add_argument("--log-dir", metavar="DIR", type=Path,
+                    help="also write each process's output to DIR/NAME.log")
+    up.add_argument("--health-period", type=_rate, default=10.0, metavar="S",
+                    help="seconds between health lines (0 = none; default %(default)s)")
+    up.add_argument("--params", metavar="FILE", default=os.environ.get("JDE_PARAMS"),
+                    help="parameter YAML keyed by node, for every process (env JDE_PARAMS)")
+    up.add_argument("-v", "--verbose", action="store_true", help="debug logging everywhere")
+    return parser
+
+
+def validate(args: argparse.Namespace) -> None:
+    """Raise ValueError (one line) for anything that would make a child fail at once."""
+    check_endpoint(args.router)
+    check_name(args.robot, "robot name")
+    if args.scenario_name and not args.scenario:
+        raise ValueError("--scenario-name needs --scenario FILE")
+    if args.scenario:
+        scenarios = load_scenarios(args.scenario)
+        if args.scenario_name:
+            scenarios.get(args.scenario_name)
+    if args.map:
+        resolve_map_path(args.map)
+    if args.params:
+        parameters.load_all(args.params)
+    if args.figure and not args.goal:
+        raise ValueError("--figure needs --goal X Y")
+    if args.no_sim and (args.intruder or args.scenario or args.map):
+        raise ValueError("--no-sim excludes --map, --scenario and --intruder")
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        validate(args)
+    except (ValueError, ScenarioError, MapError, parameters.ParameterError) as error:
+        print(f"jde up: error: {error}", file=sys.stderr)
+        return EXIT_USAGE
+    setup_logging("jde.up", args.verbose)
+    options = StackOptions(
+        router=args.router, robot=args.robot, external_router=args.external_router,
+        map=args.map, rate=args.rate, scenario=args.scenario,
+        scenario_name=args.scenario_name, params=args.params, sim=not args.no_sim,
+        verbose=args.verbose)
+    stop = stop_on_signals()
+    supervisor = Supervisor(stack_specs(options), output=sys.stdout, log_dir=args.log_dir)
+    supervisor.start()
+    died: list[str] = []
+
+    def on_death(child: Child) -> None:
+        died.append(child.name)
+        print(supervisor.death_report(child), file=sys.stderr, flush=True)
+        if child.spec.critical:
+            supervisor.say(f"{child.name} hosts the router: stopping the whole stack",
+                           stream=sys.stderr)
+            stop.set()
+
+    watcher = Watcher(args, settings_from_args(args), supervisor, stop)
+    watcher.start()
+    try:
+        supervisor.wait_any_death(stop, on_death)
+    finally:
+        supervisor.say("stopping every process ...")
+        watcher.join(timeout=5.0)
+        killed = supervisor.stop()
+        left = supervisor.alive()
+        extra = f" ({', '.join(killed)} had to be killed)" if killed else ""
+        supervisor.say(f"stopped{extra}; still running: {', '.join(left) or 'nothing'}")
+    if died:
+        print(f"jde up: process(es) died on their own: {', '.join(died)}", file=sys.stderr)
+        return EXIT_DIED
+    return EXIT_OK
+
+
+class Watcher(threading.Thread):
+    """The Zenoh side of ``jde up`` (its own thread, opened after every child started):
+    readiness, health lines, the intruder, and the optional goal."""
+
+    def __init__(self, args: argparse.Namespace, settings: ZenohSettings,
+                 supervisor: Supervisor, stop: threading.Event) -> None:
+        super().__init__(name="jde-up-watcher", daemon=True)
+        self.args = args
+        self.settings = settings
+        self.keys = Keys(settings.robot)
+        self.supervisor = supervisor
+        self.stop = stop
+        self.schemas = list(SCHEMAS)
+        self.stats: SimStats | None = None
+        self.status: NavigationStatus | None = None
+
+    def say(self, message: str) -> None:
+        self.supervisor.say(message)
+
+    def run(self) -> None:
+        try:
+            session = open_session(self.settings, stop=self.stop)
+        except ConnectionError:
+            return
+        try:
+            self._watch(session)
+        except zenoh.ZError as error:
+            if not self.stop.is_set():
+                self.say(f"lost the stack: {error}")
+        except client.StackError as error:
+            self.say(f"error: {error}")
+        finally:
+            session.close()
+
+    def _watch(self, session: zenoh.Session) -> None:
+        keys = self.keys
+        session.declare_subscriber(keys.sim_stats, self._on_stats)
+        session.declare_subscriber(keys.schema_status(client.NAVIGATION), self._on_status)
+        if not self._wait_ready(session):
+            return
+        if self.args.intruder:
+            self._add_intruder(session)
+        goal_id = None
+        if self.args.goal:
+            goal_id = client.new_goal_id()
+            x, y = self.args.goal
+            client.check_goal(x, y, client.grid(session, keys))
+            client.send_goal(session, keys, x, y, goal_id)
+            self.say(f"goal {goal_id}: navigating to ({x:g}, {y:g})")
+        period = self.args.health_period
+        next_health = time.monotonic() + period if period > 0 else math.inf
+        last_phase = ""
+        while not self.stop.wait(0.2):
+            status = self.status
+            if goal_id is not None and status is not None and status.goal_id == goal_id \
+                    and status.phase != last_phase:
+                last_phase = status.phase
+                self.say(f"goal {goal_id}: {_describe(status)}")
+                if status.phase in ("arrived", "failed"):
+                    self._figure(session, goal_id)
+                    goal_id = None
+            if time.monotonic() >= next_health:
+                next_health = time.monotonic() + period
+                self.say(self._health(session))
+
+    def _wait_ready(self, session: zenoh.Session) -> bool:
+        started = time.monotonic()
+        next_note = started + 10.0
+        while not self.stop.is_set():
+            absent = client.missing(session, self.keys, self.schemas, not self.args.no_sim)
+            if not absent:
+                self.say(f"stack ready in {time.monotonic() - started:.1f} s; router "
+                         f"{self.settings.router}, robot {self.keys.robot!r}. Try: jde-ctl "
+                         "status | jde-ctl goal X Y --wait | jde-ctl trace --out run.png")
+                return True
+            now = time.monotonic()
+            if now >= next_note:
+                self.say(f"still waiting for: {', '.join(absent)}")
+                next_note = now + 10.0
+            if now - started > READY_WAIT_S:
+                self.say(f"WARNING: not ready after {READY_WAIT_S:g} s, missing "
+                         f"{', '.join(absent)}; carrying on")
+                return True
+            self.stop.wait(0.5)
+        return False
+
+    def _add_intruder(self, session: zenoh.Session) -> None:
+        request = SimReset(intruder=list(self.args.intruder))
+        if self.args.scenario:
+            scenarios = load_scenarios(self.args.scenario)
+            scenario = (scenarios.get(self.args.scenario_name) if self.args.scenario_name
+                        else scenarios.scenarios[0])
+            request = SimReset(map=scenario.map_path, pose=list(scenario.start),
+                                      movers=scenario.obstacles,
+                                      intruder=list(self.args.intruder))
+        elif self.args.map:
+            request = SimReset(map=str(resolve_map_path(self.args.map)),
+                                      intruder=list(self.args.intruder))
+        reply = client.reset_sim(session, self.keys, request)
+        if reply.ok:
+            self.say("intruder added: drive it with `jde-ctl teleop`")
+        else:
+            self.say(f"WARNING: the simulator refused the intruder: {reply.error}")
+
+    def _figure(self, session: zenoh.Session, goal_id: int) -> None:
+        if not self.args.figure:
+            return
+        deadline = time.monotonic() + 5.0
+        while time.monotonic() < deadline and not self.stop.is_set():
+            trace = client.last_trace(session, self.keys)
+            if trace is not None and trace.goal_id == goal_id:
+                try:
+                    width, height = client.draw_trace(trace, self.args.figure,
+                                                      client.grid(session, self.keys))
+                    self.say(f"wrote {self.args.figure} ({width}×{height} px)")
+                except (OSError, ValueError) as error:
+                    self.say(f"could not draw the figure: {error}")
+                return
+            self.stop.wait(0.3)
+        self.say("could not draw the figure: Navigation served no trace of the run")
+
+    def _health(self, session: zenoh.Session) -> str:
+        up = self.supervisor.alive()
+        parts = [f"health: {len(up)}/{len(self.supervisor.children)} processes up"]
+        reply = client.query_one(session, self.keys.runtime_tree, TreeReply,
+                                 timeout=1.0)
+        if reply is None:
+            parts.append("runtime does not answer")
+        else:
+            parts.append(", ".join(f"{s.name} {s.state if s.alive else 'DEAD'}"
+                                   for s in reply.schemas) or "no schema yet")
+            parts.append(f"motors: {reply.motor_owner or 'nobody'}")
+        status = self.status
+        if status is not None and status.phase not in ("idle", "arrived", "failed"):
+            parts.append(f"navigation: {_describe(status)} by {status.in_control or '-'}")
+        stats = self.stats
+        if stats is not None:
+            parts.append(f"sim t={stats.stamp:.1f} s ×{stats.rate:.1f}")
+        elif not self.args.no_sim:
+            parts.append("sim: no stats yet")
+        return " | ".join(parts)
+
+    def _on_stats(self, sample: zenoh.Sample) -> None:
+        with contextlib.suppress(MalformedMessage):
+            self.stats = SimStats.decode(sample.payload.to_bytes())
+
+    def _on_status(self, sample: zenoh.Sample) -> None:
+        with contextlib.suppress(MalformedMessage):
+            self.status = NavigationStatus.decode(sample.payload.to_bytes())
+
+
+def _describe(status: NavigationStatus) -> str:
+    if status.phase == "failed":
+        return f"failed: {status.reason or '?'} {status.message}".rstrip()
+    left = f", {status.distance_left:.1f} m left" if status.distance_left >= 0 else ""
+    return f"{status.phase}{left} (sim t {status.elapsed_s:.1f} s)"
+
+
+if __name__ == "__main__":
+    sys.exit(main())

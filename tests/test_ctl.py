@@ -1,0 +1,183 @@
+"""jde-ctl: argument checks without a stack, the status table against toy schemas, and goal /
+cancel / trace against the full stack."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from jde_runtime.protocol import Pose
+from services import ctl
+from tests.conftest import REPO, Processes, wait_until
+from tests.stack import StackClient, start_stack
+
+TOYS = "tests.toy_schemas"
+
+
+def run_ctl(endpoint: str, robot: str, *args: str, timeout: float = 90.0,
+            stdin: str | None = None) -> subprocess.CompletedProcess[str]:
+    env = dict(os.environ, JDE_ROUTER=endpoint, JDE_ROBOT=robot, PYTHONPATH=str(REPO))
+    return subprocess.run([sys.executable, "-m", "services.ctl", *args], cwd=REPO, env=env,
+                          capture_output=True, text=True, timeout=timeout, input=stdin)
+
+
+def one_line_error(result: subprocess.CompletedProcess[str] | tuple[int, str]) -> str:
+    stderr = result.stderr if hasattr(result, "stderr") else result[1]
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1, stderr
+    assert "Traceback" not in stderr
+    return lines[0]
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["goal", "1", "nan"], "not a finite number"),
+    (["goal", "abc", "2"], "not a number"),
+    (["goal", "1", "inf"], "not a finite number"),
+    (["goal", "1"], "required"),
+    (["goal", "1", "2", "--timeout", "0"], "must be > 0"),
+    (["trace"], "--out"),
+    (["fly"], "invalid choice"),
+])
+def test_bad_arguments_give_one_line_and_exit_2(argv, words, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        ctl.main(argv)
+    assert exit_info.value.code == 2
+    line = one_line_error((2, capsys.readouterr().err))
+    assert line.startswith("jde-ctl") and words in line
+
+
+def test_no_stack_is_a_bounded_one_line_error(tmp_path):
+    started = time.monotonic()
+    result = run_ctl("tcp/127.0.0.1:9", "nobody", "status", timeout=30)
+    assert result.returncode == 2
+    assert "is `jde up` running?" in one_line_error(result)
+    assert time.monotonic() - started < 15
+    result = run_ctl("nonsense", "nobody", "goal", "1", "2")
+    assert result.returncode == 2 and "bad router endpoint" in one_line_error(result)
+
+
+def test_status_shows_states_and_dead_schemas(processes: Processes, router_endpoint, robot,
+                                              tmp_path: Path):
+    result = run_ctl(router_endpoint, robot, "status")
+    assert result.returncode == 2 and "no runtime" in one_line_error(result)
+    ready = tmp_path / "ready"
+    ready.touch()
+    processes.start("runtime", "jde_runtime.service", "--external-router")
+    processes.start("parent", "jde_runtime.cli", "parent", "--class", f"{TOYS}:ToyParent",
+                    "--clock", "wall", "--param", "period=0.05", "--param", "children=kid",
+                    "--param", "priority=kid")
+    kid = processes.start("kid", "jde_runtime.cli", "kid", "--class", f"{TOYS}:ToyChild",
+                          "--clock", "wall", "--param", "period=0.05",
+                          "--param", f"ready_file={ready}", "--param", "v=0.5")
+
+    def table() -> dict[str, list[str]]:
+        out = run_ctl(router_endpoint, robot, "status").stdout.splitlines()
+        return {row.split()[0]: row.split() for row in out[2:] if row.strip()}
+
+    wait_until(lambda: {"parent", "kid"} <= set(table()), 30, interval=0.3,
+               what="both schemas in the status table")
+    env_request = [sys.executable, "-c",
+                   "import sys, zenoh\n"
+                   "from jde_runtime.protocol import Keys, ActivationRequest\n"
+                   "from jde_runtime.zenoh_session import ZenohSettings, make_config\n"
+                   "s = zenoh.open(make_config(ZenohSettings(router=sys.argv[1])))\n"
+                   "s.put(Keys(sys.argv[2]).runtime_request, ActivationRequest("
+                   "requester='', target='parent', action='wake').encode())\n"
+                   "s.close()\n", router_endpoint, robot]
+    subprocess.run(env_request, cwd=REPO, env=dict(os.environ, PYTHONPATH=str(REPO)),
+                   check=True, timeout=30)
+    rows = wait_until(lambda: (t := table()).get("kid", [None] * 3)[2] == "ACTIVE" and t, 15,
+                      interval=0.3, what="kid ACTIVE in the table")
+    result = run_ctl(router_endpoint, robot, "status")
+    assert result.returncode == 0
+    assert "motors: kid" in result.stdout.splitlines()[0]
+    assert rows["parent"][2] == "ACTIVE" and rows["parent"][-1] == "alive"
+    assert rows["kid"][3] == "parent"  # indented under its parent, parent column set
+    assert int(rows["kid"][5]) > 0  # iterations
+
+    kid.send_signal(signal.SIGKILL)
+    rows = wait_until(lambda: (t := table()).get("kid", [""])[-1] == "DEAD" and t, 10,
+                      interval=0.3, what="kid shown DEAD")
+    assert rows["kid"][2] == "SLEPT"
+    assert rows["parent"][-1] == "alive"
+
+
+@pytest.fixture
+def stack(processes: Processes, client, robot, tmp_path):
+    start_stack(processes, "small", rate=10.0, trace_dir=str(tmp_path / "traces"))
+    with StackClient(client, robot) as stack_client:
+        stack_client.wait_ready()
+        yield stack_client
+
+
+def test_goal_cancel_and_trace_on_the_stack(stack: StackClient, router_endpoint, robot,
+                                            tmp_path: Path, capsys):
+    stack.reset((1.5, 1.5, 0.0))
+    # Outside the map: refused before anything is sent; the robot does not move.
+    result = run_ctl(router_endpoint, robot, "goal", "30", "2")
+    assert result.returncode == 2 and "outside the map" in one_line_error(result)
+    # Inside the box obstacle: Navigation refuses the goal with its reason.
+    result = run_ctl(router_endpoint, robot, "goal", "3.0", "5.5")
+    assert result.returncode == 1 and "inside an obstacle" in one_line_error(result)
+    pose = stack.last_pose()
+    assert abs(pose.x - 1.5) < 0.05 and abs(pose.y - 1.5) < 0.05
+
+    result = run_ctl(router_endpoint, robot, "goal", "4.0", "2.0", "--wait", "--timeout", "60")
+    assert result.returncode == 0, result.stderr
+    assert "arrived at (4, 2)" in result.stdout
+    assert "driving" in result.stdout and "m left" in result.stdout
+    pose = stack.last_pose()
+    assert abs(pose.x - 4.0) < 0.6 and abs(pose.y - 2.0) < 0.6
+
+    figure = tmp_path / "fig.png"
+    result = run_ctl(router_endpoint, robot, "trace", "--out", str(figure))
+    assert result.returncode == 0, result.stderr
+    assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+    # A long run cancelled by another jde-ctl (in-process here, so that it is quick enough at
+    # 10x real time): the waiting one reports it, the robot stops.
+    stack.reset((1.0, 7.0, 0.0))
+    env = dict(os.environ, JDE_ROUTER=router_endpoint, JDE_ROBOT=robot, PYTHONPATH=str(REPO))
+    waiting = subprocess.Popen([sys.executable, "-m", "services.ctl", "goal", "9.0", "1.0",
+                                "--wait"], cwd=REPO, env=env, stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+    try:
+        mark = stack.mark()
+        wait_until(lambda: any(s.phase == "driving" and s.goal_id > 1000
+                               for s in stack.since(mark, "statuses")), 30,
+                   what="the long run driving")
+        assert ctl.main(["cancel", "--router", router_endpoint, "--robot", robot]) == 0
+        assert "cancelled" in capsys.readouterr().out
+        _, stderr = waiting.communicate(timeout=20)
+        assert waiting.returncode == 1
+        assert "cancelled" in stderr
+    finally:
+        if waiting.poll() is None:
+            waiting.kill()
+            waiting.wait(5)
+    wait_until(lambda: abs(stack.last_pose().v) < 0.05, 10, what="the robot stopped")
+
+
+def test_teleop_from_a_script_drives_the_intruder(stack: StackClient, client, router_endpoint,
+                                                  robot):
+    poses: list[Pose] = []
+    subscriber = client.declare_subscriber(
+        stack.keys.intruder_pose, lambda sample: poses.append(Pose.decode(
+            sample.payload.to_bytes())))
+    try:
+        stack.reset((1.5, 1.5, 0.0), intruder=(7.0, 2.0, 0.0))
+        wait_until(lambda: poses, 10, what="an intruder pose")
+        result = run_ctl(router_endpoint, robot, "teleop",
+                         stdin="v 0.8\n# comment\nwait 1.5\nstop\nwait 0.5\nquit\n")
+        assert result.returncode == 0, result.stderr
+        assert poses[-1].x > 7.5 and abs(poses[-1].v) < 0.05  # drove forward, then stopped
+        result = run_ctl(router_endpoint, robot, "teleop", stdin="v fast\n")
+        assert result.returncode == 2 and "stdin line 1" in one_line_error(result)
+    finally:
+        subscriber.undeclare()

@@ -1,0 +1,110 @@
+"""jde-eval: clear errors for bad scenario files (nothing started), the run figures, and a
+tiny scenario end to end on the full stack."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+
+import pytest
+
+from services import evaluate
+from services.launch import Supervisor
+from services.metrics import RunMetrics
+from tests.conftest import REPO
+
+FIELDS = {"name", "reached", "reason", "time_s", "path_length_m", "collisions",
+          "min_clearance_m", "mean_speed", "peak_speed", "vff_fraction"}
+GOOD = """robot: {radius: 0.25}
+scenarios:
+  - name: door
+    map: small
+    start: [1.5, 1.5, 0.0]
+    goal: [8.5, 6.5]
+    timeout_s: 60
+"""
+
+
+@pytest.mark.parametrize("text, words", [
+    (GOOD.replace("timeout_s: 60", "timeout_s: 60\n    colour: red"), ["'door'", "colour"]),
+    (GOOD.replace("map: small", "map: nowhere.yaml"), ["'door'", "nowhere.yaml"]),
+    (GOOD.replace("[1.5, 1.5, 0.0]", "[3.0, 5.5, 0.0]"), ["'door'", "inside a wall"]),
+    (GOOD.replace("[8.5, 6.5]", "[8.5]"), ["'door'", "goal"]),
+    ("scenarios: [", ["not valid YAML"]),
+])
+def test_bad_scenario_files_are_one_line_errors_and_start_nothing(text, words, tmp_path,
+                                                                  capsys, monkeypatch):
+    def no_start(self):  # noqa: ANN001
+        raise AssertionError("the stack was started for a bad scenario file")
+
+    monkeypatch.setattr(Supervisor, "start", no_start)
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    assert evaluate.main([str(path), "--json", str(tmp_path / "out.json")]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("jde-eval: error:"), lines
+    assert all(word in lines[0] for word in words), lines[0]
+    assert not (tmp_path / "out.json").exists()
+
+
+def test_unknown_scenario_selected(tmp_path, capsys):
+    path = tmp_path / "good.yaml"
+    path.write_text(GOOD)
+    assert evaluate.main([str(path), "--json", str(tmp_path / "o.json"), "--only", "x"]) == 2
+    assert "no scenario named 'x'" in capsys.readouterr().err
+
+
+def test_run_metrics():
+    metrics = RunMetrics(robot_radius=0.25)
+    # 1 m/s along x for 4 s sampled at 1 Hz: follow-gradient, vff, vff, then the runtime's stop.
+    for stamp, controller in enumerate(["follow-gradient", "vff", "vff", "runtime", "runtime"]):
+        metrics.add_pose(float(stamp), float(stamp), 0.0, 1.0 if stamp < 4 else 0.0,
+                         controller, collisions=1 if stamp >= 2 else 0)
+    metrics.add_pose(1.5, 99.0, 99.0, 50.0, "vff", 0)  # out of order: ignored
+    for nearest in (2.0, 0.75, 1.0):
+        metrics.add_scan(nearest)
+    summary = metrics.summary(time_s=4.0)
+    assert summary["path_length_m"] == pytest.approx(4.0)
+    assert summary["vff_fraction"] == pytest.approx(2 / 3, abs=1e-3)  # 2 of the 3 driven seconds
+    assert summary["min_clearance_m"] == pytest.approx(0.5)
+    assert summary["mean_speed"] == pytest.approx(1.0)
+    assert summary["peak_speed"] == pytest.approx(1.0)
+    assert summary["collisions"] == 1
+    assert metrics.position == (4.0, 0.0)
+    empty = RunMetrics(0.25).summary(0.0)
+    assert empty["min_clearance_m"] is None and empty["vff_fraction"] == 0.0
+
+
+def test_tiny_scenario_end_to_end(tmp_path):
+    scenarios = tmp_path / "tiny.yaml"
+    scenarios.write_text(GOOD + """  - name: in-the-box
+    map: small
+    start: [1.5, 1.5, 0.0]
+    goal: [3.0, 5.5]
+    timeout_s: 20
+""")
+    out, figures = tmp_path / "out.json", tmp_path / "figures"
+    result = subprocess.run(
+        [sys.executable, "-m", "services.evaluate", str(scenarios), "--json", str(out),
+         "--rate", "10", "--png-dir", str(figures)], cwd=tmp_path,
+        env=dict(os.environ, PYTHONPATH=str(REPO)), capture_output=True, text=True,
+        timeout=240)
+    assert result.returncode == 0, result.stderr[-3000:]
+    records = json.loads(out.read_text())
+    assert [r["name"] for r in records] == ["door", "in-the-box"]
+    for record in records:
+        assert set(record) == FIELDS
+    door, box = records
+    assert door["reached"] is True and door["reason"] == ""
+    # The route through the door is 8.9 m long; the robot cannot do it in less.
+    assert 8.5 < door["path_length_m"] < 20.0
+    assert 0 < door["time_s"] < 60 and door["mean_speed"] > 0
+    assert 0 < door["peak_speed"] <= 2.0 and 0.0 <= door["vff_fraction"] <= 1.0
+    assert math.isfinite(door["min_clearance_m"]) and door["min_clearance_m"] < 1.0
+    assert box["reached"] is False and box["reason"] == "goal_in_obstacle"
+    assert box["path_length_m"] < 0.3  # refused: the robot did not move
+    assert (figures / "door.png").read_bytes()[:4] == b"\x89PNG"
+    assert "1/2 scenarios reached" in result.stderr

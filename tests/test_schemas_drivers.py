@@ -1,0 +1,144 @@
+"""Follow-Gradient and VFF schema logic with a fake context (no Zenoh)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from jde_runtime.params import node_params
+from jde_runtime.protocol import GradientField, LaserScan, OccupancyGrid, Pose, pack_array
+from jde_runtime.states import SchemaState
+from maps import load_map
+from navigation.gradient import GradientParams
+from schemas.build_gradient import build_field
+from schemas.follow_gradient import FollowGradient
+from schemas.vff import VFF
+from tests.schema_fakes import FakeContext, make_schema, step, wake
+
+START = (2.0, 3.0)  # m, small map, west room
+GOAL = (5.0, 3.0)  # m, straight east of START, same room
+BEAMS = 181
+ANGLE_MIN = -math.pi / 2  # rad
+INCREMENT = math.pi / (BEAMS - 1)  # rad
+RANGE_MAX = 8.0  # m
+
+
+@pytest.fixture(scope="module")
+def field() -> GradientField:
+    small: OccupancyGrid = load_map("small").to_message(1)
+    params = GradientParams.from_params(node_params("build-gradient"))
+    message = build_field(small, START, GOAL, 1, params)
+    assert message.status == "ok"
+    return message
+
+
+def scan(stamp: float, obstacles: dict[float, float] | None = None, seq: int = 9,
+         x: float = START[0], y: float = START[1], theta: float = 0.0) -> LaserScan:
+    """A scan with echoes at {bearing rad: range m}, nothing else in range."""
+    ranges = np.full(BEAMS, RANGE_MAX, np.float32)
+    for bearing, distance in (obstacles or {}).items():
+        ranges[round((bearing - ANGLE_MIN) / INCREMENT)] = distance
+    return LaserScan(stamp=stamp, seq=seq, angle_min=ANGLE_MIN, angle_increment=INCREMENT,
+                     range_max=RANGE_MAX, count=BEAMS, ranges=pack_array(ranges), x=x, y=y,
+                     theta=theta)
+
+
+def ready_driver(cls, name: str, field: GradientField, *overrides: str,
+                 theta: float = 0.0) -> FakeContext:
+    schema, ctx = make_schema(cls, name, *overrides)
+    ctx.time = 1.0
+    ctx.feed(ctx.keys.stimulus("gradient"), field)
+    ctx.feed(ctx.keys.pose, Pose(stamp=1.0, x=START[0], y=START[1], theta=theta))
+    wake(schema, ctx, SchemaState.CHECKING, goal_id=1)
+    return schema, ctx
+
+
+@pytest.mark.parametrize("vicinity", [3, 5])
+def test_follow_gradient_heads_down_the_field(field, vicinity):
+    schema, ctx = ready_driver(FollowGradient, "follow-gradient", field,
+                               f"vicinity={vicinity}")
+    assert step(schema, ctx, 0.1)  # preconditions always true
+    assert ctx.motors == []  # only ACTIVE commands
+    ctx.schema_state = SchemaState.ACTIVE
+    measured = ctx.time
+    ctx.feed(ctx.keys.pose, Pose(stamp=measured, x=START[0], y=START[1], theta=0.0))
+    step(schema, ctx, 0.1)
+    v, w, stamp, _ = ctx.motors[-1]
+    # Aligned with the goal, from standstill: V rises by max_dv (drive control), no turn.
+    assert v == pytest.approx(schema.params["max_dv"])
+    assert abs(w) < 0.05 and stamp == measured  # stamped with the pose it used
+
+
+def test_follow_gradient_turns_towards_the_goal_before_advancing(field):
+    schema, ctx = ready_driver(FollowGradient, "follow-gradient", field, "drive_control=false",
+                               theta=math.pi / 2)  # facing north, goal to the east
+    ctx.schema_state = SchemaState.ACTIVE
+    step(schema, ctx, 0.1)
+    v, w, _, _ = ctx.motors[-1]
+    assert v == 0.0 and w < -1.0  # large error: turn clockwise on the spot
+    ctx.feed(ctx.keys.pose, Pose(stamp=ctx.time, x=START[0], y=START[1], theta=0.0))
+    step(schema, ctx, 0.1)
+    assert ctx.motors[-1][0] == pytest.approx(schema.params["v_max"])  # no drive control
+
+
+def test_follow_gradient_stops_without_fresh_pose_or_field(field):
+    schema, ctx = ready_driver(FollowGradient, "follow-gradient", field)
+    ctx.schema_state = SchemaState.ACTIVE
+    step(schema, ctx, 1.0)  # the pose is 1 s old: older than input_timeout_s
+    assert ctx.motors[-1][:2] == (0.0, 0.0)
+    schema.params["goal_id"] = 2  # a goal whose field nobody built
+    ctx.feed(ctx.keys.pose, Pose(stamp=ctx.time, x=START[0], y=START[1], v=0.5))
+    step(schema, ctx, 0.1)
+    v, _, _, _ = ctx.motors[-1]
+    assert v == pytest.approx(0.5 - schema.params["max_dv"])  # braking
+    assert ctx.queries == [ctx.keys.stimulus("gradient")]  # asked Build-Gradient once
+
+
+def test_driver_fetches_a_field_published_before_it_subscribed(field):
+    schema, ctx = make_schema(FollowGradient, "follow-gradient")
+    ctx.replies[ctx.keys.stimulus("gradient")] = field
+    ctx.feed(ctx.keys.pose, Pose(stamp=0.0, x=START[0], y=START[1]))
+    wake(schema, ctx, SchemaState.ACTIVE, goal_id=1)
+    step(schema, ctx, 0.1)
+    assert ctx.motors[-1][0] > 0.0
+
+
+@pytest.mark.parametrize(("obstacles", "ready"), [
+    ({}, False),
+    ({0.0: 0.6}, True),  # ahead, inside security_front (0.7 m)
+    ({0.0: 0.9}, False),  # ahead, beyond it
+    ({math.pi / 2: 0.3}, True),  # to the left, inside security_half_width (0.35 m)
+    ({math.pi / 2: 0.5}, False),
+    ({-math.pi / 2: 0.3}, True),
+])
+def test_vff_ready_inside_the_security_rectangle(field, obstacles, ready):
+    schema, ctx = ready_driver(VFF, "vff", field)
+    ctx.feed(ctx.keys.laser, scan(ctx.time, obstacles))
+    assert schema.preconditions() is ready
+
+
+def test_vff_sizes_are_parameters(field):
+    schema, ctx = ready_driver(VFF, "vff", field, "security_front=1.0")
+    ctx.feed(ctx.keys.laser, scan(ctx.time, {0.0: 0.9}))
+    assert schema.preconditions()
+
+
+def test_vff_ignores_a_stale_scan(field):
+    schema, ctx = ready_driver(VFF, "vff", field)
+    ctx.feed(ctx.keys.laser, scan(ctx.time - 1.0, {0.0: 0.3}))
+    assert not schema.preconditions()
+
+
+def test_vff_steers_away_and_tags_the_scan_seq(field):
+    schema, ctx = ready_driver(VFF, "vff", field)
+    ctx.schema_state = SchemaState.ACTIVE
+    wall = {bearing: 0.45 / math.cos(bearing - 0.3) for bearing in np.linspace(0.0, 0.6, 13)}
+    ctx.feed(ctx.keys.laser, scan(ctx.time, wall, seq=42))  # obstacle ahead-left
+    ctx.feed(ctx.keys.pose, Pose(stamp=ctx.time, x=START[0], y=START[1], v=0.4))
+    assert step(schema, ctx, 0.0)
+    v, w, stamp, seq = ctx.motors[-1]
+    assert seq == 42 and stamp == pytest.approx(ctx.time)
+    assert w < 0.0  # turns right, away from it
+    assert v < 0.4  # and slows down

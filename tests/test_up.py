@@ -1,0 +1,137 @@
+"""``jde up``: starts every process, prefixes their output, reports a death loudly and stops
+everything on Ctrl-C with nothing left running."""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import pytest
+
+from services import up
+from tests.conftest import REPO, free_port, wait_until
+
+EXPECTED = {"runtime", "sim", "navigation", "build-gradient", "follow-gradient", "vff"}
+
+
+class Up:
+    """A ``jde up`` child of the test, its output files and the pids it announced."""
+
+    def __init__(self, tmp_path: Path, robot: str, *args: str) -> None:
+        self.out = tmp_path / "up.out"
+        self.err = tmp_path / "up.err"
+        env = dict(os.environ, PYTHONPATH=str(REPO))
+        with open(self.out, "wb") as out, open(self.err, "wb") as err:
+            self.process = subprocess.Popen(
+                [sys.executable, "-m", "services.up", "up", "--map", "small", "--rate", "5",
+                 "--router", f"tcp/127.0.0.1:{free_port()}", "--robot", robot,
+                 "--health-period", "1", *args], cwd=tmp_path, env=env, stdout=out,
+                stderr=err, start_new_session=True)
+
+    def stdout(self) -> str:
+        return self.out.read_text(errors="replace")
+
+    def stderr(self) -> str:
+        return self.err.read_text(errors="replace")
+
+    def pids(self) -> dict[str, int]:
+        match = re.search(r"started (.*)", self.stdout())
+        return {name: int(pid) for name, pid in re.findall(r"([\w-]+) \(pid (\d+)\)",
+                                                            match.group(1))} if match else {}
+
+    def wait_ready(self) -> dict[str, int]:
+        wait_until(lambda: "stack ready" in self.stdout() or self.process.poll() is not None,
+                   90, interval=0.2, what="jde up ready")
+        assert self.process.poll() is None, self.stderr()
+        return self.pids()
+
+    def interrupt(self, timeout: float = 20.0) -> int:
+        self.process.send_signal(signal.SIGINT)
+        return self.process.wait(timeout)
+
+    def kill_everything(self) -> None:
+        if self.process.poll() is None:
+            self.process.kill()
+            self.process.wait(5)
+        for pid in self.pids().values():
+            if alive(pid):
+                os.kill(pid, signal.SIGKILL)
+
+
+def alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    # A zombie is gone for our purpose (nothing runs); read its state.
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.fixture
+def jde_up(tmp_path: Path, robot: str) -> Iterator[Callable[..., Up]]:
+    started: list[Up] = []
+
+    def start(*args: str) -> Up:
+        instance = Up(tmp_path, robot, *args)
+        started.append(instance)
+        return instance
+
+    yield start
+    for instance in started:
+        instance.kill_everything()
+
+
+def test_up_starts_everything_and_ctrl_c_stops_all(jde_up):
+    stack = jde_up()
+    pids = stack.wait_ready()
+    assert set(pids) == EXPECTED
+    assert all(alive(pid) for pid in pids.values())
+    wait_until(lambda: "health: 6/6 processes up" in stack.stdout(), 15, interval=0.2,
+               what="a health line")
+    output = stack.stdout()
+    for name in EXPECTED:  # every line of a child is prefixed with its name
+        assert re.search(rf"^{re.escape(name)}\s+\| .*INFO", output, re.MULTILINE), name
+    health = next(line for line in output.splitlines() if "health:" in line)
+    assert "navigation SLEPT" in health and "sim t=" in health
+
+    assert stack.interrupt() == 0, stack.stderr()
+    assert [name for name, pid in pids.items() if alive(pid)] == []
+    assert "still running: nothing" in stack.stdout()
+    assert "Traceback" not in stack.stderr()
+
+
+def test_a_killed_child_is_reported_loudly(jde_up):
+    stack = jde_up()
+    pids = stack.wait_ready()
+    os.kill(pids["vff"], signal.SIGKILL)
+    wait_until(lambda: "PROCESS vff" in stack.stderr(), 10, interval=0.2,
+               what="the death report")
+    report = stack.stderr()
+    assert f"!!! PROCESS vff (pid {pids['vff']}) DIED: killed by SIGKILL" in report
+    wait_until(lambda: "5/6 processes up" in stack.stdout()
+               and "vff DEAD" in stack.stdout(), 15, interval=0.2,
+               what="the health line showing vff dead")
+    time.sleep(0.5)
+    assert stack.interrupt() == 1
+    assert "died on their own: vff" in stack.stderr()
+    assert [name for name, pid in pids.items() if alive(pid)] == []
+
+
+def test_bad_arguments_start_nothing(capsys, tmp_path):
+    assert up.main(["up", "--map", "no-such-map"]) == 2
+    assert up.main(["up", "--scenario", str(tmp_path / "missing.yaml")]) == 2
+    assert up.main(["up", "--figure", "x.png"]) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 3 and all(line.startswith("jde up: error:") for line in lines)
+    with pytest.raises(SystemExit) as exit_info:
+        up.main(["up", "--rate", "fast"])
+    assert exit_info.value.code == 2
