@@ -49,6 +49,7 @@ from simulator.scenario import ScenarioError, load_scenarios
 
 READY_WAIT_S = 120.0  # s, wall: first start compiles numba kernels; report what is missing
 EXIT_OK, EXIT_DIED, EXIT_USAGE = 0, 1, 2
+EXIT_FAILED = 1  # --once: the run did not arrive
 
 
 class _Parser(argparse.ArgumentParser):
@@ -110,6 +111,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="once the stack is up, send the robot to X Y and follow the run")
     up.add_argument("--figure", metavar="FILE.png",
                     help="with --goal: draw Fig. 5 of the run to FILE.png when it ends")
+    up.add_argument("--once", action="store_true",
+                    help="with --goal: stop the whole stack when the run ends (exit 0 if the "
+                         "robot arrived, 1 if it failed)")
     up.add_argument("--no-sim", action="store_true",
                     help="do not start the simulator (e.g. a real robot publishes the sensors)")
     up.add_argument("--log-dir", metavar="DIR", type=Path,
@@ -182,6 +186,8 @@ def main(argv: list[str] | None = None) -> int:
     if died:
         print(f"jde up: process(es) died on their own: {', '.join(died)}", file=sys.stderr)
         return EXIT_DIED
+    if args.once and watcher.outcome != "arrived":
+        return EXIT_FAILED
     return EXIT_OK
 
 
@@ -200,6 +206,7 @@ class Watcher(threading.Thread):
         self.schemas = list(SCHEMAS)
         self.stats: SimStats | None = None
         self.status: NavigationStatus | None = None
+        self.outcome: str | None = None  # phase that ended the --goal run
 
     def say(self, message: str) -> None:
         self.supervisor.say(message)
@@ -246,6 +253,9 @@ class Watcher(threading.Thread):
                 if status.phase in ("arrived", "failed"):
                     self._figure(session, goal_id)
                     goal_id = None
+                    self.outcome = status.phase
+                    if self.args.once:
+                        self.stop.set()
             if time.monotonic() >= next_health:
                 next_health = time.monotonic() + period
                 self.say(self._health(session))
