@@ -29,12 +29,20 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import zenoh
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from jde_runtime.protocol import Keys, NavigationStatus, SimStats  # noqa: E402
+from jde_runtime.protocol import (  # noqa: E402
+    IterationReport,
+    Keys,
+    LaserScan,
+    MotorCommand,
+    NavigationStatus,
+    SimStats,
+)
 from jde_runtime.wire import MalformedMessage  # noqa: E402
 from jde_runtime.zenoh_session import ZenohSettings  # noqa: E402
 from services.client import connect, missing, new_goal_id, send_goal  # noqa: E402
@@ -89,6 +97,67 @@ class Recorder:
     def of_goal(self, goal_id: int) -> list[tuple[float, NavigationStatus]]:
         with self._lock:
             return [(wall, s) for wall, s in self.statuses if s.goal_id == goal_id]
+
+
+class LatencyProbe:
+    """Splits scan → command latency in two, from this process's own receptions (one host,
+    one wall clock): the wait of a scan for VFF's next periodic iteration (its IterationReport
+    carries the iteration's start wall time) and the path from that iteration's start to the
+    gated command (VFF's computation, its publication, the runtime's gate, delivery)."""
+
+    def __init__(self, session: zenoh.Session, keys: Keys) -> None:
+        self._lock = threading.Lock()
+        self.scans: dict[int, float] = {}  # seq → wall s at reception
+        self.iterations: list[float] = []  # VFF iteration start, wall s
+        self.commands: list[tuple[int, float]] = []  # (seq, wall s) of gated VFF commands
+        self._subscribers = [
+            session.declare_subscriber(keys.laser, self._on_scan),
+            session.declare_subscriber(keys.schema_report("vff"), self._on_report),
+            session.declare_subscriber(keys.motors, self._on_command),
+        ]
+
+    def _on_scan(self, sample: zenoh.Sample) -> None:
+        wall = time.time()
+        with contextlib.suppress(MalformedMessage):
+            scan = LaserScan.decode(sample.payload.to_bytes())
+            with self._lock:
+                self.scans[scan.seq] = wall
+
+    def _on_report(self, sample: zenoh.Sample) -> None:
+        with contextlib.suppress(MalformedMessage):
+            report = IterationReport.decode(sample.payload.to_bytes())
+            with self._lock:
+                self.iterations.append(report.wall_time)
+
+    def _on_command(self, sample: zenoh.Sample) -> None:
+        wall = time.time()
+        with contextlib.suppress(MalformedMessage):
+            command = MotorCommand.decode(sample.payload.to_bytes())
+            if command.source == "vff" and command.seq > 0:
+                with self._lock:
+                    self.commands.append((command.seq, wall))
+
+    def close(self) -> None:
+        for subscriber in self._subscribers:
+            subscriber.undeclare()
+
+    def split(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(total, wait, path) in ms for every first command of a scan this process heard."""
+        with self._lock:
+            starts = np.sort(np.array(self.iterations))
+            seen: set[int] = set()
+            rows = []
+            for seq, wall in self.commands:
+                sent = self.scans.get(seq)
+                if sent is None or seq in seen:
+                    continue
+                seen.add(seq)
+                # The iteration that used the scan: the last one started before the command.
+                index = int(np.searchsorted(starts, wall)) - 1
+                if index >= 0 and starts[index] >= sent - 0.002:
+                    rows.append((wall - sent, starts[index] - sent, wall - starts[index]))
+        table = np.array(rows).reshape(-1, 3) * 1000.0
+        return table[:, 0], table[:, 1], table[:, 2]
 
 
 @dataclass
@@ -168,8 +237,9 @@ def latency_and_memory(args: argparse.Namespace, work: Path) -> None:
           f"({' '.join(VFF_BUSY)}), until {args.samples} samples")
     rss: dict[str, int] = {}
     last_sample = [0.0]
-    with running_stack(args.latency_rate, {"vff": VFF_BUSY}, work) as stack:
+    with running_stack(args.latency_rate, {"vff": VFF_BUSY + args.vff_param}, work) as stack:
         children = stack.supervisor.children
+        probe = LatencyProbe(stack.session, stack.keys)
 
         def sample_memory() -> None:
             if time.monotonic() - last_sample[0] >= MEMORY_PERIOD_S:
@@ -192,6 +262,7 @@ def latency_and_memory(args: argparse.Namespace, work: Path) -> None:
             arrived += bool(statuses) and statuses[-1][1].phase == "arrived"
             in_control += [s.in_control for _, s in statuses if s.phase == "driving"]
         peaks = {child.name: memory(child.pid)[1] for child in children}
+        probe.close()
     stats = stack.recorder.latest_stats()
     if stats is None or stats.command_latency_samples == 0:
         print("   no latency samples (did VFF ever drive?)")
@@ -202,6 +273,18 @@ def latency_and_memory(args: argparse.Namespace, work: Path) -> None:
               f"({arrived} arrived): p50 {stats.command_latency_p50_ms:.2f} ms, "
               f"p99 {stats.command_latency_p99_ms:.2f} ms (target p99 <= 5 ms; worst rolling "
               f"p99 seen {max(p99s):.2f} ms)")
+    total, wait, path = probe.split()
+    if total.size:
+        def pct(values: np.ndarray) -> str:
+            return f"p50 {np.percentile(values, 50):6.2f}  p99 {np.percentile(values, 99):6.2f}"
+        print(f"   split from this process's receptions ({total.size} commands), ms:")
+        print(f"     scan → command (as SimStats)      {pct(total)}")
+        print(f"     scan waits for VFF's iteration    {pct(wait)}")
+        print(f"     iteration start → gated command   {pct(path)}")
+        if np.percentile(wait, 50) > 5.0:
+            print("   (VFF iterates every period of sim time from the tick it was woken at, so "
+                  "in this run each scan waited ~"
+                  f"{np.percentile(wait, 50):.0f} ms for its next iteration)")
     if in_control:
         shares = {name: in_control.count(name) / len(in_control) for name in set(in_control)}
         print("   in control while driving: " + ", ".join(
@@ -214,28 +297,33 @@ def latency_and_memory(args: argparse.Namespace, work: Path) -> None:
 
 
 def real_time_factor(args: argparse.Namespace, work: Path) -> None:
+    overrides: dict[str, list[str]] = {}
+    for item in args.rtf_param:
+        schema, _, value = item.partition(":")
+        overrides.setdefault(schema, []).append(value)
     print("== real-time factor while driving office (20.0, 12.5) → "
-          f"{LEGS[0]} with default parameters")
+          f"{LEGS[0]} with {overrides or 'default parameters'}")
     print(f"   {'requested':>9}  {'achieved':>8}  {'sim rate (SimStats)':>19}  outcome")
     best = 0.0
     for rate in args.rates:
-        with running_stack(rate, {}, work) as stack:
+        with running_stack(rate, overrides, work) as stack:
+            sent = time.monotonic()
             statuses = drive(stack, LEGS[0], LEG_TIMEOUT_S)
-            stats = [s.rate for _, s in stack.recorder.stats]
-        driving = [(wall, s) for wall, s in statuses if s.phase in ("driving", "arrived",
-                                                                     "failed")]
+            stats = [s.rate for wall, s in stack.recorder.stats if wall >= sent]
         requested = "max" if rate == 0 else f"{rate:g}x"
-        if len(driving) < 2:
-            print(f"   {requested:>9}  {'-':>8}  {'-':>19}  no run "
-                  f"({statuses[-1][1].phase if statuses else 'no status'})")
-            continue
-        (wall0, first), (wall1, last) = driving[0], driving[-1]
-        achieved = (last.stamp - first.stamp) / max(wall1 - wall0, 1e-9)
-        outcome = last.phase if last.phase != "failed" else f"failed ({last.reason})"
-        if last.phase == "arrived":
-            outcome += f" in {last.elapsed_s:.1f} s sim / {wall1 - wall0:.1f} s wall"
-            best = max(best, achieved)
         sim_rate = f"{statistics.median(stats):.1f}x" if stats else "-"
+        if not statuses or statuses[-1][1].phase not in ("arrived", "failed"):
+            print(f"   {requested:>9}  {'-':>8}  {sim_rate:>19}  no outcome within "
+                  f"{LEG_TIMEOUT_S:.0f} s wall")
+            continue
+        wall, last = statuses[-1]
+        # Sim time since the goal (Navigation's clock) over wall time since it was sent.
+        achieved = last.elapsed_s / max(wall - sent, 1e-9)
+        outcome = (last.phase if last.phase != "failed"
+                   else f"failed ({last.reason}: {last.message})")
+        outcome += f" after {last.elapsed_s:.1f} s sim / {wall - sent:.1f} s wall"
+        if last.phase == "arrived":
+            best = max(best, achieved)
         print(f"   {requested:>9}  {achieved:7.1f}x  {sim_rate:>19}  {outcome}")
     print(f"   highest real-time factor with arrival: {best:.1f}x (target >= 20x)")
 
@@ -250,6 +338,11 @@ def main(argv: list[str] | None = None) -> int:
                         help="wall seconds at most for the latency run (default %(default)s)")
     parser.add_argument("--rates", type=float, nargs="+", default=[10, 20, 30, 50, 0],
                         help="sim rates of the real-time-factor runs, 0 = as fast as possible")
+    parser.add_argument("--vff-param", action="append", default=[], metavar="KEY=VALUE",
+                        help="extra VFF override for the latency run, e.g. period=0.01")
+    parser.add_argument("--rtf-param", action="append", default=[], metavar="SCHEMA:KEY=VALUE",
+                        help="schema override for the real-time-factor runs, e.g. "
+                             "navigation:plan_timeout_s=300")
     parser.add_argument("--skip-latency", action="store_true")
     parser.add_argument("--skip-rtf", action="store_true")
     args = parser.parse_args(argv)

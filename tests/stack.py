@@ -17,6 +17,7 @@ environment of every child). Timeouts are wall seconds; the schemas' own limits
 from __future__ import annotations
 
 import itertools
+import logging
 import math
 import threading
 import time
@@ -39,7 +40,7 @@ from jde_runtime.protocol import (
     SimReset,
     TreeReply,
 )
-from jde_runtime.wire import ParamValue
+from jde_runtime.wire import DropCounter, ParamValue, decode_or_drop
 from tests.conftest import Processes
 
 SCHEMAS = ("navigation", "build-gradient", "follow-gradient", "vff")
@@ -103,6 +104,7 @@ class StackClient:
         self.clearances: list[tuple[float, float]] = []  # (stamp s, nearest laser echo m)
         self.collisions: list[Collision] = []
         self.statuses: list[NavigationStatus] = []
+        self._drops = DropCounter(logging.getLogger("tests.stack"))
         keys = self.keys
         self._subscribers = [
             session.declare_subscriber(keys.pose, self._receiver(Pose, self.poses)),
@@ -126,13 +128,18 @@ class StackClient:
 
     def _receiver(self, cls: type, into: list) -> Callable[[zenoh.Sample], None]:
         def receive(sample: zenoh.Sample) -> None:
-            message = cls.decode(sample.payload.to_bytes())
-            with self._lock:
-                into.append(message)
+            message = decode_or_drop(cls, sample.payload.to_bytes(), str(sample.key_expr),
+                                     self._drops)
+            if message is not None:
+                with self._lock:
+                    into.append(message)
         return receive
 
     def _on_scan(self, sample: zenoh.Sample) -> None:
-        scan = LaserScan.decode(sample.payload.to_bytes())
+        scan = decode_or_drop(LaserScan, sample.payload.to_bytes(), str(sample.key_expr),
+                              self._drops)
+        if scan is None:
+            return
         ranges = scan.ranges_array()
         echoes = ranges[ranges < scan.range_max]
         nearest = float(echoes.min()) if echoes.size else math.inf
