@@ -3,8 +3,9 @@
 Every process takes ``--router ENDPOINT`` (env ``JDE_ROUTER``, default
 ``tcp/127.0.0.1:7447``) and ``--robot NAME`` (env ``JDE_ROBOT``, default ``robot``).
 Credentials come from ``JDE_ZENOH_USER`` / ``JDE_ZENOH_PASSWORD`` (user/password
-authentication of the router). The runtime may host the router itself (``mode="router"``,
-listening on the endpoint); everybody else is a client of it.
+authentication); a router hosted by the runtime checks them against the ``user:password``
+lines of the file named by ``JDE_ZENOH_USERS``. The runtime may host the router itself
+(``mode="router"``, listening on the endpoint); everybody else is a client of it.
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ class ZenohSettings:
     robot: str = DEFAULT_ROBOT
     user: str | None = None
     password: str | None = None
+    users_file: str | None = None  # a hosted router's user:password dictionary
 
 
 def add_zenoh_arguments(parser: argparse.ArgumentParser) -> None:
@@ -50,7 +52,8 @@ def add_zenoh_arguments(parser: argparse.ArgumentParser) -> None:
 def settings_from_args(args: argparse.Namespace) -> ZenohSettings:
     return ZenohSettings(router=args.router, robot=args.robot,
                          user=os.environ.get("JDE_ZENOH_USER") or None,
-                         password=os.environ.get("JDE_ZENOH_PASSWORD") or None)
+                         password=os.environ.get("JDE_ZENOH_PASSWORD") or None,
+                         users_file=os.environ.get("JDE_ZENOH_USERS") or None)
 
 
 def check_endpoint(endpoint: str) -> str:
@@ -78,6 +81,11 @@ def make_config(settings: ZenohSettings, *, host_router: bool = False,
     if settings.user and settings.password:
         config.insert_json5("transport/auth/usrpwd/user", json.dumps(settings.user))
         config.insert_json5("transport/auth/usrpwd/password", json.dumps(settings.password))
+    if host_router and settings.users_file:
+        if not os.path.isfile(settings.users_file):
+            raise ValueError(f"JDE_ZENOH_USERS names no file: {settings.users_file}")
+        config.insert_json5("transport/auth/usrpwd/dictionary_file",
+                            json.dumps(os.path.abspath(settings.users_file)))
     return config
 
 
