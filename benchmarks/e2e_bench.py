@@ -5,7 +5,10 @@ Navigation, Build-Gradient, Follow-Gradient, VFF — seven processes with this o
    MotorCommand VFF computed from it reaching the simulator through the runtime's motor gate
    (measured by the simulator, read from SimStats). VFF's security rectangle is widened so it
    stays READY and drives (it has priority) while the robot shuttles along the office map's
-   corridors. Target: p99 ≤ 5 ms.
+   corridors. Target: p99 ≤ 5 ms. Also split, from this process's own receptions, into the
+   wait of each scan for VFF's next periodic iteration (its phase against the laser is set by
+   the tick VFF was woken at, so it changes from run to run) and the path from the iteration's
+   start to the gated command.
 2. real-time factor: the stack restarted at increasing ``--rate``; achieved sim seconds per
    wall second while a goal is driven (from Navigation's status stamps), and whether the robot
    still arrives. Target: ≥ 20× with arrival.
@@ -13,6 +16,7 @@ Navigation, Build-Gradient, Follow-Gradient, VFF — seven processes with this o
    from /proc while the robot drives in part 1.
 
     python benchmarks/e2e_bench.py [--samples 1000] [--latency-rate 1] [--rates 10 20 30 50 0]
+        [--rtf-param navigation:plan_timeout_s=600] [--skip-latency] [--skip-rtf]
 """
 
 from __future__ import annotations

@@ -84,7 +84,8 @@ if ! docker info >/dev/null 2>&1; then
     for _ in $(seq 60); do docker info >/dev/null 2>&1 && break; sleep 0.5; done
     docker info >/dev/null 2>&1 || { tail "$work/dockerd.log" >&2; exit 1; }
 fi
-done_step "docker engine (${started_dockerd:+started}${started_dockerd:-already running})"
+if [[ -n "$started_dockerd" ]]; then engine="started, pid $started_dockerd"; else engine="already running"; fi
+done_step "docker engine ($engine)"
 
 step "base image $base_image"
 docker/base-image.sh "$base_image"

@@ -9,6 +9,7 @@ the iterations, so schema hooks never run concurrently (``arbitrate`` excepted).
 from __future__ import annotations
 
 import logging
+import math
 import os
 import queue
 import socket
@@ -223,10 +224,10 @@ class SchemaHost:
             duration_s=self._last_duration, seq=self._command_seq, wall_time=wall_time))
         self._call("iterate", self.schema.iterate)
         self._last_duration = time.perf_counter() - started
+        # Later iterations fall on multiples of the period (sim time), so schemas of one period
+        # iterate at the same instants, right after the sensor data published at those instants.
         period = self.schema.period
-        self._next_due += period
-        if self._next_due <= now:
-            self._next_due = now + period
+        self._next_due = (math.floor(now / period + 1e-6) + 1) * period
 
     # --- commands from the runtime ------------------------------------------------------------
     def _apply_command(self, command: SchemaCommand) -> None:
@@ -237,19 +238,8 @@ class SchemaHost:
         self._transition(SchemaState(command.state))
 
     def _merge_params(self, updates: dict[str, ParamValue]) -> dict[str, Any]:
-        changed = {}
-        for key, value in updates.items():
-            current = self.schema.params.get(key)
-            if key not in self.schema.params:
-                self.log.warning("ignored unknown parameter %s=%r", key, value)
-            elif not _same_type(current, value):
-                self.log.warning("ignored %s=%r: expected a %s", key, value,
-                                 type(current).__name__)
-            elif current != value:
-                changed[key] = float(value) if isinstance(current, float) else value
-        self.schema.params.update(changed)
+        changed = merge_params(self.schema.params, updates, self.log)
         if changed:
-            self.log.info("modulated: %s", changed)
             self._refresh_description()
         return changed
 
@@ -353,6 +343,25 @@ class SchemaHost:
             self.log.exception("arbitrate hook of %s failed", self.name)
             winner = ""
         query.reply(key, ArbitrationReply(winner=winner).encode())
+
+
+def merge_params(params: dict[str, Any], updates: dict[str, Any],
+                 log: logging.Logger) -> dict[str, Any]:
+    """Apply modulation ``updates`` to ``params`` in place and return what changed: unknown
+    keys and values of another type than the current one are logged and ignored."""
+    changed = {}
+    for key, value in updates.items():
+        current = params.get(key)
+        if key not in params:
+            log.warning("ignored unknown parameter %s=%r", key, value)
+        elif not _same_type(current, value):
+            log.warning("ignored %s=%r: expected a %s", key, value, type(current).__name__)
+        elif current != value:
+            changed[key] = float(value) if isinstance(current, float) else value
+    params.update(changed)
+    if changed:
+        log.info("modulated: %s", changed)
+    return changed
 
 
 def _same_type(current: Any, value: Any) -> bool:
