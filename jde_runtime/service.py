@@ -67,6 +67,13 @@ class RuntimeService:
         self._seq = itertools.count(1)
         self._hierarchy = Hierarchy(self._notify, self._ask_parent)
         self._motor_owner: str | None = None
+        # Motor commands bypass the worker, which may be waiting for a parent's arbitration;
+        # the lock makes "publish a state change + change the owner" atomic with respect to
+        # forwarding, so no command of a schema is forwarded after it was published non-ACTIVE.
+        self._motor_lock = threading.Lock()
+        self._motor_queue: queue.Queue[tuple[str, MotorCommand] | None] = queue.Queue()
+        self._forwarder = threading.Thread(target=self._forward_motors, name="runtime-motors",
+                                           daemon=True)
         self._publishers: dict[str, zenoh.Publisher] = {}
         self._worker = threading.Thread(target=self._run, name="runtime-worker", daemon=True)
         self._declared: list[Any] = []
@@ -87,11 +94,14 @@ class RuntimeService:
             session.liveliness().declare_token(keys.runtime_alive),
         ]
         self._worker.start()
+        self._forwarder.start()
         log.info("runtime up for robot %r", keys.robot)
 
     def stop(self) -> None:
         self._events.put(("stop",))
+        self._motor_queue.put(None)
         self._worker.join(timeout=2.0)
+        self._forwarder.join(timeout=2.0)
         for entity in reversed(self._declared):
             entity.undeclare()
         self._declared.clear()
@@ -124,7 +134,7 @@ class RuntimeService:
         command = decode_or_drop(MotorCommand, sample.payload.to_bytes(), key, self._drops)
         name = self._keys.schema_of(key)
         if command is not None and name is not None:
-            self._events.put(("motors", name, command))
+            self._motor_queue.put((name, command))
 
     def _on_tree_query(self, query: zenoh.Query) -> None:
         self._events.put(("tree", query))
@@ -136,7 +146,6 @@ class RuntimeService:
             "describe": self._handle_describe,
             "report": self._handle_report,
             "request": self._handle_request,
-            "motors": self._handle_motors,
             "tree": self._handle_tree,
         }
         while True:
@@ -202,12 +211,16 @@ class RuntimeService:
             log.warning("refused %s of %s by %s: %s", request.action, request.target,
                         request.requester or "operator", error)
 
-    def _handle_motors(self, name: str, command: MotorCommand) -> None:
-        if name != self._motor_owner:
-            self._gated.drop(self._keys.schema_motors(name), f"{name} does not own the motors")
-            return
-        self._motors.put(MotorCommand(v=command.v, w=command.w, source=name,
-                                      stamp=command.stamp, seq=command.seq).encode())
+    def _forward_motors(self) -> None:
+        while (item := self._motor_queue.get()) is not None:
+            name, command = item
+            with self._motor_lock:
+                if name != self._motor_owner:
+                    self._gated.drop(self._keys.schema_motors(name),
+                                     f"{name} does not own the motors")
+                    continue
+                self._motors.put(MotorCommand(v=command.v, w=command.w, source=name,
+                                              stamp=command.stamp, seq=command.seq).encode())
 
     def _handle_tree(self, query: zenoh.Query) -> None:
         owner = self._hierarchy.motor_owner() or ""
@@ -233,13 +246,15 @@ class RuntimeService:
                 SchemaCommand(state=state.value, params=params, parent=parent,
                               seq=seq).encode())
         kind = record.kind.value if record is not None else SchemaKind.ACTUATION.value
-        self._publisher(self._keys.state(name)).put(
-            StateChange(name=name, state=state.value, kind=kind, parent=parent,
-                        reason=reason, wall_time=time.time(), seq=seq).encode())
+        with self._motor_lock:
+            self._publisher(self._keys.state(name)).put(
+                StateChange(name=name, state=state.value, kind=kind, parent=parent,
+                            reason=reason, wall_time=time.time(), seq=seq).encode())
+            self._update_motor_owner()
         log.info("%s → %s (%s)", name, state.value, reason)
-        self._update_motor_owner()
 
     def _update_motor_owner(self) -> None:
+        """Called with the motor lock held."""
         owner = self._hierarchy.motor_owner()
         if owner == self._motor_owner:
             return
