@@ -2,7 +2,12 @@
 over a set of office scenarios, then the paper's Figs. 7-9 ablation.
 
     python -m benchmarks.behaviour_bench [--rate 5] [--scenarios FILE] [--only NAME ...]
-                                         [--no-ablation]
+                                         [--no-ablation] [--local [--delay S]]
+
+With ``--local`` everything runs in the in-process loop (jde_runtime.local: the same schemas
+and hierarchy, the simulation in lockstep, no Zenoh): deterministic and far faster, so the
+ablation covers every scenario; ``--delay`` adds a motor command delay (sim s) like the
+transport's.
 
 Prints, per scenario: outcome, time to goal (sim s), path length / reference route length,
 mean and peak speed (paper: 1.3 m/s mean, 1.8 m/s peaks), minimum clearance (nearest laser
@@ -24,10 +29,12 @@ from pathlib import Path
 import numpy as np
 import zenoh
 
+from jde_runtime.local import LocalRuntime
 from jde_runtime.zenoh_session import ZenohSettings, make_config
 from schemas.run_metrics import RunFigures, overshoot, run_figures
 from simulator.scenario import Scenario, ScenarioError, load_scenarios
 from tests.conftest import Processes, free_port
+from tests.local_stack import navigate
 from tests.stack import StackClient, StackTimeout, start_stack
 
 ROBOT = "bench"
@@ -78,6 +85,38 @@ def run_scenario(client: StackClient, scenario: Scenario, rate: float,
                   overshoot(xy, scenario.goal, scenario.success_radius))
 
 
+def run_local(runtime: LocalRuntime, scenario: Scenario, robot_radius: float) -> Result:
+    """:func:`run_scenario` in the in-process loop."""
+    run = navigate(runtime, scenario.map_path, scenario.start, scenario.goal,
+                   scenario.timeout_s, scenario.obstacles)
+    route = run.trace.gradient if run.trace is not None else None
+    figures = None
+    if route is not None and route.status == "ok":
+        figures = run_figures(np.array([p.stamp for p in run.poses]), run.xy,
+                              np.array([p.v for p in run.poses]), run.owners,
+                              route.route_array())
+    return Result(scenario.name, run.status.phase, run.status.reason, figures,
+                  run.min_clearance(robot_radius), len(run.collisions),
+                  overshoot(run.xy, scenario.goal, scenario.success_radius))
+
+
+class Local:
+    """The in-process loop, with the Stack interface of :func:`main`."""
+
+    def __init__(self, overrides: list[str], delay: float) -> None:
+        self.logs = Path(tempfile.mkdtemp(prefix="jde-bench-local-"))
+        self.runtime = LocalRuntime.navigation(
+            overrides={"navigation": [f"trace_dir={self.logs / 'traces'}"],
+                       "follow-gradient": overrides, "vff": overrides},
+            command_delay_s=delay)
+
+    def run(self, scenario: Scenario, robot_radius: float) -> Result:
+        return run_local(self.runtime, scenario, robot_radius)
+
+    def close(self) -> None:
+        pass
+
+
 class Stack:
     """One router + stack for a set of runs."""
 
@@ -92,6 +131,10 @@ class Stack:
         start_stack(self.processes, "office", rate=rate, trace_dir=str(self.logs / "traces"),
                     schema_params={"follow-gradient": overrides, "vff": overrides})
         self.client.wait_ready()
+        self.rate = rate
+
+    def run(self, scenario: Scenario, robot_radius: float) -> Result:
+        return run_scenario(self.client, scenario, self.rate, robot_radius)
 
     def close(self) -> None:
         self.client.close()
@@ -126,7 +169,15 @@ def main(argv: list[str] | None = None) -> int:
                         help="scenario file (simulator.scenario format)")
     parser.add_argument("--only", nargs="+", metavar="NAME", help="run only these scenarios")
     parser.add_argument("--no-ablation", action="store_true", help="skip Figs. 7-9")
+    parser.add_argument("--local", action="store_true",
+                        help="run in the in-process loop (no Zenoh, deterministic, fast); "
+                             "the ablation then covers every chosen scenario")
+    parser.add_argument("--delay", type=float, default=0.0,
+                        help="with --local: motor command delay in sim s (default 0)")
     args = parser.parse_args(argv)
+    if args.delay < 0:
+        print("behaviour_bench: --delay must be >= 0", file=sys.stderr)
+        return 2
     try:
         scenarios = load_scenarios(args.scenarios)
         chosen = [scenarios.get(n) for n in args.only] if args.only else scenarios.scenarios
@@ -134,23 +185,29 @@ def main(argv: list[str] | None = None) -> int:
         print(f"behaviour_bench: {error}", file=sys.stderr)
         return 2
     radius = scenarios.robot_radius
-    stack = Stack(args.rate, [])
+
+    def open_stack(overrides: list[str]) -> Local | Stack:
+        return Local(overrides, args.delay) if args.local else Stack(args.rate, overrides)
+
+    stack = open_stack([])
     try:
-        results = [run_scenario(stack.client, s, args.rate, radius) for s in chosen]
+        results = [stack.run(s, radius) for s in chosen]
     finally:
         stack.close()
-    print(f"\n== behaviour, rate {args.rate}× (logs and traces: {stack.logs})")
+    mode = (f"in-process loop, command delay {args.delay} s" if args.local
+            else f"rate {args.rate}×")
+    print(f"\n== behaviour, {mode} (logs and traces: {stack.logs})")
     print_results(results)
     if args.no_ablation:
         return 0
-    names = [n for n in ABLATION_SCENARIOS if any(s.name == n for s in scenarios.scenarios)]
+    names = ([s.name for s in chosen] if args.local else
+             [n for n in ABLATION_SCENARIOS if any(s.name == n for s in scenarios.scenarios)])
     print(f"\n== Figs. 7-9 ablation on {', '.join(names)}: mean deviation from the reference "
           "route (m) / overshoot at the goal (m) / time (s)")
     for variant, overrides in VARIANTS.items():
-        stack = Stack(args.rate, overrides)
+        stack = open_stack(overrides)
         try:
-            runs = [run_scenario(stack.client, scenarios.get(n), args.rate, radius)
-                    for n in names]
+            runs = [stack.run(scenarios.get(n), radius) for n in names]
         finally:
             stack.close()
         cells = []

@@ -55,9 +55,11 @@ build-gradient:
   goal_y: 0.0                  # m
   goal_id: 0                   # goal the field is built for (modulation); 0 = none
   map_timeout_s: 2.0           # s wall: wait for one reply of the map query
-  robot_radius: 0.25           # m: cells closer than this to an occupied cell are impassable
-  obstacle_influence: 1.0      # m: the obstacle field is zero beyond this distance from the
-                               #    inflated obstacle boundary
+  robot_radius: 0.35           # m: cells closer than this to an occupied cell are impassable
+                               #    (the robot's 0.25 m plus a 0.1 m margin at door corners)
+  obstacle_influence: 0.6      # m: the obstacle field is zero beyond this distance from the
+                               #    inflated obstacle boundary (about a quarter of the
+                               #    inflated corridor: a flat valley floor, no zigzag)
   obstacle_peak: 0.5           # m (field units): obstacle field at the inflated boundary; keep it
                                #    below obstacle_influence so the field has no local minima
   stop_at_start: false         # true: the wave stops once it has passed the robot (as in the
@@ -84,7 +86,8 @@ follow-gradient:
   angle_saturate: 1.0          # rad
   speed_control: true          # slow down as the field value (distance to goal) falls
   slow_distance: 2.5           # m: field value below which speed control slows the robot
-  drive_control: true          # bound the change of V and W from one iteration to the next
+  drive_control: true          # bound the INCREASE of |V| and |W| from one iteration to the
+                               #    next (slowing down is never delayed)
   max_dv: 0.12                 # m/s per iteration (1.2 m/s² at 100 ms)
   max_dw: 0.4                  # rad/s per iteration
 
@@ -93,12 +96,13 @@ vff:
   input_timeout_s: 0.5         # s sim time: an older scan or pose is not used (preconditions
                                #    false, the robot brakes)
   period: 0.1                  # s, sim time between iterations
-  security_front: 0.7          # m: security rectangle ahead of the robot centre
+  security_front: 1.2          # m: security rectangle ahead of the robot centre (> the stop
+                               #    from 1.8 m/s at 2.5 m/s²: 0.65 m, + radius + latency)
   security_back: 0.25          # m: behind the robot centre
-  security_half_width: 0.35    # m: to each side of the robot centre
+  security_half_width: 0.32    # m: to each side of the robot centre (radius + 0.07 m)
   window: 1.5                  # m: laser points farther than this do not repel
   vicinity: 5                  # cells: window giving the attraction direction (3 or 5)
-  repulsion_gain: 0.01         # per degree of scan: repulsion of one point at 1 m, relative to
+  repulsion_gain: 0.015        # per degree of scan: repulsion of one point at 1 m, relative to
                                #    the unit attraction along the field gradient (∝ 1/d²)
   v_max: 0.6                   # m/s: top translation speed under VFF
   v_near: 0.15                 # m/s: translation speed at the goal (speed control on)
@@ -110,9 +114,14 @@ vff:
   angle_saturate: 1.0          # rad
   speed_control: true
   slow_distance: 1.5           # m
-  drive_control: true
+  drive_control: true          # as follow-gradient: only increases are bounded
   max_dv: 0.1                  # m/s per iteration
   max_dw: 0.4                  # rad/s per iteration
   clearance_stop: 0.3          # m: nearest laser point ahead at which V falls to v_close
   clearance_slow: 0.8          # m: nearest point ahead from which V is no longer reduced
   v_close: 0.05                # m/s: translation speed with an obstacle at clearance_stop
+  memory_s: 0.8                # s sim time: echoes that left the laser's view (sides, back)
+                               #    still count for the rectangle and repel this long
+  memory_cell: 0.05            # m: grid of that memory (one remembered echo per cell)
+  hold_s: 0.3                  # s sim time: VFF stays READY this long after the rectangle was
+                               #    last invaded (no flapping at its edge)

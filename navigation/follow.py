@@ -3,7 +3,8 @@
 The fuzzy drive controller is shared with VFF: proportional W on the angle error
 (saturating at w_max), no advance while the angle error is large, slower as the field value
 (distance to the goal) falls when speed control is on, slower near obstacles when a
-clearance is given, and a bounded change of V and W per iteration when drive control is on.
+clearance is given, and (drive control) a bounded increase of |V| and |W| per iteration;
+slowing down is never delayed.
 """
 
 from __future__ import annotations
@@ -116,24 +117,32 @@ def fuzzy_drive(angle_error: float, distance: float, v: float, w: float,
     ])
     w_target = max(-params.w_max, min(params.w_max, w_target))
     if params.drive_control:
-        v_target = max(v - params.max_dv, min(v + params.max_dv, v_target))
-        w_target = max(w - params.max_dw, min(w + params.max_dw, w_target))
+        v_target = limit_increase(v, v_target, params.max_dv)
+        w_target = limit_increase(w, w_target, params.max_dw)
     return v_target, w_target
+
+
+def limit_increase(current: float, target: float, step: float) -> float:
+    """Drive control (paper, section 4.3): ``target`` with its magnitude grown by at most
+    ``step`` beyond ``current``'s. Slowing down (towards zero, or through zero to the other
+    sign) is never delayed: only the speed increment is limited, braking is left to the base."""
+    if target * current >= 0.0 and abs(target) <= abs(current):
+        return target
+    base = current if target * current > 0.0 else 0.0
+    return base + math.copysign(min(abs(target) - abs(base), step), target)
 
 
 def follow_gradient(field: np.ndarray, resolution: float, origin: Origin,
                     pose: tuple[float, float, float], v: float, w: float,
                     params: FollowParams) -> DriveCommand:
     """One Follow-Gradient iteration: pose (x m, y m, theta rad), current speeds v, w →
-    command. At the goal / a local minimum / off the field the robot brakes (V → 0, W → 0,
-    bounded by drive control)."""
+    command. At the goal / a local minimum / off the field the robot brakes (V = W = 0)."""
     x, y, theta = pose
     row, col = world_to_cell(x, y, resolution, origin)
     found = vicinity_direction(field, row, col, params.vicinity) if inside(
         field.shape, row, col) else None
     if found is None:
-        stop_v, stop_w = brake(v, w, params.drive)
-        return DriveCommand(stop_v, stop_w, None, 0.0)
+        return DriveCommand(*brake(), None, 0.0)
     here = float(field[row, col])
     distance = here if math.isfinite(here) else found.value
     error = wrap_angle(found.direction - theta)
@@ -141,9 +150,7 @@ def follow_gradient(field: np.ndarray, resolution: float, origin: Origin,
     return DriveCommand(cmd_v, cmd_w, found.direction, error)
 
 
-def brake(v: float, w: float, params: DriveParams) -> tuple[float, float]:
-    """(V, W) towards standstill: at once, or by max_dv / max_dw with drive control."""
-    if not params.drive_control:
-        return 0.0, 0.0
-    return (math.copysign(max(0.0, abs(v) - params.max_dv), v),
-            math.copysign(max(0.0, abs(w) - params.max_dw), w))
+def brake() -> tuple[float, float]:
+    """(V, W) of a stop: zero at once; drive control never delays braking (the base's brake
+    bounds the deceleration)."""
+    return 0.0, 0.0

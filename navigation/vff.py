@@ -42,6 +42,9 @@ class VffParams:
     clearance_stop: float  # m: nearest point ahead at which V = v_close
     clearance_slow: float  # m: nearest point ahead from which V is not reduced
     v_close: float  # m/s
+    memory_s: float  # s: echoes that left the laser's view still count this long
+    memory_cell: float  # m: grid of the echo memory (one remembered echo per cell)
+    hold_s: float  # s: READY for this long after the rectangle was last invaded
     drive: DriveParams
 
     def __post_init__(self) -> None:
@@ -51,13 +54,16 @@ class VffParams:
             raise ValueError("vicinity must be 3 or 5")
         if not 0 <= self.clearance_stop < self.clearance_slow:
             raise ValueError("need 0 <= clearance_stop < clearance_slow")
+        if self.memory_s < 0 or self.memory_cell <= 0 or self.hold_s < 0:
+            raise ValueError("need memory_s >= 0 s, memory_cell > 0 m and hold_s >= 0 s")
 
     @classmethod
     def from_params(cls, mapping: Mapping[str, Any]) -> VffParams:
         security = SecurityArea(front=mapping["security_front"], back=mapping["security_back"],
                                 half_width=mapping["security_half_width"])
         rest = {k: mapping[k] for k in ("window", "repulsion_gain", "vicinity",
-                                        "clearance_stop", "clearance_slow", "v_close")}
+                                        "clearance_stop", "clearance_slow", "v_close",
+                                        "memory_s", "memory_cell", "hold_s")}
         return cls(security=security, drive=DriveParams.from_params(mapping), **rest)
 
 
@@ -69,6 +75,7 @@ class VffCommand:
     direction: float | None  # rad, world frame, direction of the resultant (None: no force)
     angle_error: float  # rad, direction − heading
     clearance: float  # m, nearest laser point in the corridor ahead (inf: none)
+    side: int = 0  # detour side (+1 left, -1 right of the attraction; 0: none)
 
 
 def laser_points(ranges: np.ndarray, angle_min: float, angle_increment: float,
@@ -90,22 +97,64 @@ def in_security_area(points: np.ndarray, area: SecurityArea) -> bool:
     return bool(inside_area.any())
 
 
-def vff_resultant(points: np.ndarray, attraction: float | None, angle_increment: float,
-                  params: VffParams) -> np.ndarray:
-    """Force vector (robot frame): a unit attraction towards ``attraction`` (rad, robot frame;
-    None = none) plus repulsion −p̂ · gain / d² from every point closer than ``window``,
-    the gain scaled by the scan's angular step so it does not depend on the laser."""
+def repulsions(points: np.ndarray, angle_increment: float, params: VffParams,
+               weights: np.ndarray | None = None) -> np.ndarray:
+    """(N, 2) robot-frame repulsion of each point: −p̂ · gain / d² for points closer than
+    ``window`` (zero beyond), the gain scaled by the scan's angular step so it does not
+    depend on the laser, and by the point's weight (default 1: one beam)."""
     points = np.asarray(points, np.float64).reshape(-1, 2)
-    force = np.zeros(2)
-    if attraction is not None:
-        force += (math.cos(attraction), math.sin(attraction))
+    weights = np.ones(len(points)) if weights is None else np.asarray(weights, np.float64)
     d = np.hypot(points[:, 0], points[:, 1])
     near = (d < params.window) & (d > 1e-6)
-    if near.any():
-        gain = params.repulsion_gain * math.degrees(abs(angle_increment))
-        p, dn = points[near], d[near]
-        force -= (gain * p / dn[:, None] ** 3).sum(axis=0)  # p̂ / d² = p / d³
+    forces = np.zeros((len(points), 2))
+    gain = params.repulsion_gain * math.degrees(abs(angle_increment))
+    forces[near] = -gain * weights[near, None] * points[near] / d[near, None] ** 3  # p̂ / d²
+    return forces
+
+
+def vff_resultant(points: np.ndarray, attraction: float | None, angle_increment: float,
+                  params: VffParams, weights: np.ndarray | None = None) -> np.ndarray:
+    """Force vector (robot frame): a unit attraction towards ``attraction`` (rad, robot frame;
+    None = none) plus the sum of the :func:`repulsions`."""
+    force = repulsions(points, angle_increment, params, weights).sum(axis=0)
+    if attraction is not None:
+        force += (math.cos(attraction), math.sin(attraction))
     return force
+
+
+HEAD_ON = 0.3  # |lateral| / |opposing| repulsion below which an obstacle is straight ahead
+TURNED = 0.25  # fraction of the opposing repulsion turned sideways
+
+
+def steer(attraction: float | None, repulsion: np.ndarray, points: np.ndarray,
+          side: int = 0) -> tuple[np.ndarray, int]:
+    """(direction vector, side): the vector sum of the unit attraction towards
+    ``attraction`` (rad, robot frame; None = none) and the ``repulsion``, except that
+    repulsion against the attraction does not push the robot back: its part across the
+    attraction steers, plus TURNED of the opposing part, turned to that same side (the rest
+    is the clearance-based slow-down's business). Plain VFF stops and spins in front of an
+    obstacle, or between two, where the forces cancel or point back; this way the robot
+    always advances within 90° of the attraction and slides round obstacles. Nearly head-on
+    (|across| < HEAD_ON · |opposing|) the detour side is ``side`` (+1 left, −1 right of the
+    attraction) when given, so it does not flip while going round, else the one with the
+    farther echoes; the side used is returned (0: no detour)."""
+    if attraction is None:
+        return repulsion, 0
+    a = np.array([math.cos(attraction), math.sin(attraction)])
+    left = np.array([-a[1], a[0]])
+    along = float(repulsion @ a)
+    if along >= 0.0:
+        return a + repulsion, 0
+    across = float(repulsion @ left)
+    if abs(across) >= HEAD_ON * -along:
+        return a + (across + math.copysign(TURNED * -along, across)) * left, 0
+    if side == 0:
+        points = np.asarray(points, np.float64).reshape(-1, 2)
+        lateral = points @ left
+        free = [float(np.hypot(*points[mask].T).mean()) if mask.any() else math.inf
+                for mask in (lateral > 0, lateral < 0)]
+        side = 1 if free[0] >= free[1] else -1
+    return a + side * (HEAD_ON + TURNED) * -along * left, side
 
 
 def clearance_ahead(points: np.ndarray, half_width: float) -> float:
@@ -118,25 +167,35 @@ def clearance_ahead(points: np.ndarray, half_width: float) -> float:
 def vff_command(ranges: np.ndarray, angle_min: float, angle_increment: float,
                 range_max: float, field: np.ndarray, resolution: float, origin: Origin,
                 pose: tuple[float, float, float], v: float, w: float,
-                params: VffParams) -> VffCommand:
+                params: VffParams,
+                remembered: tuple[np.ndarray, np.ndarray] | None = None,
+                side: int = 0) -> VffCommand:
     """One VFF iteration from a laser scan (robot frame), the distance field and the pose
-    (x m, y m, theta rad), with current speeds v (m/s), w (rad/s)."""
+    (x m, y m, theta rad), with current speeds v (m/s), w (rad/s). ``remembered``: echoes
+    out of the laser's view (robot-frame points, weights; :mod:`navigation.echo_memory`),
+    which count for the rectangle and repel like the scan's. ``side``: the detour side kept
+    from the previous iteration (:func:`steer`)."""
     x, y, theta = pose
     points = laser_points(ranges, angle_min, angle_increment, range_max)
+    weights = np.ones(len(points))
+    if remembered is not None and len(remembered[0]):
+        points = np.vstack((points, remembered[0]))
+        weights = np.concatenate((weights, remembered[1]))
     ready = in_security_area(points, params.security)
     row, col = world_to_cell(x, y, resolution, origin)
     found = vicinity_direction(field, row, col, params.vicinity) if inside(
         field.shape, row, col) else None
     attraction = None if found is None else wrap_angle(found.direction - theta)
-    force = vff_resultant(points, attraction, angle_increment, params)
+    repulsion = vff_resultant(points, None, angle_increment, params, weights)
+    force, side = steer(attraction, repulsion, points, side)
     clear = clearance_ahead(points, params.security.half_width)
     here = float(field[row, col]) if inside(field.shape, row, col) else math.inf
     distance = here if math.isfinite(here) else (found.value if found else 0.0)
     if math.hypot(*force) < 1e-9:
-        cmd_v, cmd_w = brake(v, w, params.drive)
+        cmd_v, cmd_w = brake()
         return VffCommand(cmd_v, cmd_w, ready, None, 0.0, clear)
     error = math.atan2(force[1], force[0])
     cmd_v, cmd_w = fuzzy_drive(error, distance, v, w, params.drive, clearance=clear,
                                clearance_stop=params.clearance_stop,
                                clearance_slow=params.clearance_slow, v_close=params.v_close)
-    return VffCommand(cmd_v, cmd_w, ready, wrap_angle(theta + error), error, clear)
+    return VffCommand(cmd_v, cmd_w, ready, wrap_angle(theta + error), error, clear, side)

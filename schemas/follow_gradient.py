@@ -35,7 +35,7 @@ class FollowGradient(Schema):
             return
         field = self._field.get(int(self.params["goal_id"]))
         if field is None:
-            v, w = brake(pose.v, pose.w, self._settings.drive)
+            v, w = brake()
         else:
             command = follow_gradient(field.field, field.resolution, field.origin,
                                       (pose.x, pose.y, pose.theta), pose.v, pose.w,

@@ -1,14 +1,22 @@
-"""VFF (paper, section 3.3): READY while a laser point lies in the security rectangle
-around the robot (longer at the front). When ACTIVE, repulsion from the laser points plus
-attraction along the field gradient, through the fuzzy drive controller, to V and W; each
-command carries the seq of the scan it was computed from."""
+"""VFF (paper, section 3.3): READY while an echo lies in the security rectangle around the
+robot (longer at the front), and for ``hold_s`` after (so control does not flap at the
+rectangle's edge). Echoes that left the laser's view are remembered for ``memory_s``
+(:mod:`navigation.echo_memory`): the rectangle also covers the robot's sides and back.
+When ACTIVE, repulsion from the echoes plus attraction along the field gradient, through the
+fuzzy drive controller, to V and W; each command carries the seq of the scan it was computed
+from."""
 
 from __future__ import annotations
 
+import math
 from typing import Any
+
+import numpy as np
 
 from jde_runtime.protocol import LaserScan, Pose
 from jde_runtime.schema import Schema
+from jde_runtime.states import SchemaState
+from navigation.echo_memory import EchoMemory
 from navigation.follow import brake
 from navigation.vff import VffParams, in_security_area, laser_points, vff_command
 from schemas.field_input import FieldInput
@@ -18,17 +26,44 @@ class VFF(Schema):
     node = "vff"
 
     def setup(self) -> None:
-        self._settings = VffParams.from_params(self.params)
+        self._configure()
         self._scan = self.ctx.subscribe(self.ctx.keys.laser, LaserScan)
         self._pose = self.ctx.subscribe(self.ctx.keys.pose, Pose)
         self._field = FieldInput(self.ctx)
+        self._remembered_seq = -1
+        self._invaded_at = -math.inf  # s sim time the rectangle was last invaded
+        self._side = 0  # detour side kept while VFF drives round an obstacle
+
+    def _configure(self) -> None:
+        self._settings = VffParams.from_params(self.params)
+        self._memory = EchoMemory(self._settings.memory_s, self._settings.memory_cell)
 
     def on_modulate(self, changed: dict[str, Any]) -> None:
-        self._settings = VffParams.from_params(self.params)
+        self._configure()
+
+    def on_wake(self) -> None:
+        self._memory.clear()
+        self._invaded_at = -math.inf
+
+    def on_state(self, old: SchemaState, new: SchemaState) -> None:
+        if new is not SchemaState.ACTIVE:
+            self._side = 0
 
     def _fresh(self, message: LaserScan | Pose | None) -> bool:
         return (message is not None
                 and self.ctx.now() - message.stamp <= float(self.params["input_timeout_s"]))
+
+    def _remembered(self, scan: LaserScan) -> tuple[np.ndarray, np.ndarray]:
+        """The echoes out of the view of ``scan``, after remembering its own."""
+        pose = (scan.x, scan.y, scan.theta)
+        if scan.seq != self._remembered_seq:
+            self._remembered_seq = scan.seq
+            points = laser_points(scan.ranges_array(), scan.angle_min, scan.angle_increment,
+                                  scan.range_max)
+            self._memory.add(scan.stamp, pose, points[np.hypot(*points.T) < self._settings.window]
+                             if len(points) else points)
+        angle_max = scan.angle_min + scan.angle_increment * (scan.count - 1)
+        return self._memory.out_of_view(pose, scan.angle_min, angle_max, scan.angle_increment)
 
     def preconditions(self) -> bool:
         scan = self._scan.value
@@ -36,7 +71,11 @@ class VFF(Schema):
             return False
         points = laser_points(scan.ranges_array(), scan.angle_min, scan.angle_increment,
                               scan.range_max)
-        return in_security_area(points, self._settings.security)
+        hidden, _ = self._remembered(scan)
+        now = self.ctx.now()
+        if in_security_area(np.vstack((points, hidden)), self._settings.security):
+            self._invaded_at = now
+        return 0.0 <= now - self._invaded_at <= self._settings.hold_s
 
     def iterate(self) -> None:
         if not self.ctx.active:
@@ -47,10 +86,11 @@ class VFF(Schema):
             return
         field = self._field.get(int(self.params["goal_id"]))
         if field is None:
-            v, w = brake(pose.v, pose.w, self._settings.drive)
+            v, w = brake()
         else:
             command = vff_command(scan.ranges_array(), scan.angle_min, scan.angle_increment,
                                   scan.range_max, field.field, field.resolution, field.origin,
-                                  (scan.x, scan.y, scan.theta), pose.v, pose.w, self._settings)
-            v, w = command.v, command.w
+                                  (scan.x, scan.y, scan.theta), pose.v, pose.w, self._settings,
+                                  remembered=self._remembered(scan), side=self._side)
+            v, w, self._side = command.v, command.w, command.side
         self.ctx.command_motors(v, w, stamp=scan.stamp, seq=scan.seq)

@@ -9,7 +9,13 @@ import numpy as np
 import pytest
 
 from jde_runtime.params import node_params
-from navigation.follow import FollowParams, follow_gradient, fuzzy_drive, wrap_angle
+from navigation.follow import (
+    FollowParams,
+    follow_gradient,
+    fuzzy_drive,
+    limit_increase,
+    wrap_angle,
+)
 from navigation.fuzzy import both, defuzzify, falling, rising, trapezoid, triangle
 from navigation.vicinity import vicinity_direction
 
@@ -73,6 +79,23 @@ def test_vicinity_none_at_minimum_and_skips_impassable():
         vicinity_direction(field, 10, 10, 4)
 
 
+def test_vicinity_takes_the_steepest_descent_not_the_farthest_cell():
+    # Nearly eastwards: the lowest cell of the 5×5 window is a corner-side cell (2, 1) only
+    # because it is farther; the steepest drop per cell is straight east.
+    field = plane(angle=0.1)
+    assert vicinity_direction(field, 10, 10, 5).direction == pytest.approx(0.0)
+    assert vicinity_direction(field, 10, 10, 3).direction == pytest.approx(0.0)
+    assert vicinity_direction(plane(angle=0.4), 10, 10, 5).direction == pytest.approx(
+        math.atan2(1, 2))
+    assert vicinity_direction(plane(angle=0.7), 10, 10, 5).direction == pytest.approx(
+        math.pi / 4)
+    # Off the field (an impassable cell) the lowest finite cell is the way out.
+    field[10, 10] = np.inf
+    assert vicinity_direction(field, 10, 10, 5).cell == (10, 12) or \
+        vicinity_direction(field, 10, 10, 5).value == np.nanmin(
+            np.where(np.isfinite(field[8:13, 8:13]), field[8:13, 8:13], np.nan))
+
+
 def test_vicinity_south_is_negative_angle():
     found = vicinity_direction(plane(angle=-math.pi / 2), 10, 10, 3)
     assert found.direction == pytest.approx(-math.pi / 2)
@@ -114,15 +137,30 @@ def test_speed_control_slows_near_goal_only_when_on(follow):
     assert fuzzy_drive(0.0, 0.1, 0.0, 0.0, off)[0] == pytest.approx(off.v_max)
 
 
-def test_drive_control_bounds_the_change_only_when_on(follow):
+def test_drive_control_bounds_the_increase_only_when_on(follow):
     on = dataclasses.replace(follow.drive, drive_control=True)
     off = free(follow)
     v, w = fuzzy_drive(0.9, 10.0, 1.5, 0.0, on)  # must brake and turn hard
-    assert v == pytest.approx(1.5 - on.max_dv) and w == pytest.approx(on.max_dw)
+    assert v == 0.0  # braking is never delayed (paper: only the increment is limited)
+    assert w == pytest.approx(on.max_dw)  # the rotation speed grows by max_dw at most
     v, w = fuzzy_drive(0.0, 10.0, 0.0, 0.0, on)
     assert v == pytest.approx(on.max_dv)
+    v, _ = fuzzy_drive(0.0, 10.0, 1.0, 0.0, on)
+    assert v == pytest.approx(1.0 + on.max_dv)
+    _, w = fuzzy_drive(0.0, 10.0, 1.0, 1.2, on)  # aligned while turning: W drops to 0 at once
+    assert w == 0.0
     assert fuzzy_drive(0.9, 10.0, 1.5, 0.0, off)[0] == 0.0
     assert fuzzy_drive(0.0, 10.0, 0.0, 0.0, off)[0] == pytest.approx(off.v_max)
+
+
+def test_limit_increase():
+    assert limit_increase(1.0, 1.5, 0.1) == pytest.approx(1.1)
+    assert limit_increase(1.0, 0.2, 0.1) == pytest.approx(0.2)  # slowing down: at once
+    assert limit_increase(-1.0, -1.5, 0.1) == pytest.approx(-1.1)
+    assert limit_increase(-1.0, -0.3, 0.1) == pytest.approx(-0.3)
+    assert limit_increase(1.0, -1.0, 0.1) == pytest.approx(-0.1)  # through zero, then grow
+    assert limit_increase(0.0, -1.0, 0.1) == pytest.approx(-0.1)
+    assert limit_increase(0.5, 0.0, 0.1) == 0.0
 
 
 def test_follow_gradient_turns_towards_the_field(follow):

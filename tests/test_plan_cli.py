@@ -41,7 +41,7 @@ def run(*args: str) -> subprocess.CompletedProcess:
 def test_plan_writes_npz_and_png(map_yaml, tmp_path):
     out, png = tmp_path / "plan.npz", tmp_path / "plan.png"
     result = run(str(map_yaml), "--from", "1", "1.2", "--to", "5", "1.2", "--out", str(out),
-                 "--png", str(png), "--robot-radius", "0")
+                 "--png", str(png), "--robot-radius", "0", "--param", "obstacle_influence=1.0")
     assert result.returncode == 0, result.stderr
     assert "route length" in result.stdout and "ms" in result.stdout
     data = np.load(out)
@@ -72,7 +72,7 @@ def test_robot_radius_closes_the_narrow_gap(map_yaml, tmp_path):
 
 
 @pytest.mark.parametrize("args, reason, status", [
-    (["--from", "1", "1", "--to", "5", "0.6"], "unreachable", 1),
+    (["--from", "1", "1", "--to", "5", "0.6", "--robot-radius", "0.25"], "unreachable", 1),
     (["--from", "1", "1", "--to", "3.05", "0.5"], "goal_in_obstacle", 1),
     (["--from", "1", "1", "--to", "9", "1"], "goal_outside_map", 1),
     (["--from", "-1", "1", "--to", "2", "1"], "start_outside_map", 1),

@@ -92,7 +92,7 @@ def test_follow_gradient_stops_without_fresh_pose_or_field(field):
     ctx.feed(ctx.keys.pose, Pose(stamp=ctx.time, x=START[0], y=START[1], v=0.5))
     step(schema, ctx, 0.1)
     v, _, _, _ = ctx.motors[-1]
-    assert v == pytest.approx(0.5 - schema.params["max_dv"])  # braking
+    assert v == 0.0  # braking at once: drive control only limits speeding up
     assert ctx.queries == [ctx.keys.stimulus("gradient")]  # asked Build-Gradient once
 
 
@@ -107,9 +107,9 @@ def test_driver_fetches_a_field_published_before_it_subscribed(field):
 
 @pytest.mark.parametrize(("obstacles", "ready"), [
     ({}, False),
-    ({0.0: 0.6}, True),  # ahead, inside security_front (0.7 m)
-    ({0.0: 0.9}, False),  # ahead, beyond it
-    ({math.pi / 2: 0.3}, True),  # to the left, inside security_half_width (0.35 m)
+    ({0.0: 1.1}, True),  # ahead, inside security_front (1.2 m)
+    ({0.0: 1.3}, False),  # ahead, beyond it
+    ({math.pi / 2: 0.3}, True),  # to the left, inside security_half_width (0.32 m)
     ({math.pi / 2: 0.5}, False),
     ({-math.pi / 2: 0.3}, True),
 ])
@@ -120,9 +120,46 @@ def test_vff_ready_inside_the_security_rectangle(field, obstacles, ready):
 
 
 def test_vff_sizes_are_parameters(field):
+    schema, ctx = ready_driver(VFF, "vff", field, "security_front=0.8")
+    ctx.feed(ctx.keys.laser, scan(ctx.time, {0.0: 0.9}))
+    assert not schema.preconditions()
     schema, ctx = ready_driver(VFF, "vff", field, "security_front=1.0")
     ctx.feed(ctx.keys.laser, scan(ctx.time, {0.0: 0.9}))
     assert schema.preconditions()
+
+
+def test_vff_stays_ready_for_hold_s_after_the_rectangle_was_invaded(field):
+    schema, ctx = ready_driver(VFF, "vff", field, "hold_s=0.3", "memory_s=0.0")
+    ctx.feed(ctx.keys.laser, scan(ctx.time, {0.0: 0.5}, seq=1))
+    assert schema.preconditions()
+    ctx.time += 0.2
+    ctx.feed(ctx.keys.laser, scan(ctx.time, {}, seq=2))  # the obstacle is gone
+    assert schema.preconditions()  # still READY: no flapping at the rectangle's edge
+    ctx.time += 0.2
+    ctx.feed(ctx.keys.laser, scan(ctx.time, {}, seq=3))
+    assert not schema.preconditions()
+
+
+def test_vff_remembers_an_obstacle_that_left_the_laser_view(field):
+    # An echo just left of ahead; the robot then turns right by 100°: the echo is now beside
+    # it, within the rectangle, but behind the 180° laser's horizon.
+    schema, ctx = ready_driver(VFF, "vff", field, "hold_s=0.0", "memory_s=0.8")
+    ctx.feed(ctx.keys.laser, scan(ctx.time, {0.3: 0.35}, seq=1))
+    assert schema.preconditions()
+    turned = -math.radians(100)
+    ctx.time += 0.3
+    ctx.feed(ctx.keys.laser, scan(ctx.time, {}, seq=2, theta=turned))
+    assert schema.preconditions()
+    ctx.time += 0.6  # older than memory_s: forgotten
+    ctx.feed(ctx.keys.laser, scan(ctx.time, {}, seq=3, theta=turned))
+    assert not schema.preconditions()
+    # Without memory the same turn makes VFF drop out at once.
+    schema, ctx = ready_driver(VFF, "vff", field, "hold_s=0.0", "memory_s=0.0")
+    ctx.feed(ctx.keys.laser, scan(ctx.time, {0.3: 0.35}, seq=1))
+    assert schema.preconditions()
+    ctx.time += 0.3
+    ctx.feed(ctx.keys.laser, scan(ctx.time, {}, seq=2, theta=turned))
+    assert not schema.preconditions()
 
 
 def test_vff_ignores_a_stale_scan(field):

@@ -8,11 +8,13 @@ import numpy as np
 import pytest
 
 from jde_runtime.params import node_params
+from navigation.echo_memory import EchoMemory
 from navigation.vff import (
     VffParams,
     clearance_ahead,
     in_security_area,
     laser_points,
+    steer,
     vff_command,
     vff_resultant,
 )
@@ -98,3 +100,47 @@ def test_vff_slows_down_near_obstacles(params):
         speeds.append(vff_command(ranges, -math.pi, INC, MAX, field, 0.1, (0.0, 0.0),
                                   (2.0, 2.05, 0.0), 0.0, 0.0, drive_free).v)
     assert speeds[0] < speeds[1] < speeds[2]
+
+
+def test_steer_never_points_back_against_the_attraction():
+    # Repulsion straight back (an obstacle dead ahead): plain VFF would reverse or spin.
+    pts = np.array([[0.5, 0.0]])
+    for push in ([-3.0, 0.4], [-3.0, -0.4], [-0.2, 2.0], [-5.0, 0.0]):
+        direction, _ = steer(0.0, np.array(push), pts)
+        assert direction[0] > 0.0  # within 90° of the attraction (ahead)
+    left, side = steer(0.0, np.array([-3.0, 1.5]), pts)
+    assert left[1] > 0 and side == 0  # slides to the side the repulsion pushes to
+    # Head-on: the side with the farther echoes, and the given side is kept.
+    crowded_right = np.array([[0.5, 0.0], [0.3, -0.4], [0.2, -0.5], [2.0, 1.5]])
+    direction, side = steer(0.0, np.array([-3.0, 0.0]), crowded_right)
+    assert side == 1 and direction[1] > 0
+    direction, side = steer(0.0, np.array([-3.0, 0.0]), crowded_right, side=-1)
+    assert side == -1 and direction[1] < 0
+    # Repulsion with the attraction (from behind) just adds up.
+    assert steer(0.0, np.array([0.5, 0.2]), pts)[0] == pytest.approx([1.5, 0.2])
+
+
+def test_echo_memory_keeps_only_what_left_the_view_and_forgets():
+    memory = EchoMemory(duration=1.0, cell=0.05)
+    memory.add(0.0, (0.0, 0.0, 0.0), np.array([[0.4, 0.0], [0.4, 0.01]]))  # one cell
+    fov = (-math.pi / 2, math.pi / 2, math.radians(1.0))
+    points, weights = memory.out_of_view((0.0, 0.0, 0.0), *fov)
+    assert len(points) == 0  # still in view: the scan is the truth
+    points, weights = memory.out_of_view((0.0, 0.0, math.pi), *fov)  # turned round
+    assert len(points) == 1 and points[0] == pytest.approx([-0.4, -0.01], abs=0.01)
+    assert weights[0] == pytest.approx(0.05 / (0.4 * math.radians(1.0)), rel=0.05)
+    memory.add(1.5, (0.0, 0.0, math.pi), np.empty((0, 2)))  # 1.5 s later
+    assert len(memory.out_of_view((0.0, 0.0, math.pi), *fov)[0]) == 0
+
+
+def test_vff_passes_between_two_obstacles_instead_of_stopping(params):
+    # Echoes on both sides ahead (a gap 0.6 m wide): the forces cancel across and oppose
+    # the attraction; the robot must still advance straight through.
+    field = np.tile(100.0 - np.arange(60, dtype=np.float32), (40, 1))
+    sides = {math.atan2(y, x): math.hypot(x, y) for x in (0.4, 0.6, 0.8) for y in (0.3, -0.3)}
+    drive_free = VffParams(**{**params.__dict__,
+                              "drive": params.drive.__class__(**{**params.drive.__dict__,
+                                                                  "drive_control": False})})
+    cmd = vff_command(scan_with(sides), -math.pi, INC, MAX, field, 0.1, (0.0, 0.0),
+                      (2.0, 2.05, 0.0), 0.0, 0.0, drive_free)
+    assert cmd.ready and cmd.v > 0.0 and abs(cmd.angle_error) < 0.2

@@ -1,0 +1,92 @@
+"""The navigation stack in one process (:class:`jde_runtime.local.LocalRuntime`) and an
+operator-side helper mirroring :mod:`tests.stack`: reset, send a goal, run to the outcome,
+and keep what an observer would have recorded (poses, nearest laser echoes, collisions).
+
+    runtime = LocalRuntime.navigation(overrides={"follow-gradient": ["vicinity=3"]})
+    run = navigate(runtime, "office", (2.0, 12.25, 0.0), (10.0, 12.25), timeout_s=60.0)
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from jde_runtime.local import LocalRuntime
+from jde_runtime.protocol import Collision, LaserScan, MoverSpec, NavigationStatus, Pose, RunTrace
+from simulator.engine import reset_request
+
+SETTLE_S = 4.0  # s sim time: at most this long after the outcome for the trace
+TRACE_POLL_S = 0.2  # s sim time between two trace queries
+_goal_ids = itertools.count(1)
+
+
+@dataclass
+class LocalRun:
+    status: NavigationStatus
+    poses: list[Pose]
+    clearances: list[tuple[float, float]]  # (stamp s, nearest laser echo m)
+    collisions: list[Collision]
+    trace: RunTrace | None
+    goal_id: int
+
+    @property
+    def xy(self) -> np.ndarray:
+        return np.array([(p.x, p.y) for p in self.poses]).reshape(-1, 2)
+
+    @property
+    def owners(self) -> list[str]:
+        return [p.controller for p in self.poses]
+
+    def min_clearance(self, robot_radius: float) -> float:
+        """m between the robot's edge and the nearest laser echo over the run."""
+        return min((d for _, d in self.clearances), default=math.inf) - robot_radius
+
+
+def navigate(runtime: LocalRuntime, map_name: str, start: tuple[float, float, float],
+             goal: tuple[float, float], timeout_s: float,
+             movers: Sequence[MoverSpec] = ()) -> LocalRun:
+    """Reset the simulation, send ``goal`` to Navigation (woken as by jde-ctl) and run until
+    its outcome (at most ``timeout_s`` + 5 s of sim time), then let the robot settle."""
+    runtime.reset(reset_request(map_name, start, list(movers)))
+    keys = runtime.keys
+    poses = runtime.record(keys.pose)
+    collisions = runtime.record(keys.collision)
+    clearances: list[tuple[float, float]] = []
+
+    def on_scan(scan: LaserScan) -> None:
+        ranges = scan.ranges_array()
+        echoes = ranges[ranges < scan.range_max]
+        clearances.append((scan.stamp, float(echoes.min()) if echoes.size else math.inf))
+
+    runtime.tap(keys.laser, on_scan)
+    statuses = runtime.record(keys.schema_status("navigation"))
+    goal_id = next(_goal_ids)
+    runtime.request("navigation", "wake", goal_x=float(goal[0]), goal_y=float(goal[1]),
+                    goal_id=goal_id, goal_timeout_s=float(timeout_s))
+
+    def outcome() -> NavigationStatus | None:
+        for status in reversed(statuses):
+            if status.goal_id == goal_id:
+                return status if status.phase in ("arrived", "failed") else None
+        return None
+
+    runtime.run_until(outcome, timeout_s + 5.0)
+    status = outcome()
+    if status is None:
+        runtime.request("navigation", "sleep")
+        status = next((s for s in reversed(statuses) if s.goal_id == goal_id),
+                      NavigationStatus(goal_id=goal_id, phase="failed", reason="timeout"))
+    trace: RunTrace | None = None
+    for _ in range(round(SETTLE_S / TRACE_POLL_S)):
+        trace = runtime.query(keys.schema_trace("navigation"), RunTrace)
+        if trace is not None and trace.goal_id == goal_id:
+            break
+        trace = None
+        runtime.run_until(lambda: False, TRACE_POLL_S)
+    for key in (keys.pose, keys.collision, keys.laser, keys.schema_status("navigation")):
+        runtime.taps[key].clear()
+    return LocalRun(status, poses, clearances, collisions, trace, goal_id)

@@ -1,0 +1,54 @@
+"""The navigation behaviour in the in-process loop on the office map: every benchmark
+scenario (benchmarks/behaviour_scenarios.yaml: close, medium, remote, winding, narrow, a bin
+on the route, a walker crossing it) is reached without any contact, mostly under
+Follow-Gradient, and with a command delay like the transport's. Fast and deterministic; the
+multi-process stack is tests/test_navigation_stack.py."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from jde_runtime.local import LocalRuntime
+from schemas.run_metrics import run_figures
+from simulator.scenario import load_scenarios
+from tests.local_stack import navigate
+
+SCENARIOS = load_scenarios(Path(__file__).resolve().parents[1] / "benchmarks"
+                           / "behaviour_scenarios.yaml")
+NARROW = (6.5, 19.475), (9.5, 19.475)  # N1 → N2 through the 0.95 m passage
+
+
+@pytest.fixture(scope="module")
+def runtimes(tmp_path_factory):
+    traces = tmp_path_factory.mktemp("traces")
+    return {delay: LocalRuntime.navigation(overrides={"navigation": [f"trace_dir={traces}"]},
+                                           command_delay_s=delay)
+            for delay in (0.0, 0.03)}
+
+
+@pytest.mark.parametrize("delay", [0.0, 0.03])
+@pytest.mark.parametrize("name", [s.name for s in SCENARIOS.scenarios])
+def test_scenario_reached_without_contact(runtimes, name, delay):
+    scenario = SCENARIOS.get(name)
+    run = navigate(runtimes[delay], scenario.map_path, scenario.start, scenario.goal,
+                   scenario.timeout_s, scenario.obstacles)
+    assert (run.status.phase, run.status.reason) == ("arrived", ""), run.status
+    route = run.trace.gradient.route_array()
+    figures = run_figures(np.array([p.stamp for p in run.poses]), run.xy,
+                          np.array([p.v for p in run.poses]), run.owners, route)
+    assert figures.follow_share > 0.3, figures
+    assert 0.9 < figures.path_ratio < 1.3, figures
+    assert not run.collisions and run.min_clearance(0.25) > 0.0, run.collisions
+
+
+def test_narrow_passage_n1_to_n2(runtimes):
+    (start, goal) = NARROW
+    run = navigate(runtimes[0.0], "office", (*start, 0.0), goal, 60.0)
+    assert (run.status.phase, run.status.reason) == ("arrived", ""), run.status
+    assert not run.collisions and run.min_clearance(0.25) > 0.0
+    assert max(p.x for p in run.poses) < goal[0] + 0.6  # straight through, not round
+    assert math.hypot(run.poses[-1].x - goal[0], run.poses[-1].y - goal[1]) < 0.6
