@@ -38,7 +38,8 @@ navigation:
   stuck_timeout_s: 20.0        # s sim time: failure "stuck" when distance_left has not fallen
   stuck_progress: 0.5          #    by stuck_progress m within stuck_timeout_s
   goal_timeout_s: 300.0        # s sim time from the goal to failure "timeout"
-  plan_timeout_s: 30.0         # s sim time allowed to capture the map and build the field
+  plan_timeout_s: 30.0         # s WALL time allowed to capture the map and build the field
+                               #    (computing costs wall time at any sim rate)
   map_timeout_s: 2.0           # s wall: wait for one reply of the map query
   planner: build-gradient      # perceptive child that builds the distance field
   drivers: follow-gradient,vff # actuation children woken once the field is built

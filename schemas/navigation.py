@@ -64,6 +64,8 @@ class Run:
     best_at: float = 0.0  # s sim time
     recorder: TraceRecorder = dataclasses.field(default_factory=TraceRecorder)
     written: bool = False
+    # Building the field costs wall time, whatever the sim rate: its timeout is in wall time.
+    planning_since: float = dataclasses.field(default_factory=time.monotonic)
 
 
 def goal_problem(grid: OccupancyGrid, goal: tuple[float, float]) -> str:
@@ -189,9 +191,9 @@ class Navigation(Schema):
         for driver in self._names("drivers"):
             if self.ctx.child_state(driver) is not SchemaState.SLEPT:
                 self.ctx.sleep(driver)
-        if now - run.started > float(self.params["plan_timeout_s"]):
+        if time.monotonic() - run.planning_since > float(self.params["plan_timeout_s"]):
             self._finish(run, "failed", "timeout",
-                         f"no distance field within {self.params['plan_timeout_s']} s")
+                         f"no distance field within {self.params['plan_timeout_s']} s (wall)")
             return
         if not run.map_checked and not self._check_map(run):
             return
