@@ -33,21 +33,12 @@ from jde_runtime.protocol import (
     SchemaDescription,
     StateChange,
 )
-from jde_runtime.schema import Schema
+from jde_runtime.schema import Schema, Subscription
 from jde_runtime.states import SchemaKind, SchemaState
 from jde_runtime.wire import DropCounter, MalformedMessage, Message, ParamValue, decode_or_drop
 from jde_runtime.zenoh_session import RELIABLE_DELIVERY
 
 MAX_WAIT_S = 0.05
-
-
-class LatestValue:
-    """Holder of the latest valid message of one subscription."""
-
-    def __init__(self) -> None:
-        self.value: Any = None
-        self.count = 0
-        self.wall_time = 0.0
 
 
 class SchemaHost:
@@ -97,15 +88,14 @@ class SchemaHost:
         now = self._clock.now()
         return 0.0 if now is None else now
 
-    def subscribe(self, key: str, message_type: type[Message]) -> LatestValue:
-        holder = LatestValue()
+    def subscribe(self, key: str, message_type: type[Message],
+                  history: int = 0) -> Subscription[Message]:
+        holder: Subscription[Message] = Subscription(history)
 
         def receive(sample: zenoh.Sample) -> None:
             message = decode_or_drop(message_type, sample.payload.to_bytes(), key, self._drops)
             if message is not None:
-                holder.value = message
-                holder.count += 1
-                holder.wall_time = time.time()
+                holder.receive(message)
 
         self._declared.append(self._session.declare_subscriber(key, receive))
         return holder

@@ -37,22 +37,13 @@ from jde_runtime.protocol import (
     SimReset,
 )
 from jde_runtime.registry import resolve
-from jde_runtime.schema import Schema
+from jde_runtime.schema import Schema, Subscription
 from jde_runtime.states import SchemaKind, SchemaState
 from jde_runtime.wire import MalformedMessage, Message
 from simulator.engine import SimConfig, Simulation
 
 log = logging.getLogger("jde.local")
 NAVIGATION = ("navigation", "build-gradient", "follow-gradient", "vff")
-
-
-class Holder:
-    """Latest valid message of one subscription (the host's LatestValue without wall time)."""
-
-    def __init__(self, message_type: type[Message]) -> None:
-        self.message_type = message_type
-        self.value: Any = None
-        self.count = 0
 
 
 class LocalContext:
@@ -77,8 +68,9 @@ class LocalContext:
     def now(self) -> float:
         return self._runtime.sim.time
 
-    def subscribe(self, key: str, message_type: type[Message]) -> Holder:
-        return self._runtime.subscribe(key, message_type)
+    def subscribe(self, key: str, message_type: type[Message],
+                  history: int = 0) -> Subscription[Message]:
+        return self._runtime.subscribe(key, message_type, history)
 
     def query(self, key: str, message_type: type[Message], payload: Message | None = None,
               timeout: float = 2.0) -> Any:
@@ -144,7 +136,7 @@ class LocalRuntime:
                               self.keys, self.deliver)
         self.command_delay_s = float(command_delay_s)
         self.hierarchy = Hierarchy(self._notify, self._arbitrate)
-        self.holders: dict[str, list[Holder]] = {}
+        self.holders: dict[str, list[tuple[type[Message], Subscription[Message]]]] = {}
         self.taps: dict[str, list[Callable[[Message], None]]] = {}
         self.served: dict[str, Callable[[], Message | None]] = {}
         self.pending: deque[tuple[str, str, str, dict[str, Any]]] = deque()
@@ -269,9 +261,10 @@ class LocalRuntime:
                 log.warning("refused %s of %s by %s: %s", action, target, requester, error)
 
     # --- messages ---------------------------------------------------------------------------
-    def subscribe(self, key: str, message_type: type[Message]) -> Holder:
-        holder = Holder(message_type)
-        self.holders.setdefault(key, []).append(holder)
+    def subscribe(self, key: str, message_type: type[Message],
+                  history: int = 0) -> Subscription[Message]:
+        holder: Subscription[Message] = Subscription(history)
+        self.holders.setdefault(key, []).append((message_type, holder))
         return holder
 
     def deliver(self, key: str, message: Message) -> None:
@@ -279,10 +272,9 @@ class LocalRuntime:
         holders = self.holders.get(key, ())
         if holders:
             raw = message.encode()
-            for holder in holders:
+            for message_type, holder in holders:
                 try:
-                    holder.value = holder.message_type.decode(raw)
-                    holder.count += 1
+                    holder.receive(message_type.decode(raw))
                 except MalformedMessage as error:
                     self.dropped += 1
                     log.warning("dropped a message on %s: %s", key, error)

@@ -21,7 +21,9 @@ so a schema can be tested with a fake context.
 from __future__ import annotations
 
 import logging
-from typing import Any, ClassVar, Protocol, TypeVar
+import time
+from collections import deque
+from typing import Any, ClassVar, Generic, Protocol, TypeVar
 
 from jde_runtime.protocol import Keys
 from jde_runtime.states import SchemaKind, SchemaState
@@ -30,11 +32,32 @@ from jde_runtime.wire import Message
 M = TypeVar("M", bound=Message)
 
 
-class Latest(Protocol[M]):
-    """The most recent valid message received on a subscription (None before the first)."""
+class Subscription(Generic[M]):
+    """What a schema reads of one subscription: the latest valid message (None before the
+    first), how many arrived, and — when subscribed with ``history=N`` — the last N messages
+    not read yet (:meth:`drain`). Filled from a transport thread; read from the schema's."""
 
-    value: M | None
-    count: int
+    def __init__(self, history: int = 0) -> None:
+        self.value: M | None = None
+        self.count = 0
+        self.wall_time = 0.0  # time.time() of the latest message
+        self._unread: deque[M] | None = deque(maxlen=history) if history > 0 else None
+
+    def receive(self, message: M) -> None:
+        self.value = message
+        self.count += 1
+        self.wall_time = time.time()
+        if self._unread is not None:
+            self._unread.append(message)
+
+    def drain(self) -> list[M]:
+        """The messages received since the last drain, oldest first (history subscriptions)."""
+        if self._unread is None:
+            raise RuntimeError("drain() needs a subscription made with history > 0")
+        drained = []
+        while self._unread:
+            drained.append(self._unread.popleft())
+        return drained
 
 
 class SchemaContext(Protocol):
@@ -53,8 +76,9 @@ class SchemaContext(Protocol):
     def now(self) -> float:
         """Seconds of the schema clock (sim time when a simulator runs)."""
 
-    def subscribe(self, key: str, message_type: type[M]) -> Latest[M]:
-        """Keep the latest valid ``message_type`` published on ``key``."""
+    def subscribe(self, key: str, message_type: type[M], history: int = 0) -> Subscription[M]:
+        """Keep the latest valid ``message_type`` published on ``key`` (and, with
+        ``history``, up to that many unread ones for :meth:`Subscription.drain`)."""
 
     def query(self, key: str, message_type: type[M], payload: Message | None = None,
               timeout: float = 2.0) -> M | None:

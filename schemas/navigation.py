@@ -41,6 +41,7 @@ from schemas.trace import TraceRecorder, write_trace
 GOAL_PARAMS = ("goal_x", "goal_y", "goal_id")
 DONE = ("arrived", "failed")
 MAP_ATTEMPTS = 3  # failed map queries before the goal fails with no_map
+POSE_HISTORY = 256  # poses kept between two iterations (20 Hz pose, 0.2 s period: 4)
 REWAKE_S = 1.0  # s sim time before a wake request that did not take effect is repeated
 
 
@@ -103,7 +104,8 @@ class Navigation(Schema):
 
     def setup(self) -> None:
         keys = self.ctx.keys
-        self._pose = self.ctx.subscribe(keys.pose, Pose)
+        # Every pose goes into the trace (20 Hz), not only the latest at each iteration (5 Hz).
+        self._pose = self.ctx.subscribe(keys.pose, Pose, history=POSE_HISTORY)
         self._gradient = self.ctx.subscribe(keys.stimulus("gradient"), GradientField)
         self._status_key = keys.schema_status(self.ctx.name)
         self._run: Run | None = None
@@ -161,8 +163,10 @@ class Navigation(Schema):
     def iterate(self) -> None:
         now, run, pose = self.ctx.now(), self._run, self._pose.value
         if run is not None:
-            if pose is not None and not run.written:
-                run.recorder.add(pose)
+            if not run.written:
+                for sample in self._pose.drain():
+                    if sample.stamp >= run.started:  # not the poses from before the goal
+                        run.recorder.add(sample)
             if run.phase not in DONE and now - run.started > float(
                     self.params["goal_timeout_s"]):
                 self._finish(run, "failed", "timeout",

@@ -8,15 +8,9 @@ from typing import Any
 
 from jde_runtime.params import apply_overrides, node_params
 from jde_runtime.protocol import Keys
-from jde_runtime.schema import Schema
+from jde_runtime.schema import Schema, Subscription
 from jde_runtime.states import SchemaState
 from jde_runtime.wire import Message
-
-
-class FakeLatest:
-    def __init__(self) -> None:
-        self.value: Any = None
-        self.count = 0
 
 
 class FakeContext:
@@ -28,7 +22,7 @@ class FakeContext:
         self.keys = Keys("fake")
         self.schema_state = SchemaState.SLEPT
         self.time = 0.0
-        self.holders: dict[str, FakeLatest] = {}
+        self.holders: dict[str, Subscription[Message]] = {}
         self.replies: dict[str, Message | Callable[[], Message | None] | None] = {}
         self.queries: list[str] = []
         self.published: list[tuple[str, Message]] = []
@@ -48,13 +42,12 @@ class FakeContext:
     def now(self) -> float:
         return self.time
 
-    def subscribe(self, key: str, message_type: type) -> FakeLatest:
-        return self.holders.setdefault(key, FakeLatest())
+    def subscribe(self, key: str, message_type: type,
+                  history: int = 0) -> Subscription[Message]:
+        return self.holders.setdefault(key, Subscription(history))
 
     def feed(self, key: str, message: Message) -> None:
-        holder = self.holders.setdefault(key, FakeLatest())
-        holder.value = message
-        holder.count += 1
+        self.holders.setdefault(key, Subscription()).receive(message)
 
     def query(self, key: str, message_type: type, payload: Message | None = None,
               timeout: float = 2.0) -> Any:

@@ -245,3 +245,15 @@ def test_arbitration_gives_vff_priority(nav, ready, awake, winner):
 def test_priority_is_a_parameter(small, tmp_path):
     schema, _ = make_schema(Navigation, "navigation", "priority=follow-gradient,vff")
     assert schema.arbitrate(["vff", "follow-gradient"], list(DRIVERS)) == "follow-gradient"
+
+
+def test_every_pose_between_iterations_is_in_the_trace(nav, field_ok):
+    schema, ctx = nav
+    to_driving(schema, ctx, field_ok)
+    before = len(schema._run.recorder)
+    for i in range(4):  # 20 Hz poses within one 0.2 s period
+        ctx.time += 0.05
+        ctx.feed(ctx.keys.pose, Pose(stamp=ctx.time, x=5.0 + 0.05 * i, y=3.9, v=1.0,
+                                     controller="follow-gradient"))
+    schema.iterate()
+    assert len(schema._run.recorder) - before == 4
