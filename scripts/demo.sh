@@ -5,5 +5,5 @@
 # everything. Arguments go to `jde up`, e.g. `bash scripts/demo.sh --rate 1` (real time).
 set -euo pipefail
 source "$(dirname "$0")/setup.sh"
-exec .venv/bin/jde up --map office --rate 5 --goal 37 3 --figure run.png --once \
-  --health-period 5 "$@"
+exec .venv/bin/jde up --scenario scenarios/paper.yaml --scenario-name office-remote \
+  --rate 5 --goal 37 3 --figure run.png --once --health-period 5 "$@"
