@@ -126,3 +126,10 @@ vff:
   memory_cell: 0.05            # m: grid of that memory (one remembered echo per cell)
   hold_s: 0.3                  # s sim time: VFF stays READY this long after the rectangle was
                                #    last invaded (no flapping at its edge)
+  robot_radius: 0.25           # m: the robot's real radius (for the speed guard)
+  guard_margin: 0.08           # m: the speed guard keeps the robot's edge this far from echoes
+  guard_decel: 2.0             # m/s²: braking the guard counts on (the base brakes at 2.5)
+  guard_reaction_s: 0.15       # s: an iteration (0.1 s) plus transport before braking starts
+  way_half_width: 0.25         # m: an echo within this of the line along the attraction (up to
+                               #    window) blocks the way: VFF detours round it; otherwise the
+                               #    walls only centre the robot (doors, the narrow passage)

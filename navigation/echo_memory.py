@@ -27,10 +27,13 @@ class EchoMemory:
             raise ValueError("need duration >= 0 s and cell > 0 m")
         self.duration = duration
         self.cell = cell
-        self._cells: dict[tuple[int, int], tuple[float, float, float]] = {}  # → (t, x, y)
+        self.clear()
 
     def clear(self) -> None:
-        self._cells.clear()
+        # One row per remembered cell: its key, when (s) and where (x, y m) it was last seen.
+        self._keys = np.empty(0, np.int64)
+        self._stamps = np.empty(0)
+        self._xy = np.empty((0, 2))
 
     def add(self, stamp: float, pose: tuple[float, float, float], points: np.ndarray) -> None:
         """Remember robot-frame ``points`` (m) seen at ``stamp`` (s) from ``pose`` (x, y m,
@@ -38,24 +41,29 @@ class EchoMemory:
         x, y, theta = pose
         c, s = math.cos(theta), math.sin(theta)
         points = np.asarray(points, np.float64).reshape(-1, 2)
-        wx = x + c * points[:, 0] - s * points[:, 1]
-        wy = y + s * points[:, 0] + c * points[:, 1]
-        keys = np.floor(np.column_stack((wx, wy)) / self.cell).astype(np.int64)
-        self._cells = {k: v for k, v in self._cells.items()
-                       if 0.0 <= stamp - v[0] <= self.duration}
-        for (i, j), px, py in zip(keys.tolist(), wx.tolist(), wy.tolist(), strict=True):
-            self._cells[(i, j)] = (stamp, px, py)
+        world = np.column_stack((x + c * points[:, 0] - s * points[:, 1],
+                                 y + s * points[:, 0] + c * points[:, 1]))
+        ij = np.floor(world / self.cell).astype(np.int64)
+        keys = (ij[:, 0] << 32) ^ (ij[:, 1] & 0xFFFFFFFF)  # one int per cell
+        age = stamp - self._stamps
+        keep = (age >= 0.0) & (age <= self.duration)
+        # Newest first, so that np.unique's first occurrence is a cell's latest echo.
+        all_keys = np.concatenate((keys[::-1], self._keys[keep][::-1]))
+        all_stamps = np.concatenate((np.full(len(keys), float(stamp)),
+                                     self._stamps[keep][::-1]))
+        all_xy = np.concatenate((world[::-1], self._xy[keep][::-1]))
+        self._keys, first = np.unique(all_keys, return_index=True)
+        self._stamps, self._xy = all_stamps[first], all_xy[first]
 
     def out_of_view(self, pose: tuple[float, float, float], angle_min: float,
                     angle_max: float, angle_increment: float) -> tuple[np.ndarray, np.ndarray]:
         """(points (N, 2) robot frame m, weights (N,)) of the remembered echoes whose bearing
         from ``pose`` lies outside [angle_min, angle_max] (rad, robot frame)."""
-        if not self._cells:
+        if not len(self._keys):
             return np.empty((0, 2)), np.empty(0)
         x, y, theta = pose
         c, s = math.cos(theta), math.sin(theta)
-        world = np.array([(px, py) for _, px, py in self._cells.values()])
-        dx, dy = world[:, 0] - x, world[:, 1] - y
+        dx, dy = self._xy[:, 0] - x, self._xy[:, 1] - y
         local = np.column_stack((c * dx + s * dy, -s * dx + c * dy))
         bearing = np.arctan2(local[:, 1], local[:, 0])
         half = 0.5 * abs(angle_increment)

@@ -32,6 +32,56 @@ class SecurityArea:
 
 
 @dataclass(frozen=True)
+class SpeedGuard:
+    """How :func:`guarded_speed` keeps the robot off the echoes."""
+
+    radius: float  # m, the robot's real radius
+    margin: float  # m kept between the robot's edge and any echo
+    decel: float  # m/s², braking assumed (below the base's own)
+    reaction_s: float  # s before braking starts (an iteration plus transport latency)
+
+    def __post_init__(self) -> None:
+        if self.radius < 0 or self.margin < 0 or self.decel <= 0 or self.reaction_s < 0:
+            raise ValueError("need radius, margin, reaction_s >= 0 and decel > 0")
+
+
+GUARD_SCALES = (1.0, 0.7, 0.45, 0.25, 0.1)  # fractions of V tried, fastest first
+GUARD_SAMPLES = 8  # poses checked along the stopping arc
+
+
+def guarded_speed(points: np.ndarray, v: float, w: float, guard: SpeedGuard) -> float:
+    """The largest forward speed ≤ ``v`` (m/s; tried at GUARD_SCALES of it, then 0) whose
+    stopping arc — ``v`` for ``reaction_s`` then braking at ``decel``, turning at ``w``
+    (rad/s) — keeps the robot centre at least radius + margin from every robot-frame echo
+    of ``points`` (m), or, when an echo is already closer than that, no closer than the
+    nearest echo is now (sliding along a wall is allowed, approaching it is not). A round
+    robot turning in place touches nothing, so V = 0 is always safe: VFF may stop, never
+    drive into what it sees. Reversing (v ≤ 0) is not guarded."""
+    points = np.asarray(points, np.float64).reshape(-1, 2)
+    if v <= 0.0 or not len(points):
+        return v
+    now = np.hypot(points[:, 0], points[:, 1])
+    keep = min(guard.radius + guard.margin, float(now.min())) - 1e-3
+    for scale in GUARD_SCALES:
+        u = v * scale
+        travel = u * guard.reaction_s + u * u / (2.0 * guard.decel)  # m until standstill
+        near = points[now < keep + travel + 1e-3]
+        if not len(near):
+            return u
+        d = np.linspace(travel / GUARD_SAMPLES, travel, GUARD_SAMPLES)
+        curvature = w / u
+        if abs(curvature) < 1e-6:
+            xs, ys = d, np.zeros_like(d)
+        else:
+            heading = curvature * d
+            xs, ys = np.sin(heading) / curvature, (1.0 - np.cos(heading)) / curvature
+        closest = np.hypot(near[:, None, 0] - xs[None, :], near[:, None, 1] - ys[None, :]).min()
+        if closest >= keep:
+            return u
+    return 0.0
+
+
+@dataclass(frozen=True)
 class VffParams:
     """VFF parameters (the ``vff`` section of params.yaml)."""
 
@@ -45,6 +95,8 @@ class VffParams:
     memory_s: float  # s: echoes that left the laser's view still count this long
     memory_cell: float  # m: grid of the echo memory (one remembered echo per cell)
     hold_s: float  # s: READY for this long after the rectangle was last invaded
+    way_half_width: float  # m: half-width of the way along the attraction (see steer)
+    guard: SpeedGuard
     drive: DriveParams
 
     def __post_init__(self) -> None:
@@ -54,6 +106,8 @@ class VffParams:
             raise ValueError("vicinity must be 3 or 5")
         if not 0 <= self.clearance_stop < self.clearance_slow:
             raise ValueError("need 0 <= clearance_stop < clearance_slow")
+        if self.way_half_width <= 0:
+            raise ValueError("way_half_width must be > 0 m")
         if self.memory_s < 0 or self.memory_cell <= 0 or self.hold_s < 0:
             raise ValueError("need memory_s >= 0 s, memory_cell > 0 m and hold_s >= 0 s")
 
@@ -63,8 +117,12 @@ class VffParams:
                                 half_width=mapping["security_half_width"])
         rest = {k: mapping[k] for k in ("window", "repulsion_gain", "vicinity",
                                         "clearance_stop", "clearance_slow", "v_close",
-                                        "memory_s", "memory_cell", "hold_s")}
-        return cls(security=security, drive=DriveParams.from_params(mapping), **rest)
+                                        "memory_s", "memory_cell", "hold_s",
+                                        "way_half_width")}
+        guard = SpeedGuard(radius=mapping["robot_radius"], margin=mapping["guard_margin"],
+                           decel=mapping["guard_decel"], reaction_s=mapping["guard_reaction_s"])
+        return cls(security=security, guard=guard, drive=DriveParams.from_params(mapping),
+                   **rest)
 
 
 @dataclass(frozen=True)
@@ -126,16 +184,31 @@ HEAD_ON = 0.3  # |lateral| / |opposing| repulsion below which an obstacle is str
 TURNED = 0.25  # fraction of the opposing repulsion turned sideways
 
 
+def path_blocked(points: np.ndarray, attraction: float, half_width: float,
+                 reach: float) -> bool:
+    """True when a robot-frame point (m) lies on the way along ``attraction`` (rad, robot
+    frame): 0 < along ≤ ``reach`` m and |across| ≤ ``half_width`` m."""
+    points = np.asarray(points, np.float64).reshape(-1, 2)
+    c, s = math.cos(attraction), math.sin(attraction)
+    along = points[:, 0] * c + points[:, 1] * s
+    across = points[:, 1] * c - points[:, 0] * s
+    return bool(((along > 0.0) & (along <= reach) & (np.abs(across) <= half_width)).any())
+
+
 def steer(attraction: float | None, repulsion: np.ndarray, points: np.ndarray,
-          side: int = 0) -> tuple[np.ndarray, int]:
+          half_width: float, reach: float, side: int = 0) -> tuple[np.ndarray, int]:
     """(direction vector, side): the vector sum of the unit attraction towards
     ``attraction`` (rad, robot frame; None = none) and the ``repulsion``, except that
-    repulsion against the attraction does not push the robot back: its part across the
-    attraction steers, plus TURNED of the opposing part, turned to that same side (the rest
-    is the clearance-based slow-down's business). Plain VFF stops and spins in front of an
+    repulsion against the attraction does not push the robot back: only its part across the
+    attraction steers. When the way along the attraction is blocked (an echo within
+    ``half_width`` m of that line, up to ``reach`` m: :func:`path_blocked`) TURNED of the
+    opposing part is added, turned to that same side, so the robot slides round the
+    obstacle; when the way is free (a door or a passage the robot is aimed at) the walls
+    beside it only centre the robot, since turning away from the opening would be wrong
+    (slowing down is the clearance's business). Plain VFF stops and spins in front of an
     obstacle, or between two, where the forces cancel or point back; this way the robot
-    always advances within 90° of the attraction and slides round obstacles. Nearly head-on
-    (|across| < HEAD_ON · |opposing|) the detour side is ``side`` (+1 left, −1 right of the
+    always advances within 90° of the attraction. Nearly head-on (|across| < HEAD_ON ·
+    |opposing|) and blocked, the detour side is ``side`` (+1 left, −1 right of the
     attraction) when given, so it does not flip while going round, else the one with the
     farther echoes; the side used is returned (0: no detour)."""
     if attraction is None:
@@ -146,6 +219,8 @@ def steer(attraction: float | None, repulsion: np.ndarray, points: np.ndarray,
     if along >= 0.0:
         return a + repulsion, 0
     across = float(repulsion @ left)
+    if not path_blocked(points, attraction, half_width, reach):
+        return a + across * left, 0
     if abs(across) >= HEAD_ON * -along:
         return a + (across + math.copysign(TURNED * -along, across)) * left, 0
     if side == 0:
@@ -169,14 +244,16 @@ def vff_command(ranges: np.ndarray, angle_min: float, angle_increment: float,
                 pose: tuple[float, float, float], v: float, w: float,
                 params: VffParams,
                 remembered: tuple[np.ndarray, np.ndarray] | None = None,
-                side: int = 0) -> VffCommand:
+                side: int = 0, points: np.ndarray | None = None) -> VffCommand:
     """One VFF iteration from a laser scan (robot frame), the distance field and the pose
     (x m, y m, theta rad), with current speeds v (m/s), w (rad/s). ``remembered``: echoes
     out of the laser's view (robot-frame points, weights; :mod:`navigation.echo_memory`),
     which count for the rectangle and repel like the scan's. ``side``: the detour side kept
-    from the previous iteration (:func:`steer`)."""
+    from the previous iteration (:func:`steer`). ``points``: :func:`laser_points` of the
+    scan when the caller already has them."""
     x, y, theta = pose
-    points = laser_points(ranges, angle_min, angle_increment, range_max)
+    if points is None:
+        points = laser_points(ranges, angle_min, angle_increment, range_max)
     weights = np.ones(len(points))
     if remembered is not None and len(remembered[0]):
         points = np.vstack((points, remembered[0]))
@@ -187,7 +264,8 @@ def vff_command(ranges: np.ndarray, angle_min: float, angle_increment: float,
         field.shape, row, col) else None
     attraction = None if found is None else wrap_angle(found.direction - theta)
     repulsion = vff_resultant(points, None, angle_increment, params, weights)
-    force, side = steer(attraction, repulsion, points, side)
+    force, side = steer(attraction, repulsion, points, params.way_half_width,
+                        params.window, side)
     clear = clearance_ahead(points, params.security.half_width)
     here = float(field[row, col]) if inside(field.shape, row, col) else math.inf
     distance = here if math.isfinite(here) else (found.value if found else 0.0)
@@ -198,4 +276,5 @@ def vff_command(ranges: np.ndarray, angle_min: float, angle_increment: float,
     cmd_v, cmd_w = fuzzy_drive(error, distance, v, w, params.drive, clearance=clear,
                                clearance_stop=params.clearance_stop,
                                clearance_slow=params.clearance_slow, v_close=params.v_close)
+    cmd_v = guarded_speed(points, cmd_v, cmd_w, params.guard)
     return VffCommand(cmd_v, cmd_w, ready, wrap_angle(theta + error), error, clear, side)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+import numba
 import numpy as np
 
 
@@ -29,29 +30,40 @@ def vicinity_direction(field: np.ndarray, row: int, col: int,
     """
     if size not in (3, 5):
         raise ValueError("vicinity size must be 3 or 5")
+    found, br, bc, value = _steepest(field, row, col, size // 2)
+    if not found:
+        return None
+    return VicinityDirection(math.atan2(br - row, bc - col), value, (br, bc))
+
+
+@numba.njit(cache=True)
+def _steepest(field: np.ndarray, row: int, col: int,
+              half: int) -> tuple[bool, int, int, float]:
+    """(found, row, col, value) of :func:`vicinity_direction`'s cell: a loop over the
+    window, since the numpy version allocates a dozen small arrays per call (per iteration
+    of both driver schemas)."""
     h, w = field.shape
-    half = size // 2
-    r0, r1 = max(0, row - half), min(h, row + half + 1)
-    c0, c1 = max(0, col - half), min(w, col + half + 1)
-    if r0 >= r1 or c0 >= c1:
-        return None
-    window = field[r0:r1, c0:c1].astype(np.float64)
-    rows, cols = np.mgrid[r0:r1, c0:c1]
-    distance = np.hypot(rows - row, cols - col)
-    finite = np.isfinite(window)
-    if not finite.any():
-        return None
     inside_grid = 0 <= row < h and 0 <= col < w
     here = float(field[row, col]) if inside_grid else math.inf
-    if math.isfinite(here):
-        with np.errstate(divide="ignore", invalid="ignore"):
-            slope = np.where(finite & (distance > 0), (here - window) / distance, -np.inf)
-        key = -slope
-    else:
-        key = np.where(finite, window, np.inf)
-    order = np.lexsort((distance.ravel(), key.ravel()))
-    best = order[0]
-    br, bc = int(rows.ravel()[best]), int(cols.ravel()[best])
-    if (br, bc) == (row, col) or not window.ravel()[best] < here:
-        return None
-    return VicinityDirection(math.atan2(br - row, bc - col), float(window.ravel()[best]), (br, bc))
+    descend = math.isfinite(here)
+    best_key, best_distance, best_r, best_c = math.inf, math.inf, -1, -1
+    for r in range(max(0, row - half), min(h, row + half + 1)):
+        for c in range(max(0, col - half), min(w, col + half + 1)):
+            value = float(field[r, c])
+            if not math.isfinite(value):
+                continue
+            distance = math.hypot(r - row, c - col)
+            if descend:
+                if distance == 0.0:
+                    continue
+                key = (value - here) / distance  # −slope: the steepest drop first
+            else:
+                key = value
+            if key < best_key or (key == best_key and distance < best_distance):
+                best_key, best_distance, best_r, best_c = key, distance, r, c
+    if best_r < 0 or (best_r == row and best_c == col):
+        return False, -1, -1, math.inf
+    value = float(field[best_r, best_c])
+    if not value < here:
+        return False, -1, -1, math.inf
+    return True, best_r, best_c, value

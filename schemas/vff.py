@@ -30,19 +30,21 @@ class VFF(Schema):
         self._scan = self.ctx.subscribe(self.ctx.keys.laser, LaserScan)
         self._pose = self.ctx.subscribe(self.ctx.keys.pose, Pose)
         self._field = FieldInput(self.ctx)
-        self._remembered_seq = -1
         self._invaded_at = -math.inf  # s sim time the rectangle was last invaded
         self._side = 0  # detour side kept while VFF drives round an obstacle
 
     def _configure(self) -> None:
         self._settings = VffParams.from_params(self.params)
         self._memory = EchoMemory(self._settings.memory_s, self._settings.memory_cell)
+        self._perceived_seq = -1  # seq of the scan whose echoes _perceived holds
+        self._perceived: tuple[np.ndarray, tuple[np.ndarray, np.ndarray]] | None = None
 
     def on_modulate(self, changed: dict[str, Any]) -> None:
         self._configure()
 
     def on_wake(self) -> None:
         self._memory.clear()
+        self._perceived_seq = -1
         self._invaded_at = -math.inf
 
     def on_state(self, old: SchemaState, new: SchemaState) -> None:
@@ -53,27 +55,29 @@ class VFF(Schema):
         return (message is not None
                 and self.ctx.now() - message.stamp <= float(self.params["input_timeout_s"]))
 
-    def _remembered(self, scan: LaserScan) -> tuple[np.ndarray, np.ndarray]:
-        """The echoes out of the view of ``scan``, after remembering its own."""
-        pose = (scan.x, scan.y, scan.theta)
-        if scan.seq != self._remembered_seq:
-            self._remembered_seq = scan.seq
+    def _perceive(self, scan: LaserScan) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
+        """(the scan's robot-frame echoes, the remembered ones out of its view), computed once
+        per scan (preconditions and iterate use the same), after remembering its own."""
+        if scan.seq != self._perceived_seq:
+            self._perceived_seq = scan.seq
+            pose = (scan.x, scan.y, scan.theta)
             points = laser_points(scan.ranges_array(), scan.angle_min, scan.angle_increment,
                                   scan.range_max)
             self._memory.add(scan.stamp, pose, points[np.hypot(*points.T) < self._settings.window]
                              if len(points) else points)
-        angle_max = scan.angle_min + scan.angle_increment * (scan.count - 1)
-        return self._memory.out_of_view(pose, scan.angle_min, angle_max, scan.angle_increment)
+            angle_max = scan.angle_min + scan.angle_increment * (scan.count - 1)
+            self._perceived = (points, self._memory.out_of_view(
+                pose, scan.angle_min, angle_max, scan.angle_increment))
+        return self._perceived
 
     def preconditions(self) -> bool:
         scan = self._scan.value
         if not self._fresh(scan):
             return False
-        points = laser_points(scan.ranges_array(), scan.angle_min, scan.angle_increment,
-                              scan.range_max)
-        hidden, _ = self._remembered(scan)
+        points, (hidden, _) = self._perceive(scan)
         now = self.ctx.now()
-        if in_security_area(np.vstack((points, hidden)), self._settings.security):
+        area = self._settings.security
+        if in_security_area(points, area) or in_security_area(hidden, area):
             self._invaded_at = now
         return 0.0 <= now - self._invaded_at <= self._settings.hold_s
 
@@ -88,9 +92,10 @@ class VFF(Schema):
         if field is None:
             v, w = brake()
         else:
+            points, remembered = self._perceive(scan)
             command = vff_command(scan.ranges_array(), scan.angle_min, scan.angle_increment,
                                   scan.range_max, field.field, field.resolution, field.origin,
                                   (scan.x, scan.y, scan.theta), pose.v, pose.w, self._settings,
-                                  remembered=self._remembered(scan), side=self._side)
+                                  remembered=remembered, side=self._side, points=points)
             v, w, self._side = command.v, command.w, command.side
         self.ctx.command_motors(v, w, stamp=scan.stamp, seq=scan.seq)

@@ -10,8 +10,10 @@ import pytest
 from jde_runtime.params import node_params
 from navigation.echo_memory import EchoMemory
 from navigation.vff import (
+    SpeedGuard,
     VffParams,
     clearance_ahead,
+    guarded_speed,
     in_security_area,
     laser_points,
     steer,
@@ -106,18 +108,30 @@ def test_steer_never_points_back_against_the_attraction():
     # Repulsion straight back (an obstacle dead ahead): plain VFF would reverse or spin.
     pts = np.array([[0.5, 0.0]])
     for push in ([-3.0, 0.4], [-3.0, -0.4], [-0.2, 2.0], [-5.0, 0.0]):
-        direction, _ = steer(0.0, np.array(push), pts)
+        direction, _ = steer(0.0, np.array(push), pts, 0.25, 1.5)
         assert direction[0] > 0.0  # within 90° of the attraction (ahead)
-    left, side = steer(0.0, np.array([-3.0, 1.5]), pts)
-    assert left[1] > 0 and side == 0  # slides to the side the repulsion pushes to
+    left, side = steer(0.0, np.array([-3.0, 1.5]), pts, 0.25, 1.5)
+    assert left[1] > 1.5 and side == 0  # slides to the side the repulsion pushes to, more
     # Head-on: the side with the farther echoes, and the given side is kept.
     crowded_right = np.array([[0.5, 0.0], [0.3, -0.4], [0.2, -0.5], [2.0, 1.5]])
-    direction, side = steer(0.0, np.array([-3.0, 0.0]), crowded_right)
+    direction, side = steer(0.0, np.array([-3.0, 0.0]), crowded_right, 0.25, 1.5)
     assert side == 1 and direction[1] > 0
-    direction, side = steer(0.0, np.array([-3.0, 0.0]), crowded_right, side=-1)
+    direction, side = steer(0.0, np.array([-3.0, 0.0]), crowded_right, 0.25, 1.5, side=-1)
     assert side == -1 and direction[1] < 0
     # Repulsion with the attraction (from behind) just adds up.
-    assert steer(0.0, np.array([0.5, 0.2]), pts)[0] == pytest.approx([1.5, 0.2])
+    assert steer(0.0, np.array([0.5, 0.2]), pts, 0.25, 1.5)[0] == pytest.approx([1.5, 0.2])
+
+
+def test_steer_through_an_opening_only_centres():
+    # Walls beside an opening the attraction points through (nothing within 0.25 m of the
+    # line ahead): the opposing part is dropped and only the across part steers, no detour.
+    jambs = np.array([[0.6, 0.45], [0.6, -0.5], [0.6, 0.8], [0.6, -0.9]])
+    direction, side = steer(0.0, np.array([-3.0, -0.2]), jambs, 0.25, 1.5)
+    assert side == 0 and direction == pytest.approx([1.0, -0.2])
+    # The same repulsion with an echo on the way: a detour (head-on: to the freer side).
+    direction, side = steer(0.0, np.array([-3.0, -0.2]), np.vstack((jambs, [[0.8, 0.1]])),
+                            0.25, 1.5)
+    assert direction[1] < -0.2 - 0.2 * 3.0 and direction[0] > 0.0
 
 
 def test_echo_memory_keeps_only_what_left_the_view_and_forgets():
@@ -144,3 +158,27 @@ def test_vff_passes_between_two_obstacles_instead_of_stopping(params):
     cmd = vff_command(scan_with(sides), -math.pi, INC, MAX, field, 0.1, (0.0, 0.0),
                       (2.0, 2.05, 0.0), 0.0, 0.0, drive_free)
     assert cmd.ready and cmd.v > 0.0 and abs(cmd.angle_error) < 0.2
+
+
+def _guard() -> SpeedGuard:
+    return SpeedGuard(radius=0.25, margin=0.08, decel=2.0, reaction_s=0.15)
+
+
+def test_speed_guard_never_drives_into_an_echo():
+    wall = np.array([[0.9, y] for y in np.linspace(-0.5, 0.5, 11)])  # 0.9 m ahead
+    fast = guarded_speed(wall, 1.5, 0.0, _guard())
+    # Stopping from 1.5 m/s needs 0.79 m + 0.33 m: too far; a slower speed that stops in time.
+    assert 0.0 < fast < 1.5
+    travel = fast * 0.15 + fast ** 2 / (2 * 2.0)
+    assert 0.9 - travel >= 0.25 + 0.08 - 1e-9
+    # Far away it changes nothing; turning away from it (on a tight arc) is allowed faster.
+    assert guarded_speed(wall + [3.0, 0.0], 1.5, 0.0, _guard()) == 1.5
+    assert guarded_speed(wall, 1.5, 6.0, _guard()) > fast
+    # Touching distance: only turning in place is left.
+    assert guarded_speed(wall - [0.6, 0.0], 0.5, 0.0, _guard()) == 0.0
+
+
+def test_speed_guard_lets_the_robot_slide_along_a_wall():
+    side_wall = np.array([[x, 0.3] for x in np.linspace(-0.5, 3.0, 36)])  # 0.05 m from the edge
+    assert guarded_speed(side_wall, 0.6, 0.0, _guard()) == 0.6  # parallel: never closer
+    assert guarded_speed(side_wall, 0.6, 1.0, _guard()) < 0.6  # turning into it: slower
