@@ -36,6 +36,11 @@ def vicinity_direction(field: np.ndarray, row: int, col: int,
     return VicinityDirection(math.atan2(br - row, bc - col), value, (br, bc))
 
 
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the kernel now, not in the first iteration."""
+    vicinity_direction(np.arange(25, dtype=np.float32).reshape(5, 5), 2, 2, 5)
+
+
 @numba.njit(cache=True)
 def _steepest(field: np.ndarray, row: int, col: int,
               half: int) -> tuple[bool, int, int, float]:

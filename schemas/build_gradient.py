@@ -12,7 +12,7 @@ from jde_runtime.protocol import GradientField, OccupancyGrid, Pose, pack_array
 from jde_runtime.schema import Schema
 from jde_runtime.states import SchemaKind
 from maps import OccupancyMap
-from navigation.gradient import GradientParams, PlanningError, plan_gradient
+from navigation.gradient import GradientParams, PlanningError, plan_gradient, warm_up
 
 GOAL_PARAMS = ("goal_x", "goal_y", "goal_id")
 
@@ -45,6 +45,7 @@ class BuildGradient(Schema):
 
     def setup(self) -> None:
         GradientParams.from_params(self.params)  # a bad parameter shows at start, not later
+        self.ctx.log.info("planner kernels ready in %.2f s", warm_up())
         self._pose = self.ctx.subscribe(self.ctx.keys.pose, Pose)
         self._key = self.ctx.keys.stimulus("gradient")
         self._latest: GradientField | None = None

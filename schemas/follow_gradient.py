@@ -8,6 +8,7 @@ from typing import Any
 
 from jde_runtime.protocol import Pose
 from jde_runtime.schema import Schema
+from navigation import vicinity
 from navigation.follow import FollowParams, brake, follow_gradient
 from schemas.field_input import FieldInput
 
@@ -16,6 +17,7 @@ class FollowGradient(Schema):
     node = "follow-gradient"
 
     def setup(self) -> None:
+        vicinity.warm_up()  # the first iteration must not wait for numba
         self._settings = FollowParams.from_params(self.params)
         self._pose = self.ctx.subscribe(self.ctx.keys.pose, Pose)
         self._field = FieldInput(self.ctx)

@@ -16,6 +16,7 @@ import numpy as np
 from jde_runtime.protocol import LaserScan, Pose
 from jde_runtime.schema import Schema
 from jde_runtime.states import SchemaState
+from navigation import vicinity
 from navigation.echo_memory import EchoMemory
 from navigation.follow import brake
 from navigation.vff import VffParams, in_security_area, laser_points, vff_command
@@ -26,6 +27,7 @@ class VFF(Schema):
     node = "vff"
 
     def setup(self) -> None:
+        vicinity.warm_up()  # the first iteration must not wait for numba
         self._configure()
         self._scan = self.ctx.subscribe(self.ctx.keys.laser, LaserScan)
         self._pose = self.ctx.subscribe(self.ctx.keys.pose, Pose)
