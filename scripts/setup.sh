@@ -12,3 +12,6 @@ if [ ! -f .venv/.installed ] || [ pyproject.toml -nt .venv/.installed ]; then
   .venv/bin/python -m pip install --quiet -e '.[test,bench]'
   touch .venv/.installed
 fi
+# Compile the numba kernels into their cache now (about 20 s the first time, under 1 s after),
+# so no process pays for it while a test or the stack is timing it.
+.venv/bin/python -c "from navigation import gradient, vicinity; gradient.warm_up(); vicinity.warm_up()"
