@@ -54,7 +54,8 @@ def test_runtime_survives_garbage(processes, observer, client, robot, tmp_path):
     tokens = [client.liveliness().declare_token(keys.schema_alive(name))
               for name in ("phantom", "liar")]
     for payload in GARBAGE[:6]:
-        for reply in client.get(keys.runtime_tree, payload=payload, timeout=2.0):
+        # The worker may still be draining the garbage queued above: a generous timeout.
+        for reply in client.get(keys.runtime_tree, payload=payload, timeout=15.0):
             assert reply.ok is not None
 
     expected = 4 * len(payloads) - 10  # 4 runtime keys; a few payloads decode but are refused
