@@ -142,12 +142,12 @@ def test_unexpected_obstacle_is_avoided_and_the_route_regained(stack):
     assert_no_contact({"bin": run})
 
 
-@pytest.mark.slow
 def test_moving_obstacle_and_winding_route(stack):
     walker = MoverSpec(name="walker", shape="circle", size=[0.3],
                        path=[[12.0, 11.4], [12.0, 13.1]], speed=0.4)
     crossing = navigate(stack, DESTINATIONS["medium"], movers=[walker])
     assert_arrival(crossing, DESTINATIONS["medium"])
+    assert "vff" in crossing.owners  # the walker across the route made VFF take over
     winding = navigate(stack, (4.0, 2.5), sim_budget_s=180.0)
     assert_arrival(winding, (4.0, 2.5))
     assert_no_contact({"crossing": crossing, "winding": winding})
