@@ -19,7 +19,6 @@ import threading
 import time
 import tty
 from collections.abc import Iterator
-from typing import NoReturn
 
 import zenoh
 
@@ -37,6 +36,7 @@ from jde_runtime.protocol import (
 from jde_runtime.wire import MalformedMessage
 from jde_runtime.zenoh_session import ZenohSettings, add_zenoh_arguments, settings_from_args
 from services import client
+from services.arguments import OneLineParser, finite, positive
 from services.client import NAVIGATION, StackError
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_TIMEOUT = 0, 1, 2, 3
@@ -56,40 +56,17 @@ class Failure(Exception):
         self.code = code
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> NoReturn:
-        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
-
-
-def finite(text: str) -> float:
-    """argparse type: a finite number."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
-    return value
-
-
-def positive(text: str) -> float:
-    value = finite(text)
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be > 0")
-    return value
-
-
 def build_parser() -> argparse.ArgumentParser:
     common = argparse.ArgumentParser(add_help=False)
     add_zenoh_arguments(common)
-    parser = _Parser(
+    parser = OneLineParser(
         prog="jde-ctl",
         description="Operate a running jde-nav stack (started by `jde up`) over Zenoh: send "
                     "the robot to a destination, follow it, cancel it, inspect the schema "
                     "tree, drive the intruder robot, draw the last run.",
         epilog="exit status: 0 ok/arrived, 1 failed, 2 bad input or no stack, 3 timeout")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND",
-                                     parser_class=_Parser)
+                                     parser_class=OneLineParser)
     goal = commands.add_parser("goal", parents=[common], help="send the robot to X Y",
                                description="Wake Navigation with destination X Y (world m). "
                                            "With --wait, follow the run and exit 0 on arrival, "

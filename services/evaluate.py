@@ -31,7 +31,7 @@ import tempfile
 import threading
 import time
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any
 
 import zenoh
 
@@ -48,6 +48,7 @@ from jde_runtime.protocol import (
 from jde_runtime.wire import MalformedMessage
 from jde_runtime.zenoh_session import ZenohSettings, check_endpoint, open_session
 from services import client
+from services.arguments import OneLineParser, non_negative
 from services.launch import SCHEMAS, StackOptions, Supervisor, stack_specs
 from services.metrics import RunMetrics
 from simulator.scenario import Scenario, ScenarioError, ScenarioSet, load_scenarios
@@ -58,27 +59,12 @@ STALL_S = 20.0  # s, wall without the sim clock advancing → "stalled"
 EXIT_OK, EXIT_STACK, EXIT_USAGE = 0, 1, 2
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> NoReturn:
-        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
-
-
 class StackFailed(RuntimeError):
     """The stack broke during the evaluation (a process died, nothing answers)."""
 
 
-def _rate(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(value) or value < 0:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected a number >= 0")
-    return value
-
-
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(
+    parser = OneLineParser(
         prog="jde-eval",
         description="Run every scenario of SCENARIOS.yaml on the full multi-process stack "
                     "(headless) and write a JSON list, one record per scenario: name, "
@@ -87,7 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="scenario file format: see simulator/scenario.py and scenarios/README.md")
     parser.add_argument("scenarios", metavar="SCENARIOS.yaml", help="scenario file")
     parser.add_argument("--json", required=True, metavar="OUT.json", help="results file")
-    parser.add_argument("--rate", type=_rate, default=10.0,
+    parser.add_argument("--rate", type=non_negative, default=10.0,
                         help="sim seconds per wall second (0 = as fast as possible; "
                              "default %(default)s)")
     parser.add_argument("--png-dir", metavar="DIR", type=Path,

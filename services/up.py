@@ -20,7 +20,6 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import NoReturn
 
 import zenoh
 
@@ -44,6 +43,7 @@ from jde_runtime.zenoh_session import (
 )
 from maps import MapError, resolve_map_path
 from services import client
+from services.arguments import OneLineParser, finite, non_negative
 from services.launch import SCHEMAS, Child, StackOptions, Supervisor, stack_specs
 from simulator.scenario import ScenarioError, load_scenarios
 
@@ -52,35 +52,10 @@ EXIT_OK, EXIT_DIED, EXIT_USAGE = 0, 1, 2
 EXIT_FAILED = 1  # --once: the run did not arrive
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> NoReturn:
-        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
-
-
-def _rate(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(value) or value < 0:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected a number >= 0")
-    return value
-
-
-def _finite(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
-    return value
-
-
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="jde", description="jde-nav user commands.")
+    parser = OneLineParser(prog="jde", description="jde-nav user commands.")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND",
-                                     parser_class=_Parser)
+                                     parser_class=OneLineParser)
     up = commands.add_parser(
         "up", help="start the whole stack locally (runtime, simulator, schemas)",
         description="Start the runtime (hosting the Zenoh router on --router unless "
@@ -96,7 +71,7 @@ def build_parser() -> argparse.ArgumentParser:
     up.add_argument("--map", metavar="NAME|PATH",
                     help="shipped map name (office, small) or map_server YAML (default: "
                          "office, or the scenario's map)")
-    up.add_argument("--rate", type=_rate, default=1.0,
+    up.add_argument("--rate", type=non_negative, default=1.0,
                     help="sim seconds per wall second: 1 real time, 10 faster, 0 as fast as "
                          "possible (default %(default)s)")
     up.add_argument("--scenario", metavar="FILE",
@@ -104,10 +79,10 @@ def build_parser() -> argparse.ArgumentParser:
                          "its scenarios")
     up.add_argument("--scenario-name", metavar="NAME",
                     help="scenario of --scenario to load (default: the first)")
-    up.add_argument("--intruder", nargs=3, type=_finite, metavar=("X", "Y", "THETA"),
+    up.add_argument("--intruder", nargs=3, type=finite, metavar=("X", "Y", "THETA"),
                     help="add the teleoperated intruder robot here (drive it with "
                          "`jde-ctl teleop`)")
-    up.add_argument("--goal", nargs=2, type=_finite, metavar=("X", "Y"),
+    up.add_argument("--goal", nargs=2, type=finite, metavar=("X", "Y"),
                     help="once the stack is up, send the robot to X Y and follow the run")
     up.add_argument("--figure", metavar="FILE.png",
                     help="with --goal: draw Fig. 5 of the run to FILE.png when it ends")
@@ -118,7 +93,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="do not start the simulator (e.g. a real robot publishes the sensors)")
     up.add_argument("--log-dir", metavar="DIR", type=Path,
                     help="also write each process's output to DIR/NAME.log")
-    up.add_argument("--health-period", type=_rate, default=10.0, metavar="S",
+    up.add_argument("--health-period", type=non_negative, default=10.0, metavar="S",
                     help="seconds between health lines (0 = none; default %(default)s)")
     up.add_argument("--params", metavar="FILE", default=os.environ.get("JDE_PARAMS"),
                     help="parameter YAML keyed by node, for every process (env JDE_PARAMS)")
