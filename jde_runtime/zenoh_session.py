@@ -39,14 +39,18 @@ class ZenohSettings:
     users_file: str | None = None  # a hosted router's user:password dictionary
 
 
-def add_zenoh_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add ``--router`` and ``--robot`` (with their environment defaults) to ``parser``."""
-    parser.add_argument("--router", default=os.environ.get("JDE_ROUTER", DEFAULT_ROUTER),
+def add_zenoh_arguments(parser: argparse.ArgumentParser, *, subcommand: bool = False) -> None:
+    """Add ``--router`` and ``--robot`` (with their environment defaults) to ``parser``.
+    ``subcommand``: the parser of a subcommand whose main parser has them too; there they
+    have no default, so they override the main parser's value only when given."""
+    router = os.environ.get("JDE_ROUTER", DEFAULT_ROUTER)
+    robot = os.environ.get("JDE_ROBOT", DEFAULT_ROBOT)
+    parser.add_argument("--router", default=argparse.SUPPRESS if subcommand else router,
                         help="Zenoh router endpoint, e.g. tcp/10.0.0.2:7447 "
-                             "(env JDE_ROUTER; default %(default)s)")
-    parser.add_argument("--robot", default=os.environ.get("JDE_ROBOT", DEFAULT_ROBOT),
+                             f"(env JDE_ROUTER; default {router})")
+    parser.add_argument("--robot", default=argparse.SUPPRESS if subcommand else robot,
                         help="robot name, the namespace of every key "
-                             "(env JDE_ROBOT; default %(default)s)")
+                             f"(env JDE_ROBOT; default {robot})")
 
 
 def settings_from_args(args: argparse.Namespace) -> ZenohSettings:

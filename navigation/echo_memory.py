@@ -72,3 +72,68 @@ class EchoMemory:
         distance = np.maximum(np.hypot(local[:, 0], local[:, 1]), self.cell)
         weights = self.cell / (distance * max(abs(angle_increment), 1e-6))
         return local, np.maximum(weights, 1.0)
+
+
+def scan_clusters(points: np.ndarray, gap: float) -> list[np.ndarray]:
+    """Split (N, 2) points (m), in the scan's beam order, into runs of consecutive points
+    less than ``gap`` m apart: one run per object the laser sees."""
+    points = np.asarray(points, np.float64).reshape(-1, 2)
+    if not len(points):
+        return []
+    cuts = np.flatnonzero(np.hypot(*np.diff(points, axis=0).T) >= gap) + 1
+    return np.split(points, cuts)
+
+
+class MoverTracker:
+    """Velocity of the unexpected echoes (those not in the map), so VFF can yield to a mover.
+
+    Each scan's unexpected world-frame echoes are cut into objects (:func:`scan_clusters`);
+    an object's velocity is the shift of its centroid since the nearest object of the scan
+    ``lag_s`` s before (two scans apart: one scan's shift is mostly noise), kept when between
+    ``min_speed`` (slower: parked, or the viewpoint changing) and ``max_speed`` m/s (faster:
+    not the same object). :meth:`swept` is where the moving objects will be over the next
+    ``horizon_s`` s at that velocity: VFF treats that region as occupied, so the robot waits
+    clear of a mover's path and passes once it has gone by."""
+
+    def __init__(self, lag_s: float, gap: float, min_speed: float, max_speed: float,
+                 horizon_s: float, step_s: float) -> None:
+        if lag_s <= 0 or gap <= 0 or not 0 <= min_speed < max_speed or horizon_s < 0:
+            raise ValueError("need lag_s > 0 s, gap > 0 m, 0 <= min_speed < max_speed m/s "
+                             "and horizon_s >= 0 s")
+        if step_s <= 0:
+            raise ValueError("step_s must be > 0 s")
+        self.lag_s, self.gap = lag_s, gap
+        self.min_speed, self.max_speed = min_speed, max_speed
+        self.horizon_s, self.step_s = horizon_s, step_s
+        self.clear()
+
+    def clear(self) -> None:
+        self._history: list[tuple[float, np.ndarray]] = []  # (stamp s, object centroids m)
+        self._moving: list[tuple[np.ndarray, np.ndarray]] = []  # (points m, velocity m/s)
+
+    def update(self, stamp: float, world: np.ndarray) -> None:
+        """Take the unexpected echoes (world frame m, beam order) of the scan at ``stamp``."""
+        objects = scan_clusters(world, self.gap)
+        centroids = np.array([o.mean(axis=0) for o in objects]).reshape(-1, 2)
+        self._history = [(t, c) for t, c in self._history if 0.0 <= stamp - t <= 2 * self.lag_s]
+        before = [(t, c) for t, c in self._history if stamp - t >= self.lag_s - 1e-6]
+        self._moving = []
+        if before and len(centroids):
+            then, old = before[-1]
+            if len(old):
+                for obj, centre in zip(objects, centroids, strict=True):
+                    shift = old - centre
+                    nearest = old[np.argmin(np.hypot(shift[:, 0], shift[:, 1]))]
+                    velocity = (centre - nearest) / (stamp - then)
+                    if self.min_speed <= float(np.hypot(*velocity)) <= self.max_speed:
+                        self._moving.append((obj, velocity))
+        self._history.append((stamp, centroids))
+
+    def swept(self) -> np.ndarray:
+        """(N, 2) world points (m): the moving objects' echoes shifted along their velocity
+        every ``step_s`` s up to ``horizon_s`` s ahead."""
+        steps = np.arange(self.step_s, self.horizon_s + 1e-9, self.step_s)
+        if not self._moving or not len(steps):
+            return np.empty((0, 2))
+        return np.vstack([(obj[None, :, :] + steps[:, None, None] * v).reshape(-1, 2)
+                          for obj, v in self._moving])

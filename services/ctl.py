@@ -58,13 +58,14 @@ class Failure(Exception):
 
 def build_parser() -> argparse.ArgumentParser:
     common = argparse.ArgumentParser(add_help=False)
-    add_zenoh_arguments(common)
+    add_zenoh_arguments(common, subcommand=True)
     parser = OneLineParser(
         prog="jde-ctl",
         description="Operate a running jde-nav stack (started by `jde up`) over Zenoh: send "
                     "the robot to a destination, follow it, cancel it, inspect the schema "
                     "tree, drive the intruder robot, draw the last run.",
         epilog="exit status: 0 ok/arrived, 1 failed, 2 bad input or no stack, 3 timeout")
+    add_zenoh_arguments(parser)  # before or after the command: jde-ctl --router EP status
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND",
                                      parser_class=OneLineParser)
     goal = commands.add_parser("goal", parents=[common], help="send the robot to X Y",
