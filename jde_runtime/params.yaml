@@ -133,9 +133,3 @@ vff:
   way_half_width: 0.25         # m: an echo within this of the line along the attraction (up to
                                #    window) blocks the way: VFF detours round it; otherwise the
                                #    walls only centre the robot (doors, the narrow passage)
-  mover_lag_s: 0.2             # s sim time: a mover's velocity is its shift over this (2 scans)
-  mover_gap: 0.2               # m: consecutive echoes farther apart belong to two objects
-  mover_min_speed: 0.15        # m/s: slower unexpected objects are parked (or viewpoint shift)
-  mover_max_speed: 2.5         # m/s: a faster shift is two different objects, not a mover
-  mover_horizon_s: 1.5         # s: where a mover will be this far ahead counts as occupied
-  mover_step_s: 0.1            # s: time step of that swept region

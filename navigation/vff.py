@@ -49,24 +49,19 @@ GUARD_SCALES = (1.0, 0.7, 0.45, 0.25, 0.1)  # fractions of V tried, fastest firs
 GUARD_SAMPLES = 8  # poses checked along the stopping arc
 
 
-def guarded_speed(points: np.ndarray, v: float, w: float, guard: SpeedGuard,
-                  slide: bool = True) -> float:
+def guarded_speed(points: np.ndarray, v: float, w: float, guard: SpeedGuard) -> float:
     """The largest forward speed ≤ ``v`` (m/s; tried at GUARD_SCALES of it, then 0) whose
     stopping arc — ``v`` for ``reaction_s`` then braking at ``decel``, turning at ``w``
     (rad/s) — keeps the robot centre at least radius + margin from every robot-frame echo
     of ``points`` (m), or, when an echo is already closer than that, no closer than the
     nearest echo is now (sliding along a wall is allowed, approaching it is not). A round
     robot turning in place touches nothing, so V = 0 is always safe: VFF may stop, never
-    drive into what it sees. Reversing (v ≤ 0) is not guarded. ``slide`` False: no sliding
-    allowance, the full radius + margin is kept (for where a mover is going: alongside its
-    path the robot would be racing it)."""
+    drive into what it sees. Reversing (v ≤ 0) is not guarded."""
     points = np.asarray(points, np.float64).reshape(-1, 2)
     if v <= 0.0 or not len(points):
         return v
     now = np.hypot(points[:, 0], points[:, 1])
-    keep = guard.radius + guard.margin - 1e-3
-    if slide:
-        keep = min(keep, float(now.min()) - 1e-3)
+    keep = min(guard.radius + guard.margin, float(now.min())) - 1e-3
     for scale in GUARD_SCALES:
         u = v * scale
         travel = u * guard.reaction_s + u * u / (2.0 * guard.decel)  # m until standstill
@@ -249,18 +244,13 @@ def vff_command(ranges: np.ndarray, angle_min: float, angle_increment: float,
                 pose: tuple[float, float, float], v: float, w: float,
                 params: VffParams,
                 remembered: tuple[np.ndarray, np.ndarray] | None = None,
-                side: int = 0, points: np.ndarray | None = None,
-                swept: np.ndarray | None = None) -> VffCommand:
+                side: int = 0, points: np.ndarray | None = None) -> VffCommand:
     """One VFF iteration from a laser scan (robot frame), the distance field and the pose
     (x m, y m, theta rad), with current speeds v (m/s), w (rad/s). ``remembered``: echoes
     out of the laser's view (robot-frame points, weights; :mod:`navigation.echo_memory`),
     which count for the rectangle and repel like the scan's. ``side``: the detour side kept
     from the previous iteration (:func:`steer`). ``points``: :func:`laser_points` of the
-    scan when the caller already has them. ``swept``: robot-frame points (m) of the region
-    movers will sweep (:class:`navigation.echo_memory.MoverTracker`), occupied for the
-    rectangle and the speed guard only: while it invades the rectangle VFF yields — it
-    heads along the attraction and the guard (without sliding allowance) keeps it clear of
-    the mover's path — rather than steering round where the mover is going to be."""
+    scan when the caller already has them."""
     x, y, theta = pose
     if points is None:
         points = laser_points(ranges, angle_min, angle_increment, range_max)
@@ -268,21 +258,14 @@ def vff_command(ranges: np.ndarray, angle_min: float, angle_increment: float,
     if remembered is not None and len(remembered[0]):
         points = np.vstack((points, remembered[0]))
         weights = np.concatenate((weights, remembered[1]))
-    swept = np.empty((0, 2)) if swept is None else np.asarray(swept, np.float64).reshape(-1, 2)
-    yielding = in_security_area(swept, params.security)
-    ready = in_security_area(points, params.security) or yielding
+    ready = in_security_area(points, params.security)
     row, col = world_to_cell(x, y, resolution, origin)
     found = vicinity_direction(field, row, col, params.vicinity) if inside(
         field.shape, row, col) else None
     attraction = None if found is None else wrap_angle(found.direction - theta)
     repulsion = vff_resultant(points, None, angle_increment, params, weights)
-    if yielding and attraction is not None:
-        # Waiting for a mover to go by: face the way (the laser keeps the mover in view)
-        # rather than detour along its path; the speed guard keeps the robot off it.
-        force, side = np.array([math.cos(attraction), math.sin(attraction)]), 0
-    else:
-        force, side = steer(attraction, repulsion, points, params.way_half_width,
-                            params.window, side)
+    force, side = steer(attraction, repulsion, points, params.way_half_width,
+                        params.window, side)
     clear = clearance_ahead(points, params.security.half_width)
     here = float(field[row, col]) if inside(field.shape, row, col) else math.inf
     distance = here if math.isfinite(here) else (found.value if found else 0.0)
@@ -293,6 +276,5 @@ def vff_command(ranges: np.ndarray, angle_min: float, angle_increment: float,
     cmd_v, cmd_w = fuzzy_drive(error, distance, v, w, params.drive, clearance=clear,
                                clearance_stop=params.clearance_stop,
                                clearance_slow=params.clearance_slow, v_close=params.v_close)
-    cmd_v = min(guarded_speed(points, cmd_v, cmd_w, params.guard),
-                guarded_speed(swept, cmd_v, cmd_w, params.guard, slide=False))
+    cmd_v = guarded_speed(points, cmd_v, cmd_w, params.guard)
     return VffCommand(cmd_v, cmd_w, ready, wrap_angle(theta + error), error, clear, side)
