@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 
-import pytest
+import numpy as np
 
 from jde_runtime.local import LocalRuntime
 from jde_runtime.protocol import MotorCommand
@@ -106,4 +106,5 @@ def test_navigation_arrives_on_the_small_map(tmp_path):
     assert list(tmp_path.glob(f"*-goal{run.goal_id}.npz"))
     # Deterministic: the same run again gives the same path.
     again = navigate(runtime, "small", (1.5, 1.5, 0.0), (8.0, 4.0), timeout_s=60.0)
-    assert [(p.x, p.y) for p in again.poses] == pytest.approx([(p.x, p.y) for p in run.poses])
+    assert again.xy.shape == run.xy.shape
+    np.testing.assert_allclose(again.xy, run.xy)
