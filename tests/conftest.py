@@ -78,6 +78,21 @@ def observer(client: zenoh.Session, robot: str) -> Iterator[Observer]:
         watcher.close()
 
 
+def stop_processes(started: list[subprocess.Popen[bytes]], grace_s: float = 5.0) -> None:
+    """SIGTERM every process still running (newest first), then SIGKILL those still there
+    after ``grace_s``: nothing a test started outlives it."""
+    for process in reversed(started):
+        if process.poll() is None:
+            process.send_signal(signal.SIGTERM)
+    deadline = time.monotonic() + grace_s
+    for process in started:
+        try:
+            process.wait(max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait(5)
+
+
 class Processes:
     """Starts ``python -m module ...`` children and guarantees they are all gone at the end."""
 
@@ -112,16 +127,7 @@ class Processes:
         return process.returncode
 
     def stop_all(self) -> None:
-        for _, process in reversed(self.started):
-            if process.poll() is None:
-                process.send_signal(signal.SIGTERM)
-        deadline = time.monotonic() + 5.0
-        for _, process in self.started:
-            try:
-                process.wait(max(0.1, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                process.kill()
-                process.wait(5)
+        stop_processes([process for _, process in self.started])
 
 
 @pytest.fixture

@@ -24,6 +24,7 @@ import numpy as np
 import pytest
 
 from services.launch import StackOptions, stack_specs
+from tests.conftest import stop_processes
 
 REPO = Path(__file__).resolve().parents[1]
 HEALTH = REPO / "docker" / "healthcheck.py"  # exit 0 when a liveliness token is seen
@@ -143,16 +144,7 @@ class NamespacedProcesses:
                        for path in sorted(self.log_dir.glob("*.log")))
 
     def stop_all(self) -> None:
-        for _, process in reversed(self.started):
-            if process.poll() is None:
-                process.send_signal(signal.SIGTERM)
-        deadline = time.monotonic() + 5.0
-        for _, process in self.started:
-            try:
-                process.wait(max(0.1, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                process.kill()
-                process.wait(5)
+        stop_processes([process for _, process in self.started])
 
 
 @pytest.fixture
