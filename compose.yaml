@@ -50,7 +50,7 @@ services:
       retries: 3
       start_period: 30s
 
-  simulator:
+  sim:
     <<: *jde
     command: ["jde-sim", "--map", "${JDE_MAP:-office}", "--rate", "${JDE_RATE:-1}"]
     healthcheck:
@@ -62,7 +62,7 @@ services:
 
   navigation:
     <<: *jde
-    command: ["jde-schema", "navigation"]
+    command: ["jde-schema", "navigation", "--clock", "sim"]
     volumes:
       - traces:/var/lib/jde/traces
     healthcheck:
@@ -74,7 +74,7 @@ services:
 
   build-gradient:
     <<: *jde
-    command: ["jde-schema", "build-gradient"]
+    command: ["jde-schema", "build-gradient", "--clock", "sim"]
     healthcheck:
       test: ["CMD", "python", "/opt/jde/docker/healthcheck.py", "schema", "build-gradient"]
       interval: ${JDE_HEALTH_INTERVAL:-10s}
@@ -84,7 +84,7 @@ services:
 
   follow-gradient:
     <<: *jde
-    command: ["jde-schema", "follow-gradient"]
+    command: ["jde-schema", "follow-gradient", "--clock", "sim"]
     healthcheck:
       test: ["CMD", "python", "/opt/jde/docker/healthcheck.py", "schema", "follow-gradient"]
       interval: ${JDE_HEALTH_INTERVAL:-10s}
@@ -94,7 +94,7 @@ services:
 
   vff:
     <<: *jde
-    command: ["jde-schema", "vff"]
+    command: ["jde-schema", "vff", "--clock", "sim"]
     healthcheck:
       test: ["CMD", "python", "/opt/jde/docker/healthcheck.py", "schema", "vff"]
       interval: ${JDE_HEALTH_INTERVAL:-10s}

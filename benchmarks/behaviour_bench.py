@@ -4,7 +4,7 @@ over a set of office scenarios, then the paper's Figs. 7-9 ablation.
     python -m benchmarks.behaviour_bench [--rate 5] [--scenarios FILE] [--only NAME ...]
                                          [--no-ablation] [--local [--delay S]]
 
-With ``--local`` everything runs in the in-process loop (jde_runtime.local: the same schemas
+With ``--local`` everything runs in the in-process loop (harness.local: the same schemas
 and hierarchy, the simulation in lockstep, no Zenoh): deterministic and far faster, so the
 ablation covers every scenario; ``--delay`` adds a motor command delay (sim s) like the
 transport's.
@@ -29,13 +29,13 @@ from pathlib import Path
 import numpy as np
 import zenoh
 
-from jde_runtime.local import LocalRuntime
+from harness.local import LocalRuntime
+from harness.local_stack import navigate
+from harness.processes import Processes, free_port
+from harness.stack import StackClient, StackTimeout, start_stack
 from jde_runtime.zenoh_session import ZenohSettings, make_config
-from schemas.run_metrics import RunFigures, overshoot, run_figures
+from navigation.run_metrics import RunFigures, overshoot, run_figures
 from simulator.scenario import Scenario, ScenarioError, load_scenarios
-from tests.conftest import Processes, free_port
-from tests.local_stack import navigate
-from tests.stack import StackClient, StackTimeout, start_stack
 
 ROBOT = "bench"
 DEFAULT_SCENARIOS = Path(__file__).with_name("behaviour_scenarios.yaml")
@@ -105,7 +105,7 @@ class Local:
 
     def __init__(self, overrides: list[str], delay: float) -> None:
         self.logs = Path(tempfile.mkdtemp(prefix="jde-bench-local-"))
-        self.runtime = LocalRuntime.navigation(
+        self.runtime = LocalRuntime.registered(
             overrides={"navigation": [f"trace_dir={self.logs / 'traces'}"],
                        "follow-gradient": overrides, "vff": overrides},
             command_delay_s=delay)

@@ -39,18 +39,13 @@ import zenoh
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from jde_runtime.protocol import (  # noqa: E402
-    IterationReport,
-    Keys,
-    LaserScan,
-    MotorCommand,
-    NavigationStatus,
-    SimStats,
-)
-from jde_runtime.wire import MalformedMessage  # noqa: E402
-from jde_runtime.zenoh_session import ZenohSettings  # noqa: E402
-from services.client import connect, missing, new_goal_id, send_goal  # noqa: E402
-from services.launch import SCHEMAS, StackOptions, Supervisor, stack_specs  # noqa: E402
+from jde_runtime.protocol import IterationReport, Keys, LaserScan, MotorCommand
+from jde_runtime.wire import MalformedMessage
+from jde_runtime.zenoh_session import ZenohSettings
+from schemas.messages import NavigationStatus
+from services.client import connect, missing, new_goal_id, send_goal
+from services.launch import SCHEMAS, StackOptions, Supervisor, stack_specs
+from simulator.protocol import SimStats
 
 ROBOT = "bench"
 MAP = "office"

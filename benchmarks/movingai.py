@@ -21,8 +21,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from jde_runtime.params import node_params  # noqa: E402
-from navigation.gradient import GradientParams, target_field, warm_up  # noqa: E402
+from jde_runtime.params import node_params
+from navigation.gradient import GradientParams, target_field, warm_up
 
 PASSABLE = set(".G")
 

@@ -23,10 +23,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks import movingai  # noqa: E402
-from jde_runtime.params import node_params  # noqa: E402
-from maps import MapError, load_map  # noqa: E402
-from navigation.gradient import GradientParams, plan_gradient, target_field, warm_up  # noqa: E402
+from benchmarks import movingai
+from jde_runtime.params import node_params
+from maps import MapError, load_map
+from navigation.gradient import GradientParams, plan_gradient, target_field, warm_up
 
 
 def best_of(repeat: int, run: Callable[[], object]) -> tuple[float, object]:

@@ -30,7 +30,7 @@ import zenoh
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from jde_runtime.protocol import (  # noqa: E402
+from jde_runtime.protocol import (
     OPERATOR,
     ActivationRequest,
     ArbitrationRequest,
@@ -39,7 +39,7 @@ from jde_runtime.protocol import (  # noqa: E402
     StateChange,
     TreeReply,
 )
-from jde_runtime.zenoh_session import ZenohSettings, open_session  # noqa: E402
+from jde_runtime.zenoh_session import ZenohSettings, open_session
 
 
 def free_port() -> int:
@@ -98,11 +98,11 @@ def main() -> int:
     schema = [sys.executable, "-m", "jde_runtime.cli"]
     commands = [
         [sys.executable, "-m", "jde_runtime.service"],  # hosts the router, as `jde up` does
-        [*schema, "parent", "--class", "tests.toy_schemas:ToyParent", "--clock", "wall",
+        [*schema, "parent", "--class", "harness.toy_schemas:ToyParent", "--clock", "wall",
          "--param", "period=0.05", "--param", "children=a,b", "--param", "priority=a,b"],
-        [*schema, "a", "--class", "tests.toy_schemas:ToggleChild", "--clock", "wall",
+        [*schema, "a", "--class", "harness.toy_schemas:ToggleChild", "--clock", "wall",
          "--param", "period=0.01", "--param", "toggle_every=3"],
-        [*schema, "b", "--class", "tests.toy_schemas:ToyChild", "--clock", "wall",
+        [*schema, "b", "--class", "harness.toy_schemas:ToyChild", "--clock", "wall",
          "--param", "period=0.01", "--param", f"ready_file={workdir / 'b.ready'}"],
     ]
     children = [subprocess.Popen(command, cwd=REPO, env=env) for command in commands]

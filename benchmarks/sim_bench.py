@@ -22,12 +22,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from jde_runtime.protocol import Keys, MotorCommand  # noqa: E402
-from maps import load_map  # noqa: E402
-from simulator.engine import SimConfig, Simulation, encode, reset_request  # noqa: E402
-from simulator.laser import Laser, LaserParams  # noqa: E402
-from simulator.walls import merge_rectangles  # noqa: E402
-from simulator.world import World  # noqa: E402
+from jde_runtime.protocol import Keys, MotorCommand
+from maps import load_map
+from simulator.engine import SimConfig, Simulation, encode, reset_request
+from simulator.laser import Laser, LaserParams
+from simulator.walls import merge_rectangles
+from simulator.world import World
 
 TARGET = 200.0  # × real time
 BENCH = Path(os.environ.get("JDE_BENCHMARKS_DIR",

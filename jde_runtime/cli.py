@@ -8,9 +8,10 @@ import sys
 from jde_runtime import params as parameters
 from jde_runtime.clock import ClockMode
 from jde_runtime.host import SchemaHost
+from jde_runtime.plugins import registered_schemas
 from jde_runtime.process import setup_logging, stop_on_signals
 from jde_runtime.protocol import Keys, check_name
-from jde_runtime.registry import SCHEMAS, resolve
+from jde_runtime.registry import resolve
 from jde_runtime.zenoh_session import add_zenoh_arguments, open_session, settings_from_args
 
 
@@ -20,7 +21,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Run one JDE schema as its own process. It announces itself to the "
                     "runtime over Zenoh, stays SLEPT until its parent (or jde-ctl) wakes it, "
                     "and iterates every `period` seconds of sim time while awake.",
-        epilog=f"registered schemas: {', '.join(sorted(SCHEMAS))}")
+        epilog=f"registered schemas: {', '.join(registered_schemas())}")
     parser.add_argument("name", help="schema name (a registered one, or any name with --class)")
     parser.add_argument("--class", dest="schema_class", metavar="MODULE:CLASS",
                         help="schema class to run under NAME (default: the registered one)")

@@ -1,26 +1,28 @@
 """Runs one schema in its process: the framework-owned loop and the Zenoh side of the
 :class:`~jde_runtime.schema.SchemaContext`.
 
-Zenoh callbacks only store the latest inputs or queue events; one thread (the caller of
-:meth:`SchemaHost.run`) applies the runtime's commands, answers served queries and runs
-the iterations, so schema hooks never run concurrently (``arbitrate`` excepted).
+The lifecycle (states, hook order, period grid, gate) is :class:`~jde_runtime.lifecycle.
+HostedSchema`'s; this module adds only Zenoh. Zenoh callbacks only store the latest inputs or
+queue events; one thread (the caller of :meth:`SchemaHost.run`) applies the runtime's commands,
+answers served queries and runs the iterations, so schema hooks never run concurrently
+(``arbitrate`` excepted).
 """
 
 from __future__ import annotations
 
+import contextlib
 import logging
-import math
 import os
 import queue
 import socket
 import threading
-import time
 from collections.abc import Callable
 from typing import Any
 
 import zenoh
 
 from jde_runtime.clock import ClockMode, SchemaClock
+from jde_runtime.lifecycle import HostedSchema
 from jde_runtime.protocol import (
     ActivationRequest,
     ArbitrationReply,
@@ -33,53 +35,39 @@ from jde_runtime.protocol import (
     SchemaDescription,
     StateChange,
 )
+from jde_runtime.publishers import Publishers
+from jde_runtime.query import first_valid_reply
 from jde_runtime.schema import Schema, Subscription
-from jde_runtime.states import SchemaKind, SchemaState
-from jde_runtime.wire import DropCounter, MalformedMessage, Message, ParamValue, decode_or_drop
-from jde_runtime.zenoh_session import RELIABLE_DELIVERY
+from jde_runtime.states import SchemaState
+from jde_runtime.wire import DropCounter, Message, ParamValue, decode_or_drop
 
 MAX_WAIT_S = 0.05
 
 
-class SchemaHost:
+class SchemaHost(HostedSchema):
     """Hosts ``schema_type`` under ``name`` on an open Zenoh session."""
 
     def __init__(self, session: zenoh.Session, keys: Keys, schema_type: type[Schema],
                  name: str, params: dict[str, Any], clock_mode: ClockMode,
                  stop: threading.Event) -> None:
-        self.name = name
-        self.log = logging.getLogger(f"jde.{name}")
         self._session = session
         self._keys = keys
-        self._kind = schema_type.kind
         self._stop = stop
         self._clock = SchemaClock(clock_mode)
         self._events: queue.Queue[tuple[Any, ...]] = queue.Queue()
         self._tick_pending = threading.Event()
-        self._drops = DropCounter(self.log)
-        self._publishers: dict[str, zenoh.Publisher] = {}
-        self._declared: list[Any] = []
+        self._entities = contextlib.ExitStack()
+        self._publishers = Publishers(session, self._entities)
         self._child_states: dict[str, SchemaState] = {}
         self._served: dict[str, Callable[[], Message | None]] = {}
-        self._state = SchemaState.SLEPT
-        self._command_seq = 0
-        self._iteration = 0
-        self._last_duration = 0.0
-        self._next_due: float | None = None
         self._clock_epoch = -1
         self._description = b""
-        self.schema = schema_type(self, params)
-        self._refresh_description()
+        log = logging.getLogger(f"jde.{name}")
+        self._drops = DropCounter(log)
+        super().__init__(schema_type, name, params, log)
+        self.changed()
 
-    # --- SchemaContext ------------------------------------------------------------------------
-    @property
-    def state(self) -> SchemaState:
-        return self._state
-
-    @property
-    def active(self) -> bool:
-        return self._state is SchemaState.ACTIVE
-
+    # --- SchemaContext: the transport side ---------------------------------------------------
     @property
     def keys(self) -> Keys:
         return self._keys
@@ -97,199 +85,111 @@ class SchemaHost:
             if message is not None:
                 holder.receive(message)
 
-        self._declared.append(self._session.declare_subscriber(key, receive))
+        self._declare(self._session.declare_subscriber(key, receive))
         return holder
 
     def query(self, key: str, message_type: type[Message], payload: Message | None = None,
               timeout: float = 2.0) -> Any:
-        raw = payload.encode() if payload is not None else None
-        for reply in self._session.get(key, payload=raw, timeout=timeout):
-            if reply.ok is None:
-                continue
-            try:
-                return message_type.decode(reply.ok.payload.to_bytes())
-            except MalformedMessage as error:
-                self._drops.drop(key, str(error))
-        return None
+        return first_valid_reply(self._session, key, message_type, payload, timeout,
+                                 self._drops)
 
     def publish(self, key: str, message: Message) -> None:
-        self._publisher(key).put(message.encode())
+        self._publishers[key].put(message.encode())
 
     def serve(self, key: str, reply: Callable[[], Message | None]) -> None:
         self._served[key] = reply
-        self._declared.append(self._session.declare_queryable(
+        self._declare(self._session.declare_queryable(
             key, lambda query: self._events.put(("serve", key, query))))
-
-    def command_motors(self, v: float, w: float, stamp: float = 0.0, seq: int = 0) -> bool:
-        if not self.active or self._kind is not SchemaKind.ACTUATION:
-            self.log.debug("motor command dropped: %s is %s", self.name, self._state.value)
-            return False
-        self.publish(self._keys.schema_motors(self.name),
-                     MotorCommand(v=float(v), w=float(w), source=self.name,
-                                  stamp=max(0.0, float(stamp)), seq=int(seq)))
-        return True
-
-    def wake(self, child: str, **params: Any) -> bool:
-        return self._request(child, "wake", params)
-
-    def sleep(self, child: str) -> bool:
-        return self._request(child, "sleep", {})
-
-    def modulate(self, child: str, **params: Any) -> bool:
-        return self._request(child, "modulate", params)
 
     def child_state(self, child: str) -> SchemaState:
         return self._child_states.get(child, SchemaState.SLEPT)
+
+    def send_motors(self, command: MotorCommand) -> None:
+        self.publish(self._keys.schema_motors(self.name), command)
+
+    def send_request(self, child: str, action: str, params: dict[str, Any]) -> None:
+        self.publish(self._keys.runtime_request, ActivationRequest(
+            requester=self.name, target=child, action=action, params=params))
+
+    def send_report(self, report: IterationReport) -> None:
+        self.publish(self._keys.schema_report(self.name), report)
+
+    def changed(self) -> None:
+        self._description = SchemaDescription(
+            name=self.name, kind=self.kind.value, period=self.schema.period,
+            params=_wire_params(self.schema.params), state=self.state.value,
+            pid=os.getpid(), host=socket.gethostname()[:200]).encode()
 
     # --- the loop -------------------------------------------------------------------------
     def run(self) -> None:
         """Declare everything, announce liveliness, and loop until the stop event is set."""
         keys, session = self._keys, self._session
-        self._declared += [
-            session.declare_queryable(keys.schema_describe(self.name), self._on_describe),
-            session.declare_queryable(keys.schema_arbitrate(self.name), self._on_arbitrate),
-            session.declare_subscriber(keys.schema_command(self.name), self._on_command),
-            session.declare_subscriber(keys.any_state, self._on_state_change),
-            session.declare_subscriber(keys.clock, self._on_clock),
-            session.liveliness().declare_subscriber(keys.runtime_alive, self._on_runtime,
-                                                    history=True),
-        ]
-        self._call("setup", self.schema.setup)
-        # The token comes last: when the runtime sees it, describe already answers.
-        self._declared.append(session.liveliness().declare_token(keys.schema_alive(self.name)))
-        self.log.info("%s schema %s up (period %.3f s, clock %s)", self._kind.value, self.name,
-                      self.schema.period, self._clock.mode.value)
-        try:
-            while not self._stop.is_set():
-                try:
-                    event = self._events.get(timeout=self._wait_time())
-                except queue.Empty:
-                    event = None
-                if event is not None:
-                    self._handle(event)
-                self._maybe_iterate()
-        finally:
-            if self._state.awake:
-                self._transition(SchemaState.SLEPT)
-            for entity in reversed(self._declared):
-                entity.undeclare()
-            self._declared.clear()
+        with self._entities:
+            self._declare(session.declare_queryable(keys.schema_describe(self.name),
+                                                    self._on_describe))
+            self._declare(session.declare_queryable(keys.schema_arbitrate(self.name),
+                                                    self._on_arbitrate))
+            self._declare(session.declare_subscriber(keys.schema_command(self.name),
+                                                     self._on_command))
+            self._declare(session.declare_subscriber(keys.any_state, self._on_state_change))
+            self._declare(session.declare_subscriber(keys.clock, self._on_clock))
+            self._declare(session.liveliness().declare_subscriber(
+                keys.runtime_alive, self._on_runtime, history=True))
+            self.setup()
+            # The token comes last: when the runtime sees it, describe already answers.
+            self._declare(session.liveliness().declare_token(keys.schema_alive(self.name)))
+            self.log.info("%s schema %s up (period %.3f s, clock %s)", self.kind.value,
+                          self.name, self.schema.period, self._clock.mode.value)
+            try:
+                while not self._stop.is_set():
+                    try:
+                        event = self._events.get(timeout=self._wait_time())
+                    except queue.Empty:
+                        event = None
+                    if event is not None:
+                        self._handle(event)
+                    self._maybe_iterate()
+            finally:
+                self.stop()
+
+    def _declare(self, entity: Any) -> Any:
+        """Keep ``entity`` until the loop ends (undeclared in reverse order)."""
+        return self._entities.enter_context(entity)
 
     def _wait_time(self) -> float:
-        if self._clock.uses_sim or self._next_due is None or not self._state.awake:
+        if self._clock.uses_sim:
             return MAX_WAIT_S
-        return min(MAX_WAIT_S, max(0.0, self._next_due - self.now()))
+        due = self.seconds_to_due(self.now())
+        return MAX_WAIT_S if due is None else min(MAX_WAIT_S, due)
 
     def _handle(self, event: tuple[Any, ...]) -> None:
         kind = event[0]
         if kind == "command":
-            self._apply_command(event[1])
+            command: SchemaCommand = event[1]
+            self.command(SchemaState(command.state), command.params, command.seq)
         elif kind == "tick":
             self._tick_pending.clear()
         elif kind == "serve":
             self._answer(event[1], event[2])
-        elif kind == "runtime_lost" and self._state.awake:
+        elif kind == "runtime_lost" and self.state.awake:
             self.log.warning("runtime lost: going to sleep until it commands again")
-            self._transition(SchemaState.SLEPT)
+            self.transition(SchemaState.SLEPT)
 
     def _maybe_iterate(self) -> None:
-        if not self._state.awake:
-            return
         now = self._clock.now()
         if now is None:
             return
-        if self._next_due is None or self._clock.epoch != self._clock_epoch:
-            self._next_due, self._clock_epoch = now, self._clock.epoch
-        if now + 1e-9 < self._next_due:
-            return
-        started = time.perf_counter()
-        wall_time = time.time()
-        preconditions = True
-        if self._kind is SchemaKind.ACTUATION:
-            preconditions = bool(self._call("preconditions", self.schema.preconditions))
-        self._iteration += 1
-        self.publish(self._keys.schema_report(self.name), IterationReport(
-            name=self.name, iteration=self._iteration, stamp=max(0.0, now),
-            preconditions=preconditions, state=self._state.value,
-            duration_s=self._last_duration, seq=self._command_seq, wall_time=wall_time))
-        self._call("iterate", self.schema.iterate)
-        self._last_duration = time.perf_counter() - started
-        # Later iterations fall on multiples of the period (sim time), so schemas of one period
-        # iterate at the same instants, right after the sensor data published at those instants.
-        period = self.schema.period
-        self._next_due = (math.floor(now / period + 1e-6) + 1) * period
-
-    # --- commands from the runtime ------------------------------------------------------------
-    def _apply_command(self, command: SchemaCommand) -> None:
-        self._command_seq = command.seq
-        changed = self._merge_params(command.params)
-        if changed:
-            self._call("on_modulate", self.schema.on_modulate, changed)
-        self._transition(SchemaState(command.state))
-
-    def _merge_params(self, updates: dict[str, ParamValue]) -> dict[str, Any]:
-        changed = merge_params(self.schema.params, updates, self.log)
-        if changed:
-            self._refresh_description()
-        return changed
-
-    def _transition(self, new: SchemaState) -> None:
-        old = self._state
-        if new is old:
-            return
-        if self._kind is SchemaKind.PERCEPTIVE and new in (SchemaState.CHECKING,
-                                                           SchemaState.READY):
-            self.log.warning("perceptive schema told to be %s: treated as ACTIVE", new.value)
-            new = SchemaState.ACTIVE
-        if not new.awake:
-            self._call("on_state", self.schema.on_state, old, new)
-            self._call("on_sleep", self.schema.on_sleep)
-            self._state = new
-        else:
-            self._state = new
-            if not old.awake:
-                self._next_due = None  # iterate at once: the runtime waits for preconditions
-                self._call("on_wake", self.schema.on_wake)
-            self._call("on_state", self.schema.on_state, old, new)
-        self.log.info("%s → %s", old.value, new.value)
-        self._refresh_description()
-
-    def _call(self, hook: str, function: Callable[..., Any], *args: Any) -> Any:
-        try:
-            return function(*args)
-        except Exception:  # a failing hook is logged; the process and the loop go on
-            self.log.exception("%s hook of %s failed", hook, self.name)
-            return False if hook == "preconditions" else None
+        if self._clock.epoch != self._clock_epoch:
+            self._clock_epoch = self._clock.epoch
+            self.restart_period_grid()
+        self.tick(now)
 
     def _answer(self, key: str, query: zenoh.Query) -> None:
-        message = self._call("serve", self._served[key])
+        message = self.call("serve", self._served[key])
         if message is None:
             query.reply_err(b"nothing to serve yet")
         else:
             query.reply(key, message.encode())
-
-    def _request(self, child: str, action: str, params: dict[str, Any]) -> bool:
-        if not self.active:
-            self.log.debug("%s of %s dropped: %s is %s", action, child, self.name,
-                           self._state.value)
-            return False
-        self.publish(self._keys.runtime_request, ActivationRequest(
-            requester=self.name, target=child, action=action, params=params))
-        return True
-
-    def _refresh_description(self) -> None:
-        self._description = SchemaDescription(
-            name=self.name, kind=self._kind.value, period=self.schema.period,
-            params=_wire_params(self.schema.params), state=self._state.value,
-            pid=os.getpid(), host=socket.gethostname()[:200]).encode()
-
-    def _publisher(self, key: str) -> zenoh.Publisher:
-        publisher = self._publishers.get(key)
-        if publisher is None:
-            publisher = self._publishers[key] = self._session.declare_publisher(
-                key, congestion_control=RELIABLE_DELIVERY, express=True)
-            self._declared.append(publisher)
-        return publisher
 
     # --- Zenoh callbacks ----------------------------------------------------------------------
     def _on_command(self, sample: zenoh.Sample) -> None:
@@ -327,39 +227,8 @@ class SchemaHost:
         if request is None:
             query.reply_err(b"malformed arbitration request")
             return
-        try:
-            winner = self.schema.arbitrate(list(request.ready), list(request.awake)) or ""
-        except Exception:
-            self.log.exception("arbitrate hook of %s failed", self.name)
-            winner = ""
+        winner = self.arbitrate(list(request.ready), list(request.awake)) or ""
         query.reply(key, ArbitrationReply(winner=winner).encode())
-
-
-def merge_params(params: dict[str, Any], updates: dict[str, Any],
-                 log: logging.Logger) -> dict[str, Any]:
-    """Apply modulation ``updates`` to ``params`` in place and return what changed: unknown
-    keys and values of another type than the current one are logged and ignored."""
-    changed = {}
-    for key, value in updates.items():
-        current = params.get(key)
-        if key not in params:
-            log.warning("ignored unknown parameter %s=%r", key, value)
-        elif not _same_type(current, value):
-            log.warning("ignored %s=%r: expected a %s", key, value, type(current).__name__)
-        elif current != value:
-            changed[key] = float(value) if isinstance(current, float) else value
-    params.update(changed)
-    if changed:
-        log.info("modulated: %s", changed)
-    return changed
-
-
-def _same_type(current: Any, value: Any) -> bool:
-    if isinstance(current, bool) or isinstance(value, bool):
-        return isinstance(current, bool) and isinstance(value, bool)
-    if isinstance(current, (int, float)):
-        return isinstance(value, (int, float))
-    return type(current) is type(value)
 
 
 def _wire_params(params: dict[str, Any]) -> dict[str, ParamValue]:

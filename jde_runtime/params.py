@@ -1,18 +1,23 @@
-"""Parameters of every node, from one YAML file keyed by node name, with CLI overrides.
+"""Parameters of every node, from YAML keyed by node name, with CLI overrides, and the one
+type rule every change of a parameter obeys (``--param``, a file, a modulation).
 
-The defaults live in ``jde_runtime/params.yaml`` (units in its comments); ``--params FILE``
-replaces it, and ``--param key=value`` overrides single values of the node being started.
+The defaults: the runtime's ``jde_runtime/params.yaml`` plus the file each plugin ships (see
+:mod:`jde_runtime.plugins`), units in their comments. ``--params FILE`` (one YAML keyed by node)
+overrides any of them value by value; ``--param key=value`` one value of the node being started.
 """
 
 from __future__ import annotations
 
 import argparse
+import logging
 import os
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import yaml
+
+from jde_runtime.plugins import parameter_files
 
 DEFAULTS_FILE = "params.yaml"
 
@@ -22,16 +27,24 @@ class ParameterError(ValueError):
 
 
 def load_all(path: str | os.PathLike[str] | None = None) -> dict[str, dict[str, Any]]:
-    """Every node's parameters: the shipped defaults, or the YAML file at ``path``."""
-    if path is None:
-        text = resources.files("jde_runtime").joinpath(DEFAULTS_FILE).read_text()
-        source = "built-in defaults"
-    else:
+    """Every node's parameters: the shipped defaults, overridden value by value by the YAML
+    file at ``path`` when given."""
+    data: dict[str, dict[str, Any]] = {}
+    defaults = [resources.files("jde_runtime").joinpath(DEFAULTS_FILE), *parameter_files()]
+    for source in defaults:
+        for node, values in _parse(source.read_text(), str(source)).items():
+            data.setdefault(node, {}).update(values)
+    if path is not None:
         try:
             text = Path(path).read_text()
         except OSError as error:
             raise ParameterError(f"cannot read parameter file {path}: {error.strerror}") from None
-        source = str(path)
+        for node, values in _parse(text, str(path)).items():
+            data.setdefault(node, {}).update(values)
+    return data
+
+
+def _parse(text: str, source: str) -> dict[str, dict[str, Any]]:
     try:
         data = yaml.safe_load(text) or {}
     except yaml.YAMLError as error:
@@ -62,12 +75,12 @@ def apply_overrides(params: dict[str, Any], overrides: list[str],
                     *, strict: bool = True) -> dict[str, Any]:
     """Return ``params`` updated with ``key=value`` overrides; unknown keys are an error
     when ``strict`` (a typo must not silently keep the default), and a value must keep the
-    type of the default (an int default also accepts a float)."""
+    type of the default (see :func:`coerce`)."""
     result = dict(params)
     for text in overrides:
         key, value = parse_override(text)
         if key in result:
-            value = _coerce(key, value, result[key])
+            value = coerce(key, value, result[key])
         elif strict:
             known = ", ".join(sorted(result)) or "none"
             raise ParameterError(f"unknown parameter {key!r} (known: {known})")
@@ -75,15 +88,23 @@ def apply_overrides(params: dict[str, Any], overrides: list[str],
     return result
 
 
-def _coerce(key: str, value: Any, default: Any) -> Any:
+def coerce(key: str, value: Any, default: Any) -> Any:
+    """``value`` as a new value of the parameter ``key`` whose default is ``default``, or
+    ParameterError. The one type rule: a bool takes a bool; a number takes a number (a float
+    parameter stays a float; an int one takes integral values only); a string takes any
+    scalar, as text; a list takes a list; a parameter without a default takes anything."""
     if isinstance(default, bool):
         if isinstance(value, bool):
             return value
     elif isinstance(default, (int, float)):
         if isinstance(value, (int, float)) and not isinstance(value, bool):
-            return type(default)(value) if isinstance(default, float) else value
+            if isinstance(default, float):
+                return float(value)
+            if float(value).is_integer():
+                return int(value)
     elif isinstance(default, str):
-        return str(value)
+        if isinstance(value, (str, int, float)) and not isinstance(value, bool):
+            return str(value)
     elif isinstance(default, list):
         if isinstance(value, list):
             return value
@@ -92,8 +113,31 @@ def _coerce(key: str, value: Any, default: Any) -> Any:
     raise ParameterError(f"parameter {key!r} expects a {type(default).__name__}, got {value!r}")
 
 
+def merge_params(params: dict[str, Any], updates: dict[str, Any],
+                 log: logging.Logger) -> dict[str, Any]:
+    """Apply modulation ``updates`` to ``params`` in place and return what changed: unknown
+    keys and values that :func:`coerce` refuses are logged and ignored."""
+    changed = {}
+    for key, value in updates.items():
+        if key not in params:
+            log.warning("ignored unknown parameter %s=%r", key, value)
+            continue
+        try:
+            value = coerce(key, value, params[key])
+        except ParameterError as error:
+            log.warning("ignored %s=%r: %s", key, value, error)
+            continue
+        if value != params[key]:
+            changed[key] = value
+    params.update(changed)
+    if changed:
+        log.info("modulated: %s", changed)
+    return changed
+
+
 def add_params_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--params", metavar="FILE", default=os.environ.get("JDE_PARAMS"),
-                        help="parameter YAML keyed by node (env JDE_PARAMS; default: built-in)")
+                        help="parameter YAML keyed by node, overriding the built-in "
+                             "defaults value by value (env JDE_PARAMS)")
     parser.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
                         help="override one parameter of this node (repeatable)")

@@ -1,25 +1,21 @@
-"""The schemas that ``jde-schema NAME`` can start, by name."""
+"""The schemas that ``jde-schema NAME`` can start: those the plugins register, by name, or
+any ``module:Class``."""
 
 from __future__ import annotations
 
 import importlib
 
+from jde_runtime.plugins import registered_schemas
 from jde_runtime.schema import Schema
-
-SCHEMAS = {
-    "navigation": "schemas.navigation:Navigation",
-    "build-gradient": "schemas.build_gradient:BuildGradient",
-    "follow-gradient": "schemas.follow_gradient:FollowGradient",
-    "vff": "schemas.vff:VFF",
-}
 
 
 def resolve(spec: str) -> type[Schema]:
     """A registered schema name, or ``module:Class``, → the schema class."""
-    target = SCHEMAS.get(spec, spec)
+    registered = registered_schemas()
+    target = registered.get(spec, spec)
     module_name, sep, class_name = target.partition(":")
     if not sep:
-        known = ", ".join(sorted(SCHEMAS))
+        known = ", ".join(sorted(registered)) or "none"
         raise ValueError(f"unknown schema {spec!r} (registered: {known}; or use module:Class)")
     try:
         cls = getattr(importlib.import_module(module_name), class_name)

@@ -8,6 +8,7 @@ binary); ``--external-router`` makes it a client of a running ``zenohd`` instead
 from __future__ import annotations
 
 import argparse
+import contextlib
 import itertools
 import logging
 import queue
@@ -36,10 +37,10 @@ from jde_runtime.protocol import (
     TreeReply,
     check_name,
 )
+from jde_runtime.publishers import Publishers
 from jde_runtime.states import SchemaKind, SchemaState
 from jde_runtime.wire import DropCounter, MalformedMessage, decode_or_drop
 from jde_runtime.zenoh_session import (
-    RELIABLE_DELIVERY,
     ZenohSettings,
     add_zenoh_arguments,
     open_session,
@@ -74,25 +75,23 @@ class RuntimeService:
         self._motor_queue: queue.Queue[tuple[str, MotorCommand] | None] = queue.Queue()
         self._forwarder = threading.Thread(target=self._forward_motors, name="runtime-motors",
                                            daemon=True)
-        self._publishers: dict[str, zenoh.Publisher] = {}
         self._worker = threading.Thread(target=self._run, name="runtime-worker", daemon=True)
-        self._declared: list[Any] = []
+        self._entities = contextlib.ExitStack()  # every declared entity, undeclared at stop
+        self._publishers = Publishers(session, self._entities)
 
     # --- lifecycle ------------------------------------------------------------------------
     def start(self) -> None:
         keys, session = self._keys, self._session
         # Same priority as the state changes, so observers see both streams in decision order.
-        self._motors = session.declare_publisher(keys.motors, congestion_control=RELIABLE_DELIVERY,
-                                                 express=True)
-        self._declared += [
-            session.declare_subscriber(keys.any_schema_report, self._on_report),
-            session.declare_subscriber(keys.runtime_request, self._on_request),
-            session.declare_subscriber(keys.any_schema_motors, self._on_motors),
-            session.declare_queryable(keys.runtime_tree, self._on_tree_query),
-            session.liveliness().declare_subscriber(keys.any_schema_alive, self._on_alive,
-                                                    history=True),
-            session.liveliness().declare_token(keys.runtime_alive),
-        ]
+        declare = self._entities.enter_context
+        self._motors = self._publishers[keys.motors]
+        declare(session.declare_subscriber(keys.any_schema_report, self._on_report))
+        declare(session.declare_subscriber(keys.runtime_request, self._on_request))
+        declare(session.declare_subscriber(keys.any_schema_motors, self._on_motors))
+        declare(session.declare_queryable(keys.runtime_tree, self._on_tree_query))
+        declare(session.liveliness().declare_subscriber(keys.any_schema_alive, self._on_alive,
+                                                        history=True))
+        declare(session.liveliness().declare_token(keys.runtime_alive))
         self._worker.start()
         self._forwarder.start()
         log.info("runtime up for robot %r", keys.robot)
@@ -102,9 +101,7 @@ class RuntimeService:
         self._motor_queue.put(None)
         self._worker.join(timeout=2.0)
         self._forwarder.join(timeout=2.0)
-        for entity in reversed(self._declared):
-            entity.undeclare()
-        self._declared.clear()
+        self._entities.close()
 
     # --- Zenoh callbacks: queue only --------------------------------------------------------
     def _on_alive(self, sample: zenoh.Sample) -> None:
@@ -242,12 +239,12 @@ class RuntimeService:
         seq = next(self._seq)
         parent = record.parent if record is not None and record.parent is not None else ""
         if record is None or record.alive:
-            self._publisher(self._keys.schema_command(name)).put(
+            self._publishers[self._keys.schema_command(name)].put(
                 SchemaCommand(state=state.value, params=params, parent=parent,
                               seq=seq).encode())
         kind = record.kind.value if record is not None else SchemaKind.ACTUATION.value
         with self._motor_lock:
-            self._publisher(self._keys.state(name)).put(
+            self._publishers[self._keys.state(name)].put(
                 StateChange(name=name, state=state.value, kind=kind, parent=parent,
                             reason=reason, wall_time=time.time(), seq=seq).encode())
             self._update_motor_owner()
@@ -281,13 +278,6 @@ class RuntimeService:
         log.warning("%s did not arbitrate among %s in time: keeping %s", parent, ready,
                     current[0] if current else "nobody")
         return current[0] if current else None
-
-    def _publisher(self, key: str) -> zenoh.Publisher:
-        publisher = self._publishers.get(key)
-        if publisher is None:
-            publisher = self._publishers[key] = self._session.declare_publisher(
-                key, congestion_control=RELIABLE_DELIVERY, express=True)
-        return publisher
 
 
 def build_parser() -> argparse.ArgumentParser:

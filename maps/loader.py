@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import yaml
@@ -151,16 +152,21 @@ def resolve_map_path(path_or_name: str | Path) -> Path:
                    f"({', '.join(shipped_maps())})")
 
 
+def read_yaml(path: Path, error: type[Exception]) -> Any:
+    """The YAML document at ``path``; ``error`` with a one-line message naming the file when
+    it cannot be read or parsed."""
+    try:
+        return yaml.safe_load(path.read_text())
+    except OSError as problem:
+        raise error(f"{path}: cannot read ({problem.strerror})") from None
+    except yaml.YAMLError as problem:
+        raise error(f"{path}: not valid YAML ({str(problem).splitlines()[0]})") from None
+
+
 def load_map(path_or_name: str | Path) -> OccupancyMap:
     """Load a shipped map by name or a map_server YAML by path; raise :class:`MapError`."""
     path = resolve_map_path(path_or_name)
-    try:
-        spec = yaml.safe_load(path.read_text())
-    except OSError as error:
-        raise MapError(f"{path}: cannot read ({error.strerror})") from None
-    except yaml.YAMLError as error:
-        problem = str(error).replace("\n", " ")
-        raise MapError(f"{path}: not valid YAML ({problem})") from None
+    spec = read_yaml(path, MapError)
     if not isinstance(spec, dict):
         raise MapError(f"{path}: expected a map of map_server fields")
     image_name = _field(spec, "image", str, path)

@@ -2,3 +2,16 @@
 wakes Build-Gradient (perceptive: the distance field), then Follow-Gradient and VFF
 (actuation siblings, VFF first when both are READY). Algorithms come from :mod:`navigation`;
 transport and activation from :mod:`jde_runtime`."""
+
+SCHEMAS = {
+    "navigation": "schemas.navigation:Navigation",
+    "build-gradient": "schemas.build_gradient:BuildGradient",
+    "follow-gradient": "schemas.follow_gradient:FollowGradient",
+    "vff": "schemas.vff:VFF",
+}
+"""The navigation schemas, in the order a stack starts them (the one list: ``jde up``, the
+in-process loop, the tests and the check of compose.yaml read it through the plugin registry)."""
+
+PARAMS = "params.yaml"
+"""Their parameters, keyed by node (units in the comments)."""
+

@@ -8,11 +8,12 @@ from __future__ import annotations
 
 from typing import Any
 
-from jde_runtime.protocol import GradientField, OccupancyGrid, Pose, pack_array
+from jde_runtime.protocol import OccupancyGrid, Pose, pack_array
 from jde_runtime.schema import Schema
 from jde_runtime.states import SchemaKind
 from maps import OccupancyMap
 from navigation.gradient import GradientParams, PlanningError, plan_gradient, warm_up
+from schemas.messages import GRADIENT_STIMULUS, GradientField
 
 GOAL_PARAMS = ("goal_x", "goal_y", "goal_id")
 
@@ -47,7 +48,7 @@ class BuildGradient(Schema):
         GradientParams.from_params(self.params)  # a bad parameter shows at start, not later
         self.ctx.log.info("planner kernels ready in %.2f s", warm_up())
         self._pose = self.ctx.subscribe(self.ctx.keys.pose, Pose)
-        self._key = self.ctx.keys.stimulus("gradient")
+        self._key = self.ctx.keys.stimulus(GRADIENT_STIMULUS)
         self._latest: GradientField | None = None
         self._built_for = 0  # goal_id of the published field
         self.ctx.serve(self._key, lambda: self._latest)

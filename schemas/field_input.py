@@ -6,8 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from jde_runtime.protocol import GradientField
 from jde_runtime.schema import SchemaContext
+from schemas.messages import GRADIENT_STIMULUS, GradientField
 
 QUERY_EVERY_S = 1.0  # s sim time between two queries for a field not heard yet
 QUERY_TIMEOUT_S = 1.0  # s wall
@@ -40,7 +40,7 @@ class FieldInput:
 
     def __init__(self, ctx: SchemaContext) -> None:
         self._ctx = ctx
-        self._key = ctx.keys.stimulus("gradient")
+        self._key = ctx.keys.stimulus(GRADIENT_STIMULUS)
         self._heard = ctx.subscribe(self._key, GradientField)
         self._field: Field | None = None
         self._asked_at: float | None = None

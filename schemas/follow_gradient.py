@@ -6,21 +6,17 @@ from __future__ import annotations
 
 from typing import Any
 
-from jde_runtime.protocol import Pose
-from jde_runtime.schema import Schema
-from navigation import vicinity
-from navigation.follow import FollowParams, brake, follow_gradient
-from schemas.field_input import FieldInput
+from navigation.follow import FollowParams, follow_gradient
+from schemas.field_driver import FieldDriver
+from schemas.field_input import Field
 
 
-class FollowGradient(Schema):
+class FollowGradient(FieldDriver):
     node = "follow-gradient"
 
     def setup(self) -> None:
-        vicinity.warm_up()  # the first iteration must not wait for numba
+        super().setup()
         self._settings = FollowParams.from_params(self.params)
-        self._pose = self.ctx.subscribe(self.ctx.keys.pose, Pose)
-        self._field = FieldInput(self.ctx)
 
     def on_modulate(self, changed: dict[str, Any]) -> None:
         self._settings = FollowParams.from_params(self.params)
@@ -28,19 +24,12 @@ class FollowGradient(Schema):
     def preconditions(self) -> bool:
         return True
 
-    def iterate(self) -> None:
-        if not self.ctx.active:
-            return
+    def fresh_inputs(self) -> tuple[float, int] | None:
         pose = self._pose.value
-        if pose is None or self.ctx.now() - pose.stamp > float(self.params["input_timeout_s"]):
-            self.ctx.command_motors(0.0, 0.0, stamp=self.ctx.now())
-            return
-        field = self._field.get(int(self.params["goal_id"]))
-        if field is None:
-            v, w = brake()
-        else:
-            command = follow_gradient(field.field, field.resolution, field.origin,
-                                      (pose.x, pose.y, pose.theta), pose.v, pose.w,
-                                      self._settings)
-            v, w = command.v, command.w
-        self.ctx.command_motors(v, w, stamp=pose.stamp)
+        return (pose.stamp, 0) if self.is_fresh(pose) else None
+
+    def drive(self, field: Field) -> tuple[float, float]:
+        pose = self._pose.value
+        command = follow_gradient(field.field, field.resolution, field.origin,
+                                  (pose.x, pose.y, pose.theta), pose.v, pose.w, self._settings)
+        return command.v, command.w

@@ -23,19 +23,19 @@ from typing import Any
 
 import numpy as np
 
-from jde_runtime.protocol import (
-    FAILURE_REASONS,
-    GradientField,
-    NavigationStatus,
-    OccupancyGrid,
-    Pose,
-    RunTrace,
-)
+from jde_runtime.protocol import OccupancyGrid, Pose
 from jde_runtime.schema import Schema
 from jde_runtime.states import SchemaState
 from maps import OccupancyMap
 from navigation.grid import inside, world_to_cell
 from schemas.field_input import Field
+from schemas.messages import (
+    FAILURE_REASONS,
+    GRADIENT_STIMULUS,
+    GradientField,
+    NavigationStatus,
+    RunTrace,
+)
 from schemas.trace import TraceRecorder, write_trace
 
 GOAL_PARAMS = ("goal_x", "goal_y", "goal_id")
@@ -106,7 +106,7 @@ class Navigation(Schema):
         keys = self.ctx.keys
         # Every pose goes into the trace (20 Hz), not only the latest at each iteration (5 Hz).
         self._pose = self.ctx.subscribe(keys.pose, Pose, history=POSE_HISTORY)
-        self._gradient = self.ctx.subscribe(keys.stimulus("gradient"), GradientField)
+        self._gradient = self.ctx.subscribe(keys.stimulus(GRADIENT_STIMULUS), GradientField)
         self._status_key = keys.schema_status(self.ctx.name)
         self._run: Run | None = None
         self._trace: RunTrace | None = None

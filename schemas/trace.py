@@ -16,8 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from jde_runtime.protocol import GradientField, Pose, RunTrace, pack_array
+from jde_runtime.protocol import Pose, pack_array
 from navigation.figure import render_run_png
+from schemas.messages import GradientField, RunTrace
 
 
 class TraceRecorder:

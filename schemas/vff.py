@@ -13,25 +13,21 @@ from typing import Any
 
 import numpy as np
 
-from jde_runtime.protocol import LaserScan, Pose
-from jde_runtime.schema import Schema
+from jde_runtime.protocol import LaserScan
 from jde_runtime.states import SchemaState
-from navigation import vicinity
 from navigation.echo_memory import EchoMemory
-from navigation.follow import brake
 from navigation.vff import VffParams, in_security_area, laser_points, vff_command
-from schemas.field_input import FieldInput
+from schemas.field_driver import FieldDriver
+from schemas.field_input import Field
 
 
-class VFF(Schema):
+class VFF(FieldDriver):
     node = "vff"
 
     def setup(self) -> None:
-        vicinity.warm_up()  # the first iteration must not wait for numba
+        super().setup()
         self._configure()
         self._scan = self.ctx.subscribe(self.ctx.keys.laser, LaserScan)
-        self._pose = self.ctx.subscribe(self.ctx.keys.pose, Pose)
-        self._field = FieldInput(self.ctx)
         self._invaded_at = -math.inf  # s sim time the rectangle was last invaded
         self._side = 0  # detour side kept while VFF drives round an obstacle
 
@@ -53,10 +49,6 @@ class VFF(Schema):
         if new is not SchemaState.ACTIVE:
             self._side = 0
 
-    def _fresh(self, message: LaserScan | Pose | None) -> bool:
-        return (message is not None
-                and self.ctx.now() - message.stamp <= float(self.params["input_timeout_s"]))
-
     def _perceive(self, scan: LaserScan) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
         """(the scan's robot-frame echoes, the remembered ones out of its view), computed once
         per scan (preconditions and iterate use the same), after remembering its own."""
@@ -74,7 +66,7 @@ class VFF(Schema):
 
     def preconditions(self) -> bool:
         scan = self._scan.value
-        if not self._fresh(scan):
+        if not self.is_fresh(scan):
             return False
         points, (hidden, _) = self._perceive(scan)
         now = self.ctx.now()
@@ -83,21 +75,18 @@ class VFF(Schema):
             self._invaded_at = now
         return 0.0 <= now - self._invaded_at <= self._settings.hold_s
 
-    def iterate(self) -> None:
-        if not self.ctx.active:
-            return
+    def fresh_inputs(self) -> tuple[float, int] | None:
+        scan = self._scan.value
+        if not (self.is_fresh(scan) and self.is_fresh(self._pose.value)):
+            return None
+        return scan.stamp, scan.seq
+
+    def drive(self, field: Field) -> tuple[float, float]:
         scan, pose = self._scan.value, self._pose.value
-        if not (self._fresh(scan) and self._fresh(pose)):
-            self.ctx.command_motors(0.0, 0.0, stamp=self.ctx.now())
-            return
-        field = self._field.get(int(self.params["goal_id"]))
-        if field is None:
-            v, w = brake()
-        else:
-            points, remembered = self._perceive(scan)
-            command = vff_command(scan.ranges_array(), scan.angle_min, scan.angle_increment,
-                                  scan.range_max, field.field, field.resolution, field.origin,
-                                  (scan.x, scan.y, scan.theta), pose.v, pose.w, self._settings,
-                                  remembered=remembered, side=self._side, points=points)
-            v, w, self._side = command.v, command.w, command.side
-        self.ctx.command_motors(v, w, stamp=scan.stamp, seq=scan.seq)
+        points, remembered = self._perceive(scan)
+        command = vff_command(scan.ranges_array(), scan.angle_min, scan.angle_increment,
+                              scan.range_max, field.field, field.resolution, field.origin,
+                              (scan.x, scan.y, scan.theta), pose.v, pose.w, self._settings,
+                              remembered=remembered, side=self._side, points=points)
+        self._side = command.side
+        return command.v, command.w

@@ -7,7 +7,17 @@ import argparse
 import math
 from typing import NoReturn
 
-EXIT_USAGE = 2
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_TIMEOUT = 0, 1, 2, 3
+"""Exit statuses of the user programs: done, failed (reason on stderr), bad input or no
+stack, a bounded wait ran out."""
+
+
+class Failure(Exception):
+    """A command that could not do its job: a one-line message and its exit status."""
+
+    def __init__(self, message: str, code: int = EXIT_FAILED) -> None:
+        super().__init__(message)
+        self.code = code
 
 
 class OneLineParser(argparse.ArgumentParser):

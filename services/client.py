@@ -4,11 +4,14 @@ and draw the trace as the paper's Fig. 5."""
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import math
+import threading
 import time
+from collections.abc import Callable
 from os import PathLike
-from typing import Any
+from typing import TypeVar
 
 import numpy as np
 import zenoh
@@ -18,18 +21,22 @@ from jde_runtime.protocol import (
     ActivationRequest,
     Keys,
     OccupancyGrid,
-    RunTrace,
-    SimReply,
-    SimReset,
+    SchemaInfo,
     TreeReply,
 )
-from jde_runtime.wire import MalformedMessage, Message
+from jde_runtime.query import first_valid_reply
+from jde_runtime.states import SchemaState
+from jde_runtime.wire import MalformedMessage, Message, ParamValue
 from jde_runtime.zenoh_session import ZenohSettings, open_session
 from maps import OccupancyMap
 from navigation.figure import render_run_png
+from schemas.messages import NAVIGATION_SCHEMA, NavigationStatus, RunTrace
+from simulator.protocol import SimReply, SimReset
 
-NAVIGATION = "navigation"
+NAVIGATION = NAVIGATION_SCHEMA
 CONNECT_WAIT_S = 3.0  # s, wall: how long a tool waits for the router
+TRACE_POLL_S = 0.3  # s, wall between two trace queries while the run settles
+M = TypeVar("M", bound=Message)
 _goal_ids = itertools.count()
 
 
@@ -45,18 +52,26 @@ def connect(settings: ZenohSettings, wait_s: float = CONNECT_WAIT_S) -> zenoh.Se
         raise StackError(f"no router at {settings.router}: is `jde up` running?") from None
 
 
-def query_one(session: zenoh.Session, key: str, message_type: type[Message],
-              payload: Message | None = None, timeout: float = 2.0) -> Any:
+def query_one(session: zenoh.Session, key: str, message_type: type[M],
+              payload: Message | None = None, timeout: float = 2.0) -> M | None:
     """The first valid reply to a query on ``key``, or None."""
-    raw = payload.encode() if payload is not None else None
-    for reply in session.get(key, payload=raw, timeout=timeout):
-        if reply.ok is None:
-            continue
-        try:
-            return message_type.decode(reply.ok.payload.to_bytes())
-        except MalformedMessage:
-            continue
-    return None
+    return first_valid_reply(session, key, message_type, payload, timeout)
+
+
+def subscribe(session: zenoh.Session, key: str, message_type: type[M],
+              on_message: Callable[[M], None]) -> zenoh.Subscriber:
+    """A subscriber that hands every valid ``message_type`` on ``key`` to ``on_message``
+    (on a Zenoh thread: keep it short) and ignores malformed samples."""
+    def receive(sample: zenoh.Sample) -> None:
+        with contextlib.suppress(MalformedMessage):
+            on_message(message_type.decode(sample.payload.to_bytes()))
+    return session.declare_subscriber(key, receive)
+
+
+def subscribe_status(session: zenoh.Session, keys: Keys,
+                     on_status: Callable[[NavigationStatus], None]) -> zenoh.Subscriber:
+    """Navigation's status stream."""
+    return subscribe(session, keys.schema_status(NAVIGATION), NavigationStatus, on_status)
 
 
 def tree(session: zenoh.Session, keys: Keys, router: str, timeout: float = 2.0) -> TreeReply:
@@ -68,14 +83,25 @@ def tree(session: zenoh.Session, keys: Keys, router: str, timeout: float = 2.0) 
     return reply
 
 
-def require_navigation(session: zenoh.Session, keys: Keys, router: str) -> None:
-    """StackError unless the runtime knows a live Navigation schema."""
+def navigation_info(session: zenoh.Session, keys: Keys, router: str) -> SchemaInfo:
+    """What the runtime knows of Navigation; StackError unless it is known and alive."""
     schemas = {info.name: info for info in tree(session, keys, router).schemas}
     info = schemas.get(NAVIGATION)
     if info is None:
         raise StackError("the navigation schema is not running (not known to the runtime)")
     if not info.alive:
         raise StackError("the navigation schema is dead (its process is gone)")
+    return info
+
+
+def navigation_state(session: zenoh.Session, keys: Keys, router: str) -> SchemaState:
+    """Navigation's state; StackError unless it is known and alive."""
+    return SchemaState(navigation_info(session, keys, router).state)
+
+
+def require_navigation(session: zenoh.Session, keys: Keys, router: str) -> None:
+    """StackError unless the runtime knows a live Navigation schema."""
+    navigation_info(session, keys, router)
 
 
 def grid(session: zenoh.Session, keys: Keys, timeout: float = 3.0) -> OccupancyGrid | None:
@@ -103,11 +129,13 @@ def new_goal_id() -> int:
     return int((time.time() - 1.7e9) * 1000) + next(_goal_ids)
 
 
-def send_goal(session: zenoh.Session, keys: Keys, x: float, y: float, goal_id: int) -> None:
-    """Wake (or modulate) Navigation with a destination, as the operator."""
+def send_goal(session: zenoh.Session, keys: Keys, x: float, y: float, goal_id: int,
+              **params: ParamValue) -> None:
+    """Wake (or modulate) Navigation with a destination (and any other of its parameters,
+    e.g. ``goal_timeout_s``), as the operator."""
+    params.update(goal_x=float(x), goal_y=float(y), goal_id=int(goal_id))
     session.put(keys.runtime_request, ActivationRequest(
-        requester=OPERATOR, target=NAVIGATION, action="wake",
-        params={"goal_x": float(x), "goal_y": float(y), "goal_id": int(goal_id)}).encode())
+        requester=OPERATOR, target=NAVIGATION, action="wake", params=params).encode())
 
 
 def cancel(session: zenoh.Session, keys: Keys) -> None:
@@ -127,6 +155,20 @@ def reset_sim(session: zenoh.Session, keys: Keys, request: SimReset,
 
 def last_trace(session: zenoh.Session, keys: Keys, timeout: float = 5.0) -> RunTrace | None:
     return query_one(session, keys.schema_trace(NAVIGATION), RunTrace, timeout=timeout)
+
+
+def wait_trace(session: zenoh.Session, keys: Keys, goal_id: int, timeout: float,
+               stop: threading.Event | None = None) -> RunTrace | None:
+    """Navigation's trace of ``goal_id`` once it serves it (it settles the run first), or
+    None after ``timeout`` wall seconds (or when ``stop`` is set)."""
+    stop = stop or threading.Event()
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and not stop.is_set():
+        trace = last_trace(session, keys, timeout=min(2.0, timeout))
+        if trace is not None and trace.goal_id == goal_id:
+            return trace
+        stop.wait(TRACE_POLL_S)
+    return None
 
 
 def draw_trace(trace: RunTrace, path: str | PathLike[str],

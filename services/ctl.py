@@ -8,52 +8,37 @@ stack, 3 ``goal --wait`` timed out (the goal stays active). Errors are one line 
 from __future__ import annotations
 
 import argparse
-import contextlib
 import math
-import os
 import queue
-import select
 import sys
-import termios
 import threading
 import time
-import tty
 from collections.abc import Iterator
 
 import zenoh
 
 from jde_runtime.process import stop_on_signals
-from jde_runtime.protocol import (
-    Keys,
-    MotorCommand,
-    NavigationStatus,
-    Pose,
-    SchemaInfo,
-    SimReset,
-    StateChange,
-    TreeReply,
-)
-from jde_runtime.wire import MalformedMessage
+from jde_runtime.protocol import Keys, SchemaInfo, StateChange, TreeReply
+from jde_runtime.states import SchemaState
 from jde_runtime.zenoh_session import ZenohSettings, add_zenoh_arguments, settings_from_args
+from schemas.messages import NavigationStatus
 from services import client
-from services.arguments import OneLineParser, finite, positive
+from services.arguments import (
+    EXIT_OK,
+    EXIT_TIMEOUT,
+    EXIT_USAGE,
+    Failure,
+    OneLineParser,
+    finite,
+    positive,
+)
 from services.client import NAVIGATION, StackError
+from services.teleop import cmd_teleop
 
-EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_TIMEOUT = 0, 1, 2, 3
 ACCEPT_WAIT_S = 5.0  # s, wall: Navigation must report the new goal within this
 PLAN_WAIT_S = 15.0  # s, wall: without --wait, how long to wait for the plan's verdict
 SILENCE_S = 3.0  # s, wall without any status while waiting → check that Navigation lives
-TELEOP_HZ = 10.0
-TELEOP_DV, TELEOP_DW = 0.1, 0.2  # m/s and rad/s per key press
-TELEOP_VMAX, TELEOP_WMAX = 2.0, 3.0  # m/s, rad/s
-
-
-class Failure(Exception):
-    """A command that could not do its job: message and exit status."""
-
-    def __init__(self, message: str, code: int = EXIT_FAILED) -> None:
-        super().__init__(message)
-        self.code = code
+CANCEL_WAIT_S = 3.0  # s, wall: the runtime must put Navigation to sleep within this
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -130,13 +115,7 @@ def cmd_goal(args: argparse.Namespace, settings: ZenohSettings) -> int:
         client.require_navigation(session, keys, settings.router)
         client.check_goal(args.x, args.y, client.grid(session, keys))
         statuses: queue.Queue[NavigationStatus] = queue.Queue()
-
-        def receive(sample: zenoh.Sample) -> None:
-            with contextlib.suppress(MalformedMessage):
-                statuses.put(NavigationStatus.decode(sample.payload.to_bytes()))
-
-        subscriber = session.declare_subscriber(keys.schema_status(NAVIGATION), receive)
-        try:
+        with client.subscribe_status(session, keys, statuses.put):
             goal_id = client.new_goal_id()
             client.send_goal(session, keys, args.x, args.y, goal_id)
             progress = Progress(sys.stdout)
@@ -156,8 +135,6 @@ def cmd_goal(args: argparse.Namespace, settings: ZenohSettings) -> int:
                       f"`jde-ctl status`")
                 return EXIT_OK
             return _follow(session, keys, settings, statuses, first, goal_id, args, progress)
-        finally:
-            subscriber.undeclare()
 
 
 def _next_status(statuses: queue.Queue[NavigationStatus], goal_id: int,
@@ -205,9 +182,7 @@ def _follow(session: zenoh.Session, keys: Keys, settings: ZenohSettings,
             continue
         if progress.silent_for() > SILENCE_S:
             client.require_navigation(session, keys, settings.router)
-            schemas = {info.name: info for info in client.tree(session, keys,
-                                                               settings.router).schemas}
-            if schemas[NAVIGATION].state == "SLEPT":
+            if client.navigation_state(session, keys, settings.router) is SchemaState.SLEPT:
                 progress.done("")
                 raise Failure("Navigation was put to sleep (cancelled)")
 
@@ -318,183 +293,20 @@ def cmd_cancel(args: argparse.Namespace, settings: ZenohSettings) -> int:
         client.require_navigation(session, keys, settings.router)
         slept = threading.Event()
 
-        def receive(sample: zenoh.Sample) -> None:
-            try:
-                if StateChange.decode(sample.payload.to_bytes()).state == "SLEPT":
-                    slept.set()
-            except MalformedMessage:
-                pass
+        def on_state(change: StateChange) -> None:
+            if change.state == SchemaState.SLEPT:
+                slept.set()
 
-        subscriber = session.declare_subscriber(keys.state(NAVIGATION), receive)
-        try:
-            info = {i.name: i for i in client.tree(session, keys, settings.router).schemas}
-            if info[NAVIGATION].state == "SLEPT":
+        with client.subscribe(session, keys.state(NAVIGATION), StateChange, on_state):
+            if client.navigation_state(session, keys, settings.router) is SchemaState.SLEPT:
                 print("navigation was not running")
                 return EXIT_OK
             client.cancel(session, keys)
-            if not slept.wait(3.0):
-                raise Failure("the runtime did not put navigation to sleep within 3 s")
-        finally:
-            subscriber.undeclare()
+            if not slept.wait(CANCEL_WAIT_S):
+                raise Failure("the runtime did not put navigation to sleep within "
+                              f"{CANCEL_WAIT_S:g} s")
     print("navigation cancelled: the robot stops")
     return EXIT_OK
-
-
-# --- teleop -----------------------------------------------------------------------------------
-def cmd_teleop(args: argparse.Namespace, settings: ZenohSettings) -> int:
-    keys = Keys(settings.robot)
-    stop = stop_on_signals()
-    with client.connect(settings) as session:
-        intruder_seen = threading.Event()
-        robot_pose: list[Pose] = []
-
-        def on_intruder(_sample: zenoh.Sample) -> None:
-            intruder_seen.set()
-
-        def on_pose(sample: zenoh.Sample) -> None:
-            with contextlib.suppress(MalformedMessage):
-                robot_pose[:] = [Pose.decode(sample.payload.to_bytes())]
-
-        subscribers = [session.declare_subscriber(keys.intruder_pose, on_intruder),
-                       session.declare_subscriber(keys.pose, on_pose)]
-        publisher = session.declare_publisher(keys.intruder_motors)
-        try:
-            if args.spawn:
-                _spawn(session, keys, args.spawn, robot_pose)
-            if not intruder_seen.wait(2.0):
-                raise Failure("no intruder in the simulation: start one with `jde up "
-                              "--intruder X Y THETA` or `jde-ctl teleop --spawn X Y THETA`")
-            driver = Teleop(publisher)
-            if sys.stdin.isatty():
-                return driver.keyboard(stop)
-            return driver.script(sys.stdin, stop)
-        finally:
-            publisher.put(MotorCommand(v=0.0, w=0.0, source="teleop").encode())
-            publisher.undeclare()
-            for subscriber in subscribers:
-                subscriber.undeclare()
-
-
-def _spawn(session: zenoh.Session, keys: Keys, where: list[float],
-           robot_pose: list[Pose]) -> None:
-    deadline = time.monotonic() + 2.0
-    while not robot_pose and time.monotonic() < deadline:
-        time.sleep(0.05)
-    if not robot_pose:
-        raise Failure("no robot pose from the simulator: is it running?")
-    pose = robot_pose[0]
-    reply = client.reset_sim(session, keys, SimReset(pose=[pose.x, pose.y, pose.theta],
-                                                     intruder=list(where)))
-    if not reply.ok:
-        raise Failure(f"the simulator refused the intruder: {reply.error}")
-
-
-class Teleop:
-    """V/W of the intruder, republished at TELEOP_HZ (the simulator's watchdog stops a base
-    whose commands stop arriving)."""
-
-    ARROWS = {"\x1b[A": "up", "\x1b[B": "down", "\x1b[C": "right", "\x1b[D": "left"}
-    LETTERS = {"w": "up", "s": "down", "d": "right", "a": "left", " ": "stop", "q": "quit"}
-
-    def __init__(self, publisher: zenoh.Publisher) -> None:
-        self.publisher = publisher
-        self.v = 0.0
-        self.w = 0.0
-
-    def publish(self) -> None:
-        self.publisher.put(MotorCommand(v=self.v, w=self.w, source="teleop").encode())
-
-    def set(self, v: float | None = None, w: float | None = None) -> None:
-        if v is not None:
-            self.v = max(-TELEOP_VMAX, min(TELEOP_VMAX, v))
-        if w is not None:
-            self.w = max(-TELEOP_WMAX, min(TELEOP_WMAX, w))
-
-    def apply(self, action: str) -> bool:
-        """Apply a key action; False to quit."""
-        if action == "up":
-            self.set(v=self.v + TELEOP_DV)
-        elif action == "down":
-            self.set(v=self.v - TELEOP_DV)
-        elif action == "left":
-            self.set(w=self.w + TELEOP_DW)
-        elif action == "right":
-            self.set(w=self.w - TELEOP_DW)
-        elif action == "stop":
-            self.set(0.0, 0.0)
-        elif action == "quit":
-            return False
-        return True
-
-    def keyboard(self, stop: threading.Event) -> int:
-        fd = sys.stdin.fileno()
-        saved = termios.tcgetattr(fd)
-        print("intruder teleop: arrows/WASD change V/W, space stops, q quits")
-        try:
-            tty.setcbreak(fd)
-            buffer = ""
-            while not stop.is_set():
-                ready, _, _ = select.select([fd], [], [], 1.0 / TELEOP_HZ)
-                if ready:
-                    buffer += os.read(fd, 16).decode(errors="ignore")
-                buffer, actions = self._decode(buffer)
-                if not all(self.apply(action) for action in actions):
-                    break
-                self.publish()
-                sys.stdout.write(f"\rV {self.v:+.2f} m/s  W {self.w:+.2f} rad/s ")
-                sys.stdout.flush()
-        finally:
-            termios.tcsetattr(fd, termios.TCSADRAIN, saved)
-            print()
-        return EXIT_OK
-
-    def _decode(self, buffer: str) -> tuple[str, list[str]]:
-        actions = []
-        while buffer:
-            if buffer.startswith("\x1b"):
-                if len(buffer) < 3:
-                    return buffer, actions  # the rest of the escape sequence is on its way
-                actions.append(self.ARROWS.get(buffer[:3], ""))
-                buffer = buffer[3:]
-            else:
-                actions.append(self.LETTERS.get(buffer[0].lower(), ""))
-                buffer = buffer[1:]
-        return buffer, actions
-
-    def script(self, lines, stop: threading.Event) -> int:  # noqa: ANN001 - a text stream
-        """Commands from a pipe, one per line; EOF stops the intruder and ends."""
-        for number, raw in enumerate(lines, 1):
-            words = raw.split()
-            if not words or words[0].startswith("#"):
-                continue
-            try:
-                verb = words[0].lower()
-                if verb in ("v", "w") and len(words) == 2:
-                    value = finite(words[1])
-                    self.set(**{verb: value})
-                elif verb == "stop" and len(words) == 1:
-                    self.set(0.0, 0.0)
-                elif verb == "wait" and len(words) == 2:
-                    self._hold(finite(words[1]), stop)
-                elif verb == "quit" and len(words) == 1:
-                    break
-                else:
-                    raise argparse.ArgumentTypeError(f"unknown command {raw.strip()!r}")
-            except argparse.ArgumentTypeError as error:
-                raise Failure(f"stdin line {number}: {error} (expected 'v M/S', 'w RAD/S', "
-                              "'stop', 'wait SECONDS' or 'quit')", EXIT_USAGE) from None
-            self.publish()
-            if stop.is_set():
-                break
-        self.set(0.0, 0.0)
-        self.publish()
-        return EXIT_OK
-
-    def _hold(self, seconds: float, stop: threading.Event) -> None:
-        deadline = time.monotonic() + max(0.0, seconds)
-        while not stop.is_set() and time.monotonic() < deadline:
-            self.publish()
-            stop.wait(min(1.0 / TELEOP_HZ, max(0.0, deadline - time.monotonic())))
 
 
 # --- trace ------------------------------------------------------------------------------------

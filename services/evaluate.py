@@ -30,6 +30,7 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -37,25 +38,21 @@ import zenoh
 
 from jde_runtime import params as parameters
 from jde_runtime.process import setup_logging, stop_on_signals
-from jde_runtime.protocol import (
-    Clock,
-    Keys,
-    LaserScan,
-    NavigationStatus,
-    Pose,
-    SimReset,
-)
-from jde_runtime.wire import MalformedMessage
+from jde_runtime.protocol import Clock, Keys, LaserScan, Pose
+from jde_runtime.states import SchemaState
 from jde_runtime.zenoh_session import ZenohSettings, check_endpoint, open_session
+from navigation.run_metrics import RunMetrics
+from schemas.messages import NavigationStatus
 from services import client
 from services.arguments import OneLineParser, non_negative
 from services.launch import SCHEMAS, StackOptions, Supervisor, stack_specs
-from services.metrics import RunMetrics
+from simulator.protocol import SimReset
 from simulator.scenario import Scenario, ScenarioError, ScenarioSet, load_scenarios
 
 READY_WAIT_S = 120.0  # s, wall
 GOAL_MARGIN_S = 30.0  # s sim: Navigation's own goal timeout is beyond the scenario's
 STALL_S = 20.0  # s, wall without the sim clock advancing → "stalled"
+TRACE_WAIT_S = 10.0  # s, wall: Navigation settles the run, then serves its trace
 EXIT_OK, EXIT_STACK, EXIT_USAGE = 0, 1, 2
 
 
@@ -210,12 +207,8 @@ class Evaluation:
         self.inbox: queue.Queue[tuple[str, Any]] = queue.Queue()
 
     # --- Zenoh callbacks: decode and queue only ------------------------------------------
-    def _queue(self, kind: str, message_type: type) -> Any:
-        def receive(sample: zenoh.Sample) -> None:
-            try:
-                message = message_type.decode(sample.payload.to_bytes())
-            except MalformedMessage:
-                return
+    def _queue(self, kind: str) -> Callable[[Any], None]:
+        def receive(message: Any) -> None:
             if kind == "scan":
                 ranges = message.ranges_array()
                 message = float(ranges.min()) if len(ranges) else math.inf
@@ -234,7 +227,7 @@ class Evaluation:
                                             (keys.clock, "clock", Clock),
                                             (keys.schema_status(client.NAVIGATION), "status",
                                              NavigationStatus)):
-                session.declare_subscriber(key, self._queue(kind, message_type))
+                client.subscribe(session, key, message_type, self._queue(kind))
             self._wait_ready(session)
             bar = ProgressBar(len(scenarios))
             records = []
@@ -268,9 +261,8 @@ class Evaluation:
     def _sleep_navigation(self, session: zenoh.Session) -> None:
         deadline = time.monotonic() + 10.0
         while time.monotonic() < deadline:
-            schemas = {i.name: i for i in client.tree(session, self.keys,
-                                                      self.settings.router).schemas}
-            if schemas[client.NAVIGATION].state == "SLEPT":
+            state = client.navigation_state(session, self.keys, self.settings.router)
+            if state is SchemaState.SLEPT:
                 return
             client.cancel(session, self.keys)
             self.stop.wait(0.2)
@@ -330,18 +322,13 @@ class Evaluation:
                 **metrics.summary(time_s)}
 
     def _figure(self, session: zenoh.Session, goal_id: int, path: Path) -> None:
-        deadline = time.monotonic() + 10.0
-        while time.monotonic() < deadline:
-            trace = client.last_trace(session, self.keys)
-            if trace is not None and trace.goal_id == goal_id:
-                try:
-                    client.draw_trace(trace, path, client.grid(session, self.keys))
-                except (OSError, ValueError) as error:
-                    print(f"\njde-eval: no figure for {path.stem}: {error}", file=sys.stderr)
-                return
-            time.sleep(0.3)
-        print(f"\njde-eval: no figure for {path.stem}: Navigation served no trace of the run",
-              file=sys.stderr)
+        trace = client.wait_trace(session, self.keys, goal_id, TRACE_WAIT_S, self.stop)
+        try:
+            if trace is None:
+                raise ValueError("Navigation served no trace of the run")
+            client.draw_trace(trace, path, client.grid(session, self.keys))
+        except (OSError, ValueError) as error:
+            print(f"\njde-eval: no figure for {path.stem}: {error}", file=sys.stderr)
 
 
 class RunFollower:

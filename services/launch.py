@@ -24,8 +24,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO
 
+from jde_runtime.plugins import registered_schemas
+
 REPO = Path(__file__).resolve().parents[1]
-SCHEMAS = ("navigation", "build-gradient", "follow-gradient", "vff")
+SCHEMAS = tuple(registered_schemas())
+"""The stack's schema processes: every registered schema, in start order."""
 TAIL_LINES = 40
 STOP_GRACE_S = 5.0  # s, wall: SIGTERM → SIGKILL
 _PR_SET_PDEATHSIG = 1

@@ -13,7 +13,6 @@ Exit status: 0 stopped normally, 1 a process died on its own, 2 bad arguments.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import math
 import os
 import sys
@@ -25,15 +24,7 @@ import zenoh
 
 from jde_runtime import params as parameters
 from jde_runtime.process import setup_logging, stop_on_signals
-from jde_runtime.protocol import (
-    Keys,
-    NavigationStatus,
-    SimReset,
-    SimStats,
-    TreeReply,
-    check_name,
-)
-from jde_runtime.wire import MalformedMessage
+from jde_runtime.protocol import Keys, TreeReply, check_name
 from jde_runtime.zenoh_session import (
     ZenohSettings,
     add_zenoh_arguments,
@@ -42,12 +33,16 @@ from jde_runtime.zenoh_session import (
     settings_from_args,
 )
 from maps import MapError, resolve_map_path
+from schemas.messages import NavigationStatus
 from services import client
 from services.arguments import OneLineParser, finite, non_negative
 from services.launch import SCHEMAS, Child, StackOptions, Supervisor, stack_specs
+from simulator.arguments import add_world_arguments
+from simulator.protocol import SimReset, SimStats
 from simulator.scenario import ScenarioError, load_scenarios
 
 READY_WAIT_S = 120.0  # s, wall: first start compiles numba kernels; report what is missing
+TRACE_WAIT_S = 5.0  # s, wall: Navigation settles the run, then serves its trace
 EXIT_OK, EXIT_DIED, EXIT_USAGE = 0, 1, 2
 EXIT_FAILED = 1  # --once: the run did not arrive
 
@@ -68,17 +63,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_zenoh_arguments(up)
     up.add_argument("--external-router", action="store_true",
                     help="use a running router (e.g. zenohd) instead of hosting one")
-    up.add_argument("--map", metavar="NAME|PATH",
-                    help="shipped map name (office, small) or map_server YAML (default: "
-                         "office, or the scenario's map)")
-    up.add_argument("--rate", type=non_negative, default=1.0,
-                    help="sim seconds per wall second: 1 real time, 10 faster, 0 as fast as "
-                         "possible (default %(default)s)")
-    up.add_argument("--scenario", metavar="FILE",
-                    help="scenario file: the world (map, start, moving obstacles) of one of "
-                         "its scenarios")
-    up.add_argument("--scenario-name", metavar="NAME",
-                    help="scenario of --scenario to load (default: the first)")
+    add_world_arguments(up)
     up.add_argument("--intruder", nargs=3, type=finite, metavar=("X", "Y", "THETA"),
                     help="add the teleoperated intruder robot here (drive it with "
                          "`jde-ctl teleop`)")
@@ -203,8 +188,9 @@ class Watcher(threading.Thread):
 
     def _watch(self, session: zenoh.Session) -> None:
         keys = self.keys
-        session.declare_subscriber(keys.sim_stats, self._on_stats)
-        session.declare_subscriber(keys.schema_status(client.NAVIGATION), self._on_status)
+        # Both live as long as the session (closed by run()).
+        client.subscribe(session, keys.sim_stats, SimStats, self._on_stats)
+        client.subscribe_status(session, keys, self._on_status)
         if not self._wait_ready(session):
             return
         if self.args.intruder:
@@ -277,19 +263,16 @@ class Watcher(threading.Thread):
     def _figure(self, session: zenoh.Session, goal_id: int) -> None:
         if not self.args.figure:
             return
-        deadline = time.monotonic() + 5.0
-        while time.monotonic() < deadline and not self.stop.is_set():
-            trace = client.last_trace(session, self.keys)
-            if trace is not None and trace.goal_id == goal_id:
-                try:
-                    width, height = client.draw_trace(trace, self.args.figure,
-                                                      client.grid(session, self.keys))
-                    self.say(f"wrote {self.args.figure} ({width}×{height} px)")
-                except (OSError, ValueError) as error:
-                    self.say(f"could not draw the figure: {error}")
-                return
-            self.stop.wait(0.3)
-        self.say("could not draw the figure: Navigation served no trace of the run")
+        trace = client.wait_trace(session, self.keys, goal_id, TRACE_WAIT_S, self.stop)
+        if trace is None:
+            self.say("could not draw the figure: Navigation served no trace of the run")
+            return
+        try:
+            width, height = client.draw_trace(trace, self.args.figure,
+                                              client.grid(session, self.keys))
+            self.say(f"wrote {self.args.figure} ({width}×{height} px)")
+        except (OSError, ValueError) as error:
+            self.say(f"could not draw the figure: {error}")
 
     def _health(self, session: zenoh.Session) -> str:
         up = self.supervisor.alive()
@@ -312,13 +295,11 @@ class Watcher(threading.Thread):
             parts.append("sim: no stats yet")
         return " | ".join(parts)
 
-    def _on_stats(self, sample: zenoh.Sample) -> None:
-        with contextlib.suppress(MalformedMessage):
-            self.stats = SimStats.decode(sample.payload.to_bytes())
+    def _on_stats(self, stats: SimStats) -> None:
+        self.stats = stats
 
-    def _on_status(self, sample: zenoh.Sample) -> None:
-        with contextlib.suppress(MalformedMessage):
-            self.status = NavigationStatus.decode(sample.payload.to_bytes())
+    def _on_status(self, status: NavigationStatus) -> None:
+        self.status = status
 
 
 def _describe(status: NavigationStatus) -> str:

@@ -25,17 +25,15 @@ from jde_runtime.protocol import (
     Keys,
     LaserScan,
     MotorCommand,
-    MoverSpec,
     OccupancyGrid,
     Pose,
-    SimReply,
-    SimReset,
 )
 from jde_runtime.wire import Message
 from maps import MapError, OccupancyMap, load_map
 from simulator.drive import DriveParams
 from simulator.laser import Laser, LaserParams
 from simulator.movers import check_mover
+from simulator.protocol import MoverSpec, SimReply, SimReset
 from simulator.walls import merge_rectangles
 from simulator.world import Base, World
 

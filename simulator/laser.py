@@ -62,6 +62,18 @@ def clearance_grid(solid: np.ndarray) -> np.ndarray:
     return ndimage.distance_transform_edt(~padded).astype(np.float32)
 
 
+@numba.njit(cache=True, inline="always")
+def _axis_start(direction: float, position: float, cell: int,
+                resolution: float) -> tuple[int, float, float]:
+    """Amanatides-Woo set-up along one axis: (cell step, m to the first cell boundary, m
+    between boundaries) for a ray component ``direction`` from grid ``position`` in ``cell``."""
+    if direction > 0.0:
+        return 1, (cell + 1 - position) * resolution / direction, resolution / direction
+    if direction < 0.0:
+        return -1, (position - cell) * resolution / -direction, resolution / -direction
+    return 0, 1e30, 1e30
+
+
 @numba.njit(cache=True)
 def _grid_hit(clearance: np.ndarray, resolution: float, origin_x: float, origin_y: float,
               x: float, y: float, dx: float, dy: float, range_max: float) -> float:
@@ -73,7 +85,6 @@ def _grid_hit(clearance: np.ndarray, resolution: float, origin_x: float, origin_
     ``clearance`` comes from :func:`clearance_grid` (row/col offset by the padding).
     """
     height, width = clearance.shape
-    inf = 1e30
     t = 0.0
     while True:
         gx = (x + dx * t - origin_x) / resolution + 1.0
@@ -88,18 +99,8 @@ def _grid_hit(clearance: np.ndarray, resolution: float, origin_x: float, origin_
             if t >= range_max:
                 return range_max
             continue
-        if dx > 0.0:
-            step_c, t_max_c, t_delta_c = 1, (col + 1 - gx) * resolution / dx, resolution / dx
-        elif dx < 0.0:
-            step_c, t_max_c, t_delta_c = -1, (gx - col) * resolution / -dx, resolution / -dx
-        else:
-            step_c, t_max_c, t_delta_c = 0, inf, inf
-        if dy > 0.0:
-            step_r, t_max_r, t_delta_r = 1, (row + 1 - gy) * resolution / dy, resolution / dy
-        elif dy < 0.0:
-            step_r, t_max_r, t_delta_r = -1, (gy - row) * resolution / -dy, resolution / -dy
-        else:
-            step_r, t_max_r, t_delta_r = 0, inf, inf
+        step_c, t_max_c, t_delta_c = _axis_start(dx, gx, col, resolution)
+        step_r, t_max_r, t_delta_r = _axis_start(dy, gy, row, resolution)
         t_max_c += t
         t_max_r += t
         while True:

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from jde_runtime.protocol import MoverSpec
+from simulator.protocol import MoverSpec
 
 
 def check_mover(spec: MoverSpec) -> None:

@@ -23,10 +23,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
-from jde_runtime.protocol import MoverSpec
 from maps import MapError, OccupancyMap, load_map, resolve_map_path
+from maps.loader import read_yaml
+from simulator.protocol import MoverSpec
 
 DEFAULT_RADIUS = 0.25  # m
 DEFAULT_SUCCESS_RADIUS = 0.5  # m
@@ -67,12 +66,7 @@ class ScenarioSet:
 def load_scenarios(path: str | Path) -> ScenarioSet:
     """Parse and validate a scenario file; raise :class:`ScenarioError` on any problem."""
     path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as error:
-        raise ScenarioError(f"{path}: cannot read ({error.strerror})") from None
-    except yaml.YAMLError as error:
-        raise ScenarioError(f"{path}: not valid YAML ({str(error).splitlines()[0]})") from None
+    data = read_yaml(path, ScenarioError)
     if not isinstance(data, dict):
         raise ScenarioError(f"{path}: expected a map with a 'scenarios' list")
     _no_unknown(data, _TOP_KEYS, f"{path}")

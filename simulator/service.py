@@ -9,6 +9,7 @@ thread) applies commands, serves requests and replies to queries.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import sys
 import threading
@@ -25,13 +26,15 @@ from jde_runtime.params import (
     node_params,
 )
 from jde_runtime.process import setup_logging, stop_on_signals
-from jde_runtime.protocol import Keys, MotorCommand, SimReply, SimReset, SimStats
+from jde_runtime.protocol import Keys, MotorCommand
 from jde_runtime.wire import DropCounter, MalformedMessage, Message, decode_or_drop
 from jde_runtime.zenoh_session import add_zenoh_arguments, open_session, settings_from_args
 from maps import MapError
+from simulator.arguments import add_world_arguments
 from simulator.clock import Pacer
 from simulator.engine import SimConfig, Simulation, encode, reset_request
 from simulator.latency import LatencyTracker
+from simulator.protocol import SimReply, SimReset, SimStats
 from simulator.scenario import ScenarioError, load_scenarios
 
 log = logging.getLogger("jde.sim")
@@ -60,16 +63,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="jde-sim",
         description="2-D robot simulator: publishes laser, pose and the sim clock over Zenoh "
                     "and drives a differential-drive robot from motor commands.")
-    parser.add_argument("--map", metavar="NAME|PATH",
-                        help="shipped map name (office, small) or map_server YAML "
-                             "(default: office, or the scenario's map)")
-    parser.add_argument("--rate", type=float, default=1.0,
-                        help="sim seconds per wall second: 1 real time, 10 ten times faster, "
-                             "0 as fast as possible (default %(default)s)")
-    parser.add_argument("--scenario", metavar="FILE",
-                        help="scenario file: take map, start pose and movers from a scenario")
-    parser.add_argument("--scenario-name", metavar="NAME",
-                        help="scenario of --scenario to load (default: the first)")
+    add_world_arguments(parser)
     parser.add_argument("--pose", type=float, nargs=3, metavar=("X", "Y", "THETA"),
                         help="start pose, m m rad (default: scenario start or near the "
                              "map centre)")
@@ -201,28 +195,23 @@ class SimService:
 
     def run(self) -> None:
         keys, session = self.keys, self.session
-        for key in (keys.clock, keys.laser, keys.pose, keys.collision, keys.intruder_pose,
-                    keys.sim_stats):
-            self.outlet.publishers[key] = session.declare_publisher(key)
-        self.outlet.on_publish[keys.laser] = self._on_scan
-        declarations = [
-            session.declare_subscriber(keys.motors,
-                                       lambda s: self._on_motors(self.robot_inbox, s)),
-            session.declare_subscriber(keys.intruder_motors,
-                                       lambda s: self._on_motors(self.intruder_inbox, s)),
-            session.declare_queryable(keys.map, lambda q: self._on_query("map", q)),
-            session.declare_queryable(keys.sim_control, lambda q: self._on_query("control", q)),
-            session.liveliness().declare_token(keys.sim_alive),
-        ]
-        log.info("simulating robot %r (keys under %s)", keys.robot, keys.prefix)
-        try:
+        with contextlib.ExitStack() as entities:
+            declare = entities.enter_context
+            for key in (keys.clock, keys.laser, keys.pose, keys.collision, keys.intruder_pose,
+                        keys.sim_stats):
+                self.outlet.publishers[key] = declare(session.declare_publisher(key))
+            entities.callback(self.outlet.publishers.clear)
+            self.outlet.on_publish[keys.laser] = self._on_scan
+            declare(session.declare_subscriber(
+                keys.motors, lambda s: self._on_motors(self.robot_inbox, s)))
+            declare(session.declare_subscriber(
+                keys.intruder_motors, lambda s: self._on_motors(self.intruder_inbox, s)))
+            declare(session.declare_queryable(keys.map, lambda q: self._on_query("map", q)))
+            declare(session.declare_queryable(keys.sim_control,
+                                              lambda q: self._on_query("control", q)))
+            declare(session.liveliness().declare_token(keys.sim_alive))
+            log.info("simulating robot %r (keys under %s)", keys.robot, keys.prefix)
             self._loop()
-        finally:
-            for declaration in declarations:
-                declaration.undeclare()
-            for publisher in self.outlet.publishers.values():
-                publisher.undeclare()
-            self.outlet.publishers.clear()
 
     def _loop(self) -> None:
         sim, pacer, stop = self.sim, self.pacer, self.stop

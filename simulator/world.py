@@ -13,10 +13,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import pymunk
 
-from jde_runtime.protocol import MoverSpec
 from maps import OccupancyMap
 from simulator.drive import DriveParams, drive_step
 from simulator.movers import MoverPath, check_mover
+from simulator.protocol import MoverSpec
 from simulator.walls import merge_rectangles
 
 ROBOT, INTRUDER, MOVER, WALL = 1, 2, 3, 4

@@ -1,26 +1,26 @@
-"""A fake SchemaContext: lets the schema unit tests drive hooks by hand, without Zenoh."""
+"""A fake host for the schema unit tests: the framework's own lifecycle
+(:class:`~jde_runtime.lifecycle.HostedSchema`, as on the Zenoh host and in the in-process
+loop), with a transport that records what the schema publishes, commands and requests, and
+inputs the tests feed by hand."""
 
 from __future__ import annotations
 
-import logging
 from collections.abc import Callable
 from typing import Any
 
+from jde_runtime.lifecycle import HostedSchema
 from jde_runtime.params import apply_overrides, node_params
-from jde_runtime.protocol import Keys
+from jde_runtime.protocol import IterationReport, Keys, MotorCommand
 from jde_runtime.schema import Schema, Subscription
 from jde_runtime.states import SchemaState
 from jde_runtime.wire import Message
 
 
-class FakeContext:
+class FakeContext(HostedSchema):
     """Records what a schema publishes, commands and requests; tests feed its inputs."""
 
-    def __init__(self, name: str) -> None:
-        self.name = name
-        self.log = logging.getLogger(f"test.{name}")
+    def __init__(self, schema_type: type[Schema], name: str, params: dict[str, Any]) -> None:
         self.keys = Keys("fake")
-        self.schema_state = SchemaState.SLEPT
         self.time = 0.0
         self.holders: dict[str, Subscription[Message]] = {}
         self.replies: dict[str, Message | Callable[[], Message | None] | None] = {}
@@ -29,25 +29,17 @@ class FakeContext:
         self.served: dict[str, Callable[[], Message | None]] = {}
         self.motors: list[tuple[float, float, float, int]] = []
         self.requests: list[tuple[str, str, dict[str, Any]]] = []
+        self.reports: list[IterationReport] = []
         self.children: dict[str, SchemaState] = {}
+        super().__init__(schema_type, name, params)
 
-    @property
-    def state(self) -> SchemaState:
-        return self.schema_state
-
-    @property
-    def active(self) -> bool:
-        return self.schema_state is SchemaState.ACTIVE
-
+    # --- SchemaContext: the transport side ---------------------------------------------------
     def now(self) -> float:
         return self.time
 
     def subscribe(self, key: str, message_type: type,
                   history: int = 0) -> Subscription[Message]:
         return self.holders.setdefault(key, Subscription(history))
-
-    def feed(self, key: str, message: Message) -> None:
-        self.holders.setdefault(key, Subscription()).receive(message)
 
     def query(self, key: str, message_type: type, payload: Message | None = None,
               timeout: float = 2.0) -> Any:
@@ -61,64 +53,49 @@ class FakeContext:
     def serve(self, key: str, reply: Callable[[], Message | None]) -> None:
         self.served[key] = reply
 
-    def command_motors(self, v: float, w: float, stamp: float = 0.0, seq: int = 0) -> bool:
-        if not self.active:
-            return False
-        self.motors.append((v, w, stamp, seq))
-        return True
-
-    def _request(self, action: str, child: str, params: dict[str, Any]) -> bool:
-        if not self.active:
-            return False
-        self.requests.append((action, child, params))
-        return True
-
-    def wake(self, child: str, **params: Any) -> bool:
-        return self._request("wake", child, params)
-
-    def sleep(self, child: str) -> bool:
-        return self._request("sleep", child, {})
-
-    def modulate(self, child: str, **params: Any) -> bool:
-        return self._request("modulate", child, params)
-
     def child_state(self, child: str) -> SchemaState:
         return self.children.get(child, SchemaState.SLEPT)
 
+    def send_motors(self, command: MotorCommand) -> None:
+        self.motors.append((command.v, command.w, command.stamp, command.seq))
+
+    def send_request(self, child: str, action: str, params: dict[str, Any]) -> None:
+        self.requests.append((action, child, params))
+
+    def send_report(self, report: IterationReport) -> None:
+        self.reports.append(report)
+
     # --- helpers for tests ------------------------------------------------------------------
+    def feed(self, key: str, message: Message) -> None:
+        self.holders.setdefault(key, Subscription()).receive(message)
+
     def of_key(self, key: str) -> list[Message]:
         return [message for k, message in self.published if k == key]
 
 
 def make_schema(cls: type[Schema], name: str, *overrides: str) -> tuple[Schema, FakeContext]:
-    """``cls`` with its params.yaml section (plus ``key=value`` overrides), set up."""
-    ctx = FakeContext(name)
-    schema = cls(ctx, apply_overrides(node_params(cls.node), list(overrides)))
-    schema.setup()
-    return schema, ctx
+    """``cls`` with its parameters (plus ``key=value`` overrides), set up."""
+    ctx = FakeContext(cls, name, apply_overrides(node_params(cls.node), list(overrides)))
+    ctx.setup()
+    return ctx.schema, ctx
 
 
 def wake(schema: Schema, ctx: FakeContext, state: SchemaState = SchemaState.ACTIVE,
          **params: Any) -> None:
-    """What the host does on a wake command: merge params, on_modulate, on_wake."""
-    changed = {k: v for k, v in params.items() if schema.params.get(k) != v}
-    schema.params.update(changed)
-    if changed:
-        schema.on_modulate(changed)
-    ctx.schema_state = state
-    schema.on_wake()
+    """A wake command from the runtime, applied by the framework's lifecycle: params merged,
+    on_modulate, on_wake, on_state."""
+    ctx.command(state, params)
 
 
 def modulate(schema: Schema, **params: Any) -> None:
-    changed = {k: v for k, v in params.items() if schema.params.get(k) != v}
-    schema.params.update(changed)
-    if changed:
-        schema.on_modulate(changed)
+    """A modulation command: the state stays, the parameters change."""
+    ctx = schema.ctx
+    assert isinstance(ctx, FakeContext)
+    ctx.command(ctx.state, params)
 
 
 def step(schema: Schema, ctx: FakeContext, dt: float = 0.0) -> bool:
-    """One host iteration (preconditions, then iterate) after advancing the clock."""
+    """One iteration (preconditions, report, iterate) after advancing the clock by ``dt``;
+    returns the preconditions."""
     ctx.time += dt
-    holds = schema.preconditions()
-    schema.iterate()
-    return holds
+    return ctx.iterate_now(ctx.time)

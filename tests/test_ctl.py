@@ -12,12 +12,12 @@ from pathlib import Path
 
 import pytest
 
+from harness.stack import StackClient, start_stack
 from jde_runtime.protocol import Pose
 from services import ctl
 from tests.conftest import REPO, Processes, wait_until
-from tests.stack import StackClient, start_stack
 
-TOYS = "tests.toy_schemas"
+TOYS = "harness.toy_schemas"
 
 
 def run_ctl(endpoint: str, robot: str, *args: str, timeout: float = 90.0,

@@ -11,9 +11,9 @@ import sys
 
 import pytest
 
+from navigation.run_metrics import RunMetrics
 from services import evaluate
 from services.launch import Supervisor
-from services.metrics import RunMetrics
 from tests.conftest import REPO
 
 FIELDS = {"name", "reached", "reason", "time_s", "path_length_m", "collisions",
@@ -78,6 +78,7 @@ def test_run_metrics():
     assert empty["min_clearance_m"] is None and empty["vff_fraction"] == 0.0
 
 
+@pytest.mark.slow
 def test_tiny_scenario_end_to_end(tmp_path):
     scenarios = tmp_path / "tiny.yaml"
     scenarios.write_text(GOOD + """  - name: in-the-box

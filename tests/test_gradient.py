@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from jde_runtime.params import node_params
-from jde_runtime.protocol import GRADIENT_STATUSES
 from navigation.gradient import GradientParams, PlanningError, obstacle_field, plan_gradient
+from schemas.messages import GRADIENT_STATUSES
 
 RES = 0.05
 

@@ -7,12 +7,12 @@ import math
 
 import numpy as np
 
-from jde_runtime.local import LocalRuntime
+from harness.local import LocalRuntime
+from harness.local_stack import navigate
+from harness.toy_schemas import ToyChild, ToyParent, ToyPerception
 from jde_runtime.protocol import MotorCommand
 from jde_runtime.states import SchemaState
 from simulator.engine import reset_request
-from tests.local_stack import navigate
-from tests.toy_schemas import ToyChild, ToyParent, ToyPerception
 
 A, P = SchemaState.ACTIVE, SchemaState.SLEPT
 
@@ -78,7 +78,7 @@ def test_only_the_motor_owner_reaches_the_simulation(tmp_path):
     runtime.request("parent", "wake")
     runtime.run_until(lambda: False, 0.2)
     # A command from a CHECKING child is refused by its context …
-    assert not runtime.hosted["a"].ctx.command_motors(1.0, 0.0)
+    assert not runtime.hosted["a"].command_motors(1.0, 0.0)
     # … and one that bypasses it is stopped by the gate.
     runtime.motors("a", MotorCommand(v=1.0, w=0.0, source="a"))
     runtime.run_until(lambda: False, 0.5)
@@ -95,7 +95,7 @@ def test_a_perceptive_schema_is_active_once_woken():
 
 
 def test_navigation_arrives_on_the_small_map(tmp_path):
-    runtime = LocalRuntime.navigation(overrides={"navigation": [f"trace_dir={tmp_path}"]})
+    runtime = LocalRuntime.registered(overrides={"navigation": [f"trace_dir={tmp_path}"]})
     run = navigate(runtime, "small", (1.5, 1.5, 0.0), (8.0, 4.0), timeout_s=60.0)
     assert (run.status.phase, run.status.reason) == ("arrived", ""), run.status
     last = run.poses[-1]

@@ -12,10 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from jde_runtime.local import LocalRuntime
-from schemas.run_metrics import run_figures
+from harness.local import LocalRuntime
+from harness.local_stack import navigate
+from navigation.run_metrics import run_figures
 from simulator.scenario import load_scenarios
-from tests.local_stack import navigate
 
 SCENARIOS = load_scenarios(Path(__file__).resolve().parents[1] / "benchmarks"
                            / "behaviour_scenarios.yaml")
@@ -25,7 +25,7 @@ NARROW = (6.5, 19.475), (9.5, 19.475)  # N1 → N2 through the 0.95 m passage
 @pytest.fixture(scope="module")
 def runtimes(tmp_path_factory):
     traces = tmp_path_factory.mktemp("traces")
-    return {delay: LocalRuntime.navigation(overrides={"navigation": [f"trace_dir={traces}"]},
+    return {delay: LocalRuntime.registered(overrides={"navigation": [f"trace_dir={traces}"]},
                                            command_delay_s=delay)
             for delay in (0.0, 0.03)}
 

@@ -15,12 +15,17 @@ import numpy as np
 import pytest
 import zenoh
 
-from jde_runtime.protocol import MoverSpec, NavigationStatus, Pose
+from harness.stack import StackClient, start_stack
+from jde_runtime.protocol import Pose
 from jde_runtime.zenoh_session import ZenohSettings, make_config
-from schemas.run_metrics import RunFigures, route_deviation, run_figures
+from navigation.run_metrics import RunFigures, route_deviation, run_figures
+from schemas.messages import NavigationStatus
 from schemas.trace import read_trace
+from simulator.protocol import MoverSpec
 from tests.conftest import Processes
-from tests.stack import StackClient, start_stack
+
+# Whole navigation runs on the multi-process stack: in the `slow` set (CI runs it).
+pytestmark = pytest.mark.slow
 
 RATE = 5.0  # sim s per wall s: reliable on 2 shared cores (10 adds latency at the doors)
 ROBOT_RADIUS = 0.25  # m (simulator)
@@ -95,13 +100,14 @@ def assert_no_contact(runs: dict[str, Run]) -> None:
 
 def test_destinations_reached_mostly_under_follow_gradient(stack):
     client, _ = stack
-    runs = {}
+    runs, handbacks = {}, {}
     for name, goal in DESTINATIONS.items():
         run = runs[name] = navigate(stack, goal)
         assert_arrival(run, goal)
         trace = client.trace(run.goal_id)
         assert trace.phase == "arrived" and trace.gradient is not None
         figures = run.figures(trace.gradient.route_array())
+        handbacks[name] = figures.handovers
         assert figures.follow_share > 0.6, (name, figures)
         assert 0.9 < figures.path_ratio < 1.4, (name, figures)
         assert figures.peak_speed > 1.0, (name, figures)  # it does speed up in the open
@@ -112,11 +118,8 @@ def test_destinations_reached_mostly_under_follow_gradient(stack):
         assert on_disk.samples == trace.samples
         assert len(on_disk.samples_array()) > 20
         assert "follow-gradient" in on_disk.controllers
-    # Near obstacles and at doors VFF takes over, then hands control back.
-    sequence = [o for run in runs.values() for o in run.owners
-                if o in ("follow-gradient", "vff")]
-    assert any(a == "vff" and b == "follow-gradient"
-               for a, b in zip(sequence[:-1], sequence[1:], strict=True))
+    # Near obstacles and at doors VFF takes over, then hands control back within a run.
+    assert any(count > 0 for count in handbacks.values()), handbacks
     assert_no_contact(runs)
 
 

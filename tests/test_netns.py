@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 
 from services.launch import StackOptions, stack_specs
-from tests.conftest import stop_processes
+from tests.conftest import show_logs_if_failed, stop_processes
 
 REPO = Path(__file__).resolve().parents[1]
 HEALTH = REPO / "docker" / "healthcheck.py"  # exit 0 when a liveliness token is seen
@@ -36,7 +36,7 @@ VFF_PARAMS = ["security_half_width=1.5", "security_front=1.5"]
 GOAL_TIMEOUT_S = 150.0  # s wall
 STARTUP_S = 90.0  # s wall: numba kernels may compile on a first run
 
-pytestmark = pytest.mark.netns
+pytestmark = [pytest.mark.netns, pytest.mark.slow]
 
 
 def _run(*command: str) -> subprocess.CompletedProcess[str]:
@@ -154,9 +154,7 @@ def children(tmp_path: Path, request: pytest.FixtureRequest) -> Iterator[Namespa
         yield procs
     finally:
         procs.stop_all()
-        report = getattr(request.node, "rep_call", None)
-        if report is not None and report.failed:
-            sys.stderr.write(procs.logs())
+        show_logs_if_failed(request, procs.logs)
 
 
 def _start(children: NamespacedProcesses, namespace: str, options: StackOptions,

@@ -55,8 +55,8 @@ def test_runtime_survives_garbage(processes, observer, client, robot, tmp_path):
               for name in ("phantom", "liar")]
     for payload in GARBAGE[:6]:
         # The worker may still be draining the garbage queued above: a generous timeout.
-        for reply in client.get(keys.runtime_tree, payload=payload, timeout=15.0):
-            assert reply.ok is not None
+        replies = list(client.get(keys.runtime_tree, payload=payload, timeout=15.0))
+        assert replies and all(reply.ok is not None for reply in replies)
 
     expected = 4 * len(payloads) - 10  # 4 runtime keys; a few payloads decode but are refused
     tree = wait_until(lambda: (t := observer.tree()) and t.dropped_messages >= expected and t,

@@ -8,10 +8,11 @@ import numpy as np
 import pytest
 
 from jde_runtime.params import node_params
-from jde_runtime.protocol import GradientField, OccupancyGrid, Pose
+from jde_runtime.protocol import OccupancyGrid, Pose
 from maps import OccupancyMap, load_map
 from navigation.gradient import GradientParams
 from schemas.build_gradient import BuildGradient, build_field
+from schemas.messages import GRADIENT_STIMULUS, GradientField
 from tests.schema_fakes import make_schema, modulate, step, wake
 
 START = (2.0, 2.0)  # m, small map, west room
@@ -76,17 +77,17 @@ def test_schema_builds_once_per_goal_and_serves_it(small):
     ctx.replies[keys.map] = small
     wake(schema, ctx, goal_x=GOAL[0], goal_y=GOAL[1], goal_id=4)
     step(schema, ctx, 0.1)
-    assert ctx.of_key(keys.stimulus("gradient")) == []  # no pose yet: nothing to plan from
+    assert ctx.of_key(keys.stimulus(GRADIENT_STIMULUS)) == []  # no pose yet: nothing to plan from
     ctx.feed(keys.pose, Pose(stamp=0.1, x=START[0], y=START[1]))
     for _ in range(3):
         step(schema, ctx, 0.1)
-    fields = ctx.of_key(keys.stimulus("gradient"))
+    fields = ctx.of_key(keys.stimulus(GRADIENT_STIMULUS))
     assert [(f.goal_id, f.status) for f in fields] == [(4, "ok")]
     assert (fields[0].start_x, fields[0].start_y) == START
-    assert ctx.served[keys.stimulus("gradient")]() is fields[0]
+    assert ctx.served[keys.stimulus(GRADIENT_STIMULUS)]() is fields[0]
     modulate(schema, goal_x=2.0, goal_y=6.5, goal_id=5)
     step(schema, ctx, 0.1)
-    latest = ctx.of_key(keys.stimulus("gradient"))[-1]
+    latest = ctx.of_key(keys.stimulus(GRADIENT_STIMULUS))[-1]
     assert (latest.goal_id, latest.status, latest.goal_x) == (5, "ok", 2.0)
 
 
@@ -95,5 +96,5 @@ def test_schema_reports_a_missing_map():
     ctx.feed(ctx.keys.pose, Pose(stamp=0.0, x=START[0], y=START[1]))
     wake(schema, ctx, goal_x=GOAL[0], goal_y=GOAL[1], goal_id=2)
     step(schema, ctx, 0.1)
-    [field] = ctx.of_key(ctx.keys.stimulus("gradient"))
+    [field] = ctx.of_key(ctx.keys.stimulus(GRADIENT_STIMULUS))
     assert isinstance(field, GradientField) and (field.goal_id, field.status) == (2, "no_map")

@@ -8,12 +8,13 @@ import numpy as np
 import pytest
 
 from jde_runtime.params import node_params
-from jde_runtime.protocol import GradientField, LaserScan, OccupancyGrid, Pose, pack_array
+from jde_runtime.protocol import LaserScan, OccupancyGrid, Pose, pack_array
 from jde_runtime.states import SchemaState
 from maps import load_map
 from navigation.gradient import GradientParams
 from schemas.build_gradient import build_field
 from schemas.follow_gradient import FollowGradient
+from schemas.messages import GRADIENT_STIMULUS, GradientField
 from schemas.vff import VFF
 from tests.schema_fakes import FakeContext, make_schema, step, wake
 
@@ -49,7 +50,7 @@ def ready_driver(cls, name: str, field: GradientField, *overrides: str,
                  theta: float = 0.0) -> FakeContext:
     schema, ctx = make_schema(cls, name, *overrides)
     ctx.time = 1.0
-    ctx.feed(ctx.keys.stimulus("gradient"), field)
+    ctx.feed(ctx.keys.stimulus(GRADIENT_STIMULUS), field)
     ctx.feed(ctx.keys.pose, Pose(stamp=1.0, x=START[0], y=START[1], theta=theta))
     wake(schema, ctx, SchemaState.CHECKING, goal_id=1)
     return schema, ctx
@@ -61,7 +62,7 @@ def test_follow_gradient_heads_down_the_field(field, vicinity):
                                f"vicinity={vicinity}")
     assert step(schema, ctx, 0.1)  # preconditions always true
     assert ctx.motors == []  # only ACTIVE commands
-    ctx.schema_state = SchemaState.ACTIVE
+    ctx.transition(SchemaState.ACTIVE)
     measured = ctx.time
     ctx.feed(ctx.keys.pose, Pose(stamp=measured, x=START[0], y=START[1], theta=0.0))
     step(schema, ctx, 0.1)
@@ -74,7 +75,7 @@ def test_follow_gradient_heads_down_the_field(field, vicinity):
 def test_follow_gradient_turns_towards_the_goal_before_advancing(field):
     schema, ctx = ready_driver(FollowGradient, "follow-gradient", field, "drive_control=false",
                                theta=math.pi / 2)  # facing north, goal to the east
-    ctx.schema_state = SchemaState.ACTIVE
+    ctx.transition(SchemaState.ACTIVE)
     step(schema, ctx, 0.1)
     v, w, _, _ = ctx.motors[-1]
     assert v == 0.0 and w < -1.0  # large error: turn clockwise on the spot
@@ -85,7 +86,7 @@ def test_follow_gradient_turns_towards_the_goal_before_advancing(field):
 
 def test_follow_gradient_stops_without_fresh_pose_or_field(field):
     schema, ctx = ready_driver(FollowGradient, "follow-gradient", field)
-    ctx.schema_state = SchemaState.ACTIVE
+    ctx.transition(SchemaState.ACTIVE)
     step(schema, ctx, 1.0)  # the pose is 1 s old: older than input_timeout_s
     assert ctx.motors[-1][:2] == (0.0, 0.0)
     schema.params["goal_id"] = 2  # a goal whose field nobody built
@@ -93,12 +94,12 @@ def test_follow_gradient_stops_without_fresh_pose_or_field(field):
     step(schema, ctx, 0.1)
     v, _, _, _ = ctx.motors[-1]
     assert v == 0.0  # braking at once: drive control only limits speeding up
-    assert ctx.queries == [ctx.keys.stimulus("gradient")]  # asked Build-Gradient once
+    assert ctx.queries == [ctx.keys.stimulus(GRADIENT_STIMULUS)]  # asked Build-Gradient once
 
 
 def test_driver_fetches_a_field_published_before_it_subscribed(field):
     schema, ctx = make_schema(FollowGradient, "follow-gradient")
-    ctx.replies[ctx.keys.stimulus("gradient")] = field
+    ctx.replies[ctx.keys.stimulus(GRADIENT_STIMULUS)] = field
     ctx.feed(ctx.keys.pose, Pose(stamp=0.0, x=START[0], y=START[1]))
     wake(schema, ctx, SchemaState.ACTIVE, goal_id=1)
     step(schema, ctx, 0.1)
@@ -170,7 +171,7 @@ def test_vff_ignores_a_stale_scan(field):
 
 def test_vff_steers_away_and_tags_the_scan_seq(field):
     schema, ctx = ready_driver(VFF, "vff", field)
-    ctx.schema_state = SchemaState.ACTIVE
+    ctx.transition(SchemaState.ACTIVE)
     wall = {bearing: 0.45 / math.cos(bearing - 0.3) for bearing in np.linspace(0.0, 0.6, 13)}
     ctx.feed(ctx.keys.laser, scan(ctx.time, wall, seq=42))  # obstacle ahead-left
     ctx.feed(ctx.keys.pose, Pose(stamp=ctx.time, x=START[0], y=START[1], v=0.4))

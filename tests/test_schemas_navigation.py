@@ -7,11 +7,12 @@ import numpy as np
 import pytest
 
 from jde_runtime.params import node_params
-from jde_runtime.protocol import GradientField, NavigationStatus, OccupancyGrid, Pose
+from jde_runtime.protocol import OccupancyGrid, Pose
 from jde_runtime.states import SchemaState
 from maps import load_map
 from navigation.gradient import GradientParams
 from schemas.build_gradient import build_field
+from schemas.messages import GRADIENT_STIMULUS, GradientField, NavigationStatus
 from schemas.navigation import Navigation
 from schemas.trace import read_trace
 from tests.schema_fakes import FakeContext, make_schema, modulate, step, wake
@@ -51,9 +52,9 @@ def pose(ctx: FakeContext, x: float, y: float, v: float = 0.0, controller: str =
 def to_driving(schema: Navigation, ctx: FakeContext, field: GradientField) -> None:
     wake(schema, ctx, SchemaState.CHECKING, goal_x=GOAL[0], goal_y=GOAL[1], goal_id=1)
     assert step(schema, ctx, 0.2)
-    ctx.schema_state = SchemaState.ACTIVE
+    ctx.transition(SchemaState.ACTIVE)
     step(schema, ctx, 0.2)
-    ctx.feed(ctx.keys.stimulus("gradient"), field)
+    ctx.feed(ctx.keys.stimulus(GRADIENT_STIMULUS), field)
     ctx.requests.clear()
     step(schema, ctx, 0.2)
     assert statuses(ctx)[-1].phase == "driving"
@@ -72,14 +73,14 @@ def test_planning_then_driving(nav, field_ok):
     wake(schema, ctx, SchemaState.CHECKING, goal_x=GOAL[0], goal_y=GOAL[1], goal_id=1)
     assert step(schema, ctx, 0.2)  # far from the goal: preconditions hold
     assert ctx.requests == []  # not ACTIVE yet: it does nothing
-    ctx.schema_state = SchemaState.ACTIVE
+    ctx.transition(SchemaState.ACTIVE)
     step(schema, ctx, 0.2)
     assert ctx.queries == [ctx.keys.map]  # the map is captured once
     assert ctx.requests == [("wake", "build-gradient",
                              {"goal_x": GOAL[0], "goal_y": GOAL[1], "goal_id": 1})]
     assert ctx.motors[-1][:2] == (0.0, 0.0)  # held still while planning
     assert statuses(ctx)[-1].phase == "planning"
-    ctx.feed(ctx.keys.stimulus("gradient"), field_ok)
+    ctx.feed(ctx.keys.stimulus(GRADIENT_STIMULUS), field_ok)
     ctx.requests.clear()
     step(schema, ctx, 0.2)
     assert ctx.requests == [("sleep", "build-gradient", {}),
@@ -110,7 +111,7 @@ def test_arrival_ends_the_run_and_writes_the_trace(nav, field_ok, tmp_path):
     assert statuses(ctx)[-1].in_control == "vff"
     pose(ctx, GOAL[0] - 0.3, GOAL[1], v=0.3, controller="follow-gradient")
     assert not step(schema, ctx, 0.2)  # within proximity_threshold (0.4 m)
-    ctx.schema_state = SchemaState.CHECKING  # what the runtime does next
+    ctx.transition(SchemaState.CHECKING)  # what the runtime does next
     assert statuses(ctx)[-1].phase == "arrived"
     assert not list(tmp_path.glob("*.npz"))  # still moving: recording the overshoot
     pose(ctx, GOAL[0] - 0.2, GOAL[1], v=0.0, controller="runtime")
@@ -148,7 +149,7 @@ def test_planner_failure_is_the_reason(nav, small):
     schema, ctx = nav
     wake(schema, ctx, SchemaState.ACTIVE, goal_x=GOAL[0], goal_y=GOAL[1], goal_id=1)
     step(schema, ctx, 0.2)
-    ctx.feed(ctx.keys.stimulus("gradient"),
+    ctx.feed(ctx.keys.stimulus(GRADIENT_STIMULUS),
              GradientField(goal_id=1, status="unreachable", message="walled in"))
     step(schema, ctx, 0.2)
     status = statuses(ctx)[-1]
@@ -162,7 +163,7 @@ def test_a_field_of_another_goal_is_not_taken(nav, field_ok):
     schema, ctx = nav
     wake(schema, ctx, SchemaState.ACTIVE, goal_x=GOAL[0], goal_y=GOAL[1], goal_id=2)
     step(schema, ctx, 0.2)
-    ctx.feed(ctx.keys.stimulus("gradient"), field_ok)  # goal_id 1
+    ctx.feed(ctx.keys.stimulus(GRADIENT_STIMULUS), field_ok)  # goal_id 1
     step(schema, ctx, 0.2)
     assert statuses(ctx)[-1].phase == "planning"
 
@@ -221,7 +222,7 @@ def test_cancel_and_new_goal(nav, field_ok, tmp_path):
     assert ctx.requests[-1] == ("wake", "build-gradient",
                                 {"goal_x": 3.0, "goal_y": 7.0, "goal_id": 2})
     assert read_trace(next(tmp_path.glob("*goal1.npz"))).reason == "cancelled"
-    ctx.schema_state = SchemaState.SLEPT
+    ctx.transition(SchemaState.SLEPT)
     schema.on_sleep()  # jde-ctl cancel
     status = statuses(ctx)[-1]
     assert (status.goal_id, status.phase, status.reason) == (2, "failed", "cancelled")

@@ -8,22 +8,14 @@ import math
 import numpy as np
 import pytest
 
-from jde_runtime.protocol import (
-    Clock,
-    Collision,
-    Keys,
-    LaserScan,
-    MotorCommand,
-    MoverSpec,
-    Pose,
-    SimReset,
-)
+from jde_runtime.protocol import Clock, Collision, Keys, LaserScan, MotorCommand, Pose
 from maps import OccupancyMap, load_map
 from simulator.clock import Pacer
 from simulator.drive import DriveParams, drive_step
 from simulator.engine import SimConfig, Simulation, encode, reset_request
 from simulator.laser import Laser, LaserParams
 from simulator.movers import MoverPath
+from simulator.protocol import MoverSpec, SimReset
 from simulator.walls import merge_rectangles
 from simulator.world import World
 

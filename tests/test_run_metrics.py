@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from schemas.run_metrics import overshoot, route_deviation, run_figures
+from navigation.run_metrics import overshoot, route_deviation, run_figures
 
 ROUTE = np.array([[0.0, 0.0], [10.0, 0.0]])
 

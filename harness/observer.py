@@ -17,6 +17,7 @@ from jde_runtime.protocol import (
     StateChange,
     TreeReply,
 )
+from services import client
 
 
 @dataclass(frozen=True)
@@ -86,10 +87,7 @@ class Observer:
             requester=OPERATOR, target=target, action=action, params=params).encode())
 
     def tree(self, timeout: float = 2.0) -> TreeReply | None:
-        for reply in self.session.get(self.keys.runtime_tree, timeout=timeout):
-            if reply.ok is not None:
-                return TreeReply.decode(reply.ok.payload.to_bytes())
-        return None
+        return client.query_one(self.session, self.keys.runtime_tree, TreeReply, timeout=timeout)
 
     def alive_schemas(self) -> set[str]:
         tree = self.tree()

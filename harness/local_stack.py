@@ -1,8 +1,8 @@
-"""The navigation stack in one process (:class:`jde_runtime.local.LocalRuntime`) and an
-operator-side helper mirroring :mod:`tests.stack`: reset, send a goal, run to the outcome,
+"""The navigation stack in one process (:class:`harness.local.LocalRuntime`) and an
+operator-side helper mirroring :mod:`harness.stack`: reset, send a goal, run to the outcome,
 and keep what an observer would have recorded (poses, nearest laser echoes, collisions).
 
-    runtime = LocalRuntime.navigation(overrides={"follow-gradient": ["vicinity=3"]})
+    runtime = LocalRuntime.registered(overrides={"follow-gradient": ["vicinity=3"]})
     run = navigate(runtime, "office", (2.0, 12.25, 0.0), (10.0, 12.25), timeout_s=60.0)
 """
 
@@ -15,9 +15,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from jde_runtime.local import LocalRuntime
-from jde_runtime.protocol import Collision, LaserScan, MoverSpec, NavigationStatus, Pose, RunTrace
+from harness.local import LocalRuntime
+from jde_runtime.protocol import Collision, LaserScan, Pose
+from schemas.messages import NavigationStatus, RunTrace
 from simulator.engine import reset_request
+from simulator.protocol import MoverSpec
 
 SETTLE_S = 4.0  # s sim time: at most this long after the outcome for the trace
 TRACE_POLL_S = 0.2  # s sim time between two trace queries

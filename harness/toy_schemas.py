@@ -1,4 +1,4 @@
-"""Toy schemas for the runtime tests, started with ``jde-schema NAME --class tests.toy_schemas:X``.
+"""Toy schemas for the runtime tests (``jde-schema NAME --class harness.toy_schemas:X``).
 
 A child's preconditions are the existence of a file (``ready_file``), so a test flips them
 from outside without any extra Zenoh key.

@@ -9,7 +9,7 @@ Used by the integration tests and the behaviour benchmark (and reusable by tools
         goal_id = stack.send_goal(12.0, 18.0)
         status = stack.wait_outcome(goal_id, timeout=60.0)
 
-``processes`` is a :class:`tests.conftest.Processes` (router endpoint and robot name in the
+``processes`` is a :class:`harness.processes.Processes` (router endpoint and robot name in the
 environment of every child). Timeouts are wall seconds; the schemas' own limits
 (``goal_timeout_s`` …) are sim seconds.
 """
@@ -26,24 +26,20 @@ from dataclasses import dataclass
 
 import zenoh
 
+from harness.processes import Processes, poll
 from jde_runtime.protocol import (
-    OPERATOR,
-    ActivationRequest,
     Collision,
     Keys,
     LaserScan,
-    MoverSpec,
-    NavigationStatus,
     Pose,
-    RunTrace,
-    SimReply,
-    SimReset,
     TreeReply,
 )
 from jde_runtime.wire import DropCounter, ParamValue, decode_or_drop
-from tests.conftest import Processes
+from schemas.messages import NAVIGATION_SCHEMA, NavigationStatus, RunTrace
+from services import client
+from services.launch import SCHEMAS, StackOptions, stack_specs
+from simulator.protocol import MoverSpec, SimReply, SimReset
 
-SCHEMAS = ("navigation", "build-gradient", "follow-gradient", "vff")
 STARTUP_S = 60.0  # s wall: first starts compile / load numba caches on a loaded machine
 
 
@@ -54,35 +50,29 @@ class StackTimeout(TimeoutError):
 def wait_for(predicate: Callable[[], object], timeout: float, what: str,
              interval: float = 0.02) -> object:
     """Poll ``predicate`` until truthy; raise :class:`StackTimeout` after ``timeout`` s."""
-    deadline = time.monotonic() + timeout
-    while True:
-        value = predicate()
-        if value:
-            return value
-        if time.monotonic() > deadline:
-            raise StackTimeout(f"timed out after {timeout:.1f} s waiting for {what}")
-        time.sleep(interval)
+    return poll(predicate, timeout, what, interval, StackTimeout)
 
 
 def start_stack(processes: Processes, map_name: str = "office", rate: float = 10.0,
                 extra_sim_args: Sequence[str] = (),
                 schema_params: Mapping[str, Iterable[str]] | None = None,
                 trace_dir: str | None = None) -> None:
-    """Start jde-runtime (client of the test router), jde-sim on ``map_name`` at ``rate``
-    and the four navigation schemas on the sim clock. ``schema_params``: schema name →
-    ``key=value`` overrides; ``trace_dir``: Navigation's trace directory."""
+    """Start the stack of ``jde up`` (:func:`services.launch.stack_specs`): the runtime (a
+    client of the test router), jde-sim on ``map_name`` at ``rate`` and every registered
+    schema on the sim clock. ``schema_params``: schema name → ``key=value`` overrides;
+    ``trace_dir``: Navigation's trace directory."""
     params = {name: list(values) for name, values in (schema_params or {}).items()}
     unknown = set(params) - set(SCHEMAS)
     if unknown:
         raise ValueError(f"schema_params for unknown schemas {sorted(unknown)}")
     if trace_dir is not None:
-        params.setdefault("navigation", []).append(f"trace_dir={trace_dir}")
-    processes.start("runtime", "jde_runtime.service", "--external-router")
-    processes.start("sim", "simulator.service", "--map", map_name, "--rate", str(rate),
-                    *extra_sim_args)
-    for name in SCHEMAS:
-        overrides = [arg for value in params.get(name, []) for arg in ("--param", value)]
-        processes.start(name, "jde_runtime.cli", name, "--clock", "sim", *overrides)
+        params.setdefault(NAVIGATION_SCHEMA, []).append(f"trace_dir={trace_dir}")
+    options = StackOptions(router=processes.endpoint, robot=processes.robot,
+                           external_router=True, map=map_name, rate=rate,
+                           schema_params=params)
+    for spec in stack_specs(options):
+        extra = tuple(extra_sim_args) if spec.name == "sim" else ()
+        processes.start(spec.name, spec.module, *spec.args, *extra)
 
 
 @dataclass(frozen=True)
@@ -104,7 +94,7 @@ class StackClient:
         self.clearances: list[tuple[float, float]] = []  # (stamp s, nearest laser echo m)
         self.collisions: list[Collision] = []
         self.statuses: list[NavigationStatus] = []
-        self._drops = DropCounter(logging.getLogger("tests.stack"))
+        self._drops = DropCounter(logging.getLogger("harness.stack"))
         keys = self.keys
         self._subscribers = [
             session.declare_subscriber(keys.pose, self._receiver(Pose, self.poses)),
@@ -170,21 +160,15 @@ class StackClient:
         return None
 
     def tree(self, timeout: float = 2.0) -> TreeReply | None:
-        for reply in self.session.get(self.keys.runtime_tree, timeout=timeout):
-            if reply.ok is not None:
-                return TreeReply.decode(reply.ok.payload.to_bytes())
-        return None
+        return client.query_one(self.session, self.keys.runtime_tree, TreeReply, timeout=timeout)
 
     def trace(self, goal_id: int, timeout: float = 10.0) -> RunTrace:
         """Navigation's RunTrace of ``goal_id`` (waits until it is served)."""
-        def fetch() -> RunTrace | None:
-            for reply in self.session.get(self.keys.schema_trace("navigation"), timeout=2.0):
-                if reply.ok is not None:
-                    trace = RunTrace.decode(reply.ok.payload.to_bytes())
-                    if trace.goal_id == goal_id:
-                        return trace
-            return None
-        return wait_for(fetch, timeout, f"the trace of goal {goal_id}", interval=0.2)
+        trace = client.wait_trace(self.session, self.keys, goal_id, timeout)
+        if trace is None:
+            raise StackTimeout(f"timed out after {timeout:.1f} s waiting for the trace of "
+                               f"goal {goal_id}")
+        return trace
 
     # --- acting ----------------------------------------------------------------------------
     def wait_ready(self, timeout: float = STARTUP_S) -> None:
@@ -202,11 +186,10 @@ class StackClient:
         """Reconfigure the simulator and wait until a pose of the new run arrives."""
         request = SimReset(map=map_name, pose=list(pose), movers=list(movers),
                            intruder=list(intruder) if intruder else [])
-        replies = [r for r in self.session.get(self.keys.sim_control, payload=request.encode(),
-                                               timeout=timeout) if r.ok is not None]
-        if not replies:
-            raise StackTimeout("the simulator did not answer the reset")
-        reply = SimReply.decode(replies[0].ok.payload.to_bytes())
+        try:
+            reply = client.reset_sim(self.session, self.keys, request, timeout=timeout)
+        except client.StackError as error:
+            raise StackTimeout(str(error)) from None
         if not reply.ok:
             raise ValueError(f"reset refused: {reply.error}")
 
@@ -222,14 +205,11 @@ class StackClient:
         """Wake (or modulate) Navigation with a goal (and any other Navigation parameter,
         e.g. ``goal_timeout_s``); return its goal_id."""
         goal_id = next(self._ids) if goal_id is None else goal_id
-        params.update(goal_x=float(x), goal_y=float(y), goal_id=int(goal_id))
-        self.session.put(self.keys.runtime_request, ActivationRequest(
-            requester=OPERATOR, target="navigation", action="wake", params=params).encode())
+        client.send_goal(self.session, self.keys, x, y, goal_id, **params)
         return goal_id
 
     def cancel(self) -> None:
-        self.session.put(self.keys.runtime_request, ActivationRequest(
-            requester=OPERATOR, target="navigation", action="sleep").encode())
+        client.cancel(self.session, self.keys)
 
     def wait_outcome(self, goal_id: int, timeout: float) -> NavigationStatus:
         """The first arrived / failed status of ``goal_id``."""

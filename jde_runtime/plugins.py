@@ -1,0 +1,39 @@
+"""How application packages plug into the framework, which imports none of them by name.
+
+A package declares itself in the ``jde.plugins`` entry-point group of its distribution
+(``pyproject.toml``), naming a module that may define:
+
+* ``SCHEMAS`` — schema name → ``"module:Class"``, in the order a stack starts them;
+* ``PARAMS`` — the file name, inside that module's package, of its nodes' parameter YAML.
+"""
+
+from __future__ import annotations
+
+import functools
+from importlib import metadata
+from importlib.resources import files
+from importlib.resources.abc import Traversable
+from types import ModuleType
+
+GROUP = "jde.plugins"
+
+
+@functools.cache
+def plugin_modules() -> tuple[ModuleType, ...]:
+    """The modules of every installed plugin, ordered by entry-point name."""
+    points = sorted(metadata.entry_points(group=GROUP), key=lambda point: point.name)
+    return tuple(point.load() for point in points)
+
+
+def registered_schemas() -> dict[str, str]:
+    """Every plugin's schemas: name → ``"module:Class"``, in start order."""
+    schemas: dict[str, str] = {}
+    for module in plugin_modules():
+        schemas.update(getattr(module, "SCHEMAS", {}))
+    return schemas
+
+
+def parameter_files() -> list[Traversable]:
+    """The parameter YAML files the plugins ship, in plugin order."""
+    return [files(module.__name__).joinpath(module.PARAMS)
+            for module in plugin_modules() if getattr(module, "PARAMS", None)]

@@ -1,0 +1,45 @@
+"""What Follow-Gradient and VFF share: actuation schemas that drive along Build-Gradient's
+distance field. Every iteration while ACTIVE: inputs older than ``input_timeout_s`` → zero
+velocity; no field for the current goal yet → brake; otherwise the subclass's command."""
+
+from __future__ import annotations
+
+from jde_runtime.protocol import LaserScan, Pose
+from jde_runtime.schema import Schema
+from navigation import vicinity
+from navigation.follow import brake
+from schemas.field_input import Field, FieldInput
+
+
+class FieldDriver(Schema):
+    """Subclasses implement :meth:`fresh_inputs` and :meth:`drive`."""
+
+    def setup(self) -> None:
+        vicinity.warm_up()  # the first iteration must not wait for numba
+        self._pose = self.ctx.subscribe(self.ctx.keys.pose, Pose)
+        self._field = FieldInput(self.ctx)
+
+    def fresh_inputs(self) -> tuple[float, int] | None:
+        """(stamp s, laser seq or 0) of the inputs the command will be computed from, or
+        None when they are missing or stale."""
+        raise NotImplementedError
+
+    def drive(self, field: Field) -> tuple[float, float]:
+        """V (m/s) and W (rad/s) from fresh inputs and the field of the current goal."""
+        raise NotImplementedError
+
+    def is_fresh(self, message: LaserScan | Pose | None) -> bool:
+        return (message is not None
+                and self.ctx.now() - message.stamp <= float(self.params["input_timeout_s"]))
+
+    def iterate(self) -> None:
+        if not self.ctx.active:
+            return
+        inputs = self.fresh_inputs()
+        if inputs is None:
+            self.ctx.command_motors(0.0, 0.0, stamp=self.ctx.now())
+            return
+        field = self._field.get(int(self.params["goal_id"]))
+        v, w = brake() if field is None else self.drive(field)
+        stamp, seq = inputs
+        self.ctx.command_motors(v, w, stamp=stamp, seq=seq)

@@ -1,0 +1,92 @@
+"""The navigation schemas' own messages: Build-Gradient's stimulus, Navigation's status and its
+run trace. Keys come from :class:`jde_runtime.protocol.Keys` (``stimulus``, ``schema_status``,
+``schema_trace``); units are metres, seconds and field units (metres to the goal)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from jde_runtime.protocol import unpack_array
+from jde_runtime.wire import Message, checked_field
+
+NAVIGATION_SCHEMA = "navigation"
+"""The root schema: the operator's goals wake or modulate it; it serves the run trace."""
+
+GRADIENT_STIMULUS = "gradient"
+"""Build-Gradient's stimulus name (key ``stimulus/gradient``)."""
+
+GRADIENT_STATUSES = ["ok", "unreachable", "goal_in_obstacle", "goal_outside_map",
+                     "start_in_obstacle", "start_outside_map", "no_map"]
+
+
+@dataclass(frozen=True)
+class GradientField(Message):
+    """Build-Gradient's stimulus: the distance field, its target part and the route."""
+
+    goal_id: int = checked_field(low=0)
+    status: str = checked_field(choices=GRADIENT_STATUSES)
+    message: str = checked_field("", max_len=1000)
+    goal_x: float = 0.0  # m
+    goal_y: float = 0.0
+    start_x: float = 0.0
+    start_y: float = 0.0
+    map_version: int = 0
+    resolution: float = 0.1  # m per cell
+    origin_x: float = 0.0
+    origin_y: float = 0.0
+    width: int = 0
+    height: int = 0
+    field: bytes = checked_field(b"", max_len=400_000_000)  # <f4 height×width, inf = impassable
+    target: bytes = checked_field(b"", max_len=400_000_000)  # <f4, m to the goal, inf = not reached
+    route: bytes = checked_field(b"", max_len=10_000_000)  # <f4 N×2 world coordinates, m
+    build_time_s: float = 0.0
+    MAX_BYTES = 1024 * 1024 * 1024
+
+    def field_array(self) -> np.ndarray:
+        return unpack_array(self.field, (self.height, self.width))
+
+    def target_array(self) -> np.ndarray:
+        return unpack_array(self.target, (self.height, self.width))
+
+    def route_array(self) -> np.ndarray:
+        return unpack_array(self.route, (len(self.route) // 8, 2))
+
+
+NAVIGATION_PHASES = ["idle", "planning", "driving", "arrived", "failed"]
+FAILURE_REASONS = ["", "unreachable", "goal_in_obstacle", "goal_outside_map",
+                   "start_in_obstacle", "stuck", "timeout", "no_map", "cancelled", "no_pose",
+                   "start_outside_map"]
+
+
+@dataclass(frozen=True)
+class NavigationStatus(Message):
+    goal_id: int = checked_field(0, low=0)
+    phase: str = checked_field("idle", choices=NAVIGATION_PHASES)
+    reason: str = checked_field("", choices=FAILURE_REASONS)
+    message: str = checked_field("", max_len=1000)
+    goal_x: float = 0.0
+    goal_y: float = 0.0
+    distance_left: float = -1.0  # m along the field, -1 = unknown
+    speed: float = 0.0  # m/s
+    in_control: str = ""  # schema whose commands reach the motors
+    stamp: float = 0.0
+    elapsed_s: float = 0.0  # sim time since the goal was set
+
+
+@dataclass(frozen=True)
+class RunTrace(Message):
+    """One navigation run: pose samples tagged with the schema in control, route and field."""
+
+    goal_id: int = 0
+    phase: str = checked_field("idle", choices=NAVIGATION_PHASES)
+    reason: str = ""
+    controllers: list[str] = checked_field([], max_len=64)  # index → schema name
+    # <f4 N×5: stamp s, x m, y m, speed m/s, controller index (-1 none)
+    samples: bytes = checked_field(b"", max_len=200_000_000)
+    gradient: GradientField | None = None
+    MAX_BYTES = 1024 * 1024 * 1024
+
+    def samples_array(self) -> np.ndarray:
+        return unpack_array(self.samples, (len(self.samples) // 20, 5))

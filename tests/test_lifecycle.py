@@ -1,0 +1,119 @@
+"""The one schema lifecycle (jde_runtime.lifecycle): the order of the user's hooks, the period
+grid, the gate and guarded hooks, step by step. Every host (Zenoh, in-process, these fakes)
+runs this same code."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from jde_runtime.schema import Schema
+from jde_runtime.states import SchemaKind, SchemaState
+from tests.schema_fakes import FakeContext
+
+ACTIVE, CHECKING, READY, SLEPT = (SchemaState.ACTIVE, SchemaState.CHECKING, SchemaState.READY,
+                                  SchemaState.SLEPT)
+
+
+class Recorder(Schema):
+    """Writes every hook call into ``calls``."""
+
+    calls: list[str]
+
+    def setup(self) -> None:
+        self.calls = ["setup"]
+
+    def on_wake(self) -> None:
+        self.calls.append("on_wake")
+
+    def on_sleep(self) -> None:
+        self.calls.append("on_sleep")
+
+    def on_state(self, old: SchemaState, new: SchemaState) -> None:
+        self.calls.append(f"on_state {old.value}->{new.value}")
+
+    def on_modulate(self, changed: dict[str, Any]) -> None:
+        self.calls.append(f"on_modulate {sorted(changed)}")
+
+    def preconditions(self) -> bool:
+        self.calls.append("preconditions")
+        return bool(self.params["ready"])
+
+    def iterate(self) -> None:
+        self.calls.append(f"iterate (motors sent: {self.ctx.command_motors(0.5, 0.0)})")
+
+
+class Perceiver(Recorder):
+    kind = SchemaKind.PERCEPTIVE
+
+
+def hosted(cls: type[Schema] = Recorder, **params: Any) -> FakeContext:
+    ctx = FakeContext(cls, "rec", {"period": 0.1, "ready": False, "gain": 1.0, **params})
+    ctx.setup()
+    return ctx
+
+
+def test_the_hooks_run_in_the_framework_order():
+    ctx = hosted()
+    ctx.command(CHECKING, {"gain": 2.0})  # a wake with a modulation
+    ctx.tick(0.0)
+    ctx.command(ACTIVE, {})
+    ctx.tick(0.1)
+    ctx.command(SLEPT, {})
+    assert ctx.schema.calls == [
+        "setup",
+        "on_modulate ['gain']", "on_wake", "on_state SLEPT->CHECKING",
+        "preconditions", "iterate (motors sent: False)",  # CHECKING: the gate drops it
+        "on_state CHECKING->ACTIVE",
+        "preconditions", "iterate (motors sent: True)",
+        "on_state ACTIVE->SLEPT", "on_sleep",
+    ]
+    assert [(r.iteration, r.stamp, r.state) for r in ctx.reports] == [
+        (1, 0.0, "CHECKING"), (2, 0.1, "ACTIVE")]
+    assert ctx.motors == [(0.5, 0.0, 0.0, 0)]
+
+
+def test_a_slept_schema_never_iterates_and_its_requests_are_dropped():
+    ctx = hosted()
+    assert not ctx.tick(0.0)
+    assert not ctx.wake("child") and not ctx.command_motors(1.0, 0.0)
+    assert ctx.requests == [] and ctx.motors == [] and ctx.reports == []
+
+
+def test_iterations_fall_on_the_period_grid():
+    ctx = hosted()
+    ctx.command(ACTIVE, {})
+    ticks = [t for t in (0.03, 0.05, 0.1, 0.13, 0.2, 0.25, 0.31, 0.399, 0.4)
+             if ctx.tick(t)]
+    # The first at once after waking, then at multiples of 0.1 s (a late tick counts once).
+    assert ticks == [0.03, 0.1, 0.2, 0.31, 0.4]
+    ctx.restart_period_grid()  # time jumped back (a new simulation)
+    assert ctx.tick(0.01)
+
+
+def test_preconditions_are_reported_and_a_failing_hook_does_not_stop_the_loop():
+    ctx = hosted(ready=True)
+    ctx.command(CHECKING, {})
+    assert ctx.iterate_now(0.0)
+    ctx.schema.preconditions = lambda: 1 / 0  # type: ignore[method-assign]
+    assert not ctx.iterate_now(0.1)  # a raising preconditions counts as not holding
+    ctx.schema.iterate = lambda: [][0]  # type: ignore[method-assign]
+    ctx.iterate_now(0.2)
+    assert [r.preconditions for r in ctx.reports] == [True, False, False]
+
+
+def test_a_perceptive_schema_is_only_ever_slept_or_active():
+    ctx = hosted(Perceiver)
+    ctx.command(READY, {})
+    assert ctx.state is ACTIVE
+    ctx.tick(0.0)
+    assert "preconditions" not in ctx.schema.calls  # perceptive schemas have none
+    assert not ctx.command_motors(1.0, 0.0)  # and never drive
+
+
+def test_modulation_obeys_the_one_type_rule():
+    ctx = hosted()
+    ctx.command(ACTIVE, {"gain": 3, "ready": "yes", "unknown": 1, "period": 0.2})
+    assert ctx.schema.params["gain"] == 3.0 and isinstance(ctx.schema.params["gain"], float)
+    assert ctx.schema.params["ready"] is False  # a string is not a bool: refused
+    assert "unknown" not in ctx.schema.params
+    assert ctx.schema.period == 0.2
