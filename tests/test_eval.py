@@ -103,7 +103,10 @@ def test_tiny_scenario_end_to_end(tmp_path):
     # The route through the door is 8.9 m long; the robot cannot do it in less.
     assert 8.5 < door["path_length_m"] < 20.0
     assert 0 < door["time_s"] < 60 and door["mean_speed"] > 0
-    assert 0 < door["peak_speed"] <= 2.0 and 0.0 <= door["vff_fraction"] <= 1.0
+    assert 0 < door["peak_speed"] <= 2.0
+    assert door["collisions"] == 0
+    # The route through the door is open: Follow-Gradient drives most of it.
+    assert door["vff_fraction"] < 0.5
     assert math.isfinite(door["min_clearance_m"]) and door["min_clearance_m"] < 1.0
     assert box["reached"] is False and box["reason"] == "goal_in_obstacle"
     assert box["path_length_m"] < 0.3  # refused: the robot did not move
