@@ -22,7 +22,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from jde_runtime.params import node_params
-from navigation.gradient import GradientParams, target_field, warm_up
+from navigation.gradient import target_field, warm_up
+from schemas.body import planner_params
 
 PASSABLE = set(".G")
 
@@ -57,7 +58,7 @@ def read_scen(path: Path) -> list[tuple[str, int, int, int, int, float]]:
 
 def ratios(scen: Path, limit: int | None) -> np.ndarray:
     """Our distance / optimal for the scenarios of one ``.scen`` file (the first ``limit``)."""
-    base = GradientParams.from_params(node_params("build-gradient"))
+    base = planner_params(node_params("build-gradient"))
     params = dataclasses.replace(base, robot_radius=0.0, stop_at_start=True, stop_margin=1.0)
     cases = read_scen(scen)[:limit]
     grids: dict[str, np.ndarray] = {}

@@ -27,6 +27,7 @@ from benchmarks import movingai
 from jde_runtime.params import node_params
 from maps import MapError, load_map
 from navigation.gradient import GradientParams, plan_gradient, target_field, warm_up
+from schemas.body import planner_params
 
 
 def best_of(repeat: int, run: Callable[[], object]) -> tuple[float, object]:
@@ -95,7 +96,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--max-scenarios", type=int, default=None, metavar="N",
                         help="MovingAI scenarios per .scen file (default all)")
     args = parser.parse_args(argv)
-    base = GradientParams.from_params(node_params("build-gradient"))
+    base = planner_params(node_params("build-gradient"))
     params = dataclasses.replace(base, robot_radius=0.0, stop_at_start=False)
     print(f"numba kernels compile/cache load: {warm_up() * 1000:.0f} ms (not in the figures)")
     print("whole field from one goal; ×N = peer time / our time (> 1: we are faster)")

@@ -30,6 +30,7 @@ from jde_runtime.params import apply_overrides, node_params
 from jde_runtime.plugins import registered_schemas
 from jde_runtime.protocol import OPERATOR, IterationReport, Keys, MotorCommand
 from jde_runtime.registry import resolve
+from jde_runtime.robot import overrides as robot_overrides
 from jde_runtime.schema import Schema, Subscription
 from jde_runtime.states import SchemaState
 from jde_runtime.wire import MalformedMessage, Message
@@ -117,10 +118,17 @@ class LocalRuntime:
 
     @classmethod
     def registered(cls, overrides: Mapping[str, Iterable[str]] | None = None,
+                   robot: Mapping[str, float] | None = None,
                    **kwargs: Any) -> LocalRuntime:
         """Every registered schema (the stack's list) with its parameters plus
-        ``overrides`` (schema name → ``key=value`` list)."""
+        ``overrides`` (schema name → ``key=value`` list); ``robot``: a ``robot:`` section
+        (radius, speeds, accelerations) for the simulator and every schema, as a scenario
+        file's gives the whole stack."""
         overrides = overrides or {}
+        body = robot_overrides(robot or {})
+        if body and "sim_config" not in kwargs:
+            kwargs["sim_config"] = SimConfig.from_params(
+                apply_overrides(node_params("simulator"), body))
         names = registered_schemas()
         unknown = set(overrides) - set(names)
         if unknown:
@@ -128,7 +136,8 @@ class LocalRuntime:
         specs = []
         for name in names:
             schema_type = resolve(name)
-            params = apply_overrides(node_params(schema_type.node), list(overrides.get(name, ())))
+            params = apply_overrides(node_params(schema_type.node),
+                                     body + list(overrides.get(name, ())))
             specs.append((name, schema_type, params))
         return cls(specs, **kwargs)
 

@@ -18,6 +18,7 @@ from typing import Any
 import yaml
 
 from jde_runtime.plugins import parameter_files
+from jde_runtime.robot import ROBOT_NODE, prefixed
 
 DEFAULTS_FILE = "params.yaml"
 
@@ -55,8 +56,14 @@ def _parse(text: str, source: str) -> dict[str, dict[str, Any]]:
 
 
 def node_params(node: str, path: str | os.PathLike[str] | None = None) -> dict[str, Any]:
-    """The parameters of ``node`` (an empty map when the file has no section for it)."""
-    return dict(load_all(path).get(node, {}))
+    """The parameters of ``node`` (an empty map when the file has no section for it), plus
+    the robot's description as ``robot.<key>`` entries (:mod:`jde_runtime.robot`): every
+    node derives its size-dependent values from that one section."""
+    data = load_all(path)
+    params = dict(data.get(node, {}))
+    if node != ROBOT_NODE:
+        params.update(prefixed(data.get(ROBOT_NODE, {})))
+    return params
 
 
 def parse_override(text: str) -> tuple[str, Any]:

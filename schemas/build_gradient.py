@@ -13,6 +13,7 @@ from jde_runtime.schema import Schema
 from jde_runtime.states import SchemaKind
 from maps import OccupancyMap
 from navigation.gradient import GradientParams, PlanningError, plan_gradient, warm_up
+from schemas.body import planner_params
 from schemas.messages import GRADIENT_STIMULUS, GradientField
 
 GOAL_PARAMS = ("goal_x", "goal_y", "goal_id")
@@ -45,7 +46,7 @@ class BuildGradient(Schema):
     node = "build-gradient"
 
     def setup(self) -> None:
-        GradientParams.from_params(self.params)  # a bad parameter shows at start, not later
+        planner_params(self.params)  # a bad parameter shows at start, not later
         self.ctx.log.info("planner kernels ready in %.2f s", warm_up())
         self._pose = self.ctx.subscribe(self.ctx.keys.pose, Pose)
         self._key = self.ctx.keys.stimulus(GRADIENT_STIMULUS)
@@ -75,7 +76,7 @@ class BuildGradient(Schema):
                                   goal_y=goal[1], message="the map query got no reply")
         else:
             field = build_field(grid, (pose.x, pose.y), goal, goal_id,
-                                GradientParams.from_params(self.params))
+                                planner_params(self.params))
         self._latest = field
         self._built_for = goal_id
         self.ctx.publish(self._key, field)

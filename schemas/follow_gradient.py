@@ -6,7 +6,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from navigation.follow import FollowParams, follow_gradient
+from navigation.follow import follow_gradient
+from schemas.body import follow_params
 from schemas.field_driver import FieldDriver
 from schemas.field_input import Field
 
@@ -16,10 +17,10 @@ class FollowGradient(FieldDriver):
 
     def setup(self) -> None:
         super().setup()
-        self._settings = FollowParams.from_params(self.params)
+        self._settings = follow_params(self.params)
 
     def on_modulate(self, changed: dict[str, Any]) -> None:
-        self._settings = FollowParams.from_params(self.params)
+        self._settings = follow_params(self.params)
 
     def preconditions(self) -> bool:
         return True

@@ -1,4 +1,6 @@
-# The navigation schemas' parameters, keyed by node, units in the comments.
+# The navigation schemas' parameters, keyed by node, units in the comments. What depends on the
+# robot's size and speeds derives from the robot: section (jde_runtime/params.yaml; see
+# schemas/body.py): these sections hold only margins beyond the body.
 
 navigation:
   period: 0.2                  # s, sim time between iterations (paper: 200 ms)
@@ -27,8 +29,8 @@ build-gradient:
   goal_y: 0.0                  # m
   goal_id: 0                   # goal the field is built for (modulation); 0 = none
   map_timeout_s: 2.0           # s wall: wait for one reply of the map query
-  robot_radius: 0.35           # m: cells closer than this to an occupied cell are impassable
-                               #    (the robot's 0.25 m plus a 0.1 m margin at door corners)
+  inflation_margin: 0.1        # m: cells closer than robot.radius + this to an occupied cell
+                               #    are impassable (a margin at door corners)
   obstacle_influence: 0.6      # m: the obstacle field is zero beyond this distance from the
                                #    inflated obstacle boundary (about a quarter of the
                                #    inflated corridor: a flat valley floor, no zigzag)
@@ -68,10 +70,10 @@ vff:
   input_timeout_s: 0.5         # s sim time: an older scan or pose is not used (preconditions
                                #    false, the robot brakes)
   period: 0.1                  # s, sim time between iterations
-  security_front: 1.2          # m: security rectangle ahead of the robot centre (> the stop
-                               #    from 1.8 m/s at 2.5 m/s²: 0.65 m, + radius + latency)
-  security_back: 0.25          # m: behind the robot centre
-  security_half_width: 0.32    # m: to each side of the robot centre (radius + 0.07 m)
+  security_front_reach: 0.95   # m: security rectangle ahead of the robot's front edge (> the
+                               #    stop from 1.8 m/s at 2.5 m/s²: 0.65 m, + latency)
+  security_back_reach: 0.0     # m: behind its back edge
+  security_side_margin: 0.07   # m: beyond its sides
   window: 1.5                  # m: laser points farther than this do not repel
   vicinity: 5                  # cells: window giving the attraction direction (3 or 5)
   repulsion_gain: 0.015        # per degree of scan: repulsion of one point at 1 m, relative to
@@ -97,10 +99,6 @@ vff:
   memory_cell: 0.05            # m: grid of that memory (one remembered echo per cell)
   hold_s: 0.3                  # s sim time: VFF stays READY this long after the rectangle was
                                #    last invaded (no flapping at its edge)
-  robot_radius: 0.25           # m: the robot's real radius (for the speed guard)
   guard_margin: 0.08           # m: the speed guard keeps the robot's edge this far from echoes
-  guard_decel: 2.0             # m/s²: braking the guard counts on (the base brakes at 2.5)
+  guard_decel: 2.0             # m/s²: braking the guard counts on (at most robot.brake)
   guard_reaction_s: 0.15       # s: an iteration (0.1 s) plus transport before braking starts
-  way_half_width: 0.25         # m: an echo within this of the line along the attraction (up to
-                               #    window) blocks the way: VFF detours round it; otherwise the
-                               #    walls only centre the robot (doors, the narrow passage)

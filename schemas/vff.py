@@ -16,7 +16,8 @@ import numpy as np
 from jde_runtime.protocol import LaserScan
 from jde_runtime.states import SchemaState
 from navigation.echo_memory import EchoMemory
-from navigation.vff import VffParams, in_security_area, laser_points, vff_command
+from navigation.vff import in_security_area, laser_points, vff_command
+from schemas.body import vff_params
 from schemas.field_driver import FieldDriver
 from schemas.field_input import Field
 
@@ -32,7 +33,7 @@ class VFF(FieldDriver):
         self._side = 0  # detour side kept while VFF drives round an obstacle
 
     def _configure(self) -> None:
-        self._settings = VffParams.from_params(self.params)
+        self._settings = vff_params(self.params)
         self._memory = EchoMemory(self._settings.memory_s, self._settings.memory_cell)
         self._perceived_seq = -1  # seq of the scan whose echoes _perceived holds
         self._perceived: tuple[np.ndarray, tuple[np.ndarray, np.ndarray]] | None = None

@@ -39,6 +39,7 @@ import zenoh
 from jde_runtime import params as parameters
 from jde_runtime.process import setup_logging, stop_on_signals
 from jde_runtime.protocol import Clock, Keys, LaserScan, Pose
+from jde_runtime.robot import ROBOT_NODE
 from jde_runtime.states import SchemaState
 from jde_runtime.zenoh_session import ZenohSettings, check_endpoint, open_session
 from navigation.run_metrics import RunMetrics
@@ -132,15 +133,17 @@ def main(argv: list[str] | None = None) -> int:
             router=router, robot=args.robot, map=selected[0].map_path, rate=args.rate,
             params=args.params, verbose=args.verbose,
             schema_params={"navigation": [f"trace_dir={trace_dir}",
-                                          f"goal_timeout_s={goal_timeout}"]})
+                                          f"goal_timeout_s={goal_timeout}"]},
+            body=scenario_set.robot)
         supervisor = Supervisor(stack_specs(options), output=None, log_dir=log_dir)
         supervisor.start()
         records: list[dict[str, Any]] = []
         code = EXIT_OK
         try:
             settings = ZenohSettings(router=router, robot=args.robot)
-            records = Evaluation(settings, supervisor, scenario_set.robot_radius,
-                                 args.png_dir, stop).run(selected)
+            radius = float(scenario_set.robot.get(
+                "radius", parameters.node_params(ROBOT_NODE, args.params)["radius"]))
+            records = Evaluation(settings, supervisor, radius, args.png_dir, stop).run(selected)
         except StackFailed as error:
             print(f"\njde-eval: the stack failed: {error}", file=sys.stderr)
             if args.log_dir is None:

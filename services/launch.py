@@ -25,6 +25,8 @@ from pathlib import Path
 from typing import IO
 
 from jde_runtime.plugins import registered_schemas
+from jde_runtime.robot import overrides as robot_overrides
+from simulator.scenario import read_robot
 
 REPO = Path(__file__).resolve().parents[1]
 SCHEMAS = tuple(registered_schemas())
@@ -60,12 +62,25 @@ class StackOptions:
     schemas: tuple[str, ...] = SCHEMAS
     verbose: bool = False
     schema_params: dict[str, list[str]] = field(default_factory=dict)  # name → key=value
+    body: dict[str, float] = field(default_factory=dict)
+    """The robot for every process (a ``robot:`` section: radius, speeds, accelerations);
+    empty: the ``robot:`` of ``scenario`` when given, else the parameters' own."""
+
+
+def robot_section(options: StackOptions) -> dict[str, float]:
+    """The robot the stack is started with: ``options.body``, else the scenario file's
+    ``robot:`` section (a scenario's robot is the whole stack's, not only the simulator's)."""
+    if options.body:
+        return dict(options.body)
+    return read_robot(options.scenario) if options.scenario else {}
 
 
 def stack_specs(options: StackOptions) -> list[ProcessSpec]:
     """The processes of the stack, in start order: runtime, simulator, schemas."""
     common = ("--router", options.router, "--robot", options.robot)
     params = ("--params", options.params) if options.params else ()
+    body = tuple(arg for value in robot_overrides(robot_section(options))
+                 for arg in ("--param", value))
     verbose = ("-v",) if options.verbose else ()
     runtime = common + params + verbose + (("--external-router",)
                                            if options.external_router else ())
@@ -80,12 +95,13 @@ def stack_specs(options: StackOptions) -> list[ProcessSpec]:
             sim += ["--scenario", options.scenario]
         if options.scenario_name:
             sim += ["--scenario-name", options.scenario_name]
+        sim += body
         specs.append(ProcessSpec("sim", "simulator.service", tuple(sim)))
     for name in options.schemas:
         overrides = tuple(arg for value in options.schema_params.get(name, [])
                           for arg in ("--param", value))
         specs.append(ProcessSpec(name, "jde_runtime.cli", (name, "--clock", "sim") + common
-                                 + params + verbose + overrides))
+                                 + params + verbose + body + overrides))
     return specs
 
 

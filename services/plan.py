@@ -17,6 +17,7 @@ from jde_runtime.params import ParameterError, add_params_arguments, apply_overr
 from maps import MapError, load_map
 from navigation.figure import render_run_png
 from navigation.gradient import GradientParams, PlanningError, plan_gradient, warm_up
+from schemas.body import planner_params
 
 NODE = "build-gradient"
 
@@ -43,7 +44,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--out", required=True, metavar="FILE.npz", help="output arrays")
     parser.add_argument("--png", metavar="FILE.png", help="also draw field and route (Fig. 5)")
     parser.add_argument("--robot-radius", type=float, metavar="R",
-                        help="robot radius in m (0 = point robot); overrides the parameter")
+                        help="inflation radius in m: cells closer than R to an obstacle are "
+                             "impassable (0 = point robot; default robot.radius + "
+                             "inflation_margin of the parameters)")
     add_params_arguments(parser)
     return parser
 
@@ -58,8 +61,9 @@ def main(argv: list[str] | None = None) -> None:
     try:
         values = apply_overrides(node_params(NODE, args.params), args.param)
         if args.robot_radius is not None:
-            values["robot_radius"] = args.robot_radius
-        params = GradientParams.from_params(values)
+            params = GradientParams.from_params({**values, "robot_radius": args.robot_radius})
+        else:
+            params = planner_params(values)
         grid = load_map(args.map)
     except (ParameterError, MapError, ValueError) as error:
         _fail(str(error), 2)

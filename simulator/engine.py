@@ -12,7 +12,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from typing import Any
 
 import msgpack
@@ -28,6 +28,7 @@ from jde_runtime.protocol import (
     OccupancyGrid,
     Pose,
 )
+from jde_runtime.robot import RobotSpec
 from jde_runtime.wire import Message
 from maps import MapError, OccupancyMap, load_map
 from simulator.drive import DriveParams
@@ -78,9 +79,12 @@ class SimConfig:
     def from_params(cls, params: dict[str, Any], **overrides: Any) -> SimConfig:
         """Build from the ``simulator:`` section of params.yaml (see its comments)."""
         p = {**params, **{k: v for k, v in overrides.items() if v is not None}}
-        drive_names = {f.name for f in fields(DriveParams)} - {"radius"}
-        robot = DriveParams(radius=p["robot_radius"], **{k: p[k] for k in drive_names})
-        intruder = DriveParams(radius=p["intruder_radius"], **{k: p[k] for k in drive_names})
+        body = RobotSpec.from_params(p)  # the robot: section (jde_runtime.robot)
+        drive = {k: getattr(body, k) for k in ("max_speed", "max_rotation", "accel", "brake",
+                                                "angular_accel")}
+        drive.update(mass=p["mass"], friction=p["friction"])
+        robot = DriveParams(radius=body.radius, **drive)
+        intruder = DriveParams(radius=p["intruder_radius"], **drive)
         laser = LaserParams(beams=int(p["laser_beams"]), fov_deg=float(p["laser_fov_deg"]),
                             range_max=float(p["laser_range"]), noise=float(p["laser_noise"]))
         return cls(dt=p["dt"], clock_hz=p["clock_hz"], pose_hz=p["pose_hz"],

@@ -1,4 +1,5 @@
-# The simulator's parameters (node `simulator`), units in the comments.
+# The simulator's parameters (node `simulator`), units in the comments. The robot's body (radius,
+# top speeds, accelerations) is the `robot:` section of jde_runtime/params.yaml.
 
 simulator:
   dt: 0.01                     # s, physics step (sim time); the periods below are multiples
@@ -10,14 +11,9 @@ simulator:
   laser_range: 8.0             # m, maximum range (= no echo)
   laser_noise: 0.0             # m, std of the Gaussian range noise (0 = none)
   watchdog_s: 0.3              # s sim time without a valid motor command → brake to a stop
-  robot_radius: 0.25           # m
-  intruder_radius: 0.25        # m, the teleoperated second robot
+  intruder_radius: 0.25        # m, the teleoperated second robot (the robot's speeds and
+                               #    accelerations)
   mass: 20.0                   # kg (inertia: a uniform disc)
-  max_speed: 2.0               # m/s, |V| limit
-  max_rotation: 3.0            # rad/s, |W| limit
-  accel: 1.5                   # m/s², motor-limited forward acceleration
-  brake: 2.5                   # m/s², forward deceleration (also the watchdog stop)
-  angular_accel: 6.0           # rad/s²
   friction: 0.35               # tyre friction coefficient: lateral grip ≤ friction × g
   seed: null                   # laser noise seed (null = random)
   stats_period_s: 1.0          # s wall time between SimStats

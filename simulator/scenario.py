@@ -1,7 +1,8 @@
 """Scenario files: batches of (map, start, goal, moving obstacles) runs, fully validated.
 
 ```yaml
-robot: {radius: 0.25}            # optional, m
+robot: {radius: 0.22, max_speed: 2.0}  # optional: the robot for the whole stack (keys of the
+                                       # robot: parameter section, jde_runtime/robot.py)
 scenarios:
   - name: office-remote
     map: office.yaml             # relative to this file, or a shipped map name
@@ -9,6 +10,8 @@ scenarios:
     goal: [x, y]                 # m
     timeout_s: 120               # s, sim time
     success_radius: 0.5          # optional, m
+    optimal_time_s: 6.8          # optional, s: the score's optimal time (default: the
+                                 #   reference route at 2 m/s)
     obstacles:                   # optional moving obstacles
       - {circle: 0.3, path: [[x, y], [x, y]], speed: 0.8, loop: true}
       - {box: [0.6, 0.4], path: [[x, y], [x, y]], speed: 0.5, name: cart}
@@ -23,15 +26,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from jde_runtime.robot import RobotSpec
 from maps import MapError, OccupancyMap, load_map, resolve_map_path
 from maps.loader import read_yaml
 from simulator.protocol import MoverSpec
 
-DEFAULT_RADIUS = 0.25  # m
+DEFAULT_RADIUS = RobotSpec().radius  # m, when the file gives none
 DEFAULT_SUCCESS_RADIUS = 0.5  # m
 _TOP_KEYS = {"robot", "scenarios"}
-_ROBOT_KEYS = {"radius"}
-_SCENARIO_KEYS = {"name", "map", "start", "goal", "timeout_s", "success_radius", "obstacles"}
+_ROBOT_KEYS = set(RobotSpec.keys())
+_SCENARIO_KEYS = {"name", "map", "start", "goal", "timeout_s", "success_radius", "obstacles",
+                  "optimal_time_s"}
 _OBSTACLE_KEYS = {"circle", "box", "path", "speed", "loop", "name"}
 
 
@@ -48,12 +53,14 @@ class Scenario:
     timeout_s: float  # s, sim time
     success_radius: float = DEFAULT_SUCCESS_RADIUS  # m
     obstacles: list[MoverSpec] = field(default_factory=list)
+    optimal_time_s: float | None = None  # s, for the score (None: route / 2 m/s)
 
 
 @dataclass(frozen=True)
 class ScenarioSet:
     robot_radius: float  # m
     scenarios: list[Scenario]
+    robot: dict[str, float] = field(default_factory=dict)  # the file's robot: section
 
     def get(self, name: str) -> Scenario:
         for scenario in self.scenarios:
@@ -67,14 +74,8 @@ def load_scenarios(path: str | Path) -> ScenarioSet:
     """Parse and validate a scenario file; raise :class:`ScenarioError` on any problem."""
     path = Path(path)
     data = read_yaml(path, ScenarioError)
-    if not isinstance(data, dict):
-        raise ScenarioError(f"{path}: expected a map with a 'scenarios' list")
-    _no_unknown(data, _TOP_KEYS, f"{path}")
-    robot = data.get("robot", {}) or {}
-    if not isinstance(robot, dict):
-        raise ScenarioError(f"{path}: robot must be a map, e.g. {{radius: 0.25}}")
-    _no_unknown(robot, _ROBOT_KEYS, f"{path}: robot")
-    radius = _positive(robot.get("radius", DEFAULT_RADIUS), f"{path}: robot.radius")
+    robot = _robot(data, path)
+    radius = robot.get("radius", DEFAULT_RADIUS)
     items = data.get("scenarios")
     if not isinstance(items, list) or not items:
         raise ScenarioError(f"{path}: 'scenarios' must be a non-empty list")
@@ -87,7 +88,25 @@ def load_scenarios(path: str | Path) -> ScenarioSet:
             raise ScenarioError(f"{path}: scenario {scenario.name!r} appears twice")
         names.add(scenario.name)
         scenarios.append(scenario)
-    return ScenarioSet(robot_radius=radius, scenarios=scenarios)
+    return ScenarioSet(robot_radius=radius, scenarios=scenarios, robot=robot)
+
+
+def read_robot(path: str | Path) -> dict[str, float]:
+    """Only the file's ``robot:`` section, validated (what ``jde up --scenario`` hands to
+    every process); the scenarios are not checked."""
+    path = Path(path)
+    return _robot(read_yaml(path, ScenarioError), path)
+
+
+def _robot(data: Any, path: Path) -> dict[str, float]:
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{path}: expected a map with a 'scenarios' list")
+    _no_unknown(data, _TOP_KEYS, f"{path}")
+    robot = data.get("robot", {}) or {}
+    if not isinstance(robot, dict):
+        raise ScenarioError(f"{path}: robot must be a map, e.g. {{radius: 0.25}}")
+    _no_unknown(robot, _ROBOT_KEYS, f"{path}: robot")
+    return {str(key): _positive(value, f"{path}: robot.{key}") for key, value in robot.items()}
 
 
 def _scenario(item: Any, index: int, path: Path, radius: float,
@@ -125,9 +144,12 @@ def _scenario(item: Any, index: int, path: Path, radius: float,
     if not isinstance(obstacles, list):
         raise ScenarioError(f"{where}: obstacles must be a list")
     movers = [_obstacle(o, i, name, f"{where}: obstacles[{i}]") for i, o in enumerate(obstacles)]
+    optimal = item.get("optimal_time_s")
+    if optimal is not None:
+        optimal = _positive(optimal, f"{where}: optimal_time_s")
     return Scenario(name=name, map_path=map_path, start=(start[0], start[1], start[2]),
                     goal=(goal[0], goal[1]), timeout_s=timeout, success_radius=success,
-                    obstacles=movers)
+                    obstacles=movers, optimal_time_s=optimal)
 
 
 def _map_path(value: Any, path: Path, where: str) -> str:

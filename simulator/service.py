@@ -27,6 +27,7 @@ from jde_runtime.params import (
 )
 from jde_runtime.process import setup_logging, stop_on_signals
 from jde_runtime.protocol import Keys, MotorCommand
+from jde_runtime.robot import overrides as robot_overrides
 from jde_runtime.wire import DropCounter, MalformedMessage, Message, decode_or_drop
 from jde_runtime.zenoh_session import add_zenoh_arguments, open_session, settings_from_args
 from maps import MapError
@@ -35,7 +36,7 @@ from simulator.clock import Pacer
 from simulator.engine import SimConfig, Simulation, encode, reset_request
 from simulator.latency import LatencyTracker
 from simulator.protocol import SimReply, SimReset, SimStats
-from simulator.scenario import ScenarioError, load_scenarios
+from simulator.scenario import ScenarioError, load_scenarios, read_robot
 
 log = logging.getLogger("jde.sim")
 RATE_UPDATE_STEPS = 10  # physics steps between refreshes of the measured rate in Clock
@@ -81,7 +82,7 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _initial_request(args: argparse.Namespace, robot_radius: float) -> SimReset:
+def _initial_request(args: argparse.Namespace) -> SimReset:
     if args.scenario_name and not args.scenario:
         raise ScenarioError("--scenario-name needs --scenario FILE")
     if args.scenario:
@@ -90,16 +91,16 @@ def _initial_request(args: argparse.Namespace, robot_radius: float) -> SimReset:
             scenario = scenarios.get(args.scenario_name)
         else:
             scenario = scenarios.scenarios[0]
-        if abs(scenarios.robot_radius - robot_radius) > 1e-9:
-            log.warning("scenario robot radius %.3f m differs from the simulator's %.3f m",
-                        scenarios.robot_radius, robot_radius)
         return reset_request(args.map or scenario.map_path, tuple(args.pose or scenario.start),
                              scenario.obstacles)
     return reset_request(args.map or "office", tuple(args.pose) if args.pose else None)
 
 
 def _config(args: argparse.Namespace) -> tuple[SimConfig, dict[str, Any]]:
-    params = apply_overrides(node_params("simulator", args.params), args.param)
+    params = node_params("simulator", args.params)
+    if args.scenario:  # the scenario's robot is the body (an explicit --param still wins)
+        params = apply_overrides(params, robot_overrides(read_robot(args.scenario)))
+    params = apply_overrides(params, args.param)
     config = SimConfig.from_params(params, laser_beams=args.laser_beams,
                                    laser_fov_deg=args.laser_fov, laser_range=args.laser_range,
                                    laser_noise=args.laser_noise, seed=args.seed)
@@ -115,7 +116,7 @@ def main(argv: list[str] | None = None) -> None:
         config, params = _config(args)
         settings = settings_from_args(args)
         keys = Keys(settings.robot)
-        request = _initial_request(args, config.robot.radius)
+        request = _initial_request(args)
         outlet = Outlet()
         simulation = Simulation(config, keys, outlet.emit)
         reply = simulation.configure(request)

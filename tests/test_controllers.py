@@ -18,11 +18,12 @@ from navigation.follow import (
 )
 from navigation.fuzzy import both, defuzzify, falling, rising, trapezoid, triangle
 from navigation.vicinity import vicinity_direction
+from schemas.body import follow_params
 
 
 @pytest.fixture(scope="module")
 def follow() -> FollowParams:
-    return FollowParams.from_params(node_params("follow-gradient"))
+    return follow_params(node_params("follow-gradient"))
 
 
 # --- fuzzy -------------------------------------------------------------------------------

@@ -10,6 +10,7 @@ import pytest
 
 from jde_runtime.params import node_params
 from navigation.gradient import GradientParams, PlanningError, obstacle_field, plan_gradient
+from schemas.body import planner_params
 from schemas.messages import GRADIENT_STATUSES
 
 RES = 0.05
@@ -17,7 +18,7 @@ RES = 0.05
 
 @pytest.fixture(scope="module")
 def params() -> GradientParams:
-    return GradientParams.from_params(node_params("build-gradient"))
+    return planner_params(node_params("build-gradient"))
 
 
 def point(params: GradientParams, **changes) -> GradientParams:

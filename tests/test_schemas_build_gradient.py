@@ -11,6 +11,7 @@ from jde_runtime.params import node_params
 from jde_runtime.protocol import OccupancyGrid, Pose
 from maps import OccupancyMap, load_map
 from navigation.gradient import GradientParams
+from schemas.body import planner_params
 from schemas.build_gradient import BuildGradient, build_field
 from schemas.messages import GRADIENT_STIMULUS, GradientField
 from tests.schema_fakes import make_schema, modulate, step, wake
@@ -26,7 +27,7 @@ def small() -> OccupancyGrid:
 
 @pytest.fixture(scope="module")
 def params() -> GradientParams:
-    return GradientParams.from_params(node_params("build-gradient"))
+    return planner_params(node_params("build-gradient"))
 
 
 def test_field_is_compact_and_routes_from_start_to_goal(small, params):

@@ -11,7 +11,7 @@ from jde_runtime.params import node_params
 from jde_runtime.protocol import LaserScan, OccupancyGrid, Pose, pack_array
 from jde_runtime.states import SchemaState
 from maps import load_map
-from navigation.gradient import GradientParams
+from schemas.body import planner_params
 from schemas.build_gradient import build_field
 from schemas.follow_gradient import FollowGradient
 from schemas.messages import GRADIENT_STIMULUS, GradientField
@@ -29,7 +29,7 @@ RANGE_MAX = 8.0  # m
 @pytest.fixture(scope="module")
 def field() -> GradientField:
     small: OccupancyGrid = load_map("small").to_message(1)
-    params = GradientParams.from_params(node_params("build-gradient"))
+    params = planner_params(node_params("build-gradient"))
     message = build_field(small, START, GOAL, 1, params)
     assert message.status == "ok"
     return message
@@ -121,12 +121,29 @@ def test_vff_ready_inside_the_security_rectangle(field, obstacles, ready):
 
 
 def test_vff_sizes_are_parameters(field):
-    schema, ctx = ready_driver(VFF, "vff", field, "security_front=0.8")
+    # The rectangle reaches robot.radius (0.25 m) + security_front_reach ahead.
+    schema, ctx = ready_driver(VFF, "vff", field, "security_front_reach=0.55")
     ctx.feed(ctx.keys.laser, scan(ctx.time, {0.0: 0.9}))
     assert not schema.preconditions()
-    schema, ctx = ready_driver(VFF, "vff", field, "security_front=1.0")
+    schema, ctx = ready_driver(VFF, "vff", field, "security_front_reach=0.75")
     ctx.feed(ctx.keys.laser, scan(ctx.time, {0.0: 0.9}))
     assert schema.preconditions()
+
+
+def test_vff_rectangle_grows_with_the_robot(field):
+    # The same reach on a bigger body: the echo at 0.9 m is now inside (0.4 + 0.55 m).
+    schema, ctx = ready_driver(VFF, "vff", field, "security_front_reach=0.55",
+                               "robot.radius=0.4")
+    ctx.feed(ctx.keys.laser, scan(ctx.time, {0.0: 0.9}))
+    assert schema.preconditions()
+    # Beside the robot: 0.4 m to the left is outside a 0.25 m body's sides (0.32 m) but
+    # inside a 0.4 m one's (0.47 m).
+    schema, ctx = ready_driver(VFF, "vff", field, "robot.radius=0.4")
+    ctx.feed(ctx.keys.laser, scan(ctx.time, {1.5708: 0.4}))
+    assert schema.preconditions()
+    schema, ctx = ready_driver(VFF, "vff", field)
+    ctx.feed(ctx.keys.laser, scan(ctx.time, {1.5708: 0.4}))
+    assert not schema.preconditions()
 
 
 def test_vff_stays_ready_for_hold_s_after_the_rectangle_was_invaded(field):

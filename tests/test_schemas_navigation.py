@@ -10,7 +10,7 @@ from jde_runtime.params import node_params
 from jde_runtime.protocol import OccupancyGrid, Pose
 from jde_runtime.states import SchemaState
 from maps import load_map
-from navigation.gradient import GradientParams
+from schemas.body import planner_params
 from schemas.build_gradient import build_field
 from schemas.messages import GRADIENT_STIMULUS, GradientField, NavigationStatus
 from schemas.navigation import Navigation
@@ -29,7 +29,7 @@ def small() -> OccupancyGrid:
 
 @pytest.fixture(scope="module")
 def field_ok(small) -> GradientField:
-    params = GradientParams.from_params(node_params("build-gradient"))
+    params = planner_params(node_params("build-gradient"))
     return build_field(small, START, GOAL, 1, params)
 
 

@@ -20,6 +20,7 @@ from navigation.vff import (
     vff_command,
     vff_resultant,
 )
+from schemas.body import vff_params
 
 N = 360
 INC = 2 * math.pi / N
@@ -28,7 +29,7 @@ MAX = 8.0
 
 @pytest.fixture(scope="module")
 def params() -> VffParams:
-    return VffParams.from_params(node_params("vff"))
+    return vff_params(node_params("vff"))
 
 
 def scan_with(points_at: dict[float, float]) -> np.ndarray:
