@@ -82,6 +82,25 @@ class RunMetrics:
         }
 
 
+OPTIMAL_SPEED = 2.0  # m/s: BARN's optimal time is the reference route at this speed
+
+
+def barn_score(success: bool, time_s: float, optimal_time_s: float) -> float:
+    """The BARN challenge's score of one run: success · OT / clip(T, 2·OT, 8·OT) (at most
+    0.5: faster than twice the optimal time earns nothing more)."""
+    if not success or not optimal_time_s > 0:
+        return 0.0
+    return optimal_time_s / min(max(time_s, 2.0 * optimal_time_s), 8.0 * optimal_time_s)
+
+
+def spl(success: bool, route_m: float, path_m: float) -> float:
+    """Success weighted by path length: success · route / max(path, route) (1 = the
+    reference route exactly)."""
+    if not success or not route_m > 0:
+        return 0.0
+    return route_m / max(path_m, route_m)
+
+
 RESAMPLE_M = 0.02  # m between the route points the deviation is measured against
 
 

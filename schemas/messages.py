@@ -73,6 +73,7 @@ class NavigationStatus(Message):
     in_control: str = ""  # schema whose commands reach the motors
     stamp: float = 0.0
     elapsed_s: float = 0.0  # sim time since the goal was set
+    route_m: float = 0.0  # m, the reference route of the goal's first field (0 = none yet)
 
 
 @dataclass(frozen=True)

@@ -27,7 +27,7 @@ from jde_runtime.protocol import OccupancyGrid, Pose
 from jde_runtime.schema import Schema
 from jde_runtime.states import SchemaState
 from maps import OccupancyMap
-from navigation.grid import inside, world_to_cell
+from navigation.grid import inside, path_length, world_to_cell
 from schemas.field_input import Field
 from schemas.messages import (
     FAILURE_REASONS,
@@ -61,6 +61,7 @@ class Run:
     planner_asked: float | None = None  # s sim time of the last wake of the planner
     gradient: GradientField | None = None  # the planner's reply for this goal
     field: Field | None = None  # decoded, when the reply is ok
+    route_m: float = 0.0  # m, the reference route of the first field (scores and SPL)
     best_distance: float = math.inf  # m, lowest distance_left by steps of stuck_progress
     best_at: float = 0.0  # s sim time
     recorder: TraceRecorder = dataclasses.field(default_factory=TraceRecorder)
@@ -216,6 +217,7 @@ class Navigation(Schema):
             self._finish(run, "failed", failure_reason(message.status), message.message)
             return
         run.field = Field.from_message(message)
+        run.route_m = path_length(run.field.route)
         for driver in self._names("drivers"):
             self.ctx.wake(driver, goal_id=run.goal_id)
         run.phase, run.message = "driving", message.message
@@ -299,5 +301,6 @@ class Navigation(Schema):
                 message=run.message[:1000], goal_x=run.goal[0], goal_y=run.goal[1],
                 distance_left=left, speed=pose.v if pose else 0.0,
                 in_control=self._in_control(), stamp=now,
-                elapsed_s=max(0.0, end - run.started))
+                elapsed_s=max(0.0, end - run.started),
+                route_m=run.route_m)
         self.ctx.publish(self._status_key, status)

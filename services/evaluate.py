@@ -10,7 +10,10 @@ Record fields: name, reached, reason ("" when reached; Navigation's failure reas
 "timeout", "missed" = arrived outside success_radius, "stalled" = the sim clock stopped, or
 "sim_refused"), time_s (sim), path_length_m, collisions, min_clearance_m (smallest laser
 range minus the robot radius), mean_speed (path / time), peak_speed, vff_fraction (VFF's share
-of the time a schema drove).
+of the time a schema drove), route_length_m (Build-Gradient's reference route, 0 when none),
+score (BARN's: success · OT / clip(T, 2·OT, 8·OT), OT = the scenario's optimal_time_s or
+the route at 2 m/s; success = reached without collision) and spl (success · route /
+max(path, route)).
 
 Exit status: 0 every scenario ran (whatever its outcome), 1 the stack failed, 2 bad input
 (nothing is started then).
@@ -42,7 +45,7 @@ from jde_runtime.protocol import Clock, Keys, LaserScan, Pose
 from jde_runtime.robot import ROBOT_NODE
 from jde_runtime.states import SchemaState
 from jde_runtime.zenoh_session import ZenohSettings, check_endpoint, open_session
-from navigation.run_metrics import RunMetrics
+from navigation.run_metrics import OPTIMAL_SPEED, RunMetrics, barn_score, spl
 from schemas.messages import NavigationStatus
 from services import client
 from services.arguments import OneLineParser, non_negative
@@ -67,7 +70,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Run every scenario of SCENARIOS.yaml on the full multi-process stack "
                     "(headless) and write a JSON list, one record per scenario: name, "
                     "reached, reason, time_s, path_length_m, collisions, min_clearance_m, "
-                    "mean_speed, peak_speed, vff_fraction. Times are sim seconds.",
+                    "mean_speed, peak_speed, vff_fraction, route_length_m, score (BARN's "
+                    "formula) and spl. Times are sim seconds.",
         epilog="scenario file format: see simulator/scenario.py and scenarios/README.md")
     parser.add_argument("scenarios", metavar="SCENARIOS.yaml", help="scenario file")
     parser.add_argument("--json", required=True, metavar="OUT.json", help="results file")
@@ -191,7 +195,8 @@ class ProgressBar:
     def finished(self, done: int, record: dict[str, Any]) -> None:
         outcome = "reached" if record["reached"] else f"NOT reached ({record['reason']})"
         line = (f"[{done}/{self.total}] {record['name']}: {outcome} in {record['time_s']:.1f} s, "
-                f"{record['path_length_m']:.1f} m, {record['collisions']} collision(s)")
+                f"{record['path_length_m']:.1f} m, {record['collisions']} collision(s), "
+                f"score {record['score']:.3f}")
         self.stream.write(("\r" + line + "\x1b[K\n") if self.tty else line + "\n")
         self.stream.flush()
 
@@ -278,7 +283,7 @@ class Evaluation:
             map=scenario.map_path, pose=list(scenario.start), movers=scenario.obstacles))
         metrics = RunMetrics(self.robot_radius)
         if not reply.ok:
-            return self._record(scenario, metrics, False, "sim_refused", 0.0)
+            return self._record(scenario, metrics, False, "sim_refused", 0.0, 0.0)
         follower = RunFollower(scenario, reply.run, metrics)
         self._placed(follower)
         goal_id = client.new_goal_id()
@@ -302,7 +307,8 @@ class Evaluation:
             bar.update(index, scenario.name, follower.detail())
         self._sleep_navigation(session)
         reached, reason = follower.verdict()
-        record = self._record(scenario, metrics, reached, reason, follower.duration())
+        route = follower.status.route_m if follower.status is not None else 0.0
+        record = self._record(scenario, metrics, reached, reason, follower.duration(), route)
         if self.png_dir is not None:
             self._figure(session, goal_id, self.png_dir / f"{scenario.name}.png")
         return record
@@ -320,9 +326,8 @@ class Evaluation:
 
     @staticmethod
     def _record(scenario: Scenario, metrics: RunMetrics, reached: bool, reason: str,
-                time_s: float) -> dict[str, Any]:
-        return {"name": scenario.name, "reached": reached, "reason": reason,
-                **metrics.summary(time_s)}
+                time_s: float, route_m: float) -> dict[str, Any]:
+        return record(scenario, metrics, reached, reason, time_s, route_m)
 
     def _figure(self, session: zenoh.Session, goal_id: int, path: Path) -> None:
         trace = client.wait_trace(session, self.keys, goal_id, TRACE_WAIT_S, self.stop)
@@ -332,6 +337,18 @@ class Evaluation:
             client.draw_trace(trace, path, client.grid(session, self.keys))
         except (OSError, ValueError) as error:
             print(f"\njde-eval: no figure for {path.stem}: {error}", file=sys.stderr)
+
+
+def record(scenario: Scenario, metrics: RunMetrics, reached: bool, reason: str, time_s: float,
+           route_m: float) -> dict[str, Any]:
+    """One scenario's JSON record (see the module's docstring)."""
+    summary = metrics.summary(time_s)
+    success = reached and summary["collisions"] == 0
+    optimal = scenario.optimal_time_s or route_m / OPTIMAL_SPEED
+    return {"name": scenario.name, "reached": reached, "reason": reason, **summary,
+            "route_length_m": round(route_m, 3),
+            "score": round(barn_score(success, time_s, optimal), 4),
+            "spl": round(spl(success, route_m, summary["path_length_m"]), 4)}
 
 
 class RunFollower:

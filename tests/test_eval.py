@@ -3,6 +3,7 @@ tiny scenario end to end on the full stack."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -14,10 +15,12 @@ import pytest
 from navigation.run_metrics import RunMetrics
 from services import evaluate
 from services.launch import Supervisor
+from simulator.scenario import load_scenarios
 from tests.conftest import REPO
 
 FIELDS = {"name", "reached", "reason", "time_s", "path_length_m", "collisions",
-          "min_clearance_m", "mean_speed", "peak_speed", "vff_fraction"}
+          "min_clearance_m", "mean_speed", "peak_speed", "vff_fraction", "route_length_m",
+          "score", "spl"}
 GOOD = """robot: {radius: 0.25}
 scenarios:
   - name: door
@@ -78,6 +81,26 @@ def test_run_metrics():
     assert empty["min_clearance_m"] is None and empty["vff_fraction"] == 0.0
 
 
+def test_record_score_and_spl(tmp_path):
+    path = tmp_path / "good.yaml"
+    path.write_text(GOOD + "    optimal_time_s: 4.0\n")
+    [scenario] = load_scenarios(path).scenarios
+    metrics = RunMetrics(robot_radius=0.25)
+    for stamp in range(11):  # 10 m straight in 10 s
+        metrics.add_pose(float(stamp), float(stamp), 0.0, 1.0, "follow-gradient", 0)
+    record = evaluate.record(scenario, metrics, True, "", 10.0, route_m=8.0)
+    assert set(record) == FIELDS
+    assert record["score"] == pytest.approx(4.0 / 10.0)  # the scenario's optimal time
+    assert record["spl"] == pytest.approx(0.8) and record["route_length_m"] == 8.0
+    no_key = dataclasses.replace(scenario, optimal_time_s=None)
+    assert evaluate.record(no_key, metrics, True, "", 10.0, 8.0)["score"] == pytest.approx(
+        (8.0 / 2.0) / 10.0)  # the route at 2 m/s
+    assert evaluate.record(scenario, metrics, False, "stuck", 10.0, 8.0)["score"] == 0.0
+    metrics.add_pose(11.0, 11.0, 0.0, 1.0, "follow-gradient", collisions=1)
+    touched = evaluate.record(scenario, metrics, True, "", 11.0, 8.0)
+    assert touched["score"] == 0.0 and touched["spl"] == 0.0  # reached, but not a success
+
+
 @pytest.mark.slow
 def test_tiny_scenario_end_to_end(tmp_path):
     scenarios = tmp_path / "tiny.yaml"
@@ -105,10 +128,13 @@ def test_tiny_scenario_end_to_end(tmp_path):
     assert 0 < door["time_s"] < 60 and door["mean_speed"] > 0
     assert 0 < door["peak_speed"] <= 2.0
     assert door["collisions"] == 0
+    assert 8.5 < door["route_length_m"] <= door["path_length_m"] + 0.5
+    assert 0.0 < door["score"] <= 0.5 and 0.5 < door["spl"] <= 1.0
     # The route through the door is open: Follow-Gradient drives most of it.
     assert door["vff_fraction"] < 0.5
     assert math.isfinite(door["min_clearance_m"]) and door["min_clearance_m"] < 1.0
     assert box["reached"] is False and box["reason"] == "goal_in_obstacle"
     assert box["path_length_m"] < 0.3  # refused: the robot did not move
+    assert box["score"] == 0.0 and box["spl"] == 0.0 and box["route_length_m"] == 0.0
     assert (figures / "door.png").read_bytes()[:4] == b"\x89PNG"
     assert "1/2 scenarios reached" in result.stderr

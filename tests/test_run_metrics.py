@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from navigation.run_metrics import overshoot, route_deviation, run_figures
+from navigation.run_metrics import barn_score, overshoot, route_deviation, run_figures, spl
 
 ROUTE = np.array([[0.0, 0.0], [10.0, 0.0]])
 
@@ -39,3 +39,21 @@ def test_figures_count_only_driving_samples():
     assert figures.handovers == 1
     assert figures.path_ratio == pytest.approx(0.8)
     assert figures.mean_deviation == pytest.approx(0.0, abs=1e-9)
+
+
+@pytest.mark.parametrize(("success", "time_s", "expected"), [
+    (True, 5.0, 0.5),  # faster than 2·OT earns no more than 0.5
+    (True, 20.0, 0.5),  # exactly 2·OT
+    (True, 40.0, 0.25),
+    (True, 80.0, 0.125),  # 8·OT
+    (True, 300.0, 0.125),  # slower than 8·OT still counts 1/8
+    (False, 20.0, 0.0),
+])
+def test_barn_score(success, time_s, expected):
+    assert barn_score(success, time_s, 10.0) == pytest.approx(expected)
+
+
+def test_spl():
+    assert spl(True, 10.0, 12.5) == pytest.approx(0.8)
+    assert spl(True, 10.0, 9.0) == 1.0  # a path shorter than the route counts as the route
+    assert spl(False, 10.0, 10.0) == 0.0 and spl(True, 0.0, 5.0) == 0.0
