@@ -10,6 +10,7 @@ from __future__ import annotations
 import time
 
 from jde_runtime.protocol import Keys
+from navigation import lookahead, vicinity
 from navigation.gradient import warm_up
 from simulator.engine import SimConfig, Simulation, reset_request
 
@@ -17,6 +18,8 @@ from simulator.engine import SimConfig, Simulation, reset_request
 def main() -> None:
     began = time.perf_counter()
     warm_up()
+    vicinity.warm_up()
+    lookahead.warm_up()
     simulation = Simulation(SimConfig(), Keys("warmup"), lambda _key, _message: None)
     reply = simulation.configure(reset_request("small"))
     if not reply.ok:

@@ -19,6 +19,7 @@ import numpy as np
 from navigation._params import from_mapping
 from navigation.fuzzy import both, defuzzify, falling, rising
 from navigation.grid import Origin, inside, world_to_cell
+from navigation.lookahead import look_ahead
 from navigation.vicinity import vicinity_direction
 
 
@@ -61,14 +62,22 @@ class FollowParams:
 
     vicinity: int  # cells, 3 or 5
     drive: DriveParams
+    lookahead_m: float = 0.0  # m walked down the field at standstill (0: the vicinity)
+    lookahead_s: float = 0.0  # s: plus the distance covered at the current speed this long
+    turn_accel: float = 0.0  # m/s²: V through the turn ahead keeps v²·κ below it (0: off)
 
     def __post_init__(self) -> None:
         if self.vicinity not in (3, 5):
             raise ValueError("vicinity must be 3 or 5")
+        if min(self.lookahead_m, self.lookahead_s, self.turn_accel) < 0:
+            raise ValueError("lookahead_m, lookahead_s and turn_accel must be >= 0")
 
     @classmethod
     def from_params(cls, mapping: Mapping[str, Any]) -> FollowParams:
-        return cls(vicinity=int(mapping["vicinity"]), drive=DriveParams.from_params(mapping))
+        extra = {k: float(mapping[k]) for k in ("lookahead_m", "lookahead_s", "turn_accel")
+                 if k in mapping}
+        return cls(vicinity=int(mapping["vicinity"]), drive=DriveParams.from_params(mapping),
+                   **extra)
 
 
 @dataclass(frozen=True)
@@ -132,12 +141,59 @@ def limit_increase(current: float, target: float, step: float) -> float:
     return base + math.copysign(min(abs(target) - abs(base), step), target)
 
 
+def field_direction(field: np.ndarray, resolution: float, origin: Origin, x: float, y: float,
+                    v: float, vicinity: int, lookahead_m: float = 0.0,
+                    lookahead_s: float = 0.0) -> tuple[float, float, float] | None:
+    """(direction rad world, field value there, curvature 1/m of the path ahead) that the
+    field recommends at (x, y) m for a robot at speed ``v``: towards the end of a walk down
+    the field of ``lookahead_m`` + ``lookahead_s`` · |v| m (:mod:`navigation.lookahead`), or
+    with ``lookahead_m`` = 0 the paper's steepest cell of the vicinity (curvature 0). None
+    at the goal, a local minimum or off the field."""
+    if lookahead_m > 0.0:
+        ahead = look_ahead(field, resolution, origin, x, y,
+                           lookahead_m + lookahead_s * abs(v))
+        if ahead is None:
+            return None
+        # From the robot's cell centre, as the vicinity's direction: the walk's cells are
+        # centres, and half a cell of offset is no heading error.
+        row, col = world_to_cell(x, y, resolution, origin)
+        cx, cy = origin[0] + (col + 0.5) * resolution, origin[1] + (row + 0.5) * resolution
+        if math.hypot(ahead.x - cx, ahead.y - cy) < 1e-9:
+            return None
+        return math.atan2(ahead.y - cy, ahead.x - cx), ahead.value, ahead.curvature
+    row, col = world_to_cell(x, y, resolution, origin)
+    found = vicinity_direction(field, row, col, vicinity) if inside(
+        field.shape, row, col) else None
+    return None if found is None else (found.direction, found.value, 0.0)
+
+
+def turn_speed(curvature: float, turn_accel: float) -> float:
+    """m/s: the highest speed through a turn of ``curvature`` (1/m) with a lateral
+    acceleration of ``turn_accel`` (m/s²; 0 = no limit)."""
+    if turn_accel <= 0.0 or curvature <= 1e-9:
+        return math.inf
+    return math.sqrt(turn_accel / curvature)
+
+
 def follow_gradient(field: np.ndarray, resolution: float, origin: Origin,
                     pose: tuple[float, float, float], v: float, w: float,
                     params: FollowParams) -> DriveCommand:
     """One Follow-Gradient iteration: pose (x m, y m, theta rad), current speeds v, w →
     command. At the goal / a local minimum / off the field the robot brakes (V = W = 0)."""
     x, y, theta = pose
+    if params.lookahead_m > 0.0:
+        found = field_direction(field, resolution, origin, x, y, v, params.vicinity,
+                                params.lookahead_m, params.lookahead_s)
+        if found is None:
+            return DriveCommand(*brake(), None, 0.0)
+        direction, value, curvature = found
+        row, col = world_to_cell(x, y, resolution, origin)
+        here = float(field[row, col]) if inside(field.shape, row, col) else math.inf
+        error = wrap_angle(direction - theta)
+        cmd_v, cmd_w = fuzzy_drive(error, here if math.isfinite(here) else value, v, w,
+                                   params.drive)
+        cmd_v = min(cmd_v, turn_speed(curvature, params.turn_accel))
+        return DriveCommand(cmd_v, cmd_w, direction, error)
     row, col = world_to_cell(x, y, resolution, origin)
     found = vicinity_direction(field, row, col, params.vicinity) if inside(
         field.shape, row, col) else None

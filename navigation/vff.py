@@ -15,9 +15,9 @@ from typing import Any
 
 import numpy as np
 
-from navigation.follow import DriveParams, brake, fuzzy_drive, wrap_angle
+from navigation.detour import detour_heading
+from navigation.follow import DriveParams, brake, field_direction, fuzzy_drive, wrap_angle
 from navigation.grid import Origin, inside, world_to_cell
-from navigation.vicinity import vicinity_direction
 
 
 @dataclass(frozen=True)
@@ -98,6 +98,21 @@ class VffParams:
     way_half_width: float  # m: half-width of the way along the attraction (see steer)
     guard: SpeedGuard
     drive: DriveParams
+    front_min: float = 0.0  # m ahead of the robot centre at standstill (0: always the full
+    #                         security.front); the front grows with the stopping distance
+    contact: SecurityArea | None = None  # echoes the field explains invade only this
+    ignore_mapped: bool = False  # True: echoes on impassable field cells (the map's
+    #                              obstacles, which the field already avoids) invade only the
+    #                              contact rectangle
+    detour: bool = False  # True: a blocked way is left by the nearest free corridor
+    #                       (navigation.detour) rather than by the repulsion's push
+    lookahead_m: float = 0.0  # m: the attraction aims down the field this far (0: vicinity)
+    lookahead_s: float = 0.0  # s: plus this long at the current speed
+    mapped_reach: float = math.inf  # m: how far ahead the map's obstacles close a detour
+    #                                 corridor (unexpected ones: window); the field keeps
+    #                                 the robot off walls, a detour only must not hit them soon
+    way_reach: float = 0.0  # m beyond the security front: an unexpected echo on the way this
+    #                         far makes VFF READY, so the detour starts early enough
 
     def __post_init__(self) -> None:
         if self.window <= 0 or self.repulsion_gain < 0:
@@ -121,8 +136,33 @@ class VffParams:
                                         "way_half_width")}
         guard = SpeedGuard(radius=mapping["robot_radius"], margin=mapping["guard_margin"],
                            decel=mapping["guard_decel"], reaction_s=mapping["guard_reaction_s"])
+        contact = None
+        if "contact_margin" in mapping:
+            edge = mapping["robot_radius"] + mapping["contact_margin"]
+            contact = SecurityArea(front=edge, back=edge, half_width=edge)
         return cls(security=security, guard=guard, drive=DriveParams.from_params(mapping),
-                   **rest)
+                   front_min=float(mapping.get("security_front_min", 0.0)), contact=contact,
+                   ignore_mapped=bool(mapping.get("ignore_mapped", False)),
+                   detour=bool(mapping.get("detour", False)),
+                   lookahead_m=float(mapping.get("lookahead_m", 0.0)),
+                   lookahead_s=float(mapping.get("lookahead_s", 0.0)),
+                   mapped_reach=float(mapping.get("mapped_reach", math.inf)),
+                   way_reach=float(mapping.get("way_reach", 0.0)), **rest)
+
+
+def security_at(params: VffParams, v: float) -> SecurityArea:
+    """The security rectangle at forward speed ``v`` (m/s): its front reaches ``front_min``
+    plus what the robot travels before it stands still (a reaction time at ``v``, then
+    braking at the guard's deceleration), at most ``security.front``. A slow robot in
+    clutter does not see the pillars ahead of it as a threat; a fast one sees far enough to
+    stop."""
+    area = params.security
+    if params.front_min <= 0.0:
+        return area
+    v = max(0.0, v)
+    reach = params.front_min + v * params.guard.reaction_s + v * v / (2.0 * params.guard.decel)
+    return SecurityArea(front=min(area.front, reach), back=area.back,
+                        half_width=area.half_width)
 
 
 @dataclass(frozen=True)
@@ -180,6 +220,7 @@ def vff_resultant(points: np.ndarray, attraction: float | None, angle_increment:
     return force
 
 
+CONTACT_HAIR = 0.03  # m beyond the body: a gap the robot squeezes through rather than round
 HEAD_ON = 0.3  # |lateral| / |opposing| repulsion below which an obstacle is straight ahead
 TURNED = 0.25  # fraction of the opposing repulsion turned sideways
 
@@ -244,13 +285,16 @@ def vff_command(ranges: np.ndarray, angle_min: float, angle_increment: float,
                 pose: tuple[float, float, float], v: float, w: float,
                 params: VffParams,
                 remembered: tuple[np.ndarray, np.ndarray] | None = None,
-                side: int = 0, points: np.ndarray | None = None) -> VffCommand:
+                side: int = 0, points: np.ndarray | None = None,
+                unexpected: np.ndarray | None = None) -> VffCommand:
     """One VFF iteration from a laser scan (robot frame), the distance field and the pose
     (x m, y m, theta rad), with current speeds v (m/s), w (rad/s). ``remembered``: echoes
     out of the laser's view (robot-frame points, weights; :mod:`navigation.echo_memory`),
     which count for the rectangle and repel like the scan's. ``side``: the detour side kept
     from the previous iteration (:func:`steer`). ``points``: :func:`laser_points` of the
-    scan when the caller already has them."""
+    scan when the caller already has them. ``unexpected``: bool mask over the scan's points
+    then the remembered ones (:func:`navigation.echo_filter.unexplained`): only those block
+    the way (the map's obstacles are the field's business); None: every echo."""
     x, y, theta = pose
     if points is None:
         points = laser_points(ranges, angle_min, angle_increment, range_max)
@@ -260,15 +304,27 @@ def vff_command(ranges: np.ndarray, angle_min: float, angle_increment: float,
         weights = np.concatenate((weights, remembered[1]))
     ready = in_security_area(points, params.security)
     row, col = world_to_cell(x, y, resolution, origin)
-    found = vicinity_direction(field, row, col, params.vicinity) if inside(
-        field.shape, row, col) else None
-    attraction = None if found is None else wrap_angle(found.direction - theta)
+    found = field_direction(field, resolution, origin, x, y, v, params.vicinity,
+                            params.lookahead_m, params.lookahead_s)
+    attraction = None if found is None else wrap_angle(found[0] - theta)
     repulsion = vff_resultant(points, None, angle_increment, params, weights)
-    force, side = steer(attraction, repulsion, points, params.way_half_width,
-                        params.window, side)
+    blocking = points if unexpected is None else points[np.asarray(unexpected, bool)]
+    force = None
+    if params.detour and attraction is not None and path_blocked(
+            blocking, attraction, params.way_half_width, params.window):
+        reach = np.full(len(points), params.window)
+        if unexpected is not None:
+            reach[~np.asarray(unexpected, bool)] = min(params.mapped_reach, params.window)
+        heading, side = detour_heading(points, attraction, params.way_half_width,
+                                       params.guard.radius + CONTACT_HAIR, reach, side)
+        if heading is not None:
+            force = np.array([math.cos(heading), math.sin(heading)])
+    if force is None:  # free way, or no corridor at all: the walls centre (the guard slows)
+        force, side = steer(attraction, repulsion, blocking, params.way_half_width,
+                            params.window, 0 if params.detour else side)
     clear = clearance_ahead(points, params.security.half_width)
     here = float(field[row, col]) if inside(field.shape, row, col) else math.inf
-    distance = here if math.isfinite(here) else (found.value if found else 0.0)
+    distance = here if math.isfinite(here) else (found[1] if found else 0.0)
     if math.hypot(*force) < 1e-9:
         cmd_v, cmd_w = brake()
         return VffCommand(cmd_v, cmd_w, ready, None, 0.0, clear)

@@ -46,7 +46,8 @@ def vff_params(params: Mapping[str, Any]) -> VffParams:
         "security_half_width": robot.radius + float(params["security_side_margin"]),
         "robot_radius": robot.radius,
         "guard_decel": min(float(params["guard_decel"]), robot.brake),
-        "way_half_width": robot.radius,
+        "way_half_width": robot.radius + float(params["way_margin"]),
+        "security_front_min": robot.radius + float(params["security_front_min_reach"]),
         **_speed_limits(params, robot),
     }
     return VffParams.from_params({**params, **derived})

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from jde_runtime.protocol import LaserScan, Pose
 from jde_runtime.schema import Schema
-from navigation import vicinity
+from navigation import lookahead, vicinity
 from navigation.follow import brake
 from schemas.field_input import Field, FieldInput
 
@@ -16,6 +16,7 @@ class FieldDriver(Schema):
 
     def setup(self) -> None:
         vicinity.warm_up()  # the first iteration must not wait for numba
+        lookahead.warm_up()
         self._pose = self.ctx.subscribe(self.ctx.keys.pose, Pose)
         self._field = FieldInput(self.ctx)
 

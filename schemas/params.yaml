@@ -48,7 +48,12 @@ follow-gradient:
   input_timeout_s: 0.5         # s sim time: an older pose is not used (the robot brakes)
   period: 0.1                  # s, sim time between iterations
   vicinity: 5                  # cells: side of the window searched for the lowest field value
-                               #    (3 or 5)
+                               #    (3 or 5), when lookahead_m is 0 (the paper's follower)
+  lookahead_m: 0.3             # m: aim at where steepest descent down the field leads after
+  lookahead_s: 0.5             #    lookahead_m + lookahead_s × |V| m (navigation/lookahead.py):
+                               #    the vicinity in metres, growing with the speed
+  turn_accel: 1.5              # m/s²: V through the turn ahead keeps V²·curvature below this
+                               #    (0 = off)
   v_max: 1.8                   # m/s: top translation speed, aligned and far from the goal
   v_near: 0.2                  # m/s: translation speed at the goal (speed control on)
   w_max: 1.5                   # rad/s: largest rotation speed
@@ -74,6 +79,27 @@ vff:
                                #    stop from 1.8 m/s at 2.5 m/s²: 0.65 m, + latency)
   security_back_reach: 0.0     # m: behind its back edge
   security_side_margin: 0.07   # m: beyond its sides
+  security_front_min_reach: 0.3  # m ahead of the front edge at standstill: the front grows
+                               #    with the stopping distance at the current speed (guard_
+                               #    reaction_s, guard_decel) up to security_front_reach
+  ignore_mapped: true          # echoes of the map's obstacles (on impassable field cells, which
+                               #    Follow-Gradient already avoids) invade only the contact
+                               #    rectangle (false: the paper's VFF, every echo counts)
+  contact_margin: 0.04         # m beyond the body: the contact rectangle
+  way_margin: 0.2              # m beyond the body: an unexpected echo within robot.radius + this
+                               #    of the line along the attraction (up to window) blocks the
+                               #    way: VFF detours round it; otherwise the walls only centre
+                               #    the robot (doors, the narrow passage)
+  way_reach: 0.8               # m beyond the security front: an unexpected echo on the way (as
+                               #    above) this far ahead makes VFF READY: the detour starts
+                               #    before the obstacle is in the rectangle
+  mapped_reach: 0.6            # m: how far ahead the map's obstacles close a detour corridor
+                               #    (unexpected ones: window)
+  detour: true                 # a blocked way is left by the free corridor (robot.radius +
+                               #    way_margin wide) nearest the attraction (false: by the
+                               #    repulsion's push, the paper's VFF)
+  lookahead_m: 0.3             # m: the attraction aims down the field as Follow-Gradient's
+  lookahead_s: 0.5             #    does (0: the vicinity)
   window: 1.5                  # m: laser points farther than this do not repel
   vicinity: 5                  # cells: window giving the attraction direction (3 or 5)
   repulsion_gain: 0.015        # per degree of scan: repulsion of one point at 1 m, relative to

@@ -15,8 +15,16 @@ import numpy as np
 
 from jde_runtime.protocol import LaserScan
 from jde_runtime.states import SchemaState
+from navigation.echo_filter import unexplained
 from navigation.echo_memory import EchoMemory
-from navigation.vff import in_security_area, laser_points, vff_command
+from navigation.follow import field_direction, wrap_angle
+from navigation.vff import (
+    in_security_area,
+    laser_points,
+    path_blocked,
+    security_at,
+    vff_command,
+)
 from schemas.body import vff_params
 from schemas.field_driver import FieldDriver
 from schemas.field_input import Field
@@ -71,10 +79,33 @@ class VFF(FieldDriver):
             return False
         points, (hidden, _) = self._perceive(scan)
         now = self.ctx.now()
-        area = self._settings.security
-        if in_security_area(points, area) or in_security_area(hidden, area):
+        if self._invaded(scan, np.vstack((points, hidden))):
             self._invaded_at = now
         return 0.0 <= now - self._invaded_at <= self._settings.hold_s
+
+    def _invaded(self, scan: LaserScan, points: np.ndarray) -> bool:
+        """An echo in the security rectangle (its front as long as the stopping distance at
+        the current speed); with ``ignore_mapped``, echoes the field explains (the map's
+        obstacles, already avoided by the field) count only inside the contact rectangle."""
+        settings = self._settings
+        pose = self._pose.value
+        area = security_at(settings, abs(pose.v) if pose is not None else 0.0)
+        field = self._field.get(int(self.params["goal_id"])) if settings.ignore_mapped else None
+        if field is None or settings.contact is None:
+            return in_security_area(points, area)
+        scan_pose = (scan.x, scan.y, scan.theta)
+        unknown = unexplained(points, scan_pose, field.field, field.resolution, field.origin)
+        if in_security_area(points[unknown], area) or in_security_area(points, settings.contact):
+            return True
+        if settings.way_reach <= 0.0 or not unknown.any():
+            return False
+        found = field_direction(field.field, field.resolution, field.origin, scan.x, scan.y,
+                                pose.v if pose is not None else 0.0, settings.vicinity,
+                                settings.lookahead_m, settings.lookahead_s)
+        if found is None:
+            return False
+        return path_blocked(points[unknown], wrap_angle(found[0] - scan.theta),
+                            settings.way_half_width, area.front + settings.way_reach)
 
     def fresh_inputs(self) -> tuple[float, int] | None:
         scan = self._scan.value
@@ -85,9 +116,15 @@ class VFF(FieldDriver):
     def drive(self, field: Field) -> tuple[float, float]:
         scan, pose = self._scan.value, self._pose.value
         points, remembered = self._perceive(scan)
+        unexpected = None
+        if self._settings.ignore_mapped:
+            both = np.vstack((points, remembered[0])) if len(remembered[0]) else points
+            unexpected = unexplained(both, (scan.x, scan.y, scan.theta), field.field,
+                                     field.resolution, field.origin)
         command = vff_command(scan.ranges_array(), scan.angle_min, scan.angle_increment,
                               scan.range_max, field.field, field.resolution, field.origin,
                               (scan.x, scan.y, scan.theta), pose.v, pose.w, self._settings,
-                              remembered=remembered, side=self._side, points=points)
+                              remembered=remembered, side=self._side, points=points,
+                              unexpected=unexpected)
         self._side = command.side
         return command.v, command.w

@@ -14,4 +14,4 @@ if [ ! -f .venv/.installed ] || [ pyproject.toml -nt .venv/.installed ]; then
 fi
 # Compile the numba kernels into their cache now (about 20 s the first time, under 1 s after),
 # so no process pays for it while a test or the stack is timing it.
-.venv/bin/python -c "from navigation import gradient, vicinity; gradient.warm_up(); vicinity.warm_up()"
+.venv/bin/python -c "from navigation import gradient, lookahead, vicinity; gradient.warm_up(); vicinity.warm_up(); lookahead.warm_up()"

@@ -15,6 +15,7 @@ import pytest
 from harness.local import LocalRuntime
 from harness.local_stack import navigate
 from navigation.run_metrics import run_figures
+from simulator.protocol import MoverSpec
 from simulator.scenario import load_scenarios
 
 SCENARIOS = load_scenarios(Path(__file__).resolve().parents[1] / "benchmarks"
@@ -52,3 +53,20 @@ def test_narrow_passage_n1_to_n2(runtimes):
     assert not run.collisions and run.min_clearance(0.25) > 0.0
     assert max(p.x for p in run.poses) < goal[0] + 0.6  # straight through, not round
     assert math.hypot(run.poses[-1].x - goal[0], run.poses[-1].y - goal[1]) < 0.6
+
+
+@pytest.mark.parametrize("delay", [0.0, 0.03, 0.06])
+def test_an_unexpected_bin_is_passed_with_a_real_margin(tmp_path, delay):
+    """The bin of tests/test_navigation_stack.py across the route: VFF detours as soon as it
+    blocks the way and keeps the body at least 0.12 m off it, up to twice the transport's
+    command delay."""
+    runtime = LocalRuntime.registered(overrides={"navigation": [f"trace_dir={tmp_path}"]},
+                                      command_delay_s=delay)
+    bin_xy, radius = (7.0, 12.1), 0.3
+    run = navigate(runtime, "office", (2.0, 12.25, 0.0), (14.0, 12.25), 90.0,
+                   [MoverSpec(name="bin", shape="circle", size=[radius], path=[list(bin_xy)],
+                              speed=0.0)])
+    assert (run.status.phase, run.status.reason) == ("arrived", ""), run.status
+    gap = np.hypot(*(run.xy - bin_xy).T) - radius - 0.25
+    assert gap.min() > 0.12, gap.min()
+    assert "vff" in np.array(run.owners)[gap < 1.0]

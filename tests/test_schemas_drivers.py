@@ -47,11 +47,11 @@ def scan(stamp: float, obstacles: dict[float, float] | None = None, seq: int = 9
 
 
 def ready_driver(cls, name: str, field: GradientField, *overrides: str,
-                 theta: float = 0.0) -> FakeContext:
+                 theta: float = 0.0, v: float = 0.0) -> FakeContext:
     schema, ctx = make_schema(cls, name, *overrides)
     ctx.time = 1.0
     ctx.feed(ctx.keys.stimulus(GRADIENT_STIMULUS), field)
-    ctx.feed(ctx.keys.pose, Pose(stamp=1.0, x=START[0], y=START[1], theta=theta))
+    ctx.feed(ctx.keys.pose, Pose(stamp=1.0, x=START[0], y=START[1], theta=theta, v=v))
     wake(schema, ctx, SchemaState.CHECKING, goal_id=1)
     return schema, ctx
 
@@ -106,26 +106,43 @@ def test_driver_fetches_a_field_published_before_it_subscribed(field):
     assert ctx.motors[-1][0] > 0.0
 
 
-@pytest.mark.parametrize(("obstacles", "ready"), [
-    ({}, False),
-    ({0.0: 1.1}, True),  # ahead, inside security_front (1.2 m)
-    ({0.0: 1.3}, False),  # ahead, beyond it
-    ({math.pi / 2: 0.3}, True),  # to the left, inside security_half_width (0.32 m)
-    ({math.pi / 2: 0.5}, False),
-    ({-math.pi / 2: 0.3}, True),
+@pytest.mark.parametrize(("obstacles", "v", "ready"), [
+    ({}, 1.8, False),
+    ({0.0: 1.1}, 1.8, True),  # ahead, inside the front at full speed (1.2 m)
+    ({0.0: 1.3}, 1.8, False),  # ahead, beyond it
+    ({0.0: 1.1}, 0.0, False),  # standing still the front is 0.55 m: clutter ahead is no threat
+    ({0.0: 0.5}, 0.0, True),
+    ({math.pi / 2: 0.3}, 0.0, True),  # to the left, inside security_half_width (0.32 m)
+    ({math.pi / 2: 0.5}, 0.0, False),
+    ({-math.pi / 2: 0.3}, 0.0, True),
 ])
-def test_vff_ready_inside_the_security_rectangle(field, obstacles, ready):
-    schema, ctx = ready_driver(VFF, "vff", field)
+def test_vff_ready_inside_the_security_rectangle(field, obstacles, v, ready):
+    schema, ctx = ready_driver(VFF, "vff", field, "way_reach=0.0", v=v)
     ctx.feed(ctx.keys.laser, scan(ctx.time, obstacles))
     assert schema.preconditions() is ready
 
 
+def test_vff_ready_when_an_unexpected_echo_blocks_the_way_ahead(field):
+    # Standing still, an echo 1.3 m ahead on the field's way: beyond the rectangle (0.55 m)
+    # but within its front + way_reach (1.35 m): READY, so the detour starts early.
+    schema, ctx = ready_driver(VFF, "vff", field)
+    ctx.feed(ctx.keys.laser, scan(ctx.time, {0.0: 1.3}))
+    assert schema.preconditions()
+    # As far, but 0.6 m to the side of the way (beyond robot.radius + way_margin): not READY.
+    schema, ctx = ready_driver(VFF, "vff", field)
+    ctx.feed(ctx.keys.laser, scan(ctx.time, {math.atan2(0.6, 1.2): math.hypot(0.6, 1.2)}))
+    assert not schema.preconditions()
+
+
 def test_vff_sizes_are_parameters(field):
     # The rectangle reaches robot.radius (0.25 m) + security_front_reach ahead.
-    schema, ctx = ready_driver(VFF, "vff", field, "security_front_reach=0.55")
+    fast = dict(v=1.8)  # at full speed the front is as long as the parameters allow
+    schema, ctx = ready_driver(VFF, "vff", field, "security_front_reach=0.55",
+                               "way_reach=0.0", **fast)
     ctx.feed(ctx.keys.laser, scan(ctx.time, {0.0: 0.9}))
     assert not schema.preconditions()
-    schema, ctx = ready_driver(VFF, "vff", field, "security_front_reach=0.75")
+    schema, ctx = ready_driver(VFF, "vff", field, "security_front_reach=0.75",
+                               "way_reach=0.0", **fast)
     ctx.feed(ctx.keys.laser, scan(ctx.time, {0.0: 0.9}))
     assert schema.preconditions()
 
@@ -133,15 +150,15 @@ def test_vff_sizes_are_parameters(field):
 def test_vff_rectangle_grows_with_the_robot(field):
     # The same reach on a bigger body: the echo at 0.9 m is now inside (0.4 + 0.55 m).
     schema, ctx = ready_driver(VFF, "vff", field, "security_front_reach=0.55",
-                               "robot.radius=0.4")
+                               "robot.radius=0.4", "way_reach=0.0", v=1.8)
     ctx.feed(ctx.keys.laser, scan(ctx.time, {0.0: 0.9}))
     assert schema.preconditions()
     # Beside the robot: 0.4 m to the left is outside a 0.25 m body's sides (0.32 m) but
     # inside a 0.4 m one's (0.47 m).
-    schema, ctx = ready_driver(VFF, "vff", field, "robot.radius=0.4")
+    schema, ctx = ready_driver(VFF, "vff", field, "robot.radius=0.4", "way_reach=0.0")
     ctx.feed(ctx.keys.laser, scan(ctx.time, {1.5708: 0.4}))
     assert schema.preconditions()
-    schema, ctx = ready_driver(VFF, "vff", field)
+    schema, ctx = ready_driver(VFF, "vff", field, "way_reach=0.0")
     ctx.feed(ctx.keys.laser, scan(ctx.time, {1.5708: 0.4}))
     assert not schema.preconditions()
 

@@ -94,7 +94,7 @@ def test_vff_command_ready_slows_and_turns_away(params):
 
 def test_vff_slows_down_near_obstacles(params):
     field = np.tile(100.0 - np.arange(60, dtype=np.float32), (40, 1))
-    drive_free = VffParams(**{**params.__dict__,
+    drive_free = VffParams(**{**params.__dict__, "detour": False,  # straight at it
                               "drive": params.drive.__class__(**{**params.drive.__dict__,
                                                                   "drive_control": False})})
     speeds = []

@@ -1,0 +1,201 @@
+"""BARN benchmark: the navigation stack over the 300 BARN worlds with the published protocol,
+at the Jackal's size, beside DWA's published figures.
+
+    python -m benchmarks.barn_bench [--every N] [--only I ...] [--radius 0.22] [--delay S]
+                                    [--paper] [--write-scenarios DIR]
+
+Each world runs in the in-process loop (harness.local: the real schemas and hierarchy, the
+simulation in lockstep; deterministic, ~60× real time): start 2.175 m before the obstacle
+field's first column (the data's column −14.5), goal 10 m straight ahead, success = within
+1 m of the goal without any contact within 100 s, time = until first within 1 m, score =
+success · OT / clip(T, 2·OT, 8·OT) with OT = the reference path (start → path cells → goal)
+at 2 m/s. The robot is a disc of radius 0.22 m standing in for the 0.508 × 0.430 m Jackal
+(``--radius``); the map is known (the cylinders are in the planner's map, as jde-eval's
+scenario files give it).
+
+Prints a line per world (outcome, time, OT, score, the drivers' shares), then success,
+collision and timeout rates (timeout = not there within 100 s, including runs Navigation
+gave up as stuck) and the mean score, beside DWA's published 0.88 / 0.05 / 0.07 / 0.17
+(Perille et al. 2020, 500 runs on 50 worlds). ``--paper`` also runs the paper's hierarchy
+(Follow-Gradient and VFF only) in the same run, as a baseline. ``--write-scenarios DIR``
+writes the maps and a jde-eval scenario file (``DIR/barn.yaml``) instead, to run the
+worlds on the multi-process stack.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import tempfile
+import time
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks.barn_worlds import (
+    JACKAL,
+    JACKAL_RADIUS,
+    SUCCESS_RADIUS,
+    TIME_LIMIT,
+    BarnWorld,
+    load_worlds,
+    scenario_entry,
+    write_map,
+)
+from harness.local import LocalRuntime
+from harness.local_stack import navigate
+from navigation.run_metrics import barn_score
+
+DWA = {"success": 0.88, "collision": 0.05, "timeout": 0.07, "score": 0.17}
+PAPER = {"navigation": ["drivers=follow-gradient,vff", "priority=vff,follow-gradient"]}
+"""The paper's hierarchy: Navigation's actuation children are Follow-Gradient and VFF only."""
+
+
+@dataclass
+class Outcome:
+    index: int
+    success: bool
+    collision: bool
+    time_s: float  # s until first within SUCCESS_RADIUS (or the end of the run)
+    optimal_s: float
+    score: float
+    reason: str  # Navigation's phase/reason, "collision" or "late"
+    shares: dict[str, float]  # driver → share of the samples
+    wall_s: float
+
+
+def run_world(runtime: LocalRuntime, world: BarnWorld, maps: Path) -> Outcome:
+    began = time.perf_counter()
+    run = navigate(runtime, str(write_map(world, maps)), world.start, world.goal, TIME_LIMIT)
+    xy, stamps = run.xy, np.array([p.stamp for p in run.poses])
+    near = np.flatnonzero(np.hypot(*(xy - world.goal).T) <= SUCCESS_RADIUS)
+    start = stamps[0] if len(stamps) else 0.0
+    time_s = float(stamps[near[0]] - start) if len(near) else run.status.elapsed_s
+    collision = bool(run.collisions) and (not len(near) or run.collisions[0].stamp
+                                           <= stamps[near[0]])
+    success = bool(len(near)) and not collision and time_s <= TIME_LIMIT
+    reason = "collision" if collision else (
+        "" if success else (run.status.reason or run.status.phase or "late"))
+    owners = Counter(run.owners)
+    total = max(1, sum(owners.values()))
+    return Outcome(world.index, success, collision, time_s, world.optimal_time,
+                   barn_score(success, time_s, world.optimal_time), reason,
+                   {name: count / total for name, count in owners.items()},
+                   time.perf_counter() - began)
+
+
+def summary(outcomes: list[Outcome]) -> dict[str, float]:
+    n = max(1, len(outcomes))
+    success = sum(o.success for o in outcomes) / n
+    collision = sum(o.collision for o in outcomes) / n
+    return {"success": success, "collision": collision, "timeout": 1.0 - success - collision,
+            "score": float(np.mean([o.score for o in outcomes])) if outcomes else 0.0}
+
+
+def run_all(worlds: list[BarnWorld], radius: float, delay: float, maps: Path,
+            overrides: dict[str, list[str]] | None = None, verbose: bool = True
+            ) -> list[Outcome]:
+    runtime = LocalRuntime.registered(
+        overrides={"navigation": [f"trace_dir={maps / 'traces'}"]
+                   + list((overrides or {}).get("navigation", []))},
+        robot={"radius": radius}, command_delay_s=delay)
+    outcomes = []
+    for world in worlds:
+        outcome = run_world(runtime, world, maps)
+        outcomes.append(outcome)
+        if verbose:
+            shares = " ".join(f"{name}={share:.2f}" for name, share in
+                              sorted(outcome.shares.items()) if name not in ("", "runtime"))
+            print(f"  world {outcome.index:3d}: {'ok  ' if outcome.success else 'FAIL'} "
+                  f"{outcome.reason:14} t {outcome.time_s:5.1f} s  OT {outcome.optimal_s:4.2f} s"
+                  f"  score {outcome.score:.3f}  {shares}  ({outcome.wall_s:.1f} s wall)",
+                  flush=True)
+    return outcomes
+
+
+def write_scenarios(worlds: list[BarnWorld], directory: Path, radius: float) -> Path:
+    entries = [scenario_entry(world, write_map(world, directory).name) for world in worlds]
+    path = directory / "barn.yaml"
+    text = yaml.safe_dump({"robot": {"radius": radius}, "scenarios": entries},
+                          sort_keys=False, default_flow_style=None)
+    path.write_text("# BARN worlds (benchmarks/barn_bench.py --write-scenarios): jde-eval "
+                    f"{path.name} --json barn.json\n" + text)
+    return path
+
+
+def print_table(rows: dict[str, dict[str, float]], count: int) -> None:
+    print(f"\n{'BARN, ' + str(count) + ' worlds':34} {'success':>8} {'collision':>9} "
+          f"{'timeout':>8} {'score':>7}")
+    for name, row in rows.items():
+        print(f"{name:34} {row['success']:8.3f} {row['collision']:9.3f} {row['timeout']:8.3f} "
+              f"{row['score']:7.3f}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="barn_bench", description=__doc__.split("\n\n")[0],
+                                     formatter_class=argparse.RawDescriptionHelpFormatter,
+                                     epilog=__doc__.split("\n\n", 2)[2])
+    parser.add_argument("--every", type=int, default=1, metavar="N",
+                        help="run every N-th world (default 1: all 300)")
+    parser.add_argument("--only", type=int, nargs="+", metavar="I", help="these worlds only")
+    parser.add_argument("--radius", type=float, default=JACKAL_RADIUS,
+                        help=f"robot radius, m (default {JACKAL_RADIUS}: the disc standing in "
+                             f"for the {JACKAL[0]} × {JACKAL[1]} m Jackal)")
+    parser.add_argument("--delay", type=float, default=0.0,
+                        help="motor command delay, sim s (default 0), like the transport's")
+    parser.add_argument("--paper", action="store_true",
+                        help="also run the paper's hierarchy (Follow-Gradient + VFF) as a "
+                             "baseline in the same run")
+    parser.add_argument("--write-scenarios", type=Path, metavar="DIR",
+                        help="write the maps and DIR/barn.yaml for jde-eval, run nothing")
+    parser.add_argument("-q", "--quiet", action="store_true", help="no line per world")
+    args = parser.parse_args(argv)
+    if args.every < 1 or not args.radius > 0 or args.delay < 0:
+        parser.error("need --every >= 1, --radius > 0 and --delay >= 0")
+    try:
+        worlds = load_worlds()
+    except FileNotFoundError as error:
+        print(f"barn_bench: {error}", file=sys.stderr)
+        return 2
+    if args.only:
+        bad = [i for i in args.only if not 0 <= i < len(worlds)]
+        if bad:
+            parser.error(f"no world {bad[0]} (0..{len(worlds) - 1})")
+        worlds = [worlds[i] for i in args.only]
+    else:
+        worlds = worlds[::args.every]
+    if args.write_scenarios:
+        print(f"wrote {write_scenarios(worlds, args.write_scenarios, args.radius)}")
+        return 0
+    rows: dict[str, dict[str, float]] = {}
+    with tempfile.TemporaryDirectory(prefix="barn-") as scratch:
+        maps = Path(scratch)
+        began = time.perf_counter()
+        print(f"== jde-nav, {len(worlds)} worlds, radius {args.radius} m, delay {args.delay} s")
+        ours = run_all(worlds, args.radius, args.delay, maps, verbose=not args.quiet)
+        rows["jde-nav (this branch)"] = summary(ours)
+        wall = time.perf_counter() - began
+        if args.paper:
+            print("== the paper's hierarchy (Follow-Gradient + VFF)")
+            rows["paper's hierarchy (same run)"] = summary(
+                run_all(worlds, args.radius, args.delay, maps, PAPER, not args.quiet))
+    rows["DWA, published (50 worlds)"] = DWA
+    print_table(rows, len(worlds))
+    failed = Counter(o.reason for o in ours if not o.success)
+    if failed:
+        print("failures: " + ", ".join(f"{reason or '?'} {count}"
+                                       for reason, count in failed.most_common()))
+    mean_t = np.mean([o.time_s / o.optimal_s for o in ours if o.success]) if any(
+        o.success for o in ours) else math.nan
+    print(f"successful runs: mean T / OT {mean_t:.2f}; {wall:.0f} s wall for jde-nav")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
