@@ -102,5 +102,25 @@ services:
       retries: 3
       start_period: 30s
 
+  obstacles:
+    <<: *jde
+    command: ["jde-schema", "obstacles", "--clock", "sim"]
+    healthcheck:
+      test: ["CMD", "python", "/opt/jde/docker/healthcheck.py", "schema", "obstacles"]
+      interval: ${JDE_HEALTH_INTERVAL:-10s}
+      timeout: 5s
+      retries: 3
+      start_period: 30s
+
+  give-way:
+    <<: *jde
+    command: ["jde-schema", "give-way", "--clock", "sim"]
+    healthcheck:
+      test: ["CMD", "python", "/opt/jde/docker/healthcheck.py", "schema", "give-way"]
+      interval: ${JDE_HEALTH_INTERVAL:-10s}
+      timeout: 5s
+      retries: 3
+      start_period: 30s
+
 volumes:
   traces:

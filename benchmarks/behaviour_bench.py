@@ -34,7 +34,10 @@ from harness.local_stack import navigate
 from harness.processes import Processes, free_port
 from harness.stack import StackClient, StackTimeout, start_stack
 from jde_runtime.zenoh_session import ZenohSettings, make_config
+from maps import load_map
+from navigation.gradient import clearance
 from navigation.run_metrics import RunFigures, overshoot, run_figures
+from simulator.movers import MoverPath
 from simulator.scenario import Scenario, ScenarioError, load_scenarios
 
 ROBOT = "bench"
@@ -57,6 +60,37 @@ class Result:
     clearance: float  # m
     collisions: int
     overshoot: float  # m
+    wall_clearance: float = math.nan  # m, robot edge to the map's obstacles
+    mover_gap: float = math.nan  # m, robot edge to the nearest mover's edge
+
+
+def wall_clearance(scenario: Scenario, xy: np.ndarray, radius: float) -> float:
+    """m between the robot's edge and the nearest obstacle of the map over the run."""
+    occupancy = load_map(scenario.map_path)
+    distance = clearance(occupancy.solid, occupancy.resolution)
+    cols = np.clip(((xy[:, 0] - occupancy.origin[0]) / occupancy.resolution).astype(int), 0,
+                   occupancy.width - 1)
+    rows = np.clip(((xy[:, 1] - occupancy.origin[1]) / occupancy.resolution).astype(int), 0,
+                   occupancy.height - 1)
+    return float(distance[rows, cols].min()) - radius if len(xy) else math.nan
+
+
+def mover_gap(scenario: Scenario, stamps: np.ndarray, xy: np.ndarray, radius: float) -> float:
+    """m between the robot's edge and the nearest mover's edge over the run (inf: none)."""
+    gap = math.inf
+    for spec in scenario.obstacles:
+        path = MoverPath(spec.path, spec.speed, spec.loop)
+        where = np.array([path.at(t) for t in stamps])
+        if spec.shape == "circle":
+            d = np.hypot(*(xy - where[:, :2]).T) - spec.size[0]
+        else:  # the distance to the rotated box
+            c, s = np.cos(where[:, 2]), np.sin(where[:, 2])
+            dx, dy = xy[:, 0] - where[:, 0], xy[:, 1] - where[:, 1]
+            local = np.abs(np.column_stack((c * dx + s * dy, -s * dx + c * dy)))
+            outside = np.maximum(local - np.array(spec.size) / 2, 0.0)
+            d = np.hypot(*outside.T)
+        gap = min(gap, float(d.min()) - radius) if len(d) else gap
+    return gap
 
 
 def run_scenario(client: StackClient, scenario: Scenario, rate: float,
@@ -80,9 +114,12 @@ def run_scenario(client: StackClient, scenario: Scenario, rate: float,
                               route.route_array())
     nearest = min((d for _, d in client.since(mark, "clearances")), default=math.inf)
     xy = np.array([(p.x, p.y) for p in poses])
+    stamps = np.array([p.stamp for p in poses])
     return Result(scenario.name, status.phase, status.reason, figures, nearest - robot_radius,
                   len(client.since(mark, "collisions")),
-                  overshoot(xy, scenario.goal, scenario.success_radius))
+                  overshoot(xy, scenario.goal, scenario.success_radius),
+                  wall_clearance(scenario, xy, robot_radius),
+                  mover_gap(scenario, stamps, xy, robot_radius))
 
 
 def run_local(runtime: LocalRuntime, scenario: Scenario, robot_radius: float) -> Result:
@@ -95,9 +132,12 @@ def run_local(runtime: LocalRuntime, scenario: Scenario, robot_radius: float) ->
         figures = run_figures(np.array([p.stamp for p in run.poses]), run.xy,
                               np.array([p.v for p in run.poses]), run.owners,
                               route.route_array())
+    stamps = np.array([p.stamp for p in run.poses])
     return Result(scenario.name, run.status.phase, run.status.reason, figures,
                   run.min_clearance(robot_radius), len(run.collisions),
-                  overshoot(run.xy, scenario.goal, scenario.success_radius))
+                  overshoot(run.xy, scenario.goal, scenario.success_radius),
+                  wall_clearance(scenario, run.xy, robot_radius),
+                  mover_gap(scenario, stamps, run.xy, robot_radius))
 
 
 class Local:
@@ -144,16 +184,19 @@ class Stack:
 
 
 def print_results(results: list[Result]) -> None:
-    print(f"{'scenario':16} {'outcome':18} {'time s':>7} {'path/route':>10} {'mean m/s':>8} "
-          f"{'peak m/s':>8} {'min clear m':>11} {'VFF %':>6} {'hits':>4}")
+    print(f"{'scenario':24} {'outcome':18} {'time s':>7} {'path/route':>10} {'mean m/s':>8} "
+          f"{'peak m/s':>8} {'min clear m':>11} {'wall m':>6} {'mover m':>7} {'VFF %':>6} "
+          f"{'hits':>4}")
     for r in results:
         f = r.figures
         cells = ("-",) * 5 if f is None else (
             f"{f.time_s:7.1f}", f"{f.path_ratio:10.2f}", f"{f.mean_speed:8.2f}",
             f"{f.peak_speed:8.2f}", f"{100 * f.vff_share:6.1f}")
         outcome = r.phase + (f" ({r.reason})" if r.reason else "")
-        print(f"{r.scenario:16} {outcome:18} {cells[0]:>7} {cells[1]:>10} {cells[2]:>8} "
-              f"{cells[3]:>8} {r.clearance:11.2f} {cells[4]:>6} {r.collisions:4d}")
+        mover = "-" if not math.isfinite(r.mover_gap) else f"{r.mover_gap:7.2f}"
+        print(f"{r.scenario:24} {outcome:18} {cells[0]:>7} {cells[1]:>10} {cells[2]:>8} "
+              f"{cells[3]:>8} {r.clearance:11.2f} {r.wall_clearance:6.2f} {mover:>7} "
+              f"{cells[4]:>6} {r.collisions:4d}")
     ok = [r for r in results if r.phase == "arrived" and r.collisions == 0]
     print(f"success rate (arrived, no collision): {len(ok)}/{len(results)}")
     driven = [r.figures for r in ok if r.figures is not None and r.figures.time_s > 0]

@@ -31,9 +31,26 @@ class Lookahead(NamedTuple):
 
 
 def warm_up() -> None:
-    """Compile (or load from numba's cache) the kernel now, not in the first iteration."""
+    """Compile (or load from numba's cache) the kernels now, not in the first iteration."""
     field = np.arange(25, dtype=np.float32).reshape(5, 5)
     _walk(field, 2, 2, 3.0)
+    _path(field, 2, 2, 3.0)
+
+
+def walk_path(field: np.ndarray, resolution: float, origin: Origin, x: float, y: float,
+              distance: float) -> np.ndarray:
+    """(N, 2) world points (m): (x, y), then the cell centres of the walk of
+    :func:`look_ahead` for ``distance`` m (just (x, y) at the goal or off the grid): the way
+    the field will take the robot."""
+    row, col = world_to_cell(x, y, resolution, origin)
+    h, w = field.shape
+    start = np.array([[x, y]])
+    if not (0 <= row < h and 0 <= col < w):
+        return start
+    cells = _path(field, row, col, max(1.0, distance / resolution))
+    world = np.column_stack((origin[0] + (cells[:, 1] + 0.5) * resolution,
+                             origin[1] + (cells[:, 0] + 0.5) * resolution))
+    return np.vstack((start, world))
 
 
 def look_ahead(field: np.ndarray, resolution: float, origin: Origin, x: float, y: float,
@@ -112,3 +129,51 @@ def _walk(field, row, col, max_cells):
     if steps == 0:
         return False, -1, -1, math.inf, 0.0, 0.0
     return True, r, c, here, turn, walked
+
+
+@numba.njit(cache=True)
+def _path(field, row, col, max_cells):
+    """The cells (row, col) of the walk (as :func:`_walk`, without its start cell)."""
+    h, w = field.shape
+    out = np.empty((int(max_cells) + 8, 2), np.int64)
+    n = 0
+    r, c = row, col
+    here = float(field[r, c])
+    if not math.isfinite(here):
+        best = math.inf
+        for rr in range(max(0, row - 2), min(h, row + 3)):
+            for cc in range(max(0, col - 2), min(w, col + 3)):
+                v = float(field[rr, cc])
+                if v < best:
+                    best, r, c = v, rr, cc
+        if not math.isfinite(best):
+            return out[:0]
+        here = best
+        out[0, 0], out[0, 1] = r, c
+        n = 1
+    walked = 0.0
+    while walked < max_cells and n < out.shape[0]:
+        best_key, br, bc = 0.0, -1, -1
+        for dr in range(-1, 2):
+            for dc in range(-1, 2):
+                if dr == 0 and dc == 0:
+                    continue
+                rr, cc = r + dr, c + dc
+                if rr < 0 or rr >= h or cc < 0 or cc >= w:
+                    continue
+                v = float(field[rr, cc])
+                if not math.isfinite(v):
+                    continue
+                if dr != 0 and dc != 0 and not (math.isfinite(field[r, cc])
+                                                or math.isfinite(field[rr, c])):
+                    continue
+                key = (v - here) / math.hypot(dr, dc)
+                if key < best_key:
+                    best_key, br, bc = key, rr, cc
+        if br < 0:
+            break
+        walked += math.hypot(br - r, bc - c)
+        r, c, here = br, bc, float(field[br, bc])
+        out[n, 0], out[n, 1] = r, c
+        n += 1
+    return out[:n]

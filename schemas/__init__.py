@@ -8,6 +8,8 @@ SCHEMAS = {
     "build-gradient": "schemas.build_gradient:BuildGradient",
     "follow-gradient": "schemas.follow_gradient:FollowGradient",
     "vff": "schemas.vff:VFF",
+    "obstacles": "schemas.obstacles:Obstacles",
+    "give-way": "schemas.give_way:GiveWay",
 }
 """The navigation schemas, in the order a stack starts them (the one list: ``jde up``, the
 in-process loop, the tests and the check of compose.yaml read it through the plugin registry)."""

@@ -10,7 +10,9 @@ from collections.abc import Mapping
 from typing import Any
 
 from jde_runtime.robot import RobotSpec
+from navigation._params import from_mapping
 from navigation.follow import FollowParams
+from navigation.giveway import GiveWayParams
 from navigation.gradient import GradientParams
 from navigation.vff import VffParams
 
@@ -51,3 +53,12 @@ def vff_params(params: Mapping[str, Any]) -> VffParams:
         **_speed_limits(params, robot),
     }
     return VffParams.from_params({**params, **derived})
+
+
+def give_way_params(params: Mapping[str, Any]) -> GiveWayParams:
+    """Give-Way: the robot's radius and accelerations, its top speeds within the robot's."""
+    robot = RobotSpec.from_params(params)
+    return from_mapping(GiveWayParams, {
+        **params, "radius": robot.radius, "accel": robot.accel, "brake": robot.brake,
+        "angular_accel": robot.angular_accel, **_speed_limits(params, robot),
+        "v_back": min(float(params["v_back"]), robot.max_speed)})

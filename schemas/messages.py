@@ -91,3 +91,30 @@ class RunTrace(Message):
 
     def samples_array(self) -> np.ndarray:
         return unpack_array(self.samples, (len(self.samples) // 20, 5))
+
+
+TRACKS_STIMULUS = "movers"
+"""The tracker's stimulus name (key ``stimulus/movers``)."""
+
+
+@dataclass(frozen=True)
+class TrackedObstacle(Message):
+    """One tracked cluster of unexpected echoes (world frame)."""
+
+    id: int = checked_field(0, low=0)
+    x: float = 0.0  # m, estimated centre
+    y: float = 0.0
+    vx: float = 0.0  # m/s
+    vy: float = 0.0
+    radius: float = checked_field(0.3, low=0.0, high=10.0)  # m
+    moving: bool = False  # its velocity is established and above the tracker's threshold
+
+
+@dataclass(frozen=True)
+class TrackedObstacles(Message):
+    """The tracker's stimulus: what the laser sees that the map does not hold, with motion."""
+
+    stamp: float = 0.0  # s, of the scan
+    seq: int = 0  # the scan's seq
+    obstacles: list[TrackedObstacle] = checked_field([], max_len=512)
+    MAX_BYTES = 256 * 1024

@@ -116,6 +116,10 @@ class Navigation(Schema):
     def _names(self, param: str) -> list[str]:
         return [name.strip() for name in str(self.params[param]).split(",") if name.strip()]
 
+    def _driving(self) -> list[str]:
+        """The children woken once the field is built: the drivers and their perception."""
+        return self._names("drivers") + self._names("perception")
+
     # --- goals ----------------------------------------------------------------------------
     def on_modulate(self, changed: dict[str, Any]) -> None:
         if any(name in changed for name in GOAL_PARAMS):
@@ -193,7 +197,7 @@ class Navigation(Schema):
     def _plan(self, run: Run, now: float) -> None:
         # While planning Navigation owns the motors: hold the robot still.
         self.ctx.command_motors(0.0, 0.0, stamp=now)
-        for driver in self._names("drivers"):
+        for driver in self._driving():
             if self.ctx.child_state(driver) is not SchemaState.SLEPT:
                 self.ctx.sleep(driver)
         if time.monotonic() - run.planning_since > float(self.params["plan_timeout_s"]):
@@ -218,7 +222,7 @@ class Navigation(Schema):
             return
         run.field = Field.from_message(message)
         run.route_m = path_length(run.field.route)
-        for driver in self._names("drivers"):
+        for driver in self._driving():
             self.ctx.wake(driver, goal_id=run.goal_id)
         run.phase, run.message = "driving", message.message
         run.best_at = now
@@ -245,7 +249,7 @@ class Navigation(Schema):
         return True
 
     def _drive(self, run: Run, pose: Pose, now: float) -> None:
-        for driver in self._names("drivers"):
+        for driver in self._driving():
             if self.ctx.child_state(driver) is SchemaState.SLEPT:
                 self.ctx.wake(driver, goal_id=run.goal_id)  # e.g. it was restarted
         left = distance_left(run.field, pose.x, pose.y, run.goal)

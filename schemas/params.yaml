@@ -15,8 +15,9 @@ navigation:
                                #    (computing costs wall time at any sim rate)
   map_timeout_s: 2.0           # s wall: wait for one reply of the map query
   planner: build-gradient      # perceptive child that builds the distance field
-  drivers: follow-gradient,vff # actuation children woken once the field is built
-  priority: vff,follow-gradient  # arbitration: the first READY of this list wins
+  drivers: follow-gradient,vff,give-way  # actuation children woken once the field is built
+  perception: obstacles        # perceptive children woken with them (unexpected obstacles)
+  priority: give-way,vff,follow-gradient  # arbitration: the first READY of this list wins
   default_driver: follow-gradient  # arbitration winner when no child is READY
   trace_dir: traces            # directory of the run traces (npz + png), relative to the cwd
   settle_s: 3.0                # s sim time: after the outcome keep recording the pose until the
@@ -128,3 +129,49 @@ vff:
   guard_margin: 0.08           # m: the speed guard keeps the robot's edge this far from echoes
   guard_decel: 2.0             # m/s²: braking the guard counts on (at most robot.brake)
   guard_reaction_s: 0.15       # s: an iteration (0.1 s) plus transport before braking starts
+
+obstacles:
+  period: 0.1                  # s sim time between checks for a new scan (perceptive)
+  goal_id: 0                   # goal whose field tells the map's echoes apart (modulation)
+  fresh_s: 1.5                 # s: an echo whose inside (fresh_depth m behind it along the
+  fresh_depth: 0.1             #    beam) a beam crossed this recently walked in
+  gap: 0.3                     # m between neighbouring unexpected echoes that splits a cluster
+  min_points: 2                # echoes of a cluster
+  max_extent: 1.4              # m: a longer cluster is wall-like, not a mover
+  min_radius: 0.1              # m: bounds of a cluster's estimated radius
+  max_radius: 0.6              # m
+  gate: 0.5                    # m (+ speed × dt): how far from a track's prediction a cluster
+                               #    may be to continue it
+  window_s: 0.8                # s of positions a track's velocity is fitted over
+  coast_s: 1.0                 # s a track out of sight is still predicted (out of the 180° view)
+  moving_speed: 0.15           # m/s from which a track is a mover
+  min_hits: 4                  # scans before a track's velocity counts
+  moving_distance: 0.25        # m a mover has travelled over window_s (a still thing seen from
+                               #    a moving robot wobbles, but goes nowhere)
+  moving_evidence: 2           # scans that found a mover on cells seen free just before
+  fresh_fraction: 0.5          #    (at least this fraction of its echoes: it walked in)
+
+give-way:
+  goal_id: 0                   # goal whose field gives the robot's way (modulation)
+  input_timeout_s: 0.5         # s sim time: older scans, poses or tracks are not used
+  period: 0.1                  # s sim time between iterations
+  hold_s: 1.0                  # s: READY this long after the last threat
+  horizon_s: 3.0               # s a sampled command is predicted for (movers: constant velocity)
+  standstill_s: 3.0            # s the robot is then predicted standing where it stopped (not in
+                               #    a mover's way: it must not wait where it will be walked into)
+  step_s: 0.2                  # s between predicted poses
+  threat_margin: 0.4           # m between the bodies: a mover coming this close to the robot on
+                               #    its way (at its speed, at least min_speed) is a threat
+  min_speed: 0.5               # m/s: the robot's own course is predicted at least this fast (a
+                               #    robot standing in a mover's path is still in it)
+  keep_margin: 0.2             # m between the bodies the chosen motion keeps over the horizon
+  static_margin: 0.06          # m from the body to every other echo
+  v_max: 1.2                   # m/s: forward samples up to this (at most robot.max_speed)
+  v_back: 0.3                  # m/s: backwards at most
+  w_max: 1.5                   # rad/s
+  clearance_weight: 0.1        # progress (m) one metre more clearance from a mover is worth
+                               #    (up to half a metre)
+  stick: 0.15                  # progress (m) keeping the previous choice is worth (no dither)
+  spread: 0.05                 # m/s: a mover's predicted radius grows this fast (it may turn)
+  turn_spread: 0.5             # m/s: and this much faster once it has reached a wall
+  max_spread: 0.4              # m: the growth is at most this

@@ -1,0 +1,296 @@
+"""Giving way to what moves: is a tracked mover on a collision course with the robot, and
+which motion keeps clear of it over the next seconds while still making progress.
+
+A mover is predicted at constant velocity, stopping where the field says a wall is (a person
+walking at a wall turns or stops there, he does not go through), its radius growing by
+``spread`` m per second of prediction (it may turn or change pace) and by ``turn_spread`` m
+per second once it is at the wall (where it goes next is anybody's guess), by at most
+``max_spread`` in all. The robot's own
+course, for the threat, is the way the field takes it (:func:`navigation.lookahead.walk_path`)
+at its current speed (at least ``min_speed``: a robot that stands still in a mover's path is
+still in it).
+
+The motion is chosen among sampled commands (V, W) held for a while then braked to a stop,
+each simulated with the base's accelerations and then left standing for ``standstill_s``:
+those that keep ``keep_margin`` from every mover over all that time, ``static_margin`` from
+every other echo and stay on the field compete on progress down the field. Where the robot
+ends up counts as much as how it gets there: standing in an oncoming person's way is not
+safe, so the robot steps aside in time rather than slowing down until it is too late. When
+no sample is safe, the walls come first (never drive into one to flee), then the one that
+comes least close to a mover wins (step aside, back off).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from navigation.grid import Origin
+
+
+@dataclass(frozen=True)
+class Mover:
+    x: float  # m, world
+    y: float
+    vx: float  # m/s
+    vy: float
+    radius: float  # m
+
+
+@dataclass(frozen=True)
+class GiveWayParams:
+    radius: float  # m, the robot's
+    horizon_s: float = 3.0  # s predicted
+    step_s: float = 0.2  # s between predicted poses
+    threat_margin: float = 0.4  # m between the bodies under which a course is a threat
+    keep_margin: float = 0.2  # m between the bodies the chosen motion keeps from movers
+    static_margin: float = 0.06  # m from the body to any other echo
+    min_speed: float = 0.5  # m/s: the robot's course is predicted at least this fast
+    v_max: float = 1.2  # m/s, forward samples up to this
+    v_back: float = 0.3  # m/s backwards at most
+    w_max: float = 1.5  # rad/s
+    accel: float = 1.5  # m/s², the base's
+    brake: float = 2.5  # m/s²
+    angular_accel: float = 6.0  # rad/s²
+    clearance_weight: float = 0.1  # progress (m) a metre of extra clearance is worth
+    stick: float = 0.15  # progress (m) keeping the previous choice is worth
+    spread: float = 0.05  # m/s: a mover's predicted radius grows this fast (it may turn)
+    turn_spread: float = 0.5  # m/s: and this much faster once it has reached a wall
+    max_spread: float = 0.4  # m: the growth is at most this (one step or two of a person)
+    standstill_s: float = 3.0  # s the robot is then predicted standing where it stopped
+
+    def __post_init__(self) -> None:
+        if min(self.radius, self.horizon_s, self.step_s, self.v_max, self.w_max, self.accel,
+               self.brake, self.angular_accel) <= 0:
+            raise ValueError("give-way sizes, times, speeds and accelerations must be > 0")
+        if min(self.threat_margin, self.keep_margin, self.static_margin, self.min_speed,
+               self.v_back, self.clearance_weight) < 0:
+            raise ValueError("give-way margins and weights must be >= 0")
+
+    @property
+    def motion_times(self) -> np.ndarray:
+        """s from now of the predicted poses while a command holds."""
+        return np.arange(1, int(round(self.horizon_s / self.step_s)) + 1) * self.step_s
+
+    @property
+    def times(self) -> np.ndarray:
+        """s from now of every predicted pose: the motion, then standing still."""
+        total = self.horizon_s + self.standstill_s
+        return np.arange(1, int(round(total / self.step_s)) + 1) * self.step_s
+
+
+def predict(movers: list[Mover], times: np.ndarray, field: np.ndarray | None = None,
+            resolution: float = 1.0, origin: Origin = (0.0, 0.0)) -> np.ndarray:
+    """(M, T, 2) positions of the movers at ``times`` (s from now), at constant velocity; with
+    a ``field``, a mover that reaches its impassable cells (walls) from a passable one stops
+    there (:func:`stopped_at` says when)."""
+    return _predict(movers, times, field, resolution, origin)[0]
+
+
+def stopped_at(movers: list[Mover], times: np.ndarray, field: np.ndarray | None = None,
+               resolution: float = 1.0, origin: Origin = (0.0, 0.0)) -> np.ndarray:
+    """(M,) the time (s from now) each mover's prediction reaches a wall (inf: never)."""
+    return _predict(movers, times, field, resolution, origin)[1]
+
+
+def spread_radius(movers: list[Mover], times: np.ndarray, stops: np.ndarray,
+                  params: GiveWayParams) -> np.ndarray:
+    """(M, T) m each mover's predicted body is grown by (its uncertainty)."""
+    after = np.maximum(times[None, :] - stops[:, None], 0.0)
+    return np.minimum(params.spread * times[None, :] + params.turn_spread * after,
+                      params.max_spread)
+
+
+def _predict(movers: list[Mover], times: np.ndarray, field: np.ndarray | None,
+             resolution: float, origin: Origin) -> tuple[np.ndarray, np.ndarray]:
+    stops = np.full(len(movers), np.inf)
+    if not movers:
+        return np.zeros((0, len(times), 2)), stops
+    start = np.array([(m.x, m.y) for m in movers])
+    velocity = np.array([(m.vx, m.vy) for m in movers])
+    positions = start[:, None, :] + velocity[:, None, :] * times[None, :, None]
+    if field is None:
+        return positions, stops
+    h, w = field.shape
+    cols = np.floor((positions[..., 0] - origin[0]) / resolution).astype(np.int64)
+    rows = np.floor((positions[..., 1] - origin[1]) / resolution).astype(np.int64)
+    inside = (rows >= 0) & (rows < h) & (cols >= 0) & (cols < w)
+    free = np.zeros(positions.shape[:2], bool)
+    free[inside] = np.isfinite(field[rows[inside], cols[inside]])
+    for i in range(len(movers)):
+        blocked = np.flatnonzero(~free[i])
+        if not len(blocked) or blocked[0] == 0:
+            continue  # clear all along, or starting by a wall (walking along it)
+        positions[i, blocked[0]:] = positions[i, blocked[0] - 1]
+        stops[i] = times[blocked[0] - 1]
+    return positions, stops
+
+
+def along(path: np.ndarray, distances: np.ndarray) -> np.ndarray:
+    """(T, 2) points at ``distances`` (m) along the polyline ``path`` (N, 2); past its end,
+    its end."""
+    path = np.asarray(path, np.float64).reshape(-1, 2)
+    if len(path) == 1:
+        return np.repeat(path, len(distances), axis=0)
+    cumulative = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))])
+    return np.column_stack([np.interp(distances, cumulative, path[:, 0]),
+                            np.interp(distances, cumulative, path[:, 1])])
+
+
+def threat(course: np.ndarray, speed: float, movers: list[Mover], params: GiveWayParams,
+           walls: tuple = ()) -> float:
+    """How close (m between the bodies) the nearest mover comes to the robot driven along
+    ``course`` (the field's way, world (N, 2) from the robot) at ``speed`` m/s (at least
+    ``min_speed``) over the horizon, counting only a mover that approaches (the distance
+    shrinks from now); inf when none. ``walls``: (field, resolution, origin) to stop the
+    movers' predictions at."""
+    if not movers:
+        return math.inf
+    times = np.concatenate([[0.0], params.motion_times])
+    robot = along(course, max(speed, params.min_speed) * times)
+    worst = math.inf
+    future, stops = _predict(movers, times, *(walls or (None, 1.0, (0.0, 0.0))))
+    grown = spread_radius(movers, times, stops, params)
+    for mover, positions, extra in zip(movers, future, grown, strict=True):
+        gaps = np.hypot(*(positions - robot).T) - params.radius - mover.radius - extra
+        nearest = int(np.argmin(gaps))
+        if nearest == 0 and gaps[1] >= gaps[0]:
+            continue  # going apart: it will not come closer than it is now
+        worst = min(worst, float(gaps[nearest]))
+    return worst
+
+
+HEADINGS = np.radians([-90.0, -60.0, -40.0, -25.0, -12.0, 0.0, 12.0, 25.0, 40.0, 60.0, 90.0])
+"""Headings tried, relative to the field's direction at the robot: a lane to either side."""
+HEADING_GAIN = 2.5  # rad/s per rad: how the sampled motions turn to their heading
+
+
+def candidates(params: GiveWayParams) -> np.ndarray:
+    """(K, 4) sampled motions: V m/s, heading rad (relative to the field's direction), held
+    for s, after waiting (standing, turning to the heading) for s; then a stop."""
+    speeds = [0.2 + (params.v_max - 0.2) * f for f in (0.0, 0.25, 0.5, 0.75, 1.0)]
+    if params.v_back > 0:
+        speeds.insert(0, -params.v_back)
+    rows = [(0.0, 0.0, params.horizon_s, 0.0)]  # standing still
+    for v in speeds:
+        for heading in HEADINGS:
+            for hold in (1.0, params.horizon_s):
+                for wait in (0.0, 1.0):
+                    rows.append((v, heading, hold, wait))
+    return np.array(rows)
+
+
+def simulate(pose: tuple[float, float, float], v: float, w: float, commands: np.ndarray,
+             params: GiveWayParams, reference: float = 0.0) -> np.ndarray:
+    """(K, T, 2) positions of the robot under each sampled motion from ``pose`` and speeds
+    (v, w), ``reference`` (rad, world) the field's direction the headings are relative to,
+    with the base's accelerations (vectorised over the motions)."""
+    x = np.full(len(commands), pose[0])
+    y = np.full(len(commands), pose[1])
+    theta = np.full(len(commands), pose[2])
+    speed = np.full(len(commands), float(v))
+    turn = np.full(len(commands), float(w))
+    heading = reference + commands[:, 1]
+    dt = params.step_s
+    out = np.empty((len(commands), len(params.times), 2))
+    for k, t in enumerate(params.times):
+        target_v, target_w = targets(commands, t - dt, theta, heading, params)
+        rising = (target_v * speed >= 0) & (np.abs(target_v) > np.abs(speed))
+        dv = np.where(rising, params.accel, params.brake) * dt
+        speed = speed + np.clip(target_v - speed, -dv, dv)
+        turn = turn + np.clip(target_w - turn, -params.angular_accel * dt,
+                              params.angular_accel * dt)
+        theta = theta + turn * dt
+        x = x + speed * np.cos(theta) * dt
+        y = y + speed * np.sin(theta) * dt
+        out[:, k, 0], out[:, k, 1] = x, y
+    return out
+
+
+def targets(commands: np.ndarray, t: float, theta: np.ndarray | float, heading: np.ndarray,
+            params: GiveWayParams) -> tuple[np.ndarray, np.ndarray]:
+    """(V, W) each sampled motion asks for at time ``t`` (s from now), the robot heading
+    ``theta``: standing while it waits, then V towards its heading; a stop after."""
+    wait, hold = commands[:, 3], np.minimum(commands[:, 2], params.horizon_s)
+    moving = (t >= wait - 1e-9) & (t < wait + hold - 1e-9)
+    error = np.arctan2(np.sin(heading - theta), np.cos(heading - theta))
+    steer = np.clip(HEADING_GAIN * error, -params.w_max, params.w_max)
+    turning = t < wait + hold - 1e-9
+    return np.where(moving, commands[:, 0], 0.0), np.where(turning, steer, 0.0)
+
+
+@dataclass(frozen=True)
+class Choice:
+    v: float  # m/s, the command now
+    w: float  # rad/s
+    safe: bool  # the motion keeps every margin
+    motion: tuple[float, float, float, float]  # the sampled motion (see candidates)
+
+
+def choose(pose: tuple[float, float, float], v: float, w: float, movers: list[Mover],
+           echoes: np.ndarray, field: np.ndarray, resolution: float, origin: Origin,
+           params: GiveWayParams, reference: float | None = None,
+           previous: tuple[float, float, float, float] | None = None) -> Choice:
+    """The sampled motion that keeps clear of ``movers`` and of the world-frame ``echoes``
+    (N, 2: the static ones) with the most progress down ``field``, ``reference`` (rad, world)
+    the field's direction at the robot (None: its heading); the ``previous`` choice wins ties
+    by ``stick`` m of progress, so the robot does not dither between equal ways. Not safe
+    when no sample keeps the margins (the least unsafe one is returned)."""
+    commands = candidates(params)
+    reference = pose[2] if reference is None else reference
+    paths = simulate(pose, v, w, commands, params, reference)  # (K, T, 2)
+    future, stops = _predict(movers, params.times, field, resolution, origin)  # (M, T, 2)
+    if len(future):
+        gaps = np.hypot(paths[:, None, :, 0] - future[None, :, :, 0],
+                        paths[:, None, :, 1] - future[None, :, :, 1])
+        gaps -= params.radius + np.array([m.radius for m in movers])[None, :, None]
+        gaps -= spread_radius(movers, params.times, stops, params)[None, :, :]
+        mover_gap = gaps.min(axis=(1, 2))
+    else:
+        mover_gap = np.full(len(commands), math.inf)
+    echoes = np.asarray(echoes, np.float64).reshape(-1, 2)
+    if len(echoes):
+        flat = paths.reshape(-1, 2)
+        nearest = np.full(len(flat), math.inf)
+        for chunk in np.array_split(echoes, max(1, len(echoes) // 64)):
+            d = np.hypot(flat[:, None, 0] - chunk[None, :, 0], flat[:, None, 1] - chunk[None, :, 1])
+            nearest = np.minimum(nearest, d.min(axis=1))
+        static_gap = nearest.reshape(paths.shape[:2]).min(axis=1) - params.radius
+    else:
+        static_gap = np.full(len(commands), math.inf)
+    cols = np.floor((paths[:, :, 0] - origin[0]) / resolution).astype(np.int64)
+    rows = np.floor((paths[:, :, 1] - origin[1]) / resolution).astype(np.int64)
+    h, wid = field.shape
+    inside = (rows >= 0) & (rows < h) & (cols >= 0) & (cols < wid)
+    values = np.full(paths.shape[:2], np.inf)
+    values[inside] = field[rows[inside], cols[inside]]
+    on_field = np.isfinite(values).all(axis=1)
+    row0 = math.floor((pose[1] - origin[1]) / resolution)
+    col0 = math.floor((pose[0] - origin[0]) / resolution)
+    here = float(field[row0, col0]) if 0 <= row0 < h and 0 <= col0 < wid else math.inf
+    end = values[:, -1]
+    if not math.isfinite(here):
+        here = float(np.nanmin(np.where(np.isfinite(end), end, np.nan))) if np.isfinite(
+            end).any() else 0.0
+    progress = np.where(np.isfinite(end), here - end, -math.inf)
+    walls_ok = (static_gap >= params.static_margin) & on_field
+    safe = walls_ok & (mover_gap >= params.keep_margin)
+    if safe.any():
+        score = progress + params.clearance_weight * np.minimum(mover_gap - params.keep_margin,
+                                                                0.5)
+        if previous is not None:
+            score = score + params.stick * np.all(np.isclose(commands, previous), axis=1)
+        best = int(np.argmax(np.where(safe, score, -math.inf)))
+        is_safe = True
+    # Nothing keeps the margins: clear of the walls, the least close call to a mover; if even
+    # the walls cannot be kept off, the one that comes least close to them.
+    elif walls_ok.any():
+        best, is_safe = int(np.argmax(np.where(walls_ok, mover_gap, -math.inf))), False
+    else:
+        best, is_safe = int(np.argmax(np.minimum(static_gap, mover_gap))), False
+    motion = commands[best:best + 1]
+    cmd_v, cmd_w = targets(motion, 0.0, pose[2], reference + motion[:, 1], params)
+    return Choice(float(cmd_v[0]), float(cmd_w[0]), is_safe,
+                  tuple(float(value) for value in motion[0]))

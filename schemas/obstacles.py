@@ -1,0 +1,106 @@
+"""Obstacles: a perceptive schema for what the laser sees that the map does not hold.
+
+Every new scan, the echoes the distance field does not explain (echoes on its finite cells,
+not the map's obstacles) update an evidence grid of the field's shape (when each cell was
+last seen free, since when it has been hit: :mod:`navigation.evidence`), and are clustered and
+tracked (:mod:`navigation.tracking`): a track that travels, into cells seen free just before,
+is a mover. The tracks, with their velocities, are the ``movers`` stimulus (TrackedObstacles)
+that Give-Way predicts from. Navigation wakes it with the drivers, for the goal being driven
+to (``goal_id``: the field that tells the map's echoes apart)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from jde_runtime.protocol import LaserScan
+from jde_runtime.schema import Schema
+from jde_runtime.states import SchemaKind
+from navigation._params import from_mapping
+from navigation.echo_filter import to_world, unexplained
+from navigation.evidence import EvidenceGrid
+from navigation.evidence import warm_up as warm_evidence
+from navigation.tracking import Tracker, TrackerParams, clusters
+from schemas.field_input import Field, FieldInput
+from schemas.messages import TRACKS_STIMULUS, TrackedObstacle, TrackedObstacles
+
+
+def scan_echoes(scan: LaserScan) -> tuple[np.ndarray, np.ndarray]:
+    """(ranges (N,), robot-frame points (N, 2), one per beam; beams without echo at their
+    range, which callers mask out)."""
+    ranges = scan.ranges_array().astype(np.float64)
+    angles = scan.angle_min + scan.angle_increment * np.arange(len(ranges))
+    return ranges, np.column_stack((ranges * np.cos(angles), ranges * np.sin(angles)))
+
+
+class Obstacles(Schema):
+    kind = SchemaKind.PERCEPTIVE
+    node = "obstacles"
+
+    def setup(self) -> None:
+        warm_evidence()
+        self._settings = from_mapping(TrackerParams, self.params)
+        self._tracker = Tracker(self._settings)
+        self._evidence: EvidenceGrid | None = None
+        self._scan = self.ctx.subscribe(self.ctx.keys.laser, LaserScan)
+        self._field = FieldInput(self.ctx)
+        self._key = self.ctx.keys.stimulus(TRACKS_STIMULUS)
+        self._seq = -1
+        self._latest: TrackedObstacles | None = None
+        self.ctx.serve(self._key, lambda: self._latest)
+
+    def on_modulate(self, changed: dict[str, Any]) -> None:
+        settings = from_mapping(TrackerParams, self.params)
+        if settings != self._settings:
+            self._settings = settings
+            self._tracker = Tracker(settings)
+
+    def on_wake(self) -> None:
+        self._tracker.clear()
+        if self._evidence is not None:
+            self._evidence.clear()
+        self._seq = -1
+
+    def _grid(self, field: Field) -> EvidenceGrid:
+        grid = self._evidence
+        if grid is None or not grid.matches(field.field.shape, field.resolution, field.origin):
+            grid = self._evidence = EvidenceGrid(field.field.shape, field.resolution,
+                                                 field.origin)
+        return grid
+
+    def iterate(self) -> None:
+        scan = self._scan.value
+        if scan is None or scan.seq == self._seq:
+            return
+        field = self._field.get(int(self.params["goal_id"]))
+        if field is None:
+            return
+        self._seq = scan.seq
+        pose = (scan.x, scan.y, scan.theta)
+        ranges, points = scan_echoes(scan)
+        echo = np.isfinite(ranges) & (ranges > 0.0) & (ranges < scan.range_max)
+        unexpected = echo & unexplained(points, pose, field.field, field.resolution,
+                                        field.origin)
+        world = to_world(points[unexpected], pose)
+        grid = self._grid(field)
+        # Asked before this scan marks its own beams: was the space a little behind the
+        # echo (inside what reflected it, past its surface cell, which beams grazing it may
+        # have crossed) free a moment ago? Then what is there walked in.
+        ray = world - (scan.x, scan.y)
+        ray /= np.maximum(np.hypot(ray[:, 0], ray[:, 1]), 1e-9)[:, None]
+        fresh = grid.seen_free(world + float(self.params["fresh_depth"]) * ray,
+                               scan.stamp - float(self.params["fresh_s"]))
+        grid.update(scan.stamp, pose, ranges, scan.angle_min, scan.angle_increment,
+                    scan.range_max, unexpected)
+        found = clusters(world, (scan.x, scan.y), self._settings, fresh)
+        tracks = self._tracker.update(scan.stamp, found)
+        obstacles = []
+        for track in tracks:
+            x, y = track.position(scan.stamp)
+            obstacles.append(TrackedObstacle(id=track.id, x=x, y=y, vx=track.vx, vy=track.vy,
+                                             radius=track.radius,
+                                             moving=track.moving(self._settings)))
+        message = TrackedObstacles(stamp=scan.stamp, seq=scan.seq, obstacles=obstacles)
+        self._latest = message
+        self.ctx.publish(self._key, message)
