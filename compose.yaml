@@ -122,5 +122,15 @@ services:
       retries: 3
       start_period: 30s
 
+  recovery:
+    <<: *jde
+    command: ["jde-schema", "recovery", "--clock", "sim"]
+    healthcheck:
+      test: ["CMD", "python", "/opt/jde/docker/healthcheck.py", "schema", "recovery"]
+      interval: ${JDE_HEALTH_INTERVAL:-10s}
+      timeout: 5s
+      retries: 3
+      start_period: 30s
+
 volumes:
   traces:

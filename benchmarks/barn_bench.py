@@ -94,7 +94,8 @@ def summary(outcomes: list[Outcome]) -> dict[str, float]:
     n = max(1, len(outcomes))
     success = sum(o.success for o in outcomes) / n
     collision = sum(o.collision for o in outcomes) / n
-    return {"success": success, "collision": collision, "timeout": 1.0 - success - collision,
+    return {"success": success, "collision": collision,
+            "timeout": max(0.0, 1.0 - success - collision),
             "score": float(np.mean([o.score for o in outcomes])) if outcomes else 0.0}
 
 

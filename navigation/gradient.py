@@ -83,10 +83,14 @@ class GradientPlan:
     impassable: np.ndarray  # bool (H, W), cells the robot centre may not enter
 
 
-def clearance(occupied: np.ndarray, resolution: float) -> np.ndarray:
+def clearance(occupied: np.ndarray, resolution: float, border: bool = False) -> np.ndarray:
     """Distance (m, float64) from each cell centre to the nearest occupied cell's edge
-    (negative inside occupied cells; inf when nothing is occupied)."""
+    (negative inside occupied cells; inf when nothing is occupied). ``border``: beyond the
+    grid counts as occupied (the simulator's and the laser's world is solid there)."""
     occupied = np.asarray(occupied, bool)
+    if border:
+        padded = np.pad(occupied, 1, constant_values=True)
+        return ((ndimage.distance_transform_edt(~padded) - 0.5) * resolution)[1:-1, 1:-1]
     if not occupied.any():
         return np.full(occupied.shape, math.inf)
     return (ndimage.distance_transform_edt(~occupied) - 0.5) * resolution
@@ -101,7 +105,7 @@ def obstacle_field(occupied: np.ndarray, resolution: float,
     obstacle_influence), d = clearance − robot_radius (m from the inflated boundary);
     obstacle_peak on impassable cells.
     """
-    free_distance = clearance(occupied, resolution) - params.robot_radius
+    free_distance = clearance(occupied, resolution, border=True) - params.robot_radius
     impassable = free_distance < 0
     ramp = np.clip(1.0 - free_distance / params.obstacle_influence, 0.0, 1.0)
     return (params.obstacle_peak * ramp).astype(np.float32), impassable

@@ -10,6 +10,7 @@ SCHEMAS = {
     "vff": "schemas.vff:VFF",
     "obstacles": "schemas.obstacles:Obstacles",
     "give-way": "schemas.give_way:GiveWay",
+    "recovery": "schemas.recovery:Recovery",
 }
 """The navigation schemas, in the order a stack starts them (the one list: ``jde up``, the
 in-process loop, the tests and the check of compose.yaml read it through the plugin registry)."""

@@ -1,20 +1,30 @@
 """Build-Gradient (paper, section 3.1): a perceptive schema that builds the distance field
 of the destination from the map and the robot position, with the reference route, and
 publishes it as the ``gradient`` stimulus. The GradientField itself is the done flag that
-Navigation waits for (its goal_id and status); afterwards the schema does nothing until a
-new goal is modulated in."""
+Navigation waits for (its goal_id and status), and Navigation sleeps it then.
+
+When Navigation wakes it again for the same goal (the way is blocked by something the map
+does not hold), it keeps the field up to date with the obstacles the laser found (the
+``sensed`` stimulus of the Obstacles schema): each change is put into the field
+incrementally (:mod:`navigation.replan`), the route redrawn from the robot, and the field
+published again with the next ``revision``. Sensed cells that clear leave the field again."""
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
+
+import numpy as np
 
 from jde_runtime.protocol import OccupancyGrid, Pose, pack_array
 from jde_runtime.schema import Schema
 from jde_runtime.states import SchemaKind
 from maps import OccupancyMap
 from navigation.gradient import GradientParams, PlanningError, plan_gradient, warm_up
+from navigation.grid import path_length
+from navigation.replan import FieldState, timed_update
 from schemas.body import planner_params
-from schemas.messages import GRADIENT_STIMULUS, GradientField
+from schemas.messages import GRADIENT_STIMULUS, SENSED_STIMULUS, GradientField, SensedObstacles
 
 GOAL_PARAMS = ("goal_x", "goal_y", "goal_id")
 
@@ -50,12 +60,18 @@ class BuildGradient(Schema):
         self.ctx.log.info("planner kernels ready in %.2f s", warm_up())
         self._pose = self.ctx.subscribe(self.ctx.keys.pose, Pose)
         self._key = self.ctx.keys.stimulus(GRADIENT_STIMULUS)
+        self._sensed = self.ctx.subscribe(self.ctx.keys.stimulus(SENSED_STIMULUS),
+                                          SensedObstacles)
         self._latest: GradientField | None = None
         self._built_for = 0  # goal_id of the published field
+        self._grid: OccupancyGrid | None = None  # the map the field was built on
+        self._state: FieldState | None = None  # for the updates with sensed obstacles
+        self._sensed_stamp = -1.0
         self.ctx.serve(self._key, lambda: self._latest)
 
     def on_wake(self) -> None:
-        self._built_for = 0
+        if self._latest is None or self._latest.status != "ok":
+            self._built_for = 0  # a failed build is tried again; a good one is kept
 
     def on_modulate(self, changed: dict[str, Any]) -> None:
         if any(name in changed for name in GOAL_PARAMS):
@@ -63,7 +79,10 @@ class BuildGradient(Schema):
 
     def iterate(self) -> None:
         goal_id = int(self.params["goal_id"])
-        if goal_id < 1 or self._built_for == goal_id:
+        if goal_id < 1:
+            return
+        if self._built_for == goal_id:
+            self._track_sensed()
             return
         pose = self._pose.value
         if pose is None:
@@ -79,6 +98,45 @@ class BuildGradient(Schema):
                                 planner_params(self.params))
         self._latest = field
         self._built_for = goal_id
+        self._grid, self._state, self._sensed_stamp = grid, None, -1.0
         self.ctx.publish(self._key, field)
         self.ctx.log.info("field for goal %d (%.2f, %.2f): %s %s (%.3f s)", goal_id, *goal,
                           field.status, field.message, field.build_time_s)
+
+    def _track_sensed(self) -> None:
+        """Put the latest sensed obstacles into the field of the current goal."""
+        latest, sensed, pose = self._latest, self._sensed.value, self._pose.value
+        if (latest is None or latest.status != "ok" or sensed is None or pose is None
+                or self._grid is None or sensed.stamp == self._sensed_stamp):
+            return
+        if (sensed.width, sensed.height) != (latest.width, latest.height) or abs(
+                sensed.resolution - latest.resolution) > 1e-9:
+            return  # sensed on another grid (another map, or another goal's field)
+        self._sensed_stamp = sensed.stamp
+        params = planner_params(self.params)
+        if self._state is None:
+            occupancy = OccupancyMap.from_message(self._grid)
+            self._state = FieldState.build(occupancy.solid, latest.target_array(),
+                                           latest.resolution,
+                                           (latest.origin_x, latest.origin_y),
+                                           (latest.goal_x, latest.goal_y), params)
+        state = self._state
+        changed, elapsed = timed_update(state, sensed.mask(), (pose.x, pose.y),
+                                        float(self.params["replan_margin"]))
+        if not changed:
+            return
+        try:
+            route = state.route((pose.x, pose.y))
+        except PlanningError as error:
+            self.ctx.log.warning("goal %d: %s", latest.goal_id, error)
+            route = np.array([[pose.x, pose.y], [latest.goal_x, latest.goal_y]])
+        cells = int(state.sensed.sum())
+        self._latest = dataclasses.replace(
+            latest, field=pack_array(state.field), target=pack_array(state.target),
+            route=pack_array(route.astype(np.float32)), revision=latest.revision + 1,
+            sensed_cells=cells, start_x=float(pose.x), start_y=float(pose.y),
+            build_time_s=elapsed,
+            message=f"route {path_length(route):.2f} m round {cells} sensed cells")
+        self.ctx.publish(self._key, self._latest)
+        self.ctx.log.info("goal %d: field revision %d with %d sensed cells (%.3f s)",
+                          latest.goal_id, self._latest.revision, cells, elapsed)

@@ -24,13 +24,15 @@ class Field:
     origin: tuple[float, float]  # m, world position of cell (0, 0)'s lower-left corner
     goal: tuple[float, float]  # m
     route: np.ndarray  # float32 (N, 2), world m
+    revision: int = 0  # updates with the obstacles the laser found
 
     @classmethod
     def from_message(cls, message: GradientField) -> Field:
         return cls(goal_id=message.goal_id, field=message.field_array(),
                    target=message.target_array(), resolution=message.resolution,
                    origin=(message.origin_x, message.origin_y),
-                   goal=(message.goal_x, message.goal_y), route=message.route_array())
+                   goal=(message.goal_x, message.goal_y), route=message.route_array(),
+                   revision=message.revision)
 
 
 class FieldInput:
@@ -46,12 +48,17 @@ class FieldInput:
         self._asked_at: float | None = None
 
     def get(self, goal_id: int) -> Field | None:
-        """The field of ``goal_id`` (None while it is not known or not ``ok``)."""
+        """The field of ``goal_id``, its latest revision (None while it is not known or not
+        ``ok``)."""
         if goal_id < 1:
             return None
-        if self._field is not None and self._field.goal_id == goal_id:
-            return self._field
         message = self._heard.value
+        if self._field is not None and self._field.goal_id == goal_id:
+            if (message is None or message.goal_id != goal_id or message.status != "ok"
+                    or message.revision <= self._field.revision):
+                return self._field
+            self._field = Field.from_message(message)
+            return self._field
         if message is None or message.goal_id != goal_id:
             now = self._ctx.now()
             if self._asked_at is not None and 0.0 <= now - self._asked_at < QUERY_EVERY_S:

@@ -42,6 +42,9 @@ class GradientField(Message):
     target: bytes = checked_field(b"", max_len=400_000_000)  # <f4, m to the goal, inf = not reached
     route: bytes = checked_field(b"", max_len=10_000_000)  # <f4 N×2 world coordinates, m
     build_time_s: float = 0.0
+    revision: int = checked_field(0, low=0)  # 0: built from the map; n: n-th update with the
+    #                                          obstacles the laser found (SensedObstacles)
+    sensed_cells: int = checked_field(0, low=0)  # cells the laser found, in this field
     MAX_BYTES = 1024 * 1024 * 1024
 
     def field_array(self) -> np.ndarray:
@@ -118,3 +121,32 @@ class TrackedObstacles(Message):
     seq: int = 0  # the scan's seq
     obstacles: list[TrackedObstacle] = checked_field([], max_len=512)
     MAX_BYTES = 256 * 1024
+
+
+SENSED_STIMULUS = "sensed"
+"""The Obstacles schema's stimulus of static unexpected obstacles (key ``stimulus/sensed``)."""
+
+
+@dataclass(frozen=True)
+class SensedObstacles(Message):
+    """Cells of the field's grid the laser keeps finding occupied though the map says free
+    (persistently, not a mover): Build-Gradient puts them in the field when asked to."""
+
+    stamp: float = 0.0  # s
+    width: int = checked_field(0, low=0)
+    height: int = checked_field(0, low=0)
+    resolution: float = 0.05  # m per cell
+    origin_x: float = 0.0  # m
+    origin_y: float = 0.0
+    cells: bytes = checked_field(b"", max_len=8_000_000)  # <i4 flat indices (row · width + col)
+    MAX_BYTES = 8 * 1024 * 1024
+
+    def cell_array(self) -> np.ndarray:
+        return np.frombuffer(self.cells, dtype="<i4").astype(np.int64)
+
+    def mask(self) -> np.ndarray:
+        """bool (height, width) of the cells."""
+        mask = np.zeros(self.height * self.width, bool)
+        cells = self.cell_array()
+        mask[cells[(cells >= 0) & (cells < mask.size)]] = True
+        return mask.reshape(self.height, self.width)

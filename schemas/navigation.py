@@ -4,7 +4,11 @@ Its destination (``goal_x``, ``goal_y``, with ``goal_id`` naming the goal) is it
 parameter; its preconditions hold while the robot is further than ``proximity_threshold``
 from it and the goal has not failed. When ACTIVE it captures the map, checks the goal
 against it, wakes Build-Gradient, waits for the field of this goal (the done flag), sleeps
-Build-Gradient and wakes Follow-Gradient and VFF; its arbitration gives VFF priority. It
+Build-Gradient and wakes its drivers (Follow-Gradient, VFF, Give-Way, Recovery) and their
+perception (Obstacles); its arbitration goes down the ``priority`` list. While driving it
+monitors progress: when the distance left has not fallen for ``replan_after_s`` (the way is
+blocked by something the map does not hold), it wakes Build-Gradient again to keep the field
+up to date with the obstacles the laser found, and follows the field's revisions. It
 reports progress (NavigationStatus) every iteration, fails with a reason (a planner status,
 stuck, timeout, no_map, cancelled) and records each run as a trace (npz + Fig. 5 png) that it
 also serves as a RunTrace.
@@ -62,6 +66,7 @@ class Run:
     gradient: GradientField | None = None  # the planner's reply for this goal
     field: Field | None = None  # decoded, when the reply is ok
     route_m: float = 0.0  # m, the reference route of the first field (scores and SPL)
+    sensed_at: float | None = None  # s sim time the planner was woken to track sensed cells
     best_distance: float = math.inf  # m, lowest distance_left by steps of stuck_progress
     best_at: float = 0.0  # s sim time
     recorder: TraceRecorder = dataclasses.field(default_factory=TraceRecorder)
@@ -252,12 +257,32 @@ class Navigation(Schema):
         for driver in self._driving():
             if self.ctx.child_state(driver) is SchemaState.SLEPT:
                 self.ctx.wake(driver, goal_id=run.goal_id)  # e.g. it was restarted
+        self._follow_revisions(run, pose, now)
+        if run.sensed_at is None and now - run.best_at > float(self.params["replan_after_s"]):
+            # No progress: what blocks the way is not in the map. The planner tracks it.
+            self.ctx.wake(str(self.params["planner"]), goal_x=run.goal[0], goal_y=run.goal[1],
+                          goal_id=run.goal_id)
+            run.sensed_at = now
+            self.ctx.log.info("goal %d: no progress for %.1f s, replanning with the sensed "
+                              "obstacles", run.goal_id, now - run.best_at)
         left = distance_left(run.field, pose.x, pose.y, run.goal)
         if left < run.best_distance - float(self.params["stuck_progress"]):
             run.best_distance, run.best_at = left, now
         elif now - run.best_at > float(self.params["stuck_timeout_s"]):
             self._finish(run, "failed", "stuck",
                          f"{left:.2f} m left, no progress for {now - run.best_at:.1f} s")
+
+    def _follow_revisions(self, run: Run, pose: Pose, now: float) -> None:
+        """A newer field of this goal (updated with sensed obstacles): progress is measured
+        on it; a longer way round restarts the stuck clock."""
+        message = self._gradient.value
+        if (message is None or message.goal_id != run.goal_id or message.status != "ok"
+                or run.field is None or message.revision <= run.field.revision):
+            return
+        run.field = Field.from_message(message)  # the trace keeps the reference route
+        left = distance_left(run.field, pose.x, pose.y, run.goal)
+        if left > run.best_distance:
+            run.best_distance, run.best_at = left, now
 
     def _finish(self, run: Run, phase: str, reason: str, message: str) -> None:
         run.phase, run.reason, run.message = phase, reason, message

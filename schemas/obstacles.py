@@ -5,11 +5,15 @@ not the map's obstacles) update an evidence grid of the field's shape (when each
 last seen free, since when it has been hit: :mod:`navigation.evidence`), and are clustered and
 tracked (:mod:`navigation.tracking`): a track that travels, into cells seen free just before,
 is a mover. The tracks, with their velocities, are the ``movers`` stimulus (TrackedObstacles)
-that Give-Way predicts from. Navigation wakes it with the drivers, for the goal being driven
-to (``goal_id``: the field that tells the map's echoes apart)."""
+that Give-Way predicts from; the cells hit again and again (``persist_hits`` scans over
+``persist_s``) and not crossed by a beam since, away from every mover, are the ``sensed``
+stimulus (SensedObstacles): what stays in the way, for Build-Gradient to put in the field.
+A cell a beam crosses again leaves it (unblocked). Navigation wakes it with the drivers,
+for the goal being driven to (``goal_id``: the field that tells the map's echoes apart)."""
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -23,7 +27,13 @@ from navigation.evidence import EvidenceGrid
 from navigation.evidence import warm_up as warm_evidence
 from navigation.tracking import Tracker, TrackerParams, clusters
 from schemas.field_input import Field, FieldInput
-from schemas.messages import TRACKS_STIMULUS, TrackedObstacle, TrackedObstacles
+from schemas.messages import (
+    SENSED_STIMULUS,
+    TRACKS_STIMULUS,
+    SensedObstacles,
+    TrackedObstacle,
+    TrackedObstacles,
+)
 
 
 def scan_echoes(scan: LaserScan) -> tuple[np.ndarray, np.ndarray]:
@@ -46,9 +56,13 @@ class Obstacles(Schema):
         self._scan = self.ctx.subscribe(self.ctx.keys.laser, LaserScan)
         self._field = FieldInput(self.ctx)
         self._key = self.ctx.keys.stimulus(TRACKS_STIMULUS)
+        self._sensed_key = self.ctx.keys.stimulus(SENSED_STIMULUS)
         self._seq = -1
         self._latest: TrackedObstacles | None = None
+        self._sensed: SensedObstacles | None = None
+        self._sensed_at = -math.inf
         self.ctx.serve(self._key, lambda: self._latest)
+        self.ctx.serve(self._sensed_key, lambda: self._sensed)
 
     def on_modulate(self, changed: dict[str, Any]) -> None:
         settings = from_mapping(TrackerParams, self.params)
@@ -61,6 +75,8 @@ class Obstacles(Schema):
         if self._evidence is not None:
             self._evidence.clear()
         self._seq = -1
+        self._sensed = None
+        self._sensed_at = -math.inf
 
     def _grid(self, field: Field) -> EvidenceGrid:
         grid = self._evidence
@@ -104,3 +120,30 @@ class Obstacles(Schema):
         message = TrackedObstacles(stamp=scan.stamp, seq=scan.seq, obstacles=obstacles)
         self._latest = message
         self.ctx.publish(self._key, message)
+        if scan.stamp - self._sensed_at >= float(self.params["sensed_period_s"]) \
+                or scan.stamp < self._sensed_at:
+            self._sensed_at = scan.stamp
+            self._publish_sensed(scan.stamp, grid, [o for o in obstacles if o.moving])
+
+    def _publish_sensed(self, stamp: float, grid: EvidenceGrid,
+                        movers: list[TrackedObstacle]) -> None:
+        """The persistent cells away from the movers, when they changed."""
+        cells = grid.persistent(stamp, float(self.params["persist_s"]),
+                                int(self.params["persist_hits"]))
+        rows, cols = np.nonzero(cells)
+        if len(rows) and movers:
+            xs = grid.origin[0] + (cols + 0.5) * grid.resolution
+            ys = grid.origin[1] + (rows + 0.5) * grid.resolution
+            keep = np.ones(len(rows), bool)
+            for mover in movers:
+                keep &= np.hypot(xs - mover.x, ys - mover.y) > mover.radius + float(
+                    self.params["mover_clearance"])
+            rows, cols = rows[keep], cols[keep]
+        flat = (rows * grid.shape[1] + cols).astype("<i4")
+        previous = self._sensed
+        if previous is not None and previous.cells == flat.tobytes():
+            return
+        self._sensed = SensedObstacles(stamp=stamp, width=grid.shape[1], height=grid.shape[0],
+                                       resolution=grid.resolution, origin_x=grid.origin[0],
+                                       origin_y=grid.origin[1], cells=flat.tobytes())
+        self.ctx.publish(self._sensed_key, self._sensed)

@@ -8,16 +8,20 @@ navigation:
   goal_y: 0.0                  # m
   goal_id: 0                   # >= 1: a new value is a new goal, even at the same place; 0 = none
   proximity_threshold: 0.4     # m: the goal is reached (preconditions stop holding) this close
-  stuck_timeout_s: 20.0        # s sim time: failure "stuck" when distance_left has not fallen
-  stuck_progress: 0.5          #    by stuck_progress m within stuck_timeout_s
+  stuck_timeout_s: 40.0        # s sim time: failure "stuck" when distance_left has not fallen
+  stuck_progress: 0.5          #    by stuck_progress m within stuck_timeout_s (Recovery tries
+                               #    its turns before)
+  replan_after_s: 3.0          # s sim time without that progress before the planner is woken
+                               #    again to put the sensed obstacles into the field
   goal_timeout_s: 300.0        # s sim time from the goal to failure "timeout"
   plan_timeout_s: 30.0         # s WALL time allowed to capture the map and build the field
                                #    (computing costs wall time at any sim rate)
   map_timeout_s: 2.0           # s wall: wait for one reply of the map query
   planner: build-gradient      # perceptive child that builds the distance field
-  drivers: follow-gradient,vff,give-way  # actuation children woken once the field is built
+  drivers: follow-gradient,vff,give-way,recovery  # actuation children woken once the field
+                               #    is built
   perception: obstacles        # perceptive children woken with them (unexpected obstacles)
-  priority: give-way,vff,follow-gradient  # arbitration: the first READY of this list wins
+  priority: give-way,recovery,vff,follow-gradient  # arbitration: the first READY wins
   default_driver: follow-gradient  # arbitration winner when no child is READY
   trace_dir: traces            # directory of the run traces (npz + png), relative to the cwd
   settle_s: 3.0                # s sim time: after the outcome keep recording the pose until the
@@ -43,6 +47,8 @@ build-gradient:
   seed_radius: 3.0             # cells: cells this close to the goal (in line of sight) get the
                                #    exact Euclidean distance before the wave starts
   route_step: 0.5              # cells: step of the gradient descent that draws the route
+  replan_margin: 5.0           # m: updates with sensed obstacles rerun the wave until this far
+                               #    past the robot's value (farther cells become unreached)
 
 follow-gradient:
   goal_id: 0                   # goal whose field is followed (modulation from Navigation)
@@ -133,6 +139,10 @@ vff:
 obstacles:
   period: 0.1                  # s sim time between checks for a new scan (perceptive)
   goal_id: 0                   # goal whose field tells the map's echoes apart (modulation)
+  persist_s: 1.0               # s and scans a cell must have been hit, and not crossed by a
+  persist_hits: 5              #    beam since, to be a sensed (static, unexpected) obstacle
+  mover_clearance: 0.3         # m beyond a mover's radius: its cells are not sensed obstacles
+  sensed_period_s: 0.3         # s sim time between two looks at what changed in the sensed cells
   fresh_s: 1.5                 # s: an echo whose inside (fresh_depth m behind it along the
   fresh_depth: 0.1             #    beam) a beam crossed this recently walked in
   gap: 0.3                     # m between neighbouring unexpected echoes that splits a cluster
@@ -174,4 +184,19 @@ give-way:
   stick: 0.15                  # progress (m) keeping the previous choice is worth (no dither)
   spread: 0.05                 # m/s: a mover's predicted radius grows this fast (it may turn)
   turn_spread: 0.5             # m/s: and this much faster once it has reached a wall
-  max_spread: 0.4              # m: the growth is at most this
+  max_spread: 0.25             # m: the growth is at most this
+
+recovery:
+  goal_id: 0                   # goal whose field gives the direction (modulation)
+  input_timeout_s: 0.5         # s sim time: an older pose is not used
+  period: 0.1                  # s sim time between iterations
+  stall_s: 8.0                 # s sim time the distance left has not fallen by progress m
+  progress: 0.3                #    (yielding under Give-Way does not count) before an attempt
+  attempts: 3                  # per goal; then Navigation fails it as stuck
+  back_off: 0.3                # m backwards first (along where the robot came from)
+  back_speed: 0.2              # m/s
+  back_s: 3.0                  # s at most backing off
+  turn_speed: 1.0              # rad/s, turning in place to face the field's direction (first
+  turn_tolerance: 0.15         #    attempt), then side_turn rad to its left, its right, ...
+  turn_s: 4.0                  # s at most turning
+  side_turn: 1.2               # rad

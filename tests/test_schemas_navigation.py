@@ -3,11 +3,13 @@ failures and the trace."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from jde_runtime.params import node_params
-from jde_runtime.protocol import OccupancyGrid, Pose
+from jde_runtime.protocol import OccupancyGrid, Pose, pack_array
 from jde_runtime.states import SchemaState
 from maps import load_map
 from schemas.body import planner_params
@@ -20,6 +22,9 @@ from tests.schema_fakes import FakeContext, make_schema, modulate, step, wake
 START = (2.0, 2.0)
 GOAL = (8.0, 4.0)
 DRIVERS = ("follow-gradient", "vff")
+PARAMS = node_params("navigation")
+DRIVING = [name for key in ("drivers", "perception") for name in PARAMS[key].split(",")]
+"""What Navigation wakes once the field is built: its drivers, then their perception."""
 
 
 @pytest.fixture(scope="module")
@@ -83,9 +88,9 @@ def test_planning_then_driving(nav, field_ok):
     ctx.feed(ctx.keys.stimulus(GRADIENT_STIMULUS), field_ok)
     ctx.requests.clear()
     step(schema, ctx, 0.2)
-    assert ctx.requests == [("sleep", "build-gradient", {}),
-                            ("wake", "follow-gradient", {"goal_id": 1}),
-                            ("wake", "vff", {"goal_id": 1})]
+    assert ctx.requests == [("sleep", "build-gradient", {})] + [
+        ("wake", name, {"goal_id": 1}) for name in DRIVING]
+    assert {"follow-gradient", "vff", "give-way", "obstacles"} <= set(DRIVING)
     status = statuses(ctx)[-1]
     assert (status.phase, status.goal_id) == ("driving", 1)
     assert status.distance_left == pytest.approx(_route_length(field_ok), rel=0.1)
@@ -182,6 +187,37 @@ def test_no_progress_is_stuck(nav, field_ok):
     assert (status.phase, status.reason) == ("failed", "stuck")
 
 
+def test_no_progress_wakes_the_planner_to_put_sensed_obstacles_in_the_field(nav, field_ok,
+                                                                           small):
+    schema, ctx = nav
+    to_driving(schema, ctx, field_ok)
+    ctx.children.update({name: SchemaState.CHECKING for name in DRIVING})
+    wait = schema.params["replan_after_s"]
+    ctx.requests.clear()
+    for _ in range(int(wait / 0.2) - 1):
+        pose(ctx, START[0] + 0.1, START[1])
+        step(schema, ctx, 0.2)
+    assert not ctx.requests  # not yet
+    for _ in range(3):
+        step(schema, ctx, 0.2)
+    assert ctx.requests == [("wake", "build-gradient",
+                             {"goal_x": GOAL[0], "goal_y": GOAL[1], "goal_id": 1})]
+    before = statuses(ctx)[-1].distance_left
+    # The planner's next revision: a longer way round (here: the same field, 3 m longer).
+    longer = dataclasses.replace(
+        field_ok, revision=1, field=pack_array(field_ok.field_array() + 3.0),
+        target=pack_array(field_ok.target_array() + 3.0))
+    ctx.feed(ctx.keys.stimulus(GRADIENT_STIMULUS), longer)
+    step(schema, ctx, 0.2)
+    assert statuses(ctx)[-1].distance_left == pytest.approx(before + 3.0, abs=0.01)
+    # The longer way restarted the stuck clock: a full stuck_timeout_s from now.
+    for _ in range(int(schema.params["stuck_timeout_s"] / 0.2) - 3):
+        step(schema, ctx, 0.2)
+    assert statuses(ctx)[-1].phase == "driving"
+    assert ctx.requests.count(("wake", "build-gradient",
+                               {"goal_x": GOAL[0], "goal_y": GOAL[1], "goal_id": 1})) == 1
+
+
 def test_progress_is_not_stuck_and_the_goal_times_out(nav, field_ok):
     schema, ctx = nav
     schema.params["goal_timeout_s"] = 40.0
@@ -200,7 +236,8 @@ def test_progress_is_not_stuck_and_the_goal_times_out(nav, field_ok):
 def test_a_slept_driver_is_woken_again(nav, field_ok):
     schema, ctx = nav
     to_driving(schema, ctx, field_ok)
-    ctx.children.update({"follow-gradient": SchemaState.ACTIVE, "vff": SchemaState.CHECKING})
+    ctx.children.update({name: SchemaState.CHECKING for name in DRIVING})
+    ctx.children["follow-gradient"] = SchemaState.ACTIVE
     ctx.requests.clear()
     step(schema, ctx, 0.2)
     assert ctx.requests == []

@@ -1,0 +1,84 @@
+"""Recovery: an actuation schema, sibling of the drivers, for when progress has stalled.
+
+READY when the distance left to the goal (Navigation's status) has not fallen for
+``stall_s`` (time spent yielding to a mover under Give-Way does not count), while it has
+attempts left (``attempts`` per goal), and until its manoeuvre is over; when ACTIVE it backs
+off a little and turns to face the field's direction, or on later attempts to one side then
+the other (:mod:`navigation.recovery`), then hands back to the others. Navigation's
+``replan_after_s`` has already put what the laser found in the field by then; when the
+attempts are spent, Navigation fails the goal as stuck."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from navigation._params import from_mapping
+from navigation.follow import field_direction
+from navigation.recovery import Manoeuvre, RecoveryParams, StallMonitor, heading_offset
+from schemas.field_driver import FieldDriver
+from schemas.field_input import Field
+from schemas.messages import NAVIGATION_SCHEMA, NavigationStatus
+
+YIELDING = "give-way"  # the sibling whose waiting is on purpose
+
+
+class Recovery(FieldDriver):
+    node = "recovery"
+
+    def setup(self) -> None:
+        super().setup()
+        self._settings = from_mapping(RecoveryParams, self.params)
+        self._status = self.ctx.subscribe(self.ctx.keys.schema_status(NAVIGATION_SCHEMA),
+                                          NavigationStatus)
+        self._monitor = StallMonitor(self._settings)
+        self._manoeuvre: Manoeuvre | None = None
+        self.attempts = 0  # made for the current goal
+
+    def on_modulate(self, changed: dict[str, Any]) -> None:
+        self._settings = from_mapping(RecoveryParams, self.params)
+        self._monitor.params = self._settings
+        if "goal_id" in changed:
+            self.attempts = 0
+
+    def on_wake(self) -> None:
+        self._monitor.reset(self.ctx.now())
+        self._manoeuvre = None
+
+    def preconditions(self) -> bool:
+        now = self.ctx.now()
+        if self._manoeuvre is not None:
+            if not self._manoeuvre.done:
+                return True
+            self._manoeuvre = None
+            self._monitor.reset(now)
+        status = self._status.value
+        goal_id = int(self.params["goal_id"])
+        if status is None or status.goal_id != goal_id or status.phase != "driving":
+            self._monitor.reset(now)
+            return False
+        stalled = self._monitor.update(now, status.distance_left,
+                                       yielding=status.in_control == YIELDING)
+        if not stalled or self.attempts >= self._settings.attempts:
+            return False
+        pose = self._pose.value
+        if not self.is_fresh(pose):
+            return False
+        self._manoeuvre = Manoeuvre(self._settings, (pose.x, pose.y, pose.theta), now,
+                                    heading_offset(self.attempts, self._settings))
+        self.attempts += 1
+        self.ctx.log.info("goal %d: no progress for %.1f s, recovery attempt %d", goal_id,
+                          now - self._monitor.since, self.attempts)
+        return True
+
+    def fresh_inputs(self) -> tuple[float, int] | None:
+        pose = self._pose.value
+        return (pose.stamp, 0) if self.is_fresh(pose) else None
+
+    def drive(self, field: Field) -> tuple[float, float]:
+        pose, manoeuvre = self._pose.value, self._manoeuvre
+        if manoeuvre is None:
+            return 0.0, 0.0
+        found = field_direction(field.field, field.resolution, field.origin, pose.x, pose.y,
+                                0.0, 5, 0.6)
+        return manoeuvre.step((pose.x, pose.y, pose.theta), self.ctx.now(),
+                              found[0] if found is not None else None)
