@@ -1,8 +1,8 @@
 """Giving way to what moves: is a tracked mover on a collision course with the robot, and
 which motion keeps clear of it over the next seconds while still making progress.
 
-A mover is predicted at constant velocity, stopping where the field says a wall is (a person
-walking at a wall turns or stops there, he does not go through), its radius growing by
+A mover is predicted at constant velocity until the field says a wall is there, where it turns
+back (a person pacing, at a dead end: he does not go through the wall), its radius growing by
 ``spread`` m per second of prediction (it may turn or change pace) and by ``turn_spread`` m
 per second once it is at the wall (where it goes next is anybody's guess), by at most
 ``max_spread`` in all. The robot's own
@@ -45,7 +45,7 @@ class GiveWayParams:
     horizon_s: float = 3.0  # s predicted
     step_s: float = 0.2  # s between predicted poses
     threat_margin: float = 0.4  # m between the bodies under which a course is a threat
-    keep_margin: float = 0.2  # m between the bodies the chosen motion keeps from movers
+    keep_margin: float = 0.15  # m between the bodies the chosen motion keeps from movers
     static_margin: float = 0.06  # m from the body to any other echo
     min_speed: float = 0.5  # m/s: the robot's course is predicted at least this fast
     v_max: float = 1.2  # m/s, forward samples up to this
@@ -58,7 +58,7 @@ class GiveWayParams:
     stick: float = 0.15  # progress (m) keeping the previous choice is worth
     spread: float = 0.05  # m/s: a mover's predicted radius grows this fast (it may turn)
     turn_spread: float = 0.5  # m/s: and this much faster once it has reached a wall
-    max_spread: float = 0.4  # m: the growth is at most this (one step or two of a person)
+    max_spread: float = 0.15  # m: the growth is at most this (one step or two of a person)
     standstill_s: float = 3.0  # s the robot is then predicted standing where it stopped
 
     def __post_init__(self) -> None:
@@ -84,8 +84,8 @@ class GiveWayParams:
 def predict(movers: list[Mover], times: np.ndarray, field: np.ndarray | None = None,
             resolution: float = 1.0, origin: Origin = (0.0, 0.0)) -> np.ndarray:
     """(M, T, 2) positions of the movers at ``times`` (s from now), at constant velocity; with
-    a ``field``, a mover that reaches its impassable cells (walls) from a passable one stops
-    there (:func:`stopped_at` says when)."""
+    a ``field``, a mover that reaches its impassable cells (walls) from a passable one turns
+    back there (:func:`stopped_at` says when)."""
     return _predict(movers, times, field, resolution, origin)[0]
 
 
@@ -123,8 +123,14 @@ def _predict(movers: list[Mover], times: np.ndarray, field: np.ndarray | None,
         blocked = np.flatnonzero(~free[i])
         if not len(blocked) or blocked[0] == 0:
             continue  # clear all along, or starting by a wall (walking along it)
-        positions[i, blocked[0]:] = positions[i, blocked[0] - 1]
-        stops[i] = times[blocked[0] - 1]
+        # At the wall it turns back (a person pacing, or at a dead end), walking back over
+        # where it came from (which is free), no farther than where it started.
+        k = blocked[0] - 1
+        back = positions[i, k] - velocity[i] * (times[k:] - times[k])[:, None]
+        gone = np.hypot(*(back - positions[i, k]).T) > np.hypot(*(start[i] - positions[i, k]))
+        back[gone] = start[i]
+        positions[i, k:] = back
+        stops[i] = times[k]
     return positions, stops
 
 
@@ -162,8 +168,10 @@ def threat(course: np.ndarray, speed: float, movers: list[Mover], params: GiveWa
     return worst
 
 
-HEADINGS = np.radians([-90.0, -60.0, -40.0, -25.0, -12.0, 0.0, 12.0, 25.0, 40.0, 60.0, 90.0])
-"""Headings tried, relative to the field's direction at the robot: a lane to either side."""
+HEADINGS = np.radians([-150.0, -120.0, -90.0, -60.0, -40.0, -25.0, -12.0, 0.0, 12.0, 25.0,
+                       40.0, 60.0, 90.0, 120.0, 150.0, 180.0])
+"""Headings tried, relative to the field's direction at the robot: a lane to either side, or
+back the way it came (retreating, turned round, is faster than backing up)."""
 HEADING_GAIN = 2.5  # rad/s per rad: how the sampled motions turn to their heading
 
 

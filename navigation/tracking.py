@@ -16,7 +16,8 @@ A track is a mover after ``min_hits`` scans when it is faster than ``moving_spee
 really gone somewhere (``moving_distance`` over its window: a still thing seen from a moving
 robot wobbles, but does not travel) and ``moving_evidence`` of its scans found it where
 beams went through just before (:mod:`navigation.evidence`: it walked into free space; a
-still thing's new faces were never seen through).
+still thing's new faces were never seen through). It stays a mover for ``still_s`` after it
+last was one (a person turning round stands still for a moment).
 """
 
 from __future__ import annotations
@@ -45,6 +46,7 @@ class TrackerParams:
     moving_distance: float = 0.25  # m it must have travelled over its window to move
     moving_evidence: int = 2  # scans that found it on cells just seen free
     fresh_fraction: float = 0.5  # of a cluster's echoes on such cells for one of them
+    still_s: float = 2.0  # s a mover stays one after it last moved
 
     def __post_init__(self) -> None:
         if min(self.gap, self.max_extent, self.min_radius, self.gate, self.window_s) <= 0:
@@ -73,6 +75,7 @@ class Track:
     vy: float = 0.0
     last_seen: float = 0.0  # s
     evidence: int = 0  # scans that saw it on cells seen free just before
+    mover_until: float = -math.inf  # s: a mover until then (it last moved still_s before)
 
     @property
     def speed(self) -> float:
@@ -84,6 +87,10 @@ class Track:
         return x + self.vx * (t - t0), y + self.vy * (t - t0)
 
     def moving(self, params: TrackerParams) -> bool:
+        return self.moves(params) or self.last_seen <= self.mover_until
+
+    def moves(self, params: TrackerParams) -> bool:
+        """Moving now (see the module's docstring), without the latch."""
         if (self.hits < params.min_hits or self.speed < params.moving_speed
                 or self.evidence < params.moving_evidence):
             return False
@@ -193,3 +200,5 @@ class Tracker:
             denominator = float(t @ t)
             track.vx = float(t @ (samples[:, 1] - samples[:, 1].mean()) / denominator)
             track.vy = float(t @ (samples[:, 2] - samples[:, 2].mean()) / denominator)
+        if track.moves(self.params):
+            track.mover_until = stamp + self.params.still_s

@@ -108,6 +108,8 @@ class VffParams:
     #                       (navigation.detour) rather than by the repulsion's push
     lookahead_m: float = 0.0  # m: the attraction aims down the field this far (0: vicinity)
     lookahead_s: float = 0.0  # s: plus this long at the current speed
+    contact_guard: SpeedGuard | None = None  # the stopping arc at the present speed and turn
+    #                                          coming this close to any echo makes VFF READY
     mapped_reach: float = math.inf  # m: how far ahead the map's obstacles close a detour
     #                                 corridor (unexpected ones: window); the field keeps
     #                                 the robot off walls, a detour only must not hit them soon
@@ -136,10 +138,14 @@ class VffParams:
                                         "way_half_width")}
         guard = SpeedGuard(radius=mapping["robot_radius"], margin=mapping["guard_margin"],
                            decel=mapping["guard_decel"], reaction_s=mapping["guard_reaction_s"])
-        contact = None
+        contact, contact_guard = None, None
         if "contact_margin" in mapping:
             edge = mapping["robot_radius"] + mapping["contact_margin"]
             contact = SecurityArea(front=edge, back=edge, half_width=edge)
+            contact_guard = SpeedGuard(radius=mapping["robot_radius"],
+                                       margin=float(mapping.get("arc_margin", 0.0)),
+                                       decel=mapping["guard_decel"],
+                                       reaction_s=mapping["guard_reaction_s"])
         return cls(security=security, guard=guard, drive=DriveParams.from_params(mapping),
                    front_min=float(mapping.get("security_front_min", 0.0)), contact=contact,
                    ignore_mapped=bool(mapping.get("ignore_mapped", False)),
@@ -147,6 +153,7 @@ class VffParams:
                    lookahead_m=float(mapping.get("lookahead_m", 0.0)),
                    lookahead_s=float(mapping.get("lookahead_s", 0.0)),
                    mapped_reach=float(mapping.get("mapped_reach", math.inf)),
+                   contact_guard=contact_guard,
                    way_reach=float(mapping.get("way_reach", 0.0)), **rest)
 
 

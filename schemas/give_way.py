@@ -51,11 +51,15 @@ class GiveWay(FieldDriver):
         if new is not SchemaState.ACTIVE:
             self._previous = None
 
-    def _movers(self) -> list[Mover]:
+    def _movers(self, everyone: bool = False) -> list[Mover]:
+        """The tracked movers; with ``everyone``, the other tracks too, standing still (a
+        person who stopped is kept clear of as one, not as a wall)."""
         tracks = self._tracks.value
         if not self.is_fresh(tracks):
             return []
-        return [Mover(t.x, t.y, t.vx, t.vy, t.radius) for t in tracks.obstacles if t.moving]
+        return [Mover(t.x, t.y, t.vx, t.vy, t.radius) if t.moving
+                else Mover(t.x, t.y, 0.0, 0.0, t.radius)
+                for t in tracks.obstacles if t.moving or everyone]
 
     def preconditions(self) -> bool:
         pose, now = self._pose.value, self.ctx.now()
@@ -80,7 +84,7 @@ class GiveWay(FieldDriver):
 
     def drive(self, field: Field) -> tuple[float, float]:
         scan, pose = self._scan.value, self._pose.value
-        movers = self._movers()
+        movers = self._movers(everyone=True)
         points = laser_points(scan.ranges_array(), scan.angle_min, scan.angle_increment,
                               scan.range_max)
         echoes = to_world(points, (scan.x, scan.y, scan.theta))

@@ -93,6 +93,8 @@ vff:
                                #    Follow-Gradient already avoids) invade only the contact
                                #    rectangle (false: the paper's VFF, every echo counts)
   contact_margin: 0.04         # m beyond the body: the contact rectangle
+  arc_margin: 0.02             # m beyond the body: an echo (of any kind) this close to the
+                               #    stopping arc at the present speed and turn makes VFF READY
   way_margin: 0.2              # m beyond the body: an unexpected echo within robot.radius + this
                                #    of the line along the attraction (up to window) blocks the
                                #    way: VFF detours round it; otherwise the walls only centre
@@ -160,6 +162,7 @@ obstacles:
                                #    a moving robot wobbles, but goes nowhere)
   moving_evidence: 2           # scans that found a mover on cells seen free just before
   fresh_fraction: 0.5          #    (at least this fraction of its echoes: it walked in)
+  still_s: 2.0                 # s a mover stays one after it last moved (turning round)
 
 give-way:
   goal_id: 0                   # goal whose field gives the robot's way (modulation)
@@ -174,17 +177,18 @@ give-way:
                                #    its way (at its speed, at least min_speed) is a threat
   min_speed: 0.5               # m/s: the robot's own course is predicted at least this fast (a
                                #    robot standing in a mover's path is still in it)
-  keep_margin: 0.2             # m between the bodies the chosen motion keeps over the horizon
+  keep_margin: 0.15            # m between the bodies the chosen motion keeps over the horizon
   static_margin: 0.06          # m from the body to every other echo
   v_max: 1.2                   # m/s: forward samples up to this (at most robot.max_speed)
-  v_back: 0.3                  # m/s: backwards at most
-  w_max: 1.5                   # rad/s
+  v_back: 0.5                  # m/s: backwards at most
+  w_max: 2.5                   # rad/s (turning round to retreat is part of giving way)
   clearance_weight: 0.1        # progress (m) one metre more clearance from a mover is worth
                                #    (up to half a metre)
   stick: 0.15                  # progress (m) keeping the previous choice is worth (no dither)
   spread: 0.05                 # m/s: a mover's predicted radius grows this fast (it may turn)
   turn_spread: 0.5             # m/s: and this much faster once it has reached a wall
-  max_spread: 0.25             # m: the growth is at most this
+  max_spread: 0.15             # m: the growth is at most this (a person in the middle of a
+                               #    2.5 m corridor can still be passed)
 
 recovery:
   goal_id: 0                   # goal whose field gives the direction (modulation)
