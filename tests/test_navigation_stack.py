@@ -100,15 +100,17 @@ def assert_no_contact(runs: dict[str, Run]) -> None:
 
 def test_destinations_reached_mostly_under_follow_gradient(stack):
     client, _ = stack
-    runs, handbacks = {}, {}
+    runs = {}
     for name, goal in DESTINATIONS.items():
         run = runs[name] = navigate(stack, goal)
         assert_arrival(run, goal)
         trace = client.trace(run.goal_id)
         assert trace.phase == "arrived" and trace.gradient is not None
         figures = run.figures(trace.gradient.route_array())
-        handbacks[name] = figures.handovers
         assert figures.follow_share > 0.6, (name, figures)
+        # Doors and the corridor are in the map, so in the field: VFF, which is for what the
+        # map does not hold, leaves them to Follow-Gradient (it takes over at the bin below).
+        assert figures.vff_share < 0.1, (name, figures)
         assert 0.9 < figures.path_ratio < 1.4, (name, figures)
         assert figures.peak_speed > 1.0, (name, figures)  # it does speed up in the open
         # The trace on disk: the same run, and its Fig. 5.
@@ -118,8 +120,6 @@ def test_destinations_reached_mostly_under_follow_gradient(stack):
         assert on_disk.samples == trace.samples
         assert len(on_disk.samples_array()) > 20
         assert "follow-gradient" in on_disk.controllers
-    # Near obstacles and at doors VFF takes over, then hands control back within a run.
-    assert any(count > 0 for count in handbacks.values()), handbacks
     assert_no_contact(runs)
 
 

@@ -1,0 +1,169 @@
+"""The schemas added for clutter and people, with a fake context: Obstacles (tracks and
+sensed cells), Build-Gradient keeping the field up to date with them, Give-Way's and
+Recovery's preconditions."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from jde_runtime.params import node_params
+from jde_runtime.protocol import LaserScan, Pose, pack_array
+from jde_runtime.states import SchemaState
+from maps import load_map
+from schemas.body import planner_params
+from schemas.build_gradient import BuildGradient, build_field
+from schemas.give_way import GiveWay
+from schemas.messages import (
+    GRADIENT_STIMULUS,
+    SENSED_STIMULUS,
+    TRACKS_STIMULUS,
+    NavigationStatus,
+    TrackedObstacle,
+    TrackedObstacles,
+)
+from schemas.obstacles import Obstacles
+from schemas.recovery import Recovery
+from tests.schema_fakes import make_schema, step, wake
+
+ROBOT = (1.5, 2.5)  # west room of the small map, facing east
+GOAL = (8.5, 6.5)
+BEAMS, FOV, RANGE = 181, math.pi, 8.0
+
+
+@pytest.fixture(scope="module")
+def small():
+    return load_map("small").to_message(1)
+
+
+@pytest.fixture(scope="module")
+def field(small):
+    return build_field(small, ROBOT, GOAL, 1, planner_params(node_params("build-gradient")))
+
+
+def scan(stamp: float, seq: int, circles: list[tuple[float, float, float]],
+         pose: tuple[float, float, float] = (*ROBOT, 0.0)) -> LaserScan:
+    """A scan from ``pose`` seeing only ``circles`` (x, y, r), everything else out of range
+    (the map's walls are the field's business: leaving them out keeps the test small)."""
+    angles = -FOV / 2 + np.arange(BEAMS) * FOV / (BEAMS - 1)
+    ranges = np.full(BEAMS, RANGE)
+    for cx, cy, r in circles:
+        dx, dy = cx - pose[0], cy - pose[1]
+        for i, a in enumerate(angles + pose[2]):
+            along = dx * math.cos(a) + dy * math.sin(a)
+            across2 = dx * dx + dy * dy - along * along
+            if along > 0 and across2 < r * r:
+                ranges[i] = min(ranges[i], along - math.sqrt(r * r - across2))
+    return LaserScan(stamp=stamp, seq=seq, angle_min=-FOV / 2, angle_increment=FOV / (BEAMS - 1),
+                     range_max=RANGE, count=BEAMS, ranges=pack_array(ranges), x=pose[0],
+                     y=pose[1], theta=pose[2])
+
+
+def obstacles_schema(field):
+    schema, ctx = make_schema(Obstacles, "obstacles")
+    ctx.feed(ctx.keys.stimulus(GRADIENT_STIMULUS), field)
+    wake(schema, ctx, goal_id=1)
+    return schema, ctx
+
+
+def test_a_person_walking_in_is_a_tracked_mover(field):
+    schema, ctx = obstacles_schema(field)
+    for k in range(20):  # walking south-west at 0.8 m/s across the room
+        t = 0.1 * (k + 1)
+        ctx.feed(ctx.keys.laser, scan(t, k + 1, [(4.2 - 0.56 * t, 4.0 - 0.56 * t, 0.3)]))
+        step(schema, ctx, 0.1)
+    latest = ctx.of_key(ctx.keys.stimulus(TRACKS_STIMULUS))[-1]
+    [person] = latest.obstacles
+    assert person.moving
+    assert (person.vx, person.vy) == pytest.approx((-0.56, -0.56), abs=0.08)
+    assert math.hypot(person.x - (4.2 - 0.56 * 2.0), person.y - (4.0 - 0.56 * 2.0)) < 0.1
+    sensed = ctx.of_key(ctx.keys.stimulus(SENSED_STIMULUS))
+    assert all(not message.mask().any() for message in sensed)  # a mover stays out of them
+
+
+def test_a_bin_that_stays_is_sensed_and_clears_when_it_goes(field):
+    schema, ctx = obstacles_schema(field)
+    for k in range(20):
+        ctx.feed(ctx.keys.laser, scan(0.1 * (k + 1), k + 1, [(3.5, 2.5, 0.3)]))
+        step(schema, ctx, 0.1)
+    tracks = ctx.of_key(ctx.keys.stimulus(TRACKS_STIMULUS))[-1]
+    assert [t.moving for t in tracks.obstacles] == [False]
+    sensed = ctx.of_key(ctx.keys.stimulus(SENSED_STIMULUS))[-1]
+    rows, cols = np.nonzero(sensed.mask())
+    x = sensed.origin_x + (cols + 0.5) * sensed.resolution
+    y = sensed.origin_y + (rows + 0.5) * sensed.resolution
+    assert len(x) >= 5 and np.abs(np.hypot(x - 3.5, y - 2.5) - 0.3).max() < 0.08
+    for k in range(20, 25):  # taken away: the beams go through where it stood
+        ctx.feed(ctx.keys.laser, scan(0.1 * (k + 1), k + 1, []))
+        step(schema, ctx, 0.1)
+    assert not ctx.of_key(ctx.keys.stimulus(SENSED_STIMULUS))[-1].mask().any()
+
+
+def test_build_gradient_puts_sensed_cells_into_the_field_when_woken_again(small, field):
+    schema, ctx = make_schema(BuildGradient, "build-gradient")
+    ctx.replies[ctx.keys.map] = small
+    ctx.feed(ctx.keys.pose, Pose(stamp=0.0, x=ROBOT[0], y=ROBOT[1]))
+    wake(schema, ctx, goal_x=GOAL[0], goal_y=GOAL[1], goal_id=1)
+    step(schema, ctx, 0.1)
+    [first] = ctx.of_key(ctx.keys.stimulus(GRADIENT_STIMULUS))
+    assert first.revision == 0
+    # Sensed cells arrive (a crate between the robot and the door), the planner is awake.
+    obstacles, octx = obstacles_schema(first)
+    for k in range(15):
+        octx.feed(octx.keys.laser, scan(0.1 * (k + 1), k + 1, [(3.5, 3.2, 0.35)]))
+        step(obstacles, octx, 0.1)
+    sensed = octx.of_key(octx.keys.stimulus(SENSED_STIMULUS))[-1]
+    ctx.feed(ctx.keys.stimulus(SENSED_STIMULUS), sensed)
+    step(schema, ctx, 0.1)
+    revised = ctx.of_key(ctx.keys.stimulus(GRADIENT_STIMULUS))[-1]
+    assert revised.revision == 1 and revised.sensed_cells == int(sensed.mask().sum())
+    cell = (int(3.2 / small.resolution), int(3.5 / small.resolution))
+    assert np.isfinite(first.field_array()[cell]) and np.isinf(revised.field_array()[cell])
+    step(schema, ctx, 0.1)  # the same sensed cells: nothing new
+    assert ctx.of_key(ctx.keys.stimulus(GRADIENT_STIMULUS))[-1] is revised
+
+
+def status(ctx, left: float, in_control: str = "follow-gradient") -> None:
+    ctx.feed(ctx.keys.schema_status("navigation"),
+             NavigationStatus(goal_id=1, phase="driving", distance_left=left,
+                              in_control=in_control, stamp=ctx.time))
+
+
+def test_recovery_is_ready_after_a_stall_a_bounded_number_of_times(field):
+    schema, ctx = make_schema(Recovery, "recovery", "stall_s=2.0", "attempts=2")
+    ctx.feed(ctx.keys.stimulus(GRADIENT_STIMULUS), field)
+    wake(schema, ctx, SchemaState.CHECKING, goal_id=1)
+    ready_at = []
+    for k in range(150):
+        ctx.feed(ctx.keys.pose, Pose(stamp=ctx.time, x=ROBOT[0], y=ROBOT[1]))
+        status(ctx, 5.0 if k < 120 else 5.0, "give-way" if 40 <= k < 60 else "vff")
+        if step(schema, ctx, 0.1):
+            ready_at.append(round(ctx.time, 1))
+            if schema._manoeuvre is not None:
+                schema._manoeuvre.done = True  # the manoeuvre is the next test's business
+    starts = [t for i, t in enumerate(ready_at) if i == 0 or t - ready_at[i - 1] > 0.15]
+    assert len(starts) == 2  # two attempts, then no more
+    assert starts[0] == pytest.approx(2.1, abs=0.25)
+    assert starts[1] > 6.0 + 2.0  # yielding (k 40-60) did not count as stalling
+
+
+def test_give_way_is_ready_for_someone_coming_at_the_robot(field):
+    schema, ctx = make_schema(GiveWay, "give-way")
+    ctx.time = 1.0
+    ctx.feed(ctx.keys.stimulus(GRADIENT_STIMULUS), field)
+    ctx.feed(ctx.keys.pose, Pose(stamp=1.0, x=ROBOT[0], y=ROBOT[1], v=0.5))
+    wake(schema, ctx, SchemaState.CHECKING, goal_id=1)
+
+    def tracks(*obstacles: TrackedObstacle) -> None:
+        ctx.feed(ctx.keys.stimulus(TRACKS_STIMULUS),
+                 TrackedObstacles(stamp=ctx.time, obstacles=list(obstacles)))
+
+    tracks(TrackedObstacle(id=1, x=4.0, y=3.0, vx=0.0, vy=0.0, radius=0.3, moving=False))
+    assert not schema.preconditions()  # a still thing is VFF's
+    tracks(TrackedObstacle(id=1, x=3.0, y=2.8, vx=1.0, vy=0.0, radius=0.3, moving=True))
+    assert not schema.preconditions()  # ahead, walking away faster than the robot
+    tracks(TrackedObstacle(id=1, x=3.5, y=2.6, vx=-1.0, vy=0.0, radius=0.3, moving=True))
+    assert schema.preconditions()  # coming at it
+    assert schema.last_gap < 0.0
