@@ -17,7 +17,9 @@ every other echo and stay on the field compete on progress down the field. Where
 ends up counts as much as how it gets there: standing in an oncoming person's way is not
 safe, so the robot steps aside in time rather than slowing down until it is too late. When
 no sample is safe, the walls come first (never drive into one to flee), then the one that
-comes least close to a mover wins (step aside, back off).
+comes least close to a mover wins (step aside, back off): in one score, progress minus
+``violation_weight`` per metre the margin is not kept, so the choice does not flip between
+two equally bad ways.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import ndimage
 
 from navigation.grid import Origin
 
@@ -46,7 +49,7 @@ class GiveWayParams:
     step_s: float = 0.2  # s between predicted poses
     threat_margin: float = 0.4  # m between the bodies under which a course is a threat
     keep_margin: float = 0.15  # m between the bodies the chosen motion keeps from movers
-    static_margin: float = 0.06  # m from the body to any other echo
+    static_margin: float = 0.1  # m from the body to any other echo
     min_speed: float = 0.5  # m/s: the robot's course is predicted at least this fast
     v_max: float = 1.2  # m/s, forward samples up to this
     v_back: float = 0.3  # m/s backwards at most
@@ -56,6 +59,7 @@ class GiveWayParams:
     angular_accel: float = 6.0  # rad/s²
     clearance_weight: float = 0.1  # progress (m) a metre of extra clearance is worth
     stick: float = 0.15  # progress (m) keeping the previous choice is worth
+    violation_weight: float = 100.0  # progress (m) lost per metre the keep margin is not kept
     spread: float = 0.05  # m/s: a mover's predicted radius grows this fast (it may turn)
     turn_spread: float = 0.5  # m/s: and this much faster once it has reached a wall
     max_spread: float = 0.15  # m: the growth is at most this (one step or two of a person)
@@ -176,17 +180,18 @@ HEADING_GAIN = 2.5  # rad/s per rad: how the sampled motions turn to their headi
 
 
 def candidates(params: GiveWayParams) -> np.ndarray:
-    """(K, 4) sampled motions: V m/s, heading rad (relative to the field's direction), held
-    for s, after waiting (standing, turning to the heading) for s; then a stop."""
+    """(K, 4) sampled motions: V m/s, heading rad (relative to the field's direction; for
+    backing off, to the robot's heading), held for s, after waiting (standing, turning to the
+    heading) for s; then a stop."""
     speeds = [0.2 + (params.v_max - 0.2) * f for f in (0.0, 0.25, 0.5, 0.75, 1.0)]
-    if params.v_back > 0:
-        speeds.insert(0, -params.v_back)
     rows = [(0.0, 0.0, params.horizon_s, 0.0)]  # standing still
     for v in speeds:
         for heading in HEADINGS:
             for hold in (1.0, params.horizon_s):
                 for wait in (0.0, 1.0):
                     rows.append((v, heading, hold, wait))
+    if params.v_back > 0:  # backing off straight, as it stands (it sees nothing behind)
+        rows += [(-params.v_back, 0.0, hold, 0.0) for hold in (1.0, params.horizon_s)]
     return np.array(rows)
 
 
@@ -200,7 +205,7 @@ def simulate(pose: tuple[float, float, float], v: float, w: float, commands: np.
     theta = np.full(len(commands), pose[2])
     speed = np.full(len(commands), float(v))
     turn = np.full(len(commands), float(w))
-    heading = reference + commands[:, 1]
+    heading = headings(commands, pose[2], reference)
     dt = params.step_s
     out = np.empty((len(commands), len(params.times), 2))
     for k, t in enumerate(params.times):
@@ -217,6 +222,12 @@ def simulate(pose: tuple[float, float, float], v: float, w: float, commands: np.
     return out
 
 
+def headings(commands: np.ndarray, theta: float, reference: float) -> np.ndarray:
+    """(K,) world headings the sampled motions turn to: the field's direction plus their
+    offset; backing off keeps the robot's own."""
+    return np.where(commands[:, 0] < 0.0, theta, reference + commands[:, 1])
+
+
 def targets(commands: np.ndarray, t: float, theta: np.ndarray | float, heading: np.ndarray,
             params: GiveWayParams) -> tuple[np.ndarray, np.ndarray]:
     """(V, W) each sampled motion asks for at time ``t`` (s from now), the robot heading
@@ -227,6 +238,30 @@ def targets(commands: np.ndarray, t: float, theta: np.ndarray | float, heading: 
     steer = np.clip(HEADING_GAIN * error, -params.w_max, params.w_max)
     turning = t < wait + hold - 1e-9
     return np.where(moving, commands[:, 0], 0.0), np.where(turning, steer, 0.0)
+
+
+ECHO_CELL = 0.04  # m: the echoes' distance map is this fine (the gap is known to ±3 cm)
+
+
+def echo_gap(paths: np.ndarray, echoes: np.ndarray) -> np.ndarray:
+    """(K,) the least distance (m) from each path's (K, T, 2) poses to any echo (N, 2), from
+    a distance transform of the echoes on a grid round the paths (inf: no echo)."""
+    if not len(echoes):
+        return np.full(len(paths), math.inf)
+    flat = paths.reshape(-1, 2)
+    low = flat.min(axis=0) - 1.0
+    high = flat.max(axis=0) + 1.0
+    near = echoes[np.all((echoes >= low) & (echoes <= high), axis=1)]
+    if not len(near):
+        return np.full(len(paths), 1.0)  # every echo farther than a metre from every pose
+    shape = np.ceil((high - low) / ECHO_CELL).astype(int) + 1
+    grid = np.ones((shape[1], shape[0]), bool)
+    cells = np.floor((near - low) / ECHO_CELL).astype(int)
+    grid[cells[:, 1], cells[:, 0]] = False
+    distance = ndimage.distance_transform_edt(grid) * ECHO_CELL
+    at = np.floor((flat - low) / ECHO_CELL).astype(int)
+    gaps = distance[at[:, 1], at[:, 0]] - 0.5 * ECHO_CELL
+    return np.minimum(gaps.reshape(paths.shape[:2]).min(axis=1), 1.0)
 
 
 @dataclass(frozen=True)
@@ -258,16 +293,7 @@ def choose(pose: tuple[float, float, float], v: float, w: float, movers: list[Mo
         mover_gap = gaps.min(axis=(1, 2))
     else:
         mover_gap = np.full(len(commands), math.inf)
-    echoes = np.asarray(echoes, np.float64).reshape(-1, 2)
-    if len(echoes):
-        flat = paths.reshape(-1, 2)
-        nearest = np.full(len(flat), math.inf)
-        for chunk in np.array_split(echoes, max(1, len(echoes) // 64)):
-            d = np.hypot(flat[:, None, 0] - chunk[None, :, 0], flat[:, None, 1] - chunk[None, :, 1])
-            nearest = np.minimum(nearest, d.min(axis=1))
-        static_gap = nearest.reshape(paths.shape[:2]).min(axis=1) - params.radius
-    else:
-        static_gap = np.full(len(commands), math.inf)
+    static_gap = echo_gap(paths, np.asarray(echoes, np.float64).reshape(-1, 2)) - params.radius
     cols = np.floor((paths[:, :, 0] - origin[0]) / resolution).astype(np.int64)
     rows = np.floor((paths[:, :, 1] - origin[1]) / resolution).astype(np.int64)
     h, wid = field.shape
@@ -285,20 +311,20 @@ def choose(pose: tuple[float, float, float], v: float, w: float, movers: list[Mo
     progress = np.where(np.isfinite(end), here - end, -math.inf)
     walls_ok = (static_gap >= params.static_margin) & on_field
     safe = walls_ok & (mover_gap >= params.keep_margin)
-    if safe.any():
-        score = progress + params.clearance_weight * np.minimum(mover_gap - params.keep_margin,
-                                                                0.5)
-        if previous is not None:
-            score = score + params.stick * np.all(np.isclose(commands, previous), axis=1)
-        best = int(np.argmax(np.where(safe, score, -math.inf)))
-        is_safe = True
-    # Nothing keeps the margins: clear of the walls, the least close call to a mover; if even
-    # the walls cannot be kept off, the one that comes least close to them.
-    elif walls_ok.any():
-        best, is_safe = int(np.argmax(np.where(walls_ok, mover_gap, -math.inf))), False
-    else:
-        best, is_safe = int(np.argmax(np.minimum(static_gap, mover_gap))), False
+    # One score, no cliff between safe and unsafe (which made the choice flip from one
+    # iteration to the next when nothing quite kept the margin): progress, plus some for
+    # room to spare, minus a lot for every centimetre the margin is not kept.
+    spare = mover_gap - params.keep_margin
+    score = (progress + params.clearance_weight * np.minimum(spare, 0.5)
+             + params.violation_weight * np.minimum(spare, 0.0))
+    if previous is not None:
+        score = score + params.stick * np.all(np.isclose(commands, previous), axis=1)
+    if walls_ok.any():
+        best = int(np.argmax(np.where(walls_ok, score, -math.inf)))
+    else:  # the walls cannot be kept off: the one that comes least close to them
+        best = int(np.argmax(np.minimum(static_gap, mover_gap)))
+    is_safe = bool(safe[best])
     motion = commands[best:best + 1]
-    cmd_v, cmd_w = targets(motion, 0.0, pose[2], reference + motion[:, 1], params)
+    cmd_v, cmd_w = targets(motion, 0.0, pose[2], headings(motion, pose[2], reference), params)
     return Choice(float(cmd_v[0]), float(cmd_w[0]), is_safe,
                   tuple(float(value) for value in motion[0]))

@@ -110,6 +110,7 @@ class VffParams:
     lookahead_s: float = 0.0  # s: plus this long at the current speed
     contact_guard: SpeedGuard | None = None  # the stopping arc at the present speed and turn
     #                                          coming this close to any echo makes VFF READY
+    arc_guard: bool = False  # the stopping arc check (contact_guard) is on
     mapped_reach: float = math.inf  # m: how far ahead the map's obstacles close a detour
     #                                 corridor (unexpected ones: window); the field keeps
     #                                 the robot off walls, a detour only must not hit them soon
@@ -154,6 +155,7 @@ class VffParams:
                    lookahead_s=float(mapping.get("lookahead_s", 0.0)),
                    mapped_reach=float(mapping.get("mapped_reach", math.inf)),
                    contact_guard=contact_guard,
+                   arc_guard=bool(mapping.get("arc_guard", False)),
                    way_reach=float(mapping.get("way_reach", 0.0)), **rest)
 
 

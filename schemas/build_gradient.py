@@ -67,6 +67,7 @@ class BuildGradient(Schema):
         self._grid: OccupancyGrid | None = None  # the map the field was built on
         self._state: FieldState | None = None  # for the updates with sensed obstacles
         self._sensed_stamp = -1.0
+        self._built_at = 0.0  # s sim time of the latest build
         self.ctx.serve(self._key, lambda: self._latest)
 
     def on_wake(self) -> None:
@@ -99,6 +100,7 @@ class BuildGradient(Schema):
         self._latest = field
         self._built_for = goal_id
         self._grid, self._state, self._sensed_stamp = grid, None, -1.0
+        self._built_at = self.ctx.now()
         self.ctx.publish(self._key, field)
         self.ctx.log.info("field for goal %d (%.2f, %.2f): %s %s (%.3f s)", goal_id, *goal,
                           field.status, field.message, field.build_time_s)
@@ -109,6 +111,8 @@ class BuildGradient(Schema):
         if (latest is None or latest.status != "ok" or sensed is None or pose is None
                 or self._grid is None or sensed.stamp == self._sensed_stamp):
             return
+        if not self._built_at <= sensed.stamp <= self.ctx.now():
+            return  # sensed before this field (another run, another goal): not this world
         if (sensed.width, sensed.height) != (latest.width, latest.height) or abs(
                 sensed.resolution - latest.resolution) > 1e-9:
             return  # sensed on another grid (another map, or another goal's field)

@@ -36,10 +36,11 @@ build-gradient:
   map_timeout_s: 2.0           # s wall: wait for one reply of the map query
   inflation_margin: 0.1        # m: cells closer than robot.radius + this to an occupied cell
                                #    are impassable (a margin at door corners)
-  obstacle_influence: 0.6      # m: the obstacle field is zero beyond this distance from the
-                               #    inflated obstacle boundary (about a quarter of the
-                               #    inflated corridor: a flat valley floor, no zigzag)
-  obstacle_peak: 0.5           # m (field units): obstacle field at the inflated boundary; keep it
+  obstacle_influence: 0.75     # m: the obstacle field is zero beyond this distance from the
+                               #    inflated obstacle boundary (half the inflated 2.5 m corridor:
+                               #    its valley's floor is the middle, where the robot comes back
+                               #    to after a detour; the look-ahead keeps it from zigzagging)
+  obstacle_peak: 0.6           # m (field units): obstacle field at the inflated boundary; keep it
                                #    below obstacle_influence so the field has no local minima
   stop_at_start: false         # true: the wave stops once it has passed the robot (as in the
                                #    paper); false: it fills the whole reachable map
@@ -93,6 +94,9 @@ vff:
                                #    Follow-Gradient already avoids) invade only the contact
                                #    rectangle (false: the paper's VFF, every echo counts)
   contact_margin: 0.04         # m beyond the body: the contact rectangle
+  arc_guard: true              # READY as well when an echo (of any kind) comes within
+                               #    arc_margin of the body's stopping arc at the present speed
+                               #    and turn (what Follow-Gradient is about to run into)
   arc_margin: 0.02             # m beyond the body: an echo (of any kind) this close to the
                                #    stopping arc at the present speed and turn makes VFF READY
   way_margin: 0.2              # m beyond the body: an unexpected echo within robot.radius + this
@@ -178,13 +182,14 @@ give-way:
   min_speed: 0.5               # m/s: the robot's own course is predicted at least this fast (a
                                #    robot standing in a mover's path is still in it)
   keep_margin: 0.15            # m between the bodies the chosen motion keeps over the horizon
-  static_margin: 0.06          # m from the body to every other echo
+  static_margin: 0.1           # m from the body to every other echo (walls)
   v_max: 1.2                   # m/s: forward samples up to this (at most robot.max_speed)
   v_back: 0.5                  # m/s: backwards at most
   w_max: 2.5                   # rad/s (turning round to retreat is part of giving way)
-  clearance_weight: 0.1        # progress (m) one metre more clearance from a mover is worth
+  clearance_weight: 0.3        # progress (m) one metre more clearance from a mover is worth
                                #    (up to half a metre)
   stick: 0.15                  # progress (m) keeping the previous choice is worth (no dither)
+  violation_weight: 100.0      # progress (m) lost per metre the keep margin is not kept
   spread: 0.05                 # m/s: a mover's predicted radius grows this fast (it may turn)
   turn_spread: 0.5             # m/s: and this much faster once it has reached a wall
   max_spread: 0.15             # m: the growth is at most this (a person in the middle of a

@@ -98,7 +98,7 @@ class VFF(FieldDriver):
         unknown = unexplained(points, scan_pose, field.field, field.resolution, field.origin)
         if in_security_area(points[unknown], area) or in_security_area(points, settings.contact):
             return True
-        if pose is not None and pose.v > 0.0 and guarded_speed(
+        if settings.arc_guard and pose is not None and pose.v > 0.0 and guarded_speed(
                 points, pose.v, pose.w, settings.contact_guard) < pose.v - 1e-6:
             return True  # on its present arc the body would run into a mapped obstacle
         if settings.way_reach <= 0.0 or not unknown.any():

@@ -88,16 +88,19 @@ def test_obstacle_field_shape(params):
     occ = np.zeros((60, 60), bool)
     occ[:, 30] = True
     obstacle, impassable = obstacle_field(occ, RES, params)
-    x, _ = centres(occ.shape)
-    distance = np.abs(x - 1.525) - 0.025  # m from the wall's face
+    x, y = centres(occ.shape)
+    side = occ.shape[0] * RES
+    # m from the wall's face, or from the grid's edge (beyond it is solid, as in the simulator)
+    distance = np.minimum.reduce([np.abs(x - 1.525) - 0.025, x, side - x, y, side - y])
     assert impassable[distance < params.robot_radius - 1e-9].all()
     assert not impassable[distance > params.robot_radius + 1e-9].any()
     free = ~impassable
     assert obstacle[free].max() <= params.obstacle_peak + 1e-6
     beyond = distance > params.robot_radius + params.obstacle_influence + 1e-9
     assert (obstacle[beyond] == 0).all()
-    # decreasing away from the wall, slope below the target field's 1 m/m
-    row = obstacle[10, 31:]
+    # decreasing away from the wall (up to where the grid's edge is nearer), slope below the
+    # target field's 1 m/m
+    row = obstacle[30, 31:45]
     assert (np.diff(row) <= 1e-7).all()
     assert (np.abs(np.diff(row)) / RES < 1.0).all()
 

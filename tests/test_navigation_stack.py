@@ -150,7 +150,8 @@ def test_moving_obstacle_and_winding_route(stack):
                        path=[[12.0, 11.4], [12.0, 13.1]], speed=0.4)
     crossing = navigate(stack, DESTINATIONS["medium"], movers=[walker])
     assert_arrival(crossing, DESTINATIONS["medium"])
-    assert "vff" in crossing.owners  # the walker across the route made VFF take over
+    # The walker across the route made Give-Way (the movers' schema) or VFF take over.
+    assert {"give-way", "vff"} & set(crossing.owners), set(crossing.owners)
     winding = navigate(stack, (4.0, 2.5), sim_budget_s=180.0)
     assert_arrival(winding, (4.0, 2.5))
     assert_no_contact({"crossing": crossing, "winding": winding})

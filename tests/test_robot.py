@@ -40,7 +40,8 @@ def test_sizes_derive_from_the_radius():
     big = apply_overrides(node_params("vff"), ["robot.radius=0.4"])
     for params, radius in ((small, 0.2), (big, 0.4)):
         vff = vff_params(params)
-        assert vff.guard.radius == radius and vff.way_half_width == radius
+        assert vff.guard.radius == radius
+        assert vff.way_half_width == pytest.approx(radius + params["way_margin"])
         assert vff.security.half_width == pytest.approx(radius + params["security_side_margin"])
         assert vff.security.front == pytest.approx(radius + params["security_front_reach"])
         planner = planner_params(apply_overrides(node_params("build-gradient"),

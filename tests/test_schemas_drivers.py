@@ -117,9 +117,21 @@ def test_driver_fetches_a_field_published_before_it_subscribed(field):
     ({-math.pi / 2: 0.3}, 0.0, True),
 ])
 def test_vff_ready_inside_the_security_rectangle(field, obstacles, v, ready):
-    schema, ctx = ready_driver(VFF, "vff", field, "way_reach=0.0", v=v)
+    schema, ctx = ready_driver(VFF, "vff", field, "way_reach=0.0", "arc_guard=false", v=v)
     ctx.feed(ctx.keys.laser, scan(ctx.time, obstacles))
     assert schema.preconditions() is ready
+
+
+def test_vff_ready_when_the_stopping_arc_would_touch_any_echo(field):
+    # At 1.8 m/s the robot needs ~1.1 m to stop: an echo 1.3 m ahead, beyond the rectangle,
+    # is on its stopping arc (with the body's 0.25 m) when it drives straight, not when it
+    # turns hard away.
+    schema, ctx = ready_driver(VFF, "vff", field, "way_reach=0.0", v=1.8)
+    ctx.feed(ctx.keys.laser, scan(ctx.time, {0.0: 1.3}))
+    assert schema.preconditions()
+    schema, ctx = ready_driver(VFF, "vff", field, "way_reach=0.0", v=0.5)
+    ctx.feed(ctx.keys.laser, scan(ctx.time, {0.0: 1.3}))
+    assert not schema.preconditions()
 
 
 def test_vff_ready_when_an_unexpected_echo_blocks_the_way_ahead(field):
@@ -138,11 +150,11 @@ def test_vff_sizes_are_parameters(field):
     # The rectangle reaches robot.radius (0.25 m) + security_front_reach ahead.
     fast = dict(v=1.8)  # at full speed the front is as long as the parameters allow
     schema, ctx = ready_driver(VFF, "vff", field, "security_front_reach=0.55",
-                               "way_reach=0.0", **fast)
+                               "way_reach=0.0", "arc_guard=false", **fast)
     ctx.feed(ctx.keys.laser, scan(ctx.time, {0.0: 0.9}))
     assert not schema.preconditions()
     schema, ctx = ready_driver(VFF, "vff", field, "security_front_reach=0.75",
-                               "way_reach=0.0", **fast)
+                               "way_reach=0.0", "arc_guard=false", **fast)
     ctx.feed(ctx.keys.laser, scan(ctx.time, {0.0: 0.9}))
     assert schema.preconditions()
 
@@ -150,7 +162,7 @@ def test_vff_sizes_are_parameters(field):
 def test_vff_rectangle_grows_with_the_robot(field):
     # The same reach on a bigger body: the echo at 0.9 m is now inside (0.4 + 0.55 m).
     schema, ctx = ready_driver(VFF, "vff", field, "security_front_reach=0.55",
-                               "robot.radius=0.4", "way_reach=0.0", v=1.8)
+                               "robot.radius=0.4", "way_reach=0.0", "arc_guard=false", v=1.8)
     ctx.feed(ctx.keys.laser, scan(ctx.time, {0.0: 0.9}))
     assert schema.preconditions()
     # Beside the robot: 0.4 m to the left is outside a 0.25 m body's sides (0.32 m) but

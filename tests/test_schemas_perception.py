@@ -4,6 +4,7 @@ Recovery's preconditions."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -115,6 +116,11 @@ def test_build_gradient_puts_sensed_cells_into_the_field_when_woken_again(small,
         octx.feed(octx.keys.laser, scan(0.1 * (k + 1), k + 1, [(3.5, 3.2, 0.35)]))
         step(obstacles, octx, 0.1)
     sensed = octx.of_key(octx.keys.stimulus(SENSED_STIMULUS))[-1]
+    stale = dataclasses.replace(sensed, stamp=ctx.time + 5.0)  # from another run's clock
+    ctx.feed(ctx.keys.stimulus(SENSED_STIMULUS), stale)
+    step(schema, ctx, 0.1)
+    assert len(ctx.of_key(ctx.keys.stimulus(GRADIENT_STIMULUS))) == 1  # not taken
+    ctx.time = sensed.stamp  # the same clock as the Obstacles schema's
     ctx.feed(ctx.keys.stimulus(SENSED_STIMULUS), sensed)
     step(schema, ctx, 0.1)
     revised = ctx.of_key(ctx.keys.stimulus(GRADIENT_STIMULUS))[-1]
