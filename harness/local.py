@@ -128,7 +128,8 @@ class LocalRuntime:
         specs = []
         for name in names:
             schema_type = resolve(name)
-            params = apply_overrides(node_params(schema_type.node), list(overrides.get(name, ())))
+            params = apply_overrides(node_params(schema_type.node), list(overrides.get(name, ())),
+                                     node=schema_type.node)
             specs.append((name, schema_type, params))
         return cls(specs, **kwargs)
 

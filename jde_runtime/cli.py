@@ -44,7 +44,8 @@ def main(argv: list[str] | None = None) -> int:
         schema_type = resolve(args.schema_class or name)
         node = schema_type.node or name
         values = parameters.apply_overrides(parameters.node_params(node, args.params),
-                                            args.param, strict=bool(schema_type.node))
+                                            args.param, strict=bool(schema_type.node),
+                                            node=node)
         settings = settings_from_args(args)
         keys = Keys(settings.robot)
         session = open_session(settings, stop=stop)

@@ -27,12 +27,11 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from jde_runtime.params import merge_params
+from jde_runtime.params import merge_params, node_ranges
+from jde_runtime.period_grid import next_instant, usable_period
 from jde_runtime.protocol import IterationReport, MotorCommand
 from jde_runtime.schema import Schema
 from jde_runtime.states import SchemaKind, SchemaState
-
-GRID_TOLERANCE = 1e-6  # periods: a clock this close to a grid instant is on it
 
 
 class HostedSchema:
@@ -48,6 +47,9 @@ class HostedSchema:
         self.command_seq = 0  # seq of the latest command applied
         self._state = SchemaState.SLEPT
         self._next_due: float | None = None
+        self._ranges = node_ranges(schema_type.node or name)
+        self._refused: set[tuple[str, str]] = set()  # modulations already logged as refused
+        self._bad_clock = False  # a non-finite clock was already logged
         self.schema = schema_type(self, params)
 
     # --- the transport, provided by each host ------------------------------------------------
@@ -107,7 +109,8 @@ class HostedSchema:
     def command(self, state: SchemaState, params: dict[str, Any], seq: int = 0) -> None:
         """Apply a command of the runtime: modulation parameters first, then the state."""
         self.command_seq = seq
-        changed = merge_params(self.schema.params, params, self.log)
+        changed = merge_params(self.schema.params, params, self.log, self._ranges,
+                               self._refused)
         if changed:
             self.call("on_modulate", self.schema.on_modulate, changed)
             self.changed()
@@ -154,16 +157,27 @@ class HostedSchema:
         """Iterate if awake and due at ``now`` (schema seconds); True if it iterated."""
         if not self._state.awake:
             return False
-        if self._next_due is None:
+        if not math.isfinite(now):  # no clock a host validates gets here; log it once
+            if not self._bad_clock:
+                self._bad_clock = True
+                self.log.error("ignored a non-finite clock value %r", now)
+            return False
+        period = self._period()
+        if self._next_due is None or self._next_due - now > 2.0 * period:
+            # The first tick, or the clock went back without the host noticing (a stray
+            # clock far ahead was followed by the real one): the grid restarts from now.
             self._next_due = now
         if now + 1e-9 < self._next_due:
             return False
         self.iterate_now(now)
         # Later iterations fall on multiples of the period, so schemas of one period iterate
         # at the same instants, right after the sensor data published at those instants.
-        period = self.schema.period
-        self._next_due = (math.floor(now / period + GRID_TOLERANCE) + 1) * period
+        self._next_due = next_instant(now, self._period())
         return True
+
+    def _period(self) -> float:
+        """The schema's period (s), usable by the grid whatever its hook returns."""
+        return usable_period(self.call("period", _period, self.schema))
 
     def iterate_now(self, now: float) -> bool:
         """One iteration: preconditions (actuation schemas), the report, then ``iterate``
@@ -200,3 +214,7 @@ class HostedSchema:
         except Exception:
             self.log.exception("%s hook of %s failed", hook, self.name)
             return False if hook == "preconditions" else None
+
+
+def _period(schema: Schema) -> float:
+    return schema.period

@@ -6,3 +6,14 @@ runtime:
   dead_after_s: 0.2            # s: a schema whose liveliness token is gone is dead at once;
                                #    this bounds how long a missing describe reply is waited for
   arbitration_timeout_s: 0.5   # s, wall: a parent that does not answer keeps the old winner
+
+# Allowed values, machine-read by jde_runtime/params.py (each file declares its own nodes'):
+# "LOW..HIGH UNIT" (both ends included) or "A|B UNIT"; no unit = dimensionless. A --param or
+# --params value outside its range is refused (exit 2), a modulation is logged and ignored.
+# "*" applies to every node: the framework's period grid needs a sane period from any schema.
+ranges:
+  "*":
+    period: 0.001..3600 s
+  runtime:
+    dead_after_s: 0.01..60 s
+    arbitration_timeout_s: 0.01..60 s

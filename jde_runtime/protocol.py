@@ -14,7 +14,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from jde_runtime.states import SchemaKind, SchemaState
-from jde_runtime.wire import Message, ParamsDict, checked_field
+from jde_runtime.wire import (
+    ANGLE,
+    COORD,
+    COUNT,
+    SPEED,
+    STAMP,
+    WALL,
+    Message,
+    ParamsDict,
+    checked_field,
+)
 
 ROOT = "jde"
 NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]{0,63}$")
@@ -200,7 +210,7 @@ class SchemaDescription(Message):
     period: float = checked_field(low=1e-3, high=3600.0)  # s, sim time
     params: ParamsDict = checked_field({})
     state: str = checked_field("SLEPT", choices=_STATES)
-    pid: int = checked_field(0, low=0)
+    pid: int = checked_field(0, **COUNT)
     host: str = ""
 
 
@@ -211,7 +221,7 @@ class SchemaCommand(Message):
     state: str = checked_field(choices=_STATES)
     params: ParamsDict = checked_field({})
     parent: str = ""
-    seq: int = checked_field(0, low=0)
+    seq: int = checked_field(0, **COUNT)
 
 
 @dataclass(frozen=True)
@@ -219,13 +229,13 @@ class IterationReport(Message):
     """Schema → runtime after each iteration of an awake schema."""
 
     name: str
-    iteration: int = checked_field(low=0)
-    stamp: float = checked_field(low=0.0)  # s, schema clock
+    iteration: int = checked_field(**COUNT)
+    stamp: float = checked_field(**STAMP)  # s, schema clock
     preconditions: bool = True
     state: str = checked_field("SLEPT", choices=_STATES)
     duration_s: float = checked_field(0.0, low=0.0, high=3600.0)  # wall time of the iteration
-    seq: int = checked_field(0, low=0)  # last SchemaCommand.seq applied
-    wall_time: float = 0.0  # s, time.time() when the preconditions were evaluated
+    seq: int = checked_field(0, **COUNT)  # last SchemaCommand.seq applied
+    wall_time: float = checked_field(0.0, **WALL)  # s, time.time() at the preconditions
 
 
 @dataclass(frozen=True)
@@ -245,8 +255,8 @@ class StateChange(Message):
     kind: str = checked_field(choices=_KINDS)
     parent: str = ""
     reason: str = ""
-    wall_time: float = 0.0  # s, time.time() at the runtime when the change was decided
-    seq: int = checked_field(0, low=0)
+    wall_time: float = checked_field(0.0, **WALL)  # s, time.time() at the runtime's decision
+    seq: int = checked_field(0, **COUNT)
 
 
 @dataclass(frozen=True)
@@ -267,12 +277,12 @@ class SchemaInfo(Message):
     kind: str = checked_field(choices=_KINDS)
     state: str = checked_field(choices=_STATES)
     parent: str = ""
-    period: float = 0.0
+    period: float = checked_field(0.0, low=0.0, high=3600.0)  # s
     alive: bool = True
-    iterations: int = 0
-    last_iteration_stamp: float = -1.0  # s, schema clock; -1 = never
-    last_iteration_wall: float = -1.0  # s, time.time(); -1 = never
-    last_duration_s: float = 0.0
+    iterations: int = checked_field(0, **COUNT)
+    last_iteration_stamp: float = checked_field(-1.0, low=-1.0, high=STAMP["high"])  # -1 = never
+    last_iteration_wall: float = checked_field(-1.0, low=-1.0, high=WALL["high"])  # -1 = never
+    last_duration_s: float = checked_field(0.0, low=0.0, high=3600.0)
     params: ParamsDict = checked_field({})
     preconditions: bool = False
 
@@ -281,7 +291,7 @@ class SchemaInfo(Message):
 class TreeReply(Message):
     schemas: list[SchemaInfo] = checked_field([], max_len=1024)
     motor_owner: str = ""
-    dropped_messages: int = 0
+    dropped_messages: int = checked_field(0, **COUNT)
     MAX_BYTES = 4 * 1024 * 1024
 
 
@@ -293,54 +303,60 @@ class MotorCommand(Message):
     v: float = checked_field(low=-10.0, high=10.0)  # m/s, forward
     w: float = checked_field(low=-20.0, high=20.0)  # rad/s, counter-clockwise
     source: str = ""  # schema name that computed it
-    stamp: float = checked_field(0.0, low=0.0)  # s, sim time of the sensor data used
-    seq: int = checked_field(0, low=0)  # laser seq the command was computed from, 0 = none
+    stamp: float = checked_field(0.0, **STAMP)  # s, sim time of the sensor data used
+    seq: int = checked_field(0, **COUNT)  # laser seq the command was computed from, 0 = none
 
 
 @dataclass(frozen=True)
 class Clock(Message):
-    stamp: float = checked_field(low=0.0)  # s, sim time
-    rate: float = checked_field(1.0, low=0.0)  # measured sim seconds per wall second
-    run: int = checked_field(0, low=0)  # increments at every reset
+    stamp: float = checked_field(**STAMP)  # s, sim time
+    rate: float = checked_field(1.0, low=0.0, high=1e6)  # measured sim s per wall s
+    run: int = checked_field(0, **COUNT)  # increments at every reset
 
 
 @dataclass(frozen=True)
 class LaserScan(Message):
-    stamp: float = checked_field(low=0.0)
-    seq: int = checked_field(low=0)
+    stamp: float = checked_field(**STAMP)
+    seq: int = checked_field(**COUNT)
     angle_min: float = checked_field(low=-7.0, high=7.0)  # rad, robot frame, 0 = ahead
     angle_increment: float = checked_field(low=-1.0, high=1.0)  # rad
     range_max: float = checked_field(low=0.0, high=1000.0)  # m
     count: int = checked_field(low=1, high=100_000)
     ranges: bytes = checked_field(max_len=400_000)  # <f4 × count, m; range_max = no echo
-    x: float = 0.0  # m, robot pose at the scan (world frame)
-    y: float = 0.0
-    theta: float = 0.0
+    x: float = checked_field(0.0, **COORD)  # m, robot pose at the scan (world frame)
+    y: float = checked_field(0.0, **COORD)
+    theta: float = checked_field(0.0, **ANGLE)
     MAX_BYTES = 512 * 1024
 
     def ranges_array(self) -> np.ndarray:
         return unpack_array(self.ranges, (self.count,))
 
+    def check(self) -> None:
+        ranges = self.ranges_array()  # ValueError when the bytes do not match the count
+        top = self.range_max * (1.0 + 1e-6)  # range_max itself went through float32
+        if not (np.isfinite(ranges).all() and (ranges >= 0.0).all() and (ranges <= top).all()):
+            raise ValueError(f"ranges must be finite, in [0, range_max = {self.range_max}] m")
+
 
 @dataclass(frozen=True)
 class Pose(Message):
-    stamp: float = checked_field(low=0.0)
-    x: float = 0.0  # m, world frame
-    y: float = 0.0
-    theta: float = 0.0  # rad
-    v: float = 0.0  # m/s, forward speed in the robot frame
-    w: float = 0.0  # rad/s
-    lateral: float = 0.0  # m/s, sideways slip speed in the robot frame
+    stamp: float = checked_field(**STAMP)
+    x: float = checked_field(0.0, **COORD)  # m, world frame
+    y: float = checked_field(0.0, **COORD)
+    theta: float = checked_field(0.0, **ANGLE)  # rad
+    v: float = checked_field(0.0, **SPEED)  # m/s, forward speed in the robot frame
+    w: float = checked_field(0.0, **SPEED)  # rad/s
+    lateral: float = checked_field(0.0, **SPEED)  # m/s, sideways slip in the robot frame
     controller: str = ""  # source of the last motor command applied
-    collisions: int = 0  # total since the last reset
+    collisions: int = checked_field(0, **COUNT)  # total since the last reset
 
 
 @dataclass(frozen=True)
 class Collision(Message):
-    stamp: float = checked_field(low=0.0)
-    count: int = checked_field(low=0)  # total since the last reset
-    x: float = 0.0  # m, contact point
-    y: float = 0.0
+    stamp: float = checked_field(**STAMP)
+    count: int = checked_field(**COUNT)  # total since the last reset
+    x: float = checked_field(0.0, **COORD)  # m, contact point
+    y: float = checked_field(0.0, **COORD)
     other: str = ""  # "wall", "mover:<name>" or "intruder"
 
 
@@ -349,14 +365,18 @@ class OccupancyGrid(Message):
     """Row 0 is the BOTTOM of the map (y = origin_y), unlike the image files."""
 
     name: str = checked_field(max_len=1000)
-    version: int = checked_field(low=0)
+    version: int = checked_field(**COUNT)
     resolution: float = checked_field(low=1e-4, high=100.0)  # m per cell
     width: int = checked_field(low=1, high=100_000)  # cells (columns)
     height: int = checked_field(low=1, high=100_000)  # cells (rows)
     cells: bytes = checked_field(max_len=200_000_000)  # u1 H×W: 0 free, 1 occupied, 2 unknown
-    origin_x: float = 0.0  # m, world coordinates of cell (0, 0)'s lower-left corner
-    origin_y: float = 0.0
+    origin_x: float = checked_field(0.0, **COORD)  # m, world position of cell (0, 0)'s
+    origin_y: float = checked_field(0.0, **COORD)  #    lower-left corner
     MAX_BYTES = 256 * 1024 * 1024
 
     def cells_array(self) -> np.ndarray:
         return unpack_array(self.cells, (self.height, self.width), "u1")
+
+    def check(self) -> None:
+        if len(self.cells) != self.width * self.height:
+            raise ValueError(f"{len(self.cells)} cells do not match {self.width}×{self.height}")

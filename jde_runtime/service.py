@@ -303,7 +303,7 @@ def main(argv: list[str] | None = None) -> int:
         settings: ZenohSettings = settings_from_args(args)
         keys = Keys(settings.robot)
         config = parameters.apply_overrides(parameters.node_params("runtime", args.params),
-                                            args.param)
+                                            args.param, node="runtime")
         session = open_session(settings, host_router=not args.external_router, stop=stop)
     except (ValueError, ConnectionError) as error:
         print(f"jde-runtime: {error}", file=sys.stderr)

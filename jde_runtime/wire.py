@@ -26,6 +26,23 @@ MAX_STR = 256
 MAX_LIST = 100_000
 MAX_PARAMS = 64
 
+# Bounds of the physical quantities on the wire, far beyond any real use and far inside
+# float64: a product or a square of two such numbers cannot overflow, and a clock stamp divided
+# by the smallest period (1 ms) stays an exact integer grid index (< 2**52).
+MAX_STAMP = 1e11  # s: a schema clock, sim time or (wall clock) time since the Unix epoch
+MAX_WALL = 1e11  # s since the Unix epoch (year 5138), for time.time() stamps
+MAX_COORD = 1e6  # m, world coordinates
+MAX_SPEED = 1e3  # m/s or rad/s, measured speeds
+MAX_ANGLE = 1e3  # rad, an unwrapped heading
+MAX_INT = 2 ** 53  # counts, ids, sequence numbers: exact as floats too
+MAX_FLOAT = 1e12  # any float field without a range of its own
+STAMP = {"low": 0.0, "high": MAX_STAMP}
+WALL = {"low": 0.0, "high": MAX_WALL}
+COORD = {"low": -MAX_COORD, "high": MAX_COORD}
+SPEED = {"low": -MAX_SPEED, "high": MAX_SPEED}
+ANGLE = {"low": -MAX_ANGLE, "high": MAX_ANGLE}
+COUNT = {"low": 0, "high": MAX_INT}
+
 Scalar = bool | int | float | str
 ParamValue = Scalar | list[float]
 
@@ -62,7 +79,8 @@ def _check_params(value: Any, where: str) -> dict[str, ParamValue]:
             if len(item) > 64:
                 raise MalformedMessage(f"{where}.{key}: list too long")
             for element in item:
-                _check_scalar(element, float, f"{where}.{key}")
+                _check_bounded(_check_scalar(element, float, f"{where}.{key}"),
+                               f"{where}.{key}")
         elif isinstance(item, str):
             if len(item) > MAX_STR * 4:
                 raise MalformedMessage(f"{where}.{key}: string too long")
@@ -70,6 +88,7 @@ def _check_params(value: Any, where: str) -> dict[str, ParamValue]:
             pass
         elif isinstance(item, (int, float)):
             _check_scalar(item, float, f"{where}.{key}")
+            _check_bounded(item, f"{where}.{key}")
         else:
             raise MalformedMessage(f"{where}.{key}: unsupported parameter type")
     return value
@@ -87,9 +106,13 @@ def _check_scalar(value: Any, kind: type, where: str) -> Any:
     if kind is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise MalformedMessage(f"{where}: expected a number")
-        if not math.isfinite(value):
+        try:
+            number = float(value)
+        except OverflowError:  # an integer beyond float64
+            raise MalformedMessage(f"{where}: number too large") from None
+        if not math.isfinite(number):
             raise MalformedMessage(f"{where}: not a finite number")
-        return float(value)
+        return number
     if kind is str:
         if not isinstance(value, str):
             raise MalformedMessage(f"{where}: expected a string")
@@ -99,6 +122,14 @@ def _check_scalar(value: Any, kind: type, where: str) -> Any:
             raise MalformedMessage(f"{where}: expected bytes")
         return bytes(value)
     raise TypeError(f"unsupported field type {kind}")
+
+
+def _check_bounded(value: Any, where: str) -> Any:
+    """The default bound of a number field without a range of its own."""
+    limit = MAX_INT if isinstance(value, int) else MAX_FLOAT
+    if not -limit <= value <= limit:
+        raise MalformedMessage(f"{where}: {value!r} outside [{-limit:g}, {limit:g}]")
+    return value
 
 
 def _check_value(value: Any, annotation: Any, meta: typing.Mapping[str, Any], where: str) -> Any:
@@ -111,7 +142,9 @@ def _check_value(value: Any, annotation: Any, meta: typing.Mapping[str, Any], wh
             raise MalformedMessage(f"{where}: expected a list")
         if len(value) > meta.get("max_len", MAX_LIST):
             raise MalformedMessage(f"{where}: list too long")
-        return [_check_value(item, element_type, {}, f"{where}[{i}]")
+        # A range (and a set of choices) given for a list holds for each of its elements.
+        inner = {k: v for k, v in meta.items() if k in ("range", "choices")}
+        return [_check_value(item, element_type, inner, f"{where}[{i}]")
                 for i, item in enumerate(value)]
     if origin in (typing.Union, types.UnionType):
         options = [arg for arg in typing.get_args(annotation) if arg is not type(None)]
@@ -129,6 +162,8 @@ def _check_value(value: Any, annotation: Any, meta: typing.Mapping[str, Any], wh
         low, high = meta["range"]
         if (low is not None and checked < low) or (high is not None and checked > high):
             raise MalformedMessage(f"{where}: {checked} outside [{low}, {high}]")
+    if isinstance(checked, (int, float)) and not isinstance(checked, bool):
+        _check_bounded(checked, where)  # also the open side of a half-open range
     return checked
 
 
@@ -186,9 +221,15 @@ class Message:
                 continue
             values[name] = _check_value(obj[name], hints[name], item.metadata, f"{where}.{name}")
         try:
-            return cls(**values)
+            message = cls(**values)
+            message.check()
         except (TypeError, ValueError) as error:
             raise MalformedMessage(f"{where}: {error}") from None
+        return message
+
+    def check(self) -> None:
+        """Raise ValueError when fields that depend on each other disagree (e.g. an array's
+        bytes and its shape); runs on every decoded message. Nothing to check by default."""
 
 
 _HINTS: dict[type, dict[str, Any]] = {}

@@ -19,11 +19,18 @@ import yaml
 from PIL import Image, UnidentifiedImageError
 
 from jde_runtime.protocol import OccupancyGrid
+from jde_runtime.wire import MAX_COORD
 
 MAPS_DIR = Path(__file__).resolve().parent
 MODES = ("trinary", "scale", "raw")
 FREE, OCCUPIED, UNKNOWN = 0, 1, 2
 RAW_UNKNOWN = 255  # raw mode: pixel 255 is "no information", as in map_server
+# Largest image accepted, checked from the header before any pixel is decoded: 5000 × 5000
+# cells (250 × 250 m at 5 cm) keeps the planner's fields (a few float32 grids) near 100 MB
+# each and the map within the OccupancyGrid message bounds; larger images are refused.
+MAX_CELLS = 25_000_000
+MAX_SIDE = 20_000  # cells, either side
+RESOLUTION_RANGE = (1e-4, 100.0)  # m per cell, as OccupancyGrid.resolution
 
 
 class MapError(ValueError):
@@ -171,12 +178,16 @@ def load_map(path_or_name: str | Path) -> OccupancyMap:
         raise MapError(f"{path}: expected a map of map_server fields")
     image_name = _field(spec, "image", str, path)
     resolution = _number(spec, "resolution", path)
-    if resolution <= 0:
-        raise MapError(f"{path}: resolution must be > 0, got {resolution}")
+    low, high = RESOLUTION_RANGE
+    if not low <= resolution <= high:
+        raise MapError(f"{path}: resolution must be in [{low:g}, {high:g}] m per cell, "
+                       f"got {resolution}")
     origin = _field(spec, "origin", list, path)
     if (not isinstance(origin, list) or len(origin) != 3
             or not all(_is_number(value) for value in origin)):
         raise MapError(f"{path}: origin must be [x, y, yaw], got {origin!r}")
+    if not all(abs(value) <= MAX_COORD for value in origin):
+        raise MapError(f"{path}: origin must lie within ±{MAX_COORD:g} m, got {origin!r}")
     negate = spec.get("negate", 0)
     if negate not in (0, 1) or isinstance(negate, float):
         raise MapError(f"{path}: negate must be 0 or 1, got {negate!r}")
@@ -233,6 +244,7 @@ def _read_image(image_path: Path, yaml_path: Path) -> tuple[np.ndarray, np.ndarr
         raise MapError(f"{yaml_path}: image {image_path.name} not found ({image_path})")
     try:
         with Image.open(image_path) as image:
+            _check_size(image.size, image_path, yaml_path)  # from the header: nothing decoded
             image.load()
             alpha = None
             if image.mode in ("RGBA", "LA", "PA") or "transparency" in image.info:
@@ -243,8 +255,20 @@ def _read_image(image_path: Path, yaml_path: Path) -> tuple[np.ndarray, np.ndarr
                 rgb = np.asarray(image.convert("RGB"), dtype=np.float64)
                 values = np.rint(rgb.mean(axis=2)).astype(np.uint8)
             return values, alpha
+    except MapError:
+        raise
+    except Image.DecompressionBombError as error:  # Pillow's own, larger, limit hit first
+        raise MapError(f"{yaml_path}: image {image_path.name} is above the limit of "
+                       f"{MAX_CELLS:,} cells ({error})") from None
     except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as error:
         raise MapError(f"{yaml_path}: cannot read image {image_path.name} ({error})") from None
+
+
+def _check_size(size: tuple[int, int], image_path: Path, yaml_path: Path) -> None:
+    width, height = size
+    if width * height > MAX_CELLS or max(width, height) > MAX_SIDE:
+        raise MapError(f"{yaml_path}: image {image_path.name} is {width}×{height} pixels, above "
+                       f"the limit of {MAX_CELLS:,} cells ({MAX_SIDE:,} per side)")
 
 
 def _is_number(value: object) -> bool:

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from jde_runtime.protocol import unpack_array
-from jde_runtime.wire import Message, checked_field
+from jde_runtime.wire import COORD, COUNT, SPEED, STAMP, Message, checked_field
 
 NAVIGATION_SCHEMA = "navigation"
 """The root schema: the operator's goals wake or modulate it; it serves the run trace."""
@@ -25,23 +25,23 @@ GRADIENT_STATUSES = ["ok", "unreachable", "goal_in_obstacle", "goal_outside_map"
 class GradientField(Message):
     """Build-Gradient's stimulus: the distance field, its target part and the route."""
 
-    goal_id: int = checked_field(low=0)
+    goal_id: int = checked_field(**COUNT)
     status: str = checked_field(choices=GRADIENT_STATUSES)
     message: str = checked_field("", max_len=1000)
-    goal_x: float = 0.0  # m
-    goal_y: float = 0.0
-    start_x: float = 0.0
-    start_y: float = 0.0
-    map_version: int = 0
-    resolution: float = 0.1  # m per cell
-    origin_x: float = 0.0
-    origin_y: float = 0.0
-    width: int = 0
-    height: int = 0
+    goal_x: float = checked_field(0.0, **COORD)  # m
+    goal_y: float = checked_field(0.0, **COORD)
+    start_x: float = checked_field(0.0, **COORD)
+    start_y: float = checked_field(0.0, **COORD)
+    map_version: int = checked_field(0, **COUNT)
+    resolution: float = checked_field(0.1, low=1e-4, high=100.0)  # m per cell
+    origin_x: float = checked_field(0.0, **COORD)
+    origin_y: float = checked_field(0.0, **COORD)
+    width: int = checked_field(0, low=0, high=100_000)  # cells
+    height: int = checked_field(0, low=0, high=100_000)
     field: bytes = checked_field(b"", max_len=400_000_000)  # <f4 height×width, inf = impassable
     target: bytes = checked_field(b"", max_len=400_000_000)  # <f4, m to the goal, inf = not reached
     route: bytes = checked_field(b"", max_len=10_000_000)  # <f4 N×2 world coordinates, m
-    build_time_s: float = 0.0
+    build_time_s: float = checked_field(0.0, low=0.0, high=1e6)  # s wall
     MAX_BYTES = 1024 * 1024 * 1024
 
     def field_array(self) -> np.ndarray:
@@ -53,6 +53,16 @@ class GradientField(Message):
     def route_array(self) -> np.ndarray:
         return unpack_array(self.route, (len(self.route) // 8, 2))
 
+    def check(self) -> None:
+        cells = 4 * self.width * self.height
+        for name in ("field", "target"):
+            size = len(getattr(self, name))
+            if (size or self.status == "ok") and size != cells:
+                raise ValueError(f"{name} of {size} bytes does not match "
+                                 f"{self.width}×{self.height} float32")
+        if len(self.route) % 8:
+            raise ValueError(f"route of {len(self.route)} bytes is not N×2 float32")
+
 
 NAVIGATION_PHASES = ["idle", "planning", "driving", "arrived", "failed"]
 FAILURE_REASONS = ["", "unreachable", "goal_in_obstacle", "goal_outside_map",
@@ -62,24 +72,24 @@ FAILURE_REASONS = ["", "unreachable", "goal_in_obstacle", "goal_outside_map",
 
 @dataclass(frozen=True)
 class NavigationStatus(Message):
-    goal_id: int = checked_field(0, low=0)
+    goal_id: int = checked_field(0, **COUNT)
     phase: str = checked_field("idle", choices=NAVIGATION_PHASES)
     reason: str = checked_field("", choices=FAILURE_REASONS)
     message: str = checked_field("", max_len=1000)
-    goal_x: float = 0.0
-    goal_y: float = 0.0
-    distance_left: float = -1.0  # m along the field, -1 = unknown
-    speed: float = 0.0  # m/s
+    goal_x: float = checked_field(0.0, **COORD)  # m
+    goal_y: float = checked_field(0.0, **COORD)
+    distance_left: float = checked_field(-1.0, low=-1.0, high=1e9)  # m, -1 = unknown
+    speed: float = checked_field(0.0, **SPEED)  # m/s
     in_control: str = ""  # schema whose commands reach the motors
-    stamp: float = 0.0
-    elapsed_s: float = 0.0  # sim time since the goal was set
+    stamp: float = checked_field(0.0, **STAMP)  # s, sim time
+    elapsed_s: float = checked_field(0.0, **STAMP)  # s sim time since the goal was set
 
 
 @dataclass(frozen=True)
 class RunTrace(Message):
     """One navigation run: pose samples tagged with the schema in control, route and field."""
 
-    goal_id: int = 0
+    goal_id: int = checked_field(0, **COUNT)
     phase: str = checked_field("idle", choices=NAVIGATION_PHASES)
     reason: str = ""
     controllers: list[str] = checked_field([], max_len=64)  # index → schema name
@@ -90,3 +100,7 @@ class RunTrace(Message):
 
     def samples_array(self) -> np.ndarray:
         return unpack_array(self.samples, (len(self.samples) // 20, 5))
+
+    def check(self) -> None:
+        if len(self.samples) % 20:
+            raise ValueError(f"samples of {len(self.samples)} bytes are not N×5 float32")

@@ -104,3 +104,80 @@ vff:
   way_half_width: 0.25         # m: an echo within this of the line along the attraction (up to
                                #    window) blocks the way: VFF detours round it; otherwise the
                                #    walls only centre the robot (doors, the narrow passage)
+
+# Allowed values (format: jde_runtime/params.yaml): a --param outside them is refused, a
+# modulation outside them (e.g. from a parent) is logged and ignored.
+ranges:
+  navigation:
+    period: 0.01..10 s
+    goal_x: -1000000..1000000 m
+    goal_y: -1000000..1000000 m
+    goal_id: 0..9007199254740992
+    proximity_threshold: 0.01..100 m
+    stuck_timeout_s: 0.1..1000000000 s
+    stuck_progress: 0..1000 m
+    goal_timeout_s: 0.1..1000000000 s
+    plan_timeout_s: 0.1..3600 s
+    map_timeout_s: 0.01..600 s
+    settle_s: 0..3600 s
+    settle_speed: 0..10 m/s
+  build-gradient:
+    period: 0.01..10 s
+    goal_x: -1000000..1000000 m
+    goal_y: -1000000..1000000 m
+    goal_id: 0..9007199254740992
+    map_timeout_s: 0.01..600 s
+    robot_radius: 0..10 m
+    obstacle_influence: 0.001..100 m
+    obstacle_peak: 0..100 m
+    stop_margin: 0..1000 m
+    seed_radius: 1..30 cells
+    route_step: 0.01..1 cells
+  follow-gradient:
+    goal_id: 0..9007199254740992
+    input_timeout_s: 0.001..3600 s
+    period: 0.01..10 s
+    vicinity: 3|5 cells
+    v_max: 0..10 m/s
+    v_near: 0..10 m/s
+    w_max: 0..20 rad/s
+    w_gain: 0..100 1/s
+    angle_ok: 0..3.14159 rad
+    angle_stop: 0..3.14159 rad
+    angle_linear: 0..3.14159 rad
+    angle_saturate: 0.001..3.14159 rad
+    slow_distance: 0..1000 m
+    max_dv: 0.001..10 m/s
+    max_dw: 0.001..20 rad/s
+  vff:
+    goal_id: 0..9007199254740992
+    input_timeout_s: 0.001..3600 s
+    period: 0.01..10 s
+    security_front: 0..100 m
+    security_back: 0..100 m
+    security_half_width: 0..100 m
+    window: 0.01..100 m
+    vicinity: 3|5 cells
+    repulsion_gain: 0..1000
+    v_max: 0..10 m/s
+    v_near: 0..10 m/s
+    w_max: 0..20 rad/s
+    w_gain: 0..100 1/s
+    angle_ok: 0..3.14159 rad
+    angle_stop: 0..3.14159 rad
+    angle_linear: 0..3.14159 rad
+    angle_saturate: 0.001..3.14159 rad
+    slow_distance: 0..1000 m
+    max_dv: 0.001..10 m/s
+    max_dw: 0.001..20 rad/s
+    clearance_stop: 0..100 m
+    clearance_slow: 0.001..100 m
+    v_close: 0..10 m/s
+    memory_s: 0..60 s
+    memory_cell: 0.001..10 m
+    hold_s: 0..60 s
+    robot_radius: 0..10 m
+    guard_margin: 0..10 m
+    guard_decel: 0.01..100 m/s²
+    guard_reaction_s: 0..10 s
+    way_half_width: 0.001..10 m

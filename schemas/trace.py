@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from jde_runtime.files import atomic_path
 from jde_runtime.protocol import Pose, pack_array
 from navigation.figure import render_run_png
 from schemas.messages import GradientField, RunTrace
@@ -60,7 +61,8 @@ def owners(trace: RunTrace) -> list[str]:
 
 def write_trace(trace: RunTrace, directory: str | Path, stem: str) -> Path:
     """Write ``<directory>/<stem>.npz`` and, when the trace holds a field, the figure
-    ``<stem>.png``; return the npz path."""
+    ``<stem>.png``, each atomically (a reader never finds half a file); return the npz
+    path."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     path = directory / f"{stem}.npz"
@@ -82,11 +84,13 @@ def write_trace(trace: RunTrace, directory: str | Path, stem: str) -> Path:
         if gradient.status == "ok":
             arrays.update(field=gradient.field_array(), target=gradient.target_array(),
                           route=gradient.route_array())
-    np.savez_compressed(path, **arrays)
+    with atomic_path(path) as temporary:
+        np.savez_compressed(temporary, **arrays)
     if gradient is not None and gradient.status == "ok":
-        render_run_png(path.with_suffix(".png"), gradient.field_array(), gradient.resolution,
-                       (gradient.origin_x, gradient.origin_y), gradient.route_array(),
-                       samples[:, 1:3], owners(trace), (gradient.goal_x, gradient.goal_y))
+        with atomic_path(path.with_suffix(".png")) as temporary:
+            render_run_png(temporary, gradient.field_array(), gradient.resolution,
+                           (gradient.origin_x, gradient.origin_y), gradient.route_array(),
+                           samples[:, 1:3], owners(trace), (gradient.goal_x, gradient.goal_y))
     return path
 
 

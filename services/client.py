@@ -16,6 +16,7 @@ from typing import TypeVar
 import numpy as np
 import zenoh
 
+from jde_runtime.files import atomic_path
 from jde_runtime.protocol import (
     OPERATOR,
     ActivationRequest,
@@ -187,10 +188,12 @@ def draw_trace(trace: RunTrace, path: str | PathLike[str],
                                                                          gradient.width):
         blocked = OccupancyMap.from_message(occupancy).solid
     route = gradient.route_array() if gradient.route else None
-    return render_run_png(path, gradient.field_array(), gradient.resolution,
-                          (gradient.origin_x, gradient.origin_y), route,
-                          points_xy=np.asarray(samples[:, 1:3], np.float64), point_owner=owners,
-                          goal=(gradient.goal_x, gradient.goal_y), blocked=blocked)
+    with atomic_path(path) as temporary:  # never half a figure, even on Ctrl-C
+        return render_run_png(temporary, gradient.field_array(), gradient.resolution,
+                              (gradient.origin_x, gradient.origin_y), route,
+                              points_xy=np.asarray(samples[:, 1:3], np.float64),
+                              point_owner=owners, goal=(gradient.goal_x, gradient.goal_y),
+                              blocked=blocked)
 
 
 def sim_alive(session: zenoh.Session, keys: Keys, timeout: float = 1.0) -> bool:

@@ -12,8 +12,12 @@ Record fields: name, reached, reason ("" when reached; Navigation's failure reas
 range minus the robot radius), mean_speed (path / time), peak_speed, vff_fraction (VFF's share
 of the time a schema drove).
 
+The JSON file is rewritten (atomically: a temporary file beside it, then a rename) after every
+scenario, so it always holds every record finished so far: an interrupted evaluation (Ctrl-C,
+SIGTERM) or a failed stack keeps them.
+
 Exit status: 0 every scenario ran (whatever its outcome), 1 the stack failed, 2 bad input
-(nothing is started then).
+(nothing is started then), 130 interrupted.
 """
 
 from __future__ import annotations
@@ -37,6 +41,7 @@ from typing import Any
 import zenoh
 
 from jde_runtime import params as parameters
+from jde_runtime.files import write_text_atomic
 from jde_runtime.process import setup_logging, stop_on_signals
 from jde_runtime.protocol import Clock, Keys, LaserScan, Pose
 from jde_runtime.states import SchemaState
@@ -54,10 +59,15 @@ GOAL_MARGIN_S = 30.0  # s sim: Navigation's own goal timeout is beyond the scena
 STALL_S = 20.0  # s, wall without the sim clock advancing → "stalled"
 TRACE_WAIT_S = 10.0  # s, wall: Navigation settles the run, then serves its trace
 EXIT_OK, EXIT_STACK, EXIT_USAGE = 0, 1, 2
+EXIT_INTERRUPTED = 130  # as a shell reports a Ctrl-C
 
 
 class StackFailed(RuntimeError):
     """The stack broke during the evaluation (a process died, nothing answers)."""
+
+
+class Interrupted(StackFailed):
+    """Ctrl-C or SIGTERM during the evaluation."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -134,23 +144,36 @@ def main(argv: list[str] | None = None) -> int:
             schema_params={"navigation": [f"trace_dir={trace_dir}",
                                           f"goal_timeout_s={goal_timeout}"]})
         supervisor = Supervisor(stack_specs(options), output=None, log_dir=log_dir)
-        supervisor.start()
         records: list[dict[str, Any]] = []
+
+        def keep(record: dict[str, Any]) -> None:
+            records.append(record)
+            _write(args.json, records)
+
         code = EXIT_OK
         try:
+            supervisor.start()
             settings = ZenohSettings(router=router, robot=args.robot)
-            records = Evaluation(settings, supervisor, scenario_set.robot_radius,
-                                 args.png_dir, stop).run(selected)
+            Evaluation(settings, supervisor, scenario_set.robot_radius, args.png_dir,
+                       stop).run(selected, keep)
+        except Interrupted:
+            print(f"\njde-eval: interrupted during scenario {len(records) + 1}/"
+                  f"{len(selected)}; kept {len(records)} finished record(s) in {args.json}",
+                  file=sys.stderr)
+            code = EXIT_INTERRUPTED
         except StackFailed as error:
             print(f"\njde-eval: the stack failed: {error}", file=sys.stderr)
             if args.log_dir is None:
                 for child in supervisor.children:
                     print(f"--- last output of {child.name}:\n" + "\n".join(
                         list(child.tail)[-8:]), file=sys.stderr)
+            print(f"jde-eval: kept {len(records)} finished record(s) in {args.json}",
+                  file=sys.stderr)
             code = EXIT_STACK
         finally:
             supervisor.stop()
-    _write(args.json, records)
+            # Also when something unexpected raised: the finished records are the user's.
+            _write(args.json, records)
     if code == EXIT_OK:
         reached = sum(1 for r in records if r["reached"])
         print(f"jde-eval: {reached}/{len(records)} scenarios reached; wrote {args.json}",
@@ -159,7 +182,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _write(path: str, records: list[dict[str, Any]]) -> None:
-    Path(path).write_text(json.dumps(records, indent=2) + "\n")
+    write_text_atomic(path, json.dumps(records, indent=2) + "\n")
 
 
 class ProgressBar:
@@ -215,11 +238,14 @@ class Evaluation:
             self.inbox.put((kind, message))
         return receive
 
-    def run(self, scenarios: list[Scenario]) -> list[dict[str, Any]]:
+    def run(self, scenarios: list[Scenario],
+            keep: Callable[[dict[str, Any]], None]) -> list[dict[str, Any]]:
+        """Run ``scenarios`` in order, handing each record to ``keep`` as soon as it is
+        finished; StackFailed (Interrupted on a signal) ends the run early."""
         try:
             session = open_session(self.settings, stop=self.stop, wait_s=60.0)
         except ConnectionError as error:
-            raise StackFailed(str(error)) from None
+            raise (Interrupted if self.stop.is_set() else StackFailed)(str(error)) from None
         try:
             keys = self.keys
             for key, kind, message_type in ((keys.pose, "pose", Pose),
@@ -233,9 +259,10 @@ class Evaluation:
             records = []
             for index, scenario in enumerate(scenarios):
                 if self.stop.is_set():
-                    raise StackFailed("interrupted")
+                    raise Interrupted("interrupted")
                 record = self._run_one(session, scenario, index, bar)
                 records.append(record)
+                keep(record)
                 bar.finished(index + 1, record)
             return records
         finally:
@@ -253,7 +280,9 @@ class Evaluation:
             absent = client.missing(session, self.keys, SCHEMAS)
             if not absent:
                 return
-            if time.monotonic() > deadline or self.stop.is_set():
+            if self.stop.is_set():
+                raise Interrupted("interrupted")
+            if time.monotonic() > deadline:
                 raise StackFailed(f"not ready after {READY_WAIT_S:g} s: missing "
                                   f"{', '.join(absent)}")
             self.stop.wait(0.3)
@@ -261,6 +290,9 @@ class Evaluation:
     def _sleep_navigation(self, session: zenoh.Session) -> None:
         deadline = time.monotonic() + 10.0
         while time.monotonic() < deadline:
+            if self.stop.is_set():
+                # Before a run: stop here. After one: its record is kept; the stack goes down.
+                return
             state = client.navigation_state(session, self.keys, self.settings.router)
             if state is SchemaState.SLEPT:
                 return
@@ -271,6 +303,8 @@ class Evaluation:
     def _run_one(self, session: zenoh.Session, scenario: Scenario, index: int,
                  bar: ProgressBar) -> dict[str, Any]:
         self._sleep_navigation(session)
+        if self.stop.is_set():
+            raise Interrupted("interrupted")
         reply = client.reset_sim(session, self.keys, SimReset(
             map=scenario.map_path, pose=list(scenario.start), movers=scenario.obstacles))
         metrics = RunMetrics(self.robot_radius)
@@ -286,7 +320,7 @@ class Evaluation:
         while follower.outcome is None:
             self._check_processes()
             if self.stop.is_set():
-                raise StackFailed("interrupted")
+                raise Interrupted("interrupted")
             try:
                 kind, message = self.inbox.get(timeout=0.2)
                 follower.feed(kind, message)
@@ -310,6 +344,8 @@ class Evaluation:
         deadline = time.monotonic() + 10.0
         while follower.metrics.poses == 0:
             self._check_processes()
+            if self.stop.is_set():
+                raise Interrupted("interrupted")
             if time.monotonic() > deadline:
                 raise StackFailed("no pose from the simulator after the reset")
             with contextlib.suppress(queue.Empty):

@@ -5,7 +5,9 @@ a Zenoh session), in its own session / process group so a terminal Ctrl-C reache
 supervisor, which then stops the children itself: SIGTERM to each group, a bounded wait,
 SIGKILL for stragglers. Each output line is prefixed with the process name (and optionally
 copied to ``LOG_DIR/NAME.log``); the last lines of each child are kept so a death can be
-reported with its cause.
+reported with its cause. The output never stalls a child: lines reach the terminal through a
+:class:`~services.output.LineSink` (a closed or full output loses lines, not processes), and
+each child's pipe is drained whatever happens to the terminal or the log file.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from pathlib import Path
 from typing import IO
 
 from jde_runtime.plugins import registered_schemas
+from services.output import LineSink
 
 REPO = Path(__file__).resolve().parents[1]
 SCHEMAS = tuple(registered_schemas())
@@ -138,6 +141,7 @@ class Supervisor:
         self._env = env
         self._lock = threading.Lock()
         self._width = max((len(spec.name) for spec in specs), default=8)
+        self._sinks: dict[int, LineSink] = {}
         self.stopping = False
 
     # --- start ----------------------------------------------------------------------------
@@ -173,30 +177,53 @@ class Supervisor:
         log_file = (open(self.log_dir / f"{child.name}.log", "a", encoding="utf-8")  # noqa: SIM115
                     if self.log_dir is not None else None)
         prefix = f"{child.name:<{self._width}} | "
+        sink = self._sink(self.output)
         try:
             assert child.process.stdout is not None
+            # Read to the end whatever fails below: a child whose pipe is not read blocks.
             for raw in child.process.stdout:
                 line = raw.decode("utf-8", errors="replace").rstrip("\n")
                 child.tail.append(line)
                 if log_file is not None:
-                    log_file.write(line + "\n")
-                    log_file.flush()
-                if self.output is not None:
-                    with self._lock:
-                        self.output.write(prefix + line + "\n")
-                        self.output.flush()
+                    try:
+                        log_file.write(line + "\n")
+                        log_file.flush()
+                    except OSError as error:  # disk full, file gone: keep draining
+                        log_file = _give_up_log(log_file, child.name, error, sink)
+                if sink is not None:
+                    sink.write(prefix + line + "\n")
         finally:
             if log_file is not None:
-                log_file.close()
+                with contextlib.suppress(OSError):
+                    log_file.close()
+
+    def _sink(self, stream: IO[str] | None) -> LineSink | None:
+        if stream is None:
+            return None
+        with self._lock:
+            sink = self._sinks.get(id(stream))
+            if sink is None:
+                sink = self._sinks[id(stream)] = LineSink(stream)
+            return sink
+
+    def write(self, text: str, *, stream: IO[str] | None = None) -> None:
+        """``text`` (a whole line or several) to ``stream`` (default: the output), unprefixed,
+        without ever blocking."""
+        sink = self._sink(stream or self.output)
+        if sink is not None:
+            sink.write(text if text.endswith("\n") else text + "\n")
+
+    def close_output(self, timeout: float = 2.0) -> None:
+        """Hand the lines still queued to their streams (up to ``timeout`` s) before exiting;
+        a stream found closed is pointed at /dev/null so the interpreter's exit is quiet."""
+        with self._lock:
+            sinks = list(self._sinks.values())
+        for sink in sinks:
+            sink.close(timeout)
 
     def say(self, message: str, *, stream: IO[str] | None = None) -> None:
         """One line from the supervisor itself, in the same prefixed style."""
-        target = stream or self.output
-        if target is None:
-            return
-        with self._lock:
-            target.write(f"{'jde':<{self._width}} | {message}\n")
-            target.flush()
+        self.write(f"{'jde':<{self._width}} | {message}\n", stream=stream)
 
     # --- watch ----------------------------------------------------------------------------
     def newly_dead(self) -> list[Child]:
@@ -263,3 +290,11 @@ class Supervisor:
         except (ProcessLookupError, PermissionError):
             with contextlib.suppress(ProcessLookupError):
                 child.process.send_signal(signum)
+
+
+def _give_up_log(log_file: IO[str], name: str, error: OSError, sink: LineSink | None) -> None:
+    """Stop writing a child's log file that cannot be written (the relay goes on)."""
+    with contextlib.suppress(OSError):
+        log_file.close()
+    if sink is not None:
+        sink.write(f"{'jde':<8} | cannot write the log of {name} any more: {error}\n")

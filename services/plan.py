@@ -56,7 +56,7 @@ def _fail(message: str, status: int) -> NoReturn:
 def main(argv: list[str] | None = None) -> None:
     args = _parser().parse_args(argv)
     try:
-        values = apply_overrides(node_params(NODE, args.params), args.param)
+        values = apply_overrides(node_params(NODE, args.params), args.param, node=NODE)
         if args.robot_radius is not None:
             values["robot_radius"] = args.robot_radius
         params = GradientParams.from_params(values)

@@ -32,7 +32,7 @@ from jde_runtime.zenoh_session import (
     open_session,
     settings_from_args,
 )
-from maps import MapError, resolve_map_path
+from maps import MapError, load_map, resolve_map_path
 from schemas.messages import NavigationStatus
 from services import client
 from services.arguments import OneLineParser, finite, non_negative
@@ -92,12 +92,18 @@ def validate(args: argparse.Namespace) -> None:
     check_name(args.robot, "robot name")
     if args.scenario_name and not args.scenario:
         raise ValueError("--scenario-name needs --scenario FILE")
+    scenario = None
     if args.scenario:
         scenarios = load_scenarios(args.scenario)
-        if args.scenario_name:
-            scenarios.get(args.scenario_name)
+        scenario = (scenarios.get(args.scenario_name) if args.scenario_name
+                    else scenarios.scenarios[0])
     if args.map:
         resolve_map_path(args.map)
+    if args.goal and not args.no_sim:
+        # The simulator's map is known here: a goal outside it is a usage error, found before
+        # anything starts (the watcher checks again against the map the simulator serves).
+        occupancy = load_map(args.map or (scenario.map_path if scenario else "office"))
+        client.check_goal(*args.goal, occupancy.to_message(0))
     if args.params:
         parameters.load_all(args.params)
     if args.figure and not args.goal:
@@ -126,7 +132,7 @@ def main(argv: list[str] | None = None) -> int:
 
     def on_death(child: Child) -> None:
         died.append(child.name)
-        print(supervisor.death_report(child), file=sys.stderr, flush=True)
+        supervisor.write(supervisor.death_report(child), stream=sys.stderr)
         if child.spec.critical:
             supervisor.say(f"{child.name} hosts the router: stopping the whole stack",
                            stream=sys.stderr)
@@ -143,9 +149,12 @@ def main(argv: list[str] | None = None) -> int:
         left = supervisor.alive()
         extra = f" ({', '.join(killed)} had to be killed)" if killed else ""
         supervisor.say(f"stopped{extra}; still running: {', '.join(left) or 'nothing'}")
+        supervisor.close_output()
     if died:
         print(f"jde up: process(es) died on their own: {', '.join(died)}", file=sys.stderr)
         return EXIT_DIED
+    if watcher.error is not None:
+        print(f"jde up: error: {watcher.error}", file=sys.stderr)
     if args.once and watcher.outcome != "arrived":
         return EXIT_FAILED
     return EXIT_OK
@@ -167,6 +176,7 @@ class Watcher(threading.Thread):
         self.stats: SimStats | None = None
         self.status: NavigationStatus | None = None
         self.outcome: str | None = None  # phase that ended the --goal run
+        self.error: str | None = None  # why the watcher gave up (one line)
 
     def say(self, message: str) -> None:
         self.supervisor.say(message)
@@ -180,11 +190,22 @@ class Watcher(threading.Thread):
             self._watch(session)
         except zenoh.ZError as error:
             if not self.stop.is_set():
-                self.say(f"lost the stack: {error}")
-        except client.StackError as error:
-            self.say(f"error: {error}")
+                self._give_up(f"lost the stack: {error}")
+        except (client.StackError, ValueError) as error:
+            self._give_up(str(error))
+        except Exception as error:  # the thread must not die silently: --once would hang
+            self._give_up(f"watcher failed: {type(error).__name__}: {error}")
+            raise
         finally:
             session.close()
+
+    def _give_up(self, reason: str) -> None:
+        """Report why the watcher stops; with --once the stack stops too (exit non-zero)."""
+        self.error = " ".join(reason.split())[:300]
+        self.say(f"error: {self.error}")
+        if self.args.once:
+            self.outcome = "failed"
+            self.stop.set()
 
     def _watch(self, session: zenoh.Session) -> None:
         keys = self.keys

@@ -28,7 +28,7 @@ from jde_runtime.protocol import (
     OccupancyGrid,
     Pose,
 )
-from jde_runtime.wire import Message
+from jde_runtime.wire import MAX_COORD, Message
 from maps import MapError, OccupancyMap, load_map
 from simulator.drive import DriveParams
 from simulator.laser import Laser, LaserParams
@@ -190,6 +190,10 @@ class Simulation:
         if len(pose) != 3:
             raise ValueError(f"{what} must be [x, y, theta], got {pose}")
         x, y, theta = (float(v) for v in pose)
+        # Checked here too (the wire does it for Zenoh requests): in-process callers reach this
+        # directly, and an infinite cell index would overflow.
+        if not all(math.isfinite(v) and abs(v) <= MAX_COORD for v in (x, y, theta)):
+            raise ValueError(f"{what} must be finite numbers within ±{MAX_COORD:g}, got {pose}")
         if not occupancy.contains(x, y):
             raise ValueError(f"{what} ({x:.2f}, {y:.2f}) is outside map {occupancy.name}")
         if not occupancy.disc_free(x, y, radius):

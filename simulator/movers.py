@@ -6,21 +6,32 @@ import math
 
 import numpy as np
 
+from jde_runtime.wire import MAX_COORD
 from simulator.protocol import MoverSpec
+
+MAX_MOVER_SIZE = 100.0  # m, as MoverSpec's wire bound
+MAX_MOVER_SPEED = 20.0  # m/s
 
 
 def check_mover(spec: MoverSpec) -> None:
     """Raise ValueError unless ``spec`` describes a usable mover."""
     label = spec.name or "mover"
     expected = 1 if spec.shape == "circle" else 2
-    if len(spec.size) != expected or not all(value > 0 for value in spec.size):
+    if len(spec.size) != expected or not all(0 < value <= MAX_MOVER_SIZE
+                                                 for value in spec.size):
         what = "[radius]" if spec.shape == "circle" else "[length, width]"
-        raise ValueError(f"{label}: size must be {what} with positive values, got {spec.size}")
+        raise ValueError(f"{label}: size must be {what} with values in (0, "
+                         f"{MAX_MOVER_SIZE:g}] m, got {spec.size}")
     if not spec.path:
         raise ValueError(f"{label}: path needs at least one waypoint")
     for point in spec.path:
         if len(point) != 2:
             raise ValueError(f"{label}: waypoint {point} is not [x, y]")
+        if not all(math.isfinite(value) and abs(value) <= MAX_COORD for value in point):
+            raise ValueError(f"{label}: waypoint {point} is not within ±{MAX_COORD:g} m")
+    if not (math.isfinite(spec.speed) and 0.0 <= spec.speed <= MAX_MOVER_SPEED):
+        raise ValueError(f"{label}: speed must be in [0, {MAX_MOVER_SPEED:g}] m/s, "
+                         f"got {spec.speed}")
 
 
 class MoverPath:

@@ -22,3 +22,28 @@ simulator:
   seed: null                   # laser noise seed (null = random)
   stats_period_s: 1.0          # s wall time between SimStats
   latency_window: 2000         # samples in the command latency percentiles
+
+# Allowed values (format: jde_runtime/params.yaml): a --param outside them is refused.
+ranges:
+  simulator:
+    dt: 0.0001..0.05 s
+    clock_hz: 0.1..10000 Hz
+    pose_hz: 0.1..10000 Hz
+    laser_hz: 0.1..10000 Hz
+    laser_beams: 1..100000 beams
+    laser_fov_deg: 1..360 deg
+    laser_range: 0.1..1000 m
+    laser_noise: 0..10 m
+    watchdog_s: 0.001..3600 s
+    robot_radius: 0.01..10 m
+    intruder_radius: 0.01..10 m
+    mass: 0.01..1000000 kg
+    max_speed: 0.01..10 m/s
+    max_rotation: 0.01..20 rad/s
+    accel: 0.01..1000 m/s²
+    brake: 0.01..1000 m/s²
+    angular_accel: 0.01..1000 rad/s²
+    friction: 0.001..10
+    seed: 0..4294967295
+    stats_period_s: 0.01..3600 s
+    latency_window: 1..1000000 samples

@@ -6,15 +6,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from jde_runtime.wire import Message, checked_field
+from jde_runtime.wire import COORD, COUNT, STAMP, Message, checked_field
 
 
 @dataclass(frozen=True)
 class MoverSpec(Message):
     name: str = ""
     shape: str = checked_field("circle", choices=["circle", "box"])
-    size: list[float] = checked_field([0.3], max_len=2)  # m: [radius] or [length, width]
-    path: list[list[float]] = checked_field([], max_len=1000)  # [[x, y], ...] m
+    # m: [radius] or [length, width]
+    size: list[float] = checked_field([0.3], max_len=2, low=0.0, high=100.0)
+    path: list[list[float]] = checked_field([], max_len=1000, **COORD)  # [[x, y], ...] m
     speed: float = checked_field(0.5, low=0.0, high=20.0)  # m/s
     loop: bool = True
 
@@ -24,24 +25,27 @@ class SimReset(Message):
     """Reset or reconfigure the simulator without restarting it."""
 
     map: str = ""  # map YAML path or shipped map name; "" = keep the current map
-    pose: list[float] = checked_field([], max_len=3)  # [x, y, theta]; [] = map default
+    # [x m, y m, theta rad]; [] = the map's default start. Bounded so no arithmetic on it
+    # overflows; the simulator refuses a pose outside the map with a clear error.
+    pose: list[float] = checked_field([], max_len=3, **COORD)
     movers: list[MoverSpec] = checked_field([], max_len=256)
-    intruder: list[float] = checked_field([], max_len=3)  # [x, y, theta]; [] = none
+    intruder: list[float] = checked_field([], max_len=3, **COORD)  # as pose; [] = none
 
 
 @dataclass(frozen=True)
 class SimReply(Message):
     ok: bool
     error: str = checked_field("", max_len=1000)
-    run: int = 0
-    map_version: int = 0
+    run: int = checked_field(0, **COUNT)
+    map_version: int = checked_field(0, **COUNT)
 
 
 @dataclass(frozen=True)
 class SimStats(Message):
-    stamp: float = 0.0
-    rate: float = 0.0  # sim seconds per wall second over the last second
-    steps: int = 0
-    command_latency_p50_ms: float = 0.0  # scan publication → command reaching the simulator
-    command_latency_p99_ms: float = 0.0
-    command_latency_samples: int = 0
+    stamp: float = checked_field(0.0, **STAMP)
+    rate: float = checked_field(0.0, low=0.0, high=1e6)  # sim s per wall s, last second
+    steps: int = checked_field(0, **COUNT)
+    # ms, scan publication → command reaching the simulator
+    command_latency_p50_ms: float = checked_field(0.0, low=0.0, high=1e9)
+    command_latency_p99_ms: float = checked_field(0.0, low=0.0, high=1e9)
+    command_latency_samples: int = checked_field(0, **COUNT)

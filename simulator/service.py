@@ -99,7 +99,8 @@ def _initial_request(args: argparse.Namespace, robot_radius: float) -> SimReset:
 
 
 def _config(args: argparse.Namespace) -> tuple[SimConfig, dict[str, Any]]:
-    params = apply_overrides(node_params("simulator", args.params), args.param)
+    params = apply_overrides(node_params("simulator", args.params), args.param,
+                             node="simulator")
     config = SimConfig.from_params(params, laser_beams=args.laser_beams,
                                    laser_fov_deg=args.laser_fov, laser_range=args.laser_range,
                                    laser_noise=args.laser_noise, seed=args.seed)
@@ -264,7 +265,12 @@ class SimService:
             self.drops.drop(self.keys.sim_control, str(error))
             return SimReply(ok=False, error=f"bad SimReset: {error}", run=self.sim.run,
                             map_version=self.sim.map_version)
-        reply = self.sim.configure(request)
+        try:
+            reply = self.sim.configure(request)
+        except Exception as error:  # one request must never stop the simulation
+            log.exception("reset request failed")
+            return SimReply(ok=False, error=f"reset failed: {type(error).__name__}: {error}"[:1000],
+                            run=max(self.sim.run, 0), map_version=self.sim.map_version)
         if reply.ok:
             self.pacer.rebase(self.sim.time)
             # Commands sent for the previous run must not drive the new one.

@@ -75,7 +75,8 @@ class FakeContext(HostedSchema):
 
 def make_schema(cls: type[Schema], name: str, *overrides: str) -> tuple[Schema, FakeContext]:
     """``cls`` with its parameters (plus ``key=value`` overrides), set up."""
-    ctx = FakeContext(cls, name, apply_overrides(node_params(cls.node), list(overrides)))
+    ctx = FakeContext(cls, name, apply_overrides(node_params(cls.node), list(overrides),
+                                                 node=cls.node))
     ctx.setup()
     return ctx.schema, ctx
 

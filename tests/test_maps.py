@@ -104,7 +104,7 @@ def test_png_and_ascii_pgm(tmp_path: Path) -> None:
     ("mode: fancy", "unknown mode 'fancy'"),
     ("origin: [1, 2]", "origin must be [x, y, yaw]"),
     ("negate: 2", "negate must be 0 or 1"),
-    ("resolution: -1", "resolution must be > 0"),
+    ("resolution: -1", "resolution must be in [0.0001, 100]"),
     ("resolution: abc", "resolution must be a number"),
     ("free_thresh: 0.9", "free_thresh <= occupied_thresh"),
 ])
