@@ -2,7 +2,8 @@
 
 Used by the Compose health checks: ``router`` means a session to the router opens;
 ``runtime``, ``sim`` and ``schema NAME`` mean that process's liveliness token is held, i.e.
-it is connected and announced itself. Exit 1 otherwise, with the reason on stderr.
+it is connected and announced itself; for a schema, also that the runtime does not see it
+STALE (awake but no longer iterating: hung). Exit 1 otherwise, with the reason on stderr.
 """
 
 from __future__ import annotations
@@ -10,7 +11,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from jde_runtime.protocol import Keys
+from jde_runtime.protocol import Keys, TreeReply
+from jde_runtime.query import first_valid_reply
 from jde_runtime.zenoh_session import add_zenoh_arguments, open_session, settings_from_args
 
 WAIT_S = 2.0  # s, wall: for the router session and for the liveliness reply
@@ -45,11 +47,20 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if key is None:
             return 0
-        for reply in session.liveliness().get(key, timeout=WAIT_S):
-            if reply.ok is not None:
-                return 0
-        print(f"jde-health: no liveliness token on {key}", file=sys.stderr)
-        return 1
+        if not any(reply.ok is not None
+                   for reply in session.liveliness().get(key, timeout=WAIT_S)):
+            print(f"jde-health: no liveliness token on {key}", file=sys.stderr)
+            return 1
+        if args.what == "schema":
+            tree = first_valid_reply(session, Keys(settings.robot).runtime_tree, TreeReply,
+                                     timeout=WAIT_S)
+            stale = tree is not None and any(info.name == args.name and info.stale
+                                             for info in tree.schemas)
+            if stale:
+                print(f"jde-health: {args.name} is STALE (awake, not iterating)",
+                      file=sys.stderr)
+                return 1
+        return 0
     finally:
         session.close()
 

@@ -141,7 +141,7 @@ class LocalRuntime:
             raise ValueError(f"reset refused: {reply.error}")
         self._delayed.clear()
         for hosted in self.hosted.values():
-            hosted.restart_period_grid()
+            hosted.clock_reset()
 
     def request(self, target: str, action: str, **params: Any) -> None:
         """An operator request (jde-ctl); raises RequestRefused when not allowed."""

@@ -19,7 +19,14 @@ Rules (paper, sections 2.2-2.3):
 * only ACTIVE schemas (or the operator, for root schemas) may wake, sleep or modulate, and only
   their own children; when a schema stops being ACTIVE or goes to sleep its whole subtree
   sleeps;
-* the motor owner is the ACTIVE actuation schema that has no ACTIVE actuation child.
+* the motor owner is the ACTIVE actuation schema that has no ACTIVE actuation child — unless
+  the robot is *held*: the owner is STALE (awake but its iteration reports stopped), or a
+  schema on the owner's line (itself or an ancestor) requires a child that is not alive, awake
+  and fresh (safe degradation: no driving on without VFF);
+* the operator's wake of a root schema is a standing request: when that schema's process
+  restarts, it is woken again with the same parameters (the goal survives the crash); a root
+  that was awake when the runtime itself restarted is woken again as it reports (see
+  :meth:`Hierarchy.appeared`).
 """
 
 from __future__ import annotations
@@ -60,6 +67,11 @@ class SchemaRecord:
     last_wall: float = -1.0
     last_duration: float = 0.0
     woken_order: int = 0  # tie-break among READY root schemas: the earliest woken wins
+    requires: tuple[str, ...] = ()  # children without which its subtree may not drive
+    stale: bool = False  # awake, alive, but its iteration reports stopped
+    restarts: int = 0  # times its process came back after being known
+    heard_stamp: float = 0.0  # s schema clock of the latest report (or of the wake)
+    heard_wall: float = 0.0  # s time.time() of the same
 
     @property
     def awake(self) -> bool:
@@ -74,7 +86,9 @@ class Hierarchy:
         self._notify = notify
         self._arbitrate = arbitrate
         self.schemas: dict[str, SchemaRecord] = {}
+        self.standing: dict[str, dict[str, Any]] = {}  # root → the operator's wake parameters
         self._wake_counter = itertools.count(1)
+        self._now = (0.0, 0.0)  # schema clock, wall (see heard_now)
 
     # --- queries --------------------------------------------------------------------------
     def children(self, parent: str) -> list[SchemaRecord]:
@@ -82,8 +96,9 @@ class Hierarchy:
         found = [s for s in self.schemas.values() if s.awake and s.parent == parent]
         return sorted(found, key=lambda s: s.woken_order)
 
-    def motor_owner(self) -> str | None:
-        """The ACTIVE actuation schema with no ACTIVE actuation child, if any."""
+    def motor_line(self) -> str | None:
+        """The ACTIVE actuation schema with no ACTIVE actuation child, if any (whether or not
+        it may drive: see :meth:`motor_owner`)."""
         level = OPERATOR
         owner = None
         while True:
@@ -93,17 +108,61 @@ class Hierarchy:
                 return owner
             owner = level = active[0].name
 
+    def held_by(self) -> str:
+        """Why the motors are held still although a schema would own them ("" = not held)."""
+        owner = self.motor_line()
+        if owner is None:
+            return ""
+        if self.schemas[owner].stale:
+            return f"{owner} is STALE"
+        name: str | None = owner
+        while name:
+            record = self.schemas[name]
+            # Requirements hold while the schema delegates: once any child of it is awake.
+            delegating = bool(self.children(name))
+            for child in record.requires if delegating else ():
+                needed = self.schemas.get(child)
+                if needed is None or not needed.alive:
+                    return f"{name} requires {child}, which is DEAD"
+                if needed.stale:
+                    return f"{name} requires {child}, which is STALE"
+                if not needed.awake or needed.parent != name:
+                    return f"{name} requires {child}, which is not awake"
+            name = record.parent
+        return ""
+
+    def motor_owner(self) -> str | None:
+        """The schema whose motor commands reach the robot: the motor line, unless held."""
+        return None if self.held_by() else self.motor_line()
+
     # --- events ---------------------------------------------------------------------------
-    def appeared(self, name: str, kind: SchemaKind, period: float,
-                 params: dict[str, Any]) -> None:
-        """A schema process announced itself (first start or restart): it starts SLEPT."""
+    def appeared(self, name: str, kind: SchemaKind, period: float, params: dict[str, Any],
+                 requires: tuple[str, ...] = (), resume: bool = False) -> None:
+        """A schema process announced itself (first start or restart): it starts SLEPT.
+
+        Then it is woken again as the operator's root when the operator's standing request
+        names it (its process restarted) or when ``resume`` says it is a root that was awake
+        under a previous runtime (this runtime restarted): with the standing parameters, or
+        else its own current ones."""
         previous = self.schemas.get(name)
         if previous is not None and previous.alive and previous.awake:
             self._sleep_subtree(name, "restarted")
             self._set(previous, SchemaState.SLEPT, "restarted")
+        restarts = previous.restarts + 1 if previous is not None else 0
         self.schemas[name] = SchemaRecord(name=name, kind=kind, period=period,
-                                          params=dict(params))
-        self._notify(name, SchemaState.SLEPT, {}, "discovered")
+                                          params=dict(params), requires=tuple(requires),
+                                          restarts=restarts)
+        if not resume:  # a resumed schema is awake: told SLEPT, it would end its run
+            self._notify(name, SchemaState.SLEPT, {}, "discovered")
+        standing = self.standing.get(name)
+        if standing is not None or resume:
+            wake = dict(params) if standing is None else dict(standing)
+            if standing is None:
+                self.standing[name] = wake
+            log.warning("resuming %s as the operator left it (%s)", name,
+                        "restarted" if previous is not None else "it was awake")
+            self._wake(self.schemas[name], OPERATOR, wake,
+                       "resumed after a restart" if previous is not None else "resumed")
 
     def died(self, name: str) -> None:
         """A schema process vanished: it and its subtree sleep, its level re-selects."""
@@ -140,11 +199,17 @@ class Hierarchy:
             raise RequestRefused(f"{target} belongs to {owner}, not to {requester or 'operator'}")
         if action == "wake":
             self._wake(record, requester, params)
+            if requester == OPERATOR:
+                self.standing.setdefault(target, {}).update(params)
         elif action == "modulate":
             if not record.awake:
                 raise RequestRefused(f"{target} is asleep: wake it to modulate it")
             self._modulate(record, params)
+            if requester == OPERATOR:
+                self.standing.setdefault(target, {}).update(params)
         elif action == "sleep":
+            if requester == OPERATOR:
+                self.standing.pop(target, None)
             if record.awake:
                 self._sleep_subtree(target, f"{target} put to sleep")
                 self._set(record, SchemaState.SLEPT, f"slept by {requester or 'operator'}")
@@ -162,6 +227,11 @@ class Hierarchy:
             return
         record.iterations += 1
         record.last_stamp, record.last_wall, record.last_duration = stamp, wall, duration
+        record.heard_stamp, record.heard_wall = stamp, wall
+        if record.stale:
+            record.stale = False
+            log.warning("%s iterates again: no longer STALE", name)
+            self._notify(name, record.state, {}, "iterates again")
         if not record.awake:
             if reported_state is not SchemaState.SLEPT:
                 self._notify(name, SchemaState.SLEPT, {}, "not woken")
@@ -177,8 +247,27 @@ class Hierarchy:
         assert record.parent is not None
         self._select(record.parent)
 
+    def check_stale(self, stamp: float, wall: float, periods: float, min_wall: float) -> None:
+        """Mark STALE every awake schema that has not reported for ``periods`` of its period
+        of schema time (``stamp``) and ``min_wall`` wall seconds (``wall``): alive, but not
+        iterating (hung, stopped, cut off). A report clears it."""
+        for record in self.schemas.values():
+            if not record.alive or not record.awake or record.stale:
+                continue
+            late = stamp - record.heard_stamp > periods * record.period
+            if late and wall - record.heard_wall > min_wall:
+                record.stale = True
+                log.warning("%s is STALE: no iteration for %.2f s of schema time", record.name,
+                            stamp - record.heard_stamp)
+                self._notify(record.name, record.state, {}, "STALE")
+
+    def heard_now(self, stamp: float, wall: float) -> None:
+        """The schema clock now (awake schemas count their silence from a wake onwards)."""
+        self._now = (stamp, wall)
+
     # --- internals ------------------------------------------------------------------------
-    def _wake(self, record: SchemaRecord, parent: str, params: dict[str, Any]) -> None:
+    def _wake(self, record: SchemaRecord, parent: str, params: dict[str, Any],
+              reason: str | None = None) -> None:
         if record.awake:
             if params:
                 self._modulate(record, params)
@@ -186,11 +275,14 @@ class Hierarchy:
         record.params.update(params)
         record.parent = parent
         record.preconditions = False
+        record.stale = False
+        record.heard_stamp, record.heard_wall = self._now
         record.woken_order = next(self._wake_counter)
         state = (SchemaState.ACTIVE if record.kind is SchemaKind.PERCEPTIVE
                  else SchemaState.CHECKING)
         record.state = state
-        self._notify(record.name, state, dict(params), f"woken by {parent or 'operator'}")
+        self._notify(record.name, state, dict(params),
+                     reason or f"woken by {parent or 'operator'}")
 
     def _modulate(self, record: SchemaRecord, params: dict[str, Any]) -> None:
         record.params.update(params)

@@ -60,7 +60,7 @@ class SchemaHost(HostedSchema):
         self._publishers = Publishers(session, self._entities)
         self._child_states: dict[str, SchemaState] = {}
         self._served: dict[str, Callable[[], Message | None]] = {}
-        self._clock_epoch = -1
+        self._clock_epoch = 0  # SchemaClock epochs: 1 = the first sim clock heard
         self._description = b""
         log = logging.getLogger(f"jde.{name}")
         self._drops = DropCounter(log)
@@ -118,7 +118,10 @@ class SchemaHost(HostedSchema):
         self._description = SchemaDescription(
             name=self.name, kind=self.kind.value, period=self.schema.period,
             params=_wire_params(self.schema.params), state=self.state.value,
-            pid=os.getpid(), host=socket.gethostname()[:200]).encode()
+            pid=os.getpid(), host=socket.gethostname()[:200], parent=self.parent,
+            suspended=self.suspended,
+            requires=list(self.call("required_children", self.schema.required_children)
+                          or [])).encode()
 
     # --- the loop -------------------------------------------------------------------------
     def run(self) -> None:
@@ -166,22 +169,27 @@ class SchemaHost(HostedSchema):
         kind = event[0]
         if kind == "command":
             command: SchemaCommand = event[1]
-            self.command(SchemaState(command.state), command.params, command.seq)
+            self.command(SchemaState(command.state), command.params, command.seq,
+                         command.parent)
         elif kind == "tick":
             self._tick_pending.clear()
         elif kind == "serve":
             self._answer(event[1], event[2])
-        elif kind == "runtime_lost" and self.state.awake:
-            self.log.warning("runtime lost: going to sleep until it commands again")
-            self.transition(SchemaState.SLEPT)
+        elif kind == "runtime_lost":
+            self.suspend()
 
     def _maybe_iterate(self) -> None:
         now = self._clock.now()
         if now is None:
             return
-        if self._clock.epoch != self._clock_epoch:
-            self._clock_epoch = self._clock.epoch
-            self.restart_period_grid()
+        epoch = self._clock.epoch
+        if epoch != self._clock_epoch:
+            # The first sim clock only moves the grid; later jumps are a new simulation.
+            if self._clock_epoch >= 1:
+                self.clock_reset()
+            else:
+                self.restart_period_grid()
+            self._clock_epoch = epoch
         self.tick(now)
 
     def _answer(self, key: str, query: zenoh.Query) -> None:

@@ -16,7 +16,12 @@ The order of the hooks, for every host:
   ``on_modulate(changed)``, then the state transition — on waking ``on_wake()`` then
   ``on_state(old, new)``; on sleeping ``on_state(old, new)`` then ``on_sleep()``;
 * every ``period`` seconds of schema time while awake (:meth:`HostedSchema.tick`):
-  ``preconditions()`` (actuation schemas), the iteration report, ``iterate()``.
+  ``preconditions()`` (actuation schemas), the iteration report, ``iterate()``;
+* when the schema clock goes back or a new simulation begins: ``on_clock_reset()``.
+
+When the runtime is lost, an awake schema is *suspended* (:meth:`HostedSchema.suspend`): no
+hook runs, nothing passes the gate, its state and parameters are kept, so a new runtime can
+resume it where it was (the goal survives a runtime restart).
 """
 
 from __future__ import annotations
@@ -46,6 +51,8 @@ class HostedSchema:
         self.iterations = 0
         self.last_duration = 0.0  # s wall, of the latest iteration
         self.command_seq = 0  # seq of the latest command applied
+        self.parent = ""  # who woke it, from the runtime's commands ("" = operator / none)
+        self.suspended = False
         self._state = SchemaState.SLEPT
         self._next_due: float | None = None
         self.schema = schema_type(self, params)
@@ -73,7 +80,7 @@ class HostedSchema:
 
     @property
     def active(self) -> bool:
-        return self._state is SchemaState.ACTIVE
+        return self._state is SchemaState.ACTIVE and not self.suspended
 
     def command_motors(self, v: float, w: float, stamp: float = 0.0, seq: int = 0) -> bool:
         if not self.active or self.kind is not SchemaKind.ACTUATION:
@@ -104,9 +111,14 @@ class HostedSchema:
     def setup(self) -> None:
         self.call("setup", self.schema.setup)
 
-    def command(self, state: SchemaState, params: dict[str, Any], seq: int = 0) -> None:
+    def command(self, state: SchemaState, params: dict[str, Any], seq: int = 0,
+                parent: str = "") -> None:
         """Apply a command of the runtime: modulation parameters first, then the state."""
         self.command_seq = seq
+        self.parent = parent
+        if self.suspended:
+            self.suspended = False
+            self.log.warning("resumed by the runtime as %s", state.value)
         changed = merge_params(self.schema.params, params, self.log)
         if changed:
             self.call("on_modulate", self.schema.on_modulate, changed)
@@ -135,8 +147,22 @@ class HostedSchema:
         self.log.info("%s → %s", old.value, new.value)
         self.changed()
 
+    def suspend(self) -> None:
+        """The runtime is lost: keep state and parameters, run nothing until commanded."""
+        if self._state.awake and not self.suspended:
+            self.suspended = True
+            self.log.warning("runtime lost: suspended as %s until a runtime commands it",
+                             self._state.value)
+            self.changed()
+
+    def clock_reset(self) -> None:
+        """The schema clock went back or a new simulation began."""
+        self._next_due = None
+        self.call("on_clock_reset", self.schema.on_clock_reset)
+
     def stop(self) -> None:
         """The host is shutting down: an awake schema goes to sleep (its on_sleep runs)."""
+        self.suspended = False
         if self._state.awake:
             self.transition(SchemaState.SLEPT)
 
@@ -146,13 +172,13 @@ class HostedSchema:
 
     def seconds_to_due(self, now: float) -> float | None:
         """Schema seconds until the next iteration is due (None while asleep or unknown)."""
-        if not self._state.awake or self._next_due is None:
+        if not self._state.awake or self.suspended or self._next_due is None:
             return None
         return max(0.0, self._next_due - now)
 
     def tick(self, now: float) -> bool:
         """Iterate if awake and due at ``now`` (schema seconds); True if it iterated."""
-        if not self._state.awake:
+        if not self._state.awake or self.suspended:
             return False
         if self._next_due is None:
             self._next_due = now

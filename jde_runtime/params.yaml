@@ -6,3 +6,7 @@ runtime:
   dead_after_s: 0.2            # s: a schema whose liveliness token is gone is dead at once;
                                #    this bounds how long a missing describe reply is waited for
   arbitration_timeout_s: 0.5   # s, wall: a parent that does not answer keeps the old winner
+  stale_periods: 5.0           # periods: an awake schema silent this long (schema time) ...
+  stale_min_wall_s: 1.0        # s wall: ... and this long is STALE; a STALE motor owner, or a
+                               #    required child STALE, holds the robot still
+  stale_check_s: 0.1           # s wall between two checks

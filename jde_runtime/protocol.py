@@ -202,6 +202,9 @@ class SchemaDescription(Message):
     state: str = checked_field("SLEPT", choices=_STATES)
     pid: int = checked_field(0, low=0)
     host: str = ""
+    parent: str = checked_field("", max_len=64)  # who woke it ("" = the operator, or nobody)
+    suspended: bool = False  # awake when the runtime was lost: waiting for a runtime
+    requires: list[str] = checked_field([], max_len=64)  # children its subtree cannot drive without
 
 
 @dataclass(frozen=True)
@@ -275,6 +278,8 @@ class SchemaInfo(Message):
     last_duration_s: float = 0.0
     params: ParamsDict = checked_field({})
     preconditions: bool = False
+    stale: bool = False  # awake and alive, but its iteration reports stopped
+    restarts: int = checked_field(0, low=0)  # times its process came back
 
 
 @dataclass(frozen=True)
@@ -282,6 +287,7 @@ class TreeReply(Message):
     schemas: list[SchemaInfo] = checked_field([], max_len=1024)
     motor_owner: str = ""
     dropped_messages: int = 0
+    motors_held: str = checked_field("", max_len=1000)  # why nobody drives although one would
     MAX_BYTES = 4 * 1024 * 1024
 
 

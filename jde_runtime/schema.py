@@ -146,6 +146,15 @@ class Schema:
     def on_modulate(self, changed: dict[str, Any]) -> None:
         """Modulation parameters changed; ``self.params`` already holds the new values."""
 
+    def on_clock_reset(self) -> None:
+        """The schema clock went back or a new simulation run began (a simulator restart or
+        reset): inputs and times from before are void."""
+
+    def required_children(self) -> list[str]:
+        """As a parent: children without which its subtree must not drive (while any child
+        of it is awake, the robot is held still unless these are alive, awake and fresh)."""
+        return []
+
     def arbitrate(self, ready: list[str], awake: list[str]) -> str | None:
         """As a parent: choose the ACTIVE one among awake actuation children when zero or
         several are READY. Called from a transport thread: keep it a quick function of its

@@ -27,6 +27,7 @@ from jde_runtime.protocol import (
     ActivationRequest,
     ArbitrationReply,
     ArbitrationRequest,
+    Clock,
     IterationReport,
     Keys,
     MotorCommand,
@@ -61,6 +62,10 @@ class RuntimeService:
         self._keys = keys
         self._arbitration_timeout = float(settings["arbitration_timeout_s"])
         self._describe_timeout = float(settings["dead_after_s"])
+        self._stale_periods = float(settings["stale_periods"])
+        self._stale_min_wall = float(settings["stale_min_wall_s"])
+        self._stale_check = float(settings["stale_check_s"])
+        self._sim_now: float | None = None  # latest sim clock stamp (None: no simulator)
         self._events: queue.Queue[tuple[Any, ...]] = queue.Queue()
         self._drops = DropCounter(log)
         # Commands of a schema that just lost the motors are normal during a handover.
@@ -91,6 +96,7 @@ class RuntimeService:
         declare(session.declare_queryable(keys.runtime_tree, self._on_tree_query))
         declare(session.liveliness().declare_subscriber(keys.any_schema_alive, self._on_alive,
                                                         history=True))
+        declare(session.declare_subscriber(keys.clock, self._on_clock))
         declare(session.liveliness().declare_token(keys.runtime_alive))
         self._worker.start()
         self._forwarder.start()
@@ -136,6 +142,11 @@ class RuntimeService:
     def _on_tree_query(self, query: zenoh.Query) -> None:
         self._events.put(("tree", query))
 
+    def _on_clock(self, sample: zenoh.Sample) -> None:
+        clock = decode_or_drop(Clock, sample.payload.to_bytes(), self._keys.clock, self._drops)
+        if clock is not None:
+            self._sim_now = clock.stamp
+
     # --- worker -----------------------------------------------------------------------------
     def _run(self) -> None:
         handlers = {
@@ -145,14 +156,27 @@ class RuntimeService:
             "request": self._handle_request,
             "tree": self._handle_tree,
         }
+        next_check = time.monotonic()
         while True:
-            event = self._events.get()
-            if event[0] == "stop":
+            try:
+                event = self._events.get(timeout=self._stale_check)
+            except queue.Empty:
+                event = None
+            if event is not None and event[0] == "stop":
                 return
             try:
-                handlers[event[0]](*event[1:])
+                if event is not None:
+                    handlers[event[0]](*event[1:])
+                if time.monotonic() >= next_check:
+                    next_check = time.monotonic() + self._stale_check
+                    self._hierarchy.check_stale(self._schema_now(), time.time(),
+                                                self._stale_periods, self._stale_min_wall)
             except Exception:  # one bad event must not stop the runtime
-                log.exception("error while handling %s", event[0])
+                log.exception("error while handling %s", event[0] if event else "a check")
+
+    def _schema_now(self) -> float:
+        """The schemas' clock as the runtime hears it: the simulator's, else wall time."""
+        return time.time() if self._sim_now is None else self._sim_now
 
     def _handle_alive(self, name: str, alive: bool, _attempt: int) -> None:
         if alive:
@@ -174,8 +198,11 @@ class RuntimeService:
             return
         log.info("schema %s (%s, period %.3f s, pid %d on %s) is alive", name,
                  description.kind, description.period, description.pid, description.host)
+        self._hierarchy.heard_now(self._schema_now(), time.time())
+        resume = (description.suspended and description.parent == OPERATOR
+                  and SchemaState(description.state).awake)
         self._hierarchy.appeared(name, SchemaKind(description.kind), description.period,
-                                 description.params)
+                                 description.params, tuple(description.requires), resume)
 
     def _describe(self, name: str) -> SchemaDescription | None:
         key = self._keys.schema_describe(name)
@@ -192,6 +219,7 @@ class RuntimeService:
         return None
 
     def _handle_report(self, report: IterationReport) -> None:
+        self._hierarchy.heard_now(self._schema_now(), time.time())
         self._hierarchy.report(report.name, preconditions=report.preconditions,
                                stamp=report.stamp, wall=time.time(),
                                duration=report.duration_s,
@@ -226,10 +254,12 @@ class RuntimeService:
                        parent=r.parent or "", period=r.period, alive=r.alive,
                        iterations=r.iterations, last_iteration_stamp=r.last_stamp,
                        last_iteration_wall=r.last_wall, last_duration_s=r.last_duration,
-                       params=r.params, preconditions=r.preconditions)
+                       params=r.params, preconditions=r.preconditions, stale=r.stale,
+                       restarts=r.restarts)
             for r in sorted(self._hierarchy.schemas.values(), key=lambda r: r.name)
         ]
-        reply = TreeReply(schemas=infos, motor_owner=owner, dropped_messages=self._drops.total)
+        reply = TreeReply(schemas=infos, motor_owner=owner, dropped_messages=self._drops.total,
+                          motors_held=self._hierarchy.held_by())
         query.reply(self._keys.runtime_tree, reply.encode())
 
     # --- hierarchy callbacks ------------------------------------------------------------------
@@ -255,7 +285,10 @@ class RuntimeService:
         owner = self._hierarchy.motor_owner()
         if owner == self._motor_owner:
             return
-        log.info("motors: %s → %s", self._motor_owner or "nobody", owner or "nobody")
+        held = self._hierarchy.held_by()
+        log.log(logging.WARNING if held else logging.INFO, "motors: %s → %s%s",
+                self._motor_owner or "nobody", owner or "nobody",
+                f" (held still: {held})" if held else "")
         self._motor_owner = owner
         if owner is None:
             # Nobody drives any more: stop the robot instead of letting it coast on the

@@ -4,7 +4,8 @@ Every process takes ``--router ENDPOINT`` (env ``JDE_ROUTER``, default
 ``tcp/127.0.0.1:7447``) and ``--robot NAME`` (env ``JDE_ROBOT``, default ``robot``).
 Credentials come from ``JDE_ZENOH_USER`` / ``JDE_ZENOH_PASSWORD`` (user/password
 authentication); a router hosted by the runtime checks them against the ``user:password``
-lines of the file named by ``JDE_ZENOH_USERS``. The runtime may host the router itself
+lines of the file named by ``JDE_ZENOH_USERS``. ``JDE_ZENOH_LEASE_S`` (default 3 s) bounds
+how long a cut-off peer counts as alive. The runtime may host the router itself
 (``mode="router"``, listening on the endpoint); everybody else is a client of it.
 """
 
@@ -22,6 +23,9 @@ import zenoh
 DEFAULT_ROUTER = "tcp/127.0.0.1:7447"
 DEFAULT_ROBOT = "robot"
 CONNECT_ATTEMPT_S = 0.5
+
+DEFAULT_LEASE_S = 3.0
+LEASE_KEEP_ALIVES = 4  # keep-alive messages per lease
 
 RELIABLE_DELIVERY = zenoh.CongestionControl.BLOCK
 """Congestion control of every publisher: a command, a state change or a stimulus is never
@@ -60,6 +64,18 @@ def settings_from_args(args: argparse.Namespace) -> ZenohSettings:
                          users_file=os.environ.get("JDE_ZENOH_USERS") or None)
 
 
+def lease_s() -> float:
+    """The Zenoh lease (s): env ``JDE_ZENOH_LEASE_S``, default DEFAULT_LEASE_S, in [0.5, 60]."""
+    text = os.environ.get("JDE_ZENOH_LEASE_S", "")
+    try:
+        value = float(text) if text else DEFAULT_LEASE_S
+    except ValueError:
+        raise ValueError(f"JDE_ZENOH_LEASE_S={text!r} is not a number of seconds") from None
+    if not 0.5 <= value <= 60.0:
+        raise ValueError(f"JDE_ZENOH_LEASE_S={text!r}: expected 0.5 to 60 s")
+    return value
+
+
 def check_endpoint(endpoint: str) -> str:
     """Return ``endpoint`` if it looks like ``proto/host:port``; else raise ValueError."""
     proto, _, address = endpoint.partition("/")
@@ -82,6 +98,9 @@ def make_config(settings: ZenohSettings, *, host_router: bool = False,
         config.insert_json5("connect/timeout_ms", json.dumps(timeout_ms))
     # Multicast scouting does not cross containers or network namespaces: always connect.
     config.insert_json5("scouting/multicast/enabled", "false")
+    # A cut-off peer counts as alive for one lease: seconds, not Zenoh's default 10 s.
+    config.insert_json5("transport/link/tx/lease", json.dumps(int(lease_s() * 1000)))
+    config.insert_json5("transport/link/tx/keep_alive", json.dumps(LEASE_KEEP_ALIVES))
     if settings.user and settings.password:
         config.insert_json5("transport/auth/usrpwd/user", json.dumps(settings.user))
         config.insert_json5("transport/auth/usrpwd/password", json.dumps(settings.password))

@@ -86,6 +86,8 @@ class RunTrace(Message):
     # <f4 N×5: stamp s, x m, y m, speed m/s, controller index (-1 none)
     samples: bytes = checked_field(b"", max_len=200_000_000)
     gradient: GradientField | None = None
+    breaks: list[int] = checked_field([], max_len=10_000)  # sample indices where a new
+    #                                                        simulation began (a discontinuity)
     MAX_BYTES = 1024 * 1024 * 1024
 
     def samples_array(self) -> np.ndarray:

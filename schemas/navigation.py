@@ -65,8 +65,14 @@ class Run:
     best_at: float = 0.0  # s sim time
     recorder: TraceRecorder = dataclasses.field(default_factory=TraceRecorder)
     written: bool = False
+    fields_seen: int = 0  # planner outputs heard before this plan was asked for (stale ones)
+    earlier_s: float = 0.0  # s sim time spent on this goal in earlier simulations
     # Building the field costs wall time, whatever the sim rate: its timeout is in wall time.
     planning_since: float = dataclasses.field(default_factory=time.monotonic)
+
+    def elapsed(self, now: float) -> float:
+        """s sim time on this goal so far (over every simulation it lived through)."""
+        return self.earlier_s + max(0.0, now - self.started)
 
 
 def goal_problem(grid: OccupancyGrid, goal: tuple[float, float]) -> str:
@@ -110,6 +116,7 @@ class Navigation(Schema):
         self._status_key = keys.schema_status(self.ctx.name)
         self._run: Run | None = None
         self._trace: RunTrace | None = None
+        self._last_now = 0.0  # s, schema clock at the latest iteration
         self.ctx.serve(keys.schema_trace(self.ctx.name), lambda: self._trace)
 
     def _names(self, param: str) -> list[str]:
@@ -135,9 +142,32 @@ class Navigation(Schema):
         goal_id = int(self.params["goal_id"])
         goal = (float(self.params["goal_x"]), float(self.params["goal_y"]))
         now = self.ctx.now()
-        self._run = Run(goal_id, goal, now, best_at=now) if goal_id >= 1 else None
+        self._run = (Run(goal_id, goal, now, best_at=now, fields_seen=self._gradient.count)
+                     if goal_id >= 1 else None)
         if self._run is not None:
             self.ctx.log.info("goal %d: (%.2f, %.2f)", goal_id, *goal)
+
+    def required_children(self) -> list[str]:
+        return self._names("drivers")  # never drive on with one of them dead or hung
+
+    def on_clock_reset(self) -> None:
+        """A new simulation (the simulator restarted or was reset): the robot is somewhere
+        else, perhaps in another world. Replan from where it is now (the map and the goal are
+        checked again); the trace marks the break."""
+        run = self._run
+        if run is None or run.phase in DONE:
+            return
+        now = self.ctx.now()
+        run.earlier_s += max(0.0, self._last_now - run.started)
+        run.started = run.best_at = now
+        run.best_distance = math.inf
+        run.recorder.mark_break()
+        run.phase, run.map_checked, run.map_failures = "planning", False, 0
+        run.planner_asked, run.gradient, run.field = None, None, None
+        run.fields_seen = self._gradient.count
+        run.planning_since = time.monotonic()
+        self.ctx.log.warning("goal %d: a new simulation began: replanning from the robot's "
+                             "pose", run.goal_id)
 
     def on_sleep(self) -> None:
         run = self._run
@@ -162,12 +192,13 @@ class Navigation(Schema):
 
     def iterate(self) -> None:
         now, run, pose = self.ctx.now(), self._run, self._pose.value
+        self._last_now = now
         if run is not None:
             if not run.written:
                 for sample in self._pose.drain():
                     if sample.stamp >= run.started:  # not the poses from before the goal
                         run.recorder.add(sample)
-            if run.phase not in DONE and now - run.started > float(
+            if run.phase not in DONE and run.elapsed(now) > float(
                     self.params["goal_timeout_s"]):
                 self._finish(run, "failed", "timeout",
                              f"not reached within {self.params['goal_timeout_s']} s")
@@ -208,7 +239,8 @@ class Navigation(Schema):
                           goal_id=run.goal_id)
             run.planner_asked = now
         message = self._gradient.value
-        if message is None or message.goal_id != run.goal_id:
+        if (message is None or message.goal_id != run.goal_id
+                or self._gradient.count <= run.fields_seen):
             return
         run.gradient = message
         self.ctx.sleep(planner)
@@ -299,5 +331,5 @@ class Navigation(Schema):
                 message=run.message[:1000], goal_x=run.goal[0], goal_y=run.goal[1],
                 distance_left=left, speed=pose.v if pose else 0.0,
                 in_control=self._in_control(), stamp=now,
-                elapsed_s=max(0.0, end - run.started))
+                elapsed_s=run.elapsed(end))
         self.ctx.publish(self._status_key, status)

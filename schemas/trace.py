@@ -3,7 +3,8 @@ field, kept as a :class:`RunTrace` message and written as ``<stem>.npz`` plus th
 Fig. 5 as ``<stem>.png`` (:mod:`navigation.figure`).
 
 npz arrays: ``goal_id``, ``phase``, ``reason``, ``controllers`` (index → schema name),
-``samples`` (N×5 float32: stamp s, x m, y m, speed m/s, controller index, -1 = none) and,
+``samples`` (N×5 float32: stamp s, x m, y m, speed m/s, controller index, -1 = none),
+``breaks`` (sample indices where a new simulation began: the simulator restarted) and,
 when a field was built, ``status``, ``message``, ``goal`` (2, m), ``start`` (2, m),
 ``resolution`` (m), ``origin`` (2, m), ``map_version``, ``field`` and ``target`` (H×W
 float32, m, inf = impassable / unreached), ``route`` (N×2 float32, world m), ``build_time_s``.
@@ -27,6 +28,13 @@ class TraceRecorder:
     def __init__(self) -> None:
         self._rows: list[tuple[float, float, float, float, float]] = []
         self._controllers: list[str] = []
+        self._breaks: list[int] = []
+        self._last_stamp = -math.inf
+
+    def mark_break(self) -> None:
+        """A new simulation begins: the next sample starts a new piece of the run."""
+        if self._rows and (not self._breaks or self._breaks[-1] != len(self._rows)):
+            self._breaks.append(len(self._rows))
         self._last_stamp = -math.inf
 
     def add(self, pose: Pose) -> None:
@@ -48,7 +56,7 @@ class TraceRecorder:
         samples = np.array(self._rows, np.float32).reshape(-1, 5)
         return RunTrace(goal_id=goal_id, phase=phase, reason=reason,
                         controllers=list(self._controllers), samples=pack_array(samples),
-                        gradient=gradient)
+                        gradient=gradient, breaks=list(self._breaks))
 
 
 def owners(trace: RunTrace) -> list[str]:
@@ -68,7 +76,7 @@ def write_trace(trace: RunTrace, directory: str | Path, stem: str) -> Path:
     arrays: dict[str, np.ndarray] = dict(
         goal_id=np.array(trace.goal_id), phase=np.array(trace.phase),
         reason=np.array(trace.reason), controllers=np.array(trace.controllers, dtype=str),
-        samples=samples)
+        samples=samples, breaks=np.array(trace.breaks, dtype=np.int64))
     gradient = trace.gradient
     if gradient is not None:
         arrays.update(
@@ -113,4 +121,5 @@ def read_trace(path: str | Path) -> RunTrace:
         return RunTrace(goal_id=int(data["goal_id"]), phase=str(data["phase"]),
                         reason=str(data["reason"]),
                         controllers=[str(c) for c in data["controllers"]],
-                        samples=pack_array(data["samples"]), gradient=gradient)
+                        samples=pack_array(data["samples"]), gradient=gradient,
+                        breaks=[int(b) for b in data["breaks"]] if "breaks" in data else [])

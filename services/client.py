@@ -83,6 +83,13 @@ def tree(session: zenoh.Session, keys: Keys, router: str, timeout: float = 2.0) 
     return reply
 
 
+def schema_condition(info: SchemaInfo) -> str:
+    """A schema's state as an operator reads it: DEAD, STALE, or its state."""
+    if not info.alive:
+        return "DEAD"
+    return f"{info.state} STALE" if info.stale else info.state
+
+
 def navigation_info(session: zenoh.Session, keys: Keys, router: str) -> SchemaInfo:
     """What the runtime knows of Navigation; StackError unless it is known and alive."""
     schemas = {info.name: info for info in tree(session, keys, router).schemas}

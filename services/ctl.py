@@ -38,6 +38,7 @@ from services.teleop import cmd_teleop
 ACCEPT_WAIT_S = 5.0  # s, wall: Navigation must report the new goal within this
 PLAN_WAIT_S = 15.0  # s, wall: without --wait, how long to wait for the plan's verdict
 SILENCE_S = 3.0  # s, wall without any status while waiting → check that Navigation lives
+RESTART_WAIT_S = 30.0  # s, wall: how long --wait waits for a restarted Navigation / runtime
 CANCEL_WAIT_S = 3.0  # s, wall: the runtime must put Navigation to sleep within this
 
 
@@ -155,6 +156,7 @@ def _follow(session: zenoh.Session, keys: Keys, settings: ZenohSettings,
             args: argparse.Namespace, progress: Progress) -> int:
     stop = stop_on_signals()
     deadline = time.monotonic() + args.timeout if args.timeout else math.inf
+    down_since: float | None = None  # Navigation or the runtime went away (a restart?)
     while True:
         progress.show(status)
         if status.phase == "arrived":
@@ -176,15 +178,36 @@ def _follow(session: zenoh.Session, keys: Keys, settings: ZenohSettings,
                           "`jde-ctl cancel` stops it)", EXIT_TIMEOUT)
         following = _next_status(statuses, goal_id, min(wait, 0.5))
         if following is not None:
+            if down_since is not None:
+                progress.note("navigation restarted, resuming")
+                down_since = None
             status = following
             continue
-        if stop.is_set():
+        if stop.is_set() or progress.silent_for() <= SILENCE_S:
             continue
-        if progress.silent_for() > SILENCE_S:
-            client.require_navigation(session, keys, settings.router)
-            if client.navigation_state(session, keys, settings.router) is SchemaState.SLEPT:
+        trouble = _navigation_trouble(session, keys, settings)
+        if trouble == "cancelled":
+            progress.done("")
+            raise Failure("Navigation was put to sleep (cancelled)")
+        if trouble:
+            if down_since is None:
+                down_since = time.monotonic()
+                progress.note(f"{trouble}: waiting up to {RESTART_WAIT_S:g} s for it to "
+                              "come back (the goal survives a restart)")
+            elif time.monotonic() - down_since > RESTART_WAIT_S:
                 progress.done("")
-                raise Failure("Navigation was put to sleep (cancelled)")
+                raise Failure(f"{trouble} for more than {RESTART_WAIT_S:g} s")
+
+
+def _navigation_trouble(session: zenoh.Session, keys: Keys, settings: ZenohSettings) -> str:
+    """What keeps Navigation silent: "cancelled", a restart under way, or "" (nothing)."""
+    try:
+        info = client.navigation_info(session, keys, settings.router)
+    except client.StackError as error:
+        return str(error).split(":")[0]  # no runtime, Navigation dead or unknown
+    if info.state == SchemaState.SLEPT:
+        return "cancelled"
+    return ""
 
 
 def _reason(status: NavigationStatus) -> str:
@@ -227,6 +250,11 @@ class Progress:
             self.last_print = now
         self.last_phase = status.phase
 
+    def note(self, message: str) -> None:
+        """A line of its own between progress lines (e.g. a restart)."""
+        self.stream.write(("\n" if self.tty else "") + message + "\n")
+        self.stream.flush()
+
     def done(self, message: str) -> None:
         if self.tty:
             self.stream.write("\n")
@@ -247,16 +275,20 @@ def cmd_status(args: argparse.Namespace, settings: ZenohSettings) -> int:
 
 def format_tree(reply: TreeReply, now: float, sim: bool, router: str, robot: str) -> str:
     """The schema tree as a table, children indented under their parent."""
-    rows = [("SCHEMA", "KIND", "STATE", "PARENT", "PERIOD", "ITER", "LAST", "ITER_MS", "PROCESS")]
+    rows = [("SCHEMA", "KIND", "STATE", "PARENT", "PERIOD", "ITER", "LAST", "ITER_MS",
+             "RESTARTS", "PROCESS")]
     for depth, info in _walk(reply.schemas):
         age = f"{now - info.last_iteration_wall:.1f}s ago" if info.last_iteration_wall >= 0 \
             else "never"
         rows.append(("  " * depth + info.name, info.kind.lower(), info.state,
                      info.parent or "-", f"{info.period:g}s", str(info.iterations), age,
-                     f"{info.last_duration_s * 1000:.1f}", "alive" if info.alive else "DEAD"))
+                     f"{info.last_duration_s * 1000:.1f}", str(info.restarts),
+                     "DEAD" if not info.alive else "STALE" if info.stale else "alive"))
     widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
     lines = [f"robot {robot!r} at {router}: simulator {'up' if sim else 'ABSENT'}, "
-             f"motors: {reply.motor_owner or 'nobody'}, dropped messages: "
+             f"motors: {reply.motor_owner or 'nobody'}"
+             f"{' (held still: ' + reply.motors_held + ')' if reply.motors_held else ''}, "
+             "dropped messages: "
              f"{reply.dropped_messages}"]
     lines += ["  ".join(cell.ljust(width) for cell, width in zip(row, widths, strict=True))
               .rstrip() for row in rows]

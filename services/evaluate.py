@@ -52,8 +52,13 @@ from simulator.scenario import Scenario, ScenarioError, ScenarioSet, load_scenar
 READY_WAIT_S = 120.0  # s, wall
 GOAL_MARGIN_S = 30.0  # s sim: Navigation's own goal timeout is beyond the scenario's
 STALL_S = 20.0  # s, wall without the sim clock advancing → "stalled"
+WORLD_ATTEMPTS = 2  # runs of a scenario whose simulator restarts under it
 TRACE_WAIT_S = 10.0  # s, wall: Navigation settles the run, then serves its trace
 EXIT_OK, EXIT_STACK, EXIT_USAGE = 0, 1, 2
+
+
+class WorldLost(RuntimeError):
+    """The simulator restarted during a scenario: the scenario's world is gone."""
 
 
 class StackFailed(RuntimeError):
@@ -205,6 +210,7 @@ class Evaluation:
         self.png_dir = png_dir
         self.stop = stop
         self.inbox: queue.Queue[tuple[str, Any]] = queue.Queue()
+        self.world_lost = False  # the simulator restarted since the scenario began
 
     # --- Zenoh callbacks: decode and queue only ------------------------------------------
     def _queue(self, kind: str) -> Callable[[Any], None]:
@@ -234,17 +240,32 @@ class Evaluation:
             for index, scenario in enumerate(scenarios):
                 if self.stop.is_set():
                     raise StackFailed("interrupted")
-                record = self._run_one(session, scenario, index, bar)
+                record = self._run_with_retry(session, scenario, index, bar)
                 records.append(record)
                 bar.finished(index + 1, record)
             return records
         finally:
             session.close()
 
+    def _run_with_retry(self, session: zenoh.Session, scenario: Scenario, index: int,
+                        bar: ProgressBar) -> dict[str, Any]:
+        """The scenario's record; run again from its start when the simulator restarted
+        during it (its world was lost), WORLD_ATTEMPTS times at most."""
+        for _ in range(WORLD_ATTEMPTS):
+            self.world_lost = False
+            try:
+                return self._run_one(session, scenario, index, bar)
+            except WorldLost:
+                self._sleep_navigation(session)
+        return self._record(scenario, RunMetrics(self.robot_radius), False, "sim_restarted",
+                            0.0)
+
     def _check_processes(self) -> None:
-        dead = self.supervisor.newly_dead()
-        if dead:
-            raise StackFailed("\n".join(self.supervisor.death_report(child) for child in dead))
+        """The supervisor restarts what died; the stack fails only when it gives up."""
+        for child in self.supervisor.supervise():
+            self.world_lost |= child.name == "sim"
+        if self.supervisor.gave_up:
+            raise StackFailed(f"gave up restarting {', '.join(self.supervisor.gave_up)}")
 
     def _wait_ready(self, session: zenoh.Session) -> None:
         deadline = time.monotonic() + READY_WAIT_S
@@ -261,9 +282,11 @@ class Evaluation:
     def _sleep_navigation(self, session: zenoh.Session) -> None:
         deadline = time.monotonic() + 10.0
         while time.monotonic() < deadline:
-            state = client.navigation_state(session, self.keys, self.settings.router)
-            if state is SchemaState.SLEPT:
-                return
+            self._check_processes()
+            with contextlib.suppress(client.StackError):  # a runtime restarting
+                if client.navigation_state(session, self.keys,
+                                           self.settings.router) is SchemaState.SLEPT:
+                    return
             client.cancel(session, self.keys)
             self.stop.wait(0.2)
         raise StackFailed("Navigation does not go to sleep")
@@ -285,6 +308,8 @@ class Evaluation:
         last_clock = -1.0
         while follower.outcome is None:
             self._check_processes()
+            if self.world_lost:
+                raise WorldLost(scenario.name)
             if self.stop.is_set():
                 raise StackFailed("interrupted")
             try:

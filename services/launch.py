@@ -1,17 +1,21 @@
 """Process supervisor shared by ``jde up`` and ``jde-eval``: the stack as separate processes.
 
 Every child is ``python -m MODULE ...`` (``sys.executable``, never a fork of a process holding
-a Zenoh session), in its own session / process group so a terminal Ctrl-C reaches only the
-supervisor, which then stops the children itself: SIGTERM to each group, a bounded wait,
-SIGKILL for stragglers. Each output line is prefixed with the process name (and optionally
-copied to ``LOG_DIR/NAME.log``); the last lines of each child are kept so a death can be
-reported with its cause.
+a Zenoh session; :mod:`services.guarded` makes it die with the supervisor), in its own session
+/ process group so a terminal Ctrl-C reaches only the supervisor, which then stops the
+children itself: SIGTERM to each group, a bounded wait, SIGKILL for stragglers. Each output
+line is prefixed with the process name (and optionally copied to ``LOG_DIR/NAME.log``); the
+last lines of each child are kept so a death can be reported with its cause.
+
+Supervision (Erlang style, one-for-one): a child that dies on its own is reported loudly and
+restarted after a backoff (RESTART_BACKOFF_S doubling to RESTART_BACKOFF_MAX_S; a child that
+ran STABLE_S resets it); after GIVE_UP_DEATHS deaths within GIVE_UP_WINDOW_S the supervisor
+gives up on it, loudly.
 """
 
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import os
 import signal
 import subprocess
@@ -31,7 +35,11 @@ SCHEMAS = tuple(registered_schemas())
 """The stack's schema processes: every registered schema, in start order."""
 TAIL_LINES = 40
 STOP_GRACE_S = 5.0  # s, wall: SIGTERM → SIGKILL
-_PR_SET_PDEATHSIG = 1
+RESTART_BACKOFF_S = 0.2  # s, wall: the first restart's delay, doubled at each death ...
+RESTART_BACKOFF_MAX_S = 5.0  # ... up to this
+STABLE_S = 30.0  # s, wall: a child that lived this long starts again from the first delay
+GIVE_UP_DEATHS = 5  # deaths within GIVE_UP_WINDOW_S after which it is not restarted
+GIVE_UP_WINDOW_S = 60.0
 
 
 @dataclass(frozen=True)
@@ -41,7 +49,6 @@ class ProcessSpec:
     name: str
     module: str
     args: tuple[str, ...] = ()
-    critical: bool = False  # its death brings the whole stack down (the router host)
 
 
 @dataclass(frozen=True)
@@ -69,7 +76,7 @@ def stack_specs(options: StackOptions) -> list[ProcessSpec]:
     verbose = ("-v",) if options.verbose else ()
     runtime = common + params + verbose + (("--external-router",)
                                            if options.external_router else ())
-    specs = [ProcessSpec("runtime", "jde_runtime.service", runtime, critical=True)]
+    specs = [ProcessSpec("runtime", "jde_runtime.service", runtime)]
     if options.sim:
         sim = list(common + params + verbose)
         if options.map:
@@ -89,13 +96,6 @@ def stack_specs(options: StackOptions) -> list[ProcessSpec]:
     return specs
 
 
-def _child_setup() -> None:
-    """Runs in the child between fork and exec: die with the supervisor (Linux), so a
-    SIGKILLed supervisor does not leave the stack running."""
-    with contextlib.suppress(OSError, AttributeError):
-        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
-
-
 class Child:
     """A running child process and the tail of its output."""
 
@@ -105,6 +105,7 @@ class Child:
         self.tail: deque[str] = deque(maxlen=TAIL_LINES)
         self.reader: threading.Thread | None = None
         self.reported = False
+        self.started = time.monotonic()
 
     @property
     def name(self) -> str:
@@ -139,6 +140,11 @@ class Supervisor:
         self._lock = threading.Lock()
         self._width = max((len(spec.name) for spec in specs), default=8)
         self.stopping = False
+        self.restarts: dict[str, int] = {spec.name: 0 for spec in specs}
+        self.gave_up: list[str] = []
+        self._deaths: dict[str, deque[float]] = {spec.name: deque() for spec in specs}
+        self._backoff: dict[str, float] = {}
+        self._due: dict[str, tuple[float, ProcessSpec]] = {}  # name → (restart at, spec)
 
     # --- start ----------------------------------------------------------------------------
     def environment(self) -> dict[str, str]:
@@ -149,25 +155,32 @@ class Supervisor:
         return env
 
     def start(self) -> None:
-        """Start every child, then their output readers (no thread exists while forking)."""
+        """Start every child and its output reader."""
         if self.log_dir is not None:
             self.log_dir.mkdir(parents=True, exist_ok=True)
-        env = self.environment()
         try:
             for spec in self.specs:
-                process = subprocess.Popen(
-                    [sys.executable, "-m", spec.module, *spec.args], cwd=self.cwd, env=env,
-                    stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                    start_new_session=True, preexec_fn=_child_setup)
-                self.children.append(Child(spec, process))
+                self._spawn(spec)
         except OSError:
             self.stop()
             raise
-        for child in self.children:
-            child.reader = threading.Thread(target=self._relay, args=(child,),
-                                            name=f"relay-{child.name}", daemon=True)
-            child.reader.start()
         self.say(f"started {', '.join(f'{c.name} (pid {c.pid})' for c in self.children)}")
+
+    def _spawn(self, spec: ProcessSpec) -> Child:
+        process = subprocess.Popen(
+            [sys.executable, "-m", "services.guarded", str(os.getpid()), spec.module,
+             *spec.args], cwd=self.cwd, env=self.environment(), stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
+        child = Child(spec, process)
+        child.reader = threading.Thread(target=self._relay, args=(child,),
+                                        name=f"relay-{child.name}", daemon=True)
+        child.reader.start()
+        with self._lock:
+            for old in self.children:
+                if old.name == spec.name and old.process.stdout is not None:
+                    old.process.stdout.close()
+            self.children = [c for c in self.children if c.name != spec.name] + [child]
+        return child
 
     def _relay(self, child: Child) -> None:
         log_file = (open(self.log_dir / f"{child.name}.log", "a", encoding="utf-8")  # noqa: SIM115
@@ -223,12 +236,49 @@ class Supervisor:
     def alive(self) -> list[str]:
         return [child.name for child in self.children if child.running()]
 
-    def wait_any_death(self, stop: threading.Event, on_death: Callable[[Child], None],
-                       period: float = 0.2) -> None:
-        """Block until ``stop`` is set, calling ``on_death`` for each child that dies."""
-        while not stop.wait(period):
-            for child in self.newly_dead():
+    def supervise(self, on_death: Callable[[Child], None] | None = None) -> list[Child]:
+        """Reap the children that died on their own since the last call (reported to
+        ``on_death``), schedule their restarts and start those that are due; return the
+        dead. Call it regularly (e.g. every 0.2 s)."""
+        dead = self.newly_dead()
+        now = time.monotonic()
+        for child in dead:
+            if on_death is not None:
                 on_death(child)
+            self._schedule(child, now)
+        for name, (due, spec) in list(self._due.items()):
+            if now >= due and not self.stopping:
+                del self._due[name]
+                self.restarts[name] += 1
+                restarted = self._spawn(spec)
+                self.say(f"restarted {name} (pid {restarted.pid}, restart "
+                         f"{self.restarts[name]})")
+        return dead
+
+    def _schedule(self, child: Child, now: float) -> None:
+        name = child.name
+        deaths = self._deaths[name]
+        deaths.append(now)
+        while deaths and now - deaths[0] > GIVE_UP_WINDOW_S:
+            deaths.popleft()
+        if len(deaths) >= GIVE_UP_DEATHS:
+            self.gave_up.append(name)
+            self.say(f"GIVING UP on {name}: {len(deaths)} deaths within "
+                     f"{GIVE_UP_WINDOW_S:g} s; it stays down", stream=sys.stderr)
+            return
+        stable = now - child.started > STABLE_S
+        delay = RESTART_BACKOFF_S if stable or name not in self._backoff else min(
+            RESTART_BACKOFF_MAX_S, 2 * self._backoff[name])
+        self._backoff[name] = delay
+        self._due[name] = (now + delay, child.spec)
+        self.say(f"restarting {name} in {delay:.1f} s (exit status "
+                 f"{child.process.returncode})", stream=sys.stderr)
+
+    def wait(self, stop: threading.Event, on_death: Callable[[Child], None],
+             period: float = 0.2) -> None:
+        """Supervise until ``stop`` is set."""
+        while not stop.wait(period):
+            self.supervise(on_death)
 
     # --- stop -----------------------------------------------------------------------------
     def stop(self, grace: float = STOP_GRACE_S) -> list[str]:

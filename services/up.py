@@ -36,6 +36,7 @@ from maps import MapError, resolve_map_path
 from schemas.messages import NavigationStatus
 from services import client
 from services.arguments import OneLineParser, finite, non_negative
+from services.client import schema_condition
 from services.launch import SCHEMAS, Child, StackOptions, Supervisor, stack_specs
 from simulator.arguments import add_world_arguments
 from simulator.protocol import SimReset, SimStats
@@ -122,20 +123,14 @@ def main(argv: list[str] | None = None) -> int:
     stop = stop_on_signals()
     supervisor = Supervisor(stack_specs(options), output=sys.stdout, log_dir=args.log_dir)
     supervisor.start()
-    died: list[str] = []
 
     def on_death(child: Child) -> None:
-        died.append(child.name)
         print(supervisor.death_report(child), file=sys.stderr, flush=True)
-        if child.spec.critical:
-            supervisor.say(f"{child.name} hosts the router: stopping the whole stack",
-                           stream=sys.stderr)
-            stop.set()
 
     watcher = Watcher(args, settings_from_args(args), supervisor, stop)
     watcher.start()
     try:
-        supervisor.wait_any_death(stop, on_death)
+        supervisor.wait(stop, on_death)
     finally:
         supervisor.say("stopping every process ...")
         watcher.join(timeout=5.0)
@@ -143,8 +138,8 @@ def main(argv: list[str] | None = None) -> int:
         left = supervisor.alive()
         extra = f" ({', '.join(killed)} had to be killed)" if killed else ""
         supervisor.say(f"stopped{extra}; still running: {', '.join(left) or 'nothing'}")
-    if died:
-        print(f"jde up: process(es) died on their own: {', '.join(died)}", file=sys.stderr)
+    if supervisor.gave_up:
+        print(f"jde up: gave up restarting: {', '.join(supervisor.gave_up)}", file=sys.stderr)
         return EXIT_DIED
     if args.once and watcher.outcome != "arrived":
         return EXIT_FAILED
@@ -277,14 +272,20 @@ class Watcher(threading.Thread):
     def _health(self, session: zenoh.Session) -> str:
         up = self.supervisor.alive()
         parts = [f"health: {len(up)}/{len(self.supervisor.children)} processes up"]
+        restarts = {name: n for name, n in self.supervisor.restarts.items() if n}
+        if restarts:
+            parts.append("restarts " + ", ".join(f"{name} {n}" for name, n in restarts.items()))
+        if self.supervisor.gave_up:
+            parts.append(f"GAVE UP on {', '.join(self.supervisor.gave_up)}")
         reply = client.query_one(session, self.keys.runtime_tree, TreeReply,
                                  timeout=1.0)
         if reply is None:
             parts.append("runtime does not answer")
         else:
-            parts.append(", ".join(f"{s.name} {s.state if s.alive else 'DEAD'}"
+            parts.append(", ".join(f"{s.name} {schema_condition(s)}"
                                    for s in reply.schemas) or "no schema yet")
-            parts.append(f"motors: {reply.motor_owner or 'nobody'}")
+            held = f" (held still: {reply.motors_held})" if reply.motors_held else ""
+            parts.append(f"motors: {reply.motor_owner or 'nobody'}{held}")
         status = self.status
         if status is not None and status.phase not in ("idle", "arrived", "failed"):
             parts.append(f"navigation: {_describe(status)} by {status.in_control or '-'}")

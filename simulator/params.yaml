@@ -10,6 +10,8 @@ simulator:
   laser_range: 8.0             # m, maximum range (= no echo)
   laser_noise: 0.0             # m, std of the Gaussian range noise (0 = none)
   watchdog_s: 0.3              # s sim time without a valid motor command → brake to a stop
+  max_command_age_s: 0.5       # s WALL since the sim was at a command's stamp: older ones (a
+                               #    queue drained after a partition) never drive
   robot_radius: 0.25           # m
   intruder_radius: 0.25        # m, the teleoperated second robot
   mass: 20.0                   # kg (inertia: a uniform disc)

@@ -33,6 +33,7 @@ from maps import MapError
 from simulator.arguments import add_world_arguments
 from simulator.clock import Pacer
 from simulator.engine import SimConfig, Simulation, encode, reset_request
+from simulator.freshness import CommandFreshness
 from simulator.latency import LatencyTracker
 from simulator.protocol import SimReply, SimReset, SimStats
 from simulator.scenario import ScenarioError, load_scenarios
@@ -137,7 +138,8 @@ def main(argv: list[str] | None = None) -> None:
         print(f"jde-sim: error: {error}", file=sys.stderr)
         sys.exit(1)
     try:
-        SimService(session, simulation, outlet, tracker, args.rate, stats_period, stop).run()
+        SimService(session, simulation, outlet, tracker, args.rate, stats_period, stop,
+                   float(params["max_command_age_s"])).run()
     finally:
         session.close()
 
@@ -164,7 +166,7 @@ class SimService:
 
     def __init__(self, session: zenoh.Session, simulation: Simulation, outlet: Outlet,
                  tracker: LatencyTracker, rate: float, stats_period: float,
-                 stop: threading.Event) -> None:
+                 stop: threading.Event, max_command_age_s: float) -> None:
         self.session = session
         self.sim = simulation
         self.keys = simulation.keys
@@ -177,6 +179,7 @@ class SimService:
         self.robot_inbox = MotorInbox()
         self.intruder_inbox = MotorInbox()
         self.requests: deque[tuple[str, zenoh.Query]] = deque()
+        self.freshness = CommandFreshness(max_command_age_s)
 
     def _on_motors(self, inbox: MotorInbox, sample: zenoh.Sample) -> None:
         arrival = time.perf_counter()
@@ -221,9 +224,15 @@ class SimService:
         while not stop.is_set():
             while self.requests:
                 self._serve(*self.requests.popleft())
+            now = time.monotonic()
+            self.freshness.at(sim.time, now)
             command = self.robot_inbox.take()
             if command is not None:
-                sim.command(command)
+                if self.freshness.fresh(command, now):
+                    sim.command(command)
+                else:
+                    self.drops.drop(self.keys.motors, f"stale command of {command.source} "
+                                    f"(stamp {command.stamp:.2f} s, now {sim.time:.2f} s)")
             command = self.intruder_inbox.take()
             if command is not None:
                 sim.command(command, intruder=True)

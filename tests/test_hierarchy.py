@@ -162,14 +162,81 @@ def test_when_the_active_sibling_dies_the_level_selects_again():
     assert not rig.h.schemas["a"].alive
 
 
-def test_a_restarted_schema_comes_back_slept_and_its_subtree_sleeps():
-    rig = Rig(parent=ACT, child=ACT)
+def test_a_restarted_child_comes_back_slept_and_its_subtree_sleeps():
+    rig = Rig(parent=ACT, child=ACT, grandchild=ACT)
     rig.h.request(OPERATOR, "parent", "wake", {})
     rig.report("parent", True)
     rig.h.request("parent", "child", "wake", {})
-    rig.h.appeared("parent", ACT, 0.2, {})
-    assert rig.state("parent") is SLEPT and rig.state("child") is SLEPT
+    rig.report("child", True)
+    rig.h.request("child", "grandchild", "wake", {})
+    rig.h.appeared("child", ACT, 0.2, {})
+    assert rig.state("child") is SLEPT and rig.state("grandchild") is SLEPT
+    assert rig.h.schemas["child"].restarts == 1
+    assert rig.h.motor_owner() == "parent"
+
+
+def test_the_operators_goal_survives_a_restart_of_the_root():
+    rig = Rig(root=ACT, child=ACT)
+    rig.h.request(OPERATOR, "root", "wake", {"goal": 7})
+    rig.report("root", True)
+    rig.h.request("root", "child", "wake", {})
+    rig.h.died("root")
+    assert rig.state("root") is SLEPT and rig.state("child") is SLEPT
+    rig.h.appeared("root", ACT, 0.2, {"goal": 0})  # a new process, its defaults
+    assert rig.state("root") is CHECKING  # woken again by the standing request …
+    assert rig.h.schemas["root"].params["goal"] == 7  # … with the operator's parameters
+    assert rig.notes[-1] == ("root", CHECKING, "resumed after a restart")
+    rig.h.request(OPERATOR, "root", "sleep", {})  # a cancel ends the standing request
+    rig.h.appeared("root", ACT, 0.2, {"goal": 0})
+    assert rig.state("root") is SLEPT
+
+
+def test_a_root_awake_under_a_previous_runtime_resumes_with_its_own_parameters():
+    rig = Rig()
+    rig.h.appeared("root", ACT, 0.2, {"goal": 5}, resume=True)
+    assert rig.state("root") is CHECKING and rig.h.schemas["root"].params["goal"] == 5
+    assert rig.h.standing["root"] == {"goal": 5}  # and its next restart resumes too
+    rig.h.appeared("other", ACT, 0.2, {"goal": 5})
+    assert rig.state("other") is SLEPT
+
+
+def test_a_stale_motor_owner_holds_the_robot_until_it_reports_again():
+    rig = Rig(root=ACT)
+    rig.h.heard_now(10.0, 100.0)
+    rig.h.request(OPERATOR, "root", "wake", {})
+    rig.h.report("root", preconditions=True, stamp=10.0, wall=100.0, duration=0.0,
+                 reported_state=CHECKING)
+    assert rig.h.motor_owner() == "root"
+    rig.h.check_stale(10.3, 100.3, periods=5, min_wall=1.0)  # 3 periods: not yet
+    rig.h.check_stale(10.6, 100.6, periods=5, min_wall=1.0)  # 6 periods but 0.6 s wall
+    assert rig.h.motor_owner() == "root"
+    rig.h.check_stale(10.6, 101.5, periods=5, min_wall=1.0)
+    assert rig.h.schemas["root"].stale and rig.h.motor_owner() is None
+    assert rig.h.held_by() == "root is STALE"
+    assert rig.notes[-1] == ("root", ACTIVE, "STALE")
+    rig.h.report("root", preconditions=True, stamp=10.7, wall=101.6, duration=0.0,
+                 reported_state=ACTIVE)
+    assert not rig.h.schemas["root"].stale and rig.h.motor_owner() == "root"
+
+
+def test_a_parent_never_drives_on_without_a_child_it_requires():
+    rig = Rig(nav=ACT, follow=ACT, vff=ACT)
+    rig.h.schemas["nav"].requires = ("follow", "vff")
+    rig.h.request(OPERATOR, "nav", "wake", {})
+    rig.report("nav", True)
+    assert rig.h.motor_owner() == "nav"  # not delegating yet: its own (zero) commands
+    rig.h.request("nav", "follow", "wake", {})
+    assert rig.h.motor_owner() is None  # delegating, but vff is not awake
+    assert rig.h.held_by() == "nav requires vff, which is not awake"
+    rig.h.request("nav", "vff", "wake", {})
+    rig.report("follow", True)
+    assert rig.h.motor_owner() == "follow"
+    rig.h.died("vff")
+    assert rig.h.motor_owner() is None and "vff, which is DEAD" in rig.h.held_by()
+    rig.h.appeared("vff", ACT, 0.1, {})  # restarted: asleep until nav wakes it again
     assert rig.h.motor_owner() is None
+    rig.h.request("nav", "vff", "wake", {})
+    assert rig.h.motor_owner() == "follow"
 
 
 def test_modulation_reaches_an_awake_child_with_its_parameters():

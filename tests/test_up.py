@@ -109,7 +109,7 @@ def test_up_starts_everything_and_ctrl_c_stops_all(jde_up):
     assert "Traceback" not in stack.stderr()
 
 
-def test_a_killed_child_is_reported_loudly(jde_up):
+def test_a_killed_child_is_reported_loudly_and_restarted(jde_up):
     stack = jde_up()
     pids = stack.wait_ready()
     os.kill(pids["vff"], signal.SIGKILL)
@@ -117,13 +117,17 @@ def test_a_killed_child_is_reported_loudly(jde_up):
                what="the death report")
     report = stack.stderr()
     assert f"!!! PROCESS vff (pid {pids['vff']}) DIED: killed by SIGKILL" in report
-    wait_until(lambda: "5/6 processes up" in stack.stdout()
-               and "vff DEAD" in stack.stdout(), 15, interval=0.2,
-               what="the health line showing vff dead")
-    time.sleep(0.5)
-    assert stack.interrupt() == 1
-    assert "died on their own: vff" in stack.stderr()
-    assert [name for name, pid in pids.items() if alive(pid)] == []
+    assert "restarting vff in 0.2 s (exit status -9)" in report
+    restarted = wait_until(lambda: re.search(r"restarted vff \(pid (\d+), restart 1\)",
+                                             stack.stdout()), 15, interval=0.2,
+                           what="the restart")
+    new_pid = int(restarted.group(1))
+    assert new_pid != pids["vff"] and alive(new_pid)
+    wait_until(lambda: re.search(r"6/6 processes up \| restarts vff 1 \|.*vff SLEPT",
+                                 stack.stdout()), 20, interval=0.2,
+               what="the health line counting the restart, vff known again")
+    assert stack.interrupt() == 0  # a recovered death is not a failure of the stack
+    assert [name for name, pid in {**pids, "vff": new_pid}.items() if alive(pid)] == []
 
 
 def test_bad_arguments_start_nothing(capsys, tmp_path):
