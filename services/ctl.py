@@ -181,6 +181,9 @@ def _follow(session: zenoh.Session, keys: Keys, settings: ZenohSettings,
             if down_since is not None:
                 progress.note("navigation restarted, resuming")
                 down_since = None
+            elif status.phase == "driving" and following.phase == "planning":
+                progress.note("replanning (navigation restarted or a new simulation began), "
+                              "resuming")
             status = following
             continue
         if stop.is_set() or progress.silent_for() <= SILENCE_S:

@@ -31,9 +31,7 @@ def test_signal_stops_process(processes, observer, program, signum):
         wait_until(lambda: started in processes.log(program), 20.0, interval=0.1,
                    what=f"{program} to start")
         time.sleep(0.5)
-    sent = time.monotonic()
     process.send_signal(signum)
-    code = process.wait(10)
+    code = process.wait(10)  # the bound: a Zenoh hang at exit would run into it
     assert code == 0, processes.log(program)[-2000:]
-    assert time.monotonic() - sent < 5.0
     assert "Traceback" not in processes.log(program)

@@ -6,73 +6,16 @@ from __future__ import annotations
 import os
 import re
 import signal
-import subprocess
-import sys
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
 
+from harness.up_process import Up, alive
 from services import up
-from tests.conftest import REPO, free_port, wait_until
+from tests.conftest import wait_until
 
 EXPECTED = {"runtime", "sim", "navigation", "build-gradient", "follow-gradient", "vff"}
-
-
-class Up:
-    """A ``jde up`` child of the test, its output files and the pids it announced."""
-
-    def __init__(self, tmp_path: Path, robot: str, *args: str) -> None:
-        self.out = tmp_path / "up.out"
-        self.err = tmp_path / "up.err"
-        env = dict(os.environ, PYTHONPATH=str(REPO))
-        with open(self.out, "wb") as out, open(self.err, "wb") as err:
-            self.process = subprocess.Popen(
-                [sys.executable, "-m", "services.up", "up", "--map", "small", "--rate", "5",
-                 "--router", f"tcp/127.0.0.1:{free_port()}", "--robot", robot,
-                 "--health-period", "1", *args], cwd=tmp_path, env=env, stdout=out,
-                stderr=err, start_new_session=True)
-
-    def stdout(self) -> str:
-        return self.out.read_text(errors="replace")
-
-    def stderr(self) -> str:
-        return self.err.read_text(errors="replace")
-
-    def pids(self) -> dict[str, int]:
-        match = re.search(r"started (.*)", self.stdout())
-        return {name: int(pid) for name, pid in re.findall(r"([\w-]+) \(pid (\d+)\)",
-                                                            match.group(1))} if match else {}
-
-    def wait_ready(self) -> dict[str, int]:
-        wait_until(lambda: "stack ready" in self.stdout() or self.process.poll() is not None,
-                   90, interval=0.2, what="jde up ready")
-        assert self.process.poll() is None, self.stderr()
-        return self.pids()
-
-    def interrupt(self, timeout: float = 20.0) -> int:
-        self.process.send_signal(signal.SIGINT)
-        return self.process.wait(timeout)
-
-    def kill_everything(self) -> None:
-        if self.process.poll() is None:
-            self.process.kill()
-            self.process.wait(5)
-        for pid in self.pids().values():
-            if alive(pid):
-                os.kill(pid, signal.SIGKILL)
-
-
-def alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    # A zombie is gone for our purpose (nothing runs); read its state.
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
-    except OSError:
-        return False
 
 
 @pytest.fixture

@@ -1,0 +1,184 @@
+"""Fault injection, from outside, on a real ``jde up`` stack (office map): processes killed
+mid-run, a motor owner stopped, the simulator restarted under the run. Each run must still
+arrive without contact, and the robot must never drive without its drivers.
+
+The VFF kill runs in the default set; the others are `slow` (CI runs them)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Iterator
+
+import pytest
+import zenoh
+
+from harness.observer import Observer
+from harness.stack import StackClient
+from harness.up_process import REPO, Up, alive
+from jde_runtime.protocol import Keys, Pose
+from jde_runtime.zenoh_session import ZenohSettings, make_config
+from services import client as operator
+from tests.conftest import wait_until
+
+START = (2.0, 12.25, 0.0)  # west end of the main corridor
+GOAL = (26.0, 12.25)  # 24 m east along it
+RATE = 2.0
+OUTCOME_WAIT_S = 150.0  # s wall
+
+
+class Poses:
+    """Every pose with its arrival time (time.time(), as the Observer's events)."""
+
+    def __init__(self, session: zenoh.Session, keys: Keys) -> None:
+        self.samples: list[tuple[float, Pose]] = []
+        self._lock = threading.Lock()
+        self._subscriber = operator.subscribe(session, keys.pose, Pose, self._add)
+
+    def _add(self, pose: Pose) -> None:
+        with self._lock:
+            self.samples.append((time.time(), pose))
+
+    def between(self, start: float, end: float) -> list[Pose]:
+        with self._lock:
+            return [pose for wall, pose in self.samples if start <= wall <= end]
+
+    def last(self) -> Pose:
+        with self._lock:
+            return self.samples[-1][1]
+
+
+@pytest.fixture
+def stack(tmp_path, robot) -> Iterator[tuple[Up, StackClient, Observer, Poses]]:
+    up = Up(tmp_path, robot, map_name="office", rate=RATE)
+    try:
+        up.wait_ready()
+        with zenoh.open(make_config(ZenohSettings(router=up.router))) as session:
+            keys = Keys(robot)
+            with StackClient(session, robot) as client:
+                observer = Observer(session, robot)
+                poses = Poses(session, keys)
+                client.wait_ready()
+                client.reset(START)
+                yield up, client, observer, poses
+                observer.close()
+    finally:
+        up.kill_everything()
+
+
+def drive_until_moving(client: StackClient, poses: Poses, metres: float = 3.0) -> int:
+    goal_id = client.send_goal(*GOAL)
+    wait_until(lambda: poses.last().x > START[0] + metres, 60, interval=0.1,
+               what=f"the robot {metres} m on its way")
+    return goal_id
+
+
+def assert_arrived(client: StackClient, goal_id: int) -> None:
+    status = client.wait_outcome(goal_id, OUTCOME_WAIT_S)
+    assert status.phase == "arrived", status
+    assert client.collisions == []
+
+
+def states_after(observer: Observer, name: str, since: int) -> list[tuple[float, str]]:
+    return [(e.wall, str(e.value)) for e in observer.since(since)
+            if e.kind == "state" and e.name == name]
+
+
+def test_a_killed_vff_holds_the_robot_still_until_it_is_back(stack):
+    up, client, observer, poses = stack
+    goal_id = drive_until_moving(client, poses)
+    mark = observer.mark()
+    old = up.pids()["vff"]
+    killed_at = time.time()
+    os.kill(old, signal.SIGKILL)
+    new = up.wait_restart("vff", 1)
+    assert new != old and alive(new)
+    # Back: the runtime knows it again and Navigation has woken it.
+    wait_until(lambda: any(state != "SLEPT" and wall > killed_at
+                           for wall, state in states_after(observer, "vff", mark)), 30,
+               interval=0.1, what="vff woken again")
+    back_at = min(wall for wall, state in states_after(observer, "vff", mark)
+                  if state != "SLEPT")
+    # Stopping from 1.8 m/s takes 0.72 s of sim time (0.36 s at ×2); from then on, still.
+    held = poses.between(killed_at + 1.0, back_at - 0.1)
+    assert held, "no pose while vff was down"
+    assert max(abs(p.v) for p in held) < 0.05, max(abs(p.v) for p in held)
+    assert_arrived(client, goal_id)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["navigation", "follow-gradient", "build-gradient"])
+def test_a_killed_schema_is_restarted_and_the_goal_arrives(stack, name):
+    up, client, _, poses = stack
+    goal_id = drive_until_moving(client, poses)
+    os.kill(up.pids()[name], signal.SIGKILL)
+    up.wait_restart(name, 1)
+    assert_arrived(client, goal_id)
+
+
+@pytest.mark.slow
+def test_jde_ctl_follows_the_goal_through_a_navigation_restart(stack):
+    up, client, _, poses = stack
+    env = dict(os.environ, PYTHONPATH=str(REPO), JDE_ROUTER=up.router, JDE_ROBOT=up.robot)
+    ctl = subprocess.Popen([sys.executable, "-m", "services.ctl", "goal", str(GOAL[0]),
+                            str(GOAL[1]), "--wait", "--timeout", str(OUTCOME_WAIT_S)],
+                           env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        wait_until(lambda: poses.last().x > START[0] + 3.0, 60, interval=0.1,
+                   what="the robot on its way")
+        os.kill(up.pids()["navigation"], signal.SIGKILL)
+        out, err = ctl.communicate(timeout=OUTCOME_WAIT_S + 30)
+    finally:
+        if ctl.poll() is None:
+            ctl.kill()
+    assert ctl.returncode == 0, out + err
+    assert "resuming" in out and "arrived at" in out, out
+
+
+@pytest.mark.slow
+def test_the_goal_survives_a_restart_of_the_runtime_and_its_router(stack):
+    up, client, _, poses = stack
+    goal_id = drive_until_moving(client, poses)
+    os.kill(up.pids()["runtime"], signal.SIGKILL)
+    up.wait_restart("runtime", 1)
+    assert_arrived(client, goal_id)
+
+
+@pytest.mark.slow
+def test_a_restarted_simulator_is_a_new_world_navigation_replans(stack):
+    up, client, _, poses = stack
+    goal_id = drive_until_moving(client, poses)
+    os.kill(up.pids()["sim"], signal.SIGKILL)
+    up.wait_restart("sim", 1)
+    status = client.wait_outcome(goal_id, OUTCOME_WAIT_S)
+    assert status.phase == "arrived", status
+    trace = client.trace(goal_id)
+    assert trace.breaks, "the trace does not mark the new simulation"
+
+
+@pytest.mark.slow
+def test_a_stopped_motor_owner_goes_stale_and_the_robot_stops(stack):
+    up, client, observer, poses = stack
+    goal_id = drive_until_moving(client, poses, metres=2.0)
+    pid = up.pids()["follow-gradient"]
+    os.kill(pid, signal.SIGSTOP)
+    stopped_at = time.time()
+    try:
+        # STALE after 5 periods of sim time and 1 s of wall time; then the base brakes.
+        tree = wait_until(lambda: (t := client.tree()) and t.motors_held and t, 10,
+                          interval=0.1, what="the motors held for a STALE owner")
+        assert "follow-gradient" in tree.motors_held
+        assert {s.name: s.stale for s in tree.schemas}["follow-gradient"]
+        time.sleep(max(0.0, stopped_at + 2.2 - time.time()))
+        # Silent ≥ 1 s wall → STALE; braking from 1.8 m/s takes 0.36 s at ×2.
+        held = poses.between(stopped_at + 1.6, time.time())
+        assert held and max(abs(p.v) for p in held) < 0.05
+    finally:
+        os.kill(pid, signal.SIGCONT)  # within the 3 s lease: the same process goes on
+    wait_until(lambda: (t := client.tree()) and not t.motors_held, 10, interval=0.1,
+               what="no longer STALE")
+    assert_arrived(client, goal_id)
