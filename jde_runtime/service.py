@@ -70,6 +70,8 @@ class RuntimeService:
         self._drops = DropCounter(log)
         # Commands of a schema that just lost the motors are normal during a handover.
         self._gated = DropCounter(log, what="motor command of a non-owner", level=logging.DEBUG)
+        # A parent retries a wake until the child is back: one line per kind every 5 s.
+        self._refused = DropCounter(log, what="refused request")
         self._seq = itertools.count(1)
         self._hierarchy = Hierarchy(self._notify, self._ask_parent)
         self._motor_owner: str | None = None
@@ -233,8 +235,8 @@ class RuntimeService:
             self._hierarchy.request(request.requester, request.target, request.action,
                                     request.params)
         except (RequestRefused, ValueError) as error:
-            log.warning("refused %s of %s by %s: %s", request.action, request.target,
-                        request.requester or "operator", error)
+            self._refused.drop(f"{request.action} of {request.target} by "
+                               f"{request.requester or 'operator'}", str(error))
 
     def _forward_motors(self) -> None:
         while (item := self._motor_queue.get()) is not None:

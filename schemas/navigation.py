@@ -43,6 +43,7 @@ DONE = ("arrived", "failed")
 MAP_ATTEMPTS = 3  # failed map queries before the goal fails with no_map
 POSE_HISTORY = 256  # poses kept between two iterations (20 Hz pose, 0.2 s period: 4)
 REWAKE_S = 1.0  # s sim time before a wake request that did not take effect is repeated
+DRIVER_REWAKE_S = 0.2  # s sim time: the same for a driver, which the robot waits for
 
 
 @dataclass
@@ -59,6 +60,7 @@ class Run:
     map_failures: int = 0
     map_checked: bool = False
     planner_asked: float | None = None  # s sim time of the last wake of the planner
+    drivers_asked: float | None = None  # s sim time drivers found asleep were last woken
     gradient: GradientField | None = None  # the planner's reply for this goal
     field: Field | None = None  # decoded, when the reply is ok
     best_distance: float = math.inf  # m, lowest distance_left by steps of stuck_progress
@@ -275,9 +277,17 @@ class Navigation(Schema):
         return True
 
     def _drive(self, run: Run, pose: Pose, now: float) -> None:
-        for driver in self._names("drivers"):
-            if self.ctx.child_state(driver) is SchemaState.SLEPT:
-                self.ctx.wake(driver, goal_id=run.goal_id)  # e.g. it was restarted
+        asleep = [d for d in self._names("drivers") if self.ctx.child_state(d) is SchemaState.SLEPT]
+        if asleep:
+            # A driver restarted (or is down): wake it again, at most every REWAKE_S. Until
+            # it is back the runtime holds the robot still: that is no lack of progress.
+            run.best_at = now
+            if run.drivers_asked is None or now - run.drivers_asked >= DRIVER_REWAKE_S - 1e-6 \
+                    or now < run.drivers_asked:
+                run.drivers_asked = now
+                for driver in asleep:
+                    self.ctx.wake(driver, goal_id=run.goal_id)
+            return
         left = distance_left(run.field, pose.x, pose.y, run.goal)
         if left < run.best_distance - float(self.params["stuck_progress"]):
             run.best_distance, run.best_at = left, now

@@ -229,3 +229,54 @@ def test_vff_in_another_namespace_drives_to_the_goal(link: Link,
     driven_by = trace["samples"][:, 4].astype(int)
     vff_share = float(np.mean(driven_by == controllers.index("vff")))
     assert vff_share > 0.2, f"VFF drove only {vff_share:.0%} of the run"
+
+
+def _cut(link: Link, seconds: float) -> None:
+    """Partition B from A for ``seconds`` (B's end of the link down), then heal it."""
+    _check("ip", "-n", link.b, "link", "set", "jdevb", "down")
+    try:
+        time.sleep(seconds)
+    finally:
+        _check("ip", "-n", link.b, "link", "set", "jdevb", "up")
+
+
+@pytest.mark.parametrize("cut_s", [2.0, 6.0], ids=["shorter-than-lease", "longer-than-lease"])
+def test_a_healed_partition_resumes_the_run(link: Link, children: NamespacedProcesses,
+                                            tmp_path: Path, cut_s: float) -> None:
+    """VFF (in B, driving) is cut off mid-run. Shorter than the 3 s lease it stays alive; longer,
+    the runtime sees it dead and the robot is held still (Navigation requires it) until it is
+    back. Either way the healed run goes on to the goal; stale commands never drive."""
+    robot = f"p{os.getpid()}"
+    common = dict(router=link.endpoint, robot=robot, rate=RATE / 2)
+    _start(children, link.a, StackOptions(
+        **common, schemas=("navigation", "build-gradient", "follow-gradient"),
+        schema_params={"navigation": [f"trace_dir={tmp_path / 'traces'}"]}))
+    _start(children, link.b, StackOptions(**common, sim=False, schemas=("vff",),
+                                          schema_params={"vff": VFF_PARAMS}),
+           skip=("runtime",))
+    _wait_alive(children, link.a, link, robot, "runtime")
+    for schema in ("navigation", "build-gradient", "follow-gradient", "vff"):
+        _wait_alive(children, link.a, link, robot, "schema", schema)
+    time.sleep(1.0)
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    ctl = subprocess.Popen(
+        ["ip", "netns", "exec", link.a, sys.executable, "-m", "services.ctl", "goal",
+         str(GOAL[0]), str(GOAL[1]), "--wait", "--timeout", str(GOAL_TIMEOUT_S),
+         "--router", link.endpoint, "--robot", robot],
+        cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        time.sleep(6.0)  # into the run: planned, VFF driving
+        assert ctl.poll() is None, ctl.communicate()
+        _cut(link, cut_s)
+        out, err = ctl.communicate(timeout=GOAL_TIMEOUT_S + 60.0)
+    finally:
+        if ctl.poll() is None:
+            ctl.kill()
+            ctl.wait(5)
+    assert ctl.returncode == 0, out + err
+    runtime_log = (tmp_path / "runtime.log").read_text(errors="replace")
+    if cut_s > 3.0:  # past the lease: VFF was dead for the runtime, then came back
+        assert "schema vff is gone" in runtime_log
+        assert "held still: navigation requires vff" in runtime_log
+    else:
+        assert "schema vff is gone" not in runtime_log

@@ -58,6 +58,22 @@ def to_driving(schema: Navigation, ctx: FakeContext, field: GradientField) -> No
     ctx.requests.clear()
     step(schema, ctx, 0.2)
     assert statuses(ctx)[-1].phase == "driving"
+    for driver in ("follow-gradient", "vff"):  # the runtime applied the wakes
+        ctx.children[driver] = SchemaState.CHECKING
+
+
+def test_a_driver_that_is_down_is_woken_again_and_is_no_lack_of_progress(nav, field_ok):
+    schema, ctx = nav
+    to_driving(schema, ctx, field_ok)
+    ctx.children["vff"] = SchemaState.SLEPT  # it restarted: asleep until woken
+    ctx.requests.clear()
+    for _ in range(int(schema.params["stuck_timeout_s"] / 0.2) + 10):
+        pose(ctx, START[0], START[1])  # held still by the runtime meanwhile
+        step(schema, ctx, 0.2)
+    assert statuses(ctx)[-1].phase == "driving"  # not "stuck"
+    wakes = [r for r in ctx.requests if r[:2] == ("wake", "vff")]
+    assert len(wakes) >= 100 and all(r[2]["goal_id"] == 1 for r in wakes)
+    assert schema.required_children() == ["follow-gradient", "vff"]
 
 
 def test_idle_without_a_goal(nav):
