@@ -169,6 +169,10 @@ class SchemaHost(HostedSchema):
         kind = event[0]
         if kind == "command":
             command: SchemaCommand = event[1]
+            if self.suspended:
+                # State changes published while we were cut off never reached us: forget
+                # the children's states (SLEPT until heard again; a parent wakes them).
+                self._child_states.clear()
             self.command(SchemaState(command.state), command.params, command.seq,
                          command.parent)
         elif kind == "tick":

@@ -182,3 +182,34 @@ def test_a_stopped_motor_owner_goes_stale_and_the_robot_stops(stack):
     wait_until(lambda: (t := client.tree()) and not t.motors_held, 10, interval=0.1,
                what="no longer STALE")
     assert_arrived(client, goal_id)
+
+
+@pytest.mark.slow
+def test_the_goal_survives_a_restart_of_an_external_router(tmp_path, robot):
+    up = Up(tmp_path, robot, "--external-router", map_name="office", rate=RATE)
+    router_command = [sys.executable, str(REPO / "docker" / "router.py"), "--router", up.router]
+    log = open(tmp_path / "router.log", "ab")  # noqa: SIM115 - closed below
+    router = subprocess.Popen(router_command, stdout=log, stderr=subprocess.STDOUT)
+    try:
+        up.wait_ready()
+        with zenoh.open(make_config(ZenohSettings(router=up.router))) as session, \
+                StackClient(session, robot) as client:
+            poses = Poses(session, Keys(robot))
+            client.wait_ready()
+            client.reset(START)
+            goal_id = drive_until_moving(client, poses)
+            router.kill()
+            router.wait(5)
+            time.sleep(1.0)  # everybody cut off: the base's watchdog stops it
+            router = subprocess.Popen(router_command, stdout=log, stderr=subprocess.STDOUT)
+            try:
+                assert_arrived(client, goal_id)
+            except AssertionError:
+                print(up.stdout()[-6000:])
+                raise
+        assert "resuming navigation as the operator left it" in up.stdout()
+    finally:
+        up.kill_everything()
+        router.kill()
+        router.wait(5)
+        log.close()
