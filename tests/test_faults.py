@@ -111,8 +111,10 @@ def test_a_killed_vff_holds_the_robot_still_until_it_is_back(stack):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["navigation", "follow-gradient", "build-gradient"])
-def test_a_killed_schema_is_restarted_and_the_goal_arrives(stack, name):
+@pytest.mark.parametrize("name", ["navigation", "follow-gradient", "build-gradient",
+                                  "runtime"])
+def test_a_killed_process_is_restarted_and_the_goal_arrives(stack, name):
+    """The runtime hosts the router: its restart cuts everybody off, and the goal survives."""
     up, client, _, poses = stack
     goal_id = drive_until_moving(client, poses)
     os.kill(up.pids()[name], signal.SIGKILL)
@@ -137,15 +139,6 @@ def test_jde_ctl_follows_the_goal_through_a_navigation_restart(stack):
             ctl.kill()
     assert ctl.returncode == 0, out + err
     assert "resuming" in out and "arrived at" in out, out
-
-
-@pytest.mark.slow
-def test_the_goal_survives_a_restart_of_the_runtime_and_its_router(stack):
-    up, client, _, poses = stack
-    goal_id = drive_until_moving(client, poses)
-    os.kill(up.pids()["runtime"], signal.SIGKILL)
-    up.wait_restart("runtime", 1)
-    assert_arrived(client, goal_id)
 
 
 @pytest.mark.slow

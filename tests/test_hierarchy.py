@@ -43,6 +43,13 @@ class Rig:
                 sequence.append(state)
         return sequence
 
+    def active_root(self, root: str, *children: str) -> None:
+        """The operator wakes ``root``, it wins, and it wakes ``children``."""
+        self.h.request(OPERATOR, root, "wake", {})
+        self.report(root, True)
+        for child in children:
+            self.h.request(root, child, "wake", {})
+
     def report(self, name: str, holds: bool) -> None:
         self.h.report(name, preconditions=holds, stamp=0.0, wall=0.0, duration=0.0,
                       reported_state=self.state(name))
@@ -118,10 +125,7 @@ def test_the_motors_belong_to_the_deepest_active_actuation_schema():
 def test_several_ready_siblings_are_settled_by_the_parent():
     rig = Rig(parent=ACT, a=ACT, b=ACT)
     rig.choices["parent"] = ["b", "a"]
-    rig.h.request(OPERATOR, "parent", "wake", {})
-    rig.report("parent", True)
-    rig.h.request("parent", "a", "wake", {})
-    rig.h.request("parent", "b", "wake", {})
+    rig.active_root("parent", "a", "b")
     rig.report("a", True)
     assert rig.state("a") is ACTIVE  # the only READY one, no arbitration
     assert rig.asked == []
@@ -134,10 +138,7 @@ def test_several_ready_siblings_are_settled_by_the_parent():
 def test_an_arbitration_naming_a_stranger_is_ignored():
     rig = Rig(parent=ACT, a=ACT, b=ACT, other=ACT)
     rig.choices["parent"] = ["other"]
-    rig.h.request(OPERATOR, "parent", "wake", {})
-    rig.report("parent", True)
-    rig.h.request("parent", "a", "wake", {})
-    rig.h.request("parent", "b", "wake", {})
+    rig.active_root("parent", "a", "b")
     rig.report("a", True)
     rig.report("b", True)
     assert rig.h.motor_owner() == "parent"
@@ -147,10 +148,7 @@ def test_an_arbitration_naming_a_stranger_is_ignored():
 def test_when_the_active_sibling_dies_the_level_selects_again():
     rig = Rig(parent=ACT, a=ACT, b=ACT, grandchild=ACT)
     rig.choices["parent"] = ["a", "b"]
-    rig.h.request(OPERATOR, "parent", "wake", {})
-    rig.report("parent", True)
-    rig.h.request("parent", "a", "wake", {})
-    rig.h.request("parent", "b", "wake", {})
+    rig.active_root("parent", "a", "b")
     rig.report("a", True)
     rig.report("b", True)
     assert rig.state("a") is ACTIVE

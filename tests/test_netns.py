@@ -164,6 +164,24 @@ def _start(children: NamespacedProcesses, namespace: str, options: StackOptions,
             children.start(namespace, spec.name, spec.module, *spec.args)
 
 
+def _start_split_stack(children: NamespacedProcesses, link: Link, robot: str, rate: float,
+                       traces: Path) -> None:
+    """Everything in A but VFF, which runs in B (and drives: its rectangle is widened); until
+    every process is seen alive from A."""
+    common = dict(router=link.endpoint, robot=robot, rate=rate)
+    _start(children, link.a, StackOptions(
+        **common, schemas=("navigation", "build-gradient", "follow-gradient"),
+        schema_params={"navigation": [f"trace_dir={traces}"]}))
+    _start(children, link.b, StackOptions(**common, sim=False, schemas=("vff",),
+                                          schema_params={"vff": VFF_PARAMS}),
+           skip=("runtime",))
+    _wait_alive(children, link.a, link, robot, "runtime")
+    _wait_alive(children, link.a, link, robot, "sim")
+    for schema in ("navigation", "build-gradient", "follow-gradient", "vff"):
+        _wait_alive(children, link.a, link, robot, "schema", schema)
+    time.sleep(1.0)  # the runtime asks each new schema to describe itself
+
+
 def _wait_alive(children: NamespacedProcesses, namespace: str, link: Link, robot: str,
                 *what: str, timeout: float = STARTUP_S) -> None:
     """Until the liveliness token of ``what`` (e.g. "sim", "schema vff") is seen from
@@ -196,19 +214,7 @@ def test_vff_in_another_namespace_drives_to_the_goal(link: Link,
                                                      tmp_path: Path) -> None:
     robot = f"n{os.getpid()}"
     traces = tmp_path / "traces"
-    common = dict(router=link.endpoint, robot=robot, rate=RATE)
-    _start(children, link.a, StackOptions(
-        **common, schemas=("navigation", "build-gradient", "follow-gradient"),
-        schema_params={"navigation": [f"trace_dir={traces}"]}))
-    _start(children, link.b, StackOptions(**common, sim=False, schemas=("vff",),
-                                          schema_params={"vff": VFF_PARAMS}),
-           skip=("runtime",))
-
-    _wait_alive(children, link.a, link, robot, "runtime")
-    _wait_alive(children, link.a, link, robot, "sim")
-    for schema in ("navigation", "build-gradient", "follow-gradient", "vff"):
-        _wait_alive(children, link.a, link, robot, "schema", schema)
-    time.sleep(1.0)  # the runtime asks each new schema to describe itself
+    _start_split_stack(children, link, robot, RATE, traces)
 
     result = children.run(link.a, "ctl", "-m", "services.ctl", "goal", str(GOAL[0]), str(GOAL[1]),
                           "--wait", "--timeout", str(GOAL_TIMEOUT_S),
@@ -247,17 +253,7 @@ def test_a_healed_partition_resumes_the_run(link: Link, children: NamespacedProc
     the runtime sees it dead and the robot is held still (Navigation requires it) until it is
     back. Either way the healed run goes on to the goal; stale commands never drive."""
     robot = f"p{os.getpid()}"
-    common = dict(router=link.endpoint, robot=robot, rate=RATE / 2)
-    _start(children, link.a, StackOptions(
-        **common, schemas=("navigation", "build-gradient", "follow-gradient"),
-        schema_params={"navigation": [f"trace_dir={tmp_path / 'traces'}"]}))
-    _start(children, link.b, StackOptions(**common, sim=False, schemas=("vff",),
-                                          schema_params={"vff": VFF_PARAMS}),
-           skip=("runtime",))
-    _wait_alive(children, link.a, link, robot, "runtime")
-    for schema in ("navigation", "build-gradient", "follow-gradient", "vff"):
-        _wait_alive(children, link.a, link, robot, "schema", schema)
-    time.sleep(1.0)
+    _start_split_stack(children, link, robot, RATE / 2, tmp_path / "traces")
     env = dict(os.environ, PYTHONPATH=str(REPO))
     ctl = subprocess.Popen(
         ["ip", "netns", "exec", link.a, sys.executable, "-m", "services.ctl", "goal",
