@@ -169,6 +169,11 @@ class Keys:
         return f"{self.prefix}/intruder/pose"
 
     @property
+    def movers(self) -> str:
+        """Simulator → all: :class:`MoverStates`, where the moving obstacles are (viewers)."""
+        return f"{self.prefix}/sim/movers"
+
+    @property
     def sim_stats(self) -> str:
         """Simulator → all: :class:`SimStats` (latency and rate figures), every second."""
         return f"{self.prefix}/sim/stats"
@@ -352,6 +357,20 @@ class MoverSpec(Message):
     path: list[list[float]] = checked_field([], max_len=1000)  # [[x, y], ...] m
     speed: float = checked_field(0.5, low=0.0, high=20.0)  # m/s
     loop: bool = True
+
+
+@dataclass(frozen=True)
+class MoverStates(Message):
+    """The moving obstacles now, for viewers and recordings (the laser sees them anyway)."""
+
+    stamp: float = checked_field(0.0, low=0.0)
+    names: list[str] = checked_field([], max_len=256)
+    shapes: list[str] = checked_field([], max_len=256)  # "circle" or "box", one per mover
+    # <f4 N×5: x m, y m, heading rad, size[0] m (radius or length), size[1] m (width or 0)
+    poses: bytes = checked_field(b"", max_len=256 * 20)
+
+    def poses_array(self) -> np.ndarray:
+        return unpack_array(self.poses, (len(self.poses) // 20, 5))
 
 
 @dataclass(frozen=True)

@@ -52,6 +52,7 @@ from services.arguments import OneLineParser, non_negative
 from services.launch import SCHEMAS, StackOptions, Supervisor, stack_specs
 from services.metrics import RunMetrics
 from simulator.scenario import Scenario, ScenarioError, ScenarioSet, load_scenarios
+from viewer.stack import record_run
 
 READY_WAIT_S = 120.0  # s, wall
 GOAL_MARGIN_S = 30.0  # s sim: Navigation's own goal timeout is beyond the scenario's
@@ -78,6 +79,8 @@ def build_parser() -> argparse.ArgumentParser:
                              "default %(default)s)")
     parser.add_argument("--png-dir", metavar="DIR", type=Path,
                         help="also draw Fig. 5 of each run to DIR/NAME.png")
+    parser.add_argument("--record-dir", metavar="DIR", type=Path,
+                        help="also record each scenario's run to DIR/NAME.mcap (jde record)")
     parser.add_argument("--only", action="append", metavar="NAME", default=[],
                         help="run only this scenario (repeatable)")
     parser.add_argument("--router", default=None, metavar="ENDPOINT",
@@ -115,8 +118,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.params:
             parameters.load_all(args.params)
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        if args.png_dir is not None:
-            args.png_dir.mkdir(parents=True, exist_ok=True)
+        for directory in (args.png_dir, args.record_dir):
+            if directory is not None:
+                directory.mkdir(parents=True, exist_ok=True)
     except (ScenarioError, ValueError, parameters.ParameterError) as error:
         print(f"jde-eval: error: {error}", file=sys.stderr)
         return EXIT_USAGE
@@ -142,8 +146,10 @@ def main(argv: list[str] | None = None) -> int:
         code = EXIT_OK
         try:
             settings = ZenohSettings(router=router, robot=args.robot)
-            records = Evaluation(settings, supervisor, scenario_set.robot_radius,
-                                 args.png_dir, stop).run(selected)
+            evaluation = Evaluation(settings, supervisor, scenario_set.robot_radius,
+                                    args.png_dir, stop)
+            evaluation.record_dir = args.record_dir
+            records = evaluation.run(selected)
         except StackFailed as error:
             print(f"\njde-eval: the stack failed: {error}", file=sys.stderr)
             if args.log_dir is None:
@@ -208,6 +214,7 @@ class Evaluation:
         self.png_dir = png_dir
         self.stop = stop
         self.inbox: queue.Queue[tuple[str, Any]] = queue.Queue()
+        self.record_dir: Path | None = None  # one MCAP recording per scenario there
 
     # --- Zenoh callbacks: decode and queue only ------------------------------------------
     def _queue(self, kind: str, message_type: type) -> Any:
@@ -279,6 +286,11 @@ class Evaluation:
     def _run_one(self, session: zenoh.Session, scenario: Scenario, index: int,
                  bar: ProgressBar) -> dict[str, Any]:
         self._sleep_navigation(session)
+        with record_run(self.settings, self.record_dir, scenario.name):
+            return self._run_recorded(session, scenario, index, bar)
+
+    def _run_recorded(self, session: zenoh.Session, scenario: Scenario, index: int,
+                      bar: ProgressBar) -> dict[str, Any]:
         reply = client.reset_sim(session, self.keys, SimReset(
             map=scenario.map_path, pose=list(scenario.start), movers=scenario.obstacles))
         metrics = RunMetrics(self.robot_radius)

@@ -46,6 +46,7 @@ from services import client
 from services.arguments import OneLineParser, finite, non_negative
 from services.launch import SCHEMAS, Child, StackOptions, Supervisor, stack_specs
 from simulator.scenario import ScenarioError, load_scenarios
+from viewer import stack as viewer_stack
 
 READY_WAIT_S = 120.0  # s, wall: first start compiles numba kernels; report what is missing
 EXIT_OK, EXIT_DIED, EXIT_USAGE = 0, 1, 2
@@ -98,6 +99,7 @@ def build_parser() -> argparse.ArgumentParser:
     up.add_argument("--params", metavar="FILE", default=os.environ.get("JDE_PARAMS"),
                     help="parameter YAML keyed by node, for every process (env JDE_PARAMS)")
     up.add_argument("-v", "--verbose", action="store_true", help="debug logging everywhere")
+    viewer_stack.add_up_arguments(up)
     return parser
 
 
@@ -119,6 +121,7 @@ def validate(args: argparse.Namespace) -> None:
         raise ValueError("--figure needs --goal X Y")
     if args.no_sim and (args.intruder or args.scenario or args.map):
         raise ValueError("--no-sim excludes --map, --scenario and --intruder")
+    viewer_stack.validate_up(args)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -135,8 +138,11 @@ def main(argv: list[str] | None = None) -> int:
         scenario_name=args.scenario_name, params=args.params, sim=not args.no_sim,
         verbose=args.verbose)
     stop = stop_on_signals()
-    supervisor = Supervisor(stack_specs(options), output=sys.stdout, log_dir=args.log_dir)
+    supervisor = Supervisor(stack_specs(options) + viewer_stack.extra_specs(args),
+                            output=sys.stdout, log_dir=args.log_dir)
     supervisor.start()
+    for line in viewer_stack.announce(args):
+        supervisor.say(line)
     died: list[str] = []
 
     def on_death(child: Child) -> None:

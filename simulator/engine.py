@@ -26,6 +26,7 @@ from jde_runtime.protocol import (
     LaserScan,
     MotorCommand,
     MoverSpec,
+    MoverStates,
     OccupancyGrid,
     Pose,
     SimReply,
@@ -171,7 +172,7 @@ class Simulation:
                  occupancy.height, occupancy.resolution, self.world.wall_count, *pose,
                  len(request.movers), ", intruder" if intruder else "")
         self._publish_clock()
-        self._publish_poses()
+        self._publish_poses(movers_changed=True)
         return SimReply(ok=True, run=self.run, map_version=self.map_version)
 
     def _resolve_map(self, name: str) -> OccupancyMap:
@@ -252,11 +253,21 @@ class Simulation:
             angle_increment=laser.angle_increment, range_max=laser.range_max,
             count=laser.beams, ranges=ranges.tobytes(), x=x, y=y, theta=_wrap(theta)))
 
-    def _publish_poses(self) -> None:
+    def _publish_poses(self, movers_changed: bool = False) -> None:
         world = self.world
         self._emit(self.keys.pose, self._pose(world.robot, world.collisions))
         if world.intruder is not None:
             self._emit(self.keys.intruder_pose, self._pose(world.intruder, 0))
+        if world.movers or movers_changed:  # an empty list once tells viewers they are gone
+            self._emit(self.keys.movers, self._movers(world))
+
+    def _movers(self, world: World) -> MoverStates:
+        rows = [(*mover.body.position, mover.body.angle, mover.spec.size[0],
+                 mover.spec.size[1] if len(mover.spec.size) > 1 else 0.0)
+                for mover in world.movers]
+        return MoverStates(stamp=world.time, names=[m.label for m in world.movers],
+                           shapes=[m.spec.shape for m in world.movers],
+                           poses=np.array(rows, "<f4").reshape(-1, 5).tobytes())
 
     def _pose(self, base: Base, collisions: int) -> Pose:
         x, y, theta = base.pose

@@ -1,7 +1,8 @@
 """jde-sim: the simulator process. Zenoh plumbing around :class:`simulator.engine.Simulation`.
 
-Publishes Clock, Pose, LaserScan, Collision, intruder Pose and SimStats; subscribes to the
-robot's and the intruder's MotorCommand; answers the map and sim-control queryables; holds the
+Publishes Clock, Pose, LaserScan, Collision, intruder Pose, MoverStates and SimStats;
+subscribes to the robot's and the intruder's MotorCommand; answers the map and sim-control
+queryables; holds the
 ``sim_alive`` liveliness token. Zenoh callbacks only enqueue: the simulation thread (the main
 thread) applies commands, serves requests and replies to queries.
 """
@@ -202,7 +203,7 @@ class SimService:
     def run(self) -> None:
         keys, session = self.keys, self.session
         for key in (keys.clock, keys.laser, keys.pose, keys.collision, keys.intruder_pose,
-                    keys.sim_stats):
+                    keys.movers, keys.sim_stats):
             self.outlet.publishers[key] = session.declare_publisher(key)
         self.outlet.on_publish[keys.laser] = self._on_scan
         declarations = [

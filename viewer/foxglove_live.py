@@ -1,0 +1,95 @@
+"""``jde view --foxglove``: the live state served to Foxglove by foxglove-sdk's WebSocket
+server (protocol ``foxglove.sdk.v1`` / ``foxglove.websocket.v1``), at a bounded rate like the
+page: the latest scan, pose, obstacles and statuses ``RATE_HZ`` times per wall second, the
+map and the field when they change, the trail as it grows."""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+
+import foxglove
+from foxglove import Context
+
+from viewer.foxglove_out import FoxgloveOut
+from viewer.state import LiveState
+
+log = logging.getLogger("jde.view")
+RATE_HZ = 20.0  # wall: scans, poses, obstacles, statuses pushed per second
+SCHEMAS_PERIOD_S = 0.5  # wall
+
+
+class FoxgloveLive(threading.Thread):
+    """Starts the server at once (RuntimeError when it cannot); :meth:`start` runs the
+    publishing loop until ``stop``."""
+
+    def __init__(self, state: LiveState, host: str, port: int, stop: threading.Event,
+                 radii: tuple[float, float] = (0.25, 0.25)) -> None:
+        super().__init__(name="jde-view-foxglove", daemon=True)
+        self.state = state
+        self.stop = stop
+        self.radii = radii
+        self.context = Context()
+        self.out = FoxgloveOut(self.context)
+        try:
+            self.server = foxglove.start_server(name=f"jde-nav {state.keys.robot}", host=host,
+                                                port=port, context=self.context)
+        except Exception as error:  # foxglove-sdk raises its own error types
+            raise RuntimeError(str(error)) from None
+        self.port = self.server.port
+
+    def run(self) -> None:
+        state, out = self.state, self.out
+        map_serial = field_serial = -1
+        epoch, index = -1, 0
+        last_scan = last_pose = None
+        next_schemas = 0.0
+        while not self.stop.wait(1.0 / RATE_HZ):
+            try:
+                wall = time.time()
+                if state.map_serial != map_serial and state.grid is not None:
+                    map_serial = state.map_serial
+                    out.occupancy(state.grid, wall)
+                if state.field_serial != field_serial:
+                    field_serial = state.field_serial
+                    if state.gradient is not None:
+                        out.field(state.gradient, wall)
+                snap = state.snapshot()
+                if snap.scan is not None and snap.scan is not last_scan:
+                    out.scan(snap.scan, wall)
+                    last_scan = snap.scan
+                if snap.pose is not None and snap.pose is not last_pose:
+                    out.pose(snap.pose, wall)
+                    last_pose = snap.pose
+                epoch, start, points, owners = state.trail_since(epoch, index)
+                index = start + len(points)
+                out.trail(epoch, start, points, owners, wall)
+                security = None
+                params = snap.vff_params
+                if "security_front" in params:
+                    invaded = any(r.name == "vff" and r.state in ("READY", "ACTIVE")
+                                  for r in snap.tree)
+                    security = {"front": params["security_front"],
+                                "back": params["security_back"],
+                                "half_width": params["security_half_width"],
+                                "invaded": invaded}
+                out.robot_shape(self.radii[0], security,
+                                snap.pose.controller if snap.pose else "", wall)
+                out.obstacles(snap.movers, snap.intruder, self.radii[1], wall)
+                if snap.status is not None:
+                    out.navigation(snap.status, wall)
+                if snap.clock is not None:
+                    out.sim(snap.clock, snap.stats, wall)
+                if wall >= next_schemas:
+                    next_schemas = wall + SCHEMAS_PERIOD_S
+                    out.schemas(snap.tree, snap.motor_owner,
+                                snap.clock.stamp if snap.clock else None, wall)
+            except (ValueError, TypeError) as error:  # a message foxglove-sdk refused
+                log.warning("foxglove: %s", error)
+
+    def close(self) -> None:
+        self.stop.set()
+        if self.is_alive():
+            self.join(timeout=2.0)
+        self.server.stop()
