@@ -20,6 +20,21 @@ RATE_HZ = 20.0  # wall: scans, poses, obstacles, statuses pushed per second
 SCHEMAS_PERIOD_S = 0.5  # wall
 
 
+class Resend:
+    """foxglove-sdk server listener: a client subscribing to a topic that is only logged when
+    it changes (map, field, route, trail, robot shape) gets it again."""
+
+    def __init__(self) -> None:
+        self.topics: set[str] = set()
+
+    def on_subscribe(self, client: object, channel: object) -> None:
+        self.topics.add(getattr(channel, "topic", ""))
+
+    def take(self) -> set[str]:
+        topics, self.topics = self.topics, set()
+        return topics
+
+
 class FoxgloveLive(threading.Thread):
     """Starts the server at once (RuntimeError when it cannot); :meth:`start` runs the
     publishing loop until ``stop``."""
@@ -32,9 +47,11 @@ class FoxgloveLive(threading.Thread):
         self.radii = radii
         self.context = Context()
         self.out = FoxgloveOut(self.context)
+        self.resend = Resend()
         try:
             self.server = foxglove.start_server(name=f"jde-nav {state.keys.robot}", host=host,
-                                                port=port, context=self.context)
+                                                port=port, context=self.context,
+                                                server_listener=self.resend)
         except Exception as error:  # foxglove-sdk raises its own error types
             raise RuntimeError(str(error)) from None
         self.port = self.server.port
@@ -48,6 +65,15 @@ class FoxgloveLive(threading.Thread):
         while not self.stop.wait(1.0 / RATE_HZ):
             try:
                 wall = time.time()
+                again = self.resend.take()
+                if "/map" in again:
+                    map_serial = -1
+                if again & {"/field", "/route"}:
+                    field_serial = -1
+                if "/trail" in again:
+                    epoch, index = -1, 0
+                if "/robot_shape" in again:
+                    out.forget_shape()
                 if state.map_serial != map_serial and state.grid is not None:
                     map_serial = state.map_serial
                     out.occupancy(state.grid, wall)

@@ -228,6 +228,10 @@ class FoxgloveOut:
                              frame_locked=True, cylinders=[disc], lines=lines)
         self.shape_channel.log(SceneUpdate(entities=[entity]), log_time=_ns(wall))
 
+    def forget_shape(self) -> None:
+        """Log the robot shape again at the next call (a new subscriber)."""
+        self._shape_key = None
+
     def trail(self, epoch: int, start: int, points: list[tuple[float, float, int]],
               owners: list[str], wall: float) -> None:
         """New trail points as one more line entity (so the file holds each point once);

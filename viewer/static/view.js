@@ -118,6 +118,8 @@ function onFrame(message) {
   }
   trail.owners = t.owners;
   for (const v of t.points) trail.points.push(v);
+  view.trailPoints = trail.points.length / 3;
+  view.trailOwners = trail.owners;
   panels(message);
   redraw();
 }
@@ -226,6 +228,7 @@ function toWorld(px, py) {
 }
 
 const metres = (d) => d / map.meta.resolution * scale;
+view.worldToCanvas = (x, y) => (map ? toPx(x, y) : null);  // for tests: where to click
 
 // --- drawing ---------------------------------------------------------------------------------
 function draw() {
