@@ -5,6 +5,7 @@ points), the mover states the simulator now publishes, and the ``jde`` dispatche
 from __future__ import annotations
 
 import math
+import threading
 
 import numpy as np
 import pytest
@@ -22,12 +23,15 @@ from jde_runtime.protocol import (
     StateChange,
     TreeReply,
 )
+from jde_runtime.zenoh_session import ZenohSettings
+from maps import load_map
 from services import jde
 from simulator.engine import SimConfig, encode
 from tests.test_sim_world import _room_sim
 from viewer import render
 from viewer.state import LiveState, schema_rows
 from viewer.topics import message_type, rebase
+from viewer.web import Viewer
 
 KEYS = Keys("r")
 
@@ -143,3 +147,15 @@ def test_jde_dispatches_subcommands_and_keeps_up(capsys: pytest.CaptureFixture[s
     with pytest.raises(SystemExit):
         jde.main(["up", "--rate", "-1"])  # still jde up's parser
     assert "jde up" in capsys.readouterr().err
+
+
+def test_goals_from_the_page_are_checked_before_anything_is_sent() -> None:
+    viewer = Viewer(ZenohSettings(robot="r"), threading.Event())
+    assert viewer.goal(1.0, 2.0) == {"type": "error", "message": "not connected to the stack yet"}
+    viewer.source.session = object()  # nothing may be sent in this test: any use would fail
+    viewer.state.set_grid(load_map("small").to_message(1))
+    assert "outside the map" in viewer.goal(50.0, 2.0)["message"]
+    assert viewer.goal("east", 2.0)["type"] == "error"
+    viewer.state.set_tree(TreeReply(schemas=[SchemaInfo(
+        name="navigation", kind="actuation", state="SLEPT", alive=False)]))
+    assert viewer.goal(8.0, 4.0)["message"] == "the navigation schema is not running"

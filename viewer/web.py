@@ -163,6 +163,10 @@ class Viewer:
             client.check_goal(x, y, self.state.grid)
         except (TypeError, ValueError) as error:
             return {"type": "error", "message": str(error)}
+        tree = self.state.tree
+        if tree is not None and not any(info.name == client.NAVIGATION and info.alive
+                                        for info in tree.schemas):
+            return {"type": "error", "message": "the navigation schema is not running"}
         goal_id = client.new_goal_id()
         client.send_goal(session, self.keys, x, y, goal_id)
         log.info("goal %d sent from the page: (%.2f, %.2f)", goal_id, x, y)
@@ -268,7 +272,12 @@ class PageServer:
             trail_epoch, trail_index = trail[0], trail[1] + len(trail[2])
             frame = render.frame_message(self.snapshot(), trail, self.radii)
             frame["map_serial"], frame["field_serial"] = map_serial, field_serial
-            await ws.send(json.dumps(frame, allow_nan=False))
+            try:
+                text = json.dumps(frame, allow_nan=False)  # JSON.parse refuses NaN
+            except ValueError as error:
+                log.warning("frame not sent: %s", error)
+            else:
+                await ws.send(text)
             await asyncio.sleep(max(0.0, self.period - (time.monotonic() - began)))
 
 
