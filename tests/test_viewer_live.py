@@ -175,9 +175,15 @@ def test_a_recording_reads_back_and_replays_the_run_and_its_trace(live: Live,
             poses.append(Pose.decode(sample.payload.to_bytes()))
 
     subscriber = live.session.declare_subscriber(f"jde/{other}/sensors/pose", on_pose)
+    port = free_port()  # and a view of the replay, read by a page-like client
+    live.processes.start("replay-view", "viewer.web", "--robot", other, "--port", str(port))
+    live.wait_log("replay-view", "serving http://")
+    page = PageReader(port)
+    page.start()
     try:
+        assert page.connected.wait(20.0)
         live.processes.start("replay", "viewer.replay", str(out), "--external-router",
-                             "--robot", other, "--rate", "0")
+                             "--robot", other, "--rate", "5")
         live.wait_log("replay", "holding the final state", timeout=60.0)
         status = live.ctl("--robot", other, "status")
         assert status.returncode == 0, status.stderr
@@ -188,8 +194,13 @@ def test_a_recording_reads_back_and_replays_the_run_and_its_trace(live: Live,
         replayed = next(RunTrace.decode(reply.ok.payload.to_bytes()) for reply in
                         live.session.get(f"jde/{other}/schema/navigation/trace", timeout=5.0)
                         if reply.ok is not None)
+        wait_until(lambda: page.seen("field") and (goal_id, "arrived") in page.phases, 20.0,
+                   interval=0.1, what="the view of the replay showing the field and the arrival")
     finally:
+        page.stop.set()
         subscriber.undeclare()
+    assert page.seen("map") and page.tree_rows >= 4 and page.poses > 10
+    assert (goal_id, "driving") in page.phases  # the run itself was shown, not only its end
     assert replayed == original  # samples, controllers, field and route, byte for byte
     with lock:
         heard = {round(p.stamp, 6): (p.x, p.y, p.controller) for p in poses}
@@ -200,6 +211,40 @@ def test_a_recording_reads_back_and_replays_the_run_and_its_trace(live: Live,
             heard, key=lambda s: abs(s - stamp))]
         assert math.hypot(hx - x, hy - y) < 1e-4  # the replay published the same poses
         assert controller == (names[int(owner)] if owner >= 0 else "")
+
+
+class PageReader(threading.Thread):
+    """What a page of ``jde view`` would receive: message types, tree size, poses, phase."""
+
+    def __init__(self, port: int) -> None:
+        super().__init__(daemon=True)
+        self.url = f"ws://127.0.0.1:{port}/ws"
+        self.stop = threading.Event()
+        self.connected = threading.Event()
+        self.types: set[str] = set()
+        self.tree_rows = self.poses = 0
+        self.phases: set[tuple[int, str]] = set()  # (goal_id, phase) shown
+
+    def seen(self, kind: str) -> bool:
+        return kind in self.types
+
+    def run(self) -> None:
+        from websockets.sync.client import connect
+        with connect(self.url, max_size=2 ** 26) as ws:
+            self.connected.set()
+            while not self.stop.is_set():
+                try:
+                    message = json.loads(ws.recv(timeout=0.5))
+                except TimeoutError:
+                    continue
+                if message["type"] == "field" and not message.get("png"):
+                    continue  # "no field yet"
+                self.types.add(message["type"])
+                if message["type"] == "frame":
+                    self.tree_rows = max(self.tree_rows, len(message["tree"]))
+                    self.poses += message["pose"] is not None
+                    nav = message["nav"] or {}
+                    self.phases.add((nav.get("goal_id", 0), nav.get("phase", "")))
 
 
 # --- Foxglove ---------------------------------------------------------------------------------
