@@ -207,6 +207,9 @@ class SchemaDescription(Message):
     state: str = checked_field("SLEPT", choices=_STATES)
     pid: int = checked_field(0, low=0)
     host: str = ""
+    parent: str = checked_field("", max_len=64)  # who woke it ("" = the operator, or nobody)
+    suspended: bool = False  # awake when the runtime was lost: waiting for a runtime
+    requires: list[str] = checked_field([], max_len=64)  # children its subtree cannot drive without
 
 
 @dataclass(frozen=True)
@@ -280,6 +283,8 @@ class SchemaInfo(Message):
     last_duration_s: float = 0.0
     params: ParamsDict = checked_field({})
     preconditions: bool = False
+    stale: bool = False  # awake and alive, but its iteration reports stopped
+    restarts: int = checked_field(0, low=0)  # times its process came back
 
 
 @dataclass(frozen=True)
@@ -287,6 +292,7 @@ class TreeReply(Message):
     schemas: list[SchemaInfo] = checked_field([], max_len=1024)
     motor_owner: str = ""
     dropped_messages: int = 0
+    motors_held: str = checked_field("", max_len=1000)  # why nobody drives although one would
     MAX_BYTES = 4 * 1024 * 1024
 
 
@@ -350,58 +356,6 @@ class Collision(Message):
 
 
 @dataclass(frozen=True)
-class MoverSpec(Message):
-    name: str = ""
-    shape: str = checked_field("circle", choices=["circle", "box"])
-    size: list[float] = checked_field([0.3], max_len=2)  # m: [radius] or [length, width]
-    path: list[list[float]] = checked_field([], max_len=1000)  # [[x, y], ...] m
-    speed: float = checked_field(0.5, low=0.0, high=20.0)  # m/s
-    loop: bool = True
-
-
-@dataclass(frozen=True)
-class MoverStates(Message):
-    """The moving obstacles now, for viewers and recordings (the laser sees them anyway)."""
-
-    stamp: float = checked_field(0.0, low=0.0)
-    names: list[str] = checked_field([], max_len=256)
-    shapes: list[str] = checked_field([], max_len=256)  # "circle" or "box", one per mover
-    # <f4 N×5: x m, y m, heading rad, size[0] m (radius or length), size[1] m (width or 0)
-    poses: bytes = checked_field(b"", max_len=256 * 20)
-
-    def poses_array(self) -> np.ndarray:
-        return unpack_array(self.poses, (len(self.poses) // 20, 5))
-
-
-@dataclass(frozen=True)
-class SimReset(Message):
-    """Reset or reconfigure the simulator without restarting it."""
-
-    map: str = ""  # map YAML path or shipped map name; "" = keep the current map
-    pose: list[float] = checked_field([], max_len=3)  # [x, y, theta]; [] = map default
-    movers: list[MoverSpec] = checked_field([], max_len=256)
-    intruder: list[float] = checked_field([], max_len=3)  # [x, y, theta]; [] = none
-
-
-@dataclass(frozen=True)
-class SimReply(Message):
-    ok: bool
-    error: str = checked_field("", max_len=1000)
-    run: int = 0
-    map_version: int = 0
-
-
-@dataclass(frozen=True)
-class SimStats(Message):
-    stamp: float = 0.0
-    rate: float = 0.0  # sim seconds per wall second over the last second
-    steps: int = 0
-    command_latency_p50_ms: float = 0.0  # scan publication → command reaching the simulator
-    command_latency_p99_ms: float = 0.0
-    command_latency_samples: int = 0
-
-
-@dataclass(frozen=True)
 class OccupancyGrid(Message):
     """Row 0 is the BOTTOM of the map (y = origin_y), unlike the image files."""
 
@@ -417,81 +371,3 @@ class OccupancyGrid(Message):
 
     def cells_array(self) -> np.ndarray:
         return unpack_array(self.cells, (self.height, self.width), "u1")
-
-
-# ------------------------------------------------------------------------------------------
-# Navigation
-# ------------------------------------------------------------------------------------------
-GRADIENT_STATUSES = ["ok", "unreachable", "goal_in_obstacle", "goal_outside_map",
-                     "start_in_obstacle", "start_outside_map", "no_map"]
-
-
-@dataclass(frozen=True)
-class GradientField(Message):
-    """Build-Gradient's stimulus: the distance field, its target part and the route."""
-
-    goal_id: int = checked_field(low=0)
-    status: str = checked_field(choices=GRADIENT_STATUSES)
-    message: str = checked_field("", max_len=1000)
-    goal_x: float = 0.0  # m
-    goal_y: float = 0.0
-    start_x: float = 0.0
-    start_y: float = 0.0
-    map_version: int = 0
-    resolution: float = 0.1  # m per cell
-    origin_x: float = 0.0
-    origin_y: float = 0.0
-    width: int = 0
-    height: int = 0
-    field: bytes = checked_field(b"", max_len=400_000_000)  # <f4 height×width, inf = impassable
-    target: bytes = checked_field(b"", max_len=400_000_000)  # <f4, m to the goal, inf = not reached
-    route: bytes = checked_field(b"", max_len=10_000_000)  # <f4 N×2 world coordinates, m
-    build_time_s: float = 0.0
-    MAX_BYTES = 1024 * 1024 * 1024
-
-    def field_array(self) -> np.ndarray:
-        return unpack_array(self.field, (self.height, self.width))
-
-    def target_array(self) -> np.ndarray:
-        return unpack_array(self.target, (self.height, self.width))
-
-    def route_array(self) -> np.ndarray:
-        return unpack_array(self.route, (len(self.route) // 8, 2))
-
-
-NAVIGATION_PHASES = ["idle", "planning", "driving", "arrived", "failed"]
-FAILURE_REASONS = ["", "unreachable", "goal_in_obstacle", "goal_outside_map",
-                   "start_in_obstacle", "stuck", "timeout", "no_map", "cancelled", "no_pose",
-                   "start_outside_map"]
-
-
-@dataclass(frozen=True)
-class NavigationStatus(Message):
-    goal_id: int = checked_field(0, low=0)
-    phase: str = checked_field("idle", choices=NAVIGATION_PHASES)
-    reason: str = checked_field("", choices=FAILURE_REASONS)
-    message: str = checked_field("", max_len=1000)
-    goal_x: float = 0.0
-    goal_y: float = 0.0
-    distance_left: float = -1.0  # m along the field, -1 = unknown
-    speed: float = 0.0  # m/s
-    in_control: str = ""  # schema whose commands reach the motors
-    stamp: float = 0.0
-    elapsed_s: float = 0.0  # sim time since the goal was set
-
-
-@dataclass(frozen=True)
-class RunTrace(Message):
-    """One navigation run: pose samples tagged with the schema in control, route and field."""
-
-    goal_id: int = 0
-    phase: str = checked_field("idle", choices=NAVIGATION_PHASES)
-    reason: str = ""
-    controllers: list[str] = checked_field([], max_len=64)  # index → schema name
-    # <f4 N×5: stamp s, x m, y m, speed m/s, controller index (-1 none)
-    samples: bytes = checked_field(b"", max_len=200_000_000)
-    gradient: GradientField | None = None
-    MAX_BYTES = 1024 * 1024 * 1024
-
-    def samples_array(self) -> np.ndarray:
-        return unpack_array(self.samples, (len(self.samples) // 20, 5))

@@ -7,7 +7,17 @@ import argparse
 import math
 from typing import NoReturn
 
-EXIT_USAGE = 2
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_TIMEOUT = 0, 1, 2, 3
+"""Exit statuses of the user programs: done, failed (reason on stderr), bad input or no
+stack, a bounded wait ran out."""
+
+
+class Failure(Exception):
+    """A command that could not do its job: a one-line message and its exit status."""
+
+    def __init__(self, message: str, code: int = EXIT_FAILED) -> None:
+        super().__init__(message)
+        self.code = code
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -41,4 +51,15 @@ def non_negative(text: str) -> float:
     value = finite(text)
     if value < 0:
         raise argparse.ArgumentTypeError(f"{text!r}: expected a number >= 0")
+    return value
+
+
+def port_number(text: str) -> int:
+    """argparse type: a TCP port, 0 = any free one."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a port number") from None
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"port {value} is not in 0..65535")
     return value

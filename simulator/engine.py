@@ -25,18 +25,15 @@ from jde_runtime.protocol import (
     Keys,
     LaserScan,
     MotorCommand,
-    MoverSpec,
-    MoverStates,
     OccupancyGrid,
     Pose,
-    SimReply,
-    SimReset,
 )
 from jde_runtime.wire import Message
 from maps import MapError, OccupancyMap, load_map
 from simulator.drive import DriveParams
 from simulator.laser import Laser, LaserParams
 from simulator.movers import check_mover
+from simulator.protocol import MoverSpec, MoverStates, SimReply, SimReset
 from simulator.walls import merge_rectangles
 from simulator.world import Base, World
 

@@ -6,74 +6,16 @@ from __future__ import annotations
 import os
 import re
 import signal
-import subprocess
-import sys
-import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
 
+from harness.up_process import Up, alive
 from services import up
-from tests.conftest import REPO, free_port, wait_until
+from tests.conftest import wait_until
 
 EXPECTED = {"runtime", "sim", "navigation", "build-gradient", "follow-gradient", "vff"}
-
-
-class Up:
-    """A ``jde up`` child of the test, its output files and the pids it announced."""
-
-    def __init__(self, tmp_path: Path, robot: str, *args: str) -> None:
-        self.out = tmp_path / "up.out"
-        self.err = tmp_path / "up.err"
-        env = dict(os.environ, PYTHONPATH=str(REPO))
-        with open(self.out, "wb") as out, open(self.err, "wb") as err:
-            self.process = subprocess.Popen(
-                [sys.executable, "-m", "services.up", "up", "--map", "small", "--rate", "5",
-                 "--router", f"tcp/127.0.0.1:{free_port()}", "--robot", robot,
-                 "--health-period", "1", *args], cwd=tmp_path, env=env, stdout=out,
-                stderr=err, start_new_session=True)
-
-    def stdout(self) -> str:
-        return self.out.read_text(errors="replace")
-
-    def stderr(self) -> str:
-        return self.err.read_text(errors="replace")
-
-    def pids(self) -> dict[str, int]:
-        match = re.search(r"started (.*)", self.stdout())
-        return {name: int(pid) for name, pid in re.findall(r"([\w-]+) \(pid (\d+)\)",
-                                                            match.group(1))} if match else {}
-
-    def wait_ready(self) -> dict[str, int]:
-        wait_until(lambda: "stack ready" in self.stdout() or self.process.poll() is not None,
-                   90, interval=0.2, what="jde up ready")
-        assert self.process.poll() is None, self.stderr()
-        return self.pids()
-
-    def interrupt(self, timeout: float = 20.0) -> int:
-        self.process.send_signal(signal.SIGINT)
-        return self.process.wait(timeout)
-
-    def kill_everything(self) -> None:
-        if self.process.poll() is None:
-            self.process.kill()
-            self.process.wait(5)
-        for pid in self.pids().values():
-            if alive(pid):
-                os.kill(pid, signal.SIGKILL)
-
-
-def alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    # A zombie is gone for our purpose (nothing runs); read its state.
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
-    except OSError:
-        return False
 
 
 @pytest.fixture
@@ -109,7 +51,7 @@ def test_up_starts_everything_and_ctrl_c_stops_all(jde_up):
     assert "Traceback" not in stack.stderr()
 
 
-def test_a_killed_child_is_reported_loudly(jde_up):
+def test_a_killed_child_is_reported_loudly_and_restarted(jde_up):
     stack = jde_up()
     pids = stack.wait_ready()
     os.kill(pids["vff"], signal.SIGKILL)
@@ -117,13 +59,17 @@ def test_a_killed_child_is_reported_loudly(jde_up):
                what="the death report")
     report = stack.stderr()
     assert f"!!! PROCESS vff (pid {pids['vff']}) DIED: killed by SIGKILL" in report
-    wait_until(lambda: "5/6 processes up" in stack.stdout()
-               and "vff DEAD" in stack.stdout(), 15, interval=0.2,
-               what="the health line showing vff dead")
-    time.sleep(0.5)
-    assert stack.interrupt() == 1
-    assert "died on their own: vff" in stack.stderr()
-    assert [name for name, pid in pids.items() if alive(pid)] == []
+    assert "restarting vff in 0.2 s (exit status -9)" in report
+    restarted = wait_until(lambda: re.search(r"restarted vff \(pid (\d+), restart 1\)",
+                                             stack.stdout()), 15, interval=0.2,
+                           what="the restart")
+    new_pid = int(restarted.group(1))
+    assert new_pid != pids["vff"] and alive(new_pid)
+    wait_until(lambda: re.search(r"6/6 processes up \| restarts vff 1 \|.*vff SLEPT",
+                                 stack.stdout()), 20, interval=0.2,
+               what="the health line counting the restart, vff known again")
+    assert stack.interrupt() == 0  # a recovered death is not a failure of the stack
+    assert [name for name, pid in {**pids, "vff": new_pid}.items() if alive(pid)] == []
 
 
 def test_bad_arguments_start_nothing(capsys, tmp_path):

@@ -23,10 +23,11 @@ import pytest
 import zenoh
 from mcap.reader import make_reader
 
-from jde_runtime.protocol import Pose, RunTrace
+from harness.stack import StackClient, start_stack
+from jde_runtime.protocol import Pose
 from jde_runtime.zenoh_session import ZenohSettings, make_config
+from schemas.messages import RunTrace
 from tests.conftest import REPO, Processes, free_port, wait_until
-from tests.stack import StackClient, start_stack
 from viewer.foxglove_out import TOPICS
 
 GOALS = ((8.0, 4.0), (2.0, 2.0))  # m: the small map's east and west rooms

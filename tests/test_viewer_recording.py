@@ -15,16 +15,9 @@ import msgpack
 import numpy as np
 from mcap.reader import make_reader
 
-from jde_runtime.protocol import (
-    Clock,
-    Keys,
-    LaserScan,
-    NavigationStatus,
-    Pose,
-    SchemaInfo,
-    TreeReply,
-)
+from jde_runtime.protocol import Clock, Keys, LaserScan, Pose, SchemaInfo, TreeReply
 from maps import load_map
+from schemas.messages import NavigationStatus
 from tests.conftest import REPO
 from viewer.foxglove_out import TOPICS
 from viewer.record import Writer

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
+from harness.stack import SCHEMAS
 from tests.conftest import Processes, free_port, stop_processes
-from tests.stack import SCHEMAS
 from tests.test_viewer_live import BROWSER_ARGS, chromium
 
 WAIT_MS = 60_000

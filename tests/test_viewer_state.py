@@ -15,9 +15,6 @@ from jde_runtime.protocol import (
     IterationReport,
     Keys,
     LaserScan,
-    MoverSpec,
-    MoverStates,
-    NavigationStatus,
     Pose,
     SchemaInfo,
     StateChange,
@@ -25,8 +22,10 @@ from jde_runtime.protocol import (
 )
 from jde_runtime.zenoh_session import ZenohSettings
 from maps import load_map
+from schemas.messages import NavigationStatus
 from services import jde
 from simulator.engine import SimConfig, encode
+from simulator.protocol import MoverSpec, MoverStates
 from tests.test_sim_world import _room_sim
 from viewer import render
 from viewer.state import LiveState, schema_rows

@@ -14,7 +14,8 @@ from pathlib import Path
 import pytest
 from mcap.reader import make_reader
 
-from jde_runtime.protocol import Pose, RunTrace
+from jde_runtime.protocol import Pose
+from schemas.messages import RunTrace
 from tests.conftest import REPO, free_port, wait_until
 from tests.test_up import alive, jde_up  # noqa: F401 - the fixture
 from viewer.recording import raw_records
@@ -37,6 +38,8 @@ def test_up_with_view_and_record_serves_the_page_and_records_the_run(
         assert b"WebSocket" in response.read()
     wait_until(lambda: "recording robot" in stack.stdout(), 30, interval=0.2,
                what="the recorder")
+    wait_until(lambda: "sim t=" in stack.stdout().split("stack ready", 1)[-1], 30,
+               interval=0.2, what="a health line with the sim clock after the stack is ready")
     assert stack.interrupt(timeout=30.0) == 0, stack.stderr()
     assert [name for name, pid in pids.items() if alive(pid)] == []
     summary = make_reader(open(out, "rb")).get_summary()  # noqa: SIM115 - complete file

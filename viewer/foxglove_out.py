@@ -62,6 +62,8 @@ from foxglove.messages import (
 from foxglove.messages import Pose as FoxPose
 
 from jde_runtime import protocol
+from schemas import messages as nav
+from simulator import protocol as simulation
 from viewer.render import COLOURS
 from viewer.state import SchemaRow
 
@@ -152,7 +154,7 @@ class FoxgloveOut:
                                         "occupancy", PackedElementFieldNumericType.Int8, wall),
                              log_time=_ns(wall))
 
-    def field(self, gradient: protocol.GradientField, wall: float) -> None:
+    def field(self, gradient: nav.GradientField, wall: float) -> None:
         if gradient.width and gradient.field:
             values = gradient.field_array().astype(np.float32)
             values = np.where(np.isfinite(values), values, np.nan).astype(np.float32)
@@ -173,7 +175,7 @@ class FoxgloveOut:
                     fields=[PackedElementField(name=name, offset=0, type=kind)],
                     data=np.ascontiguousarray(values).tobytes())
 
-    def route(self, gradient: protocol.GradientField, wall: float) -> None:
+    def route(self, gradient: nav.GradientField, wall: float) -> None:
         points = [Point3(x=float(x), y=float(y), z=0.02)
                   for x, y in (gradient.route_array() if gradient.route else [])]
         lines = [LinePrimitive(type=LinePrimitiveLineType.LineStrip, thickness=0.06,
@@ -261,7 +263,7 @@ class FoxgloveOut:
         self.trail_channel.log(SceneUpdate(deletions=update_deletions, entities=entities),
                                log_time=_ns(wall))
 
-    def obstacles(self, movers: protocol.MoverStates | None, intruder: protocol.Pose | None,
+    def obstacles(self, movers: simulation.MoverStates | None, intruder: protocol.Pose | None,
                   intruder_radius: float, wall: float) -> None:
         cylinders, cubes = [], []
         grey = Color(r=0.33, g=0.43, b=0.48, a=0.9)
@@ -291,13 +293,13 @@ class FoxgloveOut:
                                  "schemas": [row.to_json() for row in rows]},
                                 log_time=_ns(wall))
 
-    def navigation(self, status: protocol.NavigationStatus, wall: float) -> None:
+    def navigation(self, status: nav.NavigationStatus, wall: float) -> None:
         message = status.to_obj()
         if not math.isfinite(message["distance_left"]):
             message["distance_left"] = None
         self.navigation_channel.log(message, log_time=_ns(wall))
 
-    def sim(self, clock: protocol.Clock, stats: protocol.SimStats | None, wall: float) -> None:
+    def sim(self, clock: protocol.Clock, stats: simulation.SimStats | None, wall: float) -> None:
         message: dict[str, Any] = {"stamp": clock.stamp, "rate": clock.rate, "run": clock.run}
         if stats is not None:
             message.update(latency_p50_ms=stats.command_latency_p50_ms,

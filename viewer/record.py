@@ -34,15 +34,10 @@ from jde_runtime import params as parameters
 from jde_runtime.process import setup_logging, stop_on_signals
 from jde_runtime.protocol import (
     Clock,
-    GradientField,
     Keys,
     LaserScan,
-    MoverStates,
-    NavigationStatus,
     OccupancyGrid,
     Pose,
-    RunTrace,
-    SimStats,
     StateChange,
     TreeReply,
     check_name,
@@ -54,7 +49,9 @@ from jde_runtime.zenoh_session import (
     check_endpoint,
     settings_from_args,
 )
+from schemas.messages import GradientField, NavigationStatus, RunTrace
 from services.arguments import OneLineParser, positive
+from simulator.protocol import MoverStates, SimStats
 from viewer.foxglove_out import FoxgloveOut
 from viewer.recording import ALIVE_KIND, INFO, REPLY_KIND, SAMPLE
 from viewer.source import Poller, Source, query_raw
@@ -371,10 +368,23 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--duration", type=positive, metavar="S",
                         help="stop after S wall seconds (default: until Ctrl-C / SIGTERM)")
     parser.add_argument("--force", action="store_true", help="overwrite RUN.mcap if it exists")
+    parser.add_argument("--numbered", action="store_true",
+                        help="if RUN.mcap exists, write RUN-2.mcap (RUN-3.mcap, ...) instead, "
+                             "so a restarted recorder keeps what the one before wrote")
     parser.add_argument("--params", metavar="FILE", default=os.environ.get("JDE_PARAMS"),
                         help="parameter YAML keyed by node (robot and intruder radius)")
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     return parser
+
+
+def numbered(path: Path) -> Path:
+    """``path``, or the first free ``STEM-N.mcap`` beside it."""
+    number = 2
+    while path.exists():
+        path = path.with_name(f"{path.stem.rsplit('-', 1)[0] if number > 2 else path.stem}"
+                              f"-{number}{path.suffix}")
+        number += 1
+    return path
 
 
 def check_output(path: Path, force: bool = False) -> None:
@@ -392,6 +402,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         check_endpoint(args.router)
         check_name(args.robot, "robot name")
+        if args.numbered and not args.force:
+            args.out = numbered(args.out)
         check_output(args.out, args.force)
         sim = parameters.node_params("simulator", args.params)
         radii = (float(sim["robot_radius"]), float(sim["intruder_radius"]))

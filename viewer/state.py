@@ -19,19 +19,17 @@ import msgpack
 
 from jde_runtime.protocol import (
     Clock,
-    GradientField,
     IterationReport,
     Keys,
     LaserScan,
-    MoverStates,
-    NavigationStatus,
     OccupancyGrid,
     Pose,
-    SimStats,
     StateChange,
     TreeReply,
 )
 from jde_runtime.wire import MalformedMessage, Message
+from schemas.messages import GradientField, NavigationStatus
+from simulator.protocol import MoverStates, SimStats
 
 TRAIL_STEP = 0.03  # m: a pose further than this from the last trail point extends the trail
 TRAIL_MAX = 20_000  # points kept (a long run is thinned to every other point beyond this)

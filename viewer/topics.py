@@ -18,22 +18,19 @@ from jde_runtime.protocol import (
     ActivationRequest,
     Clock,
     Collision,
-    GradientField,
     IterationReport,
     Keys,
     LaserScan,
     MotorCommand,
-    MoverStates,
-    NavigationStatus,
     OccupancyGrid,
     Pose,
-    RunTrace,
     SchemaCommand,
-    SimStats,
     StateChange,
     TreeReply,
 )
 from jde_runtime.wire import Message
+from schemas.messages import GradientField, NavigationStatus, RunTrace
+from simulator.protocol import MoverStates, SimStats
 
 REPLY = "#reply"
 ALIVE = "#alive"

@@ -34,7 +34,7 @@ from websockets.http11 import Request, Response
 
 from jde_runtime import params as parameters
 from jde_runtime.process import setup_logging, stop_on_signals
-from jde_runtime.protocol import GradientField, Keys, OccupancyGrid, TreeReply, check_name
+from jde_runtime.protocol import Keys, OccupancyGrid, TreeReply, check_name
 from jde_runtime.wire import MalformedMessage
 from jde_runtime.zenoh_session import (
     ZenohSettings,
@@ -42,8 +42,9 @@ from jde_runtime.zenoh_session import (
     check_endpoint,
     settings_from_args,
 )
+from schemas.messages import GradientField
 from services import client
-from services.arguments import OneLineParser, positive
+from services.arguments import OneLineParser, port_number, positive
 from viewer import render
 from viewer.source import Poller, Source, query_raw
 from viewer.state import LiveState
@@ -60,17 +61,6 @@ TREE_PERIOD_S = 1.0  # s wall between tree queries
 MAP_PERIOD_S = 1.0  # s wall between map queries while the map is wanted
 GRADIENT_PERIOD_S = 2.0  # s wall between field queries while one is missing
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
-
-
-def port_number(text: str) -> int:
-    """argparse type: a TCP port, 0 = any free one."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a port number") from None
-    if not 0 <= value <= 65535:
-        raise argparse.ArgumentTypeError(f"port {value} is not in 0..65535")
-    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
