@@ -7,7 +7,7 @@ WebSocket server (the ``websockets`` library) that serves the page from ``viewer
 per wall second, built from the latest state: whatever the sim rate, drawing is throttled,
 receiving is not. The page sends goals (a click on the map) and cancel requests back.
 With ``--foxglove`` the same state also goes to Foxglove through foxglove-sdk's WebSocket
-server (see README: "Watching in Foxglove").
+server (see the README, "Watching the robot" → "Foxglove").
 
 Exit status: 0 stopped by Ctrl-C / SIGTERM, 1 the server could not start, 2 bad arguments.
 """
