@@ -169,6 +169,11 @@ class Keys:
         return f"{self.prefix}/intruder/pose"
 
     @property
+    def movers(self) -> str:
+        """Simulator → all: :class:`MoverStates`, where the moving obstacles are (viewers)."""
+        return f"{self.prefix}/sim/movers"
+
+    @property
     def sim_stats(self) -> str:
         """Simulator → all: :class:`SimStats` (latency and rate figures), every second."""
         return f"{self.prefix}/sim/stats"

@@ -46,6 +46,7 @@ from schemas.messages import NavigationStatus
 from services import client
 from services.arguments import OneLineParser, non_negative
 from services.launch import SCHEMAS, StackOptions, Supervisor, stack_specs
+from services.viewing import record_run
 from simulator.protocol import SimReset
 from simulator.scenario import Scenario, ScenarioError, ScenarioSet, load_scenarios
 
@@ -80,6 +81,8 @@ def build_parser() -> argparse.ArgumentParser:
                              "default %(default)s)")
     parser.add_argument("--png-dir", metavar="DIR", type=Path,
                         help="also draw Fig. 5 of each run to DIR/NAME.png")
+    parser.add_argument("--record-dir", metavar="DIR", type=Path,
+                        help="also record each scenario's run to DIR/NAME.mcap (jde record)")
     parser.add_argument("--only", action="append", metavar="NAME", default=[],
                         help="run only this scenario (repeatable)")
     parser.add_argument("--router", default=None, metavar="ENDPOINT",
@@ -117,8 +120,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.params:
             parameters.load_all(args.params)
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        if args.png_dir is not None:
-            args.png_dir.mkdir(parents=True, exist_ok=True)
+        for directory in (args.png_dir, args.record_dir):
+            if directory is not None:
+                directory.mkdir(parents=True, exist_ok=True)
     except (ScenarioError, ValueError, parameters.ParameterError) as error:
         print(f"jde-eval: error: {error}", file=sys.stderr)
         return EXIT_USAGE
@@ -144,8 +148,10 @@ def main(argv: list[str] | None = None) -> int:
         code = EXIT_OK
         try:
             settings = ZenohSettings(router=router, robot=args.robot)
-            records = Evaluation(settings, supervisor, scenario_set.robot_radius,
-                                 args.png_dir, stop).run(selected)
+            evaluation = Evaluation(settings, supervisor, scenario_set.robot_radius,
+                                    args.png_dir, stop)
+            evaluation.record_dir = args.record_dir
+            records = evaluation.run(selected)
         except StackFailed as error:
             print(f"\njde-eval: the stack failed: {error}", file=sys.stderr)
             if args.log_dir is None:
@@ -211,6 +217,8 @@ class Evaluation:
         self.stop = stop
         self.inbox: queue.Queue[tuple[str, Any]] = queue.Queue()
         self.world_lost = False  # the simulator restarted since the scenario began
+        self.record_dir: Path | None = None  # one MCAP recording per scenario there
+        self.goal_id: int | None = None  # of the scenario running (its trace is recorded)
 
     # --- Zenoh callbacks: decode and queue only ------------------------------------------
     def _queue(self, kind: str) -> Callable[[Any], None]:
@@ -294,6 +302,12 @@ class Evaluation:
     def _run_one(self, session: zenoh.Session, scenario: Scenario, index: int,
                  bar: ProgressBar) -> dict[str, Any]:
         self._sleep_navigation(session)
+        self.goal_id = None
+        with record_run(self.settings, self.record_dir, scenario.name, lambda: self.goal_id):
+            return self._run_recorded(session, scenario, index, bar)
+
+    def _run_recorded(self, session: zenoh.Session, scenario: Scenario, index: int,
+                      bar: ProgressBar) -> dict[str, Any]:
         reply = client.reset_sim(session, self.keys, SimReset(
             map=scenario.map_path, pose=list(scenario.start), movers=scenario.obstacles))
         metrics = RunMetrics(self.robot_radius)
@@ -302,7 +316,7 @@ class Evaluation:
         follower = RunFollower(scenario, reply.run, metrics)
         self._placed(follower)
         goal_id = client.new_goal_id()
-        follower.goal_id = goal_id
+        follower.goal_id = self.goal_id = goal_id
         client.send_goal(session, self.keys, scenario.goal[0], scenario.goal[1], goal_id)
         last_progress = time.monotonic()
         last_clock = -1.0

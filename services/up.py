@@ -34,7 +34,7 @@ from jde_runtime.zenoh_session import (
 )
 from maps import MapError, resolve_map_path
 from schemas.messages import NavigationStatus
-from services import client
+from services import client, viewing
 from services.arguments import OneLineParser, finite, non_negative
 from services.client import schema_condition
 from services.launch import SCHEMAS, Child, StackOptions, Supervisor, stack_specs
@@ -84,6 +84,7 @@ def build_parser() -> argparse.ArgumentParser:
     up.add_argument("--params", metavar="FILE", default=os.environ.get("JDE_PARAMS"),
                     help="parameter YAML keyed by node, for every process (env JDE_PARAMS)")
     up.add_argument("-v", "--verbose", action="store_true", help="debug logging everywhere")
+    viewing.add_up_arguments(up)
     return parser
 
 
@@ -105,6 +106,7 @@ def validate(args: argparse.Namespace) -> None:
         raise ValueError("--figure needs --goal X Y")
     if args.no_sim and (args.intruder or args.scenario or args.map):
         raise ValueError("--no-sim excludes --map, --scenario and --intruder")
+    viewing.validate_up(args)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -121,8 +123,11 @@ def main(argv: list[str] | None = None) -> int:
         scenario_name=args.scenario_name, params=args.params, sim=not args.no_sim,
         verbose=args.verbose)
     stop = stop_on_signals()
-    supervisor = Supervisor(stack_specs(options), output=sys.stdout, log_dir=args.log_dir)
+    supervisor = Supervisor(stack_specs(options) + viewing.extra_specs(args),
+                            output=sys.stdout, log_dir=args.log_dir)
     supervisor.start()
+    for line in viewing.announce(args):
+        supervisor.say(line)
 
     def on_death(child: Child) -> None:
         print(supervisor.death_report(child), file=sys.stderr, flush=True)
