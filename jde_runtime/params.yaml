@@ -6,6 +6,10 @@ runtime:
   dead_after_s: 0.2            # s: a schema whose liveliness token is gone is dead at once;
                                #    this bounds how long a missing describe reply is waited for
   arbitration_timeout_s: 0.5   # s, wall: a parent that does not answer keeps the old winner
+  stale_periods: 5.0           # periods: an awake schema silent this long (schema time) ...
+  stale_min_wall_s: 1.0        # s wall: ... and this long is STALE; a STALE motor owner, or a
+                               #    required child STALE, holds the robot still
+  stale_check_s: 0.1           # s wall between two checks
 
 # Allowed values, machine-read by jde_runtime/params.py (each file declares its own nodes'):
 # "LOW..HIGH UNIT" (both ends included) or "A|B UNIT"; no unit = dimensionless. A --param or
@@ -17,3 +21,6 @@ ranges:
   runtime:
     dead_after_s: 0.01..60 s
     arbitration_timeout_s: 0.01..60 s
+    stale_periods: 1..1000 periods
+    stale_min_wall_s: 0.01..3600 s
+    stale_check_s: 0.01..60 s

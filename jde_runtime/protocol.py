@@ -179,6 +179,11 @@ class Keys:
         return f"{self.prefix}/intruder/pose"
 
     @property
+    def movers(self) -> str:
+        """Simulator → all: :class:`MoverStates`, where the moving obstacles are (viewers)."""
+        return f"{self.prefix}/sim/movers"
+
+    @property
     def sim_stats(self) -> str:
         """Simulator → all: :class:`SimStats` (latency and rate figures), every second."""
         return f"{self.prefix}/sim/stats"
@@ -212,6 +217,9 @@ class SchemaDescription(Message):
     state: str = checked_field("SLEPT", choices=_STATES)
     pid: int = checked_field(0, **COUNT)
     host: str = ""
+    parent: str = checked_field("", max_len=64)  # who woke it ("" = the operator, or nobody)
+    suspended: bool = False  # awake when the runtime was lost: waiting for a runtime
+    requires: list[str] = checked_field([], max_len=64)  # children its subtree cannot drive without
 
 
 @dataclass(frozen=True)
@@ -285,6 +293,8 @@ class SchemaInfo(Message):
     last_duration_s: float = checked_field(0.0, low=0.0, high=3600.0)
     params: ParamsDict = checked_field({})
     preconditions: bool = False
+    stale: bool = False  # awake and alive, but its iteration reports stopped
+    restarts: int = checked_field(0, **COUNT)  # times its process came back
 
 
 @dataclass(frozen=True)
@@ -292,6 +302,7 @@ class TreeReply(Message):
     schemas: list[SchemaInfo] = checked_field([], max_len=1024)
     motor_owner: str = ""
     dropped_messages: int = checked_field(0, **COUNT)
+    motors_held: str = checked_field("", max_len=1000)  # why nobody drives although one would
     MAX_BYTES = 4 * 1024 * 1024
 
 

@@ -51,15 +51,21 @@ from schemas.messages import NavigationStatus
 from services import client
 from services.arguments import OneLineParser, non_negative
 from services.launch import SCHEMAS, StackOptions, Supervisor, stack_specs
+from services.viewing import record_run
 from simulator.protocol import SimReset
 from simulator.scenario import Scenario, ScenarioError, ScenarioSet, load_scenarios
 
 READY_WAIT_S = 120.0  # s, wall
 GOAL_MARGIN_S = 30.0  # s sim: Navigation's own goal timeout is beyond the scenario's
 STALL_S = 20.0  # s, wall without the sim clock advancing → "stalled"
+WORLD_ATTEMPTS = 2  # runs of a scenario whose simulator restarts under it
 TRACE_WAIT_S = 10.0  # s, wall: Navigation settles the run, then serves its trace
 EXIT_OK, EXIT_STACK, EXIT_USAGE = 0, 1, 2
 EXIT_INTERRUPTED = 130  # as a shell reports a Ctrl-C
+
+
+class WorldLost(RuntimeError):
+    """The simulator restarted during a scenario: the scenario's world is gone."""
 
 
 class StackFailed(RuntimeError):
@@ -85,6 +91,8 @@ def build_parser() -> argparse.ArgumentParser:
                              "default %(default)s)")
     parser.add_argument("--png-dir", metavar="DIR", type=Path,
                         help="also draw Fig. 5 of each run to DIR/NAME.png")
+    parser.add_argument("--record-dir", metavar="DIR", type=Path,
+                        help="also record each scenario's run to DIR/NAME.mcap (jde record)")
     parser.add_argument("--only", action="append", metavar="NAME", default=[],
                         help="run only this scenario (repeatable)")
     parser.add_argument("--router", default=None, metavar="ENDPOINT",
@@ -122,8 +130,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.params:
             parameters.load_all(args.params)
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        if args.png_dir is not None:
-            args.png_dir.mkdir(parents=True, exist_ok=True)
+        for directory in (args.png_dir, args.record_dir):
+            if directory is not None:
+                directory.mkdir(parents=True, exist_ok=True)
     except (ScenarioError, ValueError, parameters.ParameterError) as error:
         print(f"jde-eval: error: {error}", file=sys.stderr)
         return EXIT_USAGE
@@ -154,8 +163,10 @@ def main(argv: list[str] | None = None) -> int:
         try:
             supervisor.start()
             settings = ZenohSettings(router=router, robot=args.robot)
-            Evaluation(settings, supervisor, scenario_set.robot_radius, args.png_dir,
-                       stop).run(selected, keep)
+            evaluation = Evaluation(settings, supervisor, scenario_set.robot_radius,
+                                    args.png_dir, stop)
+            evaluation.record_dir = args.record_dir
+            evaluation.run(selected, keep)
         except Interrupted:
             print(f"\njde-eval: interrupted during scenario {len(records) + 1}/"
                   f"{len(selected)}; kept {len(records)} finished record(s) in {args.json}",
@@ -228,6 +239,9 @@ class Evaluation:
         self.png_dir = png_dir
         self.stop = stop
         self.inbox: queue.Queue[tuple[str, Any]] = queue.Queue()
+        self.world_lost = False  # the simulator restarted since the scenario began
+        self.record_dir: Path | None = None  # one MCAP recording per scenario there
+        self.goal_id: int | None = None  # of the scenario running (its trace is recorded)
 
     # --- Zenoh callbacks: decode and queue only ------------------------------------------
     def _queue(self, kind: str) -> Callable[[Any], None]:
@@ -260,7 +274,7 @@ class Evaluation:
             for index, scenario in enumerate(scenarios):
                 if self.stop.is_set():
                     raise Interrupted("interrupted")
-                record = self._run_one(session, scenario, index, bar)
+                record = self._run_with_retry(session, scenario, index, bar)
                 records.append(record)
                 keep(record)
                 bar.finished(index + 1, record)
@@ -268,10 +282,25 @@ class Evaluation:
         finally:
             session.close()
 
+    def _run_with_retry(self, session: zenoh.Session, scenario: Scenario, index: int,
+                        bar: ProgressBar) -> dict[str, Any]:
+        """The scenario's record; run again from its start when the simulator restarted
+        during it (its world was lost), WORLD_ATTEMPTS times at most."""
+        for _ in range(WORLD_ATTEMPTS):
+            self.world_lost = False
+            try:
+                return self._run_one(session, scenario, index, bar)
+            except WorldLost:
+                self._sleep_navigation(session)
+        return self._record(scenario, RunMetrics(self.robot_radius), False, "sim_restarted",
+                            0.0)
+
     def _check_processes(self) -> None:
-        dead = self.supervisor.newly_dead()
-        if dead:
-            raise StackFailed("\n".join(self.supervisor.death_report(child) for child in dead))
+        """The supervisor restarts what died; the stack fails only when it gives up."""
+        for child in self.supervisor.supervise():
+            self.world_lost |= child.name == "sim"
+        if self.supervisor.gave_up:
+            raise StackFailed(f"gave up restarting {', '.join(self.supervisor.gave_up)}")
 
     def _wait_ready(self, session: zenoh.Session) -> None:
         deadline = time.monotonic() + READY_WAIT_S
@@ -293,9 +322,11 @@ class Evaluation:
             if self.stop.is_set():
                 # Before a run: stop here. After one: its record is kept; the stack goes down.
                 return
-            state = client.navigation_state(session, self.keys, self.settings.router)
-            if state is SchemaState.SLEPT:
-                return
+            self._check_processes()
+            with contextlib.suppress(client.StackError):  # a runtime restarting
+                if client.navigation_state(session, self.keys,
+                                           self.settings.router) is SchemaState.SLEPT:
+                    return
             client.cancel(session, self.keys)
             self.stop.wait(0.2)
         raise StackFailed("Navigation does not go to sleep")
@@ -305,6 +336,12 @@ class Evaluation:
         self._sleep_navigation(session)
         if self.stop.is_set():
             raise Interrupted("interrupted")
+        self.goal_id = None
+        with record_run(self.settings, self.record_dir, scenario.name, lambda: self.goal_id):
+            return self._run_recorded(session, scenario, index, bar)
+
+    def _run_recorded(self, session: zenoh.Session, scenario: Scenario, index: int,
+                      bar: ProgressBar) -> dict[str, Any]:
         reply = client.reset_sim(session, self.keys, SimReset(
             map=scenario.map_path, pose=list(scenario.start), movers=scenario.obstacles))
         metrics = RunMetrics(self.robot_radius)
@@ -313,12 +350,14 @@ class Evaluation:
         follower = RunFollower(scenario, reply.run, metrics)
         self._placed(follower)
         goal_id = client.new_goal_id()
-        follower.goal_id = goal_id
+        follower.goal_id = self.goal_id = goal_id
         client.send_goal(session, self.keys, scenario.goal[0], scenario.goal[1], goal_id)
         last_progress = time.monotonic()
         last_clock = -1.0
         while follower.outcome is None:
             self._check_processes()
+            if self.world_lost:
+                raise WorldLost(scenario.name)
             if self.stop.is_set():
                 raise Interrupted("interrupted")
             try:

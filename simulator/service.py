@@ -1,9 +1,9 @@
 """jde-sim: the simulator process. Zenoh plumbing around :class:`simulator.engine.Simulation`.
 
-Publishes Clock, Pose, LaserScan, Collision, intruder Pose and SimStats; subscribes to the
-robot's and the intruder's MotorCommand; answers the map and sim-control queryables; holds the
-``sim_alive`` liveliness token. Zenoh callbacks only enqueue: the simulation thread (the main
-thread) applies commands, serves requests and replies to queries.
+Publishes Clock, Pose, LaserScan, Collision, intruder Pose, MoverStates and SimStats;
+subscribes to the robot's and the intruder's MotorCommand; answers the map and sim-control
+queryables; holds the ``sim_alive`` liveliness token. Zenoh callbacks only enqueue: the
+simulation thread (the main thread) applies commands, serves requests and replies to queries.
 """
 
 from __future__ import annotations
@@ -33,6 +33,7 @@ from maps import MapError
 from simulator.arguments import add_world_arguments
 from simulator.clock import Pacer
 from simulator.engine import SimConfig, Simulation, encode, reset_request
+from simulator.freshness import CommandFreshness
 from simulator.latency import LatencyTracker
 from simulator.protocol import SimReply, SimReset, SimStats
 from simulator.scenario import ScenarioError, load_scenarios
@@ -138,7 +139,8 @@ def main(argv: list[str] | None = None) -> None:
         print(f"jde-sim: error: {error}", file=sys.stderr)
         sys.exit(1)
     try:
-        SimService(session, simulation, outlet, tracker, args.rate, stats_period, stop).run()
+        SimService(session, simulation, outlet, tracker, args.rate, stats_period, stop,
+                   float(params["max_command_age_s"])).run()
     finally:
         session.close()
 
@@ -165,7 +167,7 @@ class SimService:
 
     def __init__(self, session: zenoh.Session, simulation: Simulation, outlet: Outlet,
                  tracker: LatencyTracker, rate: float, stats_period: float,
-                 stop: threading.Event) -> None:
+                 stop: threading.Event, max_command_age_s: float) -> None:
         self.session = session
         self.sim = simulation
         self.keys = simulation.keys
@@ -178,6 +180,7 @@ class SimService:
         self.robot_inbox = MotorInbox()
         self.intruder_inbox = MotorInbox()
         self.requests: deque[tuple[str, zenoh.Query]] = deque()
+        self.freshness = CommandFreshness(max_command_age_s)
 
     def _on_motors(self, inbox: MotorInbox, sample: zenoh.Sample) -> None:
         arrival = time.perf_counter()
@@ -199,7 +202,7 @@ class SimService:
         with contextlib.ExitStack() as entities:
             declare = entities.enter_context
             for key in (keys.clock, keys.laser, keys.pose, keys.collision, keys.intruder_pose,
-                        keys.sim_stats):
+                        keys.movers, keys.sim_stats):
                 self.outlet.publishers[key] = declare(session.declare_publisher(key))
             entities.callback(self.outlet.publishers.clear)
             self.outlet.on_publish[keys.laser] = self._on_scan
@@ -222,9 +225,15 @@ class SimService:
         while not stop.is_set():
             while self.requests:
                 self._serve(*self.requests.popleft())
+            now = time.monotonic()
+            self.freshness.at(sim.time, now)
             command = self.robot_inbox.take()
             if command is not None:
-                sim.command(command)
+                if self.freshness.fresh(command, now):
+                    sim.command(command)
+                else:
+                    self.drops.drop(self.keys.motors, f"stale command of {command.source} "
+                                    f"(stamp {command.stamp:.2f} s, now {sim.time:.2f} s)")
             command = self.intruder_inbox.take()
             if command is not None:
                 sim.command(command, intruder=True)

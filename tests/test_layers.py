@@ -13,7 +13,8 @@ import yaml
 from services.launch import SCHEMAS, StackOptions, stack_specs
 
 REPO = Path(__file__).resolve().parents[1]
-PACKAGES = ("jde_runtime", "navigation", "maps", "schemas", "simulator", "services", "harness")
+PACKAGES = ("jde_runtime", "navigation", "maps", "schemas", "simulator", "services", "viewer",
+            "harness")
 ALLOWED = {
     "jde_runtime": {"jde_runtime"},
     "navigation": {"navigation"},
@@ -21,6 +22,8 @@ ALLOWED = {
     "schemas": {"schemas", "navigation", "maps", "jde_runtime"},
     "simulator": {"simulator", "maps", "jde_runtime"},
     "services": {"services", "schemas", "simulator", "navigation", "maps", "jde_runtime"},
+    "viewer": {"viewer", "services", "schemas", "simulator", "navigation", "maps",
+               "jde_runtime"},
     "harness": set(PACKAGES),
 }
 """Package → the project packages its modules may import (itself included)."""
