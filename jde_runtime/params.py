@@ -121,9 +121,9 @@ def load_all(path: str | os.PathLike[str] | None = None) -> dict[str, dict[str, 
             defaults = data.setdefault(node, {})
             ranges = node_ranges(node)
             for key, value in values.items():
-                if key in defaults:
+                if key in defaults or key in ranges:
                     try:
-                        value = coerce(key, value, defaults[key], ranges.get(key))
+                        value = coerce(key, value, defaults.get(key), ranges.get(key))
                     except ParameterError as error:
                         raise ParameterError(f"{path}: {node}: {error}") from None
                 defaults[key] = value

@@ -31,6 +31,7 @@ RAW_UNKNOWN = 255  # raw mode: pixel 255 is "no information", as in map_server
 MAX_CELLS = 25_000_000
 MAX_SIDE = 20_000  # cells, either side
 RESOLUTION_RANGE = (1e-4, 100.0)  # m per cell, as OccupancyGrid.resolution
+MAX_YAML_BYTES = 4 * 1024 * 1024  # a map or scenario YAML larger than this is refused unread
 
 
 class MapError(ValueError):
@@ -163,6 +164,10 @@ def read_yaml(path: Path, error: type[Exception]) -> Any:
     """The YAML document at ``path``; ``error`` with a one-line message naming the file when
     it cannot be read or parsed."""
     try:
+        size = path.stat().st_size
+        if size > MAX_YAML_BYTES:  # a map or scenario description is a few kB
+            raise error(f"{path}: {size:,} bytes is above the limit of {MAX_YAML_BYTES:,} for "
+                        "a YAML description")
         return yaml.safe_load(path.read_text())
     except OSError as problem:
         raise error(f"{path}: cannot read ({problem.strerror})") from None

@@ -83,7 +83,10 @@ def build_parser() -> argparse.ArgumentParser:
                     "(headless) and write a JSON list, one record per scenario: name, "
                     "reached, reason, time_s, path_length_m, collisions, min_clearance_m, "
                     "mean_speed, peak_speed, vff_fraction. Times are sim seconds.",
-        epilog="scenario file format: see simulator/scenario.py and scenarios/README.md")
+        epilog="The JSON is rewritten (atomically) after every scenario: an interrupted run "
+               "keeps its finished records. Exit status: 0 every scenario ran, 1 the stack "
+               "failed, 2 bad input, 130 interrupted. Scenario file format: see "
+               "simulator/scenario.py and scenarios/README.md")
     parser.add_argument("scenarios", metavar="SCENARIOS.yaml", help="scenario file")
     parser.add_argument("--json", required=True, metavar="OUT.json", help="results file")
     parser.add_argument("--rate", type=non_negative, default=10.0,

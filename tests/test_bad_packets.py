@@ -13,15 +13,24 @@ import threading
 from pathlib import Path
 
 import msgpack
+import numpy as np
 import pytest
 import zenoh
 
 from harness.observer import Observer
-from jde_runtime.protocol import Clock, Keys
+from jde_runtime.protocol import (
+    ActivationRequest,
+    Clock,
+    Keys,
+    LaserScan,
+    OccupancyGrid,
+    Pose,
+)
+from jde_runtime.wire import MalformedMessage
 from jde_runtime.zenoh_session import ZenohSettings
 from services.client import query_one
 from services.up import Watcher
-from simulator.protocol import SimReply
+from simulator.protocol import MoverSpec, SimReply, SimReset
 from tests.conftest import REPO, Processes, wait_until
 from tests.test_runtime import TOYS, start_runtime, wait_alive, wait_state
 
@@ -92,6 +101,32 @@ def awake_sim_schemas(processes, observer, client, robot, tmp_path):
         clock.close()
 
 
+def _scan(ranges: list[float], **fields: object) -> dict:
+    return {"stamp": 1.0, "seq": 1, "angle_min": -1.5, "angle_increment": 0.1,
+            "range_max": 8.0, "count": len(ranges),
+            "ranges": np.asarray(ranges, "<f4").tobytes(), **fields}
+
+
+@pytest.mark.parametrize("message_type, obj, words", [
+    (Clock, {"stamp": 1e308}, "Clock.stamp: 1e+308 outside"),
+    (Clock, {"stamp": 2 ** 64 - 1}, "Clock.stamp"),
+    (LaserScan, _scan([1.0, float("nan")]), "ranges must be finite"),
+    (LaserScan, _scan([1.0, -0.5]), "ranges must be finite"),
+    (LaserScan, _scan([1.0], count=2), "array of 4 bytes does not match shape (2,)"),
+    (Pose, {"stamp": 0.0, "v": 1e5}, "Pose.v: 100000.0 outside"),
+    (SimReset, {"pose": [1e308, 0.0, 0.0]}, "SimReset.pose[0]: 1e+308 outside"),
+    (MoverSpec, {"path": [[0.0, 1e7]]}, "MoverSpec.path[0][1]"),
+    (ActivationRequest, {"requester": "", "target": "a", "action": "modulate",
+                         "params": {"period": 1e300}}, "ActivationRequest.params.period"),
+    (OccupancyGrid, {"name": "m", "version": 1, "resolution": 0.05, "width": 10000,
+                     "height": 10000, "cells": b"\0"}, "1 cells do not match 10000×10000"),
+])
+def test_the_attack_payloads_are_refused_when_decoded(message_type, obj, words):
+    with pytest.raises(MalformedMessage) as error:
+        message_type.decode(msgpack.packb(obj, use_bin_type=True))
+    assert words in str(error.value)
+
+
 def test_an_absurd_clock_kills_no_schema(awake_sim_schemas, processes, observer, client,
                                          robot):
     keys = Keys(robot)
@@ -122,6 +157,55 @@ def test_a_zero_period_modulation_is_refused_once(awake_sim_schemas, processes, 
     assert "ignored modulation period=-1.0" in log and "ignored modulation period='fast'" in log
     assert "Traceback" not in log
     assert processes.started[1][1].poll() is None
+
+
+def test_inconsistent_sensor_messages_kill_no_real_schema(processes, observer, client, robot):
+    """VFF (laser, pose, field) on sim time, fed scans whose bytes do not match their count, NaN
+    or negative ranges, absurd poses and a field whose bytes do not match its shape — among
+    valid but extreme ones (an echo at 0 m all round, a pose 1000 km away)."""
+    keys = Keys(robot)
+    clock = FakeSimClock(client, keys)
+    try:
+        start_runtime(processes)
+        processes.start("vff", "jde_runtime.cli", "vff", "--clock", "sim")
+        wait_alive(observer, {"vff"}, timeout=30.0)
+        observer.request("vff", "wake", goal_id=1)
+        wait_until(lambda: observer.state("vff") in ("CHECKING", "READY", "ACTIVE"), 10.0,
+                   what="vff awake")
+        keeps_iterating(observer, ["vff"], more=3)
+
+        def scan(ranges: np.ndarray, **fields: object) -> bytes:
+            return msgpack.packb({
+                "stamp": clock.stamp, "seq": 7, "angle_min": -1.5, "angle_increment": 0.1,
+                "range_max": 8.0, "count": 31, "ranges": ranges.astype("<f4").tobytes(),
+                **fields}, use_bin_type=True)
+
+        bad = [scan(np.ones(30)), scan(np.full(31, np.nan)), scan(np.full(31, -1.0)),
+               scan(np.full(31, 9.0)), scan(np.ones(31), x=1e308), scan(np.ones(31), count=0)]
+        extreme = [scan(np.zeros(31)), scan(np.ones(31), x=1e6, y=-1e6, theta=1e3)]
+        poses = [msgpack.packb({"stamp": 1.0, "x": 1e308}), msgpack.packb(
+            {"stamp": 1.0, "theta": float("inf")}), msgpack.packb({"stamp": 1.0,
+                                                                   "collisions": 2 ** 64 - 1})]
+        field = msgpack.packb({"goal_id": 1, "status": "ok", "width": 10, "height": 10,
+                               "field": b"\0\0\0\0", "target": b"\0\0\0\0"},
+                              use_bin_type=True)
+        for _ in range(3):
+            for payload in bad + extreme:
+                client.put(keys.laser, payload, congestion_control=zenoh.CongestionControl.BLOCK)
+            for payload in poses:
+                client.put(keys.pose, payload, congestion_control=zenoh.CongestionControl.BLOCK)
+            client.put(keys.stimulus("gradient"), field)
+        keeps_iterating(observer, ["vff"])
+        assert processes.started[1][1].poll() is None
+        log = processes.log("vff")
+        assert "Traceback" not in log and "hook of vff failed" not in log, log[-3000:]
+        # One line per key every 5 s (the rest is counted): the first refusal of each key.
+        for words in ("LaserScan: array of 120 bytes does not match shape (31,)",
+                      "Pose.x: 1e+308 outside",
+                      "GradientField: field of 4 bytes does not match 10×10"):
+            assert words in log, words
+    finally:
+        clock.close()
 
 
 @pytest.mark.parametrize("args, words", [

@@ -115,3 +115,10 @@ def test_map_numbers_the_wire_would_refuse_are_refused_at_load(tmp_path, line, w
     with pytest.raises(MapError) as error:
         load_map(tmp_path / "m.yaml")
     assert words in str(error.value)
+
+
+def test_a_huge_map_description_is_refused_unread(tmp_path):
+    path = tmp_path / "huge.yaml"
+    path.write_text("# padding\n" * 500_000)  # 5 MB: e.g. a SimReset naming a log file
+    with pytest.raises(MapError, match="above the limit of 4,194,304 for a YAML description"):
+        load_map(path)

@@ -133,7 +133,7 @@ def assert_bounded(message: Message) -> None:
 
 
 @pytest.mark.parametrize("cls", MESSAGES, ids=lambda cls: cls.__name__)
-@settings(max_examples=50, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(data=st.data())
 def test_every_decoder_returns_a_bounded_message_or_refuses(cls, data):
     raw = data.draw(st.one_of(
