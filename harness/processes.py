@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import os
-import signal
 import socket
 import subprocess
 import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
+
+from services.launch import stop_processes
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -33,21 +34,6 @@ def poll(predicate: Callable[[], object], timeout: float, what: str, interval: f
         if time.monotonic() > deadline:
             raise error(f"timed out after {timeout:.1f} s waiting for {what}")
         time.sleep(interval)
-
-
-def stop_processes(started: list[subprocess.Popen[bytes]], grace_s: float = 5.0) -> None:
-    """SIGTERM every process still running (newest first), then SIGKILL those still there
-    after ``grace_s``: nothing a test started outlives it."""
-    for process in reversed(started):
-        if process.poll() is None:
-            process.send_signal(signal.SIGTERM)
-    deadline = time.monotonic() + grace_s
-    for process in started:
-        try:
-            process.wait(max(0.1, deadline - time.monotonic()))
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait(5)
 
 
 class Processes:
@@ -75,13 +61,7 @@ class Processes:
         return path.read_text(errors="replace") if path.exists() else ""
 
     def stop(self, process: subprocess.Popen[bytes], timeout: float = 5.0) -> int:
-        if process.poll() is None:
-            process.send_signal(signal.SIGTERM)
-            try:
-                process.wait(timeout)
-            except subprocess.TimeoutExpired:
-                process.kill()
-                process.wait(5)
+        stop_processes([process], timeout)
         return process.returncode
 
     def stop_all(self) -> None:

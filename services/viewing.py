@@ -7,7 +7,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
-import signal
 import subprocess
 import sys
 import threading
@@ -21,7 +20,7 @@ from jde_runtime.protocol import Keys
 from jde_runtime.zenoh_session import ZenohSettings
 from services import client
 from services.arguments import port_number
-from services.launch import REPO, ProcessSpec
+from services.launch import REPO, ProcessSpec, stop_processes
 
 VIEW_MODULE, RECORD_MODULE = "viewer.web", "viewer.record"
 RECORDER_READY_S = 60.0  # s wall: a recorder's session is up (it printed so) within this
@@ -118,13 +117,7 @@ def record_run(settings: ZenohSettings, directory: Path | None, name: str,
         if goal is not None:
             _wait_trace(settings, goal)
     finally:
-        if process.poll() is None:
-            process.send_signal(signal.SIGTERM)
-        try:
-            process.wait(STOP_WAIT_S)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait(5)
+        stop_processes([process], STOP_WAIT_S)
         reader.join(timeout=2.0)
 
 
