@@ -13,13 +13,17 @@ from jde_runtime.protocol import Keys, check_name
 from jde_runtime.registry import SCHEMAS, resolve
 from jde_runtime.zenoh_session import add_zenoh_arguments, open_session, settings_from_args
 
+EXIT_REFUSED = 3  # the runtime refused this process: another one owns the name
+
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="jde-schema",
         description="Run one JDE schema as its own process. It announces itself to the "
                     "runtime over Zenoh, stays SLEPT until its parent (or jde-ctl) wakes it, "
-                    "and iterates every `period` seconds of sim time while awake.",
+                    "and iterates every `period` seconds of sim time while awake. Exit "
+                    f"status {EXIT_REFUSED}: the runtime refused it (another live process "
+                    "owns NAME).",
         epilog=f"registered schemas: {', '.join(sorted(SCHEMAS))}")
     parser.add_argument("name", help="schema name (a registered one, or any name with --class)")
     parser.add_argument("--class", dest="schema_class", metavar="MODULE:CLASS",
@@ -51,9 +55,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f"jde-schema: {error}", file=sys.stderr)
         return 2
     try:
-        SchemaHost(session, keys, schema_type, name, values, ClockMode(args.clock), stop).run()
+        host = SchemaHost(session, keys, schema_type, name, values, ClockMode(args.clock), stop)
+        host.run()
     finally:
         session.close()
+    if host.refused is not None:
+        print(f"jde-schema: {name}: refused by the runtime: {host.refused}", file=sys.stderr)
+        return EXIT_REFUSED
     log.info("stopped")
     return 0
 

@@ -10,9 +10,7 @@ from __future__ import annotations
 
 import logging
 import math
-import os
 import queue
-import socket
 import threading
 import time
 from collections.abc import Callable
@@ -20,7 +18,9 @@ from typing import Any
 
 import zenoh
 
+from jde_runtime import declarations
 from jde_runtime.clock import ClockMode, SchemaClock
+from jde_runtime.identity import ProcessIdentity, ReplyGate, SchemaHello, SchemaRefusal
 from jde_runtime.protocol import (
     ActivationRequest,
     ArbitrationReply,
@@ -68,6 +68,14 @@ class SchemaHost:
         self._next_due: float | None = None
         self._clock_epoch = -1
         self._description = b""
+        # Identity (jde_runtime/identity.py) and declared policy (jde_runtime/declarations.py).
+        self.identity = ProcessIdentity()
+        self.refused: str | None = None  # why the runtime refused this process, if it did
+        self._gate = ReplyGate(session, keys, self.log)
+        self._declaration = declarations.declaration(schema_type.node or name)
+        self._ranges = declarations.wire_ranges(self._declaration)
+        self._to_runtime = {keys.schema_report(name), keys.schema_motors(name),
+                            keys.schema_request(name)}
         self.schema = schema_type(self, params)
         self._refresh_description()
 
@@ -103,8 +111,10 @@ class SchemaHost:
     def query(self, key: str, message_type: type[Message], payload: Message | None = None,
               timeout: float = 2.0) -> Any:
         raw = payload.encode() if payload is not None else None
-        for reply in self._session.get(key, payload=raw, timeout=timeout):
-            if reply.ok is None:
+        # Every reply, not only the latest: the gate keeps the owner's and ignores others'.
+        for reply in self._session.get(key, payload=raw, timeout=timeout,
+                                       consolidation=zenoh.ConsolidationMode.NONE):
+            if reply.ok is None or not self._gate.accept(key, reply):
                 continue
             try:
                 return message_type.decode(reply.ok.payload.to_bytes())
@@ -113,7 +123,9 @@ class SchemaHost:
         return None
 
     def publish(self, key: str, message: Message) -> None:
-        self._publisher(key).put(message.encode())
+        # What goes to the runtime carries the secret nonce: it proves which process sent it.
+        attachment = self.identity.attachment if key in self._to_runtime else None
+        self._publisher(key).put(message.encode(), attachment=attachment)
 
     def serve(self, key: str, reply: Callable[[], Message | None]) -> None:
         self._served[key] = reply
@@ -149,6 +161,7 @@ class SchemaHost:
             session.declare_queryable(keys.schema_describe(self.name), self._on_describe),
             session.declare_queryable(keys.schema_arbitrate(self.name), self._on_arbitrate),
             session.declare_subscriber(keys.schema_command(self.name), self._on_command),
+            session.declare_subscriber(keys.schema_refused(self.name), self._on_refused),
             session.declare_subscriber(keys.any_state, self._on_state_change),
             session.declare_subscriber(keys.clock, self._on_clock),
             session.liveliness().declare_subscriber(keys.runtime_alive, self._on_runtime,
@@ -157,6 +170,10 @@ class SchemaHost:
         self._call("setup", self.schema.setup)
         # The token comes last: when the runtime sees it, describe already answers.
         self._declared.append(session.liveliness().declare_token(keys.schema_alive(self.name)))
+        # A second process under a live name adds no liveliness event: say hello instead.
+        self.publish(keys.schema_hello(self.name), SchemaHello(
+            name=self.name, instance=self.identity.instance, pid=self.identity.pid,
+            host=self.identity.host))
         self.log.info("%s schema %s up (period %.3f s, clock %s)", self._kind.value, self.name,
                       self.schema.period, self._clock.mode.value)
         try:
@@ -222,7 +239,11 @@ class SchemaHost:
     # --- commands from the runtime ------------------------------------------------------------
     def _apply_command(self, command: SchemaCommand) -> None:
         self._command_seq = command.seq
-        changed = self._merge_params(command.params)
+        params = dict(command.params)
+        for name, problem in declarations.refusals(self._ranges, params).items():
+            self.log.warning("ignored modulation: %s", problem)
+            del params[name]
+        changed = self._merge_params(params)
         if changed:
             self._call("on_modulate", self.schema.on_modulate, changed)
         self._transition(SchemaState(command.state))
@@ -273,15 +294,20 @@ class SchemaHost:
             self.log.debug("%s of %s dropped: %s is %s", action, child, self.name,
                            self._state.value)
             return False
-        self.publish(self._keys.runtime_request, ActivationRequest(
+        self.publish(self._keys.schema_request(self.name), ActivationRequest(
             requester=self.name, target=child, action=action, params=params))
         return True
 
     def _refresh_description(self) -> None:
+        identity, declared = self.identity, self._declaration
         self._description = SchemaDescription(
             name=self.name, kind=self._kind.value, period=self.schema.period,
             params=_wire_params(self.schema.params), state=self._state.value,
-            pid=os.getpid(), host=socket.gethostname()[:200]).encode()
+            pid=identity.pid, host=identity.host, instance=identity.instance,
+            nonce=identity.nonce, zid=str(self._session.zid()), started=identity.started,
+            operator_root=declared.operator_root if declared is not None else True,
+            modulatable=self._ranges,
+            stimuli=list(declared.stimuli) if declared is not None else []).encode()
 
     def _publisher(self, key: str) -> zenoh.Publisher:
         publisher = self._publishers.get(key)
@@ -312,6 +338,15 @@ class SchemaHost:
         change = decode_or_drop(StateChange, sample.payload.to_bytes(), key, self._drops)
         if change is not None:
             self._child_states[change.name] = SchemaState(change.state)
+
+    def _on_refused(self, sample: zenoh.Sample) -> None:
+        key = str(sample.key_expr)
+        refusal = decode_or_drop(SchemaRefusal, sample.payload.to_bytes(), key, self._drops)
+        if refusal is not None and refusal.instance == self.identity.instance:
+            self.refused = refusal.reason or "refused by the runtime"
+            self.log.error("the runtime refused this process (instance %s): %s; exiting",
+                           self.identity.instance, self.refused)
+            self._stop.set()
 
     def _on_runtime(self, sample: zenoh.Sample) -> None:
         if sample.kind == zenoh.SampleKind.DELETE:

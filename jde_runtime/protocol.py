@@ -39,6 +39,13 @@ class Keys:
         self.robot = check_name(robot, "robot name")
         self.prefix = f"{ROOT}/{self.robot}"
 
+    @classmethod
+    def any_robot(cls) -> Keys:
+        """Keys of every robot at once (``jde/*/...``): the patterns of the router's ACL."""
+        keys = cls.__new__(cls)
+        keys.robot, keys.prefix = "*", f"{ROOT}/*"
+        return keys
+
     @property
     def everything(self) -> str:
         """Every key of this robot (monitoring and tests)."""
@@ -77,6 +84,24 @@ class Keys:
         """Queryable on a schema that records runs: replies a :class:`RunTrace`."""
         return f"{self.prefix}/schema/{check_name(name)}/trace"
 
+    def schema_hello(self, name: str) -> str:
+        """Schema → runtime, once at start: :class:`~jde_runtime.identity.SchemaHello` (a
+        second process under a live name holds no new liveliness token: this reveals it)."""
+        return f"{self.prefix}/schema/{check_name(name)}/hello"
+
+    def schema_refused(self, name: str) -> str:
+        """Runtime → schema: :class:`~jde_runtime.identity.SchemaRefusal` (an impostor exits)."""
+        return f"{self.prefix}/schema/{check_name(name)}/refused"
+
+    def schema_request(self, name: str) -> str:
+        """Schema ``name`` → runtime: its :class:`ActivationRequest` (one key per requester,
+        so the router's ACL lets each schema speak only for itself)."""
+        return f"{self.prefix}/runtime/request/{check_name(name)}"
+
+    def any_schema(self, leaf: str) -> str:
+        """``.../schema/*/<leaf>``: one leaf key of every schema."""
+        return f"{self.prefix}/schema/*/{leaf}"
+
     @property
     def any_schema_alive(self) -> str:
         return f"{self.prefix}/schema/*/alive"
@@ -100,6 +125,10 @@ class Keys:
         """A perceptive schema's stimulus (published, and queryable for the latest one)."""
         return f"{self.prefix}/stimulus/{check_name(name)}"
 
+    @property
+    def any_stimulus(self) -> str:
+        return f"{self.prefix}/stimulus/*"
+
     # --- runtime service ------------------------------------------------------------------
     @property
     def runtime_alive(self) -> str:
@@ -107,8 +136,23 @@ class Keys:
 
     @property
     def runtime_request(self) -> str:
-        """Anyone → runtime: :class:`ActivationRequest` (wake, sleep, modulate)."""
+        """Operator → runtime: :class:`ActivationRequest` (wake, sleep, modulate) with
+        requester "" (schemas use :meth:`schema_request`)."""
         return f"{self.prefix}/runtime/request"
+
+    @property
+    def any_runtime_request(self) -> str:
+        """The operator's request key and every schema's (``runtime/request/**``)."""
+        return f"{self.prefix}/runtime/request/**"
+
+    def requester_of(self, key: str) -> str | None:
+        """The requester a request key speaks for: OPERATOR ("") for :attr:`runtime_request`,
+        the schema name for :meth:`schema_request`, None for anything else."""
+        key = str(key)
+        if key == self.runtime_request:
+            return OPERATOR
+        head, _, name = key.rpartition("/")
+        return name if head == self.runtime_request and NAME_PATTERN.match(name) else None
 
     @property
     def runtime_tree(self) -> str:
@@ -153,6 +197,12 @@ class Keys:
     @property
     def sim_alive(self) -> str:
         return f"{self.prefix}/sim/alive"
+
+    @property
+    def sim_describe(self) -> str:
+        """Queryable on the simulator: replies a :class:`~jde_runtime.identity.ServiceDescription`
+        (the runtime learns which process serves the map)."""
+        return f"{self.prefix}/sim/describe"
 
     @property
     def map(self) -> str:
@@ -202,6 +252,14 @@ class SchemaDescription(Message):
     state: str = checked_field("SLEPT", choices=_STATES)
     pid: int = checked_field(0, low=0)
     host: str = ""
+    # Identity and declared policy (jde_runtime/identity.py, jde_runtime/modulation.py):
+    instance: str = checked_field("", max_len=64)  # public id of this process
+    nonce: str = checked_field("", max_len=64)  # secret: attached to its reports and commands
+    zid: str = checked_field("", max_len=64)  # its Zenoh session id, as it says
+    started: float = checked_field(0.0, low=0.0)  # s, time.time() at process start
+    operator_root: bool = True  # the operator may wake it as a root
+    modulatable: ParamsDict | None = None  # name → [low, high]; None = undeclared (any)
+    stimuli: list[str] = checked_field([], max_len=16)  # stimulus names it publishes
 
 
 @dataclass(frozen=True)
@@ -275,6 +333,18 @@ class SchemaInfo(Message):
     last_duration_s: float = 0.0
     params: ParamsDict = checked_field({})
     preconditions: bool = False
+    zid: str = ""  # Zenoh session id of the process that owns the name
+    pid: int = 0
+    host: str = ""
+
+
+@dataclass(frozen=True)
+class ServiceOwner(Message):
+    """Who may answer queries on ``key``: the Zenoh session ``zid`` of process ``name``."""
+
+    key: str = checked_field(max_len=512)
+    zid: str = checked_field(max_len=64)
+    name: str = ""
 
 
 @dataclass(frozen=True)
@@ -282,6 +352,8 @@ class TreeReply(Message):
     schemas: list[SchemaInfo] = checked_field([], max_len=1024)
     motor_owner: str = ""
     dropped_messages: int = 0
+    owners: list[ServiceOwner] = checked_field([], max_len=4096)
+    refused: int = 0  # messages and processes refused for their identity
     MAX_BYTES = 4 * 1024 * 1024
 
 

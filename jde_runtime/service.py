@@ -18,10 +18,22 @@ from typing import Any
 
 import zenoh
 
+from jde_runtime import declarations
 from jde_runtime import params as parameters
 from jde_runtime.hierarchy import Hierarchy, RequestRefused
+from jde_runtime.identity import (
+    Owner,
+    Owners,
+    SchemaHello,
+    SchemaRefusal,
+    ServiceDescription,
+    candidate,
+    replier_zid,
+    sample_nonce,
+)
 from jde_runtime.process import setup_logging, stop_on_signals
 from jde_runtime.protocol import (
+    NAME_PATTERN,
     OPERATOR,
     ActivationRequest,
     ArbitrationReply,
@@ -32,6 +44,7 @@ from jde_runtime.protocol import (
     SchemaCommand,
     SchemaDescription,
     SchemaInfo,
+    ServiceOwner,
     StateChange,
     TreeReply,
     check_name,
@@ -50,6 +63,7 @@ log = logging.getLogger("jde.runtime")
 
 DESCRIBE_ATTEMPTS = 5
 DESCRIBE_RETRY_S = 0.2
+SIM = "sim"  # the service name of the simulator among the runtime's known services
 
 
 class RuntimeService:
@@ -65,13 +79,18 @@ class RuntimeService:
         # Commands of a schema that just lost the motors are normal during a handover.
         self._gated = DropCounter(log, what="motor command of a non-owner", level=logging.DEBUG)
         self._seq = itertools.count(1)
+        # Which process owns each schema name (and the simulator): jde_runtime/identity.py.
+        self._owners = Owners()
+        self._services = Owners()
+        self._refused = DropCounter(log, what="message of a process that does not own its name")
+        self._refusals = 0
         self._hierarchy = Hierarchy(self._notify, self._ask_parent)
         self._motor_owner: str | None = None
         # Motor commands bypass the worker, which may be waiting for a parent's arbitration;
         # the lock makes "publish a state change + change the owner" atomic with respect to
         # forwarding, so no command of a schema is forwarded after it was published non-ACTIVE.
         self._motor_lock = threading.Lock()
-        self._motor_queue: queue.Queue[tuple[str, MotorCommand] | None] = queue.Queue()
+        self._motor_queue: queue.Queue[tuple[str, MotorCommand, str] | None] = queue.Queue()
         self._forwarder = threading.Thread(target=self._forward_motors, name="runtime-motors",
                                            daemon=True)
         self._publishers: dict[str, zenoh.Publisher] = {}
@@ -86,10 +105,13 @@ class RuntimeService:
                                                  express=True)
         self._declared += [
             session.declare_subscriber(keys.any_schema_report, self._on_report),
-            session.declare_subscriber(keys.runtime_request, self._on_request),
+            session.declare_subscriber(keys.any_runtime_request, self._on_request),
             session.declare_subscriber(keys.any_schema_motors, self._on_motors),
+            session.declare_subscriber(keys.any_schema("hello"), self._on_hello),
             session.declare_queryable(keys.runtime_tree, self._on_tree_query),
             session.liveliness().declare_subscriber(keys.any_schema_alive, self._on_alive,
+                                                    history=True),
+            session.liveliness().declare_subscriber(keys.sim_alive, self._on_sim_alive,
                                                     history=True),
             session.liveliness().declare_token(keys.runtime_alive),
         ]
@@ -121,20 +143,44 @@ class RuntimeService:
             if self._keys.schema_of(key) != report.name:
                 self._drops.drop(key, f"report names {report.name!r}")
                 return
+            if not self._owners.genuine(report.name, sample_nonce(sample)):
+                self._refused.drop(key, "not from the process that owns the name")
+                return
             self._events.put(("report", report))
 
     def _on_request(self, sample: zenoh.Sample) -> None:
         key = str(sample.key_expr)
         request = decode_or_drop(ActivationRequest, sample.payload.to_bytes(), key, self._drops)
-        if request is not None:
-            self._events.put(("request", request))
+        if request is None:
+            return
+        # Each requester has its own key (the ACL lets a role put only on its own), so the
+        # requester named inside must be the one the key speaks for.
+        speaks_for = self._keys.requester_of(key)
+        if speaks_for is None or request.requester != speaks_for:
+            self._refused.drop(key, f"a request naming requester {request.requester!r} on the "
+                                    f"key of {speaks_for or 'the operator'!r}")
+            return
+        if speaks_for != OPERATOR and not self._owners.genuine(speaks_for,
+                                                               sample_nonce(sample)):
+            self._refused.drop(key, "not from the process that owns the name")
+            return
+        self._events.put(("request", request))
 
     def _on_motors(self, sample: zenoh.Sample) -> None:
         key = str(sample.key_expr)
         command = decode_or_drop(MotorCommand, sample.payload.to_bytes(), key, self._drops)
         name = self._keys.schema_of(key)
         if command is not None and name is not None:
-            self._motor_queue.put((name, command))
+            self._motor_queue.put((name, command, sample_nonce(sample)))
+
+    def _on_hello(self, sample: zenoh.Sample) -> None:
+        key = str(sample.key_expr)
+        hello = decode_or_drop(SchemaHello, sample.payload.to_bytes(), key, self._drops)
+        if hello is not None and self._keys.schema_of(key) == hello.name:
+            self._events.put(("hello", hello))
+
+    def _on_sim_alive(self, sample: zenoh.Sample) -> None:
+        self._events.put(("sim", sample.kind == zenoh.SampleKind.PUT))
 
     def _on_tree_query(self, query: zenoh.Query) -> None:
         self._events.put(("tree", query))
@@ -144,8 +190,10 @@ class RuntimeService:
         handlers = {
             "alive": self._handle_alive,
             "describe": self._handle_describe,
+            "hello": self._handle_hello,
             "report": self._handle_report,
             "request": self._handle_request,
+            "sim": self._handle_sim,
             "tree": self._handle_tree,
         }
         while True:
@@ -162,27 +210,44 @@ class RuntimeService:
             self._handle_describe(name, 0)
         else:
             log.warning("schema %s is gone (liveliness lost)", name)
+            self._owners.release(name)
             self._hierarchy.died(name)
 
-    def _handle_describe(self, name: str, attempt: int) -> None:
-        description = self._describe(name)
-        if description is None:
-            if attempt + 1 < DESCRIBE_ATTEMPTS:
-                timer = threading.Timer(DESCRIBE_RETRY_S, self._events.put,
-                                        args=(("describe", name, attempt + 1),))
-                timer.daemon = True
-                timer.start()
-            else:
-                log.error("schema %s holds a liveliness token but never described itself", name)
-            return
-        log.info("schema %s (%s, period %.3f s, pid %d on %s) is alive", name,
-                 description.kind, description.period, description.pid, description.host)
-        self._hierarchy.appeared(name, SchemaKind(description.kind), description.period,
-                                 description.params)
+    def _handle_hello(self, hello: SchemaHello) -> None:
+        owner = self._owners.get(hello.name)
+        if owner is None or owner.instance != hello.instance:
+            self._settle(hello.name, self._describe(hello.name))
 
-    def _describe(self, name: str) -> SchemaDescription | None:
+    def _handle_describe(self, name: str, attempt: int) -> None:
+        if self._settle(name, self._describe(name)) is not None:
+            return
+        if attempt + 1 < DESCRIBE_ATTEMPTS:
+            timer = threading.Timer(DESCRIBE_RETRY_S, self._events.put,
+                                    args=(("describe", name, attempt + 1),))
+            timer.daemon = True
+            timer.start()
+        else:
+            log.error("schema %s holds a liveliness token but never described itself", name)
+
+    def _settle(self, name: str, candidates: list[Owner]) -> Owner | None:
+        """The first process to describe itself under ``name`` owns it; refuse the others."""
+        claim = self._owners.claim(name, candidates)
+        for impostor in claim.impostors:
+            self._refuse(name, impostor, claim.owner)
+        if claim.new and claim.owner is not None and claim.owner.description is not None:
+            description = claim.owner.description
+            log.info("schema %s (%s, period %.3f s, %s) is alive", name, description.kind,
+                     description.period, claim.owner.label())
+            self._hierarchy.appeared(name, SchemaKind(description.kind), description.period,
+                                     description.params)
+        return claim.owner
+
+    def _describe(self, name: str) -> list[Owner]:
+        """Every process answering under ``name`` (all replies, not only the latest)."""
         key = self._keys.schema_describe(name)
-        for reply in self._session.get(key, timeout=self._describe_timeout):
+        found = []
+        for reply in self._session.get(key, timeout=self._describe_timeout,
+                                       consolidation=zenoh.ConsolidationMode.NONE):
             if reply.ok is None:
                 continue
             try:
@@ -190,9 +255,51 @@ class RuntimeService:
             except MalformedMessage as error:
                 self._drops.drop(key, str(error))
                 continue
-            if description.name == name:
-                return description
-        return None
+            zid = replier_zid(reply)
+            if description.name != name:
+                continue
+            if description.zid and description.zid != zid:
+                log.warning("a describe reply of %s claims session %s but came from %s",
+                            name, description.zid, zid)
+            found.append(candidate(description, zid))
+        return found
+
+    def _refuse(self, name: str, impostor: Owner, owner: Owner | None) -> None:
+        """Log a process under a name another one owns, and tell it to exit."""
+        self._refusals += 1
+        holder = owner.label() if owner is not None else "another process"
+        reason = f"schema name {name} is owned by {holder}"
+        log.error("IMPOSTOR refused: a second process under the live schema name %s, %s; "
+                  "%s. Its reports, motor commands and requests are ignored.", name,
+                  impostor.label(), reason)
+        self._publisher(self._keys.schema_refused(name)).put(
+            SchemaRefusal(name=name, instance=impostor.instance, reason=reason).encode())
+
+    def _handle_sim(self, alive: bool) -> None:
+        if not alive:
+            self._services.release(SIM)
+            return
+        key = self._keys.sim_describe
+        found = []
+        for reply in self._session.get(key, timeout=1.0,
+                                       consolidation=zenoh.ConsolidationMode.NONE):
+            if reply.ok is None:
+                continue
+            try:
+                description = ServiceDescription.decode(reply.ok.payload.to_bytes())
+            except MalformedMessage as error:
+                self._drops.drop(key, str(error))
+                continue
+            found.append(Owner(name=SIM, zid=replier_zid(reply), instance=description.instance,
+                               pid=description.pid, host=description.host,
+                               started=description.started))
+        claim = self._services.claim(SIM, found)
+        if claim.new and claim.owner is not None:
+            log.info("simulator %s serves the map", claim.owner.label())
+        for impostor in claim.impostors:
+            self._refusals += 1
+            log.error("IMPOSTOR: a second simulator, %s; the map is %s's", impostor.label(),
+                      claim.owner.label() if claim.owner else "?")
 
     def _handle_report(self, report: IterationReport) -> None:
         self._hierarchy.report(report.name, preconditions=report.preconditions,
@@ -205,15 +312,33 @@ class RuntimeService:
             check_name(request.target, "schema name")
             if request.requester != OPERATOR:
                 check_name(request.requester, "requester name")
+            self._check_policy(request)
             self._hierarchy.request(request.requester, request.target, request.action,
                                     request.params)
         except (RequestRefused, ValueError) as error:
             log.warning("refused %s of %s by %s: %s", request.action, request.target,
                         request.requester or "operator", error)
 
+    def _check_policy(self, request: ActivationRequest) -> None:
+        """What the target declared (jde_runtime/declarations.py): roots, modulation."""
+        owner = self._owners.get(request.target)
+        description = owner.description if owner is not None else None
+        if description is None:
+            return
+        if request.requester == OPERATOR and not description.operator_root:
+            raise RequestRefused(f"{request.target} is not a root schema: the operator may "
+                                 "only wake, sleep or modulate roots")
+        problems = declarations.refusals(description.modulatable, request.params)
+        if problems:
+            raise RequestRefused("; ".join(problems.values()))
+
     def _forward_motors(self) -> None:
         while (item := self._motor_queue.get()) is not None:
-            name, command = item
+            name, command, nonce = item
+            if not self._owners.genuine(name, nonce):
+                self._refused.drop(self._keys.schema_motors(name),
+                                   "not from the process that owns the name")
+                continue
             with self._motor_lock:
                 if name != self._motor_owner:
                     self._gated.drop(self._keys.schema_motors(name),
@@ -224,16 +349,36 @@ class RuntimeService:
 
     def _handle_tree(self, query: zenoh.Query) -> None:
         owner = self._hierarchy.motor_owner() or ""
-        infos = [
-            SchemaInfo(name=r.name, kind=r.kind.value, state=r.state.value,
-                       parent=r.parent or "", period=r.period, alive=r.alive,
-                       iterations=r.iterations, last_iteration_stamp=r.last_stamp,
-                       last_iteration_wall=r.last_wall, last_duration_s=r.last_duration,
-                       params=r.params, preconditions=r.preconditions)
-            for r in sorted(self._hierarchy.schemas.values(), key=lambda r: r.name)
-        ]
-        reply = TreeReply(schemas=infos, motor_owner=owner, dropped_messages=self._drops.total)
+        infos = []
+        for r in sorted(self._hierarchy.schemas.values(), key=lambda r: r.name):
+            process = self._owners.get(r.name)
+            infos.append(SchemaInfo(
+                name=r.name, kind=r.kind.value, state=r.state.value, parent=r.parent or "",
+                period=r.period, alive=r.alive, iterations=r.iterations,
+                last_iteration_stamp=r.last_stamp, last_iteration_wall=r.last_wall,
+                last_duration_s=r.last_duration, params=r.params,
+                preconditions=r.preconditions, zid=process.zid if process else "",
+                pid=process.pid if process else 0, host=process.host if process else ""))
+        reply = TreeReply(schemas=infos, motor_owner=owner, dropped_messages=self._drops.total,
+                          owners=self._service_owners(),
+                          refused=self._refused.total + self._refusals)
         query.reply(self._keys.runtime_tree, reply.encode())
+
+    def _service_owners(self) -> list[ServiceOwner]:
+        """Which session may answer each service key (schemas check the map and field)."""
+        keys, owners = self._keys, []
+        for process in self._owners.all():
+            served = [keys.schema_describe(process.name), keys.schema_arbitrate(process.name),
+                      keys.schema_trace(process.name)]
+            stimuli = process.description.stimuli if process.description else []
+            served += [keys.stimulus(s) for s in stimuli if NAME_PATTERN.match(s)]
+            owners += [ServiceOwner(key=key, zid=process.zid, name=process.name)
+                       for key in served]
+        sim = self._services.get(SIM)
+        if sim is not None:
+            owners += [ServiceOwner(key=key, zid=sim.zid, name=SIM)
+                       for key in (keys.map, keys.sim_control, keys.sim_describe)]
+        return owners
 
     # --- hierarchy callbacks ------------------------------------------------------------------
     def _notify(self, name: str, state: SchemaState, params: dict[str, Any],
@@ -268,9 +413,17 @@ class RuntimeService:
     def _ask_parent(self, parent: str, ready: list[str], awake: list[str]) -> str | None:
         request = ArbitrationRequest(parent=parent, ready=ready, awake=awake).encode()
         key = self._keys.schema_arbitrate(parent)
+        owner = self._owners.get(parent)
+        # Every reply as it comes (default consolidation would keep a late rogue's), and only
+        # the one of the parent's own session counts.
         for reply in self._session.get(key, payload=request, timeout=self._arbitration_timeout,
-                                       express=True):
+                                       express=True, consolidation=zenoh.ConsolidationMode.NONE):
             if reply.ok is None:
+                continue
+            zid = replier_zid(reply)
+            if owner is None or zid != owner.zid:
+                self._refused.drop(key, f"an arbitration reply from session {zid or '?'}, not "
+                                        f"from {parent}'s ({owner.zid if owner else 'unknown'})")
                 continue
             try:
                 return ArbitrationReply.decode(reply.ok.payload.to_bytes()).winner or None

@@ -4,8 +4,10 @@ Every process takes ``--router ENDPOINT`` (env ``JDE_ROUTER``, default
 ``tcp/127.0.0.1:7447``) and ``--robot NAME`` (env ``JDE_ROBOT``, default ``robot``).
 Credentials come from ``JDE_ZENOH_USER`` / ``JDE_ZENOH_PASSWORD`` (user/password
 authentication); a router hosted by the runtime checks them against the ``user:password``
-lines of the file named by ``JDE_ZENOH_USERS``. The runtime may host the router itself
-(``mode="router"``, listening on the endpoint); everybody else is a client of it.
+lines of the file named by ``JDE_ZENOH_USERS`` and then enforces the role ACL. TLS files come
+from ``--tls-*`` / ``JDE_TLS_*``. All of that is :mod:`jde_runtime.zenoh_security`. The runtime
+may host the router itself (``mode="router"``, listening on the endpoint); everybody else is a
+client of it.
 """
 
 from __future__ import annotations
@@ -18,6 +20,9 @@ import threading
 from dataclasses import dataclass
 
 import zenoh
+
+from jde_runtime import zenoh_security
+from jde_runtime.zenoh_security import TlsFiles
 
 DEFAULT_ROUTER = "tcp/127.0.0.1:7447"
 DEFAULT_ROBOT = "robot"
@@ -37,6 +42,7 @@ class ZenohSettings:
     user: str | None = None
     password: str | None = None
     users_file: str | None = None  # a hosted router's user:password dictionary
+    tls: TlsFiles = TlsFiles()
 
 
 def add_zenoh_arguments(parser: argparse.ArgumentParser, *, subcommand: bool = False) -> None:
@@ -51,13 +57,15 @@ def add_zenoh_arguments(parser: argparse.ArgumentParser, *, subcommand: bool = F
     parser.add_argument("--robot", default=argparse.SUPPRESS if subcommand else robot,
                         help="robot name, the namespace of every key "
                              f"(env JDE_ROBOT; default {robot})")
+    zenoh_security.add_tls_arguments(parser, subcommand=subcommand)
 
 
 def settings_from_args(args: argparse.Namespace) -> ZenohSettings:
     return ZenohSettings(router=args.router, robot=args.robot,
                          user=os.environ.get("JDE_ZENOH_USER") or None,
                          password=os.environ.get("JDE_ZENOH_PASSWORD") or None,
-                         users_file=os.environ.get("JDE_ZENOH_USERS") or None)
+                         users_file=zenoh_security.users_file_from_env(),
+                         tls=zenoh_security.tls_from(args))
 
 
 def check_endpoint(endpoint: str) -> str:
@@ -82,14 +90,9 @@ def make_config(settings: ZenohSettings, *, host_router: bool = False,
         config.insert_json5("connect/timeout_ms", json.dumps(timeout_ms))
     # Multicast scouting does not cross containers or network namespaces: always connect.
     config.insert_json5("scouting/multicast/enabled", "false")
-    if settings.user and settings.password:
-        config.insert_json5("transport/auth/usrpwd/user", json.dumps(settings.user))
-        config.insert_json5("transport/auth/usrpwd/password", json.dumps(settings.password))
-    if host_router and settings.users_file:
-        if not os.path.isfile(settings.users_file):
-            raise ValueError(f"JDE_ZENOH_USERS names no file: {settings.users_file}")
-        config.insert_json5("transport/auth/usrpwd/dictionary_file",
-                            json.dumps(os.path.abspath(settings.users_file)))
+    zenoh_security.apply(config, endpoint=endpoint, host_router=host_router,
+                         user=settings.user, password=settings.password,
+                         users_file=settings.users_file, tls=settings.tls)
     return config
 
 

@@ -18,6 +18,7 @@ from typing import Any
 
 import zenoh
 
+from jde_runtime.identity import ProcessIdentity, ServiceDescription
 from jde_runtime.params import (
     ParameterError,
     add_params_arguments,
@@ -183,6 +184,11 @@ class SimService:
         self.robot_inbox = MotorInbox()
         self.intruder_inbox = MotorInbox()
         self.requests: deque[tuple[str, zenoh.Query]] = deque()
+        identity = ProcessIdentity()
+        # Tells the runtime which session serves the map (schemas accept no other's reply).
+        self.description = ServiceDescription(
+            name="sim", instance=identity.instance, pid=identity.pid, host=identity.host,
+            started=identity.started).encode()
 
     def _on_motors(self, inbox: MotorInbox, sample: zenoh.Sample) -> None:
         arrival = time.perf_counter()
@@ -212,6 +218,8 @@ class SimService:
                                        lambda s: self._on_motors(self.intruder_inbox, s)),
             session.declare_queryable(keys.map, lambda q: self._on_query("map", q)),
             session.declare_queryable(keys.sim_control, lambda q: self._on_query("control", q)),
+            session.declare_queryable(keys.sim_describe,
+                                      lambda q: q.reply(keys.sim_describe, self.description)),
             session.liveliness().declare_token(keys.sim_alive),
         ]
         log.info("simulating robot %r (keys under %s)", keys.robot, keys.prefix)

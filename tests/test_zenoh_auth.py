@@ -13,6 +13,7 @@ from tests.conftest import Processes, free_port, wait_until
 def test_hosted_router_checks_credentials(tmp_path, robot):
     users = tmp_path / "users.txt"
     users.write_text("operator:s3cret\nrobot:r0b0t\n")
+    users.chmod(0o600)  # a users file others can read is refused (tests/test_security_files.py)
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     processes = Processes(endpoint, robot, tmp_path)
     try:

@@ -1,0 +1,68 @@
+"""What each schema node declares: its modulation parameters with their ranges, whether the
+operator may wake it as a root, and the stimuli it publishes (the router's ACL lets only it
+publish and serve them).
+
+A schema's parameters are all in ``params.yaml``, but only a few are *modulation*: the goal a
+parent hands down, not the safety margins (``security_front=0`` would switch VFF off). Each
+node declares them here, in one place. A schema process announces its declaration in its
+description; the runtime refuses an activation request that sets anything else, or a value out
+of range, and the schema host applies the same check to what it receives (defence in depth for
+a stack without the ACL). A node without a declaration (a custom or test schema) accepts any
+parameter of its file, as before.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+GOAL_SPAN = 1.0e6  # m: goals within ±1000 km of the map origin
+MAX_GOAL_ID = float(2**53)  # goal ids are integers exactly representable as floats
+
+
+@dataclass(frozen=True)
+class Declaration:
+    ranges: dict[str, tuple[float, float]]  # parameter → inclusive [low, high]
+    operator_root: bool = False  # the operator may wake / sleep / modulate it directly
+    stimuli: tuple[str, ...] = ()  # stimulus names it publishes
+
+
+_GOAL = {"goal_x": (-GOAL_SPAN, GOAL_SPAN), "goal_y": (-GOAL_SPAN, GOAL_SPAN),
+         "goal_id": (0.0, MAX_GOAL_ID)}
+
+DECLARATIONS: dict[str, Declaration] = {
+    "navigation": Declaration({**_GOAL, "goal_timeout_s": (1.0, 86_400.0),
+                               "stuck_timeout_s": (1.0, 3_600.0)}, operator_root=True),
+    "build-gradient": Declaration(dict(_GOAL), stimuli=("gradient",)),
+    "follow-gradient": Declaration({"goal_id": _GOAL["goal_id"]}),
+    "vff": Declaration({"goal_id": _GOAL["goal_id"]}),
+}
+
+
+def declaration(node: str) -> Declaration | None:
+    """The declaration of a params.yaml node, or None (undeclared: anything goes)."""
+    return DECLARATIONS.get(node)
+
+
+def wire_ranges(decl: Declaration | None) -> dict[str, list[float]] | None:
+    """The declaration as it travels in a SchemaDescription (name → [low, high])."""
+    return None if decl is None else {k: [lo, hi] for k, (lo, hi) in decl.ranges.items()}
+
+
+def refusals(ranges: dict[str, Any] | None, params: dict[str, Any]) -> dict[str, str]:
+    """Parameter → why it may not be modulated under ``ranges`` (empty: all allowed).
+    ``ranges`` is the wire form; None = undeclared (anything goes)."""
+    if ranges is None:
+        return {}
+    problems = {}
+    for name, value in params.items():
+        bounds = ranges.get(name)
+        if bounds is None:
+            problems[name] = f"{name} is not a modulation parameter"
+        elif isinstance(value, bool) or not isinstance(value, (int, float)) \
+                or not math.isfinite(value):
+            problems[name] = f"{name}={value!r} is not a number"
+        elif not bounds[0] <= value <= bounds[1]:
+            problems[name] = f"{name}={value!r} is outside [{bounds[0]:g}, {bounds[1]:g}]"
+    return problems

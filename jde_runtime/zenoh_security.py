@@ -1,0 +1,150 @@
+"""The security part of every Zenoh configuration: credentials, the router's users and ACL,
+the message size limit and TLS.
+
+Sources (each program's environment, or the flags of :func:`add_tls_arguments`):
+
+* ``JDE_ZENOH_USER`` / ``JDE_ZENOH_PASSWORD``: this process's role and password;
+* a router's users: ``JDE_ZENOH_USERS`` (a ``user:password`` file, mode 0600) or
+  ``JDE_ZENOH_USERS_DATA`` (the same pairs on one line, space separated: the form a container
+  gets through an env file). A router with users also enforces the ACL of
+  :mod:`jde_runtime.acl` for exactly those usernames (deny by default);
+* TLS (``tls/HOST:PORT`` endpoints): ``JDE_TLS_CA`` (the CA that signed the router's
+  certificate; a router with ``JDE_TLS_MTLS=1`` also checks clients against it),
+  ``JDE_TLS_CERT`` / ``JDE_TLS_KEY`` (the router's certificate and key; a client's for mutual
+  TLS). Each also exists as ``*_DATA`` (base64 PEM), written to a private temporary file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import atexit
+import base64
+import binascii
+import json
+import os
+import shutil
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import zenoh
+
+from jde_runtime import acl
+from jde_runtime.credentials import check_private, parse_users
+
+_private_dir: Path | None = None
+
+
+@dataclass(frozen=True)
+class TlsFiles:
+    ca: str | None = None
+    cert: str | None = None
+    key: str | None = None
+    mtls: bool = False
+
+
+def add_tls_arguments(parser: argparse.ArgumentParser, *, subcommand: bool = False) -> None:
+    """``--tls-ca``, ``--tls-cert``, ``--tls-key`` (defaults from JDE_TLS_*)."""
+    for flag, env, text in (("--tls-ca", "JDE_TLS_CA", "CA certificate (PEM) for tls/ links"),
+                            ("--tls-cert", "JDE_TLS_CERT", "certificate (PEM): a router's, or "
+                                                           "a client's for mutual TLS"),
+                            ("--tls-key", "JDE_TLS_KEY", "private key (PEM, mode 0600) of "
+                                                         "--tls-cert")):
+        parser.add_argument(flag, metavar="FILE",
+                            default=argparse.SUPPRESS if subcommand else os.environ.get(env),
+                            help=f"{text} (env {env})")
+
+
+def tls_from(args: argparse.Namespace | None = None) -> TlsFiles:
+    """TLS files from the flags (when parsed) or the environment."""
+    def pick(attribute: str, env: str) -> str | None:
+        value = getattr(args, attribute, None) if args is not None else None
+        return value or os.environ.get(env) or _materialise(env + "_DATA", attribute)
+    return TlsFiles(ca=pick("tls_ca", "JDE_TLS_CA"), cert=pick("tls_cert", "JDE_TLS_CERT"),
+                    key=pick("tls_key", "JDE_TLS_KEY"),
+                    mtls=os.environ.get("JDE_TLS_MTLS", "").lower() in ("1", "true", "yes"))
+
+
+def users_file_from_env() -> str | None:
+    """The router's users file: JDE_ZENOH_USERS, or JDE_ZENOH_USERS_DATA written privately."""
+    path = os.environ.get("JDE_ZENOH_USERS")
+    if path:
+        return path
+    data = os.environ.get("JDE_ZENOH_USERS_DATA", "").split()
+    if not data:
+        return None
+    return str(_private_file("users.txt", "".join(pair + "\n" for pair in data).encode()))
+
+
+def apply(config: zenoh.Config, *, endpoint: str, host_router: bool, user: str | None,
+          password: str | None, users_file: str | None, tls: TlsFiles) -> None:
+    """Add credentials, users + ACL (a router), the size limit and TLS to ``config``."""
+    if user and password:
+        config.insert_json5("transport/auth/usrpwd/user", json.dumps(user))
+        config.insert_json5("transport/auth/usrpwd/password", json.dumps(password))
+    if host_router and users_file:
+        if not os.path.isfile(users_file):
+            raise ValueError(f"JDE_ZENOH_USERS names no file: {users_file}")
+        path = check_private(users_file, "users file")
+        users = parse_users(path.read_text(), str(path))
+        config.insert_json5("transport/auth/usrpwd/dictionary_file",
+                            json.dumps(str(path.resolve())))
+        config.insert_json5("access_control", json.dumps(acl.access_control(users)))
+    # A message larger than the largest supported field is dropped by the receiving link
+    # (before it is reassembled in memory), on the router as on every client.
+    config.insert_json5("transport/link/rx/max_message_size", str(acl.MAX_MESSAGE_BYTES))
+    if endpoint.startswith("tls/"):
+        _apply_tls(config, host_router, tls)
+
+
+def _apply_tls(config: zenoh.Config, host_router: bool, tls: TlsFiles) -> None:
+    base = "transport/link/tls/"
+    if tls.key:
+        check_private(tls.key, "TLS private key")
+    for path in (tls.ca, tls.cert, tls.key):
+        if path and not os.path.isfile(path):
+            raise ValueError(f"no TLS file {path}")
+    if host_router:
+        if not (tls.cert and tls.key):
+            raise ValueError("a tls/ router needs a certificate and key "
+                             "(--tls-cert/--tls-key or JDE_TLS_CERT/JDE_TLS_KEY)")
+        config.insert_json5(base + "listen_certificate", json.dumps(tls.cert))
+        config.insert_json5(base + "listen_private_key", json.dumps(tls.key))
+        if tls.mtls:
+            if not tls.ca:
+                raise ValueError("JDE_TLS_MTLS needs the CA that signed the clients (JDE_TLS_CA)")
+            config.insert_json5(base + "enable_mtls", "true")
+    else:
+        if not tls.ca:
+            raise ValueError("a tls/ endpoint needs the CA of the router's certificate "
+                             "(--tls-ca or JDE_TLS_CA)")
+        if tls.cert and tls.key:
+            config.insert_json5(base + "connect_certificate", json.dumps(tls.cert))
+            config.insert_json5(base + "connect_private_key", json.dumps(tls.key))
+    if tls.ca:
+        config.insert_json5(base + "root_ca_certificate", json.dumps(tls.ca))
+
+
+def _materialise(env: str, name: str) -> str | None:
+    data = os.environ.get(env)
+    if not data:
+        return None
+    try:
+        raw = base64.b64decode(data, validate=True)
+    except (binascii.Error, ValueError):
+        raise ValueError(f"{env} is not base64") from None
+    return str(_private_file(name + ".pem", raw))
+
+
+def _private_file(name: str, data: bytes) -> Path:
+    """``data`` in a file of a per-process 0700 directory (removed at exit): Zenoh reads
+    paths, and reads TLS files again when a link reconnects."""
+    global _private_dir
+    if _private_dir is None:
+        _private_dir = Path(tempfile.mkdtemp(prefix="jde-secrets-"))
+        atexit.register(shutil.rmtree, _private_dir, True)
+    path = _private_dir / name
+    descriptor = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    with os.fdopen(descriptor, "wb") as handle:
+        handle.write(data)
+    return path
