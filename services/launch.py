@@ -39,6 +39,8 @@ class ProcessSpec:
     module: str
     args: tuple[str, ...] = ()
     critical: bool = False  # its death brings the whole stack down (the router host)
+    env: tuple[tuple[str, str], ...] = ()  # its own environment on top of the common one
+    # (credentials: each process runs under its own role, see services/secure.py)
 
 
 @dataclass(frozen=True)
@@ -153,7 +155,8 @@ class Supervisor:
         try:
             for spec in self.specs:
                 process = subprocess.Popen(
-                    [sys.executable, "-m", spec.module, *spec.args], cwd=self.cwd, env=env,
+                    [sys.executable, "-m", spec.module, *spec.args], cwd=self.cwd,
+                    env={**env, **dict(spec.env)},
                     stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                     start_new_session=True, preexec_fn=_child_setup)
                 self.children.append(Child(spec, process))

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import math
 import os
 import sys
@@ -23,7 +24,9 @@ from pathlib import Path
 
 import zenoh
 
+from jde_runtime import acl
 from jde_runtime import params as parameters
+from jde_runtime.credentials import InsecureFile
 from jde_runtime.process import setup_logging, stop_on_signals
 from jde_runtime.protocol import (
     Keys,
@@ -42,9 +45,9 @@ from jde_runtime.zenoh_session import (
     settings_from_args,
 )
 from maps import MapError, resolve_map_path
-from services import client
+from services import client, secure
 from services.arguments import OneLineParser, finite, non_negative
-from services.launch import SCHEMAS, Child, StackOptions, Supervisor, stack_specs
+from services.launch import SCHEMAS, Child, ProcessSpec, StackOptions, Supervisor, stack_specs
 from simulator.scenario import ScenarioError, load_scenarios
 
 READY_WAIT_S = 120.0  # s, wall: first start compiles numba kernels; report what is missing
@@ -97,14 +100,36 @@ def build_parser() -> argparse.ArgumentParser:
                     help="seconds between health lines (0 = none; default %(default)s)")
     up.add_argument("--params", metavar="FILE", default=os.environ.get("JDE_PARAMS"),
                     help="parameter YAML keyed by node, for every process (env JDE_PARAMS)")
+    up.add_argument("--secrets", metavar="DIR", default=os.environ.get("JDE_SECRETS"),
+                    help="secure mode: run every process under its own role with the "
+                         "credentials `jde secrets DIR` made, and the router with their users "
+                         "and the role ACL (env JDE_SECRETS)")
+    up.add_argument("--insecure", action="store_true",
+                    help="allow a --router reachable from other machines without --secrets")
     up.add_argument("-v", "--verbose", action="store_true", help="debug logging everywhere")
     return parser
+
+
+def process_specs(args: argparse.Namespace, options: StackOptions) -> list[ProcessSpec]:
+    """The children, each with its role's credentials and the TLS files when asked for."""
+    specs = stack_specs(options)
+    if args.secrets:
+        specs = secure.secure_specs(specs, args.secrets)
+    return secure.tls_specs(specs, settings_from_args(args).tls)
+
+
+def own_settings(args: argparse.Namespace) -> ZenohSettings:
+    """jde up's own session: the evaluator role (it may reset the simulator: --intruder)."""
+    settings = settings_from_args(args)
+    settings = dataclasses.replace(settings, tls=secure.client_tls(settings.tls))
+    return secure.as_role(settings, args.secrets, acl.SIM_CONTROL_ROLE)
 
 
 def validate(args: argparse.Namespace) -> None:
     """Raise ValueError (one line) for anything that would make a child fail at once."""
     check_endpoint(args.router)
     check_name(args.robot, "robot name")
+    secure.check_exposure(args.router, args.secrets, args.insecure)
     if args.scenario_name and not args.scenario:
         raise ValueError("--scenario-name needs --scenario FILE")
     if args.scenario:
@@ -119,23 +144,28 @@ def validate(args: argparse.Namespace) -> None:
         raise ValueError("--figure needs --goal X Y")
     if args.no_sim and (args.intruder or args.scenario or args.map):
         raise ValueError("--no-sim excludes --map, --scenario and --intruder")
+    if args.secrets and args.insecure:
+        raise ValueError("--insecure contradicts --secrets")
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    try:
-        validate(args)
-    except (ValueError, ScenarioError, MapError, parameters.ParameterError) as error:
-        print(f"jde up: error: {error}", file=sys.stderr)
-        return EXIT_USAGE
-    setup_logging("jde.up", args.verbose)
     options = StackOptions(
         router=args.router, robot=args.robot, external_router=args.external_router,
         map=args.map, rate=args.rate, scenario=args.scenario,
         scenario_name=args.scenario_name, params=args.params, sim=not args.no_sim,
         verbose=args.verbose)
+    try:
+        validate(args)
+        specs = process_specs(args, options)
+        settings = own_settings(args)
+    except (ValueError, InsecureFile, ScenarioError, MapError,
+            parameters.ParameterError) as error:
+        print(f"jde up: error: {error}", file=sys.stderr)
+        return EXIT_USAGE
+    setup_logging("jde.up", args.verbose)
     stop = stop_on_signals()
-    supervisor = Supervisor(stack_specs(options), output=sys.stdout, log_dir=args.log_dir)
+    supervisor = Supervisor(specs, output=sys.stdout, log_dir=args.log_dir)
     supervisor.start()
     died: list[str] = []
 
@@ -147,7 +177,7 @@ def main(argv: list[str] | None = None) -> int:
                            stream=sys.stderr)
             stop.set()
 
-    watcher = Watcher(args, settings_from_args(args), supervisor, stop)
+    watcher = Watcher(args, settings, supervisor, stop)
     watcher.start()
     try:
         supervisor.wait_any_death(stop, on_death)

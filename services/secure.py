@@ -1,0 +1,98 @@
+"""Secure mode of ``jde up`` and ``jde-eval``: every child under its own role, the hosted router
+with the users file (and so the ACL), TLS files handed to whoever needs them, and the refusal
+to expose an unauthenticated router beyond loopback."""
+
+from __future__ import annotations
+
+import dataclasses
+import ipaddress
+import os
+from pathlib import Path
+
+from jde_runtime import acl
+from jde_runtime.credentials import USERS_FILE, check_directory, check_private, role_environment
+from jde_runtime.zenoh_security import TlsFiles
+from jde_runtime.zenoh_session import ZenohSettings
+from services.launch import ProcessSpec
+
+RUNTIME_MODULE, SIM_MODULE = "jde_runtime.service", "simulator.service"
+
+
+def is_loopback(endpoint: str) -> bool:
+    """Whether ``proto/host:port`` listens or connects on this machine only."""
+    host = endpoint.partition("/")[2].rpartition(":")[0].strip("[]")
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False  # a host name: another machine may reach it
+
+
+def check_exposure(endpoint: str, secrets_dir: str | None, insecure: bool) -> None:
+    """ValueError for a router reachable from other machines without credentials."""
+    if secrets_dir is None and not insecure and not is_loopback(endpoint):
+        raise ValueError(f"--router {endpoint} is reachable from other machines: anyone there "
+                         "could drive the robot. Use --secrets DIR (see `jde secrets`), or "
+                         "--insecure if the network is yours alone")
+
+
+def role_of(spec: ProcessSpec) -> str:
+    """The role a child runs under: runtime, sim, or its schema name."""
+    return {RUNTIME_MODULE: acl.RUNTIME, SIM_MODULE: acl.SIM}.get(spec.module, spec.name)
+
+
+def secure_specs(specs: list[ProcessSpec], secrets_dir: str) -> list[ProcessSpec]:
+    """``specs`` with each child's own credentials (the runtime also gets the users file)."""
+    directory = check_directory(secrets_dir)
+    result = []
+    for spec in specs:
+        env = role_environment(directory, role_of(spec))
+        if spec.module == RUNTIME_MODULE:
+            env["JDE_ZENOH_USERS"] = str(check_private(directory / USERS_FILE, "users file")
+                                         .resolve())
+        result.append(dataclasses.replace(spec, env=spec.env + tuple(env.items())))
+    return result
+
+
+def tls_specs(specs: list[ProcessSpec], tls: TlsFiles) -> list[ProcessSpec]:
+    """Hand the TLS files to the children: the CA to all, the certificate and key to the
+    router host; with JDE_TLS_MTLS, clients present ``client.pem`` / ``client.key`` from the
+    CA's directory (the layout of scripts/make-certs.sh)."""
+    if not (tls.ca or tls.cert or tls.key):
+        return specs
+    client = Path(tls.ca).parent if tls.ca else None
+    result = []
+    for spec in specs:
+        env = {"JDE_TLS_CA": _absolute(tls.ca)}
+        if spec.module == RUNTIME_MODULE:
+            env.update(JDE_TLS_CERT=_absolute(tls.cert), JDE_TLS_KEY=_absolute(tls.key))
+        elif tls.mtls and client is not None:
+            env.update(JDE_TLS_CERT=str((client / "client.pem").resolve()),
+                       JDE_TLS_KEY=str((client / "client.key").resolve()))
+        else:
+            env.update(JDE_TLS_CERT="", JDE_TLS_KEY="")
+        result.append(dataclasses.replace(spec, env=spec.env + tuple(env.items())))
+    return result
+
+
+def client_tls(tls: TlsFiles) -> TlsFiles:
+    """The TLS files of a client of the router that ``tls`` describes (jde up's own session)."""
+    if tls.mtls and tls.ca:
+        client = Path(tls.ca).parent
+        return TlsFiles(ca=tls.ca, cert=str(client / "client.pem"),
+                        key=str(client / "client.key"), mtls=True)
+    return TlsFiles(ca=tls.ca)
+
+
+def as_role(settings: ZenohSettings, secrets_dir: str | None, role: str) -> ZenohSettings:
+    """``settings`` with ``role``'s credentials from the secrets directory (unchanged without)."""
+    if secrets_dir is None:
+        return settings
+    env = role_environment(check_directory(secrets_dir), role)
+    return dataclasses.replace(settings, user=env["JDE_ZENOH_USER"],
+                               password=env["JDE_ZENOH_PASSWORD"])
+
+
+def _absolute(path: str | None) -> str:
+    return os.path.abspath(path) if path else ""
