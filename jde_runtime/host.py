@@ -284,10 +284,13 @@ class SchemaHost:
 
     def _answer(self, key: str, query: zenoh.Query) -> None:
         message = self._call("serve", self._served[key])
-        if message is None:
-            query.reply_err(b"nothing to serve yet")
-        else:
-            query.reply(key, message.encode())
+        try:
+            if message is None:
+                query.reply_err(b"nothing to serve yet")
+            else:
+                query.reply(key, message.encode())
+        finally:
+            query.drop()  # final now, not when the loop lets go of the event
 
     def _request(self, child: str, action: str, params: dict[str, Any]) -> bool:
         if not self.active:

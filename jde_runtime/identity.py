@@ -200,7 +200,8 @@ class ReplyGate:
         if now - self._fetched < TABLE_REFRESH_S:
             return False
         self._fetched = now
-        for reply in self._session.get(self._keys.runtime_tree, timeout=1.0):
+        for reply in self._session.get(self._keys.runtime_tree, timeout=1.0,
+                                       consolidation=zenoh.ConsolidationMode.NONE):
             if reply.ok is None:
                 continue
             try:

@@ -362,7 +362,12 @@ class RuntimeService:
         reply = TreeReply(schemas=infos, motor_owner=owner, dropped_messages=self._drops.total,
                           owners=self._service_owners(),
                           refused=self._refused.total + self._refusals)
-        query.reply(self._keys.runtime_tree, reply.encode())
+        try:
+            query.reply(self._keys.runtime_tree, reply.encode())
+        finally:
+            # Ends the query now: the worker's loop would otherwise hold it until the next
+            # event, and a querier waiting for all replies would wait for its timeout.
+            query.drop()
 
     def _service_owners(self) -> list[ServiceOwner]:
         """Which session may answer each service key (schemas check the map and field)."""
