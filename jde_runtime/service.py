@@ -82,7 +82,7 @@ class RuntimeService:
         # Which process owns each schema name (and the simulator): jde_runtime/identity.py.
         self._owners = Owners()
         self._services = Owners()
-        self._refused = DropCounter(log, what="message of a process that does not own its name")
+        self._refused = DropCounter(log, what="message refused for its sender's identity")
         self._refusals = 0
         self._hierarchy = Hierarchy(self._notify, self._ask_parent)
         self._motor_owner: str | None = None

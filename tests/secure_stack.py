@@ -1,0 +1,139 @@
+"""A secure stack for the security tests, attacked from outside.
+
+Credentials are made per stack with ``jde secrets``' own code (nothing is committed), the
+runtime hosts the router on a free loopback port with the users file (so the ACL is on), every
+process runs under its own role, and a test opens sessions under any role, or none, to attack.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import zenoh
+
+from jde_runtime.credentials import USERS_FILE, create, role_environment
+from jde_runtime.protocol import Keys, MotorCommand, Pose, TreeReply
+from jde_runtime.zenoh_session import ZenohSettings, make_config, open_session
+from tests.conftest import Processes, free_port, wait_until
+
+ROBOT = "robot"
+
+
+class SecureStack:
+    """Processes of one secure stack and the attacker's (or operator's) sessions."""
+
+    def __init__(self, root: Path, extra_schemas: tuple[str, ...] = (),
+                 scheme: str = "tcp") -> None:
+        self.secrets = root / "secrets"
+        create(self.secrets, extra_schemas)
+        self.logs = root / "logs"
+        self.logs.mkdir()
+        self.endpoint = f"{scheme}/127.0.0.1:{free_port()}"
+        self.processes = Processes(self.endpoint, ROBOT, self.logs)
+        self.keys = Keys(ROBOT)
+        self._sessions: list[zenoh.Session] = []
+
+    def env(self, role: str) -> dict[str, str]:
+        return role_environment(self.secrets, role)
+
+    def start(self, label: str, module: str, *args: str, role: str,
+              env: dict[str, str] | None = None) -> object:
+        return self.processes.start(label, module, *args, env={**self.env(role), **(env or {})})
+
+    def start_runtime(self, env: dict[str, str] | None = None) -> object:
+        """The runtime hosting the router, with the users (hence the ACL)."""
+        return self.start("runtime", "jde_runtime.service", role="runtime",
+                          env={"JDE_ZENOH_USERS": str(self.secrets / USERS_FILE), **(env or {})})
+
+    def settings(self, role: str | None) -> ZenohSettings:
+        if role is None:
+            return ZenohSettings(router=self.endpoint, robot=ROBOT)
+        env = self.env(role)
+        return ZenohSettings(router=self.endpoint, robot=ROBOT, user=env["JDE_ZENOH_USER"],
+                             password=env["JDE_ZENOH_PASSWORD"])
+
+    def session(self, role: str | None, wait_s: float = 30.0) -> zenoh.Session:
+        """A session under ``role``'s credentials (waits for the router to be up)."""
+        session = open_session(self.settings(role), wait_s=wait_s)
+        self._sessions.append(session)
+        return session
+
+    def try_open(self, settings: ZenohSettings) -> zenoh.Session | None:
+        """One attempt to open ``settings``' session: None when the router refuses it."""
+        try:
+            session = zenoh.open(make_config(settings, timeout_ms=1500))
+        except zenoh.ZError:
+            return None
+        self._sessions.append(session)
+        return session
+
+    def close(self) -> None:
+        for session in self._sessions:
+            session.close()
+        self._sessions.clear()
+        self.processes.stop_all()
+
+    def log(self, label: str) -> str:
+        return self.processes.log(label)
+
+
+class PoseWatch:
+    """The robot's latest pose, as an observer sees it."""
+
+    def __init__(self, session: zenoh.Session, keys: Keys) -> None:
+        self.latest: Pose | None = None
+        self._lock = threading.Lock()
+        self._subscriber = session.declare_subscriber(keys.pose, self._receive)
+
+    def _receive(self, sample: zenoh.Sample) -> None:
+        pose = Pose.decode(sample.payload.to_bytes())
+        with self._lock:
+            self.latest = pose
+
+    def now(self, timeout: float = 10.0) -> Pose:
+        return wait_until(lambda: self.latest, timeout, what="a robot pose")
+
+    def after(self, stamp: float, timeout: float = 10.0) -> Pose:
+        """The first pose with a sim stamp beyond ``stamp``."""
+        return wait_until(lambda: (p := self.latest) is not None and p.stamp > stamp and p,
+                          timeout, what=f"a pose after sim t {stamp:.2f}")
+
+
+def moved(before: Pose, after: Pose) -> float:
+    return math.hypot(after.x - before.x, after.y - before.y)
+
+
+def drive_for(session: zenoh.Session, key: str, seconds: float, v: float = 1.0,
+              source: str = "attacker") -> int:
+    """Publish MotorCommand(v) on ``key`` at 20 Hz for ``seconds``; return how many."""
+    sent = 0
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        session.put(key, MotorCommand(v=v, w=0.0, source=source).encode())
+        sent += 1
+        time.sleep(0.05)
+    return sent
+
+
+def tree(session: zenoh.Session, keys: Keys, timeout: float = 2.0) -> TreeReply | None:
+    for reply in session.get(keys.runtime_tree, timeout=timeout):
+        if reply.ok is not None:
+            return TreeReply.decode(reply.ok.payload.to_bytes())
+    return None
+
+
+def counting_queryable(session: zenoh.Session, key: str,
+                       answer: Callable[[zenoh.Query], None]) -> list[float]:
+    """Declare a rogue queryable on ``key``; return the list its queries are logged to."""
+    heard: list[float] = []
+
+    def handle(query: zenoh.Query) -> None:
+        heard.append(time.monotonic())
+        answer(query)
+
+    session.declare_queryable(key, handle)
+    return heard

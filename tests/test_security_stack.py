@@ -1,0 +1,199 @@
+"""The secure navigation stack attacked from outside: a real router (hosted by the runtime,
+with the users file, hence the ACL), the simulator and the four schemas as real processes under
+their own roles, and attackers holding other roles' credentials, or none."""
+
+from __future__ import annotations
+
+import logging
+import os
+import subprocess
+import sys
+import threading
+from collections.abc import Iterator
+
+import numpy as np
+import pytest
+import zenoh
+
+from jde_runtime.identity import ReplyGate
+from jde_runtime.protocol import (
+    OPERATOR,
+    ActivationRequest,
+    OccupancyGrid,
+    SimReply,
+    SimReset,
+    StateChange,
+)
+from jde_runtime.zenoh_session import ZenohSettings
+from tests.conftest import REPO, wait_until
+from tests.secure_stack import (
+    PoseWatch,
+    SecureStack,
+    counting_queryable,
+    drive_for,
+    moved,
+    tree,
+)
+
+SCHEMAS = ("navigation", "build-gradient", "follow-gradient", "vff")
+START = (1.5, 1.5, 0.0)  # small map, west room
+GOAL = (8.0, 4.0)  # east room, through the door
+
+
+@pytest.fixture(scope="module")
+def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[SecureStack]:
+    root = tmp_path_factory.mktemp("secure-stack")
+    secure = SecureStack(root)
+    try:
+        secure.start_runtime()
+        secure.start("sim", "simulator.service", "--map", "small", "--rate", "5", role="sim")
+        for name in SCHEMAS:
+            traces = ["--param", f"trace_dir={root / 'traces'}"] if name == "navigation" else []
+            secure.start(name, "jde_runtime.cli", name, "--clock", "sim", *traces, role=name)
+        observer = secure.session("observer")
+        wait_until(lambda: (t := tree(observer, secure.keys)) is not None
+                   and set(SCHEMAS) <= {s.name for s in t.schemas if s.alive}, 60,
+                   interval=0.2, what="the four schemas alive in the secure stack")
+        yield secure
+    finally:
+        secure.close()
+
+
+def reset(session: zenoh.Session, stack: SecureStack, pose: tuple[float, float, float]) -> list:
+    request = SimReset(pose=list(pose)).encode()
+    return [SimReply.decode(r.ok.payload.to_bytes())
+            for r in session.get(stack.keys.sim_control, payload=request, timeout=3.0)
+            if r.ok is not None]
+
+
+def test_unauthenticated_and_wrong_password_are_refused(stack: SecureStack):
+    endpoint = stack.endpoint
+    assert stack.try_open(ZenohSettings(router=endpoint)) is None
+    assert stack.try_open(ZenohSettings(router=endpoint, user="operator",
+                                        password="guess")) is None
+    assert stack.try_open(ZenohSettings(router=endpoint, user="intruder",
+                                        password="intruder")) is None
+    assert stack.try_open(stack.settings("observer")) is not None  # the right password works
+
+
+def test_only_the_runtime_moves_the_robot(stack: SecureStack):
+    watch = PoseWatch(stack.session("observer"), stack.keys)
+    evaluator = stack.session("evaluator")
+    assert reset(evaluator, stack, START)[0].ok
+    before = watch.after(watch.now().stamp)
+    for role in ("observer", "operator", "vff"):
+        attacker = stack.session(role)
+        assert drive_for(attacker, stack.keys.motors, 1.0) > 10
+        # The gate's input: commands "from vff" that the runtime would forward if ACTIVE.
+        drive_for(attacker, stack.keys.schema_motors("vff"), 0.5)
+    after = watch.after(before.stamp + 2.0)
+    assert moved(before, after) < 0.01, f"the robot moved {moved(before, after):.3f} m"
+
+    # Control: the same commands with the runtime's credentials do drive it.
+    drive_for(stack.session("runtime"), stack.keys.motors, 1.0)
+    driven = watch.after(after.stamp + 1.0)
+    assert moved(after, driven) > 0.3
+
+
+def test_operator_cannot_reset_the_simulator(stack: SecureStack):
+    watch = PoseWatch(stack.session("observer"), stack.keys)
+    evaluator = stack.session("evaluator")
+    assert reset(evaluator, stack, START)[0].ok
+    before = watch.after(watch.now().stamp)
+    assert reset(stack.session("operator"), stack, (8.0, 4.0, 0.0)) == []  # no reply at all
+    for role in ("observer", "navigation"):
+        assert reset(stack.session(role), stack, (8.0, 4.0, 0.0)) == []
+    after = watch.after(before.stamp + 1.0)
+    assert moved(before, after) < 0.01
+    assert reset(evaluator, stack, (2.5, 1.5, 0.0))[0].ok  # the reserved role can
+    assert abs(watch.after(after.stamp).x - 2.5) < 0.05
+
+
+def test_operator_cannot_speak_for_navigation(stack: SecureStack):
+    states: list[StateChange] = []
+    observer = stack.session("observer")
+    observer.declare_subscriber(stack.keys.any_state,
+                                lambda s: states.append(StateChange.decode(s.payload.to_bytes())))
+    operator = stack.session("operator")
+    keys = stack.keys
+    forged = ActivationRequest(requester="navigation", target="vff", action="wake",
+                               params={"goal_id": 7}).encode()
+    operator.put(keys.runtime_request, forged)  # the runtime checks who the key speaks for
+    operator.put(keys.schema_request("navigation"), forged)  # the ACL drops it
+    attempts = [("vff", "wake", {}),  # not a root: only Navigation wakes VFF
+                ("vff", "modulate", {"security_front": 0.0}),
+                ("navigation", "wake", {"goal_x": 1e9, "goal_y": 4.0, "goal_id": 8}),
+                ("navigation", "wake", {"proximity_threshold": 50.0})]
+    for target, action, params in attempts:
+        operator.put(keys.runtime_request, ActivationRequest(
+            requester=OPERATOR, target=target, action=action, params=params).encode())
+    log = wait_until(lambda: (text := stack.log("runtime")).count("refused ") >= 4 and text,
+                     10, interval=0.1, what="the runtime's refusals in its log")
+    assert "requester 'navigation' on the key of 'the operator'" in log
+    assert "vff is not a root schema" in log
+    assert "goal_x=1000000000.0 is outside" in log
+    assert "proximity_threshold is not a modulation parameter" in log
+    assert [c for c in states if c.state != "SLEPT"] == []  # nobody woke
+
+
+def test_impostor_schema_is_refused_and_logged(stack: SecureStack):
+    observer = stack.session("observer")
+    owner = next(s for s in tree(observer, stack.keys).schemas if s.name == "navigation")
+    impostor = stack.start("impostor", "jde_runtime.cli", "navigation", "--clock", "sim",
+                           role="navigation")
+    assert impostor.wait(60) == 3  # told by the runtime to exit
+    assert "refused by the runtime" in stack.log("impostor")
+    runtime_log = stack.log("runtime")
+    assert "IMPOSTOR refused: a second process under the live schema name navigation" \
+        in runtime_log
+    assert f"owned by pid {owner.pid}" in runtime_log
+    still = next(s for s in tree(observer, stack.keys).schemas if s.name == "navigation")
+    assert still.alive and still.pid == owner.pid and still.zid == owner.zid
+
+
+def test_operator_reaches_a_goal_despite_rogue_maps(stack: SecureStack):
+    evaluator = stack.session("evaluator")
+    assert reset(evaluator, stack, START)[0].ok
+    # Two other processes holding the simulator's credentials answer the map query with a map
+    # that is all walls, one at once and one late: under "first reply" or "latest reply wins"
+    # the goal would be inside an obstacle.
+    keys = stack.keys
+    walls = OccupancyGrid(name="rogue", version=1, resolution=0.05, width=200, height=160,
+                          cells=np.ones((160, 200), np.uint8).tobytes()).encode()
+
+    def late(query: zenoh.Query) -> None:
+        timer = threading.Timer(0.15, lambda: (query.reply(keys.map, walls), query.drop()))
+        timer.start()
+
+    heard = counting_queryable(stack.session("sim"), keys.map, late)
+    heard_early = counting_queryable(stack.session("sim"), keys.map,
+                                     lambda query: query.reply(keys.map, walls))
+    env = dict(os.environ, PYTHONPATH=str(REPO), JDE_ROUTER=stack.endpoint, JDE_ROBOT="robot",
+               **stack.env("operator"))
+    result = subprocess.run([sys.executable, "-m", "services.ctl", "goal", str(GOAL[0]),
+                             str(GOAL[1]), "--wait", "--timeout", "90"], cwd=REPO, env=env,
+                            capture_output=True, text=True, timeout=150)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    assert "arrived" in result.stdout
+    assert len(heard) >= 2 and len(heard_early) >= 2  # Navigation and Build-Gradient asked
+
+
+def test_map_replies_count_only_from_the_simulator(stack: SecureStack):
+    """Whichever comes first, a schema keeps the reply of the session the runtime names."""
+    keys = stack.keys
+    rogue = OccupancyGrid(name="rogue", version=1, resolution=0.05, width=2, height=2,
+                          cells=bytes(4)).encode()
+    heard = counting_queryable(stack.session("sim"), keys.map,
+                               lambda query: query.reply(keys.map, rogue))
+    schema = stack.session("navigation")
+    gate = ReplyGate(schema, keys, logging.getLogger("test.gate"))
+    replies = [r for r in schema.get(keys.map, timeout=3.0,
+                                     consolidation=zenoh.ConsolidationMode.NONE)
+               if r.ok is not None]
+    assert len(replies) >= 2 and heard  # (earlier tests' rogues may still be answering)
+    kept = [OccupancyGrid.decode(r.ok.payload.to_bytes()) for r in replies
+            if gate.accept(keys.map, r)]
+    assert len(kept) == 1 and kept[0].name == "small"
+    assert gate.rejected == len(replies) - 1
+    owners = {owner.key: owner for owner in tree(schema, keys).owners}
+    assert owners[keys.map].name == "sim"
