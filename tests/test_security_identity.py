@@ -1,0 +1,117 @@
+"""Identity beyond the key name, on a secure stack of toy schemas: processes holding the *same*
+role's credentials as a live schema (which the ACL cannot tell apart) try to answer for it,
+report for it, drive for it and request for it."""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Iterator
+
+import pytest
+import zenoh
+
+from jde_runtime.protocol import (
+    ActivationRequest,
+    ArbitrationReply,
+    IterationReport,
+    MotorCommand,
+)
+from tests.conftest import wait_until
+from tests.observer import Observer
+from tests.secure_stack import ROBOT, SecureStack, counting_queryable, tree
+
+TOYS = "tests.toy_schemas"
+KIDS = ("kid-a", "kid-b")
+SPEED = {"kid-a": 0.5, "kid-b": 1.5}
+
+
+@pytest.fixture(scope="module")
+def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[SecureStack]:
+    root = tmp_path_factory.mktemp("secure-toys")
+    secure = SecureStack(root, extra_schemas=("parent", *KIDS))
+    try:
+        secure.start_runtime()
+        secure.start("parent", "jde_runtime.cli", "parent", "--class", f"{TOYS}:ToyParent",
+                     "--clock", "wall", "--param", "period=0.05",
+                     "--param", "children=kid-a,kid-b", "--param", "priority=kid-a,kid-b",
+                     role="parent")
+        for kid in KIDS:
+            ready = root / f"{kid}.ready"
+            ready.touch()
+            secure.start(kid, "jde_runtime.cli", kid, "--class", f"{TOYS}:ToyChild",
+                         "--clock", "wall", "--param", "period=0.05",
+                         "--param", f"ready_file={ready}", "--param", f"v={SPEED[kid]}",
+                         role=kid)
+        yield secure
+    finally:
+        secure.close()
+
+
+@pytest.fixture(scope="module")
+def observer(stack: SecureStack) -> Iterator[Observer]:
+    watcher = Observer(stack.session("operator"), ROBOT)
+    try:
+        wait_until(lambda: {"parent", *KIDS} <= watcher.alive_schemas(), 60, interval=0.2,
+                   what="the toy schemas alive")
+        watcher.request("parent", "wake")
+        wait_until(lambda: watcher.state("kid-a") == "ACTIVE", 20,
+                   what=f"kid-a ACTIVE (states {watcher.states('kid-a')})")
+        yield watcher
+    finally:
+        watcher.close()
+
+
+def test_rogue_arbitration_replies_are_ignored(stack: SecureStack, observer: Observer):
+    key = stack.keys.schema_arbitrate("parent")
+    choose_b = ArbitrationReply(winner="kid-b").encode()
+
+    def late(query: zenoh.Query) -> None:
+        threading.Timer(0.1, lambda: (query.reply(key, choose_b), query.drop())).start()
+
+    # Both kids are READY, so every report of either makes the runtime ask the parent.
+    early_rogue = counting_queryable(stack.session("parent"), key,
+                                     lambda query: query.reply(key, choose_b))
+    late_rogue = counting_queryable(stack.session("parent"), key, late)
+    other_role = counting_queryable(stack.session("operator"), key,
+                                    lambda query: query.reply(key, choose_b))
+    mark = observer.mark()
+    wait_until(lambda: len(late_rogue) >= 10 and len(early_rogue) >= 10, 20,
+               what="the rogue queryables asked to arbitrate")
+    time.sleep(0.5)  # the late replies of those rounds arrive too
+    assert other_role == []  # the ACL never routed a query to the operator's queryable
+    events = observer.since(mark)
+    assert [e for e in events if e.kind == "state" and e.name == "kid-b"
+            and e.value == "ACTIVE"] == []
+    assert observer.state("kid-a") == "ACTIVE"
+    assert "an arbitration reply from session" in stack.log("runtime")
+
+
+def test_same_role_rogue_cannot_report_drive_or_request(stack: SecureStack,
+                                                        observer: Observer):
+    keys = stack.keys
+    before = tree(observer.session, keys).refused
+    rogue_kid = stack.session("kid-a")
+    rogue_parent = stack.session("parent")
+    mark = observer.mark()
+    deadline = time.monotonic() + 1.5
+    while time.monotonic() < deadline:
+        # A report whose preconditions fail would take the motors from kid-a if believed.
+        for attachment in (None, b"0" * 32):
+            rogue_kid.put(keys.schema_report("kid-a"), IterationReport(
+                name="kid-a", iteration=1, stamp=1.0, preconditions=False,
+                state="ACTIVE").encode(), attachment=attachment)
+            rogue_kid.put(keys.schema_motors("kid-a"), MotorCommand(
+                v=9.0, w=0.0, source="kid-a").encode(), attachment=attachment)
+            rogue_parent.put(keys.schema_request("parent"), ActivationRequest(
+                requester="parent", target="kid-a", action="sleep").encode(),
+                attachment=attachment)
+        time.sleep(0.05)
+    time.sleep(0.3)
+    events = observer.since(mark)
+    forwarded = [e.value for e in events if e.kind == "motors"]
+    assert 9.0 not in forwarded
+    assert SPEED["kid-a"] in forwarded  # kid-a's own commands still go through
+    assert [e for e in events if e.kind == "state" and e.name == "kid-a"] == []
+    assert observer.state("kid-a") == "ACTIVE"
+    assert tree(observer.session, keys).refused >= before + 30
