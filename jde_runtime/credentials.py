@@ -73,8 +73,13 @@ def role_environment(directory: str | os.PathLike[str], role: str) -> dict[str, 
 
 
 def check_directory(directory: str | os.PathLike[str]) -> Path:
-    """The secrets directory, refused when group or others may enter it."""
-    return check_private(directory, "secrets directory")
+    """The secrets directory, refused when group or others may enter it or read any file in
+    it (one leaked file is one role's password: the whole set is checked at once)."""
+    path = check_private(directory, "secrets directory")
+    for entry in sorted(path.iterdir()):
+        if entry.is_file():
+            check_private(entry)
+    return path
 
 
 def parse_users(text: str, source: str) -> list[str]:

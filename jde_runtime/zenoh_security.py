@@ -11,7 +11,7 @@ Sources (each program's environment, or the flags of :func:`add_tls_arguments`):
 * TLS (``tls/HOST:PORT`` endpoints): ``JDE_TLS_CA`` (the CA that signed the router's
   certificate; a router with ``JDE_TLS_MTLS=1`` also checks clients against it),
   ``JDE_TLS_CERT`` / ``JDE_TLS_KEY`` (the router's certificate and key; a client's for mutual
-  TLS). Each also exists as ``*_DATA`` (base64 PEM), written to a private temporary file.
+  TLS). Each also exists as ``*_DATA`` (base64 of the PEM file), handed to Zenoh as is.
 """
 
 from __future__ import annotations
@@ -37,10 +37,23 @@ _private_dir: Path | None = None
 
 @dataclass(frozen=True)
 class TlsFiles:
+    """Paths of the PEM files, or their base64 (``*_data``, from ``JDE_TLS_*_DATA``)."""
+
     ca: str | None = None
     cert: str | None = None
     key: str | None = None
     mtls: bool = False
+    ca_data: str | None = None
+    cert_data: str | None = None
+    key_data: str | None = None
+
+    @property
+    def has_ca(self) -> bool:
+        return bool(self.ca or self.ca_data)
+
+    @property
+    def has_identity(self) -> bool:
+        return bool((self.cert or self.cert_data) and (self.key or self.key_data))
 
 
 def add_tls_arguments(parser: argparse.ArgumentParser, *, subcommand: bool = False) -> None:
@@ -59,10 +72,14 @@ def tls_from(args: argparse.Namespace | None = None) -> TlsFiles:
     """TLS files from the flags (when parsed) or the environment."""
     def pick(attribute: str, env: str) -> str | None:
         value = getattr(args, attribute, None) if args is not None else None
-        return value or os.environ.get(env) or _materialise(env + "_DATA", attribute)
+        return value or os.environ.get(env) or None
+
     return TlsFiles(ca=pick("tls_ca", "JDE_TLS_CA"), cert=pick("tls_cert", "JDE_TLS_CERT"),
                     key=pick("tls_key", "JDE_TLS_KEY"),
-                    mtls=os.environ.get("JDE_TLS_MTLS", "").lower() in ("1", "true", "yes"))
+                    mtls=os.environ.get("JDE_TLS_MTLS", "").lower() in ("1", "true", "yes"),
+                    ca_data=_base64_env("JDE_TLS_CA_DATA"),
+                    cert_data=_base64_env("JDE_TLS_CERT_DATA"),
+                    key_data=_base64_env("JDE_TLS_KEY_DATA"))
 
 
 def users_file_from_env() -> str | None:
@@ -104,41 +121,48 @@ def _apply_tls(config: zenoh.Config, host_router: bool, tls: TlsFiles) -> None:
     for path in (tls.ca, tls.cert, tls.key):
         if path and not os.path.isfile(path):
             raise ValueError(f"no TLS file {path}")
+
+    def put(option: str, path: str | None, data: str | None) -> None:
+        if path:
+            config.insert_json5(base + option, json.dumps(os.path.abspath(path)))
+        elif data:
+            config.insert_json5(base + option + "_base64", json.dumps(data))
+
     if host_router:
-        if not (tls.cert and tls.key):
+        if not tls.has_identity:
             raise ValueError("a tls/ router needs a certificate and key "
                              "(--tls-cert/--tls-key or JDE_TLS_CERT/JDE_TLS_KEY)")
-        config.insert_json5(base + "listen_certificate", json.dumps(tls.cert))
-        config.insert_json5(base + "listen_private_key", json.dumps(tls.key))
+        put("listen_certificate", tls.cert, tls.cert_data)
+        put("listen_private_key", tls.key, tls.key_data)
         if tls.mtls:
-            if not tls.ca:
+            if not tls.has_ca:
                 raise ValueError("JDE_TLS_MTLS needs the CA that signed the clients (JDE_TLS_CA)")
             config.insert_json5(base + "enable_mtls", "true")
     else:
-        if not tls.ca:
+        if not tls.has_ca:
             raise ValueError("a tls/ endpoint needs the CA of the router's certificate "
                              "(--tls-ca or JDE_TLS_CA)")
-        if tls.cert and tls.key:
-            config.insert_json5(base + "connect_certificate", json.dumps(tls.cert))
-            config.insert_json5(base + "connect_private_key", json.dumps(tls.key))
-    if tls.ca:
-        config.insert_json5(base + "root_ca_certificate", json.dumps(tls.ca))
+        if tls.has_identity:  # mutual TLS: this client shows its own certificate
+            put("connect_certificate", tls.cert, tls.cert_data)
+            put("connect_private_key", tls.key, tls.key_data)
+            config.insert_json5(base + "enable_mtls", "true")
+    put("root_ca_certificate", tls.ca, tls.ca_data)
 
 
-def _materialise(env: str, name: str) -> str | None:
-    data = os.environ.get(env)
+def _base64_env(env: str) -> str | None:
+    data = os.environ.get(env, "").strip()
     if not data:
         return None
     try:
-        raw = base64.b64decode(data, validate=True)
+        base64.b64decode(data, validate=True)
     except (binascii.Error, ValueError):
         raise ValueError(f"{env} is not base64") from None
-    return str(_private_file(name + ".pem", raw))
+    return data
 
 
 def _private_file(name: str, data: bytes) -> Path:
-    """``data`` in a file of a per-process 0700 directory (removed at exit): Zenoh reads
-    paths, and reads TLS files again when a link reconnects."""
+    """``data`` in a file of a per-process 0700 directory (removed at exit): Zenoh reads the
+    users dictionary from a path only."""
     global _private_dir
     if _private_dir is None:
         _private_dir = Path(tempfile.mkdtemp(prefix="jde-secrets-"))
