@@ -1,21 +1,31 @@
 # The whole jde-nav stack, one container per process, all from one image (Dockerfile).
+# SECURE BY DEFAULT: every process authenticates with its own role and the router enforces
+# the role ACL. Make the credentials once (they are read from ./secrets, or JDE_SECRETS):
 #
+#   jde secrets secrets                    # (or: python -m services.jde secrets secrets)
 #   docker compose up -d --build          (or Debian's docker-compose v1.29: docker-compose -f
 #                                           compose.yaml up -d --build)
-#   jde-ctl --router tcp/127.0.0.1:7447 goal 3 2 --wait     # from the host
+#   set -a; . secrets/operator.env; set +a
+#   jde-ctl --router tcp/127.0.0.1:7447 goal 3 2 --wait     # from the host, as the operator
+#
+# Each service gets its role's env file (JDE_ZENOH_USER/JDE_ZENOH_PASSWORD); the router gets
+# the users on one line (router.env: a bind-mounted 0600 file of the host's user could not be
+# read by the containers' user) plus the observer's credentials for its health check.
+# TLS: scripts/make-certs.sh certs, then JDE_SCHEME=tls JDE_TLS_DIR=./certs docker compose up
+# (the tools then use tls/127.0.0.1:7447 with --tls-ca certs/ca.pem).
 #
 # Every process is a client of the `router` service, reached by its name on the Compose
 # network (Zenoh multicast scouting does not cross containers: endpoints are explicit). The
 # router port is published on the host's loopback only; set JDE_ROUTER_BIND=0.0.0.0 to let
-# other hosts (e.g. schemas running elsewhere) connect.
-# Variables: JDE_IMAGE, JDE_BASE_IMAGE, JDE_ROUTER_BIND, JDE_ROUTER_PORT, JDE_ROBOT, JDE_MAP,
-# JDE_RATE, JDE_HEALTH_INTERVAL.
+# other hosts (e.g. schemas running elsewhere, with their role's credentials) connect.
+# Variables: JDE_SECRETS, JDE_SCHEME, JDE_TLS_DIR, JDE_IMAGE, JDE_BASE_IMAGE, JDE_ROUTER_BIND,
+# JDE_ROUTER_PORT, JDE_ROBOT, JDE_MAP, JDE_RATE, JDE_HEALTH_INTERVAL.
 
 x-jde: &jde
   image: ${JDE_IMAGE:-jde-nav:latest}
   restart: unless-stopped
   environment:
-    JDE_ROUTER: tcp/router:7447
+    JDE_ROUTER: ${JDE_SCHEME:-tcp}/router:7447
     JDE_ROBOT: ${JDE_ROBOT:-robot}
   init: true
   depends_on:
@@ -29,7 +39,11 @@ services:
       context: .
       args:
         BASE_IMAGE: ${JDE_BASE_IMAGE:-python:3.11-slim-bookworm}
-    command: ["python", "/opt/jde/docker/router.py", "--router", "tcp/0.0.0.0:7447"]
+    command: ["python", "/opt/jde/docker/router.py", "--router", "${JDE_SCHEME:-tcp}/0.0.0.0:7447"]
+    env_file:
+      - ${JDE_SECRETS:-./secrets}/router.env
+      - ${JDE_SECRETS:-./secrets}/observer.env
+      - ${JDE_TLS_DIR:-./docker/no-tls}/router.env
     ports:
       - "${JDE_ROUTER_BIND:-127.0.0.1}:${JDE_ROUTER_PORT:-7447}:7447"
     depends_on: []
@@ -42,6 +56,9 @@ services:
 
   runtime:
     <<: *jde
+    env_file:
+      - ${JDE_SECRETS:-./secrets}/runtime.env
+      - ${JDE_TLS_DIR:-./docker/no-tls}/client.env
     command: ["jde-runtime", "--external-router"]
     healthcheck:
       test: ["CMD", "python", "/opt/jde/docker/healthcheck.py", "runtime"]
@@ -52,6 +69,9 @@ services:
 
   simulator:
     <<: *jde
+    env_file:
+      - ${JDE_SECRETS:-./secrets}/sim.env
+      - ${JDE_TLS_DIR:-./docker/no-tls}/client.env
     command: ["jde-sim", "--map", "${JDE_MAP:-office}", "--rate", "${JDE_RATE:-1}"]
     healthcheck:
       test: ["CMD", "python", "/opt/jde/docker/healthcheck.py", "sim"]
@@ -62,6 +82,9 @@ services:
 
   navigation:
     <<: *jde
+    env_file:
+      - ${JDE_SECRETS:-./secrets}/navigation.env
+      - ${JDE_TLS_DIR:-./docker/no-tls}/client.env
     command: ["jde-schema", "navigation"]
     volumes:
       - traces:/var/lib/jde/traces
@@ -74,6 +97,9 @@ services:
 
   build-gradient:
     <<: *jde
+    env_file:
+      - ${JDE_SECRETS:-./secrets}/build-gradient.env
+      - ${JDE_TLS_DIR:-./docker/no-tls}/client.env
     command: ["jde-schema", "build-gradient"]
     healthcheck:
       test: ["CMD", "python", "/opt/jde/docker/healthcheck.py", "schema", "build-gradient"]
@@ -84,6 +110,9 @@ services:
 
   follow-gradient:
     <<: *jde
+    env_file:
+      - ${JDE_SECRETS:-./secrets}/follow-gradient.env
+      - ${JDE_TLS_DIR:-./docker/no-tls}/client.env
     command: ["jde-schema", "follow-gradient"]
     healthcheck:
       test: ["CMD", "python", "/opt/jde/docker/healthcheck.py", "schema", "follow-gradient"]
@@ -94,6 +123,9 @@ services:
 
   vff:
     <<: *jde
+    env_file:
+      - ${JDE_SECRETS:-./secrets}/vff.env
+      - ${JDE_TLS_DIR:-./docker/no-tls}/client.env
     command: ["jde-schema", "vff"]
     healthcheck:
       test: ["CMD", "python", "/opt/jde/docker/healthcheck.py", "schema", "vff"]

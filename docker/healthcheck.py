@@ -8,9 +8,11 @@ it is connected and announced itself. Exit 1 otherwise, with the reason on stder
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 
 from jde_runtime.protocol import Keys
+from jde_runtime.zenoh_security import TlsFiles
 from jde_runtime.zenoh_session import add_zenoh_arguments, open_session, settings_from_args
 
 WAIT_S = 2.0  # s, wall: for the router session and for the liveliness reply
@@ -37,6 +39,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         settings = settings_from_args(args)
+        if not settings.tls.mtls:  # the router's container holds its certificate: not ours
+            tls = settings.tls
+            settings = dataclasses.replace(settings, tls=TlsFiles(ca=tls.ca,
+                                                                  ca_data=tls.ca_data))
         key = token_key(Keys(settings.robot), args.what, args.name)
         session = open_session(settings, wait_s=WAIT_S)
     except (ValueError, ConnectionError) as error:

@@ -5,9 +5,11 @@
 #   3. builds the local base image with debootstrap (docker/base-image.sh; cached),
 #   4. builds wheels of jde-nav and every dependency on the host (pip wheel), so the image
 #      build installs them with --no-index and needs no network,
-#   5. builds the image and starts the stack (docker-compose up -d) on a free loopback port,
-#   6. waits until every service is healthy, sends a goal with jde-ctl from the host through
-#      the published router port and checks that it is reached (exit 0),
+#   5. makes the credentials of every role (jde secrets) and starts the secure stack
+#      (docker-compose up -d, authentication + role ACL) on a free loopback port,
+#   6. waits until every service is healthy, checks that a client without credentials is
+#      refused, sends a goal with jde-ctl as the operator from the host through the published
+#      router port and checks that it is reached (exit 0),
 #   7. tears everything down (containers, network, volume, our image) and prints timings.
 #
 # usage: sudo docker/verify.sh        env: JDE_VERIFY_GOAL ("X Y", default "20 3" on the
@@ -33,6 +35,7 @@ declare -a timings=()
 step() { echo "== $*"; step_start=$SECONDS; }
 done_step() { timings+=("$1: $((SECONDS - step_start)) s"); }
 compose() {
+    JDE_SECRETS="$work/secrets" \
     JDE_IMAGE="$image" JDE_BASE_IMAGE="$base_image" JDE_ROUTER_PORT="$port" \
         JDE_HEALTH_INTERVAL=3s docker-compose -p "$project" -f compose.yaml "$@"
 }
@@ -99,6 +102,10 @@ done_step "wheels"
 
 port="$("$python" -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')"
 
+step "credentials (jde secrets)"
+PYTHONPATH="$repo" "$python" -m services.jde secrets "$work/secrets" >/dev/null
+done_step "credentials"
+
 step "image $image"
 compose build -q router
 done_step "image build"
@@ -130,10 +137,18 @@ if command -v jde-ctl >/dev/null && jde-ctl --help >/dev/null 2>&1; then
 else
     ctl=(env PYTHONPATH="$repo" "$python" -m services.ctl)
 fi
-timeout "$((goal_timeout + 30))" "${ctl[@]}" goal "${goal[@]}" --wait --timeout "$goal_timeout" \
-    --router "$router"
-done_step "goal reached"
+as_role() {  # run a command with a role's credentials from the secrets directory
+    local role="$1"; shift
+    ( set -a; . "$work/secrets/$role.env"; set +a; "$@" )
+}
+if timeout 30 env -u JDE_ZENOH_USER -u JDE_ZENOH_PASSWORD "${ctl[@]}" status \
+        --router "$router" >/dev/null 2>&1; then
+    echo "verify.sh: a client without credentials was let in" >&2; exit 1
+fi
+as_role operator timeout "$((goal_timeout + 30))" "${ctl[@]}" goal "${goal[@]}" --wait \
+    --timeout "$goal_timeout" --router "$router"
+done_step "goal reached (unauthenticated client refused)"
 
 step "status"
-timeout 30 "${ctl[@]}" status --router "$router" || true
+as_role observer timeout 30 "${ctl[@]}" status --router "$router" || true
 done_step "status"

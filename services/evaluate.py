@@ -35,6 +35,7 @@ from typing import Any
 
 import zenoh
 
+from jde_runtime import acl
 from jde_runtime import params as parameters
 from jde_runtime.process import setup_logging, stop_on_signals
 from jde_runtime.protocol import (
@@ -47,7 +48,7 @@ from jde_runtime.protocol import (
 )
 from jde_runtime.wire import MalformedMessage
 from jde_runtime.zenoh_session import ZenohSettings, check_endpoint, open_session
-from services import client
+from services import client, secure
 from services.arguments import OneLineParser, non_negative
 from services.launch import SCHEMAS, StackOptions, Supervisor, stack_specs
 from services.metrics import RunMetrics
@@ -89,6 +90,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--log-dir", metavar="DIR", type=Path,
                         help="keep every process's output in DIR/NAME.log (default: a "
                              "temporary directory, shown when something fails)")
+    parser.add_argument("--secrets", metavar="DIR", default=os.environ.get("JDE_SECRETS"),
+                        help="run the private stack securely: each process under its role "
+                             "from `jde secrets DIR`, jde-eval itself as the evaluator (the "
+                             "role that may reset the simulator; env JDE_SECRETS)")
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     return parser
 
@@ -117,6 +122,8 @@ def main(argv: list[str] | None = None) -> int:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         if args.png_dir is not None:
             args.png_dir.mkdir(parents=True, exist_ok=True)
+        settings = secure.as_role(ZenohSettings(router=router, robot=args.robot), args.secrets,
+                                  acl.SIM_CONTROL_ROLE)
     except (ScenarioError, ValueError, parameters.ParameterError) as error:
         print(f"jde-eval: error: {error}", file=sys.stderr)
         return EXIT_USAGE
@@ -136,12 +143,14 @@ def main(argv: list[str] | None = None) -> int:
             params=args.params, verbose=args.verbose,
             schema_params={"navigation": [f"trace_dir={trace_dir}",
                                           f"goal_timeout_s={goal_timeout}"]})
-        supervisor = Supervisor(stack_specs(options), output=None, log_dir=log_dir)
+        specs = stack_specs(options)
+        if args.secrets:
+            specs = secure.secure_specs(specs, args.secrets)
+        supervisor = Supervisor(specs, output=None, log_dir=log_dir)
         supervisor.start()
         records: list[dict[str, Any]] = []
         code = EXIT_OK
         try:
-            settings = ZenohSettings(router=router, robot=args.robot)
             records = Evaluation(settings, supervisor, scenario_set.robot_radius,
                                  args.png_dir, stop).run(selected)
         except StackFailed as error:

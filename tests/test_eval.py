@@ -11,6 +11,7 @@ import sys
 
 import pytest
 
+from jde_runtime.credentials import create
 from services import evaluate
 from services.launch import Supervisor
 from services.metrics import RunMetrics
@@ -78,7 +79,11 @@ def test_run_metrics():
     assert empty["min_clearance_m"] is None and empty["vff_fraction"] == 0.0
 
 
-def test_tiny_scenario_end_to_end(tmp_path):
+@pytest.mark.parametrize("secure", [False, pytest.param(True, marks=pytest.mark.slow)])
+def test_tiny_scenario_end_to_end(tmp_path, secure):
+    secrets = ["--secrets", str(tmp_path / "secrets")] if secure else []
+    if secure:  # every process under its own role, jde-eval as the evaluator
+        create(tmp_path / "secrets")
     scenarios = tmp_path / "tiny.yaml"
     scenarios.write_text(GOOD + """  - name: in-the-box
     map: small
@@ -89,7 +94,7 @@ def test_tiny_scenario_end_to_end(tmp_path):
     out, figures = tmp_path / "out.json", tmp_path / "figures"
     result = subprocess.run(
         [sys.executable, "-m", "services.evaluate", str(scenarios), "--json", str(out),
-         "--rate", "10", "--png-dir", str(figures)], cwd=tmp_path,
+         "--rate", "10", "--png-dir", str(figures), *secrets], cwd=tmp_path,
         env=dict(os.environ, PYTHONPATH=str(REPO)), capture_output=True, text=True,
         timeout=240)
     assert result.returncode == 0, result.stderr[-3000:]

@@ -6,11 +6,12 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
 
-from jde_runtime.credentials import create
+from jde_runtime.credentials import create, read_env_file
 from jde_runtime.zenoh_security import TlsFiles
 from jde_runtime.zenoh_session import ZenohSettings, make_config
 from tests.conftest import REPO, free_port, wait_until
@@ -106,5 +107,41 @@ def test_mutual_tls_requires_a_client_certificate(certs: Path, tmp_path: Path):
         without = ZenohSettings(router=base.router, user=base.user, password=base.password,
                                 tls=TlsFiles(ca=str(certs / "ca.pem")))
         assert stack.try_open(without) is None
+    finally:
+        stack.close()
+
+
+def test_compose_router_takes_users_and_certificates_from_env_files(certs: Path,
+                                                                    tmp_path: Path):
+    """docker/router.py as the Compose file runs it: users and TLS files as env data."""
+    stack = SecureStack(tmp_path, scheme="tls")
+    try:
+        env = {**read_env_file(stack.secrets / "router.env"),
+               **read_env_file(certs / "router.env")}
+        stack.processes.start("router", "docker.router", "--router", stack.endpoint, env=env)
+        ca_data = read_env_file(certs / "client.env")["JDE_TLS_CA_DATA"]
+        base = stack.settings("operator")
+        operator = ZenohSettings(router=base.router, user=base.user, password=base.password,
+                                 tls=TlsFiles(ca_data=ca_data))
+        session = None
+        for _ in range(40):
+            session = stack.try_open(operator)
+            if session is not None:
+                break
+        assert session is not None
+        anonymous = ZenohSettings(router=base.router, tls=TlsFiles(ca_data=ca_data))
+        assert stack.try_open(anonymous) is None
+        # The ACL is on: the operator's put on the motors never reaches a subscriber.
+        heard: list[bytes] = []
+        sim = stack.settings("sim")
+        listener = stack.try_open(ZenohSettings(router=sim.router, user=sim.user,
+                                                password=sim.password,
+                                                tls=TlsFiles(ca_data=ca_data)))
+        assert listener is not None
+        listener.declare_subscriber(stack.keys.motors, lambda s: heard.append(b""))
+        time.sleep(0.3)
+        session.put(stack.keys.motors, b"x")
+        time.sleep(0.5)
+        assert heard == []
     finally:
         stack.close()
