@@ -18,22 +18,12 @@ from typing import Any
 
 import zenoh
 
-from jde_runtime import declarations
 from jde_runtime import params as parameters
 from jde_runtime.hierarchy import Hierarchy, RequestRefused
-from jde_runtime.identity import (
-    Owner,
-    Owners,
-    SchemaHello,
-    SchemaRefusal,
-    ServiceDescription,
-    candidate,
-    replier_zid,
-    sample_nonce,
-)
+from jde_runtime.identity import Owner, SchemaHello, sample_nonce
+from jde_runtime.ownership import Ownership
 from jde_runtime.process import setup_logging, stop_on_signals
 from jde_runtime.protocol import (
-    NAME_PATTERN,
     OPERATOR,
     ActivationRequest,
     ArbitrationReply,
@@ -42,9 +32,7 @@ from jde_runtime.protocol import (
     Keys,
     MotorCommand,
     SchemaCommand,
-    SchemaDescription,
     SchemaInfo,
-    ServiceOwner,
     StateChange,
     TreeReply,
     check_name,
@@ -63,7 +51,6 @@ log = logging.getLogger("jde.runtime")
 
 DESCRIBE_ATTEMPTS = 5
 DESCRIBE_RETRY_S = 0.2
-SIM = "sim"  # the service name of the simulator among the runtime's known services
 
 
 class RuntimeService:
@@ -79,11 +66,11 @@ class RuntimeService:
         # Commands of a schema that just lost the motors are normal during a handover.
         self._gated = DropCounter(log, what="motor command of a non-owner", level=logging.DEBUG)
         self._seq = itertools.count(1)
-        # Which process owns each schema name (and the simulator): jde_runtime/identity.py.
-        self._owners = Owners()
-        self._services = Owners()
-        self._refused = DropCounter(log, what="message refused for its sender's identity")
-        self._refusals = 0
+        # Which process owns each schema name (and the simulator): jde_runtime/ownership.py.
+        self._ownership = Ownership(session, keys, self._drops,
+                                    lambda key, raw: self._publisher(key).put(raw))
+        self._owners = self._ownership.schemas
+        self._refused = self._ownership.refused
         self._hierarchy = Hierarchy(self._notify, self._ask_parent)
         self._motor_owner: str | None = None
         # Motor commands bypass the worker, which may be waiting for a parent's arbitration;
@@ -193,7 +180,7 @@ class RuntimeService:
             "hello": self._handle_hello,
             "report": self._handle_report,
             "request": self._handle_request,
-            "sim": self._handle_sim,
+            "sim": self._ownership.sim_changed,
             "tree": self._handle_tree,
         }
         while True:
@@ -216,10 +203,12 @@ class RuntimeService:
     def _handle_hello(self, hello: SchemaHello) -> None:
         owner = self._owners.get(hello.name)
         if owner is None or owner.instance != hello.instance:
-            self._settle(hello.name, self._describe(hello.name))
+            found = self._ownership.describe(hello.name, self._describe_timeout)
+            self._settle(hello.name, found)
 
     def _handle_describe(self, name: str, attempt: int) -> None:
-        if self._settle(name, self._describe(name)) is not None:
+        found = self._ownership.describe(name, self._describe_timeout)
+        if self._settle(name, found) is not None:
             return
         if attempt + 1 < DESCRIBE_ATTEMPTS:
             timer = threading.Timer(DESCRIBE_RETRY_S, self._events.put,
@@ -230,10 +219,8 @@ class RuntimeService:
             log.error("schema %s holds a liveliness token but never described itself", name)
 
     def _settle(self, name: str, candidates: list[Owner]) -> Owner | None:
-        """The first process to describe itself under ``name`` owns it; refuse the others."""
-        claim = self._owners.claim(name, candidates)
-        for impostor in claim.impostors:
-            self._refuse(name, impostor, claim.owner)
+        """The first process to describe itself under ``name`` owns it (hierarchy record)."""
+        claim = self._ownership.settle(name, candidates)
         if claim.new and claim.owner is not None and claim.owner.description is not None:
             description = claim.owner.description
             log.info("schema %s (%s, period %.3f s, %s) is alive", name, description.kind,
@@ -241,65 +228,6 @@ class RuntimeService:
             self._hierarchy.appeared(name, SchemaKind(description.kind), description.period,
                                      description.params)
         return claim.owner
-
-    def _describe(self, name: str) -> list[Owner]:
-        """Every process answering under ``name`` (all replies, not only the latest)."""
-        key = self._keys.schema_describe(name)
-        found = []
-        for reply in self._session.get(key, timeout=self._describe_timeout,
-                                       consolidation=zenoh.ConsolidationMode.NONE):
-            if reply.ok is None:
-                continue
-            try:
-                description = SchemaDescription.decode(reply.ok.payload.to_bytes())
-            except MalformedMessage as error:
-                self._drops.drop(key, str(error))
-                continue
-            zid = replier_zid(reply)
-            if description.name != name:
-                continue
-            if description.zid and description.zid != zid:
-                log.warning("a describe reply of %s claims session %s but came from %s",
-                            name, description.zid, zid)
-            found.append(candidate(description, zid))
-        return found
-
-    def _refuse(self, name: str, impostor: Owner, owner: Owner | None) -> None:
-        """Log a process under a name another one owns, and tell it to exit."""
-        self._refusals += 1
-        holder = owner.label() if owner is not None else "another process"
-        reason = f"schema name {name} is owned by {holder}"
-        log.error("IMPOSTOR refused: a second process under the live schema name %s, %s; "
-                  "%s. Its reports, motor commands and requests are ignored.", name,
-                  impostor.label(), reason)
-        self._publisher(self._keys.schema_refused(name)).put(
-            SchemaRefusal(name=name, instance=impostor.instance, reason=reason).encode())
-
-    def _handle_sim(self, alive: bool) -> None:
-        if not alive:
-            self._services.release(SIM)
-            return
-        key = self._keys.sim_describe
-        found = []
-        for reply in self._session.get(key, timeout=1.0,
-                                       consolidation=zenoh.ConsolidationMode.NONE):
-            if reply.ok is None:
-                continue
-            try:
-                description = ServiceDescription.decode(reply.ok.payload.to_bytes())
-            except MalformedMessage as error:
-                self._drops.drop(key, str(error))
-                continue
-            found.append(Owner(name=SIM, zid=replier_zid(reply), instance=description.instance,
-                               pid=description.pid, host=description.host,
-                               started=description.started))
-        claim = self._services.claim(SIM, found)
-        if claim.new and claim.owner is not None:
-            log.info("simulator %s serves the map", claim.owner.label())
-        for impostor in claim.impostors:
-            self._refusals += 1
-            log.error("IMPOSTOR: a second simulator, %s; the map is %s's", impostor.label(),
-                      claim.owner.label() if claim.owner else "?")
 
     def _handle_report(self, report: IterationReport) -> None:
         self._hierarchy.report(report.name, preconditions=report.preconditions,
@@ -312,25 +240,12 @@ class RuntimeService:
             check_name(request.target, "schema name")
             if request.requester != OPERATOR:
                 check_name(request.requester, "requester name")
-            self._check_policy(request)
+            self._ownership.check_policy(request)
             self._hierarchy.request(request.requester, request.target, request.action,
                                     request.params)
         except (RequestRefused, ValueError) as error:
             log.warning("refused %s of %s by %s: %s", request.action, request.target,
                         request.requester or "operator", error)
-
-    def _check_policy(self, request: ActivationRequest) -> None:
-        """What the target declared (jde_runtime/declarations.py): roots, modulation."""
-        owner = self._owners.get(request.target)
-        description = owner.description if owner is not None else None
-        if description is None:
-            return
-        if request.requester == OPERATOR and not description.operator_root:
-            raise RequestRefused(f"{request.target} is not a root schema: the operator may "
-                                 "only wake, sleep or modulate roots")
-        problems = declarations.refusals(description.modulatable, request.params)
-        if problems:
-            raise RequestRefused("; ".join(problems.values()))
 
     def _forward_motors(self) -> None:
         while (item := self._motor_queue.get()) is not None:
@@ -360,30 +275,14 @@ class RuntimeService:
                 preconditions=r.preconditions, zid=process.zid if process else "",
                 pid=process.pid if process else 0, host=process.host if process else ""))
         reply = TreeReply(schemas=infos, motor_owner=owner, dropped_messages=self._drops.total,
-                          owners=self._service_owners(),
-                          refused=self._refused.total + self._refusals)
+                          owners=self._ownership.service_owners(),
+                          refused=self._ownership.total)
         try:
             query.reply(self._keys.runtime_tree, reply.encode())
         finally:
             # Ends the query now: the worker's loop would otherwise hold it until the next
             # event, and a querier waiting for all replies would wait for its timeout.
             query.drop()
-
-    def _service_owners(self) -> list[ServiceOwner]:
-        """Which session may answer each service key (schemas check the map and field)."""
-        keys, owners = self._keys, []
-        for process in self._owners.all():
-            served = [keys.schema_describe(process.name), keys.schema_arbitrate(process.name),
-                      keys.schema_trace(process.name)]
-            stimuli = process.description.stimuli if process.description else []
-            served += [keys.stimulus(s) for s in stimuli if NAME_PATTERN.match(s)]
-            owners += [ServiceOwner(key=key, zid=process.zid, name=process.name)
-                       for key in served]
-        sim = self._services.get(SIM)
-        if sim is not None:
-            owners += [ServiceOwner(key=key, zid=sim.zid, name=SIM)
-                       for key in (keys.map, keys.sim_control, keys.sim_describe)]
-        return owners
 
     # --- hierarchy callbacks ------------------------------------------------------------------
     def _notify(self, name: str, state: SchemaState, params: dict[str, Any],
@@ -418,17 +317,13 @@ class RuntimeService:
     def _ask_parent(self, parent: str, ready: list[str], awake: list[str]) -> str | None:
         request = ArbitrationRequest(parent=parent, ready=ready, awake=awake).encode()
         key = self._keys.schema_arbitrate(parent)
-        owner = self._owners.get(parent)
         # Every reply as it comes (default consolidation would keep a late rogue's), and only
         # the one of the parent's own session counts.
         for reply in self._session.get(key, payload=request, timeout=self._arbitration_timeout,
                                        express=True, consolidation=zenoh.ConsolidationMode.NONE):
             if reply.ok is None:
                 continue
-            zid = replier_zid(reply)
-            if owner is None or zid != owner.zid:
-                self._refused.drop(key, f"an arbitration reply from session {zid or '?'}, not "
-                                        f"from {parent}'s ({owner.zid if owner else 'unknown'})")
+            if not self._ownership.arbitration_reply_ok(parent, reply):
                 continue
             try:
                 return ArbitrationReply.decode(reply.ok.payload.to_bytes()).winner or None
