@@ -67,7 +67,7 @@ services:
       retries: 3
       start_period: 30s
 
-  simulator:
+  sim:
     <<: *jde
     env_file:
       - ${JDE_SECRETS:-./secrets}/sim.env
@@ -85,7 +85,7 @@ services:
     env_file:
       - ${JDE_SECRETS:-./secrets}/navigation.env
       - ${JDE_TLS_DIR:-./docker/no-tls}/client.env
-    command: ["jde-schema", "navigation"]
+    command: ["jde-schema", "navigation", "--clock", "sim"]
     volumes:
       - traces:/var/lib/jde/traces
     healthcheck:
@@ -100,7 +100,7 @@ services:
     env_file:
       - ${JDE_SECRETS:-./secrets}/build-gradient.env
       - ${JDE_TLS_DIR:-./docker/no-tls}/client.env
-    command: ["jde-schema", "build-gradient"]
+    command: ["jde-schema", "build-gradient", "--clock", "sim"]
     healthcheck:
       test: ["CMD", "python", "/opt/jde/docker/healthcheck.py", "schema", "build-gradient"]
       interval: ${JDE_HEALTH_INTERVAL:-10s}
@@ -113,7 +113,7 @@ services:
     env_file:
       - ${JDE_SECRETS:-./secrets}/follow-gradient.env
       - ${JDE_TLS_DIR:-./docker/no-tls}/client.env
-    command: ["jde-schema", "follow-gradient"]
+    command: ["jde-schema", "follow-gradient", "--clock", "sim"]
     healthcheck:
       test: ["CMD", "python", "/opt/jde/docker/healthcheck.py", "schema", "follow-gradient"]
       interval: ${JDE_HEALTH_INTERVAL:-10s}
@@ -126,7 +126,7 @@ services:
     env_file:
       - ${JDE_SECRETS:-./secrets}/vff.env
       - ${JDE_TLS_DIR:-./docker/no-tls}/client.env
-    command: ["jde-schema", "vff"]
+    command: ["jde-schema", "vff", "--clock", "sim"]
     healthcheck:
       test: ["CMD", "python", "/opt/jde/docker/healthcheck.py", "schema", "vff"]
       interval: ${JDE_HEALTH_INTERVAL:-10s}

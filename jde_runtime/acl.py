@@ -67,7 +67,7 @@ def grant(role: str) -> Grant:
         return Grant(
             put=(k.motors, k.any_state, k.any_schema("command"), k.any_schema("refused")),
             subscribe=(k.any_schema("report"), k.any_schema("motors"), k.any_schema("hello"),
-                       k.any_runtime_request),
+                       k.any_runtime_request, k.clock),
             serve=(k.runtime_tree,),
             query=(k.any_schema("describe"), k.any_schema("arbitrate"), k.sim_describe),
             token=(k.runtime_alive,))

@@ -30,6 +30,7 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -38,26 +39,27 @@ import zenoh
 from jde_runtime import acl
 from jde_runtime import params as parameters
 from jde_runtime.process import setup_logging, stop_on_signals
-from jde_runtime.protocol import (
-    Clock,
-    Keys,
-    LaserScan,
-    NavigationStatus,
-    Pose,
-    SimReset,
-)
-from jde_runtime.wire import MalformedMessage
+from jde_runtime.protocol import Clock, Keys, LaserScan, Pose
+from jde_runtime.states import SchemaState
 from jde_runtime.zenoh_session import ZenohSettings, check_endpoint, open_session
+from navigation.run_metrics import RunMetrics
+from schemas.messages import NavigationStatus
 from services import client, secure
 from services.arguments import OneLineParser, non_negative
 from services.launch import SCHEMAS, StackOptions, Supervisor, stack_specs
-from services.metrics import RunMetrics
+from simulator.protocol import SimReset
 from simulator.scenario import Scenario, ScenarioError, ScenarioSet, load_scenarios
 
 READY_WAIT_S = 120.0  # s, wall
 GOAL_MARGIN_S = 30.0  # s sim: Navigation's own goal timeout is beyond the scenario's
 STALL_S = 20.0  # s, wall without the sim clock advancing → "stalled"
+WORLD_ATTEMPTS = 2  # runs of a scenario whose simulator restarts under it
+TRACE_WAIT_S = 10.0  # s, wall: Navigation settles the run, then serves its trace
 EXIT_OK, EXIT_STACK, EXIT_USAGE = 0, 1, 2
+
+
+class WorldLost(RuntimeError):
+    """The simulator restarted during a scenario: the scenario's world is gone."""
 
 
 class StackFailed(RuntimeError):
@@ -217,14 +219,11 @@ class Evaluation:
         self.png_dir = png_dir
         self.stop = stop
         self.inbox: queue.Queue[tuple[str, Any]] = queue.Queue()
+        self.world_lost = False  # the simulator restarted since the scenario began
 
     # --- Zenoh callbacks: decode and queue only ------------------------------------------
-    def _queue(self, kind: str, message_type: type) -> Any:
-        def receive(sample: zenoh.Sample) -> None:
-            try:
-                message = message_type.decode(sample.payload.to_bytes())
-            except MalformedMessage:
-                return
+    def _queue(self, kind: str) -> Callable[[Any], None]:
+        def receive(message: Any) -> None:
             if kind == "scan":
                 ranges = message.ranges_array()
                 message = float(ranges.min()) if len(ranges) else math.inf
@@ -243,24 +242,39 @@ class Evaluation:
                                             (keys.clock, "clock", Clock),
                                             (keys.schema_status(client.NAVIGATION), "status",
                                              NavigationStatus)):
-                session.declare_subscriber(key, self._queue(kind, message_type))
+                client.subscribe(session, key, message_type, self._queue(kind))
             self._wait_ready(session)
             bar = ProgressBar(len(scenarios))
             records = []
             for index, scenario in enumerate(scenarios):
                 if self.stop.is_set():
                     raise StackFailed("interrupted")
-                record = self._run_one(session, scenario, index, bar)
+                record = self._run_with_retry(session, scenario, index, bar)
                 records.append(record)
                 bar.finished(index + 1, record)
             return records
         finally:
             session.close()
 
+    def _run_with_retry(self, session: zenoh.Session, scenario: Scenario, index: int,
+                        bar: ProgressBar) -> dict[str, Any]:
+        """The scenario's record; run again from its start when the simulator restarted
+        during it (its world was lost), WORLD_ATTEMPTS times at most."""
+        for _ in range(WORLD_ATTEMPTS):
+            self.world_lost = False
+            try:
+                return self._run_one(session, scenario, index, bar)
+            except WorldLost:
+                self._sleep_navigation(session)
+        return self._record(scenario, RunMetrics(self.robot_radius), False, "sim_restarted",
+                            0.0)
+
     def _check_processes(self) -> None:
-        dead = self.supervisor.newly_dead()
-        if dead:
-            raise StackFailed("\n".join(self.supervisor.death_report(child) for child in dead))
+        """The supervisor restarts what died; the stack fails only when it gives up."""
+        for child in self.supervisor.supervise():
+            self.world_lost |= child.name == "sim"
+        if self.supervisor.gave_up:
+            raise StackFailed(f"gave up restarting {', '.join(self.supervisor.gave_up)}")
 
     def _wait_ready(self, session: zenoh.Session) -> None:
         deadline = time.monotonic() + READY_WAIT_S
@@ -277,10 +291,11 @@ class Evaluation:
     def _sleep_navigation(self, session: zenoh.Session) -> None:
         deadline = time.monotonic() + 10.0
         while time.monotonic() < deadline:
-            schemas = {i.name: i for i in client.tree(session, self.keys,
-                                                      self.settings.router).schemas}
-            if schemas[client.NAVIGATION].state == "SLEPT":
-                return
+            self._check_processes()
+            with contextlib.suppress(client.StackError):  # a runtime restarting
+                if client.navigation_state(session, self.keys,
+                                           self.settings.router) is SchemaState.SLEPT:
+                    return
             client.cancel(session, self.keys)
             self.stop.wait(0.2)
         raise StackFailed("Navigation does not go to sleep")
@@ -302,6 +317,8 @@ class Evaluation:
         last_clock = -1.0
         while follower.outcome is None:
             self._check_processes()
+            if self.world_lost:
+                raise WorldLost(scenario.name)
             if self.stop.is_set():
                 raise StackFailed("interrupted")
             try:
@@ -339,18 +356,13 @@ class Evaluation:
                 **metrics.summary(time_s)}
 
     def _figure(self, session: zenoh.Session, goal_id: int, path: Path) -> None:
-        deadline = time.monotonic() + 10.0
-        while time.monotonic() < deadline:
-            trace = client.last_trace(session, self.keys)
-            if trace is not None and trace.goal_id == goal_id:
-                try:
-                    client.draw_trace(trace, path, client.grid(session, self.keys))
-                except (OSError, ValueError) as error:
-                    print(f"\njde-eval: no figure for {path.stem}: {error}", file=sys.stderr)
-                return
-            time.sleep(0.3)
-        print(f"\njde-eval: no figure for {path.stem}: Navigation served no trace of the run",
-              file=sys.stderr)
+        trace = client.wait_trace(session, self.keys, goal_id, TRACE_WAIT_S, self.stop)
+        try:
+            if trace is None:
+                raise ValueError("Navigation served no trace of the run")
+            client.draw_trace(trace, path, client.grid(session, self.keys))
+        except (OSError, ValueError) as error:
+            print(f"\njde-eval: no figure for {path.stem}: {error}", file=sys.stderr)
 
 
 class RunFollower:

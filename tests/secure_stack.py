@@ -15,10 +15,11 @@ from pathlib import Path
 
 import zenoh
 
+from harness.processes import Processes, free_port
 from jde_runtime.credentials import USERS_FILE, create, role_environment
 from jde_runtime.protocol import Keys, MotorCommand, Pose, TreeReply
 from jde_runtime.zenoh_session import ZenohSettings, make_config, open_session
-from tests.conftest import Processes, free_port, wait_until
+from tests.conftest import wait_until
 
 ROBOT = "robot"
 

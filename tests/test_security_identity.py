@@ -11,6 +11,7 @@ from collections.abc import Iterator
 import pytest
 import zenoh
 
+from harness.observer import Observer
 from jde_runtime.protocol import (
     ActivationRequest,
     ArbitrationReply,
@@ -18,10 +19,9 @@ from jde_runtime.protocol import (
     MotorCommand,
 )
 from tests.conftest import wait_until
-from tests.observer import Observer
 from tests.secure_stack import ROBOT, SecureStack, counting_queryable, tree
 
-TOYS = "tests.toy_schemas"
+TOYS = "harness.toy_schemas"
 KIDS = ("kid-a", "kid-b")
 SPEED = {"kid-a": 0.5, "kid-b": 1.5}
 

@@ -16,15 +16,9 @@ import pytest
 import zenoh
 
 from jde_runtime.identity import ReplyGate
-from jde_runtime.protocol import (
-    OPERATOR,
-    ActivationRequest,
-    OccupancyGrid,
-    SimReply,
-    SimReset,
-    StateChange,
-)
+from jde_runtime.protocol import OPERATOR, ActivationRequest, OccupancyGrid, StateChange
 from jde_runtime.zenoh_session import ZenohSettings
+from simulator.protocol import SimReply, SimReset
 from tests.conftest import REPO, wait_until
 from tests.secure_stack import (
     PoseWatch,
