@@ -14,7 +14,8 @@
 #
 # usage: sudo docker/verify.sh        env: JDE_VERIFY_GOAL ("X Y", default "20 3" on the
 #        office map: east-west corridor, then south), JDE_VERIFY_TIMEOUT (s for the goal, default 180), JDE_KEEP_IMAGE=1,
-#        JDE_KEEP_DOCKERD=1, JDE_HEALTH_TIMEOUT (s, default 180), PYTHON (host interpreter for wheels and jde-ctl, default python3).
+#        JDE_KEEP_DOCKERD=1, JDE_HEALTH_TIMEOUT (s, default 180), PYTHON (host interpreter for
+#        the wheels and the host venv of jde / jde-ctl, default python3).
 set -euo pipefail
 
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -102,9 +103,12 @@ done_step "wheels"
 
 port="$("$python" -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')"
 
-step "credentials (jde secrets)"
-PYTHONPATH="$repo" "$python" -m services.jde secrets "$work/secrets" >/dev/null
-done_step "credentials"
+step "host tools and credentials (jde secrets)"
+# The host's own jde / jde-ctl come from the wheels just built (no network, no system packages).
+"$python" -m venv "$work/venv"
+"$work/venv/bin/pip" install -q --no-index --find-links build/wheels jde-nav
+"$work/venv/bin/jde" secrets "$work/secrets" >/dev/null
+done_step "host tools and credentials"
 
 step "image $image"
 compose build -q router
@@ -132,11 +136,7 @@ done_step "stack healthy (${#services[@]} services)"
 
 step "goal ${goal[*]} from the host"
 router="tcp/127.0.0.1:$port"
-if command -v jde-ctl >/dev/null && jde-ctl --help >/dev/null 2>&1; then
-    ctl=(jde-ctl)
-else
-    ctl=(env PYTHONPATH="$repo" "$python" -m services.ctl)
-fi
+ctl=("$work/venv/bin/jde-ctl")
 as_role() {  # run a command with a role's credentials from the secrets directory
     local role="$1"; shift
     ( set -a; . "$work/secrets/$role.env"; set +a; "$@" )
