@@ -9,8 +9,8 @@ writes, who reads and who answers. Roles:
 * ``runtime``: the only one that drives (``jde/*/motors``), publishes state changes and
   commands schemas; it subscribes to the schemas' reports, motors and requests.
 * ``sim``: the only one that publishes sensors, the clock and the map (and answers it).
-* one role per schema (``navigation``, ``build-gradient``, ``follow-gradient``, ``vff``, or any
-  other name a users file lists): only its own ``schema/<name>/...`` keys, its stimuli, its
+* one role per schema (every schema a plugin registers, e.g. ``navigation``, or any other
+  name a users file lists): only its own ``schema/<name>/...`` keys, its stimuli, its
   liveliness token, its queryables; it reads sensors, states, stimuli and the map.
 * ``operator``: activation requests on the operator key (the runtime checks that they speak for
   the operator, and that their target is a root), the intruder's motors, status and tree
@@ -29,13 +29,17 @@ from dataclasses import dataclass
 from typing import Any
 
 from jde_runtime.declarations import declaration
+from jde_runtime.plugins import registered_schemas
 from jde_runtime.protocol import Keys, check_name
 
 RUNTIME, SIM, OPERATOR_ROLE, OBSERVER, SIM_CONTROL_ROLE = (
     "runtime", "sim", "operator", "observer", "evaluator")
-SCHEMA_ROLES = ("navigation", "build-gradient", "follow-gradient", "vff")
-SERVICE_ROLES = (RUNTIME, SIM, OPERATOR_ROLE, OBSERVER, SIM_CONTROL_ROLE)
-ROLES = (RUNTIME, SIM, *SCHEMA_ROLES, OPERATOR_ROLE, OBSERVER, SIM_CONTROL_ROLE)
+
+
+def roles() -> tuple[str, ...]:
+    """Every role ``jde secrets`` makes: the services and one per registered schema."""
+    return (RUNTIME, SIM, *registered_schemas(), OPERATOR_ROLE, OBSERVER, SIM_CONTROL_ROLE)
+
 
 MAX_FIELD_CELLS = 2048 * 2048
 """The largest grid supported: a 2048×2048 distance field (205 m square at 0.1 m)."""

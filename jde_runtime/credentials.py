@@ -104,8 +104,9 @@ def create(directory: str | os.PathLike[str], extra_schemas: tuple[str, ...] = (
     Refuses a directory that already holds credentials unless ``force`` (then every
     password changes and the old files are replaced)."""
     directory = Path(directory)
-    roles = list(acl.ROLES) + [check_name(name, "schema name") for name in extra_schemas
-                               if name not in acl.ROLES]
+    known = acl.roles()
+    roles = list(known) + [check_name(name, "schema name") for name in extra_schemas
+                           if name not in known]
     directory.mkdir(mode=0o700, parents=True, exist_ok=True)
     existing = [p for p in directory.iterdir() if p.name.endswith(".env")
                 or p.name in (USERS_FILE, ROUTER_CONFIG)]

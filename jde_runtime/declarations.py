@@ -2,13 +2,14 @@
 operator may wake it as a root, and the stimuli it publishes (the router's ACL lets only it
 publish and serve them).
 
-A schema's parameters are all in ``params.yaml``, but only a few are *modulation*: the goal a
+A schema's parameters are all in its params YAML, but only a few are *modulation*: the goal a
 parent hands down, not the safety margins (``security_front=0`` would switch VFF off). Each
-node declares them here, in one place. A schema process announces its declaration in its
-description; the runtime refuses an activation request that sets anything else, or a value out
-of range, and the schema host applies the same check to what it receives (defence in depth for
-a stack without the ACL). A node without a declaration (a custom or test schema) accepts any
-parameter of its file, as before.
+application declares its nodes in one module of its own, exported as its plugin's
+``DECLARATIONS`` (the navigation schemas: ``schemas/declarations.py``). A schema process
+announces its declaration in its description; the runtime refuses an activation request that
+sets anything else, or a value out of range, and the schema host applies the same check to
+what it receives (defence in depth for a stack without the ACL). A node without a declaration
+(a custom or test schema) accepts any parameter of its file, as before.
 """
 
 from __future__ import annotations
@@ -17,8 +18,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-GOAL_SPAN = 1.0e6  # m: goals within ±1000 km of the map origin
-MAX_GOAL_ID = float(2**53)  # goal ids are integers exactly representable as floats
+from jde_runtime.plugins import registered_declarations
 
 
 @dataclass(frozen=True)
@@ -28,21 +28,11 @@ class Declaration:
     stimuli: tuple[str, ...] = ()  # stimulus names it publishes
 
 
-_GOAL = {"goal_x": (-GOAL_SPAN, GOAL_SPAN), "goal_y": (-GOAL_SPAN, GOAL_SPAN),
-         "goal_id": (0.0, MAX_GOAL_ID)}
-
-DECLARATIONS: dict[str, Declaration] = {
-    "navigation": Declaration({**_GOAL, "goal_timeout_s": (1.0, 86_400.0),
-                               "stuck_timeout_s": (1.0, 3_600.0)}, operator_root=True),
-    "build-gradient": Declaration(dict(_GOAL), stimuli=("gradient",)),
-    "follow-gradient": Declaration({"goal_id": _GOAL["goal_id"]}),
-    "vff": Declaration({"goal_id": _GOAL["goal_id"]}),
-}
-
-
 def declaration(node: str) -> Declaration | None:
-    """The declaration of a params.yaml node, or None (undeclared: anything goes)."""
-    return DECLARATIONS.get(node)
+    """The declaration of a node (a plugin's ``DECLARATIONS``), or None (undeclared: any
+    parameter of its file may be modulated, as for a custom or test schema)."""
+    found = registered_declarations().get(node)
+    return found if isinstance(found, Declaration) else None
 
 
 def wire_ranges(decl: Declaration | None) -> dict[str, list[float]] | None:

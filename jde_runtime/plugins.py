@@ -4,7 +4,9 @@ A package declares itself in the ``jde.plugins`` entry-point group of its distri
 (``pyproject.toml``), naming a module that may define:
 
 * ``SCHEMAS`` — schema name → ``"module:Class"``, in the order a stack starts them;
-* ``PARAMS`` — the file name, inside that module's package, of its nodes' parameter YAML.
+* ``PARAMS`` — the file name, inside that module's package, of its nodes' parameter YAML;
+* ``DECLARATIONS`` — node → :class:`jde_runtime.declarations.Declaration` (what a parent may
+  modulate, whether the operator may wake it, the stimuli it publishes).
 """
 
 from __future__ import annotations
@@ -31,6 +33,14 @@ def registered_schemas() -> dict[str, str]:
     for module in plugin_modules():
         schemas.update(getattr(module, "SCHEMAS", {}))
     return schemas
+
+
+def registered_declarations() -> dict[str, object]:
+    """Every plugin's schema declarations: node → Declaration."""
+    declared: dict[str, object] = {}
+    for module in plugin_modules():
+        declared.update(getattr(module, "DECLARATIONS", {}))
+    return declared
 
 
 def parameter_files() -> list[Traversable]:

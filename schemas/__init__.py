@@ -15,3 +15,5 @@ in-process loop, the tests and the check of compose.yaml read it through the plu
 PARAMS = "params.yaml"
 """Their parameters, keyed by node (units in the comments)."""
 
+from schemas.declarations import DECLARATIONS as DECLARATIONS  # noqa: E402 - plugin data
+

@@ -20,7 +20,7 @@ def build_parser() -> OneLineParser:
     parser = OneLineParser(
         prog="jde secrets",
         description="Create a credentials directory for the secure stack: one Zenoh user and "
-                    f"password per role ({', '.join(acl.ROLES)}) as DIR/ROLE.env "
+                    f"password per role ({', '.join(acl.roles())}) as DIR/ROLE.env "
                     "(JDE_ZENOH_USER=, JDE_ZENOH_PASSWORD=), the router's users file "
                     "(users.txt, router.env) and a zenohd configuration with the ACL "
                     "(router.json5). Every file is mode 0600 and the directory 0700; a file "

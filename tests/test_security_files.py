@@ -41,16 +41,16 @@ def secrets(tmp_path: Path) -> Path:
 def test_jde_secrets_writes_private_files_per_role(secrets: Path):
     assert secrets.stat().st_mode & 0o777 == 0o700
     names = {p.name for p in secrets.iterdir()}
-    assert {f"{role}.env" for role in acl.ROLES} | {"users.txt", "router.env",
+    assert {f"{role}.env" for role in acl.roles()} | {"users.txt", "router.env",
                                                      "router.json5"} == names
     for path in secrets.iterdir():
         assert path.stat().st_mode & 0o777 == 0o600, path.name
     passwords = {role: role_environment(secrets, role)["JDE_ZENOH_PASSWORD"]
-                 for role in acl.ROLES}
-    assert len(set(passwords.values())) == len(acl.ROLES)  # one credential per role
+                 for role in acl.roles()}
+    assert len(set(passwords.values())) == len(acl.roles())  # one credential per role
     assert read_env_file(secrets / "operator.env")["JDE_ZENOH_USER"] == "operator"
     users = (secrets / "users.txt").read_text().splitlines()
-    assert sorted(line.split(":")[0] for line in users) == sorted(acl.ROLES)
+    assert sorted(line.split(":")[0] for line in users) == sorted(acl.roles())
 
     again = run("services.jde", "secrets", str(secrets))
     assert again.returncode == 2 and "use --force" in one_line(again)
@@ -117,7 +117,7 @@ def test_modulation_is_declared_per_schema():
 
 
 def test_acl_denies_by_default_and_grants_per_role():
-    config = acl.access_control(list(acl.ROLES))
+    config = acl.access_control(list(acl.roles()))
     assert config["enabled"] and config["default_permission"] == "deny"
     puts = {rule["id"]: rule["key_exprs"] for rule in config["rules"]
             if rule["id"].endswith("/put")}
