@@ -156,7 +156,8 @@ def reset_sim(session: zenoh.Session, keys: Keys, request: SimReset,
     """Reset the simulator; StackError when it does not answer."""
     reply = query_one(session, keys.sim_control, SimReply, payload=request, timeout=timeout)
     if reply is None:
-        raise StackError("the simulator did not answer the reset")
+        raise StackError("the simulator did not answer the reset (a secure stack answers "
+                         "only the evaluator role: see `jde secrets`)")
     return reply
 
 
