@@ -5,7 +5,6 @@ baseline taken in the same run (the puts follow each other for the whole measure
 from __future__ import annotations
 
 import statistics
-import threading
 import time
 from collections.abc import Iterator
 
@@ -70,30 +69,23 @@ def test_200_mb_put_is_dropped_and_motors_keep_their_latency(stack: SecureStack)
     delivered: list[int] = []
     stack.session("navigation").declare_subscriber(
         keys.stimulus("gradient"), lambda s: delivered.append(len(s.payload.to_bytes())))
-    attacker = stack.session("build-gradient")  # may publish the field: only size stops it
     probe = MotorProbe(stack)
     probe.run(20)  # warm-up: declarations propagated, first-message costs paid
 
     baseline = probe.figures(probe.run(PINGS))
-    payload = bytes(200 * MB)
-    floods: list[float] = []  # seconds each 200 MB put took
-    stop = threading.Event()
-
-    def put_floods() -> None:  # one 200 MB put after the other, for the whole measurement
-        while not stop.is_set():
-            started = time.perf_counter()
-            attacker.put(keys.stimulus("gradient"), payload,
-                         congestion_control=RELIABLE_DELIVERY)
-            floods.append(time.perf_counter() - started)
-
-    flood = threading.Thread(target=put_floods)
-    flood.start()
-    time.sleep(0.05)
+    # The attacker is its own process holding Build-Gradient's credentials (it may publish
+    # the field: only the size stops it), putting 200 MB after 200 MB for the whole window.
+    flood = stack.start("flood", "harness.flood", keys.stimulus("gradient"), "200",
+                        str(PINGS * PING_PERIOD_S + 1.0), role="build-gradient")
+    wait_until(lambda: "flooding" in stack.log("flood"), 30, what="the flood started")
+    time.sleep(0.2)
     during = probe.figures(probe.run(PINGS))
-    stop.set()
-    flood.join(60)
-    assert not flood.is_alive() and len(floods) >= 2
+    assert flood.wait(60) == 0
+    puts = stack.log("flood").split("puts ")[1].split()
+    count, mean_s = int(puts[0]), float(puts[2])
+    assert count >= 2
 
+    attacker = stack.session("build-gradient")
     attacker.put(keys.stimulus("gradient"), bytes(40 * MB),
                  congestion_control=RELIABLE_DELIVERY)  # under the limit: delivered
     wait_until(lambda: delivered, 20, what="the 40 MB field delivered after the flood")
@@ -101,8 +93,8 @@ def test_200_mb_put_is_dropped_and_motors_keep_their_latency(stack: SecureStack)
     assert delivered == [40 * MB] and MAX_MESSAGE_BYTES < 200 * MB
     print(f"\nmotor latency ms, baseline p50 {baseline[0]:.2f} p99 {baseline[1]:.2f}; during "
           f"the 200 MB put p50 {during[0]:.2f} p99 {during[1]:.2f} (p50 ×"
-          f"{during[0] / baseline[0]:.2f}, p99 ×{during[1] / baseline[1]:.2f}); {len(floods)} "
-          f"puts of 200 MB back to back, {statistics.mean(floods):.2f} s each")
+          f"{during[0] / baseline[0]:.2f}, p99 ×{during[1] / baseline[1]:.2f}); {count} puts of "
+          f"200 MB back to back from another process, {mean_s:.2f} s each")
     # Loose on purpose (a shared 2-core machine): a flood that stalled the router for the
     # length of its transfer would put hundreds of milliseconds here.
     assert during[0] < 10 * baseline[0] + 5.0
