@@ -192,6 +192,10 @@ class SchemaHost(HostedSchema):
         kind = event[0]
         if kind == "command":
             command: SchemaCommand = event[1]
+            if self.suspended:
+                # State changes published while we were cut off never reached us: forget
+                # the children's states (SLEPT until heard again; a parent wakes them).
+                self._child_states.clear()
             params = dict(command.params)
             for name, problem in declarations.refusals(self._ranges, params).items():
                 self.log.warning("ignored modulation: %s", problem)

@@ -15,7 +15,9 @@ from jde_runtime.zenoh_security import TlsFiles
 from jde_runtime.zenoh_session import ZenohSettings
 from services.launch import ProcessSpec
 
-RUNTIME_MODULE, SIM_MODULE = "jde_runtime.service", "simulator.service"
+RUNTIME_MODULE, SIM_MODULE, SCHEMA_MODULE = ("jde_runtime.service", "simulator.service",
+                                             "jde_runtime.cli")
+TOOL_ROLES = {"viewer.web": acl.OPERATOR_ROLE}  # the live page sends goals; others only read
 
 
 def is_loopback(endpoint: str) -> bool:
@@ -38,8 +40,12 @@ def check_exposure(endpoint: str, secrets_dir: str | None, insecure: bool) -> No
 
 
 def role_of(spec: ProcessSpec) -> str:
-    """The role a child runs under: runtime, sim, or its schema name."""
-    return {RUNTIME_MODULE: acl.RUNTIME, SIM_MODULE: acl.SIM}.get(spec.module, spec.name)
+    """The role a child runs under: runtime, sim, its schema name, or for a tool (the live
+    view, the recorder) the least one that does its job."""
+    if spec.module == SCHEMA_MODULE:
+        return spec.name
+    return {RUNTIME_MODULE: acl.RUNTIME, SIM_MODULE: acl.SIM}.get(
+        spec.module, TOOL_ROLES.get(spec.module, acl.OBSERVER))
 
 
 def secure_specs(specs: list[ProcessSpec], secrets_dir: str) -> list[ProcessSpec]:

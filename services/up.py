@@ -37,7 +37,7 @@ from jde_runtime.zenoh_session import (
 )
 from maps import MapError, resolve_map_path
 from schemas.messages import NavigationStatus
-from services import client, secure
+from services import client, secure, viewing
 from services.arguments import OneLineParser, finite, non_negative
 from services.client import schema_condition
 from services.launch import SCHEMAS, Child, ProcessSpec, StackOptions, Supervisor, stack_specs
@@ -93,12 +93,13 @@ def build_parser() -> argparse.ArgumentParser:
     up.add_argument("--insecure", action="store_true",
                     help="allow a --router reachable from other machines without --secrets")
     up.add_argument("-v", "--verbose", action="store_true", help="debug logging everywhere")
+    viewing.add_up_arguments(up)
     return parser
 
 
 def process_specs(args: argparse.Namespace, options: StackOptions) -> list[ProcessSpec]:
     """The children, each with its role's credentials and the TLS files when asked for."""
-    specs = stack_specs(options)
+    specs = stack_specs(options) + viewing.extra_specs(args)
     if args.secrets:
         specs = secure.secure_specs(specs, args.secrets)
     return secure.tls_specs(specs, settings_from_args(args).tls)
@@ -132,6 +133,7 @@ def validate(args: argparse.Namespace) -> None:
         raise ValueError("--no-sim excludes --map, --scenario and --intruder")
     if args.secrets and args.insecure:
         raise ValueError("--insecure contradicts --secrets")
+    viewing.validate_up(args)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -153,6 +155,8 @@ def main(argv: list[str] | None = None) -> int:
     stop = stop_on_signals()
     supervisor = Supervisor(specs, output=sys.stdout, log_dir=args.log_dir)
     supervisor.start()
+    for line in viewing.announce(args):
+        supervisor.say(line)
 
     def on_death(child: Child) -> None:
         print(supervisor.death_report(child), file=sys.stderr, flush=True)

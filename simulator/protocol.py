@@ -6,6 +6,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
+from jde_runtime.protocol import unpack_array
 from jde_runtime.wire import Message, checked_field
 
 
@@ -17,6 +20,21 @@ class MoverSpec(Message):
     path: list[list[float]] = checked_field([], max_len=1000)  # [[x, y], ...] m
     speed: float = checked_field(0.5, low=0.0, high=20.0)  # m/s
     loop: bool = True
+
+
+@dataclass(frozen=True)
+class MoverStates(Message):
+    """The moving obstacles now (key ``movers``), for viewers and recordings (the laser
+    sees them anyway)."""
+
+    stamp: float = checked_field(0.0, low=0.0)
+    names: list[str] = checked_field([], max_len=256)
+    shapes: list[str] = checked_field([], max_len=256)  # "circle" or "box", one per mover
+    # <f4 N×5: x m, y m, heading rad, size[0] m (radius or length), size[1] m (width or 0)
+    poses: bytes = checked_field(b"", max_len=256 * 20)
+
+    def poses_array(self) -> np.ndarray:
+        return unpack_array(self.poses, (len(self.poses) // 20, 5))
 
 
 @dataclass(frozen=True)

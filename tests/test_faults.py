@@ -111,8 +111,10 @@ def test_a_killed_vff_holds_the_robot_still_until_it_is_back(stack):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["navigation", "follow-gradient", "build-gradient"])
-def test_a_killed_schema_is_restarted_and_the_goal_arrives(stack, name):
+@pytest.mark.parametrize("name", ["navigation", "follow-gradient", "build-gradient",
+                                  "runtime"])
+def test_a_killed_process_is_restarted_and_the_goal_arrives(stack, name):
+    """The runtime hosts the router: its restart cuts everybody off, and the goal survives."""
     up, client, _, poses = stack
     goal_id = drive_until_moving(client, poses)
     os.kill(up.pids()[name], signal.SIGKILL)
@@ -137,15 +139,6 @@ def test_jde_ctl_follows_the_goal_through_a_navigation_restart(stack):
             ctl.kill()
     assert ctl.returncode == 0, out + err
     assert "resuming" in out and "arrived at" in out, out
-
-
-@pytest.mark.slow
-def test_the_goal_survives_a_restart_of_the_runtime_and_its_router(stack):
-    up, client, _, poses = stack
-    goal_id = drive_until_moving(client, poses)
-    os.kill(up.pids()["runtime"], signal.SIGKILL)
-    up.wait_restart("runtime", 1)
-    assert_arrived(client, goal_id)
 
 
 @pytest.mark.slow
@@ -182,3 +175,34 @@ def test_a_stopped_motor_owner_goes_stale_and_the_robot_stops(stack):
     wait_until(lambda: (t := client.tree()) and not t.motors_held, 10, interval=0.1,
                what="no longer STALE")
     assert_arrived(client, goal_id)
+
+
+@pytest.mark.slow
+def test_the_goal_survives_a_restart_of_an_external_router(tmp_path, robot):
+    up = Up(tmp_path, robot, "--external-router", map_name="office", rate=RATE)
+    router_command = [sys.executable, str(REPO / "docker" / "router.py"), "--router", up.router]
+    log = open(tmp_path / "router.log", "ab")  # noqa: SIM115 - closed below
+    router = subprocess.Popen(router_command, stdout=log, stderr=subprocess.STDOUT)
+    try:
+        up.wait_ready()
+        with zenoh.open(make_config(ZenohSettings(router=up.router))) as session, \
+                StackClient(session, robot) as client:
+            poses = Poses(session, Keys(robot))
+            client.wait_ready()
+            client.reset(START)
+            goal_id = drive_until_moving(client, poses)
+            router.kill()
+            router.wait(5)
+            time.sleep(1.0)  # everybody cut off: the base's watchdog stops it
+            router = subprocess.Popen(router_command, stdout=log, stderr=subprocess.STDOUT)
+            try:
+                assert_arrived(client, goal_id)
+            except AssertionError:
+                print(up.stdout()[-6000:])
+                raise
+        assert "resuming navigation as the operator left it" in up.stdout()
+    finally:
+        up.kill_everything()
+        router.kill()
+        router.wait(5)
+        log.close()

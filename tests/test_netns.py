@@ -164,6 +164,24 @@ def _start(children: NamespacedProcesses, namespace: str, options: StackOptions,
             children.start(namespace, spec.name, spec.module, *spec.args)
 
 
+def _start_split_stack(children: NamespacedProcesses, link: Link, robot: str, rate: float,
+                       traces: Path) -> None:
+    """Everything in A but VFF, which runs in B (and drives: its rectangle is widened); until
+    every process is seen alive from A."""
+    common = dict(router=link.endpoint, robot=robot, rate=rate)
+    _start(children, link.a, StackOptions(
+        **common, schemas=("navigation", "build-gradient", "follow-gradient"),
+        schema_params={"navigation": [f"trace_dir={traces}"]}))
+    _start(children, link.b, StackOptions(**common, sim=False, schemas=("vff",),
+                                          schema_params={"vff": VFF_PARAMS}),
+           skip=("runtime",))
+    _wait_alive(children, link.a, link, robot, "runtime")
+    _wait_alive(children, link.a, link, robot, "sim")
+    for schema in ("navigation", "build-gradient", "follow-gradient", "vff"):
+        _wait_alive(children, link.a, link, robot, "schema", schema)
+    time.sleep(1.0)  # the runtime asks each new schema to describe itself
+
+
 def _wait_alive(children: NamespacedProcesses, namespace: str, link: Link, robot: str,
                 *what: str, timeout: float = STARTUP_S) -> None:
     """Until the liveliness token of ``what`` (e.g. "sim", "schema vff") is seen from
@@ -196,19 +214,7 @@ def test_vff_in_another_namespace_drives_to_the_goal(link: Link,
                                                      tmp_path: Path) -> None:
     robot = f"n{os.getpid()}"
     traces = tmp_path / "traces"
-    common = dict(router=link.endpoint, robot=robot, rate=RATE)
-    _start(children, link.a, StackOptions(
-        **common, schemas=("navigation", "build-gradient", "follow-gradient"),
-        schema_params={"navigation": [f"trace_dir={traces}"]}))
-    _start(children, link.b, StackOptions(**common, sim=False, schemas=("vff",),
-                                          schema_params={"vff": VFF_PARAMS}),
-           skip=("runtime",))
-
-    _wait_alive(children, link.a, link, robot, "runtime")
-    _wait_alive(children, link.a, link, robot, "sim")
-    for schema in ("navigation", "build-gradient", "follow-gradient", "vff"):
-        _wait_alive(children, link.a, link, robot, "schema", schema)
-    time.sleep(1.0)  # the runtime asks each new schema to describe itself
+    _start_split_stack(children, link, robot, RATE, traces)
 
     result = children.run(link.a, "ctl", "-m", "services.ctl", "goal", str(GOAL[0]), str(GOAL[1]),
                           "--wait", "--timeout", str(GOAL_TIMEOUT_S),
@@ -229,3 +235,44 @@ def test_vff_in_another_namespace_drives_to_the_goal(link: Link,
     driven_by = trace["samples"][:, 4].astype(int)
     vff_share = float(np.mean(driven_by == controllers.index("vff")))
     assert vff_share > 0.2, f"VFF drove only {vff_share:.0%} of the run"
+
+
+def _cut(link: Link, seconds: float) -> None:
+    """Partition B from A for ``seconds`` (B's end of the link down), then heal it."""
+    _check("ip", "-n", link.b, "link", "set", "jdevb", "down")
+    try:
+        time.sleep(seconds)
+    finally:
+        _check("ip", "-n", link.b, "link", "set", "jdevb", "up")
+
+
+@pytest.mark.parametrize("cut_s", [2.0, 6.0], ids=["shorter-than-lease", "longer-than-lease"])
+def test_a_healed_partition_resumes_the_run(link: Link, children: NamespacedProcesses,
+                                            tmp_path: Path, cut_s: float) -> None:
+    """VFF (in B, driving) is cut off mid-run. Shorter than the 3 s lease it stays alive; longer,
+    the runtime sees it dead and the robot is held still (Navigation requires it) until it is
+    back. Either way the healed run goes on to the goal; stale commands never drive."""
+    robot = f"p{os.getpid()}"
+    _start_split_stack(children, link, robot, RATE / 2, tmp_path / "traces")
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    ctl = subprocess.Popen(
+        ["ip", "netns", "exec", link.a, sys.executable, "-m", "services.ctl", "goal",
+         str(GOAL[0]), str(GOAL[1]), "--wait", "--timeout", str(GOAL_TIMEOUT_S),
+         "--router", link.endpoint, "--robot", robot],
+        cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        time.sleep(6.0)  # into the run: planned, VFF driving
+        assert ctl.poll() is None, ctl.communicate()
+        _cut(link, cut_s)
+        out, err = ctl.communicate(timeout=GOAL_TIMEOUT_S + 60.0)
+    finally:
+        if ctl.poll() is None:
+            ctl.kill()
+            ctl.wait(5)
+    assert ctl.returncode == 0, out + err
+    runtime_log = (tmp_path / "runtime.log").read_text(errors="replace")
+    if cut_s > 3.0:  # past the lease: VFF was dead for the runtime, then came back
+        assert "schema vff is gone" in runtime_log
+        assert "held still: navigation requires vff" in runtime_log
+    else:
+        assert "schema vff is gone" not in runtime_log
