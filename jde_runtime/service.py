@@ -78,7 +78,7 @@ class RuntimeService:
         self._ownership = Ownership(session, keys, self._drops,
                                     lambda key, raw: self._publishers[key].put(raw))
         self._owners = self._ownership.schemas
-        self._refused = self._ownership.refused
+        self._impostors = self._ownership.refused  # messages refused for their sender
         self._hierarchy = Hierarchy(self._notify, self._ask_parent)
         self._motor_owner: str | None = None
         # Motor commands bypass the worker, which may be waiting for a parent's arbitration;
@@ -136,7 +136,7 @@ class RuntimeService:
                 self._drops.drop(key, f"report names {report.name!r}")
                 return
             if not self._owners.genuine(report.name, sample_nonce(sample)):
-                self._refused.drop(key, "not from the process that owns the name")
+                self._impostors.drop(key, "not from the process that owns the name")
                 return
             self._events.put(("report", report))
 
@@ -149,12 +149,12 @@ class RuntimeService:
         # requester named inside must be the one the key speaks for.
         speaks_for = self._keys.requester_of(key)
         if speaks_for is None or request.requester != speaks_for:
-            self._refused.drop(key, f"a request naming requester {request.requester!r} on the "
-                                    f"key of {speaks_for or 'the operator'!r}")
+            self._impostors.drop(key, f"a request naming requester {request.requester!r} on "
+                                      f"the key of {speaks_for or 'the operator'!r}")
             return
         if speaks_for != OPERATOR and not self._owners.genuine(speaks_for,
                                                                sample_nonce(sample)):
-            self._refused.drop(key, "not from the process that owns the name")
+            self._impostors.drop(key, "not from the process that owns the name")
             return
         self._events.put(("request", request))
 
@@ -280,7 +280,7 @@ class RuntimeService:
         while (item := self._motor_queue.get()) is not None:
             name, command, nonce = item
             if not self._owners.genuine(name, nonce):
-                self._refused.drop(self._keys.schema_motors(name),
+                self._impostors.drop(self._keys.schema_motors(name),
                                    "not from the process that owns the name")
                 continue
             with self._motor_lock:

@@ -117,7 +117,7 @@ def test_operator_cannot_speak_for_navigation(stack: SecureStack):
     attempts = [("vff", "wake", {}),  # not a root: only Navigation wakes VFF
                 ("vff", "modulate", {"security_front": 0.0}),
                 ("navigation", "wake", {"goal_x": 1e9, "goal_y": 4.0, "goal_id": 8}),
-                ("navigation", "wake", {"proximity_threshold": 50.0})]
+                ("navigation", "modulate", {"proximity_threshold": 50.0})]
     for target, action, params in attempts:
         operator.put(keys.runtime_request, ActivationRequest(
             requester=OPERATOR, target=target, action=action, params=params).encode())
