@@ -10,3 +10,17 @@ runtime:
   stale_min_wall_s: 1.0        # s wall: ... and this long is STALE; a STALE motor owner, or a
                                #    required child STALE, holds the robot still
   stale_check_s: 0.1           # s wall between two checks
+
+# Allowed values, machine-read by jde_runtime/params.py (each file declares its own nodes'):
+# "LOW..HIGH UNIT" (both ends included) or "A|B UNIT"; no unit = dimensionless. A --param or
+# --params value outside its range is refused (exit 2), a modulation is logged and ignored.
+# "*" applies to every node: the framework's period grid needs a sane period from any schema.
+ranges:
+  "*":
+    period: 0.001..3600 s
+  runtime:
+    dead_after_s: 0.01..60 s
+    arbitration_timeout_s: 0.01..60 s
+    stale_periods: 1..1000 periods
+    stale_min_wall_s: 0.01..3600 s
+    stale_check_s: 0.01..60 s

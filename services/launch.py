@@ -5,7 +5,10 @@ a Zenoh session; :mod:`services.guarded` makes it die with the supervisor), in i
 / process group so a terminal Ctrl-C reaches only the supervisor, which then stops the
 children itself: SIGTERM to each group, a bounded wait, SIGKILL for stragglers. Each output
 line is prefixed with the process name (and optionally copied to ``LOG_DIR/NAME.log``); the
-last lines of each child are kept so a death can be reported with its cause.
+last lines of each child are kept so a death can be reported with its cause. The output never
+stalls a child: lines reach the terminal through a :class:`~services.output.LineSink` (a
+closed or full output loses lines, not processes), and each child's pipe is drained whatever
+happens to the terminal or the log file.
 
 Supervision (Erlang style, one-for-one): a child that dies on its own is reported loudly and
 restarted after a backoff (RESTART_BACKOFF_S doubling to RESTART_BACKOFF_MAX_S; a child that
@@ -29,6 +32,7 @@ from pathlib import Path
 from typing import IO
 
 from jde_runtime.plugins import registered_schemas
+from services.output import LineSink
 
 REPO = Path(__file__).resolve().parents[1]
 SCHEMAS = tuple(registered_schemas())
@@ -40,6 +44,21 @@ RESTART_BACKOFF_MAX_S = 5.0  # ... up to this
 STABLE_S = 30.0  # s, wall: a child that lived this long starts again from the first delay
 GIVE_UP_DEATHS = 5  # deaths within GIVE_UP_WINDOW_S after which it is not restarted
 GIVE_UP_WINDOW_S = 60.0
+
+
+def stop_processes(started: list[subprocess.Popen[bytes]], grace_s: float = 5.0) -> None:
+    """SIGTERM every process still running (newest first), then SIGKILL those still there
+    after ``grace_s``: nothing started outlives it."""
+    for process in reversed(started):
+        if process.poll() is None:
+            process.send_signal(signal.SIGTERM)
+    deadline = time.monotonic() + grace_s
+    for process in started:
+        try:
+            process.wait(max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait(5)
 
 
 @dataclass(frozen=True)
@@ -141,6 +160,7 @@ class Supervisor:
         self._env = env
         self._lock = threading.Lock()
         self._width = max((len(spec.name) for spec in specs), default=8)
+        self._sinks: dict[int, LineSink] = {}
         self.stopping = False
         self.restarts: dict[str, int] = {spec.name: 0 for spec in specs}
         self.gave_up: list[str] = []
@@ -189,30 +209,53 @@ class Supervisor:
         log_file = (open(self.log_dir / f"{child.name}.log", "a", encoding="utf-8")  # noqa: SIM115
                     if self.log_dir is not None else None)
         prefix = f"{child.name:<{self._width}} | "
+        sink = self._sink(self.output)
         try:
             assert child.process.stdout is not None
+            # Read to the end whatever fails below: a child whose pipe is not read blocks.
             for raw in child.process.stdout:
                 line = raw.decode("utf-8", errors="replace").rstrip("\n")
                 child.tail.append(line)
                 if log_file is not None:
-                    log_file.write(line + "\n")
-                    log_file.flush()
-                if self.output is not None:
-                    with self._lock:
-                        self.output.write(prefix + line + "\n")
-                        self.output.flush()
+                    try:
+                        log_file.write(line + "\n")
+                        log_file.flush()
+                    except OSError as error:  # disk full, file gone: keep draining
+                        log_file = _give_up_log(log_file, child.name, error, sink)
+                if sink is not None:
+                    sink.write(prefix + line + "\n")
         finally:
             if log_file is not None:
-                log_file.close()
+                with contextlib.suppress(OSError):
+                    log_file.close()
+
+    def _sink(self, stream: IO[str] | None) -> LineSink | None:
+        if stream is None:
+            return None
+        with self._lock:
+            sink = self._sinks.get(id(stream))
+            if sink is None:
+                sink = self._sinks[id(stream)] = LineSink(stream)
+            return sink
+
+    def write(self, text: str, *, stream: IO[str] | None = None) -> None:
+        """``text`` (a whole line or several) to ``stream`` (default: the output), unprefixed,
+        without ever blocking."""
+        sink = self._sink(stream or self.output)
+        if sink is not None:
+            sink.write(text if text.endswith("\n") else text + "\n")
+
+    def close_output(self, timeout: float = 2.0) -> None:
+        """Hand the lines still queued to their streams (up to ``timeout`` s) before exiting;
+        a stream found closed is pointed at /dev/null so the interpreter's exit is quiet."""
+        with self._lock:
+            sinks = list(self._sinks.values())
+        for sink in sinks:
+            sink.close(timeout)
 
     def say(self, message: str, *, stream: IO[str] | None = None) -> None:
         """One line from the supervisor itself, in the same prefixed style."""
-        target = stream or self.output
-        if target is None:
-            return
-        with self._lock:
-            target.write(f"{'jde':<{self._width}} | {message}\n")
-            target.flush()
+        self.write(f"{'jde':<{self._width}} | {message}\n", stream=stream)
 
     # --- watch ----------------------------------------------------------------------------
     def newly_dead(self) -> list[Child]:
@@ -316,3 +359,11 @@ class Supervisor:
         except (ProcessLookupError, PermissionError):
             with contextlib.suppress(ProcessLookupError):
                 child.process.send_signal(signum)
+
+
+def _give_up_log(log_file: IO[str], name: str, error: OSError, sink: LineSink | None) -> None:
+    """Stop writing a child's log file that cannot be written (the relay goes on)."""
+    with contextlib.suppress(OSError):
+        log_file.close()
+    if sink is not None:
+        sink.write(f"{'jde':<8} | cannot write the log of {name} any more: {error}\n")
