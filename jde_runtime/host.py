@@ -12,16 +12,16 @@ from __future__ import annotations
 
 import contextlib
 import logging
-import os
 import queue
-import socket
 import threading
 from collections.abc import Callable
 from typing import Any
 
 import zenoh
 
+from jde_runtime import declarations
 from jde_runtime.clock import ClockMode, SchemaClock
+from jde_runtime.identity import ProcessIdentity, ReplyGate, SchemaHello, SchemaRefusal
 from jde_runtime.lifecycle import HostedSchema
 from jde_runtime.protocol import (
     ActivationRequest,
@@ -64,6 +64,14 @@ class SchemaHost(HostedSchema):
         self._description = b""
         log = logging.getLogger(f"jde.{name}")
         self._drops = DropCounter(log)
+        # Identity (jde_runtime/identity.py) and declared policy (jde_runtime/declarations.py).
+        self.identity = ProcessIdentity()
+        self.refused: str | None = None  # why the runtime refused this process, if it did
+        self._gate = ReplyGate(session, keys, log)
+        self._declaration = declarations.declaration(schema_type.node or name)
+        self._ranges = declarations.wire_ranges(self._declaration)
+        self._to_runtime = {keys.schema_report(name), keys.schema_motors(name),
+                            keys.schema_request(name)}
         super().__init__(schema_type, name, params, log)
         self.changed()
 
@@ -90,11 +98,14 @@ class SchemaHost(HostedSchema):
 
     def query(self, key: str, message_type: type[Message], payload: Message | None = None,
               timeout: float = 2.0) -> Any:
+        # Every reply as it comes: the gate keeps the owner's and ignores anyone else's.
         return first_valid_reply(self._session, key, message_type, payload, timeout,
-                                 self._drops)
+                                 self._drops, accept=lambda reply: self._gate.accept(key, reply))
 
     def publish(self, key: str, message: Message) -> None:
-        self._publishers[key].put(message.encode())
+        # What goes to the runtime carries the secret nonce: it proves which process sent it.
+        attachment = self.identity.attachment if key in self._to_runtime else None
+        self._publishers[key].put(message.encode(), attachment=attachment)
 
     def serve(self, key: str, reply: Callable[[], Message | None]) -> None:
         self._served[key] = reply
@@ -108,20 +119,26 @@ class SchemaHost(HostedSchema):
         self.publish(self._keys.schema_motors(self.name), command)
 
     def send_request(self, child: str, action: str, params: dict[str, Any]) -> None:
-        self.publish(self._keys.runtime_request, ActivationRequest(
+        self.publish(self._keys.schema_request(self.name), ActivationRequest(
             requester=self.name, target=child, action=action, params=params))
 
     def send_report(self, report: IterationReport) -> None:
         self.publish(self._keys.schema_report(self.name), report)
 
     def changed(self) -> None:
+        identity, declared = self.identity, self._declaration
         self._description = SchemaDescription(
             name=self.name, kind=self.kind.value, period=self.schema.period,
             params=_wire_params(self.schema.params), state=self.state.value,
-            pid=os.getpid(), host=socket.gethostname()[:200], parent=self.parent,
+            pid=identity.pid, host=identity.host, parent=self.parent,
             suspended=self.suspended,
             requires=list(self.call("required_children", self.schema.required_children)
-                          or [])).encode()
+                          or []),
+            instance=identity.instance, nonce=identity.nonce, zid=str(self._session.zid()),
+            started=identity.started,
+            operator_root=declared.operator_root if declared is not None else True,
+            modulatable=self._ranges,
+            stimuli=list(declared.stimuli) if declared is not None else []).encode()
 
     # --- the loop -------------------------------------------------------------------------
     def run(self) -> None:
@@ -134,6 +151,8 @@ class SchemaHost(HostedSchema):
                                                     self._on_arbitrate))
             self._declare(session.declare_subscriber(keys.schema_command(self.name),
                                                      self._on_command))
+            self._declare(session.declare_subscriber(keys.schema_refused(self.name),
+                                                     self._on_refused))
             self._declare(session.declare_subscriber(keys.any_state, self._on_state_change))
             self._declare(session.declare_subscriber(keys.clock, self._on_clock))
             self._declare(session.liveliness().declare_subscriber(
@@ -141,6 +160,10 @@ class SchemaHost(HostedSchema):
             self.setup()
             # The token comes last: when the runtime sees it, describe already answers.
             self._declare(session.liveliness().declare_token(keys.schema_alive(self.name)))
+            # A second process under a live name adds no liveliness event: say hello instead.
+            self.publish(keys.schema_hello(self.name), SchemaHello(
+                name=self.name, instance=self.identity.instance, pid=self.identity.pid,
+                host=self.identity.host))
             self.log.info("%s schema %s up (period %.3f s, clock %s)", self.kind.value,
                           self.name, self.schema.period, self._clock.mode.value)
             try:
@@ -173,8 +196,11 @@ class SchemaHost(HostedSchema):
                 # State changes published while we were cut off never reached us: forget
                 # the children's states (SLEPT until heard again; a parent wakes them).
                 self._child_states.clear()
-            self.command(SchemaState(command.state), command.params, command.seq,
-                         command.parent)
+            params = dict(command.params)
+            for name, problem in declarations.refusals(self._ranges, params).items():
+                self.log.warning("ignored modulation: %s", problem)
+                del params[name]
+            self.command(SchemaState(command.state), params, command.seq, command.parent)
         elif kind == "tick":
             self._tick_pending.clear()
         elif kind == "serve":
@@ -198,10 +224,13 @@ class SchemaHost(HostedSchema):
 
     def _answer(self, key: str, query: zenoh.Query) -> None:
         message = self.call("serve", self._served[key])
-        if message is None:
-            query.reply_err(b"nothing to serve yet")
-        else:
-            query.reply(key, message.encode())
+        try:
+            if message is None:
+                query.reply_err(b"nothing to serve yet")
+            else:
+                query.reply(key, message.encode())
+        finally:
+            query.drop()  # final now, not when the loop lets go of the event
 
     # --- Zenoh callbacks ----------------------------------------------------------------------
     def _on_command(self, sample: zenoh.Sample) -> None:
@@ -224,6 +253,15 @@ class SchemaHost(HostedSchema):
         change = decode_or_drop(StateChange, sample.payload.to_bytes(), key, self._drops)
         if change is not None:
             self._child_states[change.name] = SchemaState(change.state)
+
+    def _on_refused(self, sample: zenoh.Sample) -> None:
+        key = str(sample.key_expr)
+        refusal = decode_or_drop(SchemaRefusal, sample.payload.to_bytes(), key, self._drops)
+        if refusal is not None and refusal.instance == self.identity.instance:
+            self.refused = refusal.reason or "refused by the runtime"
+            self.log.error("the runtime refused this process (instance %s): %s; exiting",
+                           self.identity.instance, self.refused)
+            self._stop.set()
 
     def _on_runtime(self, sample: zenoh.Sample) -> None:
         if sample.kind == zenoh.SampleKind.DELETE:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import TypeVar
 
 import zenoh
@@ -13,12 +14,16 @@ M = TypeVar("M", bound=Message)
 
 def first_valid_reply(session: zenoh.Session, key: str, message_type: type[M],
                       payload: Message | None = None, timeout: float = 2.0,
-                      drops: DropCounter | None = None) -> M | None:
+                      drops: DropCounter | None = None,
+                      accept: Callable[[zenoh.Reply], bool] | None = None) -> M | None:
     """Ask ``key`` and return the first reply that decodes as ``message_type``, or None when
-    none does within ``timeout`` seconds. Malformed replies are counted in ``drops``."""
+    none does within ``timeout`` seconds. Malformed replies are counted in ``drops``. With
+    ``accept``, every reply is considered as it arrives (no consolidation) and only those it
+    accepts count (e.g. from the process that owns the service: jde_runtime.identity)."""
     raw = payload.encode() if payload is not None else None
-    for reply in session.get(key, payload=raw, timeout=timeout):
-        if reply.ok is None:
+    options = {"consolidation": zenoh.ConsolidationMode.NONE} if accept is not None else {}
+    for reply in session.get(key, payload=raw, timeout=timeout, **options):
+        if reply.ok is None or (accept is not None and not accept(reply)):
             continue
         try:
             return message_type.decode(reply.ok.payload.to_bytes())

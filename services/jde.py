@@ -1,5 +1,6 @@
 """``jde``: the user command. ``jde up`` (the stack, :mod:`services.up`) and the commands that
-live in their own modules (``view``, ``record``, ``replay``); each answers ``--help``."""
+live in their own modules (``view``, ``record``, ``replay``, ``secrets``); each answers
+``--help``."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ COMMANDS = {
     "view": ("viewer.web", "live web page of the robot (and Foxglove with --foxglove)"),
     "record": ("viewer.record", "record every message of a robot to an MCAP file"),
     "replay": ("viewer.replay", "republish a recording over Zenoh on sim time"),
+    "secrets": ("services.secrets", "create the credentials of every role (secure stack)"),
 }
 """Subcommand → (module with ``main(argv) -> int``, one-line help). Everything else goes to
 ``jde up``'s parser."""

@@ -68,6 +68,8 @@ class ProcessSpec:
     name: str
     module: str
     args: tuple[str, ...] = ()
+    env: tuple[tuple[str, str], ...] = ()  # its own environment on top of the common one
+    # (credentials: each process runs under its own role, see services/secure.py)
 
 
 @dataclass(frozen=True)
@@ -189,7 +191,8 @@ class Supervisor:
     def _spawn(self, spec: ProcessSpec) -> Child:
         process = subprocess.Popen(
             [sys.executable, "-m", "services.guarded", str(os.getpid()), spec.module,
-             *spec.args], cwd=self.cwd, env=self.environment(), stdin=subprocess.DEVNULL,
+             *spec.args], cwd=self.cwd, env={**self.environment(), **dict(spec.env)},
+            stdin=subprocess.DEVNULL,
             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
         child = Child(spec, process)
         child.reader = threading.Thread(target=self._relay, args=(child,),

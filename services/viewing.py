@@ -93,6 +93,8 @@ def record_run(settings: ZenohSettings, directory: Path | None, name: str,
         return
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(
         filter(None, [str(REPO), os.environ.get("PYTHONPATH", "")])), PYTHONUNBUFFERED="1")
+    if settings.user and settings.password:  # a secure stack: the recorder logs in as we do
+        env.update(JDE_ZENOH_USER=settings.user, JDE_ZENOH_PASSWORD=settings.password)
     process = subprocess.Popen(
         [sys.executable, "-m", RECORD_MODULE, "--out", str(directory / f"{name}.mcap"),
          "--force", "--router", settings.router, "--robot", settings.robot],

@@ -19,6 +19,7 @@ from typing import Any
 
 import zenoh
 
+from jde_runtime.identity import ProcessIdentity, ServiceDescription
 from jde_runtime.params import (
     ParameterError,
     add_params_arguments,
@@ -181,6 +182,11 @@ class SimService:
         self.intruder_inbox = MotorInbox()
         self.requests: deque[tuple[str, zenoh.Query]] = deque()
         self.freshness = CommandFreshness(max_command_age_s)
+        identity = ProcessIdentity()
+        # Tells the runtime which session serves the map (schemas accept no other's reply).
+        self.description = ServiceDescription(
+            name="sim", instance=identity.instance, pid=identity.pid, host=identity.host,
+            started=identity.started).encode()
 
     def _on_motors(self, inbox: MotorInbox, sample: zenoh.Sample) -> None:
         arrival = time.perf_counter()
@@ -213,6 +219,8 @@ class SimService:
             declare(session.declare_queryable(keys.map, lambda q: self._on_query("map", q)))
             declare(session.declare_queryable(keys.sim_control,
                                               lambda q: self._on_query("control", q)))
+            declare(session.declare_queryable(
+                keys.sim_describe, lambda q: q.reply(keys.sim_describe, self.description)))
             declare(session.liveliness().declare_token(keys.sim_alive))
             log.info("simulating robot %r (keys under %s)", keys.robot, keys.prefix)
             self._loop()
