@@ -11,7 +11,7 @@ from __future__ import annotations
 from jde_runtime.declarations import Declaration
 
 GOAL_SPAN = 1.0e6  # m: goals within ±1000 km of the map origin
-MAX_GOAL_ID = float(2**53)  # goal ids are integers exactly representable as floats
+MAX_GOAL_ID = 1e12  # goal ids (ms since 2024 plus a counter) within the wire's float bound
 _GOAL = {"goal_x": (-GOAL_SPAN, GOAL_SPAN), "goal_y": (-GOAL_SPAN, GOAL_SPAN),
          "goal_id": (0.0, MAX_GOAL_ID)}
 

@@ -112,7 +112,7 @@ ranges:
     period: 0.01..10 s
     goal_x: -1000000..1000000 m
     goal_y: -1000000..1000000 m
-    goal_id: 0..9007199254740992
+    goal_id: 0..1000000000000
     proximity_threshold: 0.01..100 m
     stuck_timeout_s: 0.1..1000000000 s
     stuck_progress: 0..1000 m
@@ -125,7 +125,7 @@ ranges:
     period: 0.01..10 s
     goal_x: -1000000..1000000 m
     goal_y: -1000000..1000000 m
-    goal_id: 0..9007199254740992
+    goal_id: 0..1000000000000
     map_timeout_s: 0.01..600 s
     robot_radius: 0..10 m
     obstacle_influence: 0.001..100 m
@@ -134,7 +134,7 @@ ranges:
     seed_radius: 1..30 cells
     route_step: 0.01..1 cells
   follow-gradient:
-    goal_id: 0..9007199254740992
+    goal_id: 0..1000000000000
     input_timeout_s: 0.001..3600 s
     period: 0.01..10 s
     vicinity: 3|5 cells
@@ -150,7 +150,7 @@ ranges:
     max_dv: 0.001..10 m/s
     max_dw: 0.001..20 rad/s
   vff:
-    goal_id: 0..9007199254740992
+    goal_id: 0..1000000000000
     input_timeout_s: 0.001..3600 s
     period: 0.01..10 s
     security_front: 0..100 m

@@ -43,7 +43,7 @@ def test_a_malformed_range_is_refused(text):
     ("period=0", "'period' = 0.0 is outside its range [0.01, 10] s"),
     ("vicinity=4", "'vicinity' = 4 is outside its range one of 3, 5 cells"),
     ("v_max=.nan", "'v_max' must be a finite number"),
-    ("goal_id=-1", "'goal_id' = -1 is outside its range [0, 9007199254740992]"),
+    ("goal_id=-1", "'goal_id' = -1 is outside its range [0, 1000000000000]"),
     ("v_max=fast", "'v_max' expects a float"),
 ])
 def test_an_override_outside_its_range_is_refused(override, words):
