@@ -168,8 +168,11 @@ def test_inconsistent_sensor_messages_kill_no_real_schema(processes, observer, c
     try:
         start_runtime(processes)
         processes.start("vff", "jde_runtime.cli", "vff", "--clock", "sim")
-        wait_alive(observer, {"vff"}, timeout=30.0)
-        observer.request("vff", "wake", goal_id=1)
+        # The operator wakes only roots: a toy root parent wakes VFF.
+        processes.start("boss", "jde_runtime.cli", "boss", "--class", f"{TOYS}:ToyParent",
+                        "--clock", "sim", "--param", "children=vff")
+        wait_alive(observer, {"vff", "boss"}, timeout=30.0)
+        observer.request("boss", "wake")
         wait_until(lambda: observer.state("vff") in ("CHECKING", "READY", "ACTIVE"), 10.0,
                    what="vff awake")
         keeps_iterating(observer, ["vff"], more=3)
