@@ -128,7 +128,7 @@ class LocalRuntime:
         body = robot_overrides(robot or {})
         if body and "sim_config" not in kwargs:
             kwargs["sim_config"] = SimConfig.from_params(
-                apply_overrides(node_params("simulator"), body))
+                apply_overrides(node_params("simulator"), body, node="simulator"))
         names = registered_schemas()
         unknown = set(overrides) - set(names)
         if unknown:
@@ -137,7 +137,8 @@ class LocalRuntime:
         for name in names:
             schema_type = resolve(name)
             params = apply_overrides(node_params(schema_type.node),
-                                     body + list(overrides.get(name, ())))
+                                     body + list(overrides.get(name, ())),
+                                     node=schema_type.node)
             specs.append((name, schema_type, params))
         return cls(specs, **kwargs)
 
@@ -150,7 +151,7 @@ class LocalRuntime:
             raise ValueError(f"reset refused: {reply.error}")
         self._delayed.clear()
         for hosted in self.hosted.values():
-            hosted.restart_period_grid()
+            hosted.clock_reset()
 
     def request(self, target: str, action: str, **params: Any) -> None:
         """An operator request (jde-ctl); raises RequestRefused when not allowed."""

@@ -6,6 +6,10 @@ runtime:
   dead_after_s: 0.2            # s: a schema whose liveliness token is gone is dead at once;
                                #    this bounds how long a missing describe reply is waited for
   arbitration_timeout_s: 0.5   # s, wall: a parent that does not answer keeps the old winner
+  stale_periods: 5.0           # periods: an awake schema silent this long (schema time) ...
+  stale_min_wall_s: 1.0        # s wall: ... and this long is STALE; a STALE motor owner, or a
+                               #    required child STALE, holds the robot still
+  stale_check_s: 0.1           # s wall between two checks
 
 robot:                         # the robot's body, one description for every node (each sees it
                                # as robot.<key>; a scenario file's robot: overrides it)
@@ -15,3 +19,31 @@ robot:                         # the robot's body, one description for every nod
   accel: 1.5                   # m/s², motor-limited forward acceleration
   brake: 2.5                   # m/s², forward deceleration (also the watchdog stop)
   angular_accel: 6.0           # rad/s²
+
+# Allowed values, machine-read by jde_runtime/params.py (each file declares its own nodes'):
+# "LOW..HIGH UNIT" (both ends included) or "A|B UNIT"; no unit = dimensionless. A --param or
+# --params value outside its range is refused (exit 2), a modulation is logged and ignored.
+# "*" applies to every node: the framework's period grid needs a sane period from any schema,
+# and every node sees the robot's description as robot.<key>.
+ranges:
+  "*":
+    period: 0.001..3600 s
+    robot.radius: 0.01..5 m
+    robot.max_speed: 0.01..20 m/s
+    robot.max_rotation: 0.01..50 rad/s
+    robot.accel: 0.01..100 m/s²
+    robot.brake: 0.01..100 m/s²
+    robot.angular_accel: 0.01..500 rad/s²
+  runtime:
+    dead_after_s: 0.01..60 s
+    arbitration_timeout_s: 0.01..60 s
+    stale_periods: 1..1000 periods
+    stale_min_wall_s: 0.01..3600 s
+    stale_check_s: 0.01..60 s
+  robot:
+    radius: 0.01..5 m
+    max_speed: 0.01..20 m/s
+    max_rotation: 0.01..50 rad/s
+    accel: 0.01..100 m/s²
+    brake: 0.01..100 m/s²
+    angular_accel: 0.01..500 rad/s²

@@ -21,17 +21,19 @@ import zenoh
 
 from jde_runtime import params as parameters
 from jde_runtime.hierarchy import Hierarchy, RequestRefused
+from jde_runtime.identity import Owner, SchemaHello, sample_nonce
+from jde_runtime.ownership import Ownership
 from jde_runtime.process import setup_logging, stop_on_signals
 from jde_runtime.protocol import (
     OPERATOR,
     ActivationRequest,
     ArbitrationReply,
     ArbitrationRequest,
+    Clock,
     IterationReport,
     Keys,
     MotorCommand,
     SchemaCommand,
-    SchemaDescription,
     SchemaInfo,
     StateChange,
     TreeReply,
@@ -61,18 +63,29 @@ class RuntimeService:
         self._keys = keys
         self._arbitration_timeout = float(settings["arbitration_timeout_s"])
         self._describe_timeout = float(settings["dead_after_s"])
+        self._stale_periods = float(settings["stale_periods"])
+        self._stale_min_wall = float(settings["stale_min_wall_s"])
+        self._stale_check = float(settings["stale_check_s"])
+        self._sim_now: float | None = None  # latest sim clock stamp (None: no simulator)
         self._events: queue.Queue[tuple[Any, ...]] = queue.Queue()
         self._drops = DropCounter(log)
         # Commands of a schema that just lost the motors are normal during a handover.
         self._gated = DropCounter(log, what="motor command of a non-owner", level=logging.DEBUG)
+        # A parent retries a wake until the child is back: one line per kind every 5 s.
+        self._refused = DropCounter(log, what="refused request")
         self._seq = itertools.count(1)
+        # Which process owns each schema name (and the simulator): jde_runtime/ownership.py.
+        self._ownership = Ownership(session, keys, self._drops,
+                                    lambda key, raw: self._publishers[key].put(raw))
+        self._owners = self._ownership.schemas
+        self._impostors = self._ownership.refused  # messages refused for their sender
         self._hierarchy = Hierarchy(self._notify, self._ask_parent)
         self._motor_owner: str | None = None
         # Motor commands bypass the worker, which may be waiting for a parent's arbitration;
         # the lock makes "publish a state change + change the owner" atomic with respect to
         # forwarding, so no command of a schema is forwarded after it was published non-ACTIVE.
         self._motor_lock = threading.Lock()
-        self._motor_queue: queue.Queue[tuple[str, MotorCommand] | None] = queue.Queue()
+        self._motor_queue: queue.Queue[tuple[str, MotorCommand, str] | None] = queue.Queue()
         self._forwarder = threading.Thread(target=self._forward_motors, name="runtime-motors",
                                            daemon=True)
         self._worker = threading.Thread(target=self._run, name="runtime-worker", daemon=True)
@@ -86,11 +99,15 @@ class RuntimeService:
         declare = self._entities.enter_context
         self._motors = self._publishers[keys.motors]
         declare(session.declare_subscriber(keys.any_schema_report, self._on_report))
-        declare(session.declare_subscriber(keys.runtime_request, self._on_request))
+        declare(session.declare_subscriber(keys.any_runtime_request, self._on_request))
         declare(session.declare_subscriber(keys.any_schema_motors, self._on_motors))
+        declare(session.declare_subscriber(keys.any_schema("hello"), self._on_hello))
+        declare(session.liveliness().declare_subscriber(keys.sim_alive, self._on_sim_alive,
+                                                        history=True))
         declare(session.declare_queryable(keys.runtime_tree, self._on_tree_query))
         declare(session.liveliness().declare_subscriber(keys.any_schema_alive, self._on_alive,
                                                         history=True))
+        declare(session.declare_subscriber(keys.clock, self._on_clock))
         declare(session.liveliness().declare_token(keys.runtime_alive))
         self._worker.start()
         self._forwarder.start()
@@ -118,80 +135,130 @@ class RuntimeService:
             if self._keys.schema_of(key) != report.name:
                 self._drops.drop(key, f"report names {report.name!r}")
                 return
+            if not self._owners.genuine(report.name, sample_nonce(sample)):
+                self._impostors.drop(key, "not from the process that owns the name")
+                return
             self._events.put(("report", report))
 
     def _on_request(self, sample: zenoh.Sample) -> None:
         key = str(sample.key_expr)
         request = decode_or_drop(ActivationRequest, sample.payload.to_bytes(), key, self._drops)
-        if request is not None:
-            self._events.put(("request", request))
+        if request is None:
+            return
+        # Each requester has its own key (the ACL lets a role put only on its own), so the
+        # requester named inside must be the one the key speaks for.
+        speaks_for = self._keys.requester_of(key)
+        if speaks_for is None or request.requester != speaks_for:
+            self._impostors.drop(key, f"a request naming requester {request.requester!r} on "
+                                      f"the key of {speaks_for or 'the operator'!r}")
+            return
+        if speaks_for != OPERATOR and not self._owners.genuine(speaks_for,
+                                                               sample_nonce(sample)):
+            self._impostors.drop(key, "not from the process that owns the name")
+            return
+        self._events.put(("request", request))
 
     def _on_motors(self, sample: zenoh.Sample) -> None:
         key = str(sample.key_expr)
         command = decode_or_drop(MotorCommand, sample.payload.to_bytes(), key, self._drops)
         name = self._keys.schema_of(key)
         if command is not None and name is not None:
-            self._motor_queue.put((name, command))
+            self._motor_queue.put((name, command, sample_nonce(sample)))
+
+    def _on_hello(self, sample: zenoh.Sample) -> None:
+        key = str(sample.key_expr)
+        hello = decode_or_drop(SchemaHello, sample.payload.to_bytes(), key, self._drops)
+        if hello is not None and self._keys.schema_of(key) == hello.name:
+            self._events.put(("hello", hello))
+
+    def _on_sim_alive(self, sample: zenoh.Sample) -> None:
+        self._events.put(("sim", sample.kind == zenoh.SampleKind.PUT))
 
     def _on_tree_query(self, query: zenoh.Query) -> None:
         self._events.put(("tree", query))
+
+    def _on_clock(self, sample: zenoh.Sample) -> None:
+        clock = decode_or_drop(Clock, sample.payload.to_bytes(), self._keys.clock, self._drops)
+        if clock is not None:
+            self._sim_now = clock.stamp
 
     # --- worker -----------------------------------------------------------------------------
     def _run(self) -> None:
         handlers = {
             "alive": self._handle_alive,
             "describe": self._handle_describe,
+            "hello": self._handle_hello,
             "report": self._handle_report,
             "request": self._handle_request,
+            "sim": self._ownership.sim_changed,
             "tree": self._handle_tree,
         }
+        next_check = time.monotonic()
         while True:
-            event = self._events.get()
-            if event[0] == "stop":
+            try:
+                event = self._events.get(timeout=self._stale_check)
+            except queue.Empty:
+                event = None
+            if event is not None and event[0] == "stop":
                 return
             try:
-                handlers[event[0]](*event[1:])
+                if event is not None:
+                    handlers[event[0]](*event[1:])
+                if time.monotonic() >= next_check:
+                    next_check = time.monotonic() + self._stale_check
+                    self._hierarchy.check_stale(self._schema_now(), time.time(),
+                                                self._stale_periods, self._stale_min_wall)
             except Exception:  # one bad event must not stop the runtime
-                log.exception("error while handling %s", event[0])
+                log.exception("error while handling %s", event[0] if event else "a check")
+
+    def _schema_now(self) -> float:
+        """The schemas' clock as the runtime hears it: the simulator's, else wall time."""
+        return time.time() if self._sim_now is None else self._sim_now
 
     def _handle_alive(self, name: str, alive: bool, _attempt: int) -> None:
         if alive:
             self._handle_describe(name, 0)
         else:
             log.warning("schema %s is gone (liveliness lost)", name)
+            self._owners.release(name)
             self._hierarchy.died(name)
 
-    def _handle_describe(self, name: str, attempt: int) -> None:
-        description = self._describe(name)
-        if description is None:
-            if attempt + 1 < DESCRIBE_ATTEMPTS:
-                timer = threading.Timer(DESCRIBE_RETRY_S, self._events.put,
-                                        args=(("describe", name, attempt + 1),))
-                timer.daemon = True
-                timer.start()
-            else:
-                log.error("schema %s holds a liveliness token but never described itself", name)
-            return
-        log.info("schema %s (%s, period %.3f s, pid %d on %s) is alive", name,
-                 description.kind, description.period, description.pid, description.host)
-        self._hierarchy.appeared(name, SchemaKind(description.kind), description.period,
-                                 description.params)
+    def _handle_hello(self, hello: SchemaHello) -> None:
+        owner = self._owners.get(hello.name)
+        if owner is None or owner.instance != hello.instance:
+            self._settle(hello.name, self._ownership.describe(hello.name,
+                                                              self._describe_timeout))
 
-    def _describe(self, name: str) -> SchemaDescription | None:
-        key = self._keys.schema_describe(name)
-        for reply in self._session.get(key, timeout=self._describe_timeout):
-            if reply.ok is None:
-                continue
-            try:
-                description = SchemaDescription.decode(reply.ok.payload.to_bytes())
-            except MalformedMessage as error:
-                self._drops.drop(key, str(error))
-                continue
-            if description.name == name:
-                return description
-        return None
+    def _handle_describe(self, name: str, attempt: int) -> None:
+        found = self._ownership.describe(name, self._describe_timeout)
+        if self._settle(name, found) is not None:
+            return
+        if attempt + 1 < DESCRIBE_ATTEMPTS:
+            timer = threading.Timer(DESCRIBE_RETRY_S, self._events.put,
+                                    args=(("describe", name, attempt + 1),))
+            timer.daemon = True
+            timer.start()
+        else:
+            log.error("schema %s holds a liveliness token but never described itself", name)
+
+    def _settle(self, name: str, candidates: list[Owner]) -> Owner | None:
+        """The first process to describe itself under ``name`` owns it; a new owner is a
+        (re)appearance in the hierarchy."""
+        claim = self._ownership.settle(name, candidates)
+        owner = claim.owner
+        if claim.new and owner is not None and owner.description is not None:
+            description = owner.description
+            log.info("schema %s (%s, period %.3f s, %s) is alive", name, description.kind,
+                     description.period, owner.label())
+            self._hierarchy.heard_now(self._schema_now(), time.time())
+            resume = (description.suspended and description.parent == OPERATOR
+                      and SchemaState(description.state).awake)
+            self._hierarchy.appeared(name, SchemaKind(description.kind), description.period,
+                                     description.params, tuple(description.requires), resume)
+        return owner
 
     def _handle_report(self, report: IterationReport) -> None:
+        self._hierarchy.heard_now(self._schema_now(), time.time())
         self._hierarchy.report(report.name, preconditions=report.preconditions,
                                stamp=report.stamp, wall=time.time(),
                                duration=report.duration_s,
@@ -202,15 +269,20 @@ class RuntimeService:
             check_name(request.target, "schema name")
             if request.requester != OPERATOR:
                 check_name(request.requester, "requester name")
+            self._ownership.check_policy(request)
             self._hierarchy.request(request.requester, request.target, request.action,
                                     request.params)
         except (RequestRefused, ValueError) as error:
-            log.warning("refused %s of %s by %s: %s", request.action, request.target,
-                        request.requester or "operator", error)
+            self._refused.drop(f"{request.action} of {request.target} by "
+                               f"{request.requester or 'operator'}", str(error))
 
     def _forward_motors(self) -> None:
         while (item := self._motor_queue.get()) is not None:
-            name, command = item
+            name, command, nonce = item
+            if not self._owners.genuine(name, nonce):
+                self._impostors.drop(self._keys.schema_motors(name),
+                                   "not from the process that owns the name")
+                continue
             with self._motor_lock:
                 if name != self._motor_owner:
                     self._gated.drop(self._keys.schema_motors(name),
@@ -221,16 +293,27 @@ class RuntimeService:
 
     def _handle_tree(self, query: zenoh.Query) -> None:
         owner = self._hierarchy.motor_owner() or ""
-        infos = [
-            SchemaInfo(name=r.name, kind=r.kind.value, state=r.state.value,
-                       parent=r.parent or "", period=r.period, alive=r.alive,
-                       iterations=r.iterations, last_iteration_stamp=r.last_stamp,
-                       last_iteration_wall=r.last_wall, last_duration_s=r.last_duration,
-                       params=r.params, preconditions=r.preconditions)
-            for r in sorted(self._hierarchy.schemas.values(), key=lambda r: r.name)
-        ]
-        reply = TreeReply(schemas=infos, motor_owner=owner, dropped_messages=self._drops.total)
-        query.reply(self._keys.runtime_tree, reply.encode())
+        infos = []
+        for r in sorted(self._hierarchy.schemas.values(), key=lambda r: r.name):
+            process = self._owners.get(r.name)
+            infos.append(SchemaInfo(
+                name=r.name, kind=r.kind.value, state=r.state.value, parent=r.parent or "",
+                period=r.period, alive=r.alive, iterations=r.iterations,
+                last_iteration_stamp=r.last_stamp, last_iteration_wall=r.last_wall,
+                last_duration_s=r.last_duration, params=r.params,
+                preconditions=r.preconditions, stale=r.stale, restarts=r.restarts,
+                zid=process.zid if process else "", pid=process.pid if process else 0,
+                host=process.host if process else ""))
+        reply = TreeReply(schemas=infos, motor_owner=owner, dropped_messages=self._drops.total,
+                          motors_held=self._hierarchy.held_by(),
+                          owners=self._ownership.service_owners(),
+                          refused=self._ownership.total)
+        try:
+            query.reply(self._keys.runtime_tree, reply.encode())
+        finally:
+            # Ends the query now: the worker's loop would otherwise hold it until the next
+            # event, and a querier waiting for all replies would wait for its timeout.
+            query.drop()
 
     # --- hierarchy callbacks ------------------------------------------------------------------
     def _notify(self, name: str, state: SchemaState, params: dict[str, Any],
@@ -255,7 +338,10 @@ class RuntimeService:
         owner = self._hierarchy.motor_owner()
         if owner == self._motor_owner:
             return
-        log.info("motors: %s → %s", self._motor_owner or "nobody", owner or "nobody")
+        held = self._hierarchy.held_by()
+        log.log(logging.WARNING if held else logging.INFO, "motors: %s → %s%s",
+                self._motor_owner or "nobody", owner or "nobody",
+                f" (held still: {held})" if held else "")
         self._motor_owner = owner
         if owner is None:
             # Nobody drives any more: stop the robot instead of letting it coast on the
@@ -265,9 +351,11 @@ class RuntimeService:
     def _ask_parent(self, parent: str, ready: list[str], awake: list[str]) -> str | None:
         request = ArbitrationRequest(parent=parent, ready=ready, awake=awake).encode()
         key = self._keys.schema_arbitrate(parent)
+        # Every reply as it comes (default consolidation would keep a late rogue's), and only
+        # the one of the parent's own session counts.
         for reply in self._session.get(key, payload=request, timeout=self._arbitration_timeout,
-                                       express=True):
-            if reply.ok is None:
+                                       express=True, consolidation=zenoh.ConsolidationMode.NONE):
+            if reply.ok is None or not self._ownership.arbitration_reply_ok(parent, reply):
                 continue
             try:
                 return ArbitrationReply.decode(reply.ok.payload.to_bytes()).winner or None
@@ -303,7 +391,7 @@ def main(argv: list[str] | None = None) -> int:
         settings: ZenohSettings = settings_from_args(args)
         keys = Keys(settings.robot)
         config = parameters.apply_overrides(parameters.node_params("runtime", args.params),
-                                            args.param)
+                                            args.param, node="runtime")
         session = open_session(settings, host_router=not args.external_router, stop=stop)
     except (ValueError, ConnectionError) as error:
         print(f"jde-runtime: {error}", file=sys.stderr)

@@ -1,7 +1,9 @@
 """The navigation behaviour as JDE schemas (paper, section 3): Navigation (root, actuation)
 wakes Build-Gradient (perceptive: the distance field), then Follow-Gradient and VFF
-(actuation siblings, VFF first when both are READY). Algorithms come from :mod:`navigation`;
-transport and activation from :mod:`jde_runtime`."""
+(actuation siblings, VFF first when both are READY), and, beyond the paper, Obstacles
+(perceptive: tracked movers, sensed cells), Give-Way and Recovery (actuation siblings; the
+order of Navigation's ``priority``). Algorithms come from :mod:`navigation`; transport and
+activation from :mod:`jde_runtime`."""
 
 SCHEMAS = {
     "navigation": "schemas.navigation:Navigation",
@@ -17,4 +19,6 @@ in-process loop, the tests and the check of compose.yaml read it through the plu
 
 PARAMS = "params.yaml"
 """Their parameters, keyed by node (units in the comments)."""
+
+from schemas.declarations import DECLARATIONS as DECLARATIONS  # noqa: E402 - plugin data
 

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from jde_runtime.protocol import unpack_array
-from jde_runtime.wire import Message, checked_field
+from jde_runtime.wire import COORD, COUNT, SPEED, STAMP, Message, checked_field
 
 NAVIGATION_SCHEMA = "navigation"
 """The root schema: the operator's goals wake or modulate it; it serves the run trace."""
@@ -25,26 +25,26 @@ GRADIENT_STATUSES = ["ok", "unreachable", "goal_in_obstacle", "goal_outside_map"
 class GradientField(Message):
     """Build-Gradient's stimulus: the distance field, its target part and the route."""
 
-    goal_id: int = checked_field(low=0)
+    goal_id: int = checked_field(**COUNT)
     status: str = checked_field(choices=GRADIENT_STATUSES)
     message: str = checked_field("", max_len=1000)
-    goal_x: float = 0.0  # m
-    goal_y: float = 0.0
-    start_x: float = 0.0
-    start_y: float = 0.0
-    map_version: int = 0
-    resolution: float = 0.1  # m per cell
-    origin_x: float = 0.0
-    origin_y: float = 0.0
-    width: int = 0
-    height: int = 0
+    goal_x: float = checked_field(0.0, **COORD)  # m
+    goal_y: float = checked_field(0.0, **COORD)
+    start_x: float = checked_field(0.0, **COORD)
+    start_y: float = checked_field(0.0, **COORD)
+    map_version: int = checked_field(0, **COUNT)
+    resolution: float = checked_field(0.1, low=1e-4, high=100.0)  # m per cell
+    origin_x: float = checked_field(0.0, **COORD)
+    origin_y: float = checked_field(0.0, **COORD)
+    width: int = checked_field(0, low=0, high=100_000)  # cells
+    height: int = checked_field(0, low=0, high=100_000)
     field: bytes = checked_field(b"", max_len=400_000_000)  # <f4 height×width, inf = impassable
     target: bytes = checked_field(b"", max_len=400_000_000)  # <f4, m to the goal, inf = not reached
     route: bytes = checked_field(b"", max_len=10_000_000)  # <f4 N×2 world coordinates, m
-    build_time_s: float = 0.0
-    revision: int = checked_field(0, low=0)  # 0: built from the map; n: n-th update with the
-    #                                          obstacles the laser found (SensedObstacles)
-    sensed_cells: int = checked_field(0, low=0)  # cells the laser found, in this field
+    build_time_s: float = checked_field(0.0, low=0.0, high=1e6)  # s wall
+    revision: int = checked_field(0, **COUNT)  # 0: built from the map; n: n-th update with the
+    #                                            obstacles the laser found (SensedObstacles)
+    sensed_cells: int = checked_field(0, **COUNT)  # cells the laser found, in this field
     MAX_BYTES = 1024 * 1024 * 1024
 
     def field_array(self) -> np.ndarray:
@@ -56,6 +56,16 @@ class GradientField(Message):
     def route_array(self) -> np.ndarray:
         return unpack_array(self.route, (len(self.route) // 8, 2))
 
+    def check(self) -> None:
+        cells = 4 * self.width * self.height
+        for name in ("field", "target"):
+            size = len(getattr(self, name))
+            if (size or self.status == "ok") and size != cells:
+                raise ValueError(f"{name} of {size} bytes does not match "
+                                 f"{self.width}×{self.height} float32")
+        if len(self.route) % 8:
+            raise ValueError(f"route of {len(self.route)} bytes is not N×2 float32")
+
 
 NAVIGATION_PHASES = ["idle", "planning", "driving", "arrived", "failed"]
 FAILURE_REASONS = ["", "unreachable", "goal_in_obstacle", "goal_outside_map",
@@ -65,36 +75,42 @@ FAILURE_REASONS = ["", "unreachable", "goal_in_obstacle", "goal_outside_map",
 
 @dataclass(frozen=True)
 class NavigationStatus(Message):
-    goal_id: int = checked_field(0, low=0)
+    goal_id: int = checked_field(0, **COUNT)
     phase: str = checked_field("idle", choices=NAVIGATION_PHASES)
     reason: str = checked_field("", choices=FAILURE_REASONS)
     message: str = checked_field("", max_len=1000)
-    goal_x: float = 0.0
-    goal_y: float = 0.0
-    distance_left: float = -1.0  # m along the field, -1 = unknown
-    speed: float = 0.0  # m/s
+    goal_x: float = checked_field(0.0, **COORD)  # m
+    goal_y: float = checked_field(0.0, **COORD)
+    distance_left: float = checked_field(-1.0, low=-1.0, high=1e9)  # m, -1 = unknown
+    speed: float = checked_field(0.0, **SPEED)  # m/s
     in_control: str = ""  # schema whose commands reach the motors
-    stamp: float = 0.0
-    elapsed_s: float = 0.0  # sim time since the goal was set
-    route_m: float = 0.0  # m, the reference route of the goal's first field (0 = none yet)
+    stamp: float = checked_field(0.0, **STAMP)  # s, sim time
+    elapsed_s: float = checked_field(0.0, **STAMP)  # s sim time since the goal was set
+    route_m: float = checked_field(0.0, low=0.0, high=1e9)  # m, the reference route of the
+    #                                                         goal's first field (0: none yet)
 
 
 @dataclass(frozen=True)
 class RunTrace(Message):
     """One navigation run: pose samples tagged with the schema in control, route and field."""
 
-    goal_id: int = 0
+    goal_id: int = checked_field(0, **COUNT)
     phase: str = checked_field("idle", choices=NAVIGATION_PHASES)
     reason: str = ""
     controllers: list[str] = checked_field([], max_len=64)  # index → schema name
     # <f4 N×5: stamp s, x m, y m, speed m/s, controller index (-1 none)
     samples: bytes = checked_field(b"", max_len=200_000_000)
     gradient: GradientField | None = None
+    # sample indices where a new simulation began (a discontinuity)
+    breaks: list[int] = checked_field([], max_len=10_000, **COUNT)
     MAX_BYTES = 1024 * 1024 * 1024
 
     def samples_array(self) -> np.ndarray:
         return unpack_array(self.samples, (len(self.samples) // 20, 5))
 
+    def check(self) -> None:
+        if len(self.samples) % 20:
+            raise ValueError(f"samples of {len(self.samples)} bytes are not N×5 float32")
 
 TRACKS_STIMULUS = "movers"
 """The tracker's stimulus name (key ``stimulus/movers``)."""
@@ -104,11 +120,11 @@ TRACKS_STIMULUS = "movers"
 class TrackedObstacle(Message):
     """One tracked cluster of unexpected echoes (world frame)."""
 
-    id: int = checked_field(0, low=0)
-    x: float = 0.0  # m, estimated centre
-    y: float = 0.0
-    vx: float = 0.0  # m/s
-    vy: float = 0.0
+    id: int = checked_field(0, **COUNT)
+    x: float = checked_field(0.0, **COORD)  # m, estimated centre
+    y: float = checked_field(0.0, **COORD)
+    vx: float = checked_field(0.0, **SPEED)  # m/s
+    vy: float = checked_field(0.0, **SPEED)
     radius: float = checked_field(0.3, low=0.0, high=10.0)  # m
     moving: bool = False  # its velocity is established and above the tracker's threshold
 
@@ -117,8 +133,8 @@ class TrackedObstacle(Message):
 class TrackedObstacles(Message):
     """The tracker's stimulus: what the laser sees that the map does not hold, with motion."""
 
-    stamp: float = 0.0  # s, of the scan
-    seq: int = 0  # the scan's seq
+    stamp: float = checked_field(0.0, **STAMP)  # s, of the scan
+    seq: int = checked_field(0, **COUNT)  # the scan's seq
     obstacles: list[TrackedObstacle] = checked_field([], max_len=512)
     MAX_BYTES = 256 * 1024
 
@@ -132,14 +148,18 @@ class SensedObstacles(Message):
     """Cells of the field's grid the laser keeps finding occupied though the map says free
     (persistently, not a mover): Build-Gradient puts them in the field when asked to."""
 
-    stamp: float = 0.0  # s
-    width: int = checked_field(0, low=0)
-    height: int = checked_field(0, low=0)
-    resolution: float = 0.05  # m per cell
-    origin_x: float = 0.0  # m
-    origin_y: float = 0.0
+    stamp: float = checked_field(0.0, **STAMP)  # s
+    width: int = checked_field(0, low=0, high=100_000)  # cells
+    height: int = checked_field(0, low=0, high=100_000)
+    resolution: float = checked_field(0.05, low=1e-4, high=100.0)  # m per cell
+    origin_x: float = checked_field(0.0, **COORD)  # m
+    origin_y: float = checked_field(0.0, **COORD)
     cells: bytes = checked_field(b"", max_len=8_000_000)  # <i4 flat indices (row · width + col)
     MAX_BYTES = 8 * 1024 * 1024
+
+    def check(self) -> None:
+        if len(self.cells) % 4:
+            raise ValueError(f"cells of {len(self.cells)} bytes are not int32")
 
     def cell_array(self) -> np.ndarray:
         return np.frombuffer(self.cells, dtype="<i4").astype(np.int64)

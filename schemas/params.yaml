@@ -209,3 +209,150 @@ recovery:
   turn_tolerance: 0.15         #    attempt), then side_turn rad to its left, its right, ...
   turn_s: 4.0                  # s at most turning
   side_turn: 1.2               # rad
+
+# Allowed values (format: jde_runtime/params.yaml): a --param outside them is refused, a
+# modulation outside them (e.g. from a parent) is logged and ignored. The robot.<key> entries
+# every node has are declared in jde_runtime/params.yaml.
+ranges:
+  navigation:
+    period: 0.01..10 s
+    goal_x: -1000000..1000000 m
+    goal_y: -1000000..1000000 m
+    goal_id: 0..1000000000000
+    proximity_threshold: 0.01..100 m
+    stuck_timeout_s: 0.1..1000000000 s
+    stuck_progress: 0..1000 m
+    replan_after_s: 0.1..1000000000 s
+    goal_timeout_s: 0.1..1000000000 s
+    plan_timeout_s: 0.1..3600 s
+    map_timeout_s: 0.01..600 s
+    settle_s: 0..3600 s
+    settle_speed: 0..10 m/s
+  build-gradient:
+    period: 0.01..10 s
+    goal_x: -1000000..1000000 m
+    goal_y: -1000000..1000000 m
+    goal_id: 0..1000000000000
+    map_timeout_s: 0.01..600 s
+    inflation_margin: 0..10 m
+    obstacle_influence: 0.001..100 m
+    obstacle_peak: 0..100 m
+    stop_margin: 0..1000 m
+    seed_radius: 1..30 cells
+    route_step: 0.01..1 cells
+    replan_margin: 0..100000 m
+  follow-gradient:
+    goal_id: 0..1000000000000
+    input_timeout_s: 0.001..3600 s
+    period: 0.01..10 s
+    vicinity: 3|5 cells
+    lookahead_m: 0..100 m
+    lookahead_s: 0..100 s
+    turn_accel: 0..100 m/s²
+    v_max: 0..10 m/s
+    v_near: 0..10 m/s
+    w_max: 0..20 rad/s
+    w_gain: 0..100 1/s
+    angle_ok: 0..3.14159 rad
+    angle_stop: 0..3.14159 rad
+    angle_linear: 0..3.14159 rad
+    angle_saturate: 0.001..3.14159 rad
+    slow_distance: 0..1000 m
+    max_dv: 0.001..10 m/s
+    max_dw: 0.001..20 rad/s
+  vff:
+    goal_id: 0..1000000000000
+    input_timeout_s: 0.001..3600 s
+    period: 0.01..10 s
+    security_front_reach: 0..100 m
+    security_back_reach: 0..100 m
+    security_side_margin: 0..100 m
+    security_front_min_reach: 0..100 m
+    contact_margin: 0..10 m
+    arc_margin: 0..10 m
+    way_margin: 0..10 m
+    way_reach: 0..100 m
+    mapped_reach: 0..100 m
+    lookahead_m: 0..100 m
+    lookahead_s: 0..100 s
+    window: 0.01..100 m
+    vicinity: 3|5 cells
+    repulsion_gain: 0..1000
+    v_max: 0..10 m/s
+    v_near: 0..10 m/s
+    w_max: 0..20 rad/s
+    w_gain: 0..100 1/s
+    angle_ok: 0..3.14159 rad
+    angle_stop: 0..3.14159 rad
+    angle_linear: 0..3.14159 rad
+    angle_saturate: 0.001..3.14159 rad
+    slow_distance: 0..1000 m
+    max_dv: 0.001..10 m/s
+    max_dw: 0.001..20 rad/s
+    clearance_stop: 0..100 m
+    clearance_slow: 0.001..100 m
+    v_close: 0..10 m/s
+    memory_s: 0..60 s
+    memory_cell: 0.001..10 m
+    hold_s: 0..60 s
+    guard_margin: 0..10 m
+    guard_decel: 0.01..100 m/s²
+    guard_reaction_s: 0..10 s
+  obstacles:
+    period: 0.01..10 s
+    goal_id: 0..1000000000000
+    persist_s: 0..3600 s
+    persist_hits: 1..1000000 scans
+    mover_clearance: 0..10 m
+    sensed_period_s: 0..3600 s
+    fresh_s: 0..3600 s
+    fresh_depth: 0..10 m
+    gap: 0.001..10 m
+    min_points: 1..100000 echoes
+    max_extent: 0.001..100 m
+    min_radius: 0.001..10 m
+    max_radius: 0.001..10 m
+    gate: 0.001..100 m
+    window_s: 0.01..60 s
+    coast_s: 0..60 s
+    moving_speed: 0..100 m/s
+    min_hits: 1..100000 scans
+    moving_distance: 0..100 m
+    moving_evidence: 0..100000 scans
+    fresh_fraction: 0..1
+    still_s: 0..3600 s
+  give-way:
+    goal_id: 0..1000000000000
+    input_timeout_s: 0.001..3600 s
+    period: 0.01..10 s
+    hold_s: 0..60 s
+    horizon_s: 0.1..60 s
+    standstill_s: 0..60 s
+    step_s: 0.01..10 s
+    threat_margin: 0..10 m
+    min_speed: 0..10 m/s
+    keep_margin: 0..10 m
+    static_margin: 0..10 m
+    v_max: 0.01..10 m/s
+    v_back: 0..10 m/s
+    w_max: 0.01..20 rad/s
+    clearance_weight: 0..1000
+    stick: 0..1000 m
+    violation_weight: 0..1000000
+    spread: 0..10 m/s
+    turn_spread: 0..10 m/s
+    max_spread: 0..10 m
+  recovery:
+    goal_id: 0..1000000000000
+    input_timeout_s: 0.001..3600 s
+    period: 0.01..10 s
+    stall_s: 0.1..1000000 s
+    progress: 0.001..1000 m
+    attempts: 0..1000
+    back_off: 0..10 m
+    back_speed: 0.01..10 m/s
+    back_s: 0.01..600 s
+    turn_speed: 0.01..20 rad/s
+    turn_tolerance: 0.001..3.14159 rad
+    turn_s: 0.01..600 s
+    side_turn: 0..3.14159 rad

@@ -16,6 +16,7 @@ from typing import TypeVar
 import numpy as np
 import zenoh
 
+from jde_runtime.files import atomic_path
 from jde_runtime.protocol import (
     OPERATOR,
     ActivationRequest,
@@ -81,6 +82,13 @@ def tree(session: zenoh.Session, keys: Keys, router: str, timeout: float = 2.0) 
         raise StackError(f"no runtime at {router} for robot {keys.robot!r}: "
                          f"is `jde up` running?")
     return reply
+
+
+def schema_condition(info: SchemaInfo) -> str:
+    """A schema's state as an operator reads it: DEAD, STALE, or its state."""
+    if not info.alive:
+        return "DEAD"
+    return f"{info.state} STALE" if info.stale else info.state
 
 
 def navigation_info(session: zenoh.Session, keys: Keys, router: str) -> SchemaInfo:
@@ -149,7 +157,8 @@ def reset_sim(session: zenoh.Session, keys: Keys, request: SimReset,
     """Reset the simulator; StackError when it does not answer."""
     reply = query_one(session, keys.sim_control, SimReply, payload=request, timeout=timeout)
     if reply is None:
-        raise StackError("the simulator did not answer the reset")
+        raise StackError("the simulator did not answer the reset (a secure stack answers "
+                         "only the evaluator role: see `jde secrets`)")
     return reply
 
 
@@ -187,10 +196,12 @@ def draw_trace(trace: RunTrace, path: str | PathLike[str],
                                                                          gradient.width):
         blocked = OccupancyMap.from_message(occupancy).solid
     route = gradient.route_array() if gradient.route else None
-    return render_run_png(path, gradient.field_array(), gradient.resolution,
-                          (gradient.origin_x, gradient.origin_y), route,
-                          points_xy=np.asarray(samples[:, 1:3], np.float64), point_owner=owners,
-                          goal=(gradient.goal_x, gradient.goal_y), blocked=blocked)
+    with atomic_path(path) as temporary:  # never half a figure, even on Ctrl-C
+        return render_run_png(temporary, gradient.field_array(), gradient.resolution,
+                              (gradient.origin_x, gradient.origin_y), route,
+                              points_xy=np.asarray(samples[:, 1:3], np.float64),
+                              point_owner=owners, goal=(gradient.goal_x, gradient.goal_y),
+                              blocked=blocked)
 
 
 def sim_alive(session: zenoh.Session, keys: Keys, timeout: float = 1.0) -> bool:

@@ -15,8 +15,12 @@ score (BARN's: success · OT / clip(T, 2·OT, 8·OT), OT = the scenario's optima
 the route at 2 m/s; success = reached without collision) and spl (success · route /
 max(path, route)).
 
+The JSON file is rewritten (atomically: a temporary file beside it, then a rename) after every
+scenario, so it always holds every record finished so far: an interrupted evaluation (Ctrl-C,
+SIGTERM) or a failed stack keeps them.
+
 Exit status: 0 every scenario ran (whatever its outcome), 1 the stack failed, 2 bad input
-(nothing is started then).
+(nothing is started then), 130 interrupted.
 """
 
 from __future__ import annotations
@@ -39,7 +43,9 @@ from typing import Any
 
 import zenoh
 
+from jde_runtime import acl
 from jde_runtime import params as parameters
+from jde_runtime.files import write_text_atomic
 from jde_runtime.process import setup_logging, stop_on_signals
 from jde_runtime.protocol import Clock, Keys, LaserScan, Pose
 from jde_runtime.robot import ROBOT_NODE
@@ -47,21 +53,32 @@ from jde_runtime.states import SchemaState
 from jde_runtime.zenoh_session import ZenohSettings, check_endpoint, open_session
 from navigation.run_metrics import OPTIMAL_SPEED, RunMetrics, barn_score, spl
 from schemas.messages import NavigationStatus
-from services import client
+from services import client, secure
 from services.arguments import OneLineParser, non_negative
 from services.launch import SCHEMAS, StackOptions, Supervisor, stack_specs
+from services.viewing import record_run
 from simulator.protocol import SimReset
 from simulator.scenario import Scenario, ScenarioError, ScenarioSet, load_scenarios
 
 READY_WAIT_S = 120.0  # s, wall
 GOAL_MARGIN_S = 30.0  # s sim: Navigation's own goal timeout is beyond the scenario's
 STALL_S = 20.0  # s, wall without the sim clock advancing → "stalled"
+WORLD_ATTEMPTS = 2  # runs of a scenario whose simulator restarts under it
 TRACE_WAIT_S = 10.0  # s, wall: Navigation settles the run, then serves its trace
 EXIT_OK, EXIT_STACK, EXIT_USAGE = 0, 1, 2
+EXIT_INTERRUPTED = 130  # as a shell reports a Ctrl-C
+
+
+class WorldLost(RuntimeError):
+    """The simulator restarted during a scenario: the scenario's world is gone."""
 
 
 class StackFailed(RuntimeError):
     """The stack broke during the evaluation (a process died, nothing answers)."""
+
+
+class Interrupted(StackFailed):
+    """Ctrl-C or SIGTERM during the evaluation."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -72,7 +89,10 @@ def build_parser() -> argparse.ArgumentParser:
                     "reached, reason, time_s, path_length_m, collisions, min_clearance_m, "
                     "mean_speed, peak_speed, vff_fraction, route_length_m, score (BARN's "
                     "formula) and spl. Times are sim seconds.",
-        epilog="scenario file format: see simulator/scenario.py and scenarios/README.md")
+        epilog="The JSON is rewritten (atomically) after every scenario: an interrupted run "
+               "keeps its finished records. Exit status: 0 every scenario ran, 1 the stack "
+               "failed, 2 bad input, 130 interrupted. Scenario file format: see "
+               "simulator/scenario.py and scenarios/README.md")
     parser.add_argument("scenarios", metavar="SCENARIOS.yaml", help="scenario file")
     parser.add_argument("--json", required=True, metavar="OUT.json", help="results file")
     parser.add_argument("--rate", type=non_negative, default=10.0,
@@ -80,6 +100,8 @@ def build_parser() -> argparse.ArgumentParser:
                              "default %(default)s)")
     parser.add_argument("--png-dir", metavar="DIR", type=Path,
                         help="also draw Fig. 5 of each run to DIR/NAME.png")
+    parser.add_argument("--record-dir", metavar="DIR", type=Path,
+                        help="also record each scenario's run to DIR/NAME.mcap (jde record)")
     parser.add_argument("--only", action="append", metavar="NAME", default=[],
                         help="run only this scenario (repeatable)")
     parser.add_argument("--router", default=None, metavar="ENDPOINT",
@@ -91,6 +113,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--log-dir", metavar="DIR", type=Path,
                         help="keep every process's output in DIR/NAME.log (default: a "
                              "temporary directory, shown when something fails)")
+    parser.add_argument("--secrets", metavar="DIR", default=os.environ.get("JDE_SECRETS"),
+                        help="run the private stack securely: each process under its role "
+                             "from `jde secrets DIR`, jde-eval itself as the evaluator (the "
+                             "role that may reset the simulator; env JDE_SECRETS)")
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     return parser
 
@@ -117,8 +143,11 @@ def main(argv: list[str] | None = None) -> int:
         if args.params:
             parameters.load_all(args.params)
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        if args.png_dir is not None:
-            args.png_dir.mkdir(parents=True, exist_ok=True)
+        for directory in (args.png_dir, args.record_dir):
+            if directory is not None:
+                directory.mkdir(parents=True, exist_ok=True)
+        settings = secure.as_role(ZenohSettings(router=router, robot=args.robot), args.secrets,
+                                  acl.SIM_CONTROL_ROLE)
     except (ScenarioError, ValueError, parameters.ParameterError) as error:
         print(f"jde-eval: error: {error}", file=sys.stderr)
         return EXIT_USAGE
@@ -139,25 +168,42 @@ def main(argv: list[str] | None = None) -> int:
             schema_params={"navigation": [f"trace_dir={trace_dir}",
                                           f"goal_timeout_s={goal_timeout}"]},
             body=scenario_set.robot)
-        supervisor = Supervisor(stack_specs(options), output=None, log_dir=log_dir)
-        supervisor.start()
+        specs = stack_specs(options)
+        if args.secrets:
+            specs = secure.secure_specs(specs, args.secrets)
+        supervisor = Supervisor(specs, output=None, log_dir=log_dir)
         records: list[dict[str, Any]] = []
+
+        def keep(record: dict[str, Any]) -> None:
+            records.append(record)
+            _write(args.json, records)
+
         code = EXIT_OK
         try:
-            settings = ZenohSettings(router=router, robot=args.robot)
+            supervisor.start()
             radius = float(scenario_set.robot.get(
                 "radius", parameters.node_params(ROBOT_NODE, args.params)["radius"]))
-            records = Evaluation(settings, supervisor, radius, args.png_dir, stop).run(selected)
+            evaluation = Evaluation(settings, supervisor, radius, args.png_dir, stop)
+            evaluation.record_dir = args.record_dir
+            evaluation.run(selected, keep)
+        except Interrupted:
+            print(f"\njde-eval: interrupted during scenario {len(records) + 1}/"
+                  f"{len(selected)}; kept {len(records)} finished record(s) in {args.json}",
+                  file=sys.stderr)
+            code = EXIT_INTERRUPTED
         except StackFailed as error:
             print(f"\njde-eval: the stack failed: {error}", file=sys.stderr)
             if args.log_dir is None:
                 for child in supervisor.children:
                     print(f"--- last output of {child.name}:\n" + "\n".join(
                         list(child.tail)[-8:]), file=sys.stderr)
+            print(f"jde-eval: kept {len(records)} finished record(s) in {args.json}",
+                  file=sys.stderr)
             code = EXIT_STACK
         finally:
             supervisor.stop()
-    _write(args.json, records)
+            # Also when something unexpected raised: the finished records are the user's.
+            _write(args.json, records)
     if code == EXIT_OK:
         reached = sum(1 for r in records if r["reached"])
         print(f"jde-eval: {reached}/{len(records)} scenarios reached; wrote {args.json}",
@@ -166,7 +212,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _write(path: str, records: list[dict[str, Any]]) -> None:
-    Path(path).write_text(json.dumps(records, indent=2) + "\n")
+    write_text_atomic(path, json.dumps(records, indent=2) + "\n")
 
 
 class ProgressBar:
@@ -213,6 +259,9 @@ class Evaluation:
         self.png_dir = png_dir
         self.stop = stop
         self.inbox: queue.Queue[tuple[str, Any]] = queue.Queue()
+        self.world_lost = False  # the simulator restarted since the scenario began
+        self.record_dir: Path | None = None  # one MCAP recording per scenario there
+        self.goal_id: int | None = None  # of the scenario running (its trace is recorded)
 
     # --- Zenoh callbacks: decode and queue only ------------------------------------------
     def _queue(self, kind: str) -> Callable[[Any], None]:
@@ -223,11 +272,14 @@ class Evaluation:
             self.inbox.put((kind, message))
         return receive
 
-    def run(self, scenarios: list[Scenario]) -> list[dict[str, Any]]:
+    def run(self, scenarios: list[Scenario],
+            keep: Callable[[dict[str, Any]], None]) -> list[dict[str, Any]]:
+        """Run ``scenarios`` in order, handing each record to ``keep`` as soon as it is
+        finished; StackFailed (Interrupted on a signal) ends the run early."""
         try:
             session = open_session(self.settings, stop=self.stop, wait_s=60.0)
         except ConnectionError as error:
-            raise StackFailed(str(error)) from None
+            raise (Interrupted if self.stop.is_set() else StackFailed)(str(error)) from None
         try:
             keys = self.keys
             for key, kind, message_type in ((keys.pose, "pose", Pose),
@@ -241,18 +293,34 @@ class Evaluation:
             records = []
             for index, scenario in enumerate(scenarios):
                 if self.stop.is_set():
-                    raise StackFailed("interrupted")
-                record = self._run_one(session, scenario, index, bar)
+                    raise Interrupted("interrupted")
+                record = self._run_with_retry(session, scenario, index, bar)
                 records.append(record)
+                keep(record)
                 bar.finished(index + 1, record)
             return records
         finally:
             session.close()
 
+    def _run_with_retry(self, session: zenoh.Session, scenario: Scenario, index: int,
+                        bar: ProgressBar) -> dict[str, Any]:
+        """The scenario's record; run again from its start when the simulator restarted
+        during it (its world was lost), WORLD_ATTEMPTS times at most."""
+        for _ in range(WORLD_ATTEMPTS):
+            self.world_lost = False
+            try:
+                return self._run_one(session, scenario, index, bar)
+            except WorldLost:
+                self._sleep_navigation(session)
+        return self._record(scenario, RunMetrics(self.robot_radius), False, "sim_restarted",
+                            0.0, 0.0)
+
     def _check_processes(self) -> None:
-        dead = self.supervisor.newly_dead()
-        if dead:
-            raise StackFailed("\n".join(self.supervisor.death_report(child) for child in dead))
+        """The supervisor restarts what died; the stack fails only when it gives up."""
+        for child in self.supervisor.supervise():
+            self.world_lost |= child.name == "sim"
+        if self.supervisor.gave_up:
+            raise StackFailed(f"gave up restarting {', '.join(self.supervisor.gave_up)}")
 
     def _wait_ready(self, session: zenoh.Session) -> None:
         deadline = time.monotonic() + READY_WAIT_S
@@ -261,7 +329,9 @@ class Evaluation:
             absent = client.missing(session, self.keys, SCHEMAS)
             if not absent:
                 return
-            if time.monotonic() > deadline or self.stop.is_set():
+            if self.stop.is_set():
+                raise Interrupted("interrupted")
+            if time.monotonic() > deadline:
                 raise StackFailed(f"not ready after {READY_WAIT_S:g} s: missing "
                                   f"{', '.join(absent)}")
             self.stop.wait(0.3)
@@ -269,9 +339,14 @@ class Evaluation:
     def _sleep_navigation(self, session: zenoh.Session) -> None:
         deadline = time.monotonic() + 10.0
         while time.monotonic() < deadline:
-            state = client.navigation_state(session, self.keys, self.settings.router)
-            if state is SchemaState.SLEPT:
+            if self.stop.is_set():
+                # Before a run: stop here. After one: its record is kept; the stack goes down.
                 return
+            self._check_processes()
+            with contextlib.suppress(client.StackError):  # a runtime restarting
+                if client.navigation_state(session, self.keys,
+                                           self.settings.router) is SchemaState.SLEPT:
+                    return
             client.cancel(session, self.keys)
             self.stop.wait(0.2)
         raise StackFailed("Navigation does not go to sleep")
@@ -279,6 +354,14 @@ class Evaluation:
     def _run_one(self, session: zenoh.Session, scenario: Scenario, index: int,
                  bar: ProgressBar) -> dict[str, Any]:
         self._sleep_navigation(session)
+        if self.stop.is_set():
+            raise Interrupted("interrupted")
+        self.goal_id = None
+        with record_run(self.settings, self.record_dir, scenario.name, lambda: self.goal_id):
+            return self._run_recorded(session, scenario, index, bar)
+
+    def _run_recorded(self, session: zenoh.Session, scenario: Scenario, index: int,
+                      bar: ProgressBar) -> dict[str, Any]:
         reply = client.reset_sim(session, self.keys, SimReset(
             map=scenario.map_path, pose=list(scenario.start), movers=scenario.obstacles))
         metrics = RunMetrics(self.robot_radius)
@@ -287,14 +370,16 @@ class Evaluation:
         follower = RunFollower(scenario, reply.run, metrics)
         self._placed(follower)
         goal_id = client.new_goal_id()
-        follower.goal_id = goal_id
+        follower.goal_id = self.goal_id = goal_id
         client.send_goal(session, self.keys, scenario.goal[0], scenario.goal[1], goal_id)
         last_progress = time.monotonic()
         last_clock = -1.0
         while follower.outcome is None:
             self._check_processes()
+            if self.world_lost:
+                raise WorldLost(scenario.name)
             if self.stop.is_set():
-                raise StackFailed("interrupted")
+                raise Interrupted("interrupted")
             try:
                 kind, message = self.inbox.get(timeout=0.2)
                 follower.feed(kind, message)
@@ -319,6 +404,8 @@ class Evaluation:
         deadline = time.monotonic() + 10.0
         while follower.metrics.poses == 0:
             self._check_processes()
+            if self.stop.is_set():
+                raise Interrupted("interrupted")
             if time.monotonic() > deadline:
                 raise StackFailed("no pose from the simulator after the reset")
             with contextlib.suppress(queue.Empty):

@@ -1,17 +1,24 @@
 """Process supervisor shared by ``jde up`` and ``jde-eval``: the stack as separate processes.
 
 Every child is ``python -m MODULE ...`` (``sys.executable``, never a fork of a process holding
-a Zenoh session), in its own session / process group so a terminal Ctrl-C reaches only the
-supervisor, which then stops the children itself: SIGTERM to each group, a bounded wait,
-SIGKILL for stragglers. Each output line is prefixed with the process name (and optionally
-copied to ``LOG_DIR/NAME.log``); the last lines of each child are kept so a death can be
-reported with its cause.
+a Zenoh session; :mod:`services.guarded` makes it die with the supervisor), in its own session
+/ process group so a terminal Ctrl-C reaches only the supervisor, which then stops the
+children itself: SIGTERM to each group, a bounded wait, SIGKILL for stragglers. Each output
+line is prefixed with the process name (and optionally copied to ``LOG_DIR/NAME.log``); the
+last lines of each child are kept so a death can be reported with its cause. The output never
+stalls a child: lines reach the terminal through a :class:`~services.output.LineSink` (a
+closed or full output loses lines, not processes), and each child's pipe is drained whatever
+happens to the terminal or the log file.
+
+Supervision (Erlang style, one-for-one): a child that dies on its own is reported loudly and
+restarted after a backoff (RESTART_BACKOFF_S doubling to RESTART_BACKOFF_MAX_S; a child that
+ran STABLE_S resets it); after GIVE_UP_DEATHS deaths within GIVE_UP_WINDOW_S the supervisor
+gives up on it, loudly.
 """
 
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import os
 import signal
 import subprocess
@@ -26,6 +33,7 @@ from typing import IO
 
 from jde_runtime.plugins import registered_schemas
 from jde_runtime.robot import overrides as robot_overrides
+from services.output import LineSink
 from simulator.scenario import read_robot
 
 REPO = Path(__file__).resolve().parents[1]
@@ -33,7 +41,26 @@ SCHEMAS = tuple(registered_schemas())
 """The stack's schema processes: every registered schema, in start order."""
 TAIL_LINES = 40
 STOP_GRACE_S = 5.0  # s, wall: SIGTERM → SIGKILL
-_PR_SET_PDEATHSIG = 1
+RESTART_BACKOFF_S = 0.2  # s, wall: the first restart's delay, doubled at each death ...
+RESTART_BACKOFF_MAX_S = 5.0  # ... up to this
+STABLE_S = 30.0  # s, wall: a child that lived this long starts again from the first delay
+GIVE_UP_DEATHS = 5  # deaths within GIVE_UP_WINDOW_S after which it is not restarted
+GIVE_UP_WINDOW_S = 60.0
+
+
+def stop_processes(started: list[subprocess.Popen[bytes]], grace_s: float = 5.0) -> None:
+    """SIGTERM every process still running (newest first), then SIGKILL those still there
+    after ``grace_s``: nothing started outlives it."""
+    for process in reversed(started):
+        if process.poll() is None:
+            process.send_signal(signal.SIGTERM)
+    deadline = time.monotonic() + grace_s
+    for process in started:
+        try:
+            process.wait(max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait(5)
 
 
 @dataclass(frozen=True)
@@ -43,7 +70,8 @@ class ProcessSpec:
     name: str
     module: str
     args: tuple[str, ...] = ()
-    critical: bool = False  # its death brings the whole stack down (the router host)
+    env: tuple[tuple[str, str], ...] = ()  # its own environment on top of the common one
+    # (credentials: each process runs under its own role, see services/secure.py)
 
 
 @dataclass(frozen=True)
@@ -84,7 +112,7 @@ def stack_specs(options: StackOptions) -> list[ProcessSpec]:
     verbose = ("-v",) if options.verbose else ()
     runtime = common + params + verbose + (("--external-router",)
                                            if options.external_router else ())
-    specs = [ProcessSpec("runtime", "jde_runtime.service", runtime, critical=True)]
+    specs = [ProcessSpec("runtime", "jde_runtime.service", runtime)]
     if options.sim:
         sim = list(common + params + verbose)
         if options.map:
@@ -105,13 +133,6 @@ def stack_specs(options: StackOptions) -> list[ProcessSpec]:
     return specs
 
 
-def _child_setup() -> None:
-    """Runs in the child between fork and exec: die with the supervisor (Linux), so a
-    SIGKILLed supervisor does not leave the stack running."""
-    with contextlib.suppress(OSError, AttributeError):
-        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
-
-
 class Child:
     """A running child process and the tail of its output."""
 
@@ -121,6 +142,7 @@ class Child:
         self.tail: deque[str] = deque(maxlen=TAIL_LINES)
         self.reader: threading.Thread | None = None
         self.reported = False
+        self.started = time.monotonic()
 
     @property
     def name(self) -> str:
@@ -154,7 +176,13 @@ class Supervisor:
         self._env = env
         self._lock = threading.Lock()
         self._width = max((len(spec.name) for spec in specs), default=8)
+        self._sinks: dict[int, LineSink] = {}
         self.stopping = False
+        self.restarts: dict[str, int] = {spec.name: 0 for spec in specs}
+        self.gave_up: list[str] = []
+        self._deaths: dict[str, deque[float]] = {spec.name: deque() for spec in specs}
+        self._backoff: dict[str, float] = {}
+        self._due: dict[str, tuple[float, ProcessSpec]] = {}  # name → (restart at, spec)
 
     # --- start ----------------------------------------------------------------------------
     def environment(self) -> dict[str, str]:
@@ -165,54 +193,85 @@ class Supervisor:
         return env
 
     def start(self) -> None:
-        """Start every child, then their output readers (no thread exists while forking)."""
+        """Start every child and its output reader."""
         if self.log_dir is not None:
             self.log_dir.mkdir(parents=True, exist_ok=True)
-        env = self.environment()
         try:
             for spec in self.specs:
-                process = subprocess.Popen(
-                    [sys.executable, "-m", spec.module, *spec.args], cwd=self.cwd, env=env,
-                    stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                    start_new_session=True, preexec_fn=_child_setup)
-                self.children.append(Child(spec, process))
+                self._spawn(spec)
         except OSError:
             self.stop()
             raise
-        for child in self.children:
-            child.reader = threading.Thread(target=self._relay, args=(child,),
-                                            name=f"relay-{child.name}", daemon=True)
-            child.reader.start()
         self.say(f"started {', '.join(f'{c.name} (pid {c.pid})' for c in self.children)}")
+
+    def _spawn(self, spec: ProcessSpec) -> Child:
+        process = subprocess.Popen(
+            [sys.executable, "-m", "services.guarded", str(os.getpid()), spec.module,
+             *spec.args], cwd=self.cwd, env={**self.environment(), **dict(spec.env)},
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
+        child = Child(spec, process)
+        child.reader = threading.Thread(target=self._relay, args=(child,),
+                                        name=f"relay-{child.name}", daemon=True)
+        child.reader.start()
+        with self._lock:
+            for old in self.children:
+                if old.name == spec.name and old.process.stdout is not None:
+                    old.process.stdout.close()
+            self.children = [c for c in self.children if c.name != spec.name] + [child]
+        return child
 
     def _relay(self, child: Child) -> None:
         log_file = (open(self.log_dir / f"{child.name}.log", "a", encoding="utf-8")  # noqa: SIM115
                     if self.log_dir is not None else None)
         prefix = f"{child.name:<{self._width}} | "
+        sink = self._sink(self.output)
         try:
             assert child.process.stdout is not None
+            # Read to the end whatever fails below: a child whose pipe is not read blocks.
             for raw in child.process.stdout:
                 line = raw.decode("utf-8", errors="replace").rstrip("\n")
                 child.tail.append(line)
                 if log_file is not None:
-                    log_file.write(line + "\n")
-                    log_file.flush()
-                if self.output is not None:
-                    with self._lock:
-                        self.output.write(prefix + line + "\n")
-                        self.output.flush()
+                    try:
+                        log_file.write(line + "\n")
+                        log_file.flush()
+                    except OSError as error:  # disk full, file gone: keep draining
+                        log_file = _give_up_log(log_file, child.name, error, sink)
+                if sink is not None:
+                    sink.write(prefix + line + "\n")
         finally:
             if log_file is not None:
-                log_file.close()
+                with contextlib.suppress(OSError):
+                    log_file.close()
+
+    def _sink(self, stream: IO[str] | None) -> LineSink | None:
+        if stream is None:
+            return None
+        with self._lock:
+            sink = self._sinks.get(id(stream))
+            if sink is None:
+                sink = self._sinks[id(stream)] = LineSink(stream)
+            return sink
+
+    def write(self, text: str, *, stream: IO[str] | None = None) -> None:
+        """``text`` (a whole line or several) to ``stream`` (default: the output), unprefixed,
+        without ever blocking."""
+        sink = self._sink(stream or self.output)
+        if sink is not None:
+            sink.write(text if text.endswith("\n") else text + "\n")
+
+    def close_output(self, timeout: float = 2.0) -> None:
+        """Hand the lines still queued to their streams (up to ``timeout`` s) before exiting;
+        a stream found closed is pointed at /dev/null so the interpreter's exit is quiet."""
+        with self._lock:
+            sinks = list(self._sinks.values())
+        for sink in sinks:
+            sink.close(timeout)
 
     def say(self, message: str, *, stream: IO[str] | None = None) -> None:
         """One line from the supervisor itself, in the same prefixed style."""
-        target = stream or self.output
-        if target is None:
-            return
-        with self._lock:
-            target.write(f"{'jde':<{self._width}} | {message}\n")
-            target.flush()
+        self.write(f"{'jde':<{self._width}} | {message}\n", stream=stream)
 
     # --- watch ----------------------------------------------------------------------------
     def newly_dead(self) -> list[Child]:
@@ -239,12 +298,49 @@ class Supervisor:
     def alive(self) -> list[str]:
         return [child.name for child in self.children if child.running()]
 
-    def wait_any_death(self, stop: threading.Event, on_death: Callable[[Child], None],
-                       period: float = 0.2) -> None:
-        """Block until ``stop`` is set, calling ``on_death`` for each child that dies."""
-        while not stop.wait(period):
-            for child in self.newly_dead():
+    def supervise(self, on_death: Callable[[Child], None] | None = None) -> list[Child]:
+        """Reap the children that died on their own since the last call (reported to
+        ``on_death``), schedule their restarts and start those that are due; return the
+        dead. Call it regularly (e.g. every 0.2 s)."""
+        dead = self.newly_dead()
+        now = time.monotonic()
+        for child in dead:
+            if on_death is not None:
                 on_death(child)
+            self._schedule(child, now)
+        for name, (due, spec) in list(self._due.items()):
+            if now >= due and not self.stopping:
+                del self._due[name]
+                self.restarts[name] += 1
+                restarted = self._spawn(spec)
+                self.say(f"restarted {name} (pid {restarted.pid}, restart "
+                         f"{self.restarts[name]})")
+        return dead
+
+    def _schedule(self, child: Child, now: float) -> None:
+        name = child.name
+        deaths = self._deaths[name]
+        deaths.append(now)
+        while deaths and now - deaths[0] > GIVE_UP_WINDOW_S:
+            deaths.popleft()
+        if len(deaths) >= GIVE_UP_DEATHS:
+            self.gave_up.append(name)
+            self.say(f"GIVING UP on {name}: {len(deaths)} deaths within "
+                     f"{GIVE_UP_WINDOW_S:g} s; it stays down", stream=sys.stderr)
+            return
+        stable = now - child.started > STABLE_S
+        delay = RESTART_BACKOFF_S if stable or name not in self._backoff else min(
+            RESTART_BACKOFF_MAX_S, 2 * self._backoff[name])
+        self._backoff[name] = delay
+        self._due[name] = (now + delay, child.spec)
+        self.say(f"restarting {name} in {delay:.1f} s (exit status "
+                 f"{child.process.returncode})", stream=sys.stderr)
+
+    def wait(self, stop: threading.Event, on_death: Callable[[Child], None],
+             period: float = 0.2) -> None:
+        """Supervise until ``stop`` is set."""
+        while not stop.wait(period):
+            self.supervise(on_death)
 
     # --- stop -----------------------------------------------------------------------------
     def stop(self, grace: float = STOP_GRACE_S) -> list[str]:
@@ -279,3 +375,11 @@ class Supervisor:
         except (ProcessLookupError, PermissionError):
             with contextlib.suppress(ProcessLookupError):
                 child.process.send_signal(signum)
+
+
+def _give_up_log(log_file: IO[str], name: str, error: OSError, sink: LineSink | None) -> None:
+    """Stop writing a child's log file that cannot be written (the relay goes on)."""
+    with contextlib.suppress(OSError):
+        log_file.close()
+    if sink is not None:
+        sink.write(f"{'jde':<8} | cannot write the log of {name} any more: {error}\n")

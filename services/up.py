@@ -13,6 +13,7 @@ Exit status: 0 stopped normally, 1 a process died on its own, 2 bad arguments.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import os
 import sys
@@ -22,7 +23,9 @@ from pathlib import Path
 
 import zenoh
 
+from jde_runtime import acl
 from jde_runtime import params as parameters
+from jde_runtime.credentials import InsecureFile
 from jde_runtime.process import setup_logging, stop_on_signals
 from jde_runtime.protocol import Keys, TreeReply, check_name
 from jde_runtime.zenoh_session import (
@@ -32,11 +35,12 @@ from jde_runtime.zenoh_session import (
     open_session,
     settings_from_args,
 )
-from maps import MapError, resolve_map_path
+from maps import MapError, load_map, resolve_map_path
 from schemas.messages import NavigationStatus
-from services import client
+from services import client, secure, viewing
 from services.arguments import OneLineParser, finite, non_negative
-from services.launch import SCHEMAS, Child, StackOptions, Supervisor, stack_specs
+from services.client import schema_condition
+from services.launch import SCHEMAS, Child, ProcessSpec, StackOptions, Supervisor, stack_specs
 from simulator.arguments import add_world_arguments
 from simulator.protocol import SimReset, SimStats
 from simulator.scenario import ScenarioError, load_scenarios
@@ -82,60 +86,91 @@ def build_parser() -> argparse.ArgumentParser:
                     help="seconds between health lines (0 = none; default %(default)s)")
     up.add_argument("--params", metavar="FILE", default=os.environ.get("JDE_PARAMS"),
                     help="parameter YAML keyed by node, for every process (env JDE_PARAMS)")
+    up.add_argument("--secrets", metavar="DIR", default=os.environ.get("JDE_SECRETS"),
+                    help="secure mode: run every process under its own role with the "
+                         "credentials `jde secrets DIR` made, and the router with their users "
+                         "and the role ACL (env JDE_SECRETS)")
+    up.add_argument("--insecure", action="store_true",
+                    help="allow a --router reachable from other machines without --secrets")
     up.add_argument("-v", "--verbose", action="store_true", help="debug logging everywhere")
+    viewing.add_up_arguments(up)
     return parser
+
+
+def process_specs(args: argparse.Namespace, options: StackOptions) -> list[ProcessSpec]:
+    """The children, each with its role's credentials and the TLS files when asked for."""
+    specs = stack_specs(options) + viewing.extra_specs(args)
+    if args.secrets:
+        specs = secure.secure_specs(specs, args.secrets)
+    return secure.tls_specs(specs, settings_from_args(args).tls)
+
+
+def own_settings(args: argparse.Namespace) -> ZenohSettings:
+    """jde up's own session: the evaluator role (it may reset the simulator: --intruder)."""
+    settings = settings_from_args(args)
+    settings = dataclasses.replace(settings, tls=secure.client_tls(settings.tls))
+    return secure.as_role(settings, args.secrets, acl.SIM_CONTROL_ROLE)
 
 
 def validate(args: argparse.Namespace) -> None:
     """Raise ValueError (one line) for anything that would make a child fail at once."""
     check_endpoint(args.router)
     check_name(args.robot, "robot name")
+    secure.check_exposure(args.router, args.secrets, args.insecure)
     if args.scenario_name and not args.scenario:
         raise ValueError("--scenario-name needs --scenario FILE")
+    scenario = None
     if args.scenario:
         scenarios = load_scenarios(args.scenario)
-        if args.scenario_name:
-            scenarios.get(args.scenario_name)
+        scenario = (scenarios.get(args.scenario_name) if args.scenario_name
+                    else scenarios.scenarios[0])
     if args.map:
         resolve_map_path(args.map)
+    if args.goal and not args.no_sim:
+        # The simulator's map is known here: a goal outside it is a usage error, found before
+        # anything starts (the watcher checks again against the map the simulator serves).
+        occupancy = load_map(args.map or (scenario.map_path if scenario else "office"))
+        client.check_goal(*args.goal, occupancy.to_message(0))
     if args.params:
         parameters.load_all(args.params)
     if args.figure and not args.goal:
         raise ValueError("--figure needs --goal X Y")
     if args.no_sim and (args.intruder or args.scenario or args.map):
         raise ValueError("--no-sim excludes --map, --scenario and --intruder")
+    if args.secrets and args.insecure:
+        raise ValueError("--insecure contradicts --secrets")
+    viewing.validate_up(args)
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    try:
-        validate(args)
-    except (ValueError, ScenarioError, MapError, parameters.ParameterError) as error:
-        print(f"jde up: error: {error}", file=sys.stderr)
-        return EXIT_USAGE
-    setup_logging("jde.up", args.verbose)
     options = StackOptions(
         router=args.router, robot=args.robot, external_router=args.external_router,
         map=args.map, rate=args.rate, scenario=args.scenario,
         scenario_name=args.scenario_name, params=args.params, sim=not args.no_sim,
         verbose=args.verbose)
+    try:
+        validate(args)
+        specs = process_specs(args, options)
+        settings = own_settings(args)
+    except (ValueError, InsecureFile, ScenarioError, MapError,
+            parameters.ParameterError) as error:
+        print(f"jde up: error: {error}", file=sys.stderr)
+        return EXIT_USAGE
+    setup_logging("jde.up", args.verbose)
     stop = stop_on_signals()
-    supervisor = Supervisor(stack_specs(options), output=sys.stdout, log_dir=args.log_dir)
+    supervisor = Supervisor(specs, output=sys.stdout, log_dir=args.log_dir)
     supervisor.start()
-    died: list[str] = []
+    for line in viewing.announce(args):
+        supervisor.say(line)
 
     def on_death(child: Child) -> None:
-        died.append(child.name)
-        print(supervisor.death_report(child), file=sys.stderr, flush=True)
-        if child.spec.critical:
-            supervisor.say(f"{child.name} hosts the router: stopping the whole stack",
-                           stream=sys.stderr)
-            stop.set()
+        supervisor.write(supervisor.death_report(child), stream=sys.stderr)
 
-    watcher = Watcher(args, settings_from_args(args), supervisor, stop)
+    watcher = Watcher(args, settings, supervisor, stop)
     watcher.start()
     try:
-        supervisor.wait_any_death(stop, on_death)
+        supervisor.wait(stop, on_death)
     finally:
         supervisor.say("stopping every process ...")
         watcher.join(timeout=5.0)
@@ -143,9 +178,12 @@ def main(argv: list[str] | None = None) -> int:
         left = supervisor.alive()
         extra = f" ({', '.join(killed)} had to be killed)" if killed else ""
         supervisor.say(f"stopped{extra}; still running: {', '.join(left) or 'nothing'}")
-    if died:
-        print(f"jde up: process(es) died on their own: {', '.join(died)}", file=sys.stderr)
+        supervisor.close_output()
+    if supervisor.gave_up:
+        print(f"jde up: gave up restarting: {', '.join(supervisor.gave_up)}", file=sys.stderr)
         return EXIT_DIED
+    if watcher.error is not None:
+        print(f"jde up: error: {watcher.error}", file=sys.stderr)
     if args.once and watcher.outcome != "arrived":
         return EXIT_FAILED
     return EXIT_OK
@@ -167,6 +205,7 @@ class Watcher(threading.Thread):
         self.stats: SimStats | None = None
         self.status: NavigationStatus | None = None
         self.outcome: str | None = None  # phase that ended the --goal run
+        self.error: str | None = None  # why the watcher gave up (one line)
 
     def say(self, message: str) -> None:
         self.supervisor.say(message)
@@ -180,11 +219,22 @@ class Watcher(threading.Thread):
             self._watch(session)
         except zenoh.ZError as error:
             if not self.stop.is_set():
-                self.say(f"lost the stack: {error}")
-        except client.StackError as error:
-            self.say(f"error: {error}")
+                self._give_up(f"lost the stack: {error}")
+        except (client.StackError, ValueError) as error:
+            self._give_up(str(error))
+        except Exception as error:  # the thread must not die silently: --once would hang
+            self._give_up(f"watcher failed: {type(error).__name__}: {error}")
+            raise
         finally:
             session.close()
+
+    def _give_up(self, reason: str) -> None:
+        """Report why the watcher stops; with --once the stack stops too (exit non-zero)."""
+        self.error = " ".join(reason.split())[:300]
+        self.say(f"error: {self.error}")
+        if self.args.once:
+            self.outcome = "failed"
+            self.stop.set()
 
     def _watch(self, session: zenoh.Session) -> None:
         keys = self.keys
@@ -277,14 +327,20 @@ class Watcher(threading.Thread):
     def _health(self, session: zenoh.Session) -> str:
         up = self.supervisor.alive()
         parts = [f"health: {len(up)}/{len(self.supervisor.children)} processes up"]
+        restarts = {name: n for name, n in self.supervisor.restarts.items() if n}
+        if restarts:
+            parts.append("restarts " + ", ".join(f"{name} {n}" for name, n in restarts.items()))
+        if self.supervisor.gave_up:
+            parts.append(f"GAVE UP on {', '.join(self.supervisor.gave_up)}")
         reply = client.query_one(session, self.keys.runtime_tree, TreeReply,
                                  timeout=1.0)
         if reply is None:
             parts.append("runtime does not answer")
         else:
-            parts.append(", ".join(f"{s.name} {s.state if s.alive else 'DEAD'}"
+            parts.append(", ".join(f"{s.name} {schema_condition(s)}"
                                    for s in reply.schemas) or "no schema yet")
-            parts.append(f"motors: {reply.motor_owner or 'nobody'}")
+            held = f" (held still: {reply.motors_held})" if reply.motors_held else ""
+            parts.append(f"motors: {reply.motor_owner or 'nobody'}{held}")
         status = self.status
         if status is not None and status.phase not in ("idle", "arrived", "failed"):
             parts.append(f"navigation: {_describe(status)} by {status.in_control or '-'}")

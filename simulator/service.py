@@ -1,9 +1,9 @@
 """jde-sim: the simulator process. Zenoh plumbing around :class:`simulator.engine.Simulation`.
 
-Publishes Clock, Pose, LaserScan, Collision, intruder Pose and SimStats; subscribes to the
-robot's and the intruder's MotorCommand; answers the map and sim-control queryables; holds the
-``sim_alive`` liveliness token. Zenoh callbacks only enqueue: the simulation thread (the main
-thread) applies commands, serves requests and replies to queries.
+Publishes Clock, Pose, LaserScan, Collision, intruder Pose, MoverStates and SimStats;
+subscribes to the robot's and the intruder's MotorCommand; answers the map and sim-control
+queryables; holds the ``sim_alive`` liveliness token. Zenoh callbacks only enqueue: the
+simulation thread (the main thread) applies commands, serves requests and replies to queries.
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ from typing import Any
 
 import zenoh
 
+from jde_runtime.identity import ProcessIdentity, ServiceDescription
 from jde_runtime.params import (
     ParameterError,
     add_params_arguments,
@@ -34,6 +35,7 @@ from maps import MapError
 from simulator.arguments import add_world_arguments
 from simulator.clock import Pacer
 from simulator.engine import SimConfig, Simulation, encode, reset_request
+from simulator.freshness import CommandFreshness
 from simulator.latency import LatencyTracker
 from simulator.protocol import SimReply, SimReset, SimStats
 from simulator.scenario import ScenarioError, load_scenarios, read_robot
@@ -99,8 +101,9 @@ def _initial_request(args: argparse.Namespace) -> SimReset:
 def _config(args: argparse.Namespace) -> tuple[SimConfig, dict[str, Any]]:
     params = node_params("simulator", args.params)
     if args.scenario:  # the scenario's robot is the body (an explicit --param still wins)
-        params = apply_overrides(params, robot_overrides(read_robot(args.scenario)))
-    params = apply_overrides(params, args.param)
+        params = apply_overrides(params, robot_overrides(read_robot(args.scenario)),
+                                 node="simulator")
+    params = apply_overrides(params, args.param, node="simulator")
     config = SimConfig.from_params(params, laser_beams=args.laser_beams,
                                    laser_fov_deg=args.laser_fov, laser_range=args.laser_range,
                                    laser_noise=args.laser_noise, seed=args.seed)
@@ -138,7 +141,8 @@ def main(argv: list[str] | None = None) -> None:
         print(f"jde-sim: error: {error}", file=sys.stderr)
         sys.exit(1)
     try:
-        SimService(session, simulation, outlet, tracker, args.rate, stats_period, stop).run()
+        SimService(session, simulation, outlet, tracker, args.rate, stats_period, stop,
+                   float(params["max_command_age_s"])).run()
     finally:
         session.close()
 
@@ -165,7 +169,7 @@ class SimService:
 
     def __init__(self, session: zenoh.Session, simulation: Simulation, outlet: Outlet,
                  tracker: LatencyTracker, rate: float, stats_period: float,
-                 stop: threading.Event) -> None:
+                 stop: threading.Event, max_command_age_s: float) -> None:
         self.session = session
         self.sim = simulation
         self.keys = simulation.keys
@@ -178,6 +182,12 @@ class SimService:
         self.robot_inbox = MotorInbox()
         self.intruder_inbox = MotorInbox()
         self.requests: deque[tuple[str, zenoh.Query]] = deque()
+        self.freshness = CommandFreshness(max_command_age_s)
+        identity = ProcessIdentity()
+        # Tells the runtime which session serves the map (schemas accept no other's reply).
+        self.description = ServiceDescription(
+            name="sim", instance=identity.instance, pid=identity.pid, host=identity.host,
+            started=identity.started).encode()
 
     def _on_motors(self, inbox: MotorInbox, sample: zenoh.Sample) -> None:
         arrival = time.perf_counter()
@@ -199,7 +209,7 @@ class SimService:
         with contextlib.ExitStack() as entities:
             declare = entities.enter_context
             for key in (keys.clock, keys.laser, keys.pose, keys.collision, keys.intruder_pose,
-                        keys.sim_stats):
+                        keys.movers, keys.sim_stats):
                 self.outlet.publishers[key] = declare(session.declare_publisher(key))
             entities.callback(self.outlet.publishers.clear)
             self.outlet.on_publish[keys.laser] = self._on_scan
@@ -210,6 +220,8 @@ class SimService:
             declare(session.declare_queryable(keys.map, lambda q: self._on_query("map", q)))
             declare(session.declare_queryable(keys.sim_control,
                                               lambda q: self._on_query("control", q)))
+            declare(session.declare_queryable(
+                keys.sim_describe, lambda q: q.reply(keys.sim_describe, self.description)))
             declare(session.liveliness().declare_token(keys.sim_alive))
             log.info("simulating robot %r (keys under %s)", keys.robot, keys.prefix)
             self._loop()
@@ -222,9 +234,15 @@ class SimService:
         while not stop.is_set():
             while self.requests:
                 self._serve(*self.requests.popleft())
+            now = time.monotonic()
+            self.freshness.at(sim.time, now)
             command = self.robot_inbox.take()
             if command is not None:
-                sim.command(command)
+                if self.freshness.fresh(command, now):
+                    sim.command(command)
+                else:
+                    self.drops.drop(self.keys.motors, f"stale command of {command.source} "
+                                    f"(stamp {command.stamp:.2f} s, now {sim.time:.2f} s)")
             command = self.intruder_inbox.take()
             if command is not None:
                 sim.command(command, intruder=True)
@@ -265,7 +283,12 @@ class SimService:
             self.drops.drop(self.keys.sim_control, str(error))
             return SimReply(ok=False, error=f"bad SimReset: {error}", run=self.sim.run,
                             map_version=self.sim.map_version)
-        reply = self.sim.configure(request)
+        try:
+            reply = self.sim.configure(request)
+        except Exception as error:  # one request must never stop the simulation
+            log.exception("reset request failed")
+            return SimReply(ok=False, error=f"reset failed: {type(error).__name__}: {error}"[:1000],
+                            run=max(self.sim.run, 0), map_version=self.sim.map_version)
         if reply.ok:
             self.pacer.rebase(self.sim.time)
             # Commands sent for the previous run must not drive the new one.
