@@ -71,12 +71,14 @@ class Manoeuvre:
         self.done = False
 
     def step(self, pose: tuple[float, float, float], now: float,
-             direction: float | None) -> tuple[float, float]:
-        """(V m/s, W rad/s) at ``pose``, ``direction`` the field's (rad world, None: none)."""
+             direction: float | None, behind_free: bool = True) -> tuple[float, float]:
+        """(V m/s, W rad/s) at ``pose``, ``direction`` the field's (rad world, None: none);
+        ``behind_free``: the way back is free (the laser does not see behind: the caller
+        asks the map), else backing off ends."""
         p = self.params
         if self.phase == "back":
             moved = math.hypot(pose[0] - self.start[0], pose[1] - self.start[1])
-            if moved < p.back_off and now - self.phase_since < p.back_s:
+            if moved < p.back_off and now - self.phase_since < p.back_s and behind_free:
                 return -p.back_speed, 0.0
             self.phase, self.phase_since = "turn", now
         if self.phase == "turn" and direction is not None:

@@ -160,7 +160,7 @@ class Navigation(Schema):
             self.ctx.log.info("goal %d: (%.2f, %.2f)", goal_id, *goal)
 
     def required_children(self) -> list[str]:
-        return self._names("drivers")  # never drive on with one of them dead or hung
+        return self._driving()  # never drive on with one of them dead or hung
 
     def on_clock_reset(self) -> None:
         """A new simulation (the simulator restarted or was reset): the robot is somewhere

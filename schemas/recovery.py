@@ -10,16 +10,20 @@ attempts are spent, Navigation fails the goal as stuck."""
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
+from jde_runtime.robot import RobotSpec
 from navigation._params import from_mapping
 from navigation.follow import field_direction
+from navigation.grid import sample
 from navigation.recovery import Manoeuvre, RecoveryParams, StallMonitor, heading_offset
 from schemas.field_driver import FieldDriver
 from schemas.field_input import Field
 from schemas.messages import NAVIGATION_SCHEMA, NavigationStatus
 
 YIELDING = "give-way"  # the sibling whose waiting is on purpose
+BEHIND = 0.15  # m behind the body's middle where the field must be finite to back off
 
 
 class Recovery(FieldDriver):
@@ -80,5 +84,11 @@ class Recovery(FieldDriver):
             return 0.0, 0.0
         found = field_direction(field.field, field.resolution, field.origin, pose.x, pose.y,
                                 0.0, 5, 0.6)
+        # The laser sees nothing behind: back off only while the map has room there (the
+        # field is finite just behind the body).
+        reach = RobotSpec.from_params(self.params).radius * 0.5 + BEHIND
+        behind = sample(field.field, pose.x - reach * math.cos(pose.theta),
+                        pose.y - reach * math.sin(pose.theta), field.resolution, field.origin)
         return manoeuvre.step((pose.x, pose.y, pose.theta), self.ctx.now(),
-                              found[0] if found is not None else None)
+                              found[0] if found is not None else None,
+                              behind_free=math.isfinite(behind))

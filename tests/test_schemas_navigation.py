@@ -63,7 +63,7 @@ def to_driving(schema: Navigation, ctx: FakeContext, field: GradientField) -> No
     ctx.requests.clear()
     step(schema, ctx, 0.2)
     assert statuses(ctx)[-1].phase == "driving"
-    for driver in ("follow-gradient", "vff"):  # the runtime applied the wakes
+    for driver in DRIVING:  # the runtime applied the wakes
         ctx.children[driver] = SchemaState.CHECKING
 
 
@@ -78,7 +78,7 @@ def test_a_driver_that_is_down_is_woken_again_and_is_no_lack_of_progress(nav, fi
     assert statuses(ctx)[-1].phase == "driving"  # not "stuck"
     wakes = [r for r in ctx.requests if r[:2] == ("wake", "vff")]
     assert len(wakes) >= 100 and all(r[2]["goal_id"] == 1 for r in wakes)
-    assert schema.required_children() == ["follow-gradient", "vff"]
+    assert schema.required_children() == DRIVING
 
 
 def test_idle_without_a_goal(nav):
