@@ -53,8 +53,17 @@ from harness.local_stack import navigate
 from navigation.run_metrics import barn_score
 
 DWA = {"success": 0.88, "collision": 0.05, "timeout": 0.07, "score": 0.17}
-PAPER = {"navigation": ["drivers=follow-gradient,vff", "priority=vff,follow-gradient"]}
-"""The paper's hierarchy: Navigation's actuation children are Follow-Gradient and VFF only."""
+PAPER = {
+    "navigation": ["drivers=follow-gradient,vff", "priority=vff,follow-gradient",
+                   "perception=", "replan_after_s=1000000000"],
+    "build-gradient": ["obstacle_influence=0.6", "obstacle_peak=0.5"],
+    "follow-gradient": ["lookahead_m=0.0", "turn_accel=0.0"],
+    "vff": ["ignore_mapped=false", "detour=false", "lookahead_m=0.0", "way_reach=0.0",
+            "arc_guard=false", "security_front_min_reach=0.95", "way_margin=0.0"],
+}
+"""The paper's hierarchy and algorithms, as landed before this work: Navigation's actuation
+children are Follow-Gradient (the 5×5 vicinity) and VFF (every echo counts, the repulsion's
+push, a fixed rectangle); no tracking, give-way, recovery or replanning."""
 
 
 @dataclass
@@ -102,10 +111,10 @@ def summary(outcomes: list[Outcome]) -> dict[str, float]:
 def run_all(worlds: list[BarnWorld], radius: float, delay: float, maps: Path,
             overrides: dict[str, list[str]] | None = None, verbose: bool = True
             ) -> list[Outcome]:
-    runtime = LocalRuntime.registered(
-        overrides={"navigation": [f"trace_dir={maps / 'traces'}"]
-                   + list((overrides or {}).get("navigation", []))},
-        robot={"radius": radius}, command_delay_s=delay)
+    nodes = {name: list(values) for name, values in (overrides or {}).items()}
+    nodes.setdefault("navigation", []).insert(0, f"trace_dir={maps / 'traces'}")
+    runtime = LocalRuntime.registered(overrides=nodes, robot={"radius": radius},
+                                      command_delay_s=delay)
     outcomes = []
     for world in worlds:
         outcome = run_world(runtime, world, maps)
@@ -180,11 +189,11 @@ def main(argv: list[str] | None = None) -> int:
         began = time.perf_counter()
         print(f"== jde-nav, {len(worlds)} worlds, radius {args.radius} m, delay {args.delay} s")
         ours = run_all(worlds, args.radius, args.delay, maps, verbose=not args.quiet)
-        rows["jde-nav (this branch)"] = summary(ours)
+        rows["jde-nav"] = summary(ours)
         wall = time.perf_counter() - began
         if args.paper:
             print("== the paper's hierarchy (Follow-Gradient + VFF)")
-            rows["paper's hierarchy (same run)"] = summary(
+            rows["paper's schemas as landed (same run)"] = summary(
                 run_all(worlds, args.radius, args.delay, maps, PAPER, not args.quiet))
     rows["DWA, published (50 worlds)"] = DWA
     print_table(rows, len(worlds))
