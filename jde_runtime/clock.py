@@ -42,6 +42,11 @@ class SchemaClock:
                                               self._sim is not None)
 
     @property
+    def run(self) -> int:
+        """The simulator run of the latest clock (-1 before any)."""
+        return self._run
+
+    @property
     def epoch(self) -> int:
         """Changes whenever time jumps (first sim clock, simulator reset)."""
         return self._epoch

@@ -256,10 +256,17 @@ class Hierarchy:
                 continue
             late = stamp - record.heard_stamp > periods * record.period
             if late and wall - record.heard_wall > min_wall:
-                record.stale = True
-                log.warning("%s is STALE: no iteration for %.2f s of schema time", record.name,
-                            stamp - record.heard_stamp)
-                self._notify(record.name, record.state, {}, "STALE")
+                self.mark_stale(record.name, f"no iteration for "
+                                f"{stamp - record.heard_stamp:.2f} s of schema time")
+
+    def mark_stale(self, name: str, why: str) -> None:
+        """An awake, alive schema does not iterate (hung, cut off): STALE until it reports."""
+        record = self.schemas.get(name)
+        if record is None or not record.alive or not record.awake or record.stale:
+            return
+        record.stale = True
+        log.warning("%s is STALE: %s", name, why)
+        self._notify(name, record.state, {}, "STALE")
 
     def heard_now(self, stamp: float, wall: float) -> None:
         """The schema clock now (awake schemas count their silence from a wake onwards)."""

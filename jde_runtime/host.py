@@ -16,18 +16,22 @@ import os
 import queue
 import socket
 import threading
+import time
 from collections.abc import Callable
 from typing import Any
 
 import zenoh
 
 from jde_runtime.clock import ClockMode, SchemaClock
+from jde_runtime.dispatch import Dispatcher
 from jde_runtime.lifecycle import HostedSchema
 from jde_runtime.protocol import (
     ActivationRequest,
     ArbitrationReply,
     ArbitrationRequest,
     Clock,
+    IterateNow,
+    IterationDone,
     IterationReport,
     Keys,
     MotorCommand,
@@ -42,6 +46,7 @@ from jde_runtime.states import SchemaState
 from jde_runtime.wire import DropCounter, Message, ParamValue, decode_or_drop
 
 MAX_WAIT_S = 0.05
+ORDER_CLOCK_WAIT_S = 5.0  # s wall: lockstep, the clock of an ordered instant is this late at most
 
 
 class SchemaHost(HostedSchema):
@@ -62,6 +67,12 @@ class SchemaHost(HostedSchema):
         self._served: dict[str, Callable[[], Message | None]] = {}
         self._clock_epoch = 0  # SchemaClock epochs: 1 = the first sim clock heard
         self._description = b""
+        self._lockstep = False  # the runtime's commands say whether it schedules iterations
+        self._order: IterateNow | None = None  # lockstep: the iteration asked, not done yet
+        self._order_since = 0.0  # s monotonic
+        # Every subscription of the schema through one subscriber, in arrival order
+        # (jde_runtime.dispatch): the data of an instant come before its clock and its order.
+        self._inputs = Dispatcher()
         log = logging.getLogger(f"jde.{name}")
         self._drops = DropCounter(log)
         super().__init__(schema_type, name, params, log)
@@ -85,7 +96,7 @@ class SchemaHost(HostedSchema):
             if message is not None:
                 holder.receive(message)
 
-        self._declare(self._session.declare_subscriber(key, receive))
+        self._inputs.add(key, receive)
         return holder
 
     def query(self, key: str, message_type: type[Message], payload: Message | None = None,
@@ -108,7 +119,9 @@ class SchemaHost(HostedSchema):
         self.publish(self._keys.schema_motors(self.name), command)
 
     def send_request(self, child: str, action: str, params: dict[str, Any]) -> None:
-        self.publish(self._keys.runtime_request, ActivationRequest(
+        # Lockstep: on our own key, which the runtime hears in order with our report.
+        key = self._keys.schema_request(self.name) if self._lockstep else self._keys.runtime_request
+        self.publish(key, ActivationRequest(
             requester=self.name, target=child, action=action, params=params))
 
     def send_report(self, report: IterationReport) -> None:
@@ -132,10 +145,11 @@ class SchemaHost(HostedSchema):
                                                     self._on_describe))
             self._declare(session.declare_queryable(keys.schema_arbitrate(self.name),
                                                     self._on_arbitrate))
-            self._declare(session.declare_subscriber(keys.schema_command(self.name),
-                                                     self._on_command))
-            self._declare(session.declare_subscriber(keys.any_state, self._on_state_change))
-            self._declare(session.declare_subscriber(keys.clock, self._on_clock))
+            self._declare(session.declare_subscriber(keys.everything, self._inputs))
+            self._inputs.add(keys.schema_command(self.name), self._on_command)
+            self._inputs.add(keys.any_state, self._on_state_change)
+            self._inputs.add(keys.clock, self._on_clock)
+            self._inputs.add(keys.schema_iterate(self.name), self._on_iterate)
             self._declare(session.liveliness().declare_subscriber(
                 keys.runtime_alive, self._on_runtime, history=True))
             self.setup()
@@ -173,6 +187,7 @@ class SchemaHost(HostedSchema):
                 # State changes published while we were cut off never reached us: forget
                 # the children's states (SLEPT until heard again; a parent wakes them).
                 self._child_states.clear()
+            self._lockstep = command.lockstep
             self.command(SchemaState(command.state), command.params, command.seq,
                          command.parent)
         elif kind == "tick":
@@ -181,11 +196,51 @@ class SchemaHost(HostedSchema):
             self._answer(event[1], event[2])
         elif kind == "runtime_lost":
             self.suspend()
+        elif kind == "iterate":
+            self._lockstep = True
+            if self._order is not None:  # superseded: the runtime gave up on it
+                self.publish(self._keys.schema_iterated(self.name), IterationDone(
+                    name=self.name, run=self._order.run, stamp=self._order.stamp,
+                    iterated=False))
+            self._order, self._order_since = event[1], time.monotonic()
 
     def _maybe_iterate(self) -> None:
+        now = self._follow_clock()
+        if self._lockstep:
+            self._iterate_when_told()
+        elif now is not None:
+            self.tick(now)
+
+    def _iterate_when_told(self) -> None:
+        """Lockstep: iterate at the instant the runtime names once our clock is there (the
+        simulator holds there: its data of that instant came before its clock), then say so,
+        after every output of the iteration was published. An order that comes late (this
+        schema was stuck and the world went on) is an iteration at our now; one of an old
+        run is answered without iterating."""
+        order = self._order
+        if order is None:
+            return
+        now, run = self._clock.now(), self._clock.run
+        if now is None or run < order.run or (run == order.run and now < order.stamp - 1e-9):
+            if time.monotonic() - self._order_since < ORDER_CLOCK_WAIT_S:
+                return  # the simulator's clock of that instant is still on its way
+            self.log.warning("lockstep: no clock of instant %.3f s yet: iterating anyway",
+                             order.stamp)
+            self._clock.on_clock(Clock(stamp=order.stamp, run=order.run))
+        self._order = None
+        at = self._follow_clock()
+        next_due = None
+        if at is not None and self._clock.run == order.run:
+            next_due = self.iterate_at(at)
+        self.publish(self._keys.schema_iterated(self.name), IterationDone(
+            name=self.name, run=order.run, stamp=order.stamp, iterated=next_due is not None,
+            next_stamp=next_due or 0.0))
+
+    def _follow_clock(self) -> float | None:
+        """The schema clock now, after handling a jump of it (None before it is known)."""
         now = self._clock.now()
         if now is None:
-            return
+            return None
         epoch = self._clock.epoch
         if epoch != self._clock_epoch:
             # The first sim clock only moves the grid; later jumps are a new simulation.
@@ -194,7 +249,7 @@ class SchemaHost(HostedSchema):
             else:
                 self.restart_period_grid()
             self._clock_epoch = epoch
-        self.tick(now)
+        return now
 
     def _answer(self, key: str, query: zenoh.Query) -> None:
         message = self.call("serve", self._served[key])
@@ -218,6 +273,12 @@ class SchemaHost(HostedSchema):
         if not self._tick_pending.is_set():
             self._tick_pending.set()
             self._events.put(("tick",))
+
+    def _on_iterate(self, sample: zenoh.Sample) -> None:
+        key = str(sample.key_expr)
+        order = decode_or_drop(IterateNow, sample.payload.to_bytes(), key, self._drops)
+        if order is not None:
+            self._events.put(("iterate", order))
 
     def _on_state_change(self, sample: zenoh.Sample) -> None:
         key = str(sample.key_expr)

@@ -40,6 +40,12 @@ from jde_runtime.states import SchemaKind, SchemaState
 GRID_TOLERANCE = 1e-6  # periods: a clock this close to a grid instant is on it
 
 
+def next_on_grid(now: float, period: float) -> float:
+    """The first multiple of ``period`` after ``now`` (s). Iterations fall on these instants,
+    so schemas of one period iterate together, right after the sensor data of that instant."""
+    return (math.floor(now / period + GRID_TOLERANCE) + 1) * period
+
+
 class HostedSchema:
     """One schema instance with its lifecycle; subclasses add the transport."""
 
@@ -185,11 +191,17 @@ class HostedSchema:
         if now + 1e-9 < self._next_due:
             return False
         self.iterate_now(now)
-        # Later iterations fall on multiples of the period, so schemas of one period iterate
-        # at the same instants, right after the sensor data published at those instants.
-        period = self.schema.period
-        self._next_due = (math.floor(now / period + GRID_TOLERANCE) + 1) * period
+        self._next_due = next_on_grid(now, self.schema.period)
         return True
+
+    def iterate_at(self, now: float) -> float | None:
+        """Lockstep: iterate at ``now`` because the runtime says so (it knows the grid too),
+        if awake; return the next instant on the grid, None when it did not iterate."""
+        if not self._state.awake or self.suspended:
+            return None
+        self.iterate_now(now)
+        self._next_due = next_on_grid(now, self.schema.period)
+        return self._next_due
 
     def iterate_now(self, now: float) -> bool:
         """One iteration: preconditions (actuation schemas), the report, then ``iterate``

@@ -10,3 +10,5 @@ runtime:
   stale_min_wall_s: 1.0        # s wall: ... and this long is STALE; a STALE motor owner, or a
                                #    required child STALE, holds the robot still
   stale_check_s: 0.1           # s wall between two checks
+  lockstep_wait_s: 10.0        # s wall, --lockstep: a schema that does not finish an iteration
+                               #    this long after being asked is STALE; the world goes on

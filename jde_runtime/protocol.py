@@ -77,6 +77,32 @@ class Keys:
         """Queryable on a schema that records runs: replies a :class:`RunTrace`."""
         return f"{self.prefix}/schema/{check_name(name)}/trace"
 
+    def schema_request(self, name: str) -> str:
+        """Lockstep, schema → runtime: its :class:`ActivationRequest` (heard in order with its
+        report and motor command, all under ``schema/<name>/``)."""
+        return f"{self.prefix}/schema/{check_name(name)}/request"
+
+    @property
+    def any_schema(self) -> str:
+        """Everything under ``schema/`` (the lockstep runtime's one subscriber)."""
+        return f"{self.prefix}/schema/**"
+
+    @property
+    def any_schema_request(self) -> str:
+        return f"{self.prefix}/schema/*/request"
+
+    def schema_iterate(self, name: str) -> str:
+        """Lockstep, runtime → schema: :class:`IterateNow` (iterate at this sim instant)."""
+        return f"{self.prefix}/schema/{check_name(name)}/iterate"
+
+    def schema_iterated(self, name: str) -> str:
+        """Lockstep, schema → runtime: :class:`IterationDone`, after the iteration's outputs."""
+        return f"{self.prefix}/schema/{check_name(name)}/iterated"
+
+    @property
+    def any_schema_iterated(self) -> str:
+        return f"{self.prefix}/schema/*/iterated"
+
     @property
     def any_schema_alive(self) -> str:
         return f"{self.prefix}/schema/*/alive"
@@ -151,6 +177,22 @@ class Keys:
         return f"{self.prefix}/sim/control"
 
     @property
+    def sim_resume(self) -> str:
+        """Queryable on the simulator: ``SimResume`` → ``SimReply`` (end a paused reset)."""
+        return f"{self.prefix}/sim/resume"
+
+    @property
+    def step_grant(self) -> str:
+        """Lockstep, runtime → simulator: :class:`StepGrant` (how far the world may go). Under
+        ``motors/`` so that one subscriber hears it in order with the motor commands."""
+        return f"{self.prefix}/motors/grant"
+
+    @property
+    def motors_and_grants(self) -> str:
+        """``motors`` and ``step_grant`` (the lockstep simulator's one subscriber)."""
+        return f"{self.prefix}/motors/**"
+
+    @property
     def sim_alive(self) -> str:
         return f"{self.prefix}/sim/alive"
 
@@ -215,6 +257,7 @@ class SchemaCommand(Message):
     params: ParamsDict = checked_field({})
     parent: str = ""
     seq: int = checked_field(0, low=0)
+    lockstep: bool = False  # the runtime schedules the iterations (IterateNow), not the clock
 
 
 @dataclass(frozen=True)
@@ -229,6 +272,36 @@ class IterationReport(Message):
     duration_s: float = checked_field(0.0, low=0.0, high=3600.0)  # wall time of the iteration
     seq: int = checked_field(0, low=0)  # last SchemaCommand.seq applied
     wall_time: float = 0.0  # s, time.time() when the preconditions were evaluated
+
+
+@dataclass(frozen=True)
+class IterateNow(Message):
+    """Lockstep, runtime → schema: iterate now, at sim instant ``stamp`` of run ``run``."""
+
+    run: int = checked_field(low=0)
+    stamp: float = checked_field(low=0.0)  # s, sim time (the simulator holds there)
+
+
+@dataclass(frozen=True)
+class IterationDone(Message):
+    """Lockstep, schema → runtime: the iteration asked by :class:`IterateNow` is over and its
+    outputs (report, requests, motor command) were published before this."""
+
+    name: str
+    run: int = checked_field(low=0)
+    stamp: float = checked_field(low=0.0)
+    iterated: bool = True  # False: the schema was asleep (or suspended) and did nothing
+    next_stamp: float = checked_field(0.0, low=0.0)  # s sim: its next iteration on its grid
+
+
+@dataclass(frozen=True)
+class StepGrant(Message):
+    """Lockstep, runtime → simulator: in run ``run`` the world may step while its time is
+    below ``until`` (s sim); ``free``: no schema is due, it may run on."""
+
+    run: int = checked_field(low=0)
+    until: float = checked_field(0.0, low=0.0)
+    free: bool = False
 
 
 @dataclass(frozen=True)
@@ -308,6 +381,7 @@ class Clock(Message):
     stamp: float = checked_field(low=0.0)  # s, sim time
     rate: float = checked_field(1.0, low=0.0)  # measured sim seconds per wall second
     run: int = checked_field(0, low=0)  # increments at every reset
+    held: bool = False  # lockstep: the simulator waits here for the runtime's StepGrant
 
 
 @dataclass(frozen=True)

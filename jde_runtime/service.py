@@ -20,7 +20,9 @@ from typing import Any
 import zenoh
 
 from jde_runtime import params as parameters
+from jde_runtime.dispatch import Dispatcher
 from jde_runtime.hierarchy import Hierarchy, RequestRefused
+from jde_runtime.lockstep import Lockstep
 from jde_runtime.process import setup_logging, stop_on_signals
 from jde_runtime.protocol import (
     OPERATOR,
@@ -28,6 +30,8 @@ from jde_runtime.protocol import (
     ArbitrationReply,
     ArbitrationRequest,
     Clock,
+    IterateNow,
+    IterationDone,
     IterationReport,
     Keys,
     MotorCommand,
@@ -35,6 +39,7 @@ from jde_runtime.protocol import (
     SchemaDescription,
     SchemaInfo,
     StateChange,
+    StepGrant,
     TreeReply,
     check_name,
 )
@@ -57,7 +62,8 @@ DESCRIBE_RETRY_S = 0.2
 class RuntimeService:
     """The runtime's Zenoh side: subscriptions, queryables and the worker thread."""
 
-    def __init__(self, session: zenoh.Session, keys: Keys, settings: dict[str, Any]) -> None:
+    def __init__(self, session: zenoh.Session, keys: Keys, settings: dict[str, Any],
+                 lockstep: bool = False) -> None:
         self._session = session
         self._keys = keys
         self._arbitration_timeout = float(settings["arbitration_timeout_s"])
@@ -74,6 +80,12 @@ class RuntimeService:
         self._refused = DropCounter(log, what="refused request")
         self._seq = itertools.count(1)
         self._hierarchy = Hierarchy(self._notify, self._ask_parent)
+        # Lockstep: this worker schedules every iteration and grants the simulator its steps;
+        # motor commands then go through the worker too, in arrival order (jde_runtime.lockstep).
+        self._lockstep = Lockstep(self._hierarchy, self._order, self._grant,
+                                  self._hierarchy.mark_stale,
+                                  float(settings["lockstep_wait_s"])) if lockstep else None
+        self._clock_run = -1  # run of the latest clock (lockstep hears each new run)
         self._motor_owner: str | None = None
         # Motor commands bypass the worker, which may be waiting for a parent's arbitration;
         # the lock makes "publish a state change + change the owner" atomic with respect to
@@ -92,9 +104,19 @@ class RuntimeService:
         # Same priority as the state changes, so observers see both streams in decision order.
         declare = self._entities.enter_context
         self._motors = self._publishers[keys.motors]
-        declare(session.declare_subscriber(keys.any_schema_report, self._on_report))
         declare(session.declare_subscriber(keys.runtime_request, self._on_request))
-        declare(session.declare_subscriber(keys.any_schema_motors, self._on_motors))
+        if self._lockstep is None:
+            declare(session.declare_subscriber(keys.any_schema_report, self._on_report))
+            declare(session.declare_subscriber(keys.any_schema_motors, self._on_motors))
+        else:
+            # One subscriber for everything a schema says during an iteration: report,
+            # requests, motor command, IterationDone, handled in that order (jde_runtime.dispatch).
+            outputs = Dispatcher()
+            outputs.add(keys.any_schema_report, self._on_report)
+            outputs.add(keys.any_schema_request, self._on_schema_request)
+            outputs.add(keys.any_schema_motors, self._on_motors)
+            outputs.add(keys.any_schema_iterated, self._on_iterated)
+            declare(session.declare_subscriber(keys.any_schema, outputs))
         declare(session.declare_queryable(keys.runtime_tree, self._on_tree_query))
         declare(session.liveliness().declare_subscriber(keys.any_schema_alive, self._on_alive,
                                                         history=True))
@@ -102,7 +124,8 @@ class RuntimeService:
         declare(session.liveliness().declare_token(keys.runtime_alive))
         self._worker.start()
         self._forwarder.start()
-        log.info("runtime up for robot %r", keys.robot)
+        log.info("runtime up for robot %r%s", keys.robot,
+                 " in lockstep" if self._lockstep is not None else "")
 
     def stop(self) -> None:
         self._events.put(("stop",))
@@ -134,12 +157,24 @@ class RuntimeService:
         if request is not None:
             self._events.put(("request", request))
 
+    def _on_schema_request(self, sample: zenoh.Sample) -> None:
+        key = str(sample.key_expr)
+        request = decode_or_drop(ActivationRequest, sample.payload.to_bytes(), key, self._drops)
+        if request is not None:
+            if self._keys.schema_of(key) != request.requester:
+                self._drops.drop(key, f"request by {request.requester!r}")
+                return
+            self._events.put(("request", request))
+
     def _on_motors(self, sample: zenoh.Sample) -> None:
         key = str(sample.key_expr)
         command = decode_or_drop(MotorCommand, sample.payload.to_bytes(), key, self._drops)
         name = self._keys.schema_of(key)
         if command is not None and name is not None:
-            self._motor_queue.put((name, command))
+            if self._lockstep is not None:  # after the report that came before it
+                self._events.put(("motors", name, command))
+            else:
+                self._motor_queue.put((name, command))
 
     def _on_tree_query(self, query: zenoh.Query) -> None:
         self._events.put(("tree", query))
@@ -148,6 +183,15 @@ class RuntimeService:
         clock = decode_or_drop(Clock, sample.payload.to_bytes(), self._keys.clock, self._drops)
         if clock is not None:
             self._sim_now = clock.stamp
+            if self._lockstep is not None and (clock.held or clock.run != self._clock_run):
+                self._clock_run = clock.run
+                self._events.put(("clock", clock))
+
+    def _on_iterated(self, sample: zenoh.Sample) -> None:
+        key = str(sample.key_expr)
+        done = decode_or_drop(IterationDone, sample.payload.to_bytes(), key, self._drops)
+        if done is not None and self._keys.schema_of(key) == done.name:
+            self._events.put(("iterated", done))
 
     # --- worker -----------------------------------------------------------------------------
     def _run(self) -> None:
@@ -157,6 +201,9 @@ class RuntimeService:
             "report": self._handle_report,
             "request": self._handle_request,
             "tree": self._handle_tree,
+            "motors": self._forward,
+            "clock": self._handle_clock,
+            "iterated": self._handle_iterated,
         }
         next_check = time.monotonic()
         while True:
@@ -169,6 +216,9 @@ class RuntimeService:
             try:
                 if event is not None:
                     handlers[event[0]](*event[1:])
+                if self._lockstep is not None:
+                    self._lockstep.check()
+                    self._lockstep.update()
                 if time.monotonic() >= next_check:
                     next_check = time.monotonic() + self._stale_check
                     self._hierarchy.check_stale(self._schema_now(), time.time(),
@@ -228,6 +278,8 @@ class RuntimeService:
                                reported_state=SchemaState(report.state))
 
     def _handle_request(self, request: ActivationRequest) -> None:
+        # A schema woken now is silent from now on, not since the last report heard.
+        self._hierarchy.heard_now(self._schema_now(), time.time())
         try:
             check_name(request.target, "schema name")
             if request.requester != OPERATOR:
@@ -240,14 +292,39 @@ class RuntimeService:
 
     def _forward_motors(self) -> None:
         while (item := self._motor_queue.get()) is not None:
-            name, command = item
-            with self._motor_lock:
-                if name != self._motor_owner:
-                    self._gated.drop(self._keys.schema_motors(name),
-                                     f"{name} does not own the motors")
-                    continue
-                self._motors.put(MotorCommand(v=command.v, w=command.w, source=name,
-                                              stamp=command.stamp, seq=command.seq).encode())
+            self._forward(*item)
+
+    def _forward(self, name: str, command: MotorCommand) -> None:
+        with self._motor_lock:
+            if name != self._motor_owner:
+                self._gated.drop(self._keys.schema_motors(name),
+                                 f"{name} does not own the motors")
+                return
+            self._motors.put(MotorCommand(v=command.v, w=command.w, source=name,
+                                          stamp=command.stamp, seq=command.seq).encode())
+
+    # --- lockstep ---------------------------------------------------------------------------
+    def _handle_clock(self, clock: Clock) -> None:
+        assert self._lockstep is not None
+        log.debug("lockstep: clock %.3f s (run %d)%s", clock.stamp, clock.run,
+                  " held" if clock.held else "")
+        self._lockstep.clock(clock.run, clock.stamp, clock.held)
+
+    def _handle_iterated(self, done: IterationDone) -> None:
+        assert self._lockstep is not None
+        log.debug("lockstep: %s iterated at %.3f s: %s", done.name, done.stamp, done.iterated)
+        self._lockstep.done(done.name, done.run, done.stamp, done.iterated, done.next_stamp)
+
+    def _order(self, name: str, run: int, stamp: float) -> None:
+        log.debug("lockstep: %s, iterate at %.3f s (run %d)", name, stamp, run)
+        self._publishers[self._keys.schema_iterate(name)].put(
+            IterateNow(run=run, stamp=stamp).encode())
+
+    def _grant(self, run: int, until: float | None) -> None:
+        log.debug("lockstep: run %d granted until %s", run, "free" if until is None
+                  else f"{until:.3f} s")
+        self._publishers[self._keys.step_grant].put(
+            StepGrant(run=run, until=until or 0.0, free=until is None).encode())
 
     def _handle_tree(self, query: zenoh.Query) -> None:
         owner = self._hierarchy.motor_owner() or ""
@@ -273,7 +350,7 @@ class RuntimeService:
         if record is None or record.alive:
             self._publishers[self._keys.schema_command(name)].put(
                 SchemaCommand(state=state.value, params=params, parent=parent,
-                              seq=seq).encode())
+                              seq=seq, lockstep=self._lockstep is not None).encode())
         kind = record.kind.value if record is not None else SchemaKind.ACTUATION.value
         with self._motor_lock:
             self._publishers[self._keys.state(name)].put(
@@ -325,6 +402,10 @@ def build_parser() -> argparse.ArgumentParser:
     add_zenoh_arguments(parser)
     parser.add_argument("--external-router", action="store_true",
                         help="connect to an existing router (e.g. zenohd) instead of hosting it")
+    parser.add_argument("--lockstep", action="store_true",
+                        help="schedule every schema iteration and let the simulator (jde-sim "
+                             "--lockstep) step only past instants whose iterations are over: "
+                             "results that do not depend on the machine's speed")
     parameters.add_params_arguments(parser)
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     return parser
@@ -344,7 +425,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"jde-runtime: {error}", file=sys.stderr)
         return 2
     try:
-        service = RuntimeService(session, keys, config)
+        service = RuntimeService(session, keys, config, lockstep=args.lockstep)
         service.start()
         if not args.external_router:
             log.info("hosting the Zenoh router on %s", settings.router)

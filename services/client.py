@@ -31,7 +31,7 @@ from jde_runtime.zenoh_session import ZenohSettings, open_session
 from maps import OccupancyMap
 from navigation.figure import render_run_png
 from schemas.messages import NAVIGATION_SCHEMA, NavigationStatus, RunTrace
-from simulator.protocol import SimReply, SimReset
+from simulator.protocol import SimReply, SimReset, SimResume
 
 NAVIGATION = NAVIGATION_SCHEMA
 CONNECT_WAIT_S = 3.0  # s, wall: how long a tool waits for the router
@@ -62,10 +62,16 @@ def subscribe(session: zenoh.Session, key: str, message_type: type[M],
               on_message: Callable[[M], None]) -> zenoh.Subscriber:
     """A subscriber that hands every valid ``message_type`` on ``key`` to ``on_message``
     (on a Zenoh thread: keep it short) and ignores malformed samples."""
+    return session.declare_subscriber(key, decoder(message_type, on_message))
+
+
+def decoder(message_type: type[M],
+            on_message: Callable[[M], None]) -> Callable[[zenoh.Sample], None]:
+    """A sample callback handing every valid ``message_type`` to ``on_message``."""
     def receive(sample: zenoh.Sample) -> None:
         with contextlib.suppress(MalformedMessage):
             on_message(message_type.decode(sample.payload.to_bytes()))
-    return session.declare_subscriber(key, receive)
+    return receive
 
 
 def subscribe_status(session: zenoh.Session, keys: Keys,
@@ -157,6 +163,16 @@ def reset_sim(session: zenoh.Session, keys: Keys, request: SimReset,
     reply = query_one(session, keys.sim_control, SimReply, payload=request, timeout=timeout)
     if reply is None:
         raise StackError("the simulator did not answer the reset")
+    return reply
+
+
+def resume_sim(session: zenoh.Session, keys: Keys, run: int, timeout: float = 10.0) -> SimReply:
+    """End the pause of a ``SimReset(paused=True)`` of run ``run``; StackError when the
+    simulator does not answer."""
+    reply = query_one(session, keys.sim_resume, SimReply, payload=SimResume(run=run),
+                      timeout=timeout)
+    if reply is None:
+        raise StackError("the simulator did not answer the resume")
     return reply
 
 

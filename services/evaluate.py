@@ -2,9 +2,15 @@
 JSON record per scenario.
 
 The stack (runtime hosting a private router on a free loopback port unless ``--router``,
-simulator at ``--rate``, the four schemas) is started once; each scenario resets the
-simulator (map, start, moving obstacles), sends the goal and follows Navigation's status and
-the robot's poses in sim time until arrival, failure or the scenario's ``timeout_s``.
+simulator, the four schemas) is started once; each scenario resets the simulator (map,
+start, moving obstacles) paused at t = 0, sends the goal, lets the world go once Navigation
+is awake, and follows Navigation's status and the robot's poses in sim time until arrival,
+failure or the scenario's ``timeout_s``. By default the stack runs in lockstep
+(:mod:`jde_runtime.lockstep`): as fast as the processes allow, and the records do not depend
+on the machine's speed or load (``--no-lockstep --rate R``: the clock runs R× real time
+whatever the schemas do). ``--workers N`` runs N private stacks side by side, ``--dask``
+sends the scenarios to a Dask cluster (:mod:`services.eval_pool`); the records are written
+in scenario order as each arrives.
 
 Record fields: name, reached, reason ("" when reached; Navigation's failure reason,
 "timeout", "missed" = arrived outside success_radius, "stalled" = the sim clock stopped, or
@@ -25,9 +31,7 @@ import logging
 import math
 import os
 import queue
-import socket
 import sys
-import tempfile
 import threading
 import time
 from collections.abc import Callable
@@ -37,6 +41,7 @@ from typing import Any
 import zenoh
 
 from jde_runtime import params as parameters
+from jde_runtime.dispatch import Dispatcher
 from jde_runtime.process import setup_logging, stop_on_signals
 from jde_runtime.protocol import Clock, Keys, LaserScan, Pose
 from jde_runtime.states import SchemaState
@@ -44,8 +49,8 @@ from jde_runtime.zenoh_session import ZenohSettings, check_endpoint, open_sessio
 from navigation.run_metrics import RunMetrics
 from schemas.messages import NavigationStatus
 from services import client
-from services.arguments import OneLineParser, non_negative
-from services.launch import SCHEMAS, StackOptions, Supervisor, stack_specs
+from services.arguments import OneLineParser, non_negative, positive_int
+from services.launch import SCHEMAS, Supervisor
 from simulator.protocol import SimReset
 from simulator.scenario import Scenario, ScenarioError, ScenarioSet, load_scenarios
 
@@ -55,6 +60,7 @@ STALL_S = 20.0  # s, wall without the sim clock advancing → "stalled"
 WORLD_ATTEMPTS = 2  # runs of a scenario whose simulator restarts under it
 TRACE_WAIT_S = 10.0  # s, wall: Navigation settles the run, then serves its trace
 EXIT_OK, EXIT_STACK, EXIT_USAGE = 0, 1, 2
+REALTIME_RATE = 10.0  # sim s per wall s without lockstep, unless --rate
 
 
 class WorldLost(RuntimeError):
@@ -75,9 +81,21 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="scenario file format: see simulator/scenario.py and scenarios/README.md")
     parser.add_argument("scenarios", metavar="SCENARIOS.yaml", help="scenario file")
     parser.add_argument("--json", required=True, metavar="OUT.json", help="results file")
-    parser.add_argument("--rate", type=non_negative, default=10.0,
-                        help="sim seconds per wall second (0 = as fast as possible; "
-                             "default %(default)s)")
+    parser.add_argument("--lockstep", action=argparse.BooleanOptionalAction, default=True,
+                        help="lockstep (default): the world steps past an instant only once "
+                             "every schema due there has iterated, as fast as the processes "
+                             "allow; the records do not depend on the machine's speed. "
+                             "--no-lockstep: the clock runs at --rate whatever the schemas do")
+    parser.add_argument("--rate", type=non_negative, default=None,
+                        help="sim seconds per wall second (0 = as fast as possible; default "
+                             f"0 in lockstep, where it is a cap, else {REALTIME_RATE:g})")
+    parser.add_argument("--workers", type=positive_int, default=1, metavar="N",
+                        help="run N private stacks side by side (one router each), the "
+                             "scenarios shared among them (default %(default)s)")
+    parser.add_argument("--dask", metavar="ADDRESS",
+                        help="send the scenarios to the Dask scheduler at ADDRESS (each worker "
+                             "runs its own stack), or 'local' for a LocalCluster of --workers "
+                             "processes; needs the 'dask' extra (pip install 'jde-nav[dask]')")
     parser.add_argument("--png-dir", metavar="DIR", type=Path,
                         help="also draw Fig. 5 of each run to DIR/NAME.png")
     parser.add_argument("--only", action="append", metavar="NAME", default=[],
@@ -95,12 +113,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _free_endpoint() -> str:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
-        probe.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{probe.getsockname()[1]}"
-
-
 def _select(scenarios: ScenarioSet, only: list[str]) -> list[Scenario]:
     if not only:
         return list(scenarios.scenarios)
@@ -108,14 +120,21 @@ def _select(scenarios: ScenarioSet, only: list[str]) -> list[Scenario]:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from services import eval_pool  # it runs this module's Evaluation on each stack
+
     args = build_parser().parse_args(argv)
     try:
         scenario_set = load_scenarios(args.scenarios)
         selected = _select(scenario_set, args.only)
-        router = check_endpoint(args.router) if args.router else _free_endpoint()
+        router = check_endpoint(args.router) if args.router else None
+        if router and (args.workers > 1 or args.dask):
+            raise ValueError("--router names one stack's router: not with --workers > 1 "
+                             "or --dask")
         Keys(args.robot)
         if args.params:
             parameters.load_all(args.params)
+        if args.dask:
+            eval_pool.check_dask()
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         if args.png_dir is not None:
             args.png_dir.mkdir(parents=True, exist_ok=True)
@@ -129,32 +148,20 @@ def main(argv: list[str] | None = None) -> int:
     if not args.verbose:  # stderr belongs to the progress bar
         logging.getLogger("jde").setLevel(logging.WARNING)
     stop = stop_on_signals()
-    with tempfile.TemporaryDirectory(prefix="jde-eval-") as scratch:
-        log_dir = args.log_dir or Path(scratch) / "logs"
-        trace_dir = Path(scratch) / "traces"
-        goal_timeout = max(s.timeout_s for s in selected) + GOAL_MARGIN_S
-        options = StackOptions(
-            router=router, robot=args.robot, map=selected[0].map_path, rate=args.rate,
-            params=args.params, verbose=args.verbose,
-            schema_params={"navigation": [f"trace_dir={trace_dir}",
-                                          f"goal_timeout_s={goal_timeout}"]})
-        supervisor = Supervisor(stack_specs(options), output=None, log_dir=log_dir)
-        supervisor.start()
-        records: list[dict[str, Any]] = []
-        code = EXIT_OK
-        try:
-            settings = ZenohSettings(router=router, robot=args.robot)
-            records = Evaluation(settings, supervisor, scenario_set.robot_radius,
-                                 args.png_dir, stop).run(selected)
-        except StackFailed as error:
-            print(f"\njde-eval: the stack failed: {error}", file=sys.stderr)
-            if args.log_dir is None:
-                for child in supervisor.children:
-                    print(f"--- last output of {child.name}:\n" + "\n".join(
-                        list(child.tail)[-8:]), file=sys.stderr)
-            code = EXIT_STACK
-        finally:
-            supervisor.stop()
+    plan = eval_pool.StackPlan(
+        robot=args.robot, lockstep=args.lockstep,
+        rate=args.rate if args.rate is not None else (0.0 if args.lockstep else REALTIME_RATE),
+        params=args.params, verbose=args.verbose, robot_radius=scenario_set.robot_radius,
+        goal_timeout_s=max(s.timeout_s for s in selected) + GOAL_MARGIN_S, router=router)
+    results = Results(args.json, selected)
+    bar = ProgressBar(len(selected), live=args.workers == 1 and not args.dask)
+    if args.dask:
+        code = eval_pool.run_dask(args.dask, plan, selected, args.workers, results.add, bar,
+                                  args.png_dir)
+    else:
+        code = eval_pool.run_workers(plan, selected, args.workers, results.add, bar, stop,
+                                     args.png_dir, args.log_dir)
+    records = results.ordered()
     _write(args.json, records)
     if code == EXIT_OK:
         reached = sum(1 for r in records if r["reached"])
@@ -167,19 +174,41 @@ def _write(path: str, records: list[dict[str, Any]]) -> None:
     Path(path).write_text(json.dumps(records, indent=2) + "\n")
 
 
+class Results:
+    """The records as they arrive (from any thread), written in scenario order each time."""
+
+    def __init__(self, path: str, scenarios: list[Scenario]) -> None:
+        self.path = path
+        self.count = len(scenarios)
+        self._lock = threading.Lock()
+        self._records: dict[int, dict[str, Any]] = {}
+
+    def add(self, index: int, record: dict[str, Any]) -> None:
+        with self._lock:
+            self._records[index] = record
+            _write(self.path, self.ordered())
+
+    def ordered(self) -> list[dict[str, Any]]:
+        return [self._records[index] for index in sorted(self._records)]
+
+
 class ProgressBar:
     """A one-line progress bar on stderr (a line per scenario when not a terminal)."""
 
     WIDTH = 24
 
-    def __init__(self, total: int, stream=sys.stderr) -> None:  # noqa: ANN001 - text stream
+    def __init__(self, total: int, stream=sys.stderr,  # noqa: ANN001 - text stream
+                 live: bool = True) -> None:
         self.total = total
         self.stream = stream
         self.tty = stream.isatty()
+        self.live = live  # one stack: the running scenario's progress too
         self.last = 0.0
+        self.done = 0
+        self._lock = threading.Lock()
 
     def update(self, done: int, name: str, detail: str) -> None:
-        if not self.tty:
+        if not self.tty or not self.live:
             return
         now = time.monotonic()
         if now - self.last < 0.2:
@@ -190,12 +219,15 @@ class ProgressBar:
         self.stream.write(f"\r[{bar}] {done}/{self.total} {name}: {detail}\x1b[K")
         self.stream.flush()
 
-    def finished(self, done: int, record: dict[str, Any]) -> None:
+    def finished(self, record: dict[str, Any]) -> None:
         outcome = "reached" if record["reached"] else f"NOT reached ({record['reason']})"
-        line = (f"[{done}/{self.total}] {record['name']}: {outcome} in {record['time_s']:.1f} s, "
-                f"{record['path_length_m']:.1f} m, {record['collisions']} collision(s)")
-        self.stream.write(("\r" + line + "\x1b[K\n") if self.tty else line + "\n")
-        self.stream.flush()
+        with self._lock:
+            self.done += 1
+            line = (f"[{self.done}/{self.total}] {record['name']}: {outcome} in "
+                    f"{record['time_s']:.1f} s, {record['path_length_m']:.1f} m, "
+                    f"{record['collisions']} collision(s)")
+            self.stream.write(("\r" + line + "\x1b[K\n") if self.tty else line + "\n")
+            self.stream.flush()
 
 
 class Evaluation:
@@ -211,6 +243,7 @@ class Evaluation:
         self.stop = stop
         self.inbox: queue.Queue[tuple[str, Any]] = queue.Queue()
         self.world_lost = False  # the simulator restarted since the scenario began
+        self.session: zenoh.Session | None = None
 
     # --- Zenoh callbacks: decode and queue only ------------------------------------------
     def _queue(self, kind: str) -> Callable[[Any], None]:
@@ -221,31 +254,51 @@ class Evaluation:
             self.inbox.put((kind, message))
         return receive
 
-    def run(self, scenarios: list[Scenario]) -> list[dict[str, Any]]:
+    def open(self) -> None:
+        """Connect to the stack and wait until it is ready; StackFailed when it is not."""
         try:
-            session = open_session(self.settings, stop=self.stop, wait_s=60.0)
+            self.session = open_session(self.settings, stop=self.stop, wait_s=60.0)
         except ConnectionError as error:
             raise StackFailed(str(error)) from None
+        keys = self.keys
+        # One subscriber, so clocks, poses, scans and statuses come in the order they were
+        # sent (jde_runtime.dispatch): a record must not depend on the callbacks' threads.
+        inputs = Dispatcher()
+        for key, kind, message_type in ((keys.pose, "pose", Pose),
+                                        (keys.laser, "scan", LaserScan),
+                                        (keys.clock, "clock", Clock),
+                                        (keys.schema_status(client.NAVIGATION), "status",
+                                         NavigationStatus)):
+            inputs.add(key, client.decoder(message_type, self._queue(kind)))
+        self.session.declare_subscriber(keys.everything, inputs)
+        self._wait_ready(self.session)
+
+    def close(self) -> None:
+        if self.session is not None:
+            self.session.close()
+            self.session = None
+
+    def evaluate(self, scenario: Scenario, index: int,
+                 bar: ProgressBar | None = None) -> dict[str, Any]:
+        """One scenario's record, on the opened stack."""
+        if self.stop.is_set():
+            raise StackFailed("interrupted")
+        assert self.session is not None, "open() first"
+        return self._run_with_retry(self.session, scenario, index, bar or ProgressBar(
+            1, live=False))
+
+    def run(self, scenarios: list[Scenario]) -> list[dict[str, Any]]:
+        """Every scenario in turn: open, evaluate each, close."""
+        self.open()
         try:
-            keys = self.keys
-            for key, kind, message_type in ((keys.pose, "pose", Pose),
-                                            (keys.laser, "scan", LaserScan),
-                                            (keys.clock, "clock", Clock),
-                                            (keys.schema_status(client.NAVIGATION), "status",
-                                             NavigationStatus)):
-                client.subscribe(session, key, message_type, self._queue(kind))
-            self._wait_ready(session)
             bar = ProgressBar(len(scenarios))
             records = []
             for index, scenario in enumerate(scenarios):
-                if self.stop.is_set():
-                    raise StackFailed("interrupted")
-                record = self._run_with_retry(session, scenario, index, bar)
-                records.append(record)
-                bar.finished(index + 1, record)
+                records.append(self.evaluate(scenario, index, bar))
+                bar.finished(records[-1])
             return records
         finally:
-            session.close()
+            self.close()
 
     def _run_with_retry(self, session: zenoh.Session, scenario: Scenario, index: int,
                         bar: ProgressBar) -> dict[str, Any]:
@@ -294,8 +347,10 @@ class Evaluation:
     def _run_one(self, session: zenoh.Session, scenario: Scenario, index: int,
                  bar: ProgressBar) -> dict[str, Any]:
         self._sleep_navigation(session)
+        # The world waits at t = 0 until Navigation has the goal: every run starts alike.
         reply = client.reset_sim(session, self.keys, SimReset(
-            map=scenario.map_path, pose=list(scenario.start), movers=scenario.obstacles))
+            map=scenario.map_path, pose=list(scenario.start), movers=scenario.obstacles,
+            paused=True))
         metrics = RunMetrics(self.robot_radius)
         if not reply.ok:
             return self._record(scenario, metrics, False, "sim_refused", 0.0)
@@ -303,7 +358,11 @@ class Evaluation:
         self._placed(follower)
         goal_id = client.new_goal_id()
         follower.goal_id = goal_id
+        follower.started = 0.0
         client.send_goal(session, self.keys, scenario.goal[0], scenario.goal[1], goal_id)
+        self._until_awake(session)
+        if not client.resume_sim(session, self.keys, reply.run).ok:
+            raise WorldLost(scenario.name)  # another run began meanwhile (a restart)
         last_progress = time.monotonic()
         last_clock = -1.0
         while follower.outcome is None:
@@ -328,6 +387,18 @@ class Evaluation:
         if self.png_dir is not None:
             self._figure(session, goal_id, self.png_dir / f"{scenario.name}.png")
         return record
+
+    def _until_awake(self, session: zenoh.Session) -> None:
+        """Until the runtime has woken Navigation with the goal."""
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline:
+            self._check_processes()
+            with contextlib.suppress(client.StackError):
+                if client.navigation_state(session, self.keys,
+                                           self.settings.router).awake:
+                    return
+            self.stop.wait(0.02)
+        raise StackFailed("Navigation does not wake up for the goal")
 
     def _placed(self, follower: RunFollower) -> None:
         """Until a pose of the new run arrived (the schemas hear it too before the goal);

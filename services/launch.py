@@ -67,6 +67,7 @@ class StackOptions:
     schemas: tuple[str, ...] = SCHEMAS
     verbose: bool = False
     schema_params: dict[str, list[str]] = field(default_factory=dict)  # name → key=value
+    lockstep: bool = False  # runtime and simulator in lockstep (the schemas follow the runtime)
 
 
 def stack_specs(options: StackOptions) -> list[ProcessSpec]:
@@ -74,11 +75,12 @@ def stack_specs(options: StackOptions) -> list[ProcessSpec]:
     common = ("--router", options.router, "--robot", options.robot)
     params = ("--params", options.params) if options.params else ()
     verbose = ("-v",) if options.verbose else ()
-    runtime = common + params + verbose + (("--external-router",)
-                                           if options.external_router else ())
+    lockstep = ("--lockstep",) if options.lockstep else ()
+    runtime = common + params + verbose + lockstep + (("--external-router",)
+                                                      if options.external_router else ())
     specs = [ProcessSpec("runtime", "jde_runtime.service", runtime)]
     if options.sim:
-        sim = list(common + params + verbose)
+        sim = list(common + params + verbose + lockstep)
         if options.map:
             sim += ["--map", options.map]
         if options.rate is not None:

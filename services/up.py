@@ -64,7 +64,12 @@ def build_parser() -> argparse.ArgumentParser:
     add_zenoh_arguments(up)
     up.add_argument("--external-router", action="store_true",
                     help="use a running router (e.g. zenohd) instead of hosting one")
-    add_world_arguments(up)
+    add_world_arguments(up, rate_default=None)
+    up.add_argument("--lockstep", action="store_true",
+                    help="lockstep: the simulator steps past an instant only once every schema "
+                         "due there has iterated (and its command reached it), so the run does "
+                         "not depend on the machine's speed; as fast as the processes allow "
+                         "unless --rate caps it")
     up.add_argument("--intruder", nargs=3, type=finite, metavar=("X", "Y", "THETA"),
                     help="add the teleoperated intruder robot here (drive it with "
                          "`jde-ctl teleop`)")
@@ -109,6 +114,8 @@ def validate(args: argparse.Namespace) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.rate is None:
+        args.rate = 0.0 if args.lockstep else 1.0
     try:
         validate(args)
     except (ValueError, ScenarioError, MapError, parameters.ParameterError) as error:
@@ -119,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
         router=args.router, robot=args.robot, external_router=args.external_router,
         map=args.map, rate=args.rate, scenario=args.scenario,
         scenario_name=args.scenario_name, params=args.params, sim=not args.no_sim,
-        verbose=args.verbose)
+        verbose=args.verbose, lockstep=args.lockstep)
     stop = stop_on_signals()
     supervisor = Supervisor(stack_specs(options), output=sys.stdout, log_dir=args.log_dir)
     supervisor.start()

@@ -18,14 +18,18 @@ def sim_rate(text: str) -> float:
     return value
 
 
-def add_world_arguments(parser: argparse.ArgumentParser) -> None:
-    """--map, --rate, --scenario and --scenario-name."""
+def add_world_arguments(parser: argparse.ArgumentParser,
+                        rate_default: float | None = 1.0) -> None:
+    """--map, --rate, --scenario and --scenario-name (``rate_default`` None: the caller
+    decides when --rate is not given)."""
     parser.add_argument("--map", metavar="NAME|PATH",
                         help="shipped map name (office, small) or map_server YAML "
                              "(default: office, or the scenario's map)")
-    parser.add_argument("--rate", type=sim_rate, default=1.0,
+    parser.add_argument("--rate", type=sim_rate, default=rate_default,
                         help="sim seconds per wall second: 1 real time, 10 ten times faster, "
-                             "0 as fast as possible (default %(default)s)")
+                             "0 as fast as possible (default "
+                             + ("1, or 0 with --lockstep" if rate_default is None
+                                else "%(default)s") + ")")
     parser.add_argument("--scenario", metavar="FILE",
                         help="scenario file: the world (map, start pose, moving obstacles) of "
                              "one of its scenarios")

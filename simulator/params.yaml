@@ -24,3 +24,5 @@ simulator:
   seed: null                   # laser noise seed (null = random)
   stats_period_s: 1.0          # s wall time between SimStats
   latency_window: 2000         # samples in the command latency percentiles
+  lockstep_wait_s: 30.0        # s wall, --lockstep: held this long without the runtime's grant,
+                               #    the world goes on alone (a hung runtime), until it grants again

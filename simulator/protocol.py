@@ -27,6 +27,14 @@ class SimReset(Message):
     pose: list[float] = checked_field([], max_len=3)  # [x, y, theta]; [] = map default
     movers: list[MoverSpec] = checked_field([], max_len=256)
     intruder: list[float] = checked_field([], max_len=3)  # [x, y, theta]; [] = none
+    paused: bool = False  # stay at t = 0 until a SimResume (an operator acts at a known instant)
+
+
+@dataclass(frozen=True)
+class SimResume(Message):
+    """End the pause of a ``SimReset(paused=True)``; refused unless ``run`` is the current."""
+
+    run: int = checked_field(low=0)
 
 
 @dataclass(frozen=True)

@@ -19,6 +19,7 @@ from typing import Any
 
 import zenoh
 
+from jde_runtime.dispatch import Dispatcher
 from jde_runtime.params import (
     ParameterError,
     add_params_arguments,
@@ -26,7 +27,7 @@ from jde_runtime.params import (
     node_params,
 )
 from jde_runtime.process import setup_logging, stop_on_signals
-from jde_runtime.protocol import Keys, MotorCommand
+from jde_runtime.protocol import Clock, Keys, MotorCommand, StepGrant
 from jde_runtime.wire import DropCounter, MalformedMessage, Message, decode_or_drop
 from jde_runtime.zenoh_session import add_zenoh_arguments, open_session, settings_from_args
 from maps import MapError
@@ -35,7 +36,8 @@ from simulator.clock import Pacer
 from simulator.engine import SimConfig, Simulation, encode, reset_request
 from simulator.freshness import CommandFreshness
 from simulator.latency import LatencyTracker
-from simulator.protocol import SimReply, SimReset, SimStats
+from simulator.lockstep import WAIT_SLICE_S, StepGate
+from simulator.protocol import SimReply, SimReset, SimResume, SimStats
 from simulator.scenario import ScenarioError, load_scenarios
 
 log = logging.getLogger("jde.sim")
@@ -76,6 +78,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--laser-noise", type=float, metavar="M",
                         help="std of the Gaussian range noise, m (params: laser_noise)")
     parser.add_argument("--seed", type=int, help="random seed of the laser noise")
+    parser.add_argument("--lockstep", action="store_true",
+                        help="step only past the instants the runtime (jde-runtime --lockstep) "
+                             "grants, i.e. once every schema due there has iterated; --rate "
+                             "then caps the speed (0: as fast as the processes allow)")
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     add_zenoh_arguments(parser)
     add_params_arguments(parser)
@@ -138,8 +144,9 @@ def main(argv: list[str] | None = None) -> None:
         print(f"jde-sim: error: {error}", file=sys.stderr)
         sys.exit(1)
     try:
+        gate = StepGate(float(params["lockstep_wait_s"])) if args.lockstep else None
         SimService(session, simulation, outlet, tracker, args.rate, stats_period, stop,
-                   float(params["max_command_age_s"])).run()
+                   float(params["max_command_age_s"]), gate).run()
     finally:
         session.close()
 
@@ -166,7 +173,8 @@ class SimService:
 
     def __init__(self, session: zenoh.Session, simulation: Simulation, outlet: Outlet,
                  tracker: LatencyTracker, rate: float, stats_period: float,
-                 stop: threading.Event, max_command_age_s: float) -> None:
+                 stop: threading.Event, max_command_age_s: float,
+                 gate: StepGate | None = None) -> None:
         self.session = session
         self.sim = simulation
         self.keys = simulation.keys
@@ -175,11 +183,18 @@ class SimService:
         self.stats_period = stats_period
         self.stop = stop
         self.pacer = Pacer(rate, sleep=stop.wait)
+        # Lockstep with nobody awake: nothing to wait for, yet racing would only flood every
+        # subscriber with samples nobody needs; the world goes at --rate, or real time.
+        self.idle_pacer = Pacer(rate or 1.0, sleep=stop.wait)
         self.drops = DropCounter(log)
         self.robot_inbox = MotorInbox()
         self.intruder_inbox = MotorInbox()
         self.requests: deque[tuple[str, zenoh.Query]] = deque()
         self.freshness = CommandFreshness(max_command_age_s)
+        self.gate = gate  # lockstep: the runtime's grants (None: the clock alone paces)
+        self.paused = False  # after a SimReset(paused=True), until a SimResume
+        self._wakeup = threading.Event()  # a query arrived: the paused loop serves it
+        self._paced_by = self.pacer
 
     def _on_motors(self, inbox: MotorInbox, sample: zenoh.Sample) -> None:
         arrival = time.perf_counter()
@@ -192,6 +207,19 @@ class SimService:
 
     def _on_query(self, kind: str, query: zenoh.Query) -> None:
         self.requests.append((kind, query))
+        self._wakeup.set()
+        if self.gate is not None:
+            self.gate.wake()
+
+    def _on_grant(self, sample: zenoh.Sample) -> None:
+        grant = decode_or_drop(StepGrant, sample.payload.to_bytes(), self.keys.step_grant,
+                               self.drops)
+        if grant is not None and self.gate is not None:
+            self.gate.on_grant(grant)
+
+    def _on_runtime(self, sample: zenoh.Sample) -> None:
+        if self.gate is not None:
+            self.gate.on_runtime(sample.kind == zenoh.SampleKind.PUT)
 
     def _on_scan(self, scan: Message) -> None:
         self.tracker.published(scan.seq, time.perf_counter())
@@ -200,30 +228,57 @@ class SimService:
         keys, session = self.keys, self.session
         with contextlib.ExitStack() as entities:
             declare = entities.enter_context
+            # Lockstep: no sample is ever shed (the schemas and observers see every one) nor
+            # batched (the runtime waits for the held clock).
+            options = ({} if self.gate is None else
+                       {"congestion_control": zenoh.CongestionControl.BLOCK, "express": True})
             for key in (keys.clock, keys.laser, keys.pose, keys.collision, keys.intruder_pose,
                         keys.sim_stats):
-                self.outlet.publishers[key] = declare(session.declare_publisher(key))
+                self.outlet.publishers[key] = declare(session.declare_publisher(key, **options))
             entities.callback(self.outlet.publishers.clear)
             self.outlet.on_publish[keys.laser] = self._on_scan
-            declare(session.declare_subscriber(
-                keys.motors, lambda s: self._on_motors(self.robot_inbox, s)))
+            robot_motors = lambda s: self._on_motors(self.robot_inbox, s)  # noqa: E731
+            if self.gate is None:
+                declare(session.declare_subscriber(keys.motors, robot_motors))
+            else:
+                # One subscriber: a grant is handled after the command forwarded before it.
+                gated = Dispatcher()
+                gated.add(keys.motors, robot_motors)
+                gated.add(keys.step_grant, self._on_grant)
+                declare(session.declare_subscriber(keys.motors_and_grants, gated))
             declare(session.declare_subscriber(
                 keys.intruder_motors, lambda s: self._on_motors(self.intruder_inbox, s)))
             declare(session.declare_queryable(keys.map, lambda q: self._on_query("map", q)))
             declare(session.declare_queryable(keys.sim_control,
                                               lambda q: self._on_query("control", q)))
+            declare(session.declare_queryable(keys.sim_resume,
+                                              lambda q: self._on_query("resume", q)))
+            if self.gate is not None:
+                declare(session.liveliness().declare_subscriber(
+                    keys.runtime_alive, self._on_runtime, history=True))
             declare(session.liveliness().declare_token(keys.sim_alive))
             log.info("simulating robot %r (keys under %s)", keys.robot, keys.prefix)
             self._loop()
 
     def _loop(self) -> None:
-        sim, pacer, stop = self.sim, self.pacer, self.stop
-        pacer.rebase(sim.time)
+        sim, stop = self.sim, self.stop
+        self.pacer.rebase(sim.time)
         next_stats = time.perf_counter() + self.stats_period
         steps = 0
         while not stop.is_set():
             while self.requests:
                 self._serve(*self.requests.popleft())
+            if self.paused:
+                self._wakeup.wait(WAIT_SLICE_S)
+                self._wakeup.clear()
+                continue
+            if self.gate is not None and not self.gate.may_step(sim.run, sim.time):
+                # Announce the hold once: the runtime then schedules this instant's iterations.
+                if self.gate.holding(sim.run, sim.time):
+                    self.outlet.emit(self.keys.clock, Clock(
+                        stamp=sim.time, rate=sim.measured_rate, run=sim.run, held=True))
+                self.gate.wait()
+                continue
             now = time.monotonic()
             self.freshness.at(sim.time, now)
             command = self.robot_inbox.take()
@@ -237,6 +292,7 @@ class SimService:
             if command is not None:
                 sim.command(command, intruder=True)
             sim.step()
+            pacer = self._pacer()
             pacer.pace(sim.time)
             steps += 1
             if steps % RATE_UPDATE_STEPS == 0:
@@ -245,6 +301,15 @@ class SimService:
                 if now >= next_stats:
                     next_stats = now + self.stats_period
                     self._publish_stats()
+
+    def _pacer(self) -> Pacer:
+        """The pacer for the next step: the idle one while lockstep has nobody to wait for."""
+        idle = self.gate is not None and self.gate.idle(self.sim.run)
+        pacer = self.idle_pacer if idle else self.pacer
+        if pacer is not self._paced_by:
+            self._paced_by = pacer
+            pacer.rebase(self.sim.time)
+        return pacer
 
     def _publish_stats(self) -> None:
         p50, p99, samples = self.tracker.percentiles()
@@ -257,6 +322,8 @@ class SimService:
         try:
             if kind == "map":
                 query.reply(self.keys.map, self.sim.grid_message().encode())
+            elif kind == "resume":
+                query.reply(self.keys.sim_resume, self._resume(query).encode())
             else:
                 reply = self._control(query)
                 query.reply(self.keys.sim_control, reply.encode())
@@ -275,13 +342,28 @@ class SimService:
                             map_version=self.sim.map_version)
         reply = self.sim.configure(request)
         if reply.ok:
-            self.pacer.rebase(self.sim.time)
+            self.paused = request.paused
+            self._paced_by.rebase(self.sim.time)
             # Commands sent for the previous run must not drive the new one.
             self.robot_inbox.take()
             self.intruder_inbox.take()
         else:
             log.warning("refused reset: %s", reply.error)
         return reply
+
+    def _resume(self, query: zenoh.Query) -> SimReply:
+        raw = query.payload.to_bytes() if query.payload is not None else b""
+        try:
+            request = SimResume.decode(raw)
+        except MalformedMessage as error:
+            self.drops.drop(self.keys.sim_resume, str(error))
+            return SimReply(ok=False, error=f"bad SimResume: {error}", run=self.sim.run)
+        if request.run != self.sim.run:
+            return SimReply(ok=False, error=f"run {request.run} is not the current run "
+                            f"{self.sim.run}", run=self.sim.run)
+        self.paused = False
+        self._paced_by.rebase(self.sim.time)
+        return SimReply(ok=True, run=self.sim.run, map_version=self.sim.map_version)
 
 
 if __name__ == "__main__":
