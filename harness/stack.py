@@ -56,20 +56,22 @@ def wait_for(predicate: Callable[[], object], timeout: float, what: str,
 def start_stack(processes: Processes, map_name: str = "office", rate: float = 10.0,
                 extra_sim_args: Sequence[str] = (),
                 schema_params: Mapping[str, Iterable[str]] | None = None,
-                trace_dir: str | None = None) -> None:
+                trace_dir: str | None = None, lockstep: bool = False,
+                params: str | None = None) -> None:
     """Start the stack of ``jde up`` (:func:`services.launch.stack_specs`): the runtime (a
     client of the test router), jde-sim on ``map_name`` at ``rate`` and every registered
     schema on the sim clock. ``schema_params``: schema name → ``key=value`` overrides;
-    ``trace_dir``: Navigation's trace directory."""
-    params = {name: list(values) for name, values in (schema_params or {}).items()}
-    unknown = set(params) - set(SCHEMAS)
+    ``trace_dir``: Navigation's trace directory; ``lockstep``: runtime and simulator in
+    lockstep; ``params``: a parameter file for every process."""
+    overrides = {name: list(values) for name, values in (schema_params or {}).items()}
+    unknown = set(overrides) - set(SCHEMAS)
     if unknown:
         raise ValueError(f"schema_params for unknown schemas {sorted(unknown)}")
     if trace_dir is not None:
-        params.setdefault(NAVIGATION_SCHEMA, []).append(f"trace_dir={trace_dir}")
+        overrides.setdefault(NAVIGATION_SCHEMA, []).append(f"trace_dir={trace_dir}")
     options = StackOptions(router=processes.endpoint, robot=processes.robot,
                            external_router=True, map=map_name, rate=rate,
-                           schema_params=params)
+                           schema_params=overrides, lockstep=lockstep, params=params)
     for spec in stack_specs(options):
         extra = tuple(extra_sim_args) if spec.name == "sim" else ()
         processes.start(spec.name, spec.module, *spec.args, *extra)
