@@ -32,18 +32,11 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from jde_runtime.params import merge_params
+from jde_runtime.params import merge_params, node_ranges
+from jde_runtime.period_grid import next_instant, usable_period
 from jde_runtime.protocol import IterationReport, MotorCommand
 from jde_runtime.schema import Schema
 from jde_runtime.states import SchemaKind, SchemaState
-
-GRID_TOLERANCE = 1e-6  # periods: a clock this close to a grid instant is on it
-
-
-def next_on_grid(now: float, period: float) -> float:
-    """The first multiple of ``period`` after ``now`` (s). Iterations fall on these instants,
-    so schemas of one period iterate together, right after the sensor data of that instant."""
-    return (math.floor(now / period + GRID_TOLERANCE) + 1) * period
 
 
 class HostedSchema:
@@ -61,6 +54,9 @@ class HostedSchema:
         self.suspended = False
         self._state = SchemaState.SLEPT
         self._next_due: float | None = None
+        self._ranges = node_ranges(schema_type.node or name)
+        self._refused: set[tuple[str, str]] = set()  # modulations already logged as refused
+        self._bad_clock = False  # a non-finite clock was already logged
         self.schema = schema_type(self, params)
 
     # --- the transport, provided by each host ------------------------------------------------
@@ -125,7 +121,8 @@ class HostedSchema:
         if self.suspended:
             self.suspended = False
             self.log.warning("resumed by the runtime as %s", state.value)
-        changed = merge_params(self.schema.params, params, self.log)
+        changed = merge_params(self.schema.params, params, self.log, self._ranges,
+                               self._refused)
         if changed:
             self.call("on_modulate", self.schema.on_modulate, changed)
             self.changed()
@@ -186,13 +183,27 @@ class HostedSchema:
         """Iterate if awake and due at ``now`` (schema seconds); True if it iterated."""
         if not self._state.awake or self.suspended:
             return False
-        if self._next_due is None:
+        if not math.isfinite(now):  # no clock a host validates gets here; log it once
+            if not self._bad_clock:
+                self._bad_clock = True
+                self.log.error("ignored a non-finite clock value %r", now)
+            return False
+        period = self._period()
+        if self._next_due is None or self._next_due - now > 2.0 * period:
+            # The first tick, or the clock went back without the host noticing (a stray
+            # clock far ahead was followed by the real one): the grid restarts from now.
             self._next_due = now
         if now + 1e-9 < self._next_due:
             return False
         self.iterate_now(now)
-        self._next_due = next_on_grid(now, self.schema.period)
+        # Later iterations fall on multiples of the period, so schemas of one period iterate
+        # at the same instants, right after the sensor data published at those instants.
+        self._next_due = next_instant(now, self._period())
         return True
+
+    def _period(self) -> float:
+        """The schema's period (s), usable by the grid whatever its hook returns."""
+        return usable_period(self.call("period", _period, self.schema))
 
     def iterate_at(self, now: float) -> float | None:
         """Lockstep: iterate at ``now`` because the runtime says so (it knows the grid too),
@@ -200,7 +211,7 @@ class HostedSchema:
         if not self._state.awake or self.suspended:
             return None
         self.iterate_now(now)
-        self._next_due = next_on_grid(now, self.schema.period)
+        self._next_due = next_instant(now, self._period())
         return self._next_due
 
     def iterate_now(self, now: float) -> bool:
@@ -238,3 +249,7 @@ class HostedSchema:
         except Exception:
             self.log.exception("%s hook of %s failed", hook, self.name)
             return False if hook == "preconditions" else None
+
+
+def _period(schema: Schema) -> float:
+    return schema.period

@@ -33,7 +33,7 @@ import time
 from collections.abc import Callable
 
 from jde_runtime.hierarchy import Hierarchy, SchemaRecord
-from jde_runtime.lifecycle import next_on_grid
+from jde_runtime.period_grid import next_instant, usable_period
 
 EPS = 1e-6  # s sim: instants this close are the same instant
 MAX_PER_INSTANT = 3  # iterations of one schema at one instant (woken again at once, say)
@@ -94,7 +94,7 @@ class Lockstep:
         self._count[name] = self._count.get(name, 0) + 1
         if name in self._due:
             self._due[name] = next_stamp if iterated and next_stamp > stamp else (
-                next_on_grid(stamp, self._period(name)))
+                next_instant(stamp, self._period(name)))
         self.update()
 
     def check(self) -> None:
@@ -105,7 +105,7 @@ class Lockstep:
         self.given_up += 1
         self._count[name] = MAX_PER_INSTANT
         if self.held is not None:  # asked again at its next instant, not now
-            self._stale_next[name] = next_on_grid(self.held, self._period(name))
+            self._stale_next[name] = next_instant(self.held, self._period(name))
             if name in self._due:
                 self._due[name] = self._stale_next[name]
         self._give_up(name, f"no iteration within {self.wait_s:g} s wall (lockstep): the "
@@ -164,14 +164,14 @@ class Lockstep:
             del self._stale_next[name]
         due = sorted(name for name in stale if self._stale_next.get(name, -1.0) <= here + EPS)
         for name in due:
-            self._stale_next[name] = next_on_grid(here, self._period(name))
+            self._stale_next[name] = next_instant(here, self._period(name))
         return due
 
     def _period(self, name: str) -> float:
         record = self.hierarchy.schemas.get(name)
         if record is None:
-            return 0.1
-        return float(record.params.get("period", record.period) or record.period)
+            return usable_period(None)
+        return usable_period(record.params.get("period", record.period))
 
     def _rank(self, name: str) -> tuple[int, int]:
         """Parents before children, then the order they were woken in."""

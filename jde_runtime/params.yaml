@@ -12,3 +12,18 @@ runtime:
   stale_check_s: 0.1           # s wall between two checks
   lockstep_wait_s: 10.0        # s wall, --lockstep: a schema that does not finish an iteration
                                #    this long after being asked is STALE; the world goes on
+
+# Allowed values, machine-read by jde_runtime/params.py (each file declares its own nodes'):
+# "LOW..HIGH UNIT" (both ends included) or "A|B UNIT"; no unit = dimensionless. A --param or
+# --params value outside its range is refused (exit 2), a modulation is logged and ignored.
+# "*" applies to every node: the framework's period grid needs a sane period from any schema.
+ranges:
+  "*":
+    period: 0.001..3600 s
+  runtime:
+    dead_after_s: 0.01..60 s
+    arbitration_timeout_s: 0.01..60 s
+    stale_periods: 1..1000 periods
+    stale_min_wall_s: 0.01..3600 s
+    stale_check_s: 0.01..60 s
+    lockstep_wait_s: 0.05..3600 s

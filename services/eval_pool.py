@@ -22,7 +22,15 @@ from pathlib import Path
 from typing import Any
 
 from jde_runtime.zenoh_session import ZenohSettings
-from services.evaluate import EXIT_OK, EXIT_STACK, Evaluation, ProgressBar, StackFailed
+from services.evaluate import (
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_STACK,
+    Evaluation,
+    Interrupted,
+    ProgressBar,
+    StackFailed,
+)
 from services.launch import StackOptions, Supervisor, stack_specs
 from simulator.scenario import Scenario
 
@@ -54,7 +62,7 @@ class PrivateStack:
 
     def __init__(self, plan: StackPlan, robot: str, work_dir: Path, first_map: str | None,
                  stop: threading.Event, png_dir: Path | None = None,
-                 log_dir: Path | None = None) -> None:
+                 log_dir: Path | None = None, record_dir: Path | None = None) -> None:
         self.router = plan.router or free_endpoint()
         trace_dir = work_dir / "traces"
         options = StackOptions(
@@ -66,6 +74,7 @@ class PrivateStack:
                                      log_dir=log_dir or work_dir / "logs")
         self.evaluation = Evaluation(ZenohSettings(router=self.router, robot=robot),
                                      self.supervisor, plan.robot_radius, png_dir, stop)
+        self.evaluation.record_dir = record_dir
         self.keep_logs = log_dir is not None
 
     def __enter__(self) -> PrivateStack:
@@ -95,10 +104,11 @@ class PrivateStack:
 
 def run_workers(plan: StackPlan, scenarios: list[Scenario], workers: int, on_record: OnRecord,
                 bar: ProgressBar, stop: threading.Event, png_dir: Path | None = None,
-                log_dir: Path | None = None) -> int:
+                log_dir: Path | None = None, record_dir: Path | None = None) -> int:
     """Every scenario on ``workers`` private stacks side by side (each takes the next
     scenario when it is free); EXIT_OK, or EXIT_STACK when a stack failed (the others finish
-    the scenarios; a stack's running scenario goes back to the queue)."""
+    the scenarios; a stack's running scenario goes back to the queue), EXIT_INTERRUPTED on
+    a signal."""
     todo: queue.Queue[int] = queue.Queue()
     for index in range(len(scenarios)):
         todo.put(index)
@@ -114,7 +124,7 @@ def run_workers(plan: StackPlan, scenarios: list[Scenario], workers: int, on_rec
             stack: PrivateStack | None = None
             try:
                 with PrivateStack(plan, robot, Path(scratch), scenarios[0].map_path, stop,
-                                  png_dir, logs) as stack:
+                                  png_dir, logs, record_dir) as stack:
                     while not stop.is_set():
                         try:
                             index = todo.get_nowait()
@@ -124,6 +134,8 @@ def run_workers(plan: StackPlan, scenarios: list[Scenario], workers: int, on_rec
                         on_record(index, record)
                         bar.finished(record)
                         index = None
+            except Interrupted:
+                return
             except StackFailed as error:
                 if index is not None and not stop.is_set():
                     todo.put(index)  # another stack runs it
@@ -137,6 +149,8 @@ def run_workers(plan: StackPlan, scenarios: list[Scenario], workers: int, on_rec
         thread.start()
     for thread in threads:
         thread.join()
+    if stop.is_set():
+        return EXIT_INTERRUPTED
     for failure in failures:
         print(f"\njde-eval: {failure}", file=sys.stderr)
     left = todo.qsize()

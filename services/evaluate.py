@@ -9,8 +9,7 @@ failure or the scenario's ``timeout_s``. By default the stack runs in lockstep
 (:mod:`jde_runtime.lockstep`): as fast as the processes allow, and the records do not depend
 on the machine's speed or load (``--no-lockstep --rate R``: the clock runs R× real time
 whatever the schemas do). ``--workers N`` runs N private stacks side by side, ``--dask``
-sends the scenarios to a Dask cluster (:mod:`services.eval_pool`); the records are written
-in scenario order as each arrives.
+sends the scenarios to a Dask cluster (:mod:`services.eval_pool`).
 
 Record fields: name, reached, reason ("" when reached; Navigation's failure reason,
 "timeout", "missed" = arrived outside success_radius, "stalled" = the sim clock stopped, or
@@ -18,8 +17,12 @@ Record fields: name, reached, reason ("" when reached; Navigation's failure reas
 range minus the robot radius), mean_speed (path / time), peak_speed, vff_fraction (VFF's share
 of the time a schema drove).
 
+The JSON file is rewritten (atomically: a temporary file beside it, then a rename) after every
+scenario, so it always holds every record finished so far, in scenario order whichever stack
+finished it: an interrupted evaluation (Ctrl-C, SIGTERM) or a failed stack keeps them.
+
 Exit status: 0 every scenario ran (whatever its outcome), 1 the stack failed, 2 bad input
-(nothing is started then).
+(nothing is started then), 130 interrupted.
 """
 
 from __future__ import annotations
@@ -42,6 +45,7 @@ import zenoh
 
 from jde_runtime import params as parameters
 from jde_runtime.dispatch import Dispatcher
+from jde_runtime.files import write_text_atomic
 from jde_runtime.process import setup_logging, stop_on_signals
 from jde_runtime.protocol import Clock, Keys, LaserScan, Pose
 from jde_runtime.states import SchemaState
@@ -51,6 +55,7 @@ from schemas.messages import NavigationStatus
 from services import client
 from services.arguments import OneLineParser, non_negative, positive_int
 from services.launch import SCHEMAS, Supervisor
+from services.viewing import record_run
 from simulator.protocol import SimReset
 from simulator.scenario import Scenario, ScenarioError, ScenarioSet, load_scenarios
 
@@ -60,6 +65,7 @@ STALL_S = 20.0  # s, wall without the sim clock advancing → "stalled"
 WORLD_ATTEMPTS = 2  # runs of a scenario whose simulator restarts under it
 TRACE_WAIT_S = 10.0  # s, wall: Navigation settles the run, then serves its trace
 EXIT_OK, EXIT_STACK, EXIT_USAGE = 0, 1, 2
+EXIT_INTERRUPTED = 130  # as a shell reports a Ctrl-C
 REALTIME_RATE = 10.0  # sim s per wall s without lockstep, unless --rate
 
 
@@ -71,6 +77,10 @@ class StackFailed(RuntimeError):
     """The stack broke during the evaluation (a process died, nothing answers)."""
 
 
+class Interrupted(StackFailed):
+    """Ctrl-C or SIGTERM during the evaluation."""
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(
         prog="jde-eval",
@@ -78,7 +88,10 @@ def build_parser() -> argparse.ArgumentParser:
                     "(headless) and write a JSON list, one record per scenario: name, "
                     "reached, reason, time_s, path_length_m, collisions, min_clearance_m, "
                     "mean_speed, peak_speed, vff_fraction. Times are sim seconds.",
-        epilog="scenario file format: see simulator/scenario.py and scenarios/README.md")
+        epilog="The JSON is rewritten (atomically) after every scenario: an interrupted run "
+               "keeps its finished records. Exit status: 0 every scenario ran, 1 the stack "
+               "failed, 2 bad input, 130 interrupted. Scenario file format: see "
+               "simulator/scenario.py and scenarios/README.md")
     parser.add_argument("scenarios", metavar="SCENARIOS.yaml", help="scenario file")
     parser.add_argument("--json", required=True, metavar="OUT.json", help="results file")
     parser.add_argument("--lockstep", action=argparse.BooleanOptionalAction, default=True,
@@ -98,6 +111,8 @@ def build_parser() -> argparse.ArgumentParser:
                              "processes; needs the 'dask' extra (pip install 'jde-nav[dask]')")
     parser.add_argument("--png-dir", metavar="DIR", type=Path,
                         help="also draw Fig. 5 of each run to DIR/NAME.png")
+    parser.add_argument("--record-dir", metavar="DIR", type=Path,
+                        help="also record each scenario's run to DIR/NAME.mcap (jde record)")
     parser.add_argument("--only", action="append", metavar="NAME", default=[],
                         help="run only this scenario (repeatable)")
     parser.add_argument("--router", default=None, metavar="ENDPOINT",
@@ -130,14 +145,17 @@ def main(argv: list[str] | None = None) -> int:
         if router and (args.workers > 1 or args.dask):
             raise ValueError("--router names one stack's router: not with --workers > 1 "
                              "or --dask")
+        if args.dask and args.record_dir:
+            raise ValueError("--record-dir records on this machine: not with --dask")
         Keys(args.robot)
         if args.params:
             parameters.load_all(args.params)
         if args.dask:
             eval_pool.check_dask()
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        if args.png_dir is not None:
-            args.png_dir.mkdir(parents=True, exist_ok=True)
+        for directory in (args.png_dir, args.record_dir):
+            if directory is not None:
+                directory.mkdir(parents=True, exist_ok=True)
     except (ScenarioError, ValueError, parameters.ParameterError) as error:
         print(f"jde-eval: error: {error}", file=sys.stderr)
         return EXIT_USAGE
@@ -155,23 +173,28 @@ def main(argv: list[str] | None = None) -> int:
         goal_timeout_s=max(s.timeout_s for s in selected) + GOAL_MARGIN_S, router=router)
     results = Results(args.json, selected)
     bar = ProgressBar(len(selected), live=args.workers == 1 and not args.dask)
-    if args.dask:
-        code = eval_pool.run_dask(args.dask, plan, selected, args.workers, results.add, bar,
-                                  args.png_dir)
-    else:
-        code = eval_pool.run_workers(plan, selected, args.workers, results.add, bar, stop,
-                                     args.png_dir, args.log_dir)
-    records = results.ordered()
-    _write(args.json, records)
+    try:
+        if args.dask:
+            code = eval_pool.run_dask(args.dask, plan, selected, args.workers, results.add,
+                                      bar, args.png_dir)
+        else:
+            code = eval_pool.run_workers(plan, selected, args.workers, results.add, bar, stop,
+                                         args.png_dir, args.log_dir, args.record_dir)
+    finally:
+        records = results.ordered()
+        _write(args.json, records)  # also when something unexpected raised
     if code == EXIT_OK:
         reached = sum(1 for r in records if r["reached"])
         print(f"jde-eval: {reached}/{len(records)} scenarios reached; wrote {args.json}",
               file=sys.stderr)
+    elif code == EXIT_INTERRUPTED or stop.is_set():
+        print(f"\njde-eval: interrupted during scenario {len(records) + 1}/{len(selected)}; "
+              f"kept {len(records)} finished record(s) in {args.json}", file=sys.stderr)
+        code = EXIT_INTERRUPTED
+    else:
+        print(f"jde-eval: kept {len(records)} finished record(s) in {args.json}",
+              file=sys.stderr)
     return code
-
-
-def _write(path: str, records: list[dict[str, Any]]) -> None:
-    Path(path).write_text(json.dumps(records, indent=2) + "\n")
 
 
 class Results:
@@ -190,6 +213,10 @@ class Results:
 
     def ordered(self) -> list[dict[str, Any]]:
         return [self._records[index] for index in sorted(self._records)]
+
+
+def _write(path: str, records: list[dict[str, Any]]) -> None:
+    write_text_atomic(path, json.dumps(records, indent=2) + "\n")
 
 
 class ProgressBar:
@@ -243,6 +270,8 @@ class Evaluation:
         self.stop = stop
         self.inbox: queue.Queue[tuple[str, Any]] = queue.Queue()
         self.world_lost = False  # the simulator restarted since the scenario began
+        self.record_dir: Path | None = None  # one MCAP recording per scenario there
+        self.goal_id: int | None = None  # of the scenario running (its trace is recorded)
         self.session: zenoh.Session | None = None
 
     # --- Zenoh callbacks: decode and queue only ------------------------------------------
@@ -255,11 +284,12 @@ class Evaluation:
         return receive
 
     def open(self) -> None:
-        """Connect to the stack and wait until it is ready; StackFailed when it is not."""
+        """Connect to the stack and wait until it is ready; StackFailed (Interrupted on a
+        signal) when it is not."""
         try:
             self.session = open_session(self.settings, stop=self.stop, wait_s=60.0)
         except ConnectionError as error:
-            raise StackFailed(str(error)) from None
+            raise (Interrupted if self.stop.is_set() else StackFailed)(str(error)) from None
         keys = self.keys
         # One subscriber, so clocks, poses, scans and statuses come in the order they were
         # sent (jde_runtime.dispatch): a record must not depend on the callbacks' threads.
@@ -282,19 +312,22 @@ class Evaluation:
                  bar: ProgressBar | None = None) -> dict[str, Any]:
         """One scenario's record, on the opened stack."""
         if self.stop.is_set():
-            raise StackFailed("interrupted")
+            raise Interrupted("interrupted")
         assert self.session is not None, "open() first"
-        return self._run_with_retry(self.session, scenario, index, bar or ProgressBar(
-            1, live=False))
+        return self._run_with_retry(self.session, scenario, index,
+                                    bar or ProgressBar(1, live=False))
 
-    def run(self, scenarios: list[Scenario]) -> list[dict[str, Any]]:
-        """Every scenario in turn: open, evaluate each, close."""
+    def run(self, scenarios: list[Scenario],
+            keep: Callable[[dict[str, Any]], None]) -> list[dict[str, Any]]:
+        """Run ``scenarios`` in order, handing each record to ``keep`` as soon as it is
+        finished; StackFailed (Interrupted on a signal) ends the run early."""
         self.open()
         try:
             bar = ProgressBar(len(scenarios))
             records = []
             for index, scenario in enumerate(scenarios):
                 records.append(self.evaluate(scenario, index, bar))
+                keep(records[-1])
                 bar.finished(records[-1])
             return records
         finally:
@@ -327,7 +360,9 @@ class Evaluation:
             absent = client.missing(session, self.keys, SCHEMAS)
             if not absent:
                 return
-            if time.monotonic() > deadline or self.stop.is_set():
+            if self.stop.is_set():
+                raise Interrupted("interrupted")
+            if time.monotonic() > deadline:
                 raise StackFailed(f"not ready after {READY_WAIT_S:g} s: missing "
                                   f"{', '.join(absent)}")
             self.stop.wait(0.3)
@@ -335,6 +370,9 @@ class Evaluation:
     def _sleep_navigation(self, session: zenoh.Session) -> None:
         deadline = time.monotonic() + 10.0
         while time.monotonic() < deadline:
+            if self.stop.is_set():
+                # Before a run: stop here. After one: its record is kept; the stack goes down.
+                return
             self._check_processes()
             with contextlib.suppress(client.StackError):  # a runtime restarting
                 if client.navigation_state(session, self.keys,
@@ -347,6 +385,14 @@ class Evaluation:
     def _run_one(self, session: zenoh.Session, scenario: Scenario, index: int,
                  bar: ProgressBar) -> dict[str, Any]:
         self._sleep_navigation(session)
+        if self.stop.is_set():
+            raise Interrupted("interrupted")
+        self.goal_id = None
+        with record_run(self.settings, self.record_dir, scenario.name, lambda: self.goal_id):
+            return self._run_recorded(session, scenario, index, bar)
+
+    def _run_recorded(self, session: zenoh.Session, scenario: Scenario, index: int,
+                      bar: ProgressBar) -> dict[str, Any]:
         # The world waits at t = 0 until Navigation has the goal: every run starts alike.
         reply = client.reset_sim(session, self.keys, SimReset(
             map=scenario.map_path, pose=list(scenario.start), movers=scenario.obstacles,
@@ -357,7 +403,7 @@ class Evaluation:
         follower = RunFollower(scenario, reply.run, metrics)
         self._placed(follower)
         goal_id = client.new_goal_id()
-        follower.goal_id = goal_id
+        follower.goal_id = self.goal_id = goal_id
         follower.started = 0.0
         client.send_goal(session, self.keys, scenario.goal[0], scenario.goal[1], goal_id)
         self._until_awake(session)
@@ -370,7 +416,7 @@ class Evaluation:
             if self.world_lost:
                 raise WorldLost(scenario.name)
             if self.stop.is_set():
-                raise StackFailed("interrupted")
+                raise Interrupted("interrupted")
             try:
                 kind, message = self.inbox.get(timeout=0.2)
                 follower.feed(kind, message)
@@ -393,6 +439,8 @@ class Evaluation:
         deadline = time.monotonic() + 10.0
         while time.monotonic() < deadline:
             self._check_processes()
+            if self.stop.is_set():
+                raise Interrupted("interrupted")
             with contextlib.suppress(client.StackError):
                 if client.navigation_state(session, self.keys,
                                            self.settings.router).awake:
@@ -406,6 +454,8 @@ class Evaluation:
         deadline = time.monotonic() + 10.0
         while follower.metrics.poses == 0:
             self._check_processes()
+            if self.stop.is_set():
+                raise Interrupted("interrupted")
             if time.monotonic() > deadline:
                 raise StackFailed("no pose from the simulator after the reset")
             with contextlib.suppress(queue.Empty):

@@ -32,9 +32,9 @@ from jde_runtime.zenoh_session import (
     open_session,
     settings_from_args,
 )
-from maps import MapError, resolve_map_path
+from maps import MapError, load_map, resolve_map_path
 from schemas.messages import NavigationStatus
-from services import client
+from services import client, viewing
 from services.arguments import OneLineParser, finite, non_negative
 from services.client import schema_condition
 from services.launch import SCHEMAS, Child, StackOptions, Supervisor, stack_specs
@@ -89,6 +89,7 @@ def build_parser() -> argparse.ArgumentParser:
     up.add_argument("--params", metavar="FILE", default=os.environ.get("JDE_PARAMS"),
                     help="parameter YAML keyed by node, for every process (env JDE_PARAMS)")
     up.add_argument("-v", "--verbose", action="store_true", help="debug logging everywhere")
+    viewing.add_up_arguments(up)
     return parser
 
 
@@ -98,18 +99,25 @@ def validate(args: argparse.Namespace) -> None:
     check_name(args.robot, "robot name")
     if args.scenario_name and not args.scenario:
         raise ValueError("--scenario-name needs --scenario FILE")
+    scenario = None
     if args.scenario:
         scenarios = load_scenarios(args.scenario)
-        if args.scenario_name:
-            scenarios.get(args.scenario_name)
+        scenario = (scenarios.get(args.scenario_name) if args.scenario_name
+                    else scenarios.scenarios[0])
     if args.map:
         resolve_map_path(args.map)
+    if args.goal and not args.no_sim:
+        # The simulator's map is known here: a goal outside it is a usage error, found before
+        # anything starts (the watcher checks again against the map the simulator serves).
+        occupancy = load_map(args.map or (scenario.map_path if scenario else "office"))
+        client.check_goal(*args.goal, occupancy.to_message(0))
     if args.params:
         parameters.load_all(args.params)
     if args.figure and not args.goal:
         raise ValueError("--figure needs --goal X Y")
     if args.no_sim and (args.intruder or args.scenario or args.map):
         raise ValueError("--no-sim excludes --map, --scenario and --intruder")
+    viewing.validate_up(args)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -128,11 +136,14 @@ def main(argv: list[str] | None = None) -> int:
         scenario_name=args.scenario_name, params=args.params, sim=not args.no_sim,
         verbose=args.verbose, lockstep=args.lockstep)
     stop = stop_on_signals()
-    supervisor = Supervisor(stack_specs(options), output=sys.stdout, log_dir=args.log_dir)
+    supervisor = Supervisor(stack_specs(options) + viewing.extra_specs(args),
+                            output=sys.stdout, log_dir=args.log_dir)
     supervisor.start()
+    for line in viewing.announce(args):
+        supervisor.say(line)
 
     def on_death(child: Child) -> None:
-        print(supervisor.death_report(child), file=sys.stderr, flush=True)
+        supervisor.write(supervisor.death_report(child), stream=sys.stderr)
 
     watcher = Watcher(args, settings_from_args(args), supervisor, stop)
     watcher.start()
@@ -145,9 +156,12 @@ def main(argv: list[str] | None = None) -> int:
         left = supervisor.alive()
         extra = f" ({', '.join(killed)} had to be killed)" if killed else ""
         supervisor.say(f"stopped{extra}; still running: {', '.join(left) or 'nothing'}")
+        supervisor.close_output()
     if supervisor.gave_up:
         print(f"jde up: gave up restarting: {', '.join(supervisor.gave_up)}", file=sys.stderr)
         return EXIT_DIED
+    if watcher.error is not None:
+        print(f"jde up: error: {watcher.error}", file=sys.stderr)
     if args.once and watcher.outcome != "arrived":
         return EXIT_FAILED
     return EXIT_OK
@@ -169,6 +183,7 @@ class Watcher(threading.Thread):
         self.stats: SimStats | None = None
         self.status: NavigationStatus | None = None
         self.outcome: str | None = None  # phase that ended the --goal run
+        self.error: str | None = None  # why the watcher gave up (one line)
 
     def say(self, message: str) -> None:
         self.supervisor.say(message)
@@ -182,11 +197,22 @@ class Watcher(threading.Thread):
             self._watch(session)
         except zenoh.ZError as error:
             if not self.stop.is_set():
-                self.say(f"lost the stack: {error}")
-        except client.StackError as error:
-            self.say(f"error: {error}")
+                self._give_up(f"lost the stack: {error}")
+        except (client.StackError, ValueError) as error:
+            self._give_up(str(error))
+        except Exception as error:  # the thread must not die silently: --once would hang
+            self._give_up(f"watcher failed: {type(error).__name__}: {error}")
+            raise
         finally:
             session.close()
+
+    def _give_up(self, reason: str) -> None:
+        """Report why the watcher stops; with --once the stack stops too (exit non-zero)."""
+        self.error = " ".join(reason.split())[:300]
+        self.say(f"error: {self.error}")
+        if self.args.once:
+            self.outcome = "failed"
+            self.stop.set()
 
     def _watch(self, session: zenoh.Session) -> None:
         keys = self.keys

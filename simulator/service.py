@@ -1,9 +1,9 @@
 """jde-sim: the simulator process. Zenoh plumbing around :class:`simulator.engine.Simulation`.
 
-Publishes Clock, Pose, LaserScan, Collision, intruder Pose and SimStats; subscribes to the
-robot's and the intruder's MotorCommand; answers the map and sim-control queryables; holds the
-``sim_alive`` liveliness token. Zenoh callbacks only enqueue: the simulation thread (the main
-thread) applies commands, serves requests and replies to queries.
+Publishes Clock, Pose, LaserScan, Collision, intruder Pose, MoverStates and SimStats;
+subscribes to the robot's and the intruder's MotorCommand; answers the map and sim-control
+queryables; holds the ``sim_alive`` liveliness token. Zenoh callbacks only enqueue: the
+simulation thread (the main thread) applies commands, serves requests and replies to queries.
 """
 
 from __future__ import annotations
@@ -106,7 +106,8 @@ def _initial_request(args: argparse.Namespace, robot_radius: float) -> SimReset:
 
 
 def _config(args: argparse.Namespace) -> tuple[SimConfig, dict[str, Any]]:
-    params = apply_overrides(node_params("simulator", args.params), args.param)
+    params = apply_overrides(node_params("simulator", args.params), args.param,
+                             node="simulator")
     config = SimConfig.from_params(params, laser_beams=args.laser_beams,
                                    laser_fov_deg=args.laser_fov, laser_range=args.laser_range,
                                    laser_noise=args.laser_noise, seed=args.seed)
@@ -233,7 +234,7 @@ class SimService:
             options = ({} if self.gate is None else
                        {"congestion_control": zenoh.CongestionControl.BLOCK, "express": True})
             for key in (keys.clock, keys.laser, keys.pose, keys.collision, keys.intruder_pose,
-                        keys.sim_stats):
+                        keys.movers, keys.sim_stats):
                 self.outlet.publishers[key] = declare(session.declare_publisher(key, **options))
             entities.callback(self.outlet.publishers.clear)
             self.outlet.on_publish[keys.laser] = self._on_scan
@@ -340,7 +341,12 @@ class SimService:
             self.drops.drop(self.keys.sim_control, str(error))
             return SimReply(ok=False, error=f"bad SimReset: {error}", run=self.sim.run,
                             map_version=self.sim.map_version)
-        reply = self.sim.configure(request)
+        try:
+            reply = self.sim.configure(request)
+        except Exception as error:  # one request must never stop the simulation
+            log.exception("reset request failed")
+            return SimReply(ok=False, error=f"reset failed: {type(error).__name__}: {error}"[:1000],
+                            run=max(self.sim.run, 0), map_version=self.sim.map_version)
         if reply.ok:
             self.paused = request.paused
             self._paced_by.rebase(self.sim.time)
