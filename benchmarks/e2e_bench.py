@@ -39,6 +39,7 @@ import zenoh
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from benchmarks.zenoh_hop import bare_hop
 from jde_runtime.protocol import IterationReport, Keys, LaserScan, MotorCommand
 from jde_runtime.wire import MalformedMessage
 from jde_runtime.zenoh_session import ZenohSettings
@@ -165,6 +166,7 @@ class Stack:
     session: zenoh.Session
     keys: Keys
     recorder: Recorder
+    router: str
 
     def check_alive(self) -> None:
         dead = self.supervisor.newly_dead()
@@ -187,7 +189,7 @@ def running_stack(rate: float, schema_params: dict[str, list[str]],
         session = connect(ZenohSettings(router=endpoint, robot=ROBOT), wait_s=STARTUP_S)
         recorder = Recorder(session, Keys(ROBOT))
         try:
-            stack = Stack(supervisor, session, Keys(ROBOT), recorder)
+            stack = Stack(supervisor, session, Keys(ROBOT), recorder, endpoint)
             deadline = time.monotonic() + STARTUP_S
             while absent := missing(session, stack.keys, SCHEMAS):
                 stack.check_alive()
@@ -262,6 +264,7 @@ def latency_and_memory(args: argparse.Namespace, work: Path) -> None:
             in_control += [s.in_control for _, s in statuses if s.phase == "driving"]
         peaks = {child.name: memory(child.pid)[1] for child in children}
         probe.close()
+        hop = bare_hop(stack.router)
     stats = stack.recorder.latest_stats()
     if stats is None or stats.command_latency_samples == 0:
         print("   no latency samples (did VFF ever drive?)")
@@ -284,6 +287,12 @@ def latency_and_memory(args: argparse.Namespace, work: Path) -> None:
             print("   (VFF iterates every period of sim time from the tick it was woken at, so "
                   "in this run each scan waited ~"
                   f"{np.percentile(wait, 50):.0f} ms for its next iteration)")
+    if hop.size and total.size:
+        hop50, hop99 = np.percentile(hop, [50, 99])
+        print(f"   bare Zenoh hop through the same router ({hop.size} puts), ms: "
+              f"p50 {hop50:.2f}  p99 {hop99:.2f}")
+        print(f"   scan → command / bare hop: p50 ×{np.percentile(total, 50) / hop50:.1f}, "
+              f"p99 ×{np.percentile(total, 99) / hop99:.1f} (target ≤ ×4 both)")
     if in_control:
         shares = {name: in_control.count(name) / len(in_control) for name in set(in_control)}
         print("   in control while driving: " + ", ".join(
@@ -292,7 +301,7 @@ def latency_and_memory(args: argparse.Namespace, work: Path) -> None:
     for name in rss:
         print(f"   {name:<16} {rss[name] / 1024:7.1f} / {peaks.get(name, 0) / 1024:7.1f}")
     print(f"   {'whole stack':<16} {sum(rss.values()) / 1024:7.1f} / "
-          f"{sum(peaks.values()) / 1024:7.1f}")
+          f"{sum(peaks.values()) / 1024:7.1f} (target ≤ 600 MiB)")
 
 
 def real_time_factor(args: argparse.Namespace, work: Path) -> None:

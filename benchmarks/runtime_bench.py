@@ -30,6 +30,7 @@ import zenoh
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from benchmarks.zenoh_hop import bare_hop
 from jde_runtime.protocol import (
     OPERATOR,
     ActivationRequest,
@@ -139,6 +140,7 @@ def main() -> int:
                                       timeout=1.0))
             if any(r.ok for r in replies):
                 round_trips.append(time.perf_counter() - started)
+        hop = bare_hop(endpoint) / 1000.0  # s, through the runtime's router, same conditions
     finally:
         for child in children:
             child.send_signal(signal.SIGTERM)
@@ -155,6 +157,10 @@ def main() -> int:
     print(f"  of which via parent arbitration       {percentiles(arbitrated)}")
     print(f"  of which a single READY sibling       {percentiles(single)}")
     print(f"parent arbitration round trip           {percentiles(round_trips)}")
+    print(f"bare Zenoh hop (client → router → client) {percentiles(list(hop))}")
+    ratio = np.percentile(latencies, 99) / np.percentile(hop, 99)
+    print(f"precondition change → ACTIVE p99 / bare hop p99: ×{ratio:.1f} (target ≤ ×3: "
+          f"{'met' if ratio <= 3.0 else 'NOT met'})")
     target_ok = max(np.percentile(latencies, 99), np.percentile(round_trips, 99)) <= 0.005
     print(f"target p99 <= 5 ms: {'met' if target_ok else 'NOT met'}")
     return 0

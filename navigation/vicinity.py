@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-import numba
 import numpy as np
 
 
@@ -37,24 +36,27 @@ def vicinity_direction(field: np.ndarray, row: int, col: int,
 
 
 def warm_up() -> None:
-    """Compile (or load from numba's cache) the kernel now, not in the first iteration."""
+    """Kept for the callers that warm their kernels up at start: this one is plain Python."""
     vicinity_direction(np.arange(25, dtype=np.float32).reshape(5, 5), 2, 2, 5)
 
 
-@numba.njit(cache=True)
 def _steepest(field: np.ndarray, row: int, col: int,
               half: int) -> tuple[bool, int, int, float]:
-    """(found, row, col, value) of :func:`vicinity_direction`'s cell: a loop over the
-    window, since the numpy version allocates a dozen small arrays per call (per iteration
-    of both driver schemas)."""
+    """(found, row, col, value) of :func:`vicinity_direction`'s cell: a plain loop over at
+    most 25 cells (tens of microseconds). Not numba: the driver schemas would load the JIT
+    (and scipy with it), about 100 MB of memory per process, for this loop alone; nor numpy,
+    whose version allocates a dozen small arrays per call."""
     h, w = field.shape
     inside_grid = 0 <= row < h and 0 <= col < w
     here = float(field[row, col]) if inside_grid else math.inf
     descend = math.isfinite(here)
     best_key, best_distance, best_r, best_c = math.inf, math.inf, -1, -1
-    for r in range(max(0, row - half), min(h, row + half + 1)):
-        for c in range(max(0, col - half), min(w, col + half + 1)):
-            value = float(field[r, c])
+    window = field[max(0, row - half):min(h, row + half + 1),
+                   max(0, col - half):min(w, col + half + 1)].tolist()
+    for i, values in enumerate(window):
+        r = max(0, row - half) + i
+        for j, value in enumerate(values):
+            c = max(0, col - half) + j
             if not math.isfinite(value):
                 continue
             distance = math.hypot(r - row, c - col)
