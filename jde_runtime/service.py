@@ -84,7 +84,8 @@ class RuntimeService:
         # motor commands then go through the worker too, in arrival order (jde_runtime.lockstep).
         self._lockstep = Lockstep(self._hierarchy, self._order, self._grant,
                                   self._hierarchy.mark_stale,
-                                  float(settings["lockstep_wait_s"])) if lockstep else None
+                                  float(settings["lockstep_wait_s"]),
+                                  replay=self._replay) if lockstep else None
         self._clock_run = -1  # run of the latest clock (lockstep hears each new run)
         self._motor_owner: str | None = None
         # Motor commands bypass the worker, which may be waiting for a parent's arbitration;
@@ -194,8 +195,19 @@ class RuntimeService:
             self._events.put(("iterated", done))
 
     # --- worker -----------------------------------------------------------------------------
+    def _handle(self, event: tuple[Any, ...]) -> None:
+        kind = event[0]
+        lockstep = self._lockstep
+        if lockstep is not None and kind in ("report", "request", "motors"):
+            source = event[1] if kind == "motors" else (
+                event[1].name if kind == "report" else event[1].requester)
+            if lockstep.holds_back(source):  # until its round ends (jde_runtime.lockstep)
+                lockstep.keep(source, event)
+                return
+        self._handlers[kind](*event[1:])
+
     def _run(self) -> None:
-        handlers = {
+        self._handlers = {
             "alive": self._handle_alive,
             "describe": self._handle_describe,
             "report": self._handle_report,
@@ -215,7 +227,7 @@ class RuntimeService:
                 return
             try:
                 if event is not None:
-                    handlers[event[0]](*event[1:])
+                    self._handle(event)
                 if self._lockstep is not None:
                     self._lockstep.check()
                     self._lockstep.update()
@@ -309,6 +321,10 @@ class RuntimeService:
         log.debug("lockstep: clock %.3f s (run %d)%s", clock.stamp, clock.run,
                   " held" if clock.held else "")
         self._lockstep.clock(clock.run, clock.stamp, clock.held)
+
+    def _replay(self, event: tuple[Any, ...]) -> None:
+        """An event kept back during a lockstep round, handled at its end."""
+        self._handlers[event[0]](*event[1:])
 
     def _handle_iterated(self, done: IterationDone) -> None:
         assert self._lockstep is not None

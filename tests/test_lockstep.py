@@ -25,6 +25,7 @@ class Rig:
         self.now = 0.0
         self.orders: list[tuple[str, int, float]] = []
         self.grants: list[tuple[int, float | None]] = []
+        self.replayed: list[object] = []
         self.hierarchy = Hierarchy(lambda *_: None, lambda parent, ready, awake:
                                    ready[0] if ready else None)
         for name, kind, period in (("navigation", ACT, 0.2), ("planner", PER, 0.1),
@@ -32,7 +33,8 @@ class Rig:
             self.hierarchy.appeared(name, kind, period, {})
         self.lockstep = Lockstep(self.hierarchy, lambda *order: self.orders.append(order),
                                  lambda *grant: self.grants.append(grant),
-                                 self.hierarchy.mark_stale, wait_s, clock=lambda: self.now)
+                                 self.hierarchy.mark_stale, wait_s, clock=lambda: self.now,
+                                 replay=self.replayed.append)
 
     def report(self, name: str, holds: bool = True, stamp: float = 0.0) -> None:
         record = self.hierarchy.schemas[name]
@@ -41,7 +43,7 @@ class Rig:
 
     def iterate(self, name: str, stamp: float, period: float, holds: bool = True) -> None:
         """What the schema process does with an order: report, then IterationDone."""
-        assert self.orders[-1] == (name, self.lockstep.run, stamp)
+        assert (name, self.lockstep.run, stamp) in self.orders[-3:]
         self.report(name, holds, stamp)
         self.lockstep.done(name, self.lockstep.run, stamp, True,
                            (math.floor(stamp / period + 1e-6) + 1) * period)
@@ -53,7 +55,7 @@ class Rig:
         assert self.hierarchy.schemas["navigation"].state is SchemaState.ACTIVE
 
 
-def test_one_at_a_time_parents_first_then_the_next_instant_is_granted():
+def test_rounds_parents_first_then_the_next_instant_is_granted():
     rig = Rig()
     rig.navigation_active()
     assert rig.grants == [(0, 0.2)]  # nobody else is awake: up to Navigation's next instant
@@ -65,19 +67,38 @@ def test_one_at_a_time_parents_first_then_the_next_instant_is_granted():
     rig.lockstep.update()
     assert len(rig.orders) == 2, "nobody is asked before Navigation's iteration is over"
     rig.iterate("navigation", 0.2, 0.2)
-    assert rig.orders[-1] == ("planner", 0, 0.2)  # woken first
-    rig.iterate("planner", 0.2, 0.1)
-    assert rig.orders[-1] == ("driver", 0, 0.2)
-    assert rig.grants == [(0, 0.2)], "the world waits for every due schema"
+    assert rig.orders[-2:] == [("planner", 0, 0.2), ("driver", 0, 0.2)]  # one round
     rig.iterate("driver", 0.2, 0.1)
+    assert rig.grants == [(0, 0.2)], "the world waits for every due schema"
+    rig.iterate("planner", 0.2, 0.1)
     assert rig.grants[-1] == (0, pytest.approx(0.3))
     rig.lockstep.clock(0, 0.3, held=True)  # Navigation (0.4) is not due at 0.3
-    assert [o[0] for o in rig.orders[-1:]] == ["planner"]
+    assert [o[0] for o in rig.orders[-2:]] == ["planner", "driver"]
     rig.iterate("planner", 0.3, 0.1)
     rig.iterate("driver", 0.3, 0.1)
     assert rig.grants[-1] == (0, pytest.approx(0.4))
     rig.lockstep.clock(0, 0.4, held=True)
     assert rig.orders[-1][0] == "navigation"
+
+
+def test_what_a_round_says_is_handled_in_its_order_whatever_came_first():
+    rig = Rig()
+    rig.navigation_active()
+    rig.lockstep.clock(0, 0.2, held=True)
+    rig.hierarchy.request("navigation", "planner", "wake", {})
+    rig.hierarchy.request("navigation", "driver", "wake", {})
+    assert not rig.lockstep.holds_back("navigation"), "a round of one: handled as it comes"
+    rig.iterate("navigation", 0.2, 0.2)
+    lockstep = rig.lockstep
+    assert lockstep.holds_back("driver") and lockstep.holds_back("planner")
+    lockstep.keep("driver", ("report", "driver"))
+    lockstep.keep("driver", ("motors", "driver"))
+    lockstep.done("driver", 0, 0.2, True, 0.3)
+    lockstep.keep("planner", ("report", "planner"))
+    assert rig.replayed == [], "kept until every schema of the round answered"
+    lockstep.done("planner", 0, 0.2, True, 0.3)
+    assert rig.replayed == [("report", "planner"), ("report", "driver"), ("motors", "driver")]
+    assert not lockstep.holds_back("driver")
 
 
 def test_a_silent_schema_is_given_up_then_asked_without_waiting_until_it_answers():
@@ -139,6 +160,13 @@ def test_a_new_run_makes_every_awake_schema_iterate_at_its_first_instant():
     assert rig.orders[-1] == ("navigation", 1, 0.0)
     rig.iterate("navigation", 0.0, 0.2)
     assert rig.orders[-1] == ("driver", 1, 0.0)
+    rig.iterate("driver", 0.0, 0.1)
+    rig.lockstep.clock(1, 0.2, held=True)
+    rig.iterate("navigation", 0.2, 0.2)
+    rig.iterate("driver", 0.2, 0.1)
+    # A restarted simulator counts its runs from 0 again: its time going back is a new run.
+    rig.lockstep.clock(1, 0.0, held=True)
+    assert rig.orders[-1] == ("navigation", 1, 0.0)
 
 
 def test_step_gate_holds_at_the_grant_and_gives_up_on_a_silent_runtime():
