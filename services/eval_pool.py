@@ -21,7 +21,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from jde_runtime import acl
 from jde_runtime.zenoh_session import ZenohSettings
+from services import secure
 from services.evaluate import (
     EXIT_INTERRUPTED,
     EXIT_OK,
@@ -49,6 +51,7 @@ class StackPlan:
     robot_radius: float  # m, the scenario file's
     goal_timeout_s: float  # s sim, Navigation's own limit beyond every scenario's
     router: str | None = None  # one stack only: its router endpoint (default a free port)
+    secrets: str | None = None  # `jde secrets` directory: each process under its role
 
 
 def free_endpoint() -> str:
@@ -70,10 +73,15 @@ class PrivateStack:
             params=plan.params, verbose=plan.verbose, lockstep=plan.lockstep,
             schema_params={"navigation": [f"trace_dir={trace_dir}",
                                           f"goal_timeout_s={plan.goal_timeout_s}"]})
-        self.supervisor = Supervisor(stack_specs(options), output=None,
-                                     log_dir=log_dir or work_dir / "logs")
-        self.evaluation = Evaluation(ZenohSettings(router=self.router, robot=robot),
-                                     self.supervisor, plan.robot_radius, png_dir, stop)
+        specs = stack_specs(options)
+        if plan.secrets:
+            specs = secure.secure_specs(specs, plan.secrets)
+        self.supervisor = Supervisor(specs, output=None, log_dir=log_dir or work_dir / "logs")
+        # jde-eval itself is the evaluator: the role that may reset the simulator.
+        settings = secure.as_role(ZenohSettings(router=self.router, robot=robot), plan.secrets,
+                                  acl.SIM_CONTROL_ROLE)
+        self.evaluation = Evaluation(settings, self.supervisor, plan.robot_radius, png_dir,
+                                     stop)
         self.evaluation.record_dir = record_dir
         self.keep_logs = log_dir is not None
 

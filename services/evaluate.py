@@ -43,6 +43,7 @@ from typing import Any
 
 import zenoh
 
+from jde_runtime import acl
 from jde_runtime import params as parameters
 from jde_runtime.dispatch import Dispatcher
 from jde_runtime.files import write_text_atomic
@@ -52,7 +53,7 @@ from jde_runtime.states import SchemaState
 from jde_runtime.zenoh_session import ZenohSettings, check_endpoint, open_session
 from navigation.run_metrics import RunMetrics
 from schemas.messages import NavigationStatus
-from services import client
+from services import client, secure
 from services.arguments import OneLineParser, non_negative, positive_int
 from services.launch import SCHEMAS, Supervisor
 from services.viewing import record_run
@@ -124,6 +125,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--log-dir", metavar="DIR", type=Path,
                         help="keep every process's output in DIR/NAME.log (default: a "
                              "temporary directory, shown when something fails)")
+    parser.add_argument("--secrets", metavar="DIR", default=os.environ.get("JDE_SECRETS"),
+                        help="run the private stack securely: each process under its role "
+                             "from `jde secrets DIR`, jde-eval itself as the evaluator (the "
+                             "role that may reset the simulator; env JDE_SECRETS)")
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     return parser
 
@@ -156,6 +161,8 @@ def main(argv: list[str] | None = None) -> int:
         for directory in (args.png_dir, args.record_dir):
             if directory is not None:
                 directory.mkdir(parents=True, exist_ok=True)
+        # A bad secrets directory is bad input: each stack uses it as its own (eval_pool).
+        secure.as_role(ZenohSettings(robot=args.robot), args.secrets, acl.SIM_CONTROL_ROLE)
     except (ScenarioError, ValueError, parameters.ParameterError) as error:
         print(f"jde-eval: error: {error}", file=sys.stderr)
         return EXIT_USAGE
@@ -170,7 +177,8 @@ def main(argv: list[str] | None = None) -> int:
         robot=args.robot, lockstep=args.lockstep,
         rate=args.rate if args.rate is not None else (0.0 if args.lockstep else REALTIME_RATE),
         params=args.params, verbose=args.verbose, robot_radius=scenario_set.robot_radius,
-        goal_timeout_s=max(s.timeout_s for s in selected) + GOAL_MARGIN_S, router=router)
+        goal_timeout_s=max(s.timeout_s for s in selected) + GOAL_MARGIN_S, router=router,
+        secrets=args.secrets)
     results = Results(args.json, selected)
     bar = ProgressBar(len(selected), live=args.workers == 1 and not args.dask)
     try:

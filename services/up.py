@@ -13,6 +13,7 @@ Exit status: 0 stopped normally, 1 a process died on its own, 2 bad arguments.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import os
 import sys
@@ -22,7 +23,9 @@ from pathlib import Path
 
 import zenoh
 
+from jde_runtime import acl
 from jde_runtime import params as parameters
+from jde_runtime.credentials import InsecureFile
 from jde_runtime.process import setup_logging, stop_on_signals
 from jde_runtime.protocol import Keys, TreeReply, check_name
 from jde_runtime.zenoh_session import (
@@ -34,10 +37,10 @@ from jde_runtime.zenoh_session import (
 )
 from maps import MapError, load_map, resolve_map_path
 from schemas.messages import NavigationStatus
-from services import client, viewing
+from services import client, secure, viewing
 from services.arguments import OneLineParser, finite, non_negative
 from services.client import schema_condition
-from services.launch import SCHEMAS, Child, StackOptions, Supervisor, stack_specs
+from services.launch import SCHEMAS, Child, ProcessSpec, StackOptions, Supervisor, stack_specs
 from simulator.arguments import add_world_arguments
 from simulator.protocol import SimReset, SimStats
 from simulator.scenario import ScenarioError, load_scenarios
@@ -88,15 +91,37 @@ def build_parser() -> argparse.ArgumentParser:
                     help="seconds between health lines (0 = none; default %(default)s)")
     up.add_argument("--params", metavar="FILE", default=os.environ.get("JDE_PARAMS"),
                     help="parameter YAML keyed by node, for every process (env JDE_PARAMS)")
+    up.add_argument("--secrets", metavar="DIR", default=os.environ.get("JDE_SECRETS"),
+                    help="secure mode: run every process under its own role with the "
+                         "credentials `jde secrets DIR` made, and the router with their users "
+                         "and the role ACL (env JDE_SECRETS)")
+    up.add_argument("--insecure", action="store_true",
+                    help="allow a --router reachable from other machines without --secrets")
     up.add_argument("-v", "--verbose", action="store_true", help="debug logging everywhere")
     viewing.add_up_arguments(up)
     return parser
+
+
+def process_specs(args: argparse.Namespace, options: StackOptions) -> list[ProcessSpec]:
+    """The children, each with its role's credentials and the TLS files when asked for."""
+    specs = stack_specs(options) + viewing.extra_specs(args)
+    if args.secrets:
+        specs = secure.secure_specs(specs, args.secrets)
+    return secure.tls_specs(specs, settings_from_args(args).tls)
+
+
+def own_settings(args: argparse.Namespace) -> ZenohSettings:
+    """jde up's own session: the evaluator role (it may reset the simulator: --intruder)."""
+    settings = settings_from_args(args)
+    settings = dataclasses.replace(settings, tls=secure.client_tls(settings.tls))
+    return secure.as_role(settings, args.secrets, acl.SIM_CONTROL_ROLE)
 
 
 def validate(args: argparse.Namespace) -> None:
     """Raise ValueError (one line) for anything that would make a child fail at once."""
     check_endpoint(args.router)
     check_name(args.robot, "robot name")
+    secure.check_exposure(args.router, args.secrets, args.insecure)
     if args.scenario_name and not args.scenario:
         raise ValueError("--scenario-name needs --scenario FILE")
     scenario = None
@@ -117,6 +142,8 @@ def validate(args: argparse.Namespace) -> None:
         raise ValueError("--figure needs --goal X Y")
     if args.no_sim and (args.intruder or args.scenario or args.map):
         raise ValueError("--no-sim excludes --map, --scenario and --intruder")
+    if args.secrets and args.insecure:
+        raise ValueError("--insecure contradicts --secrets")
     viewing.validate_up(args)
 
 
@@ -124,20 +151,22 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.rate is None:
         args.rate = 0.0 if args.lockstep else 1.0
-    try:
-        validate(args)
-    except (ValueError, ScenarioError, MapError, parameters.ParameterError) as error:
-        print(f"jde up: error: {error}", file=sys.stderr)
-        return EXIT_USAGE
-    setup_logging("jde.up", args.verbose)
     options = StackOptions(
         router=args.router, robot=args.robot, external_router=args.external_router,
         map=args.map, rate=args.rate, scenario=args.scenario,
         scenario_name=args.scenario_name, params=args.params, sim=not args.no_sim,
         verbose=args.verbose, lockstep=args.lockstep)
+    try:
+        validate(args)
+        specs = process_specs(args, options)
+        settings = own_settings(args)
+    except (ValueError, InsecureFile, ScenarioError, MapError,
+            parameters.ParameterError) as error:
+        print(f"jde up: error: {error}", file=sys.stderr)
+        return EXIT_USAGE
+    setup_logging("jde.up", args.verbose)
     stop = stop_on_signals()
-    supervisor = Supervisor(stack_specs(options) + viewing.extra_specs(args),
-                            output=sys.stdout, log_dir=args.log_dir)
+    supervisor = Supervisor(specs, output=sys.stdout, log_dir=args.log_dir)
     supervisor.start()
     for line in viewing.announce(args):
         supervisor.say(line)
@@ -145,7 +174,7 @@ def main(argv: list[str] | None = None) -> int:
     def on_death(child: Child) -> None:
         supervisor.write(supervisor.death_report(child), stream=sys.stderr)
 
-    watcher = Watcher(args, settings_from_args(args), supervisor, stop)
+    watcher = Watcher(args, settings, supervisor, stop)
     watcher.start()
     try:
         supervisor.wait(stop, on_death)

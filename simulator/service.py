@@ -20,6 +20,7 @@ from typing import Any
 import zenoh
 
 from jde_runtime.dispatch import Dispatcher
+from jde_runtime.identity import ProcessIdentity, ServiceDescription
 from jde_runtime.params import (
     ParameterError,
     add_params_arguments,
@@ -196,6 +197,11 @@ class SimService:
         self.paused = False  # after a SimReset(paused=True), until a SimResume
         self._wakeup = threading.Event()  # a query arrived: the paused loop serves it
         self._paced_by = self.pacer
+        identity = ProcessIdentity()
+        # Tells the runtime which session serves the map (schemas accept no other's reply).
+        self.description = ServiceDescription(
+            name="sim", instance=identity.instance, pid=identity.pid, host=identity.host,
+            started=identity.started).encode()
 
     def _on_motors(self, inbox: MotorInbox, sample: zenoh.Sample) -> None:
         arrival = time.perf_counter()
@@ -257,6 +263,8 @@ class SimService:
             if self.gate is not None:
                 declare(session.liveliness().declare_subscriber(
                     keys.runtime_alive, self._on_runtime, history=True))
+            declare(session.declare_queryable(
+                keys.sim_describe, lambda q: q.reply(keys.sim_describe, self.description)))
             declare(session.liveliness().declare_token(keys.sim_alive))
             log.info("simulating robot %r (keys under %s)", keys.robot, keys.prefix)
             self._loop()
