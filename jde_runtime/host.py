@@ -80,7 +80,7 @@ class SchemaHost(HostedSchema):
         self.refused: str | None = None  # why the runtime refused this process, if it did
         self._gate = ReplyGate(session, keys, log)
         self._declaration = declarations.declaration(schema_type.node or name)
-        self._ranges = declarations.wire_ranges(self._declaration)
+        self._modulatable = declarations.wire_ranges(self._declaration)
         self._to_runtime = {keys.schema_report(name), keys.schema_motors(name),
                             keys.schema_request(name), keys.schema_iterated(name)}
         super().__init__(schema_type, name, params, log)
@@ -148,7 +148,7 @@ class SchemaHost(HostedSchema):
             instance=identity.instance, nonce=identity.nonce, zid=str(self._session.zid()),
             started=identity.started,
             operator_root=declared.operator_root if declared is not None else True,
-            modulatable=self._ranges,
+            modulatable=self._modulatable,
             stimuli=list(declared.stimuli) if declared is not None else []).encode()
 
     # --- the loop -------------------------------------------------------------------------
@@ -209,7 +209,7 @@ class SchemaHost(HostedSchema):
                 self._child_states.clear()
             self._lockstep = command.lockstep
             params = dict(command.params)
-            for name, problem in declarations.refusals(self._ranges, params).items():
+            for name, problem in declarations.refusals(self._modulatable, params).items():
                 self.log.warning("ignored modulation: %s", problem)
                 del params[name]
             self.command(SchemaState(command.state), params, command.seq, command.parent)
