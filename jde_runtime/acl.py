@@ -67,24 +67,29 @@ def grant(role: str) -> Grant:
     """The grant of ``role``; any name that is not a service role is a schema role."""
     k = Keys.any_robot()
     readers = (k.runtime_tree, k.map, k.any_schema("trace"), k.any_stimulus)
+    # Lockstep's order rests on one subscriber per process covering every key whose samples
+    # must be handled in arrival order (jde_runtime/dispatch.py): for the runtime and the
+    # schemas that is all of their robot's keys, so they may read everything (as an observer
+    # may); what each may WRITE stays its own.
     if role == RUNTIME:
         return Grant(
-            put=(k.motors, k.any_state, k.any_schema("command"), k.any_schema("refused")),
+            put=(k.motors, k.any_state, k.any_schema("command"), k.any_schema("refused"),
+                 k.any_schema("iterate"), k.step_grant),
             subscribe=(k.any_schema("report"), k.any_schema("motors"), k.any_schema("hello"),
-                       k.any_runtime_request, k.clock),
+                       k.any_runtime_request, k.clock, k.everything),
             serve=(k.runtime_tree,),
             query=(k.any_schema("describe"), k.any_schema("arbitrate"), k.sim_describe),
             token=(k.runtime_alive,))
     if role == SIM:
         return Grant(
             put=(k.laser, k.pose, k.clock, k.collision, k.sim_stats, k.intruder_pose),
-            subscribe=(k.motors, k.intruder_motors),
-            serve=(k.map, k.sim_control, k.sim_describe),
+            subscribe=(k.motors, k.intruder_motors, k.motors_and_grants),
+            serve=(k.map, k.sim_control, k.sim_describe, k.sim_resume),
             token=(k.sim_alive,))
     if role == OBSERVER:
         return Grant(subscribe=(ALL,), query=readers)
     if role in (OPERATOR_ROLE, SIM_CONTROL_ROLE):
-        control = (k.sim_control,) if role == SIM_CONTROL_ROLE else ()
+        control = (k.sim_control, k.sim_resume) if role == SIM_CONTROL_ROLE else ()
         return Grant(put=(k.runtime_request, k.intruder_motors), subscribe=(ALL,),
                      query=readers + control)
     name = check_name(role, "schema role")
@@ -92,9 +97,10 @@ def grant(role: str) -> Grant:
     stimuli = tuple(k.stimulus(s) for s in (declared.stimuli if declared else ()))
     return Grant(
         put=(k.schema_report(name), k.schema_motors(name), k.schema_status(name),
-             k.schema_hello(name), k.schema_request(name), *stimuli),
+             k.schema_hello(name), k.schema_request(name), k.schema_iterated(name), *stimuli),
         subscribe=(k.schema_command(name), k.schema_refused(name), k.any_state, k.clock,
-                   k.laser, k.pose, k.collision, k.intruder_pose, k.any_stimulus),
+                   k.laser, k.pose, k.collision, k.intruder_pose, k.any_stimulus,
+                   k.everything),
         serve=(k.schema_describe(name), k.schema_arbitrate(name), k.schema_trace(name),
                *stimuli),
         query=(k.map, k.any_stimulus, k.runtime_tree),

@@ -14,6 +14,7 @@ import contextlib
 import logging
 import queue
 import threading
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -21,6 +22,7 @@ import zenoh
 
 from jde_runtime import declarations
 from jde_runtime.clock import ClockMode, SchemaClock
+from jde_runtime.dispatch import Dispatcher
 from jde_runtime.identity import ProcessIdentity, ReplyGate, SchemaHello, SchemaRefusal
 from jde_runtime.lifecycle import HostedSchema
 from jde_runtime.protocol import (
@@ -28,6 +30,8 @@ from jde_runtime.protocol import (
     ArbitrationReply,
     ArbitrationRequest,
     Clock,
+    IterateNow,
+    IterationDone,
     IterationReport,
     Keys,
     MotorCommand,
@@ -42,6 +46,7 @@ from jde_runtime.states import SchemaState
 from jde_runtime.wire import DropCounter, Message, ParamValue, decode_or_drop
 
 MAX_WAIT_S = 0.05
+ORDER_CLOCK_WAIT_S = 5.0  # s wall: lockstep, the clock of an ordered instant is this late at most
 
 
 class SchemaHost(HostedSchema):
@@ -62,6 +67,12 @@ class SchemaHost(HostedSchema):
         self._served: dict[str, Callable[[], Message | None]] = {}
         self._clock_epoch = 0  # SchemaClock epochs: 1 = the first sim clock heard
         self._description = b""
+        self._lockstep = False  # the runtime's commands say whether it schedules iterations
+        self._order: IterateNow | None = None  # lockstep: the iteration asked, not done yet
+        self._order_since = 0.0  # s monotonic
+        # Every subscription of the schema through one subscriber, in arrival order
+        # (jde_runtime.dispatch): the data of an instant come before its clock and its order.
+        self._inputs = Dispatcher()
         log = logging.getLogger(f"jde.{name}")
         self._drops = DropCounter(log)
         # Identity (jde_runtime/identity.py) and declared policy (jde_runtime/declarations.py).
@@ -71,7 +82,7 @@ class SchemaHost(HostedSchema):
         self._declaration = declarations.declaration(schema_type.node or name)
         self._modulatable = declarations.wire_ranges(self._declaration)
         self._to_runtime = {keys.schema_report(name), keys.schema_motors(name),
-                            keys.schema_request(name)}
+                            keys.schema_request(name), keys.schema_iterated(name)}
         super().__init__(schema_type, name, params, log)
         self.changed()
 
@@ -93,7 +104,7 @@ class SchemaHost(HostedSchema):
             if message is not None:
                 holder.receive(message)
 
-        self._declare(self._session.declare_subscriber(key, receive))
+        self._inputs.add(key, receive)
         return holder
 
     def query(self, key: str, message_type: type[Message], payload: Message | None = None,
@@ -149,12 +160,12 @@ class SchemaHost(HostedSchema):
                                                     self._on_describe))
             self._declare(session.declare_queryable(keys.schema_arbitrate(self.name),
                                                     self._on_arbitrate))
-            self._declare(session.declare_subscriber(keys.schema_command(self.name),
-                                                     self._on_command))
-            self._declare(session.declare_subscriber(keys.schema_refused(self.name),
-                                                     self._on_refused))
-            self._declare(session.declare_subscriber(keys.any_state, self._on_state_change))
-            self._declare(session.declare_subscriber(keys.clock, self._on_clock))
+            self._declare(session.declare_subscriber(keys.everything, self._inputs))
+            self._inputs.add(keys.schema_command(self.name), self._on_command)
+            self._inputs.add(keys.any_state, self._on_state_change)
+            self._inputs.add(keys.clock, self._on_clock)
+            self._inputs.add(keys.schema_iterate(self.name), self._on_iterate)
+            self._inputs.add(keys.schema_refused(self.name), self._on_refused)
             self._declare(session.liveliness().declare_subscriber(
                 keys.runtime_alive, self._on_runtime, history=True))
             self.setup()
@@ -196,6 +207,7 @@ class SchemaHost(HostedSchema):
                 # State changes published while we were cut off never reached us: forget
                 # the children's states (SLEPT until heard again; a parent wakes them).
                 self._child_states.clear()
+            self._lockstep = command.lockstep
             params = dict(command.params)
             for name, problem in declarations.refusals(self._modulatable, params).items():
                 self.log.warning("ignored modulation: %s", problem)
@@ -207,11 +219,51 @@ class SchemaHost(HostedSchema):
             self._answer(event[1], event[2])
         elif kind == "runtime_lost":
             self.suspend()
+        elif kind == "iterate":
+            self._lockstep = True
+            if self._order is not None:  # superseded: the runtime gave up on it
+                self.publish(self._keys.schema_iterated(self.name), IterationDone(
+                    name=self.name, run=self._order.run, stamp=self._order.stamp,
+                    iterated=False))
+            self._order, self._order_since = event[1], time.monotonic()
 
     def _maybe_iterate(self) -> None:
+        now = self._follow_clock()
+        if self._lockstep:
+            self._iterate_when_told()
+        elif now is not None:
+            self.tick(now)
+
+    def _iterate_when_told(self) -> None:
+        """Lockstep: iterate at the instant the runtime names once our clock is there (the
+        simulator holds there: its data of that instant came before its clock), then say so,
+        after every output of the iteration was published. An order that comes late (this
+        schema was stuck and the world went on) is an iteration at our now; one of an old
+        run is answered without iterating."""
+        order = self._order
+        if order is None:
+            return
+        now, run = self._clock.now(), self._clock.run
+        if now is None or run < order.run or (run == order.run and now < order.stamp - 1e-9):
+            if time.monotonic() - self._order_since < ORDER_CLOCK_WAIT_S:
+                return  # the simulator's clock of that instant is still on its way
+            self.log.warning("lockstep: no clock of instant %.3f s yet: iterating anyway",
+                             order.stamp)
+            self._clock.on_clock(Clock(stamp=order.stamp, run=order.run))
+        self._order = None
+        at = self._follow_clock()
+        next_due = None
+        if at is not None and self._clock.run == order.run:
+            next_due = self.iterate_at(at)
+        self.publish(self._keys.schema_iterated(self.name), IterationDone(
+            name=self.name, run=order.run, stamp=order.stamp, iterated=next_due is not None,
+            next_stamp=next_due or 0.0))
+
+    def _follow_clock(self) -> float | None:
+        """The schema clock now, after handling a jump of it (None before it is known)."""
         now = self._clock.now()
         if now is None:
-            return
+            return None
         epoch = self._clock.epoch
         if epoch != self._clock_epoch:
             # The first sim clock only moves the grid; later jumps are a new simulation.
@@ -220,7 +272,7 @@ class SchemaHost(HostedSchema):
             else:
                 self.restart_period_grid()
             self._clock_epoch = epoch
-        self.tick(now)
+        return now
 
     def _answer(self, key: str, query: zenoh.Query) -> None:
         message = self.call("serve", self._served[key])
@@ -247,6 +299,12 @@ class SchemaHost(HostedSchema):
         if not self._tick_pending.is_set():
             self._tick_pending.set()
             self._events.put(("tick",))
+
+    def _on_iterate(self, sample: zenoh.Sample) -> None:
+        key = str(sample.key_expr)
+        order = decode_or_drop(IterateNow, sample.payload.to_bytes(), key, self._drops)
+        if order is not None:
+            self._events.put(("iterate", order))
 
     def _on_state_change(self, sample: zenoh.Sample) -> None:
         key = str(sample.key_expr)

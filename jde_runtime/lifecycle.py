@@ -205,6 +205,15 @@ class HostedSchema:
         """The schema's period (s), usable by the grid whatever its hook returns."""
         return usable_period(self.call("period", _period, self.schema))
 
+    def iterate_at(self, now: float) -> float | None:
+        """Lockstep: iterate at ``now`` because the runtime says so (it knows the grid too),
+        if awake; return the next instant on the grid, None when it did not iterate."""
+        if not self._state.awake or self.suspended:
+            return None
+        self.iterate_now(now)
+        self._next_due = next_instant(now, self._period())
+        return self._next_due
+
     def iterate_now(self, now: float) -> bool:
         """One iteration: preconditions (actuation schemas), the report, then ``iterate``
         (unless the report put the schema to sleep). Returns the preconditions."""

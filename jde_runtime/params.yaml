@@ -10,6 +10,8 @@ runtime:
   stale_min_wall_s: 1.0        # s wall: ... and this long is STALE; a STALE motor owner, or a
                                #    required child STALE, holds the robot still
   stale_check_s: 0.1           # s wall between two checks
+  lockstep_wait_s: 10.0        # s wall, --lockstep: a schema that does not finish an iteration
+                               #    this long after being asked is STALE; the world goes on
 
 robot:                         # the robot's body, one description for every node (each sees it
                                # as robot.<key>; a scenario file's robot: overrides it)
@@ -40,6 +42,7 @@ ranges:
     stale_periods: 1..1000 periods
     stale_min_wall_s: 0.01..3600 s
     stale_check_s: 0.01..60 s
+    lockstep_wait_s: 0.05..3600 s
   robot:
     radius: 0.01..5 m
     max_speed: 0.01..20 m/s

@@ -90,6 +90,7 @@ class StackOptions:
     schemas: tuple[str, ...] = SCHEMAS
     verbose: bool = False
     schema_params: dict[str, list[str]] = field(default_factory=dict)  # name → key=value
+    lockstep: bool = False  # runtime and simulator in lockstep (the schemas follow the runtime)
     body: dict[str, float] = field(default_factory=dict)
     """The robot for every process (a ``robot:`` section: radius, speeds, accelerations);
     empty: the ``robot:`` of ``scenario`` when given, else the parameters' own."""
@@ -110,11 +111,12 @@ def stack_specs(options: StackOptions) -> list[ProcessSpec]:
     body = tuple(arg for value in robot_overrides(robot_section(options))
                  for arg in ("--param", value))
     verbose = ("-v",) if options.verbose else ()
-    runtime = common + params + verbose + (("--external-router",)
-                                           if options.external_router else ())
+    lockstep = ("--lockstep",) if options.lockstep else ()
+    runtime = common + params + verbose + lockstep + (("--external-router",)
+                                                      if options.external_router else ())
     specs = [ProcessSpec("runtime", "jde_runtime.service", runtime)]
     if options.sim:
-        sim = list(common + params + verbose)
+        sim = list(common + params + verbose + lockstep)
         if options.map:
             sim += ["--map", options.map]
         if options.rate is not None:

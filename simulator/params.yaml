@@ -20,6 +20,8 @@ simulator:
   seed: null                   # laser noise seed (null = random)
   stats_period_s: 1.0          # s wall time between SimStats
   latency_window: 2000         # samples in the command latency percentiles
+  lockstep_wait_s: 30.0        # s wall, --lockstep: held this long without the runtime's grant,
+                               #    the world goes on alone (a hung runtime), until it grants again
 
 # Allowed values (format: jde_runtime/params.yaml): a --param outside them is refused.
 ranges:
@@ -40,3 +42,4 @@ ranges:
     seed: 0..4294967295
     stats_period_s: 0.01..3600 s
     latency_window: 1..1000000 samples
+    lockstep_wait_s: 0.05..3600 s
