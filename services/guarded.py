@@ -15,11 +15,17 @@ import sys
 PR_SET_PDEATHSIG = 1
 
 
-def main() -> None:
-    parent, module, *args = sys.argv[1:]
+def die_with(parent: int) -> bool:
+    """Arm SIGTERM for when our parent dies; False if ``parent`` is already gone (we were
+    re-parented before the signal was armed)."""
     with contextlib.suppress(OSError, AttributeError):
         ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
-    if os.getppid() != int(parent):  # the supervisor died before the signal was armed
+    return os.getppid() == parent
+
+
+def main() -> None:
+    parent, module, *args = sys.argv[1:]
+    if not die_with(int(parent)):
         sys.exit(1)
     sys.argv = [module, *args]
     runpy.run_module(module, run_name="__main__", alter_sys=True)

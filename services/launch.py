@@ -1,14 +1,15 @@
 """Process supervisor shared by ``jde up`` and ``jde-eval``: the stack as separate processes.
 
-Every child is ``python -m MODULE ...`` (``sys.executable``, never a fork of a process holding
-a Zenoh session; :mod:`services.guarded` makes it die with the supervisor), in its own session
-/ process group so a terminal Ctrl-C reaches only the supervisor, which then stops the
-children itself: SIGTERM to each group, a bounded wait, SIGKILL for stragglers. Each output
-line is prefixed with the process name (and optionally copied to ``LOG_DIR/NAME.log``); the
-last lines of each child are kept so a death can be reported with its cause. The output never
-stalls a child: lines reach the terminal through a :class:`~services.output.LineSink` (a
-closed or full output loses lines, not processes), and each child's pipe is drained whatever
-happens to the terminal or the log file.
+Every child is ``python -m MODULE ...``: forked by the stack's zygote, which imported the
+heavy modules once and never opens a Zenoh session, or else spawned (``sys.executable``, never
+a fork of a process holding a session; see :mod:`services.forked`), dying with the supervisor
+either way, in its own session / process group so a terminal Ctrl-C reaches only the
+supervisor, which then stops the children itself: SIGTERM to each group, a bounded wait,
+SIGKILL for stragglers. Each output line is prefixed with the process name (and optionally
+copied to ``LOG_DIR/NAME.log``); the last lines of each child are kept so a death can be
+reported with its cause. The output never stalls a child: lines reach the terminal through a
+:class:`~services.output.LineSink` (a closed or full output loses lines, not processes), and
+each child's pipe is drained whatever happens to the terminal or the log file.
 
 Supervision (Erlang style, one-for-one): a child that dies on its own is reported loudly and
 restarted after a backoff (RESTART_BACKOFF_S doubling to RESTART_BACKOFF_MAX_S; a child that
@@ -33,6 +34,7 @@ from typing import IO
 
 from jde_runtime.plugins import registered_schemas
 from jde_runtime.robot import overrides as robot_overrides
+from services.forked import ForkedProcess, Launcher, Process
 from services.output import LineSink
 from simulator.scenario import read_robot
 
@@ -138,7 +140,7 @@ def stack_specs(options: StackOptions) -> list[ProcessSpec]:
 class Child:
     """A running child process and the tail of its output."""
 
-    def __init__(self, spec: ProcessSpec, process: subprocess.Popen[bytes]) -> None:
+    def __init__(self, spec: ProcessSpec, process: Process) -> None:
         self.spec = spec
         self.process = process
         self.tail: deque[str] = deque(maxlen=TAIL_LINES)
@@ -185,6 +187,7 @@ class Supervisor:
         self._deaths: dict[str, deque[float]] = {spec.name: deque() for spec in specs}
         self._backoff: dict[str, float] = {}
         self._due: dict[str, tuple[float, ProcessSpec]] = {}  # name → (restart at, spec)
+        self.launcher = Launcher(self.say)
 
     # --- start ----------------------------------------------------------------------------
     def environment(self) -> dict[str, str]:
@@ -199,6 +202,7 @@ class Supervisor:
         if self.log_dir is not None:
             self.log_dir.mkdir(parents=True, exist_ok=True)
         try:
+            self.launcher.open(self.environment(), self.cwd, [spec.module for spec in self.specs])
             for spec in self.specs:
                 self._spawn(spec)
         except OSError:
@@ -207,11 +211,8 @@ class Supervisor:
         self.say(f"started {', '.join(f'{c.name} (pid {c.pid})' for c in self.children)}")
 
     def _spawn(self, spec: ProcessSpec) -> Child:
-        process = subprocess.Popen(
-            [sys.executable, "-m", "services.guarded", str(os.getpid()), spec.module,
-             *spec.args], cwd=self.cwd, env={**self.environment(), **dict(spec.env)},
-            stdin=subprocess.DEVNULL,
-            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
+        process = self.launcher.launch(spec.module, spec.args, self.environment(),
+                                       dict(spec.env), self.cwd)
         child = Child(spec, process)
         child.reader = threading.Thread(target=self._relay, args=(child,),
                                         name=f"relay-{child.name}", daemon=True)
@@ -365,12 +366,16 @@ class Supervisor:
                 child.reader.join(timeout=1.0)
             if child.process.stdout is not None:
                 child.process.stdout.close()
+        self.launcher.close()
         return killed
 
     @staticmethod
     def _signal(child: Child, signum: int) -> None:
         # Only a child not yet reaped: its pid (= its group id) cannot have been reused.
         if not child.running():
+            return
+        if isinstance(child.process, ForkedProcess):  # its group, by the zygote that reaps it
+            child.process.send_signal(signum)
             return
         try:
             os.killpg(child.pid, signum)

@@ -1,0 +1,226 @@
+"""``python -m services.zygote PARENT_PID CONTROL_FD MODULE...``: the stack's fork server.
+
+Starting a Python process of the stack costs seconds on a loaded machine, nearly all of it
+imports (numpy, numba, scipy, zenoh, the framework) and numba loading its cached kernels, and
+every process keeps its own copy of them. The zygote pays that once: it imports what the
+MODULEs (the stack's main modules) import, the registered schemas' modules, and runs the
+project's kernel ``warm_up()`` functions; then it forks one child per request of the
+supervisor, which runs its MODULE as ``__main__``. A start or a restart costs a fork, and the
+children share the imported pages copy-on-write.
+
+Forking is safe because the zygote never opens a Zenoh session (a process forked after one is
+open cannot open a working one) and runs no thread but its own (checked before it serves);
+it installs no signal handler and configures no logging, and a child gets back the signal
+dispositions the zygote started with. Each child gets its own session and process group,
+stdin from /dev/null, stdout and stderr on the pipe the supervisor sent with the request, and
+a parent-death signal: the zygote dies with the supervisor, the children with the zygote.
+
+On CONTROL_FD (a SOCK_SEQPACKET Unix socket, one JSON object per packet) the supervisor sends
+``{"op": "spawn", "module", "argv", "env"}`` with the output pipe's write end attached, and
+``{"op": "signal", "pid", "signal"}`` (to the child's process group; ignored once the child
+is reaped, so a reused pid is never hit). The zygote answers ``{"op": "ready", "failed",
+"seconds"}`` once (or ``{"op": "unfit", "reason"}`` and exits), then ``{"op": "spawned",
+"pid"}`` or ``{"op": "error", "error"}`` per spawn, and sends ``{"op": "exit", "pid",
+"status"}`` (the raw wait status) for every child that ends. At EOF it exits.
+"""
+
+from __future__ import annotations
+
+import signal
+
+# Before any import that could install one: a child restores these (a fresh interpreter's).
+STARTUP_DISPOSITIONS = {signum: signal.getsignal(signum) for signum in signal.valid_signals()
+                        if signum not in (signal.SIGKILL, signal.SIGSTOP)}
+
+import ast  # noqa: E402 - after the snapshot above
+import contextlib  # noqa: E402
+import gc  # noqa: E402
+import importlib  # noqa: E402
+import importlib.util  # noqa: E402
+import json  # noqa: E402
+import os  # noqa: E402
+import runpy  # noqa: E402
+import select  # noqa: E402
+import socket  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+from services.guarded import die_with  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+MAX_PACKET = 1 << 20  # bytes: a request carries a whole environment
+
+
+def send(control: socket.socket, **message: object) -> None:
+    control.send(json.dumps(message).encode())
+
+
+def imports_of(module: str) -> list[str]:
+    """The modules ``module``'s source imports at its top level (what ``python -m module``
+    imports before its own code runs), without running it: a main module need not guard its
+    side effects."""
+    spec = importlib.util.find_spec(module)
+    if spec is None or spec.origin is None or not spec.origin.endswith(".py"):
+        return []
+    tree = ast.parse(Path(spec.origin).read_text(encoding="utf-8"))
+    package = module if spec.submodule_search_locations else module.rpartition(".")[0]
+    names = []
+    for node in tree.body:
+        if isinstance(node, ast.Import):
+            names += [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.module != "__future__":
+            base = importlib.util.resolve_name("." * node.level + (node.module or ""), package) \
+                if node.level else node.module or ""
+            names.append(base)
+    return names
+
+
+def preload(main_modules: list[str]) -> list[str]:
+    """Import what the stack's processes import and warm the project's kernels; returns what
+    failed (the child then meets the same error itself, in its own log)."""
+    from jde_runtime.plugins import registered_schemas
+
+    failed = []
+    wanted = [name for module in main_modules for name in _or_fail(imports_of, module, failed)]
+    wanted += [target.partition(":")[0] for target in registered_schemas().values()]
+    for name in wanted:
+        _or_fail(importlib.import_module, name, failed)
+    for name, module in sorted(sys.modules.items()):
+        warm_up = getattr(module, "warm_up", None)
+        source = getattr(module, "__file__", None) or ""
+        if (callable(warm_up) and getattr(warm_up, "__module__", None) == name
+                and Path(source).resolve().is_relative_to(REPO)):
+            _or_fail(lambda _name, call=warm_up: call(), name, failed)
+    return failed
+
+
+def _or_fail(call, name: str, failed: list[str]):  # noqa: ANN001, ANN202 - local helper
+    try:
+        return call(name) or []
+    except Exception as error:  # noqa: BLE001 - any failure of a preload is only reported
+        failed.append(f"{name}: {type(error).__name__}: {error}")
+        return []
+
+
+def serve(control: socket.socket) -> dict | None:
+    """Fork children on request until the supervisor hangs up. Returns the request inside a
+    forked child (which then runs it), None in the zygote at EOF."""
+    children: dict[int, int] = {}  # pidfd → pid
+    while True:
+        readable, _, _ = select.select([control.fileno(), *children], [], [])
+        for fd in readable:
+            if fd != control.fileno():
+                pid = children.pop(fd)
+                os.close(fd)
+                _, status = os.waitpid(pid, 0)
+                send(control, op="exit", pid=pid, status=status)
+                continue
+            data, fds, _flags, _address = socket.recv_fds(control, MAX_PACKET, 1)
+            if not data:
+                return None
+            try:
+                request = json.loads(data)
+                if request["op"] == "signal":
+                    if request["pid"] in children.values():
+                        signal_group(request["pid"], request["signal"])
+                    continue
+                check_spawn(request)
+                out = fds.pop()
+            except (ValueError, KeyError, IndexError, TypeError) as error:
+                send(control, op="error", error=f"bad request: {error!r}")
+                continue
+            finally:
+                for extra in fds:
+                    os.close(extra)
+            sys.stdout.flush()
+            sys.stderr.flush()
+            try:
+                pid = os.fork()
+            except OSError as error:
+                os.close(out)
+                send(control, op="error", error=f"fork: {error}")
+                continue
+            if pid == 0:
+                become_child(control, children, out)
+                return request
+            os.close(out)
+            children[os.pidfd_open(pid)] = pid
+            send(control, op="spawned", pid=pid)
+
+
+def check_spawn(request: dict) -> None:
+    """Raise on a spawn request the child could not run (ValueError / TypeError)."""
+    if not isinstance(request.get("module"), str) or not all(
+            isinstance(arg, str) for arg in request.get("argv", [None])) or not all(
+            isinstance(key, str) and isinstance(value, str)
+            for key, value in dict(request.get("env", {None: None})).items()):
+        raise ValueError("module, argv and env must be strings")
+
+
+def signal_group(pid: int, signum: int) -> None:
+    try:
+        os.killpg(pid, signum)
+    except (ProcessLookupError, PermissionError):
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(pid, signum)
+
+
+def become_child(control: socket.socket, children: dict[int, int], out: int) -> None:
+    """In the forked child: drop the zygote's descriptors and take the child's own."""
+    control.close()
+    for pidfd in children:
+        os.close(pidfd)
+    os.setsid()
+    devnull = os.open(os.devnull, os.O_RDONLY)
+    os.dup2(devnull, 0)
+    os.close(devnull)
+    os.dup2(out, 1)
+    os.dup2(out, 2)
+    os.close(out)
+
+
+def run(request: dict, zygote: int) -> None:
+    """In the forked child: become ``python -m MODULE ARGV...`` with the request's env."""
+    if not die_with(zygote):
+        os._exit(1)
+    for signum, disposition in STARTUP_DISPOSITIONS.items():
+        if disposition is not None and signal.getsignal(signum) != disposition:
+            signal.signal(signum, disposition)
+    gc.enable()
+    os.environ.clear()
+    os.environ.update(request["env"])
+    numpy_random = sys.modules.get("numpy.random")
+    if numpy_random is not None:  # its global generator was seeded once, in the zygote
+        numpy_random.seed()
+    module = request["module"]
+    sys.modules.pop(module, None)  # run fresh as __main__, as ``python -m`` does
+    sys.argv = [module, *request["argv"]]
+    runpy.run_module(module, run_name="__main__", alter_sys=True)
+
+
+def main() -> None:
+    parent, control_fd, *main_modules = sys.argv[1:]
+    if not die_with(int(parent)):
+        sys.exit(1)
+    # The collector would write to every imported object's header in each child, copying the
+    # shared pages: keep it off here and freeze what the imports made before forking.
+    gc.disable()
+    control = socket.socket(fileno=int(control_fd))
+    began = time.monotonic()
+    failed = preload(main_modules)
+    gc.freeze()
+    threads = len(os.listdir("/proc/self/task"))
+    if threads != 1:
+        send(control, op="unfit", reason=f"{threads} threads after the imports (a fork "
+                                         "would copy their locks held)")
+        sys.exit(1)
+    send(control, op="ready", failed=failed, seconds=round(time.monotonic() - began, 2))
+    zygote = os.getpid()
+    request = serve(control)
+    if request is not None:
+        run(request, zygote)
+
+
+if __name__ == "__main__":
+    main()
