@@ -12,8 +12,12 @@ Navigation, Build-Gradient, Follow-Gradient, VFF — seven processes with this o
 2. real-time factor: the stack restarted at increasing ``--rate``; achieved sim seconds per
    wall second while a goal is driven (from Navigation's status stamps), and whether the robot
    still arrives. Target: ≥ 20× with arrival.
-3. resident memory (VmRSS, and the peak VmHWM) of each process and of the whole stack, read
-   from /proc while the robot drives in part 1.
+3. resident memory of each process and of the whole stack (its processes and the zygote they
+   are forked from), read from /proc while the robot drives in part 1: VmRSS (and the peak
+   VmHWM) counts every page a process maps, shared ones in each sharer, so its sum counts
+   the zygote's copy-on-write pages once per child; PSS (smaps_rollup) divides a shared page
+   among its sharers, so its sum is the memory the stack really holds: the target (≤ 600 MiB)
+   is judged on the PSS sum. ``JDE_ZYGOTE=0`` measures spawned processes instead.
 
     python benchmarks/e2e_bench.py [--samples 1000] [--latency-rate 1] [--rates 10 20 30 50 0]
         [--rtf-param navigation:plan_timeout_s=600] [--skip-latency] [--skip-rtf]
@@ -222,31 +226,37 @@ def drive(stack: Stack, goal: tuple[float, float], timeout: float,
     return stack.recorder.of_goal(goal_id)
 
 
-def memory(pid: int) -> tuple[int, int]:
-    """(VmRSS, VmHWM) of ``pid`` in KiB, (0, 0) when it is gone."""
-    values = {"VmRSS": 0, "VmHWM": 0}
+def memory(pid: int) -> tuple[int, int, int]:
+    """(VmRSS, VmHWM, Pss) of ``pid`` in KiB, zeros when it is gone."""
+    values = {"VmRSS": 0, "VmHWM": 0, "Pss": 0}
     with contextlib.suppress(OSError):
-        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-            key, _, rest = line.partition(":")
-            if key in values:
-                values[key] = int(rest.split()[0])
-    return values["VmRSS"], values["VmHWM"]
+        for path in (f"/proc/{pid}/status", f"/proc/{pid}/smaps_rollup"):
+            for line in Path(path).read_text().splitlines():
+                key, _, rest = line.partition(":")
+                if key in values:
+                    values[key] = int(rest.split()[0])
+    return values["VmRSS"], values["VmHWM"], values["Pss"]
 
 
 def latency_and_memory(args: argparse.Namespace, work: Path) -> None:
     print(f"== scan → command latency, rate {args.latency_rate:g}, VFF kept READY "
           f"({' '.join(VFF_BUSY)}), until {args.samples} samples")
     rss: dict[str, int] = {}
+    pss: dict[str, int] = {}
     last_sample = [0.0]
     with running_stack(args.latency_rate, {"vff": VFF_BUSY + args.vff_param}, work) as stack:
-        children = stack.supervisor.children
+        processes = {child.name: child.pid for child in stack.supervisor.children}
+        if stack.supervisor.launcher.zygote_pid is not None:
+            processes["(zygote)"] = stack.supervisor.launcher.zygote_pid
         probe = LatencyProbe(stack.session, stack.keys)
 
         def sample_memory() -> None:
             if time.monotonic() - last_sample[0] >= MEMORY_PERIOD_S:
                 last_sample[0] = time.monotonic()
-                for child in children:
-                    rss[child.name] = max(rss.get(child.name, 0), memory(child.pid)[0])
+                for name, pid in processes.items():
+                    resident, _peak, proportional = memory(pid)
+                    rss[name] = max(rss.get(name, 0), resident)
+                    pss[name] = max(pss.get(name, 0), proportional)
 
         in_control: list[str] = []
         legs = arrived = 0
@@ -262,7 +272,7 @@ def latency_and_memory(args: argparse.Namespace, work: Path) -> None:
             legs += 1
             arrived += bool(statuses) and statuses[-1][1].phase == "arrived"
             in_control += [s.in_control for _, s in statuses if s.phase == "driving"]
-        peaks = {child.name: memory(child.pid)[1] for child in children}
+        peaks = {name: memory(pid)[1] for name, pid in processes.items()}
         probe.close()
         hop = bare_hop(stack.router)
     stats = stack.recorder.latest_stats()
@@ -297,11 +307,15 @@ def latency_and_memory(args: argparse.Namespace, work: Path) -> None:
         shares = {name: in_control.count(name) / len(in_control) for name in set(in_control)}
         print("   in control while driving: " + ", ".join(
             f"{name or 'nobody'} {share:.0%}" for name, share in sorted(shares.items())))
-    print("== resident memory (max VmRSS sampled while driving / peak VmHWM), MiB")
+    how = "forked from a zygote" if "(zygote)" in rss else "spawned (no zygote)"
+    print(f"== resident memory while driving, processes {how}, MiB: max PSS and max VmRSS "
+          "sampled, peak VmHWM")
     for name in rss:
-        print(f"   {name:<16} {rss[name] / 1024:7.1f} / {peaks.get(name, 0) / 1024:7.1f}")
-    print(f"   {'whole stack':<16} {sum(rss.values()) / 1024:7.1f} / "
-          f"{sum(peaks.values()) / 1024:7.1f} (target ≤ 600 MiB)")
+        print(f"   {name:<16} {pss[name] / 1024:7.1f}  {rss[name] / 1024:7.1f}  "
+              f"{peaks.get(name, 0) / 1024:7.1f}")
+    print(f"   {'whole stack':<16} {sum(pss.values()) / 1024:7.1f}  "
+          f"{sum(rss.values()) / 1024:7.1f}  {sum(peaks.values()) / 1024:7.1f}  "
+          "(target: PSS sum ≤ 600 MiB; the VmRSS sum counts shared pages once per process)")
 
 
 def real_time_factor(args: argparse.Namespace, work: Path) -> None:

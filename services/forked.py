@@ -116,16 +116,17 @@ class Zygote:
         self.failed = list(ready.get("failed", []))
         self.seconds = float(ready.get("seconds", 0.0))
 
-    def spawn(self, module: str, argv: list[str], env: dict[str, str]) -> ForkedProcess:
-        """Fork a child running ``python -m module argv...`` with ``env``; its stdout and
-        stderr are the returned process's ``stdout`` pipe."""
+    def spawn(self, name: str, module: str, argv: list[str],
+              env: dict[str, str]) -> ForkedProcess:
+        """Fork a child running ``python -m module argv...`` with ``env``, named ``name`` (in
+        ``ps``, ``top``); its stdout and stderr are the returned process's ``stdout``."""
         read, write = os.pipe()
         try:
             with self._lock:
                 if self.dead:
                     raise ZygoteUnavailable("it died")
-                request = json.dumps({"op": "spawn", "module": module, "argv": argv,
-                                      "env": env}).encode()
+                request = json.dumps({"op": "spawn", "name": name, "module": module,
+                                      "argv": argv, "env": env}).encode()
                 try:
                     socket.send_fds(self._control, [request], [write])
                 except OSError as error:
@@ -226,20 +227,25 @@ class Launcher:
         if env.get(SWITCH, "1") != "0" and hasattr(os, "pidfd_open"):
             self._start_zygote()
 
-    def launch(self, module: str, args: tuple[str, ...], env: dict[str, str],
+    def launch(self, name: str, module: str, args: tuple[str, ...], env: dict[str, str],
                own_env: dict[str, str], cwd: Path | None) -> Process:
-        """One child running ``python -m module args...``: forked with ``env`` plus
+        """Child ``name`` running ``python -m module args...``: forked with ``env`` plus
         ``own_env`` when a zygote can, else spawned (with the parent-death signal)."""
         zygote = self._usable_zygote()
         if zygote is not None and not any(key.startswith(STARTUP_ONLY) for key in own_env):
             try:
-                return zygote.spawn(module, list(args), {**env, **own_env})
+                return zygote.spawn(name, module, list(args), {**env, **own_env})
             except ZygoteUnavailable as error:
                 self._say(f"the zygote cannot start {module} ({error}); spawning it")
         return subprocess.Popen(
             [sys.executable, "-m", "services.guarded", str(os.getpid()), module, *args],
             cwd=cwd, env={**env, **own_env}, stdin=subprocess.DEVNULL,
             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
+
+    @property
+    def zygote_pid(self) -> int | None:
+        """The running zygote's pid (part of the stack's memory), None when spawning."""
+        return self._zygote.pid if self._zygote is not None and not self._zygote.dead else None
 
     def close(self) -> None:
         if self._zygote is not None:

@@ -211,7 +211,7 @@ class Supervisor:
         self.say(f"started {', '.join(f'{c.name} (pid {c.pid})' for c in self.children)}")
 
     def _spawn(self, spec: ProcessSpec) -> Child:
-        process = self.launcher.launch(spec.module, spec.args, self.environment(),
+        process = self.launcher.launch(spec.name, spec.module, spec.args, self.environment(),
                                        dict(spec.env), self.cwd)
         child = Child(spec, process)
         child.reader = threading.Thread(target=self._relay, args=(child,),

@@ -16,7 +16,7 @@ stdin from /dev/null, stdout and stderr on the pipe the supervisor sent with the
 a parent-death signal: the zygote dies with the supervisor, the children with the zygote.
 
 On CONTROL_FD (a SOCK_SEQPACKET Unix socket, one JSON object per packet) the supervisor sends
-``{"op": "spawn", "module", "argv", "env"}`` with the output pipe's write end attached, and
+``{"op": "spawn", "name", "module", "argv", "env"}`` with the output pipe's write end attached, and
 ``{"op": "signal", "pid", "signal"}`` (to the child's process group; ignored once the child
 is reaped, so a reused pid is never hit). The zygote answers ``{"op": "ready", "failed",
 "seconds"}`` once (or ``{"op": "unfit", "reason"}`` and exits), then ``{"op": "spawned",
@@ -34,6 +34,7 @@ STARTUP_DISPOSITIONS = {signum: signal.getsignal(signum) for signum in signal.va
 
 import ast  # noqa: E402 - after the snapshot above
 import contextlib  # noqa: E402
+import ctypes  # noqa: E402
 import gc  # noqa: E402
 import importlib  # noqa: E402
 import importlib.util  # noqa: E402
@@ -47,6 +48,8 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 from services.guarded import die_with  # noqa: E402
+
+PR_SET_NAME = 15
 
 REPO = Path(__file__).resolve().parents[1]
 MAX_PACKET = 1 << 20  # bytes: a request carries a whole environment
@@ -150,12 +153,12 @@ def serve(control: socket.socket) -> dict | None:
 
 
 def check_spawn(request: dict) -> None:
-    """Raise on a spawn request the child could not run (ValueError / TypeError)."""
-    if not isinstance(request.get("module"), str) or not all(
-            isinstance(arg, str) for arg in request.get("argv", [None])) or not all(
-            isinstance(key, str) and isinstance(value, str)
-            for key, value in dict(request.get("env", {None: None})).items()):
-        raise ValueError("module, argv and env must be strings")
+    """Raise ValueError on a spawn request the child could not run."""
+    strings = [request.get("name"), request.get("module"), *request.get("argv", [None])]
+    env = request.get("env")
+    if not isinstance(env, dict) or not all(isinstance(text, str) for text in
+                                            [*strings, *env, *env.values()]):
+        raise ValueError("name, module, argv and env must be strings")
 
 
 def signal_group(pid: int, signum: int) -> None:
@@ -187,6 +190,8 @@ def run(request: dict, zygote: int) -> None:
     for signum, disposition in STARTUP_DISPOSITIONS.items():
         if disposition is not None and signal.getsignal(signum) != disposition:
             signal.signal(signum, disposition)
+    with contextlib.suppress(OSError, AttributeError):  # what ps and top show, not "python"
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_NAME, request["name"].encode()[:15])
     gc.enable()
     os.environ.clear()
     os.environ.update(request["env"])

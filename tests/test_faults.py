@@ -103,10 +103,14 @@ def test_a_killed_vff_holds_the_robot_still_until_it_is_back(stack):
                interval=0.1, what="vff woken again")
     back_at = min(wall for wall, state in states_after(observer, "vff", mark)
                   if state != "SLEPT")
-    # Stopping from 1.8 m/s takes 0.72 s of sim time (0.36 s at ×2); from then on, still.
+    # From the runtime's stop on (it hears the death within milliseconds) no driver's
+    # command is applied until VFF is back; stopping from 1.8 m/s takes 0.72 s of sim time
+    # (0.36 s at ×2), and from then on the robot is still. A restart can beat the braking.
+    down = poses.between(killed_at + 0.25, back_at - 0.05)
+    assert down, "no pose while vff was down"
+    assert {p.controller for p in down} == {"runtime"}, {p.controller for p in down}
     held = poses.between(killed_at + 1.0, back_at - 0.1)
-    assert held, "no pose while vff was down"
-    assert max(abs(p.v) for p in held) < 0.05, max(abs(p.v) for p in held)
+    assert max((abs(p.v) for p in held), default=0.0) < 0.05, [p.v for p in held]
     assert_arrived(client, goal_id)
 
 
