@@ -8,7 +8,10 @@ not stop the robot, the restart time) and, when VFF was killed, the largest spee
 was down (after the braking time). Targets (issue 8): every run arrived, 0 collisions, the
 robot never moving while VFF is dead, recovery p50 ≤ 2 s wall at rate 1.
 
-    python benchmarks/fault_bench.py [--runs 20] [--rate 1] [--seed 1]
+    python benchmarks/fault_bench.py [--runs 20] [--rate 1] [--seed 1] [--baseline-runs N]
+
+``--baseline-runs N`` adds N runs on a second stack whose processes are spawned rather than
+forked from the zygote (``JDE_ZYGOTE=0``), and the ratio of the recovery p50s.
 """
 
 from __future__ import annotations
@@ -112,15 +115,12 @@ def one_run(up: Up, client: StackClient, observer: Observer, poses: Poses,
                 vff_down_max_speed=vff_speed)
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--runs", type=int, default=20)
-    parser.add_argument("--rate", type=float, default=1.0)
-    parser.add_argument("--seed", type=int, default=1)
-    args = parser.parse_args()
-    rng = random.Random(args.seed)
+def runs_on_one_stack(runs: int, rate: float, rng: random.Random,
+                      env: dict[str, str]) -> list[dict]:
+    """``runs`` killed runs on one fresh ``jde up`` stack started with ``env`` added."""
+    records = []
     with tempfile.TemporaryDirectory() as scratch:
-        up = Up(Path(scratch), "faults", map_name="office", rate=args.rate)
+        up = Up(Path(scratch), "faults", map_name="office", rate=rate, env=env)
         try:
             up.wait_ready()
             keys = Keys("faults")
@@ -130,29 +130,70 @@ def main() -> int:
                 poses = Poses(session, keys)
                 client.wait_ready()
                 restarts = dict.fromkeys(VICTIMS, 0)
-                records = []
-                for index in range(args.runs):
-                    record = one_run(up, client, observer, poses, rng, args.rate, restarts)
+                for index in range(runs):
+                    record = one_run(up, client, observer, poses, rng, rate, restarts)
                     records.append(record)
                     print(f"run {index + 1:2d}: {record}", flush=True)
                     time.sleep(2.0)  # let the restarted process settle before the next
         finally:
             up.kill_everything()
+    return records
+
+
+def summary(records: list[dict], how: str) -> float:
+    """Print the figures of ``records``; returns the recovery p50 (s)."""
     arrived = sum(r["phase"] == "arrived" for r in records)
     collisions = sum(r["collisions"] for r in records)
     recoveries = [r["recovery_s"] for r in records]
     vff = [r["vff_down_max_speed"] for r in records if r["vff_down_max_speed"] is not None]
-    print(f"\nrate {args.rate:g}, {len(records)} runs, seed {args.seed}")
-    print(f"arrived {arrived}/{len(records)}, collisions {collisions}")
-    print(f"recovery: p50 {statistics.median(recoveries):.2f} s, max {max(recoveries):.2f} s "
+    p50 = statistics.median(recoveries)
+    print(f"{how}: {len(records)} runs, arrived {arrived}/{len(records)}, "
+          f"collisions {collisions}")
+    print(f"  recovery: p50 {p50:.2f} s, max {max(recoveries):.2f} s "
           "(kill → process back and the robot driving again)")
     by_victim = {v: [r["recovery_s"] for r in records if r["victim"] == v] for v in VICTIMS}
-    print("by victim: " + ", ".join(f"{v} {statistics.median(rs):.2f} s (n={len(rs)})"
-                                   for v, rs in by_victim.items() if rs))
+    print("  by victim: " + ", ".join(f"{v} {statistics.median(rs):.2f} s (n={len(rs)})"
+                                     for v, rs in by_victim.items() if rs))
     if vff:
-        print(f"largest speed while VFF was down (after braking): {max(vff):.3f} m/s "
+        print(f"  largest speed while VFF was down (after braking): {max(vff):.3f} m/s "
               f"over {len(vff)} VFF kills")
-    return 0 if arrived == len(records) and collisions == 0 else 1
+    return p50
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0].replace("\n", " "),
+        epilog="The load of the machine (os.getloadavg) is printed with the figures.")
+    parser.add_argument("--runs", type=int, default=20,
+                        help="killed runs on the stack as configured (default %(default)s)")
+    parser.add_argument("--rate", type=float, default=1.0,
+                        help="simulation rate, 1 = real time (default %(default)s)")
+    parser.add_argument("--seed", type=int, default=1,
+                        help="seed of the victims and moments (default %(default)s)")
+    parser.add_argument("--baseline-runs", type=int, default=0, metavar="N",
+                        help="then N runs on a second stack whose processes are spawned, not "
+                             "forked from the zygote (JDE_ZYGOTE=0), for the ratio of the "
+                             "recovery p50s (default %(default)s: none)")
+    args = parser.parse_args()
+    if args.runs < 1 or args.baseline_runs < 0 or not args.rate > 0:
+        parser.error("--runs must be >= 1, --baseline-runs >= 0 and --rate > 0")
+    rng = random.Random(args.seed)
+    print("load average at the start " + " ".join(f"{v:.1f}" for v in os.getloadavg()),
+          flush=True)
+    records = runs_on_one_stack(args.runs, args.rate, rng, {})
+    baseline = (runs_on_one_stack(args.baseline_runs, args.rate, rng, {"JDE_ZYGOTE": "0"})
+                if args.baseline_runs else [])
+    load = " ".join(f"{value:.1f}" for value in os.getloadavg())
+    print(f"\nrate {args.rate:g}, seed {args.seed}, load average at the end {load} "
+          f"on {os.cpu_count()} cores")
+    zygote = os.environ.get("JDE_ZYGOTE", "1") != "0"
+    p50 = summary(records, "as configured" + ("" if zygote else " (JDE_ZYGOTE=0)"))
+    if baseline:
+        spawned = summary(baseline, "baseline, processes spawned (JDE_ZYGOTE=0)")
+        print(f"recovery p50 / baseline p50: {p50 / spawned:.2f} (target: p50 <= 2 s)")
+    records += baseline
+    arrived = sum(r["phase"] == "arrived" for r in records)
+    return 0 if arrived == len(records) and sum(r["collisions"] for r in records) == 0 else 1
 
 
 if __name__ == "__main__":
