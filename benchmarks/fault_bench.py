@@ -34,11 +34,12 @@ from harness.stack import StackClient, StackTimeout
 from harness.up_process import Up
 from jde_runtime.protocol import Keys, Pose
 from jde_runtime.zenoh_session import ZenohSettings, make_config
+from schemas import SCHEMAS
 from services import client as operator
 
 START = (2.0, 12.25, 0.0)
 GOAL = (37.0, 3.0)  # lab E2: corridor, north-south corridor, E1, E2 (about 50 m)
-VICTIMS = ("navigation", "build-gradient", "follow-gradient", "vff", "sim", "runtime")
+VICTIMS = (*SCHEMAS, "sim", "runtime")  # every process of the stack
 BRAKING_S = 0.8  # s sim: from 1.8 m/s at 2.5 m/s², with margin
 DRIVING_V = 0.2  # m/s
 DRIVERS = ("follow-gradient", "vff")

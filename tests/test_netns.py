@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from schemas import SCHEMAS
 from services.launch import StackOptions, stack_specs
 from tests.conftest import show_logs_if_failed, stop_processes
 
@@ -170,14 +171,14 @@ def _start_split_stack(children: NamespacedProcesses, link: Link, robot: str, ra
     every process is seen alive from A."""
     common = dict(router=link.endpoint, robot=robot, rate=rate)
     _start(children, link.a, StackOptions(
-        **common, schemas=("navigation", "build-gradient", "follow-gradient"),
+        **common, schemas=tuple(name for name in SCHEMAS if name != "vff"),
         schema_params={"navigation": [f"trace_dir={traces}"]}))
     _start(children, link.b, StackOptions(**common, sim=False, schemas=("vff",),
                                           schema_params={"vff": VFF_PARAMS}),
            skip=("runtime",))
     _wait_alive(children, link.a, link, robot, "runtime")
     _wait_alive(children, link.a, link, robot, "sim")
-    for schema in ("navigation", "build-gradient", "follow-gradient", "vff"):
+    for schema in SCHEMAS:
         _wait_alive(children, link.a, link, robot, "schema", schema)
     time.sleep(1.0)  # the runtime asks each new schema to describe itself
 

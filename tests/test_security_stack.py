@@ -18,6 +18,7 @@ import zenoh
 from jde_runtime.identity import ReplyGate
 from jde_runtime.protocol import OPERATOR, ActivationRequest, OccupancyGrid, StateChange
 from jde_runtime.zenoh_session import ZenohSettings
+from schemas import SCHEMAS
 from simulator.protocol import SimReply, SimReset
 from tests.conftest import REPO, wait_until
 from tests.secure_stack import (
@@ -29,7 +30,6 @@ from tests.secure_stack import (
     tree,
 )
 
-SCHEMAS = ("navigation", "build-gradient", "follow-gradient", "vff")
 START = (1.5, 1.5, 0.0)  # small map, west room
 GOAL = (8.0, 4.0)  # east room, through the door
 
@@ -47,7 +47,7 @@ def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[SecureStack]:
         observer = secure.session("observer")
         wait_until(lambda: (t := tree(observer, secure.keys)) is not None
                    and set(SCHEMAS) <= {s.name for s in t.schemas if s.alive}, 60,
-                   interval=0.2, what="the four schemas alive in the secure stack")
+                   interval=0.2, what="every schema alive in the secure stack")
         yield secure
     finally:
         secure.close()

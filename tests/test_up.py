@@ -17,6 +17,7 @@ from services.launch import SCHEMAS
 from tests.conftest import wait_until
 
 EXPECTED = {"runtime", "sim", *SCHEMAS}  # every registered schema (Navigation's hierarchy)
+UP = f"{len(EXPECTED)}/{len(EXPECTED)}"  # the health line with every process up
 
 
 @pytest.fixture
@@ -38,7 +39,7 @@ def test_up_starts_everything_and_ctrl_c_stops_all(jde_up):
     pids = stack.wait_ready()
     assert set(pids) == EXPECTED
     assert all(alive(pid) for pid in pids.values())
-    wait_until(lambda: "health: 6/6 processes up" in stack.stdout(), 15, interval=0.2,
+    wait_until(lambda: f"health: {UP} processes up" in stack.stdout(), 15, interval=0.2,
                what="a health line")
     output = stack.stdout()
     for name in EXPECTED:  # every line of a child is prefixed with its name
@@ -66,7 +67,7 @@ def test_a_killed_child_is_reported_loudly_and_restarted(jde_up):
                            what="the restart")
     new_pid = int(restarted.group(1))
     assert new_pid != pids["vff"] and alive(new_pid)
-    wait_until(lambda: re.search(r"6/6 processes up \| restarts vff 1 \|.*vff SLEPT",
+    wait_until(lambda: re.search(UP + r" processes up \| restarts vff 1 \|.*vff SLEPT",
                                  stack.stdout()), 20, interval=0.2,
                what="the health line counting the restart, vff known again")
     assert stack.interrupt() == 0  # a recovered death is not a failure of the stack

@@ -55,7 +55,7 @@ from simulator.protocol import MoverStates, SimStats
 from viewer.foxglove_out import FoxgloveOut
 from viewer.recording import ALIVE_KIND, INFO, REPLY_KIND, SAMPLE
 from viewer.source import Poller, Source, query_raw
-from viewer.state import Trail, schema_rows
+from viewer.state import Trail, radii, schema_rows
 from viewer.topics import ALIVE, NAVIGATION, RAW_ENCODING, REPLY, message_type
 
 log = logging.getLogger("jde.record")
@@ -405,8 +405,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.numbered and not args.force:
             args.out = numbered(args.out)
         check_output(args.out, args.force)
-        sim = parameters.node_params("simulator", args.params)
-        radii = (float(sim["robot_radius"]), float(sim["intruder_radius"]))
+        body = radii(args.params)
     except (ValueError, parameters.ParameterError) as error:
         print(f"jde record: error: {error}", file=sys.stderr)
         return EXIT_USAGE
@@ -415,7 +414,7 @@ def main(argv: list[str] | None = None) -> int:
     settings = settings_from_args(args)
     began = time.monotonic()
     try:
-        recorder = Recorder(settings, args.out, stop, radii, overwrite=args.force)
+        recorder = Recorder(settings, args.out, stop, body, overwrite=args.force)
     except Exception as error:  # noqa: BLE001 - foxglove-sdk's own error types
         print(f"jde record: error: cannot write {args.out}: {error}", file=sys.stderr)
         return EXIT_FAILED

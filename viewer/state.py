@@ -17,6 +17,7 @@ from typing import Any
 
 import msgpack
 
+from jde_runtime import params as parameters
 from jde_runtime.protocol import (
     Clock,
     IterationReport,
@@ -27,6 +28,7 @@ from jde_runtime.protocol import (
     StateChange,
     TreeReply,
 )
+from jde_runtime.robot import RobotSpec
 from jde_runtime.wire import MalformedMessage, Message
 from schemas.messages import GradientField, NavigationStatus
 from simulator.protocol import MoverStates, SimStats
@@ -35,6 +37,12 @@ TRAIL_STEP = 0.03  # m: a pose further than this from the last trail point exten
 TRAIL_MAX = 20_000  # points kept (a long run is thinned to every other point beyond this)
 STALE_PERIODS = 5.0  # an awake schema whose last iteration is older than this many periods
 STALE_MIN_S = 0.5  # (and than this, in sim seconds) is STALE
+
+
+def radii(params_file: str | None) -> tuple[float, float]:
+    """Robot and intruder radius (m): the robot description's and the simulator's."""
+    sim = parameters.node_params("simulator", params_file)
+    return RobotSpec.from_params(sim).radius, float(sim["intruder_radius"])
 
 
 class Trail:

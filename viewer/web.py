@@ -47,7 +47,7 @@ from services import client
 from services.arguments import OneLineParser, port_number, positive
 from viewer import render
 from viewer.source import Poller, Source, query_raw
-from viewer.state import LiveState
+from viewer.state import LiveState, radii
 from viewer.topics import live_keys
 
 log = logging.getLogger("jde.view")
@@ -90,12 +90,6 @@ def build_parser() -> argparse.ArgumentParser:
                         help="parameter YAML keyed by node (robot and intruder radius)")
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     return parser
-
-
-def radii(params_file: str | None) -> tuple[float, float]:
-    """Robot and intruder radius (m) from the simulator's parameters."""
-    sim = parameters.node_params("simulator", params_file)
-    return float(sim["robot_radius"]), float(sim["intruder_radius"])
 
 
 class Viewer:
