@@ -68,11 +68,14 @@ class BuildGradient(Schema):
         self._state: FieldState | None = None  # for the updates with sensed obstacles
         self._sensed_stamp = -1.0
         self._built_at = 0.0  # s sim time of the latest build
+        self._announce = False  # publish the kept field again at the next iteration
         self.ctx.serve(self._key, lambda: self._latest)
 
     def on_wake(self) -> None:
         if self._latest is None or self._latest.status != "ok":
-            self._built_for = 0  # a failed build is tried again; a good one is kept
+            self._built_for = 0  # a failed build is tried again; a good one is kept ...
+        else:  # ... and said again: the waker may be a restarted Navigation, new to it
+            self._announce = True
 
     def on_modulate(self, changed: dict[str, Any]) -> None:
         if any(name in changed for name in GOAL_PARAMS):
@@ -83,6 +86,9 @@ class BuildGradient(Schema):
         if goal_id < 1:
             return
         if self._built_for == goal_id:
+            if self._announce and self._latest is not None:
+                self.ctx.publish(self._key, self._latest)
+            self._announce = False
             self._track_sensed()
             return
         pose = self._pose.value

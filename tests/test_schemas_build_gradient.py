@@ -9,6 +9,7 @@ import pytest
 
 from jde_runtime.params import node_params
 from jde_runtime.protocol import OccupancyGrid, Pose
+from jde_runtime.states import SchemaState
 from maps import OccupancyMap, load_map
 from navigation.gradient import GradientParams
 from schemas.body import planner_params
@@ -90,6 +91,23 @@ def test_schema_builds_once_per_goal_and_serves_it(small):
     step(schema, ctx, 0.1)
     latest = ctx.of_key(keys.stimulus(GRADIENT_STIMULUS))[-1]
     assert (latest.goal_id, latest.status, latest.goal_x) == (5, "ok", 2.0)
+
+
+def test_a_kept_field_is_published_again_when_woken_again(small):
+    """A restarted Navigation wakes Build-Gradient with the goal it already built: it must
+    hear the field (the same one, not rebuilt), or it plans until its timeout."""
+    schema, ctx = make_schema(BuildGradient, "build-gradient")
+    ctx.replies[ctx.keys.map] = small
+    ctx.feed(ctx.keys.pose, Pose(stamp=0.0, x=START[0], y=START[1]))
+    wake(schema, ctx, goal_x=GOAL[0], goal_y=GOAL[1], goal_id=4)
+    step(schema, ctx, 0.1)
+    step(schema, ctx, 0.1)
+    [first] = ctx.of_key(ctx.keys.stimulus(GRADIENT_STIMULUS))
+    ctx.command(SchemaState.SLEPT, {})
+    wake(schema, ctx, goal_x=GOAL[0], goal_y=GOAL[1], goal_id=4)
+    step(schema, ctx, 0.1)
+    step(schema, ctx, 0.1)
+    assert ctx.of_key(ctx.keys.stimulus(GRADIENT_STIMULUS)) == [first, first]
 
 
 def test_schema_reports_a_missing_map():
