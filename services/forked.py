@@ -81,7 +81,7 @@ class Zygote:
     :class:`ZygoteUnavailable` when it does not become ready."""
 
     def __init__(self, env: dict[str, str], cwd: Path | None, modules: list[str],
-                 on_lost: Callable[[str], None]) -> None:
+                 on_lost: Callable[[str], None], exited: threading.Event) -> None:
         ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
         # One BLAS thread: the zygote must hold no thread when it forks (the OpenBLAS pool
         # would be one), and a stack of many processes gains nothing from a pool in each.
@@ -102,6 +102,7 @@ class Zygote:
         self.seconds = 0.0  # its imports and warm-ups, s wall
         self._control = ours
         self._on_lost = on_lost
+        self._exited = exited
         self._closing = False
         self._replies: queue.Queue[dict | ForkedProcess | None] = queue.Queue()
         self._children: dict[int, ForkedProcess] = {}
@@ -140,6 +141,7 @@ class Zygote:
         if not isinstance(reply, ForkedProcess):
             os.close(read)
             if reply is None or self.dead:
+                self.process.kill()  # a late answer would be taken for the next start's
                 raise ZygoteUnavailable("no answer to a start")
             raise ZygoteUnavailable(str(reply.get("error")))
         reply.stdout = os.fdopen(read, "rb")
@@ -182,6 +184,7 @@ class Zygote:
                     child = self._children.pop(message["pid"], None)
                     if child is not None:
                         child.ended(os.waitstatus_to_exitcode(message["status"]))
+                        self._exited.set()
                 elif message["op"] == "spawned":
                     # Registered here, before the exit that may follow it, never after.
                     child = self._children[message["pid"]] = ForkedProcess(self, message["pid"])
@@ -201,6 +204,7 @@ class Zygote:
             with contextlib.suppress(ProcessLookupError, PermissionError):
                 os.killpg(child.pid, signal.SIGKILL)
             child.ended(-signal.SIGKILL)
+        self._exited.set()
         self._replies.put(None)
         if not self._closing:
             try:
@@ -216,6 +220,7 @@ class Launcher:
 
     def __init__(self, say: Callable[[str], None]) -> None:
         self._say = say
+        self.exited = threading.Event()  # set when the zygote reports a child's end
         self._zygote: Zygote | None = None
         self._starts = 0
         self._setup: tuple[dict[str, str], Path | None, list[str]] = ({}, None, [])
@@ -264,7 +269,7 @@ class Launcher:
         self._starts += 1
         env, cwd, modules = self._setup
         try:
-            self._zygote = Zygote(env, cwd, modules, self._say)
+            self._zygote = Zygote(env, cwd, modules, self._say, self.exited)
         except (ZygoteUnavailable, OSError) as error:
             self._say(f"no zygote ({error}): children are spawned")
             self._starts = ZYGOTE_STARTS

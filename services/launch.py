@@ -20,6 +20,7 @@ gives up on it, loudly.
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import signal
 import subprocess
@@ -341,9 +342,13 @@ class Supervisor:
 
     def wait(self, stop: threading.Event, on_death: Callable[[Child], None],
              period: float = 0.2) -> None:
-        """Supervise until ``stop`` is set."""
-        while not stop.wait(period):
+        """Supervise until ``stop`` is set (noticed within ``period`` s): every ``period``
+        s, at once when the zygote reports a child's end, and when a restart is due."""
+        while not stop.is_set():
             self.supervise(on_death)
+            due = min((at for at, _spec in self._due.values()), default=math.inf)
+            self.launcher.exited.wait(max(0.0, min(period, due - time.monotonic())))
+            self.launcher.exited.clear()
 
     # --- stop -----------------------------------------------------------------------------
     def stop(self, grace: float = STOP_GRACE_S) -> list[str]:
@@ -360,7 +365,9 @@ class Supervisor:
             except subprocess.TimeoutExpired:
                 killed.append(child.name)
                 self._signal(child, signal.SIGKILL)
-                child.process.wait(5.0)
+                # A zygote that does not answer: closing it below kills its children.
+                with contextlib.suppress(subprocess.TimeoutExpired):
+                    child.process.wait(5.0)
         for child in self.children:
             if child.reader is not None:
                 child.reader.join(timeout=1.0)

@@ -4,9 +4,9 @@ Starting a Python process of the stack costs seconds on a loaded machine, nearly
 imports (numpy, numba, scipy, zenoh, the framework) and numba loading its cached kernels, and
 every process keeps its own copy of them. The zygote pays that once: it imports what the
 MODULEs (the stack's main modules) import, the registered schemas' modules, and runs the
-project's kernel ``warm_up()`` functions; then it forks one child per request of the
-supervisor, which runs its MODULE as ``__main__``. A start or a restart costs a fork, and the
-children share the imported pages copy-on-write.
+project's kernel ``warm_up()`` functions and parses the shipped parameter files; then it forks
+one child per request of the supervisor, which runs its MODULE as ``__main__``. A start or a
+restart costs a fork, and the children share the imported pages copy-on-write.
 
 Forking is safe because the zygote never opens a Zenoh session (a process forked after one is
 open cannot open a working one) and runs no thread but its own (checked before it serves);
@@ -82,6 +82,7 @@ def imports_of(module: str) -> list[str]:
 def preload(main_modules: list[str]) -> list[str]:
     """Import what the stack's processes import and warm the project's kernels; returns what
     failed (the child then meets the same error itself, in its own log)."""
+    from jde_runtime.params import load_all
     from jde_runtime.plugins import registered_schemas
 
     failed = []
@@ -95,6 +96,7 @@ def preload(main_modules: list[str]) -> list[str]:
         if (callable(warm_up) and getattr(warm_up, "__module__", None) == name
                 and Path(source).resolve().is_relative_to(REPO)):
             _or_fail(lambda _name, call=warm_up: call(), name, failed)
+    _or_fail(lambda _name: load_all(), "the shipped parameters", failed)  # parsed once
     return failed
 
 

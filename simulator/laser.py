@@ -224,3 +224,10 @@ class Laser:
             out = np.where(echo, np.clip(noisy, 0.0, np.nextafter(np.float32(range_max),
                                                                   np.float32(0))), out)
         return out
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the ray casting now, not at the first scan (a
+    fork server calls it once for every simulator it starts)."""
+    laser = Laser(LaserParams(beams=2), np.zeros((4, 4), bool), 1.0, (0.0, 0.0))
+    laser.scan(2.0, 2.0, 0.0, np.zeros((1, 3)), np.zeros((1, 5)))
