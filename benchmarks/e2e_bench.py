@@ -55,7 +55,8 @@ from simulator.protocol import SimStats
 ROBOT = "bench"
 MAP = "office"
 LEGS = ((20.0, 3.0), (20.0, 12.25))  # m: south along the north-south corridor and back
-VFF_BUSY = ["security_half_width=1.5", "security_front=1.5"]  # wider than the corridors
+VFF_BUSY = ["security_side_margin=1.3", "security_front_reach=1.5",
+            "security_front_min_reach=1.5"]  # wider than the corridors, at any speed
 STARTUP_S = 120.0  # s wall: first runs compile numba kernels
 LEG_TIMEOUT_S = 180.0  # s wall, at most, for one goal
 MEMORY_PERIOD_S = 1.0  # s wall between /proc samples

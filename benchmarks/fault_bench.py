@@ -17,6 +17,7 @@ forked from the zygote (``JDE_ZYGOTE=0``), and the ratio of the recovery p50s.
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import random
 import signal
@@ -77,6 +78,26 @@ def recovered_at(samples: list[tuple[float, Pose]], back: float) -> float:
     return back
 
 
+def speed_while_held(samples: list[tuple[float, Pose]], killed: float, woken: float,
+                     rate: float) -> float:
+    """The largest speed once braked while the runtime held the robot for the dead VFF.
+
+    Judged on the poses' own sim stamps, not on when this process received them (on a
+    loaded machine a pose from before the kill can arrive a second late): from the first
+    pose the runtime's stop was applied to, plus the braking time, to the first pose a
+    driver commanded again. A robot never held is judged on reception times instead, from
+    ``killed`` plus the braking time to VFF's wake (``woken``), wall seconds."""
+    held_at = next((pose.stamp for _, pose in samples if pose.controller not in DRIVERS),
+                   None)
+    if held_at is None:
+        return max((abs(p.v) for w, p in samples if killed + BRAKING_S / rate <= w < woken),
+                   default=0.0)
+    driving_at = next((pose.stamp for _, pose in samples
+                       if pose.stamp > held_at and pose.controller in DRIVERS), math.inf)
+    return max((abs(pose.v) for _, pose in samples
+                if held_at + BRAKING_S <= pose.stamp < driving_at), default=0.0)
+
+
 def one_run(up: Up, client: StackClient, observer: Observer, poses: Poses,
             rng: random.Random, rate: float, restarts: dict[str, int]) -> dict:
     client.reset(START)
@@ -106,9 +127,8 @@ def one_run(up: Up, client: StackClient, observer: Observer, poses: Poses,
         woken = [e.wall for e in observer.since(mark)
                  if e.kind == "state" and e.name == "vff" and e.value != "SLEPT"
                  and e.wall > killed]
-        end = min(woken) if woken else back
-        held = [abs(p.v) for w, p in poses.after(killed + BRAKING_S / rate) if w < end]
-        vff_speed = max(held, default=0.0)
+        vff_speed = speed_while_held(poses.after(killed), killed,
+                                     min(woken) if woken else back, rate)
     collisions = len(client.collisions)
     client.collisions.clear()
     return dict(victim=victim, at_s=round(delay, 1), killed=signal_sent, phase=phase,
