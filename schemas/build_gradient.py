@@ -68,11 +68,20 @@ class BuildGradient(Schema):
         self._state: FieldState | None = None  # for the updates with sensed obstacles
         self._sensed_stamp = -1.0
         self._built_at = 0.0  # s sim time of the latest build
+        self._say_again = False  # publish the kept field once more (see on_wake)
         self.ctx.serve(self._key, lambda: self._latest)
 
     def on_wake(self) -> None:
         if self._latest is None or self._latest.status != "ok":
             self._built_for = 0  # a failed build is tried again; a good one is kept
+        else:
+            # ... and said again: whoever woke it may be a restarted Navigation that never
+            # heard it (a Navigation that did ignores a revision it already has).
+            self._say_again = True
+
+    def on_clock_reset(self) -> None:
+        # A new simulation: the robot is elsewhere, perhaps in another world.
+        self._latest, self._built_for, self._grid, self._state = None, 0, None, None
 
     def on_modulate(self, changed: dict[str, Any]) -> None:
         if any(name in changed for name in GOAL_PARAMS):
@@ -83,6 +92,9 @@ class BuildGradient(Schema):
         if goal_id < 1:
             return
         if self._built_for == goal_id:
+            if self._say_again and self._latest is not None:
+                self.ctx.publish(self._key, self._latest)
+            self._say_again = False
             self._track_sensed()
             return
         pose = self._pose.value
@@ -97,7 +109,7 @@ class BuildGradient(Schema):
         else:
             field = build_field(grid, (pose.x, pose.y), goal, goal_id,
                                 planner_params(self.params))
-        self._latest = field
+        self._latest, self._say_again = field, False
         self._built_for = goal_id
         self._grid, self._state, self._sensed_stamp = grid, None, -1.0
         self._built_at = self.ctx.now()

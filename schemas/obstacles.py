@@ -71,6 +71,12 @@ class Obstacles(Schema):
             self._tracker = Tracker(settings)
 
     def on_wake(self) -> None:
+        self._forget()
+
+    def on_clock_reset(self) -> None:
+        self._forget()  # a new simulation: what was seen belongs to another world
+
+    def _forget(self) -> None:
         self._tracker.clear()
         if self._evidence is not None:
             self._evidence.clear()

@@ -9,6 +9,7 @@ import pytest
 
 from jde_runtime.params import node_params
 from jde_runtime.protocol import OccupancyGrid, Pose
+from jde_runtime.states import SchemaState
 from maps import OccupancyMap, load_map
 from navigation.gradient import GradientParams
 from schemas.body import planner_params
@@ -99,3 +100,28 @@ def test_schema_reports_a_missing_map():
     step(schema, ctx, 0.1)
     [field] = ctx.of_key(ctx.keys.stimulus(GRADIENT_STIMULUS))
     assert isinstance(field, GradientField) and (field.goal_id, field.status) == (2, "no_map")
+
+
+def test_a_kept_field_is_said_again_when_woken_and_dropped_on_a_new_simulation(small):
+    schema, ctx = make_schema(BuildGradient, "build-gradient")
+    keys = ctx.keys
+    gradient = keys.stimulus(GRADIENT_STIMULUS)
+    ctx.replies[keys.map] = small
+    ctx.feed(keys.pose, Pose(stamp=0.0, x=START[0], y=START[1]))
+    wake(schema, ctx, goal_x=GOAL[0], goal_y=GOAL[1], goal_id=4)
+    step(schema, ctx, 0.1)
+    [built] = ctx.of_key(gradient)
+    ctx.command(SchemaState.SLEPT, {})
+    # Woken again for the same goal (a restarted Navigation, or one that wants the sensed
+    # obstacles in): the good field is kept, not rebuilt, and published once more.
+    wake(schema, ctx, goal_x=GOAL[0], goal_y=GOAL[1], goal_id=4)
+    step(schema, ctx, 0.1)
+    step(schema, ctx, 0.1)
+    assert ctx.of_key(gradient) == [built, built]
+    # A new simulation with the robot elsewhere: the field is built again from there.
+    ctx.feed(keys.pose, Pose(stamp=0.0, x=2.0, y=6.5))
+    ctx.clock_reset()
+    step(schema, ctx, 0.1)
+    latest = ctx.of_key(gradient)[-1]
+    assert latest is not built and (latest.goal_id, latest.status) == (4, "ok")
+    assert (latest.start_x, latest.start_y) == (2.0, 6.5)
