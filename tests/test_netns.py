@@ -33,7 +33,10 @@ PORT = 7447  # fresh namespaces: nothing else listens there
 RATE = 5.0  # sim seconds per wall second
 GOAL = (20.0, 3.0)  # m, office map: from the east-west corridor into the north-south one
 # A security rectangle wider than the corridor keeps VFF READY, so it drives (it has priority).
-VFF_PARAMS = ["security_half_width=1.5", "security_front=1.5"]
+# VFF's rectangle widened to 1.5 m either side and ahead, every echo counting (the paper's
+# VFF): the corridor's walls keep it READY, so it drives from across the link.
+VFF_PARAMS = ["security_side_margin=1.25", "security_front_reach=1.25",
+              "security_front_min_reach=1.25", "ignore_mapped=false"]
 GOAL_TIMEOUT_S = 150.0  # s wall
 STARTUP_S = 90.0  # s wall: numba kernels may compile on a first run
 
