@@ -71,43 +71,59 @@ def look_ahead(field: np.ndarray, resolution: float, origin: Origin, x: float, y
 
 
 @numba.njit(cache=True)
-def _walk(field, row, col, max_cells):
+def _start(field, row, col):
+    """(found, row, col, value): the walk's first cell, ``(row, col)`` itself when finite,
+    else the lowest finite cell of its 5×5 window."""
     h, w = field.shape
-    r, c = row, col
-    here = float(field[r, c])
-    if not math.isfinite(here):  # start from the lowest finite cell nearby
-        best = math.inf
-        for rr in range(max(0, row - 2), min(h, row + 3)):
-            for cc in range(max(0, col - 2), min(w, col + 3)):
-                v = float(field[rr, cc])
-                if v < best:
-                    best, r, c = v, rr, cc
-        if not math.isfinite(best):
-            return False, -1, -1, math.inf, 0.0, 0.0
-        here = best
+    here = float(field[row, col])
+    if math.isfinite(here):
+        return True, row, col, here
+    best, r, c = math.inf, row, col
+    for rr in range(max(0, row - 2), min(h, row + 3)):
+        for cc in range(max(0, col - 2), min(w, col + 3)):
+            v = float(field[rr, cc])
+            if v < best:
+                best, r, c = v, rr, cc
+    return math.isfinite(best), r, c, best
+
+
+@numba.njit(cache=True)
+def _descend(field, r, c, here):
+    """The neighbour of ``(r, c)`` with the largest drop per cell of distance, (-1, -1) when
+    none is lower than ``here``."""
+    h, w = field.shape
+    best_key, br, bc = 0.0, -1, -1
+    for dr in range(-1, 2):
+        for dc in range(-1, 2):
+            if dr == 0 and dc == 0:
+                continue
+            rr, cc = r + dr, c + dc
+            if rr < 0 or rr >= h or cc < 0 or cc >= w:
+                continue
+            v = float(field[rr, cc])
+            if not math.isfinite(v):
+                continue
+            if dr != 0 and dc != 0 and not (math.isfinite(field[r, cc])
+                                            or math.isfinite(field[rr, c])):
+                continue  # no squeezing between diagonal corners
+            key = (v - here) / math.hypot(dr, dc)
+            if key < best_key:
+                best_key, br, bc = key, rr, cc
+    return br, bc
+
+
+@numba.njit(cache=True)
+def _walk(field, row, col, max_cells):
+    found, r, c, here = _start(field, row, col)
+    if not found:
+        return False, -1, -1, math.inf, 0.0, 0.0
     walked = 0.0
     steps = 0
     first_dr, first_dc = 0.0, 0.0
     turn = 0.0
     heading = 0.0
     while walked < max_cells:
-        best_key, br, bc = 0.0, -1, -1
-        for dr in range(-1, 2):
-            for dc in range(-1, 2):
-                if dr == 0 and dc == 0:
-                    continue
-                rr, cc = r + dr, c + dc
-                if rr < 0 or rr >= h or cc < 0 or cc >= w:
-                    continue
-                v = float(field[rr, cc])
-                if not math.isfinite(v):
-                    continue
-                if dr != 0 and dc != 0 and not (math.isfinite(field[r, cc])
-                                                or math.isfinite(field[rr, c])):
-                    continue  # no squeezing between diagonal corners
-                key = (v - here) / math.hypot(dr, dc)
-                if key < best_key:
-                    best_key, br, bc = key, rr, cc
+        br, bc = _descend(field, r, c, here)
         if br < 0:
             break
         step = math.hypot(br - r, bc - c)
@@ -134,42 +150,17 @@ def _walk(field, row, col, max_cells):
 @numba.njit(cache=True)
 def _path(field, row, col, max_cells):
     """The cells (row, col) of the walk (as :func:`_walk`, without its start cell)."""
-    h, w = field.shape
     out = np.empty((int(max_cells) + 8, 2), np.int64)
     n = 0
-    r, c = row, col
-    here = float(field[r, c])
-    if not math.isfinite(here):
-        best = math.inf
-        for rr in range(max(0, row - 2), min(h, row + 3)):
-            for cc in range(max(0, col - 2), min(w, col + 3)):
-                v = float(field[rr, cc])
-                if v < best:
-                    best, r, c = v, rr, cc
-        if not math.isfinite(best):
-            return out[:0]
-        here = best
+    found, r, c, here = _start(field, row, col)
+    if not found:
+        return out[:0]
+    if r != row or c != col:  # a start moved off an impassable cell is part of the way
         out[0, 0], out[0, 1] = r, c
         n = 1
     walked = 0.0
     while walked < max_cells and n < out.shape[0]:
-        best_key, br, bc = 0.0, -1, -1
-        for dr in range(-1, 2):
-            for dc in range(-1, 2):
-                if dr == 0 and dc == 0:
-                    continue
-                rr, cc = r + dr, c + dc
-                if rr < 0 or rr >= h or cc < 0 or cc >= w:
-                    continue
-                v = float(field[rr, cc])
-                if not math.isfinite(v):
-                    continue
-                if dr != 0 and dc != 0 and not (math.isfinite(field[r, cc])
-                                                or math.isfinite(field[rr, c])):
-                    continue
-                key = (v - here) / math.hypot(dr, dc)
-                if key < best_key:
-                    best_key, br, bc = key, rr, cc
+        br, bc = _descend(field, r, c, here)
         if br < 0:
             break
         walked += math.hypot(br - r, bc - c)
