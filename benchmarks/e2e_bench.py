@@ -354,14 +354,21 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--skip-latency", action="store_true")
     parser.add_argument("--skip-rtf", action="store_true")
     args = parser.parse_args(argv)
-    with tempfile.TemporaryDirectory(prefix="jde-e2e-") as tmp:
+    return run_parts("e2e_bench", "jde-e2e-", args, [(args.skip_latency, latency_and_memory),
+                                                      (args.skip_rtf, real_time_factor)])
+
+
+def run_parts(name: str, prefix: str, args: argparse.Namespace,
+              parts: list[tuple[bool, Callable[[argparse.Namespace, Path], None]]]) -> int:
+    """Runs each (skipped, part) not skipped, in order, in one temporary folder; exit status 1
+    with a one-line error when a part raises RuntimeError."""
+    with tempfile.TemporaryDirectory(prefix=prefix) as tmp:
         try:
-            if not args.skip_latency:
-                latency_and_memory(args, Path(tmp))
-            if not args.skip_rtf:
-                real_time_factor(args, Path(tmp))
+            for skipped, part in parts:
+                if not skipped:
+                    part(args, Path(tmp))
         except RuntimeError as error:
-            print(f"e2e_bench: {error}", file=sys.stderr)
+            print(f"{name}: {error}", file=sys.stderr)
             return 1
     return 0
 

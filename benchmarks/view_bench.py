@@ -22,7 +22,6 @@ import json
 import os
 import subprocess
 import sys
-import tempfile
 import threading
 import time
 from collections.abc import Iterator
@@ -44,6 +43,7 @@ from e2e_bench import (  # noqa: E402
     Stack,
     drive,
     free_port,
+    run_parts,
     running_stack,
 )
 
@@ -254,16 +254,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--skip-latency", action="store_true")
     parser.add_argument("--skip-keepup", action="store_true")
     args = parser.parse_args(argv)
-    with tempfile.TemporaryDirectory(prefix="jde-view-bench-") as tmp:
-        try:
-            if not args.skip_latency:
-                latency(args, Path(tmp))
-            if not args.skip_keepup:
-                keepup(args, Path(tmp))
-        except RuntimeError as error:
-            print(f"view_bench: {error}", file=sys.stderr)
-            return 1
-    return 0
+    return run_parts("view_bench", "jde-view-bench-", args, [(args.skip_latency, latency),
+                                                             (args.skip_keepup, keepup)])
 
 
 if __name__ == "__main__":
