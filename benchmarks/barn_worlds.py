@@ -29,6 +29,8 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
+from harness.barn import write_solid_map
+
 CELL = 0.15  # m, BARN grid cell
 CYLINDER = 0.075  # m, obstacle radius
 SIZE = 30  # cells per side of a BARN grid
@@ -119,18 +121,8 @@ def load_worlds(path: Path | None = None, start_offset: float = START_OFFSET) ->
 
 def write_map(world: BarnWorld, directory: Path, resolution: float = 0.025) -> Path:
     """``directory/barn_NNN.{pgm,yaml}`` (map_server, trinary); returns the YAML path."""
-    directory.mkdir(parents=True, exist_ok=True)
-    stem = f"barn_{world.index:03d}"
-    solid = world.solid(resolution)
-    pixels = np.where(solid[::-1], 0, 254).astype(np.uint8)  # image row 0 = top
-    height, width = pixels.shape
-    (directory / f"{stem}.pgm").write_bytes(f"P5\n{width} {height}\n255\n".encode()
-                                            + pixels.tobytes())
-    yaml_path = directory / f"{stem}.yaml"
-    yaml_path.write_text(f"image: {stem}.pgm\nmode: trinary\nresolution: {resolution}\n"
-                         "origin: [0.0, 0.0, 0.0]\nnegate: 0\noccupied_thresh: 0.65\n"
-                         "free_thresh: 0.196\n")
-    return yaml_path
+    return write_solid_map(world.solid(resolution), f"barn_{world.index:03d}", directory,
+                           resolution)
 
 
 def scenario_entry(world: BarnWorld, map_file: str) -> dict:

@@ -64,8 +64,14 @@ def solid(grid: np.ndarray, resolution: float) -> np.ndarray:
 
 def write_map(grid: np.ndarray, stem: str, directory: Path, resolution: float = 0.05) -> Path:
     """``directory/STEM.{pgm,yaml}`` (map_server, trinary); the YAML's path."""
+    return write_solid_map(solid(grid, resolution), stem, directory, resolution)
+
+
+def write_solid_map(cells: np.ndarray, stem: str, directory: Path, resolution: float) -> Path:
+    """``directory/STEM.{pgm,yaml}`` (map_server, trinary) of bool ``cells`` (True = solid,
+    row 0 at the BOTTOM); the YAML's path."""
     directory.mkdir(parents=True, exist_ok=True)
-    pixels = np.where(solid(grid, resolution)[::-1], 0, 254).astype(np.uint8)  # row 0 = top
+    pixels = np.where(cells[::-1], 0, 254).astype(np.uint8)  # image row 0 = top
     height, width = pixels.shape
     (directory / f"{stem}.pgm").write_bytes(f"P5\n{width} {height}\n255\n".encode()
                                             + pixels.tobytes())
