@@ -16,8 +16,24 @@ from harness.observer import Observer
 from harness.processes import REPO, Processes, free_port, poll, stop_processes
 from jde_runtime.zenoh_session import ZenohSettings, make_config
 
-__all__ = ["REPO", "Processes", "free_port", "stop_processes", "wait_until"]
+__all__ = ["DOOR", "REPO", "Processes", "free_port", "scenario_file", "stop_processes",
+           "wait_until"]
 _robot_names = itertools.count(1)
+
+Scenario = tuple[str, str, list[float], list[float], float]
+"""One scenario of a jde-eval file: name, map, start [x, y, theta], goal [x, y], timeout_s."""
+DOOR: Scenario = ("door", "small", [1.5, 1.5, 0.0], [8.5, 6.5], 60)
+"""Through the small map's door: a short run that every stack test can afford."""
+
+
+def scenario_file(*scenarios: Scenario) -> str:
+    """The text of a jde-eval scenario file (robot radius 0.25 m) holding ``scenarios``, one
+    key a line, so that tests can edit it as text."""
+    lines = ["robot: {radius: 0.25}", "scenarios:"]
+    for name, map_name, start, goal, timeout_s in scenarios:
+        lines += [f"  - name: {name}", f"    map: {map_name}", f"    start: {start}",
+                  f"    goal: {goal}", f"    timeout_s: {timeout_s}"]
+    return "\n".join(lines) + "\n"
 
 
 def wait_until(predicate: Callable[[], object], timeout: float, interval: float = 0.01,

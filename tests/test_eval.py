@@ -17,19 +17,12 @@ from navigation.run_metrics import RunMetrics
 from services import evaluate
 from services.launch import Supervisor
 from simulator.scenario import load_scenarios
-from tests.conftest import REPO
+from tests.conftest import DOOR, REPO, scenario_file
 
 FIELDS = {"name", "reached", "reason", "time_s", "path_length_m", "collisions",
           "min_clearance_m", "mean_speed", "peak_speed", "vff_fraction", "route_length_m",
           "score", "spl"}
-GOOD = """robot: {radius: 0.25}
-scenarios:
-  - name: door
-    map: small
-    start: [1.5, 1.5, 0.0]
-    goal: [8.5, 6.5]
-    timeout_s: 60
-"""
+GOOD = scenario_file(DOOR)
 
 
 @pytest.mark.parametrize("text, words", [
@@ -109,12 +102,8 @@ def test_tiny_scenario_end_to_end(tmp_path, secure):
     if secure:  # every process under its own role, jde-eval as the evaluator
         create(tmp_path / "secrets")
     scenarios = tmp_path / "tiny.yaml"
-    scenarios.write_text(GOOD + """  - name: in-the-box
-    map: small
-    start: [1.5, 1.5, 0.0]
-    goal: [3.0, 5.5]
-    timeout_s: 20
-""")
+    scenarios.write_text(scenario_file(DOOR, ("in-the-box", "small", [1.5, 1.5, 0.0], [3.0, 5.5],
+                                              20)))
     out, figures = tmp_path / "out.json", tmp_path / "figures"
     result = subprocess.run(
         [sys.executable, "-m", "services.evaluate", str(scenarios), "--json", str(out),

@@ -19,29 +19,10 @@ from harness.stack import StackClient
 from harness.up_process import Up
 from jde_runtime.zenoh_session import ZenohSettings, make_config
 from services import evaluate
-from tests.conftest import REPO, wait_until
+from tests.conftest import DOOR, REPO, scenario_file, wait_until
 
-SCENARIOS = """robot: {radius: 0.25}
-scenarios:
-  - name: door
-    map: small
-    start: [1.5, 1.5, 0.0]
-    goal: [8.5, 6.5]
-    timeout_s: 60
-  - name: door-back
-    map: small
-    start: [8.5, 6.5, 3.1416]
-    goal: [1.5, 1.5]
-    timeout_s: 60
-"""
-CORRIDOR = """robot: {radius: 0.25}
-scenarios:
-  - name: corridor
-    map: office
-    start: [2.0, 12.25, 0.0]
-    goal: [26.0, 12.25]
-    timeout_s: 90
-"""
+SCENARIOS = scenario_file(DOOR, ("door-back", "small", [8.5, 6.5, 3.1416], [1.5, 1.5], 60))
+CORRIDOR = scenario_file(("corridor", "office", [2.0, 12.25, 0.0], [26.0, 12.25], 90))
 
 
 def run_eval(tmp_path: Path, name: str, *args: str, timeout: float = 400.0,

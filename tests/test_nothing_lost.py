@@ -24,7 +24,7 @@ from schemas import trace as traces
 from schemas.messages import GradientField, RunTrace
 from services.client import query_one
 from services.launch import SCHEMAS, ProcessSpec, Supervisor
-from tests.conftest import REPO, free_port, wait_until
+from tests.conftest import REPO, free_port, scenario_file, wait_until
 from tests.test_up import alive
 
 LINES = 20_000  # about 2 MB of output: 30 times a pipe's buffer
@@ -174,24 +174,9 @@ def test_jde_up_survives_a_closed_stdout(tmp_path, robot):
 
 
 # --- jde-eval interrupted -------------------------------------------------------------------
-THREE = """robot: {radius: 0.25}
-scenarios:
-  - name: first
-    map: small
-    start: [1.5, 1.5, 0.0]
-    goal: [3.5, 1.5]
-    timeout_s: 30
-  - name: second
-    map: small
-    start: [1.5, 1.5, 0.0]
-    goal: [8.5, 6.5]
-    timeout_s: 120
-  - name: third
-    map: small
-    start: [1.5, 1.5, 0.0]
-    goal: [4.0, 3.0]
-    timeout_s: 30
-"""
+THREE = scenario_file(("first", "small", [1.5, 1.5, 0.0], [3.5, 1.5], 30),
+                      ("second", "small", [1.5, 1.5, 0.0], [8.5, 6.5], 120),
+                      ("third", "small", [1.5, 1.5, 0.0], [4.0, 3.0], 30))
 
 
 @pytest.mark.slow
