@@ -31,19 +31,25 @@ from dataclasses import dataclass, field
 import zenoh
 
 from jde_runtime.protocol import Keys, SchemaDescription, TreeReply
-from jde_runtime.wire import MalformedMessage, Message, checked_field
+from jde_runtime.query import valid_replies
+from jde_runtime.wire import Message, checked_field
 
 TABLE_REFRESH_S = 1.0  # s, wall: a ReplyGate asks the runtime at most this often
 
 
 @dataclass(frozen=True)
-class SchemaHello(Message):
-    """Schema → runtime at start: "describe me" (reveals a second process under a live name)."""
+class ProcessAnnouncement(Message):
+    """Which process speaks under ``name``: its public ``instance`` id, pid and host."""
 
     name: str
     instance: str = checked_field(max_len=64)
     pid: int = checked_field(0, low=0)
     host: str = ""
+
+
+@dataclass(frozen=True)
+class SchemaHello(ProcessAnnouncement):
+    """Schema → runtime at start: "describe me" (reveals a second process under a live name)."""
 
 
 @dataclass(frozen=True)
@@ -56,14 +62,10 @@ class SchemaRefusal(Message):
 
 
 @dataclass(frozen=True)
-class ServiceDescription(Message):
+class ServiceDescription(ProcessAnnouncement):
     """A non-schema service (the simulator) describing its process to the runtime."""
 
-    name: str
-    instance: str = checked_field(max_len=64)
-    pid: int = checked_field(0, low=0)
-    host: str = ""
-    started: float = checked_field(0.0, low=0.0)
+    started: float = checked_field(0.0, low=0.0)  # s, time.time() at process start
 
 
 @dataclass(frozen=True)
@@ -200,14 +202,7 @@ class ReplyGate:
         if now - self._fetched < TABLE_REFRESH_S:
             return False
         self._fetched = now
-        for reply in self._session.get(self._keys.runtime_tree, timeout=1.0,
-                                       consolidation=zenoh.ConsolidationMode.NONE):
-            if reply.ok is None:
-                continue
-            try:
-                tree = TreeReply.decode(reply.ok.payload.to_bytes())
-            except MalformedMessage:
-                continue
+        for _, tree in valid_replies(self._session, self._keys.runtime_tree, TreeReply, 1.0):
             self._table = {owner.key: owner.zid for owner in tree.owners}
             return True
         return False

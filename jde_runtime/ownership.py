@@ -32,7 +32,8 @@ from jde_runtime.protocol import (
     SchemaDescription,
     ServiceOwner,
 )
-from jde_runtime.wire import DropCounter, MalformedMessage
+from jde_runtime.query import valid_replies
+from jde_runtime.wire import DropCounter
 
 log = logging.getLogger("jde.runtime")
 SIM = "sim"  # the simulator's name among the services
@@ -64,15 +65,8 @@ class Ownership:
         """Every process answering under ``name`` (all replies, not only the latest)."""
         key = self._keys.schema_describe(name)
         found = []
-        for reply in self._session.get(key, timeout=timeout,
-                                       consolidation=zenoh.ConsolidationMode.NONE):
-            if reply.ok is None:
-                continue
-            try:
-                description = SchemaDescription.decode(reply.ok.payload.to_bytes())
-            except MalformedMessage as error:
-                self._drops.drop(key, str(error))
-                continue
+        for reply, description in valid_replies(self._session, key, SchemaDescription, timeout,
+                                                self._drops):
             zid = replier_zid(reply)
             if description.name != name:
                 continue
@@ -131,15 +125,8 @@ class Ownership:
             return
         key = self._keys.sim_describe
         found = []
-        for reply in self._session.get(key, timeout=1.0,
-                                       consolidation=zenoh.ConsolidationMode.NONE):
-            if reply.ok is None:
-                continue
-            try:
-                description = ServiceDescription.decode(reply.ok.payload.to_bytes())
-            except MalformedMessage as error:
-                self._drops.drop(key, str(error))
-                continue
+        for reply, description in valid_replies(self._session, key, ServiceDescription, 1.0,
+                                                self._drops):
             found.append(Owner(name=SIM, zid=replier_zid(reply), instance=description.instance,
                                pid=description.pid, host=description.host,
                                started=description.started))

@@ -1,8 +1,8 @@
-"""Request/reply over Zenoh: the first valid reply to a query."""
+"""Request/reply over Zenoh: the first valid reply to a query, or every one."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import TypeVar
 
 import zenoh
@@ -31,3 +31,21 @@ def first_valid_reply(session: zenoh.Session, key: str, message_type: type[M],
             if drops is not None:
                 drops.drop(key, str(error))
     return None
+
+
+def valid_replies(session: zenoh.Session, key: str, message_type: type[M], timeout: float,
+                  drops: DropCounter | None = None) -> Iterator[tuple[zenoh.Reply, M]]:
+    """Ask ``key`` and yield (reply, message) for every reply within ``timeout`` seconds that
+    decodes as ``message_type``, as it arrives: no consolidation, so a second process answering
+    on the same key is heard too (the reply tells which session sent it). Malformed replies are
+    counted in ``drops``."""
+    for reply in session.get(key, timeout=timeout, consolidation=zenoh.ConsolidationMode.NONE):
+        if reply.ok is None:
+            continue
+        try:
+            message = message_type.decode(reply.ok.payload.to_bytes())
+        except MalformedMessage as error:
+            if drops is not None:
+                drops.drop(key, str(error))
+            continue
+        yield reply, message
