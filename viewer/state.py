@@ -9,11 +9,13 @@ clears the trail), state changes, and the rare gradient field.
 
 from __future__ import annotations
 
+import functools
 import math
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypeVar
 
 import msgpack
 
@@ -35,6 +37,7 @@ TRAIL_STEP = 0.03  # m: a pose further than this from the last trail point exten
 TRAIL_MAX = 20_000  # points kept (a long run is thinned to every other point beyond this)
 STALE_PERIODS = 5.0  # an awake schema whose last iteration is older than this many periods
 STALE_MIN_S = 0.5  # (and than this, in sim seconds) is STALE
+T = TypeVar("T")
 
 
 class Trail:
@@ -122,6 +125,18 @@ def _decode(message_type: type[Message], raw: bytes | None) -> Any:
         return None
 
 
+def _locked_unless_none(
+        setter: Callable[[LiveState, T], None]) -> Callable[[LiveState, T | None], None]:
+    """A setter of a query result or decoded payload: it runs under the state's lock, and not
+    at all for None (no reply, or a payload that did not decode)."""
+    @functools.wraps(setter)
+    def set_value(state: LiveState, value: T | None) -> None:
+        if value is not None:
+            with state._lock:
+                setter(state, value)
+    return set_value
+
+
 class LiveState:
     """Thread-safe latest state of one robot's stack."""
 
@@ -154,11 +169,11 @@ class LiveState:
         self.last_sample_wall = time.time()
         self.samples += 1
         if key == keys.pose:
-            self._on_pose(raw)
+            self._on_pose(_decode(Pose, raw))
         elif key == keys.clock:
             self._on_clock(raw)
         elif key == self._navigation_status:
-            self._on_status(raw)
+            self._on_status(_decode(NavigationStatus, raw))
         elif key.startswith(self._prefix_state):
             change = _decode(StateChange, raw)
             if change is not None:
@@ -182,16 +197,13 @@ class LiveState:
         elif key == self.keys.sim_alive and alive:
             self.map_wanted = True  # a (re)started simulator may hold another map
 
-    def _on_pose(self, raw: bytes) -> None:
-        pose = _decode(Pose, raw)
-        if pose is None:
-            return
-        with self._lock:
-            previous = self.pose
-            if previous is not None and pose.stamp + 1e-6 < previous.stamp:
-                self.trail.clear()  # sim time went back: a reset or a restarted simulator
-            self.pose = pose
-            self.trail.add(pose.x, pose.y, pose.controller)
+    @_locked_unless_none
+    def _on_pose(self, pose: Pose) -> None:
+        previous = self.pose
+        if previous is not None and pose.stamp + 1e-6 < previous.stamp:
+            self.trail.clear()  # sim time went back: a reset or a restarted simulator
+        self.pose = pose
+        self.trail.add(pose.x, pose.y, pose.controller)
 
     def _on_clock(self, raw: bytes) -> None:
         try:  # the run counter only, without the full validation, 50 times per sim second
@@ -208,52 +220,43 @@ class LiveState:
                 self.map_wanted = True
         self._latest[self.keys.clock] = raw
 
-    def _on_status(self, raw: bytes) -> None:
-        status = _decode(NavigationStatus, raw)
-        if status is None:
-            return
-        with self._lock:
-            previous = self.status
-            if previous is not None and status.goal_id and status.goal_id != previous.goal_id:
-                self.trail.clear()  # Fig. 5 shows one run
-                if self.gradient is not None and self.gradient.goal_id != status.goal_id:
-                    self._clear_field()
-            self.status = status
+    @_locked_unless_none
+    def _on_status(self, status: NavigationStatus) -> None:
+        previous = self.status
+        if previous is not None and status.goal_id and status.goal_id != previous.goal_id:
+            self.trail.clear()  # Fig. 5 shows one run
+            if self.gradient is not None and self.gradient.goal_id != status.goal_id:
+                self._clear_field()
+        self.status = status
 
     # --- query results (the source's thread) ----------------------------------------------
-    def set_grid(self, grid: OccupancyGrid | None) -> None:
-        if grid is None:
-            return
-        with self._lock:
-            old = self.grid
-            self.map_wanted = False
-            if old is None or (old.name, old.version) != (grid.name, grid.version):
-                self.grid = grid
-                self.map_serial += 1
+    @_locked_unless_none
+    def set_grid(self, grid: OccupancyGrid) -> None:
+        old = self.grid
+        self.map_wanted = False
+        if old is None or (old.name, old.version) != (grid.name, grid.version):
+            self.grid = grid
+            self.map_serial += 1
 
-    def set_gradient(self, gradient: GradientField | None) -> None:
-        if gradient is None:
-            return
-        with self._lock:
-            old = self.gradient
-            if old is None or old.goal_id != gradient.goal_id or old.field != gradient.field:
-                self.gradient = gradient
-                self.field_serial += 1
+    @_locked_unless_none
+    def set_gradient(self, gradient: GradientField) -> None:
+        old = self.gradient
+        if old is None or old.goal_id != gradient.goal_id or old.field != gradient.field:
+            self.gradient = gradient
+            self.field_serial += 1
 
     def _clear_field(self) -> None:
         if self.gradient is not None:
             self.gradient = None
             self.field_serial += 1
 
-    def set_tree(self, tree: TreeReply | None) -> None:
-        if tree is None:
-            return
-        with self._lock:
-            self.tree = tree
-            # The tree is the reference now: older live changes would hide its news.
-            self._states.clear()
-            for info in tree.schemas:
-                self._alive.setdefault(info.name, info.alive)
+    @_locked_unless_none
+    def set_tree(self, tree: TreeReply) -> None:
+        self.tree = tree
+        # The tree is the reference now: older live changes would hide its news.
+        self._states.clear()
+        for info in tree.schemas:
+            self._alive.setdefault(info.name, info.alive)
 
     def trail_since(self, epoch: int, index: int) -> tuple[int, int, list, list[str]]:
         """(epoch, start, points, owners): the trail points from ``index`` on, or all of them
