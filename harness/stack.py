@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import zenoh
 
 from harness.processes import Processes, poll
+from jde_runtime.dispatch import decode_sample
 from jde_runtime.protocol import (
     Collision,
     Keys,
@@ -34,7 +35,7 @@ from jde_runtime.protocol import (
     Pose,
     TreeReply,
 )
-from jde_runtime.wire import DropCounter, ParamValue, decode_or_drop
+from jde_runtime.wire import DropCounter, ParamValue
 from schemas.messages import NAVIGATION_SCHEMA, NavigationStatus, RunTrace
 from services import client
 from services.launch import SCHEMAS, StackOptions, stack_specs
@@ -120,16 +121,14 @@ class StackClient:
 
     def _receiver(self, cls: type, into: list) -> Callable[[zenoh.Sample], None]:
         def receive(sample: zenoh.Sample) -> None:
-            message = decode_or_drop(cls, sample.payload.to_bytes(), str(sample.key_expr),
-                                     self._drops)
+            message = decode_sample(cls, sample, self._drops)
             if message is not None:
                 with self._lock:
                     into.append(message)
         return receive
 
     def _on_scan(self, sample: zenoh.Sample) -> None:
-        scan = decode_or_drop(LaserScan, sample.payload.to_bytes(), str(sample.key_expr),
-                              self._drops)
+        scan = decode_sample(LaserScan, sample, self._drops)
         if scan is None:
             return
         ranges = scan.ranges_array()

@@ -14,11 +14,21 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Callable
+from typing import TypeVar
 
 import zenoh
 
+from jde_runtime.wire import DropCounter, Message, decode_or_drop
+
 Handler = Callable[[zenoh.Sample], None]
+M = TypeVar("M", bound=Message)
 log = logging.getLogger("jde.dispatch")
+
+
+def decode_sample(message_type: type[M], sample: zenoh.Sample, drops: DropCounter) -> M | None:
+    """The sample's payload as ``message_type``; None, counted in ``drops`` under the sample's
+    key, when it does not decode."""
+    return decode_or_drop(message_type, sample.payload.to_bytes(), str(sample.key_expr), drops)
 
 
 class Dispatcher:

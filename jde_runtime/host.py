@@ -22,7 +22,7 @@ import zenoh
 
 from jde_runtime import declarations
 from jde_runtime.clock import ClockMode, SchemaClock
-from jde_runtime.dispatch import Dispatcher
+from jde_runtime.dispatch import Dispatcher, decode_sample
 from jde_runtime.identity import ProcessIdentity, ReplyGate, SchemaHello, SchemaRefusal
 from jde_runtime.lifecycle import HostedSchema
 from jde_runtime.protocol import (
@@ -161,10 +161,10 @@ class SchemaHost(HostedSchema):
             self._declare(session.declare_queryable(keys.schema_arbitrate(self.name),
                                                     self._on_arbitrate))
             self._declare(session.declare_subscriber(keys.everything, self._inputs))
-            self._inputs.add(keys.schema_command(self.name), self._on_command)
+            self._inputs.add(keys.schema_command(self.name), self._queued("command", SchemaCommand))
             self._inputs.add(keys.any_state, self._on_state_change)
             self._inputs.add(keys.clock, self._on_clock)
-            self._inputs.add(keys.schema_iterate(self.name), self._on_iterate)
+            self._inputs.add(keys.schema_iterate(self.name), self._queued("iterate", IterateNow))
             self._inputs.add(keys.schema_refused(self.name), self._on_refused)
             self._declare(session.liveliness().declare_subscriber(
                 keys.runtime_alive, self._on_runtime, history=True))
@@ -285,14 +285,17 @@ class SchemaHost(HostedSchema):
             query.drop()  # final now, not when the loop lets go of the event
 
     # --- Zenoh callbacks ----------------------------------------------------------------------
-    def _on_command(self, sample: zenoh.Sample) -> None:
-        key = str(sample.key_expr)
-        command = decode_or_drop(SchemaCommand, sample.payload.to_bytes(), key, self._drops)
-        if command is not None:
-            self._events.put(("command", command))
+    def _queued(self, kind: str, message_type: type[Message]) -> Callable[[zenoh.Sample], None]:
+        """A callback that queues every sample decoding as ``message_type`` as event ``kind``
+        (the loop's thread applies it)."""
+        def queue_event(sample: zenoh.Sample) -> None:
+            message = decode_sample(message_type, sample, self._drops)
+            if message is not None:
+                self._events.put((kind, message))
+        return queue_event
 
     def _on_clock(self, sample: zenoh.Sample) -> None:
-        clock = decode_or_drop(Clock, sample.payload.to_bytes(), self._keys.clock, self._drops)
+        clock = decode_sample(Clock, sample, self._drops)
         if clock is None or self._clock.mode is ClockMode.WALL:
             return
         self._clock.on_clock(clock)
@@ -300,21 +303,13 @@ class SchemaHost(HostedSchema):
             self._tick_pending.set()
             self._events.put(("tick",))
 
-    def _on_iterate(self, sample: zenoh.Sample) -> None:
-        key = str(sample.key_expr)
-        order = decode_or_drop(IterateNow, sample.payload.to_bytes(), key, self._drops)
-        if order is not None:
-            self._events.put(("iterate", order))
-
     def _on_state_change(self, sample: zenoh.Sample) -> None:
-        key = str(sample.key_expr)
-        change = decode_or_drop(StateChange, sample.payload.to_bytes(), key, self._drops)
+        change = decode_sample(StateChange, sample, self._drops)
         if change is not None:
             self._child_states[change.name] = SchemaState(change.state)
 
     def _on_refused(self, sample: zenoh.Sample) -> None:
-        key = str(sample.key_expr)
-        refusal = decode_or_drop(SchemaRefusal, sample.payload.to_bytes(), key, self._drops)
+        refusal = decode_sample(SchemaRefusal, sample, self._drops)
         if refusal is not None and refusal.instance == self.identity.instance:
             self.refused = refusal.reason or "refused by the runtime"
             self.log.error("the runtime refused this process (instance %s): %s; exiting",

@@ -20,7 +20,7 @@ from typing import Any
 import zenoh
 
 from jde_runtime import params as parameters
-from jde_runtime.dispatch import Dispatcher
+from jde_runtime.dispatch import Dispatcher, decode_sample
 from jde_runtime.hierarchy import Hierarchy, RequestRefused
 from jde_runtime.identity import Owner, SchemaHello, sample_nonce
 from jde_runtime.lockstep import Lockstep
@@ -46,7 +46,7 @@ from jde_runtime.protocol import (
 )
 from jde_runtime.publishers import Publishers
 from jde_runtime.states import SchemaKind, SchemaState
-from jde_runtime.wire import DropCounter, MalformedMessage, decode_or_drop
+from jde_runtime.wire import DropCounter, MalformedMessage
 from jde_runtime.zenoh_session import (
     ZenohSettings,
     add_zenoh_arguments,
@@ -153,21 +153,27 @@ class RuntimeService:
             return
         self._events.put(("alive", name, sample.kind == zenoh.SampleKind.PUT, 0))
 
+    def _genuine(self, name: str, nonce: str, key: str) -> bool:
+        """Whether ``nonce`` is the one of the process that owns ``name``; if not, what came
+        on ``key`` is counted as an impostor's."""
+        if self._owners.genuine(name, nonce):
+            return True
+        self._impostors.drop(key, "not from the process that owns the name")
+        return False
+
     def _on_report(self, sample: zenoh.Sample) -> None:
         key = str(sample.key_expr)
-        report = decode_or_drop(IterationReport, sample.payload.to_bytes(), key, self._drops)
+        report = decode_sample(IterationReport, sample, self._drops)
         if report is not None:
             if self._keys.schema_of(key) != report.name:
                 self._drops.drop(key, f"report names {report.name!r}")
                 return
-            if not self._owners.genuine(report.name, sample_nonce(sample)):
-                self._impostors.drop(key, "not from the process that owns the name")
-                return
-            self._events.put(("report", report))
+            if self._genuine(report.name, sample_nonce(sample), key):
+                self._events.put(("report", report))
 
     def _on_request(self, sample: zenoh.Sample) -> None:
         key = str(sample.key_expr)
-        request = decode_or_drop(ActivationRequest, sample.payload.to_bytes(), key, self._drops)
+        request = decode_sample(ActivationRequest, sample, self._drops)
         if request is None:
             return
         # Each requester has its own key (the ACL lets a role put only on its own), so the
@@ -177,15 +183,12 @@ class RuntimeService:
             self._impostors.drop(key, f"a request naming requester {request.requester!r} on "
                                       f"the key of {speaks_for or 'the operator'!r}")
             return
-        if speaks_for != OPERATOR and not self._owners.genuine(speaks_for,
-                                                               sample_nonce(sample)):
-            self._impostors.drop(key, "not from the process that owns the name")
-            return
-        self._events.put(("request", request))
+        if speaks_for == OPERATOR or self._genuine(speaks_for, sample_nonce(sample), key):
+            self._events.put(("request", request))
 
     def _on_motors(self, sample: zenoh.Sample) -> None:
         key = str(sample.key_expr)
-        command = decode_or_drop(MotorCommand, sample.payload.to_bytes(), key, self._drops)
+        command = decode_sample(MotorCommand, sample, self._drops)
         name = self._keys.schema_of(key)
         if command is not None and name is not None:
             if self._lockstep is not None:  # after the report that came before it
@@ -195,7 +198,7 @@ class RuntimeService:
 
     def _on_hello(self, sample: zenoh.Sample) -> None:
         key = str(sample.key_expr)
-        hello = decode_or_drop(SchemaHello, sample.payload.to_bytes(), key, self._drops)
+        hello = decode_sample(SchemaHello, sample, self._drops)
         if hello is not None and self._keys.schema_of(key) == hello.name:
             self._events.put(("hello", hello))
 
@@ -206,7 +209,7 @@ class RuntimeService:
         self._events.put(("tree", query))
 
     def _on_clock(self, sample: zenoh.Sample) -> None:
-        clock = decode_or_drop(Clock, sample.payload.to_bytes(), self._keys.clock, self._drops)
+        clock = decode_sample(Clock, sample, self._drops)
         if clock is not None:
             self._sim_now = clock.stamp
             if self._lockstep is not None and (clock.held or clock.run != self._clock_run):
@@ -215,11 +218,9 @@ class RuntimeService:
 
     def _on_iterated(self, sample: zenoh.Sample) -> None:
         key = str(sample.key_expr)
-        done = decode_or_drop(IterationDone, sample.payload.to_bytes(), key, self._drops)
-        if done is not None and self._keys.schema_of(key) == done.name:
-            if not self._owners.genuine(done.name, sample_nonce(sample)):
-                self._impostors.drop(key, "not from the process that owns the name")
-                return
+        done = decode_sample(IterationDone, sample, self._drops)
+        if (done is not None and self._keys.schema_of(key) == done.name
+                and self._genuine(done.name, sample_nonce(sample), key)):
             self._events.put(("iterated", done))
 
     # --- worker -----------------------------------------------------------------------------
@@ -340,9 +341,7 @@ class RuntimeService:
             self._forward(*item)
 
     def _forward(self, name: str, command: MotorCommand, nonce: str) -> None:
-        if not self._owners.genuine(name, nonce):
-            self._impostors.drop(self._keys.schema_motors(name),
-                                 "not from the process that owns the name")
+        if not self._genuine(name, nonce, self._keys.schema_motors(name)):
             return
         with self._motor_lock:
             if name != self._motor_owner:

@@ -19,7 +19,7 @@ from typing import Any
 
 import zenoh
 
-from jde_runtime.dispatch import Dispatcher
+from jde_runtime.dispatch import Dispatcher, decode_sample
 from jde_runtime.identity import ProcessIdentity, ServiceDescription
 from jde_runtime.params import (
     ParameterError,
@@ -30,7 +30,7 @@ from jde_runtime.params import (
 from jde_runtime.process import setup_logging, stop_on_signals
 from jde_runtime.protocol import Clock, Keys, MotorCommand, StepGrant
 from jde_runtime.robot import overrides as robot_overrides
-from jde_runtime.wire import DropCounter, MalformedMessage, Message, decode_or_drop
+from jde_runtime.wire import DropCounter, MalformedMessage, Message
 from jde_runtime.zenoh_session import add_zenoh_arguments, open_session, settings_from_args
 from maps import MapError
 from simulator.arguments import add_world_arguments
@@ -206,8 +206,7 @@ class SimService:
 
     def _on_motors(self, inbox: MotorInbox, sample: zenoh.Sample) -> None:
         arrival = time.perf_counter()
-        command = decode_or_drop(MotorCommand, sample.payload.to_bytes(), str(sample.key_expr),
-                                 self.drops)
+        command = decode_sample(MotorCommand, sample, self.drops)
         if command is not None:
             inbox.put(command)
             if inbox is self.robot_inbox:
@@ -220,8 +219,7 @@ class SimService:
             self.gate.wake()
 
     def _on_grant(self, sample: zenoh.Sample) -> None:
-        grant = decode_or_drop(StepGrant, sample.payload.to_bytes(), self.keys.step_grant,
-                               self.drops)
+        grant = decode_sample(StepGrant, sample, self.drops)
         if grant is not None and self.gate is not None:
             self.gate.on_grant(grant)
 
