@@ -15,7 +15,7 @@ import sys
 import threading
 import time
 from collections import deque
-from typing import Any
+from typing import Any, TypeVar
 
 import zenoh
 
@@ -43,6 +43,7 @@ from simulator.protocol import SimReply, SimReset, SimResume, SimStats
 from simulator.scenario import ScenarioError, load_scenarios, read_robot
 
 log = logging.getLogger("jde.sim")
+M = TypeVar("M", bound=Message)
 RATE_UPDATE_STEPS = 10  # physics steps between refreshes of the measured rate in Clock
 
 
@@ -340,14 +341,21 @@ class SimService:
         finally:
             query.drop()
 
-    def _control(self, query: zenoh.Query) -> SimReply:
+    def _request(self, query: zenoh.Query, message_type: type[M], key: str) -> M | SimReply:
+        """The query's request, or the reply refusing a payload that is not one (counted in the
+        drops)."""
         raw = query.payload.to_bytes() if query.payload is not None else b""
         try:
-            request = SimReset.decode(raw)
+            return message_type.decode(raw)
         except MalformedMessage as error:
-            self.drops.drop(self.keys.sim_control, str(error))
-            return SimReply(ok=False, error=f"bad SimReset: {error}", run=self.sim.run,
-                            map_version=self.sim.map_version)
+            self.drops.drop(key, str(error))
+            return SimReply(ok=False, error=f"bad {message_type.__name__}: {error}",
+                            run=self.sim.run, map_version=self.sim.map_version)
+
+    def _control(self, query: zenoh.Query) -> SimReply:
+        request = self._request(query, SimReset, self.keys.sim_control)
+        if isinstance(request, SimReply):
+            return request
         try:
             reply = self.sim.configure(request)
         except Exception as error:  # one request must never stop the simulation
@@ -365,12 +373,9 @@ class SimService:
         return reply
 
     def _resume(self, query: zenoh.Query) -> SimReply:
-        raw = query.payload.to_bytes() if query.payload is not None else b""
-        try:
-            request = SimResume.decode(raw)
-        except MalformedMessage as error:
-            self.drops.drop(self.keys.sim_resume, str(error))
-            return SimReply(ok=False, error=f"bad SimResume: {error}", run=self.sim.run)
+        request = self._request(query, SimResume, self.keys.sim_resume)
+        if isinstance(request, SimReply):
+            return request
         if request.run != self.sim.run:
             return SimReply(ok=False, error=f"run {request.run} is not the current run "
                             f"{self.sim.run}", run=self.sim.run)
