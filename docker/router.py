@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from jde_runtime.process import setup_logging, stop_on_signals
+from jde_runtime.process import setup_logging, startup_errors, stop_on_signals
 from jde_runtime.zenoh_session import add_zenoh_arguments, open_session, settings_from_args
 
 
@@ -23,16 +23,11 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     log = setup_logging("jde.router", args.verbose)
     stop = stop_on_signals()
-    try:
+    with startup_errors("jde-router"):
         session = open_session(settings_from_args(args), host_router=True)
-    except (ValueError, ConnectionError) as error:
-        print(f"jde-router: {error}", file=sys.stderr)
-        return 2
-    try:
+    with session:
         log.info("Zenoh router listening on %s", args.router)
         stop.wait()
-    finally:
-        session.close()
     return 0
 
 

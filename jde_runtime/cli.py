@@ -9,7 +9,7 @@ from jde_runtime import params as parameters
 from jde_runtime.clock import ClockMode
 from jde_runtime.host import SchemaHost
 from jde_runtime.plugins import registered_schemas
-from jde_runtime.process import setup_logging, stop_on_signals
+from jde_runtime.process import setup_logging, startup_errors, stop_on_signals
 from jde_runtime.protocol import Keys, check_name
 from jde_runtime.registry import resolve
 from jde_runtime.zenoh_session import add_zenoh_arguments, open_session, settings_from_args
@@ -43,7 +43,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     log = setup_logging(f"jde.{args.name}", args.verbose)
     stop = stop_on_signals()
-    try:
+    with startup_errors("jde-schema"):
         name = check_name(args.name, "schema name")
         schema_type = resolve(args.schema_class or name)
         node = schema_type.node or name
@@ -53,14 +53,9 @@ def main(argv: list[str] | None = None) -> int:
         settings = settings_from_args(args)
         keys = Keys(settings.robot)
         session = open_session(settings, stop=stop)
-    except (ValueError, ConnectionError) as error:
-        print(f"jde-schema: {error}", file=sys.stderr)
-        return 2
-    try:
+    with session:
         host = SchemaHost(session, keys, schema_type, name, values, ClockMode(args.clock), stop)
         host.run()
-    finally:
-        session.close()
     if host.refused is not None:
         print(f"jde-schema: {name}: refused by the runtime: {host.refused}", file=sys.stderr)
         return EXIT_REFUSED

@@ -1,11 +1,15 @@
-"""Process plumbing shared by every jde-nav program: logging and clean shutdown on signals."""
+"""Process plumbing shared by every jde-nav program: logging, one-line start-up errors and
+clean shutdown on signals."""
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import signal
+import sys
 import threading
+from collections.abc import Iterator
 
 
 def setup_logging(name: str, verbose: bool = False) -> logging.Logger:
@@ -13,6 +17,18 @@ def setup_logging(name: str, verbose: bool = False) -> logging.Logger:
     level = logging.DEBUG if verbose else os.environ.get("JDE_LOG", "INFO").upper()
     logging.basicConfig(level=level, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     return logging.getLogger(name)
+
+
+@contextlib.contextmanager
+def startup_errors(prog: str) -> Iterator[None]:
+    """While a process reads its settings and opens its session: bad input (ValueError) or no
+    router (ConnectionError) ends it with one line ``prog: error`` on stderr and exit status
+    2, never a traceback."""
+    try:
+        yield
+    except (ValueError, ConnectionError) as error:
+        print(f"{prog}: {error}", file=sys.stderr)
+        raise SystemExit(2) from None
 
 
 def stop_on_signals() -> threading.Event:

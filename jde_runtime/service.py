@@ -25,7 +25,7 @@ from jde_runtime.hierarchy import Hierarchy, RequestRefused
 from jde_runtime.identity import Owner, SchemaHello, sample_nonce
 from jde_runtime.lockstep import Lockstep
 from jde_runtime.ownership import Ownership
-from jde_runtime.process import setup_logging, stop_on_signals
+from jde_runtime.process import setup_logging, startup_errors, stop_on_signals
 from jde_runtime.protocol import (
     OPERATOR,
     ActivationRequest,
@@ -478,24 +478,19 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     setup_logging("jde.runtime", args.verbose)
     stop = stop_on_signals()
-    try:
+    with startup_errors("jde-runtime"):
         settings: ZenohSettings = settings_from_args(args)
         keys = Keys(settings.robot)
         config = parameters.apply_overrides(parameters.node_params("runtime", args.params),
                                             args.param, node="runtime")
         session = open_session(settings, host_router=not args.external_router, stop=stop)
-    except (ValueError, ConnectionError) as error:
-        print(f"jde-runtime: {error}", file=sys.stderr)
-        return 2
-    try:
+    with session:
         service = RuntimeService(session, keys, config, lockstep=args.lockstep)
         service.start()
         if not args.external_router:
             log.info("hosting the Zenoh router on %s", settings.router)
         stop.wait()
         service.stop()
-    finally:
-        session.close()
     return 0
 
 
