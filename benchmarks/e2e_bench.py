@@ -337,13 +337,8 @@ def real_time_factor(args: argparse.Namespace, work: Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--samples", type=int, default=1000,
-                        help="latency samples to collect (default %(default)s)")
-    parser.add_argument("--latency-rate", type=float, default=1.0,
-                        help="sim rate of the latency run (default %(default)s = real time)")
-    parser.add_argument("--latency-budget", type=float, default=600.0, metavar="S",
-                        help="wall seconds at most for the latency run (default %(default)s)")
+    parser = latency_parser(__doc__, samples=1000, budget_option="--latency-budget",
+                            budget_s=600.0)
     parser.add_argument("--rates", type=float, nargs="+", default=[10, 20, 30, 50, 0],
                         help="sim rates of the real-time-factor runs, 0 = as fast as possible")
     parser.add_argument("--vff-param", action="append", default=[], metavar="KEY=VALUE",
@@ -356,6 +351,20 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     return run_parts("e2e_bench", "jde-e2e-", args, [(args.skip_latency, latency_and_memory),
                                                       (args.skip_rtf, real_time_factor)])
+
+
+def latency_parser(doc: str, samples: int, budget_option: str,
+                   budget_s: float) -> argparse.ArgumentParser:
+    """The parser of a benchmark that measures the scan → command latency of a stack (this
+    one, view_bench.py): samples, sim rate and wall budget of each latency run."""
+    parser = argparse.ArgumentParser(description=doc.split("\n\n")[0])
+    parser.add_argument("--samples", type=int, default=samples,
+                        help="latency samples per run (default %(default)s)")
+    parser.add_argument("--latency-rate", type=float, default=1.0,
+                        help="sim rate of the latency runs (default %(default)s = real time)")
+    parser.add_argument(budget_option, type=float, default=budget_s, metavar="S",
+                        help="wall seconds at most per latency run (default %(default)s)")
+    return parser
 
 
 def run_parts(name: str, prefix: str, args: argparse.Namespace,

@@ -43,6 +43,7 @@ from e2e_bench import (  # noqa: E402
     Stack,
     drive,
     free_port,
+    latency_parser,
     run_parts,
     running_stack,
 )
@@ -238,13 +239,7 @@ def keepup(args: argparse.Namespace, work: Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--samples", type=int, default=600,
-                        help="latency samples per run (default %(default)s)")
-    parser.add_argument("--latency-rate", type=float, default=1.0,
-                        help="sim rate of the latency runs (default %(default)s)")
-    parser.add_argument("--budget", type=float, default=300.0, metavar="S",
-                        help="wall seconds at most per latency run (default %(default)s)")
+    parser = latency_parser(__doc__, samples=600, budget_option="--budget", budget_s=300.0)
     parser.add_argument("--keepup-rate", type=float, default=20.0,
                         help="sim rate of the keep-up run (default %(default)s)")
     parser.add_argument("--keepup-s", type=float, default=20.0, metavar="S",
