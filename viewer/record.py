@@ -40,13 +40,11 @@ from jde_runtime.protocol import (
     Pose,
     StateChange,
     TreeReply,
-    check_name,
 )
 from jde_runtime.wire import MalformedMessage
 from jde_runtime.zenoh_session import (
     ZenohSettings,
     add_zenoh_arguments,
-    check_endpoint,
     settings_from_args,
 )
 from schemas.messages import GradientField, NavigationStatus, RunTrace
@@ -55,7 +53,7 @@ from simulator.protocol import MoverStates, SimStats
 from viewer.foxglove_out import FoxgloveOut
 from viewer.recording import ALIVE_KIND, INFO, REPLY_KIND, SAMPLE
 from viewer.source import Poller, Source, query_raw
-from viewer.state import Trail, radii, schema_rows
+from viewer.state import Trail, checked_live_arguments, schema_rows
 from viewer.topics import ALIVE, NAVIGATION, RAW_ENCODING, REPLY, message_type
 
 log = logging.getLogger("jde.record")
@@ -400,12 +398,10 @@ def check_output(path: Path, force: bool = False) -> None:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        check_endpoint(args.router)
-        check_name(args.robot, "robot name")
+        body = checked_live_arguments(args)
         if args.numbered and not args.force:
             args.out = numbered(args.out)
         check_output(args.out, args.force)
-        body = radii(args.params)
     except (ValueError, parameters.ParameterError) as error:
         print(f"jde record: error: {error}", file=sys.stderr)
         return EXIT_USAGE

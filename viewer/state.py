@@ -9,6 +9,7 @@ clears the trail), state changes, and the rare gradient field.
 
 from __future__ import annotations
 
+import argparse
 import functools
 import math
 import threading
@@ -29,9 +30,11 @@ from jde_runtime.protocol import (
     Pose,
     StateChange,
     TreeReply,
+    check_name,
 )
 from jde_runtime.robot import RobotSpec
 from jde_runtime.wire import MalformedMessage, Message
+from jde_runtime.zenoh_session import check_endpoint
 from schemas.messages import GradientField, NavigationStatus
 from simulator.protocol import MoverStates, SimStats
 
@@ -46,6 +49,15 @@ def radii(params_file: str | None) -> tuple[float, float]:
     """Robot and intruder radius (m): the robot description's and the simulator's."""
     sim = parameters.node_params("simulator", params_file)
     return RobotSpec.from_params(sim).radius, float(sim["intruder_radius"])
+
+
+def checked_live_arguments(args: argparse.Namespace) -> tuple[float, float]:
+    """What jde view and jde record take alike, checked (router endpoint, robot name): the
+    robot's and the intruder's radius (m) of :func:`radii`; ValueError or ParameterError for
+    bad input."""
+    check_endpoint(args.router)
+    check_name(args.robot, "robot name")
+    return radii(args.params)
 
 
 class Trail:

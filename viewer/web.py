@@ -34,12 +34,11 @@ from websockets.http11 import Request, Response
 
 from jde_runtime import params as parameters
 from jde_runtime.process import setup_logging, stop_on_signals
-from jde_runtime.protocol import Keys, OccupancyGrid, TreeReply, check_name
+from jde_runtime.protocol import Keys, OccupancyGrid, TreeReply
 from jde_runtime.wire import MalformedMessage
 from jde_runtime.zenoh_session import (
     ZenohSettings,
     add_zenoh_arguments,
-    check_endpoint,
     settings_from_args,
 )
 from schemas.messages import GradientField
@@ -47,7 +46,7 @@ from services import client
 from services.arguments import OneLineParser, port_number, positive
 from viewer import render
 from viewer.source import Poller, Source, query_raw
-from viewer.state import LiveState, radii
+from viewer.state import LiveState, checked_live_arguments
 from viewer.topics import live_keys
 
 log = logging.getLogger("jde.view")
@@ -285,9 +284,7 @@ def url_for(host: str, port: int) -> str:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        check_endpoint(args.router)
-        check_name(args.robot, "robot name")
-        sizes = radii(args.params)
+        sizes = checked_live_arguments(args)
     except (ValueError, parameters.ParameterError) as error:
         print(f"jde view: error: {error}", file=sys.stderr)
         return EXIT_USAGE
