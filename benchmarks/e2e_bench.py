@@ -337,13 +337,8 @@ def real_time_factor(args: argparse.Namespace, work: Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--samples", type=int, default=1000,
-                        help="latency samples to collect (default %(default)s)")
-    parser.add_argument("--latency-rate", type=float, default=1.0,
-                        help="sim rate of the latency run (default %(default)s = real time)")
-    parser.add_argument("--latency-budget", type=float, default=600.0, metavar="S",
-                        help="wall seconds at most for the latency run (default %(default)s)")
+    parser = latency_parser(__doc__, samples=1000, budget_option="--latency-budget",
+                            budget_s=600.0)
     parser.add_argument("--rates", type=float, nargs="+", default=[10, 20, 30, 50, 0],
                         help="sim rates of the real-time-factor runs, 0 = as fast as possible")
     parser.add_argument("--vff-param", action="append", default=[], metavar="KEY=VALUE",
@@ -354,14 +349,35 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--skip-latency", action="store_true")
     parser.add_argument("--skip-rtf", action="store_true")
     args = parser.parse_args(argv)
-    with tempfile.TemporaryDirectory(prefix="jde-e2e-") as tmp:
+    return run_parts("e2e_bench", "jde-e2e-", args, [(args.skip_latency, latency_and_memory),
+                                                      (args.skip_rtf, real_time_factor)])
+
+
+def latency_parser(doc: str, samples: int, budget_option: str,
+                   budget_s: float) -> argparse.ArgumentParser:
+    """The parser of a benchmark that measures the scan → command latency of a stack (this
+    one, view_bench.py): samples, sim rate and wall budget of each latency run."""
+    parser = argparse.ArgumentParser(description=doc.split("\n\n")[0])
+    parser.add_argument("--samples", type=int, default=samples,
+                        help="latency samples per run (default %(default)s)")
+    parser.add_argument("--latency-rate", type=float, default=1.0,
+                        help="sim rate of the latency runs (default %(default)s = real time)")
+    parser.add_argument(budget_option, type=float, default=budget_s, metavar="S",
+                        help="wall seconds at most per latency run (default %(default)s)")
+    return parser
+
+
+def run_parts(name: str, prefix: str, args: argparse.Namespace,
+              parts: list[tuple[bool, Callable[[argparse.Namespace, Path], None]]]) -> int:
+    """Runs each (skipped, part) not skipped, in order, in one temporary folder; exit status 1
+    with a one-line error when a part raises RuntimeError."""
+    with tempfile.TemporaryDirectory(prefix=prefix) as tmp:
         try:
-            if not args.skip_latency:
-                latency_and_memory(args, Path(tmp))
-            if not args.skip_rtf:
-                real_time_factor(args, Path(tmp))
+            for skipped, part in parts:
+                if not skipped:
+                    part(args, Path(tmp))
         except RuntimeError as error:
-            print(f"e2e_bench: {error}", file=sys.stderr)
+            print(f"{name}: {error}", file=sys.stderr)
             return 1
     return 0
 

@@ -22,7 +22,6 @@ import json
 import os
 import subprocess
 import sys
-import tempfile
 import threading
 import time
 from collections.abc import Iterator
@@ -44,6 +43,8 @@ from e2e_bench import (  # noqa: E402
     Stack,
     drive,
     free_port,
+    latency_parser,
+    run_parts,
     running_stack,
 )
 
@@ -238,13 +239,7 @@ def keepup(args: argparse.Namespace, work: Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--samples", type=int, default=600,
-                        help="latency samples per run (default %(default)s)")
-    parser.add_argument("--latency-rate", type=float, default=1.0,
-                        help="sim rate of the latency runs (default %(default)s)")
-    parser.add_argument("--budget", type=float, default=300.0, metavar="S",
-                        help="wall seconds at most per latency run (default %(default)s)")
+    parser = latency_parser(__doc__, samples=600, budget_option="--budget", budget_s=300.0)
     parser.add_argument("--keepup-rate", type=float, default=20.0,
                         help="sim rate of the keep-up run (default %(default)s)")
     parser.add_argument("--keepup-s", type=float, default=20.0, metavar="S",
@@ -254,16 +249,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--skip-latency", action="store_true")
     parser.add_argument("--skip-keepup", action="store_true")
     args = parser.parse_args(argv)
-    with tempfile.TemporaryDirectory(prefix="jde-view-bench-") as tmp:
-        try:
-            if not args.skip_latency:
-                latency(args, Path(tmp))
-            if not args.skip_keepup:
-                keepup(args, Path(tmp))
-        except RuntimeError as error:
-            print(f"view_bench: {error}", file=sys.stderr)
-            return 1
-    return 0
+    return run_parts("view_bench", "jde-view-bench-", args, [(args.skip_latency, latency),
+                                                             (args.skip_keepup, keepup)])
 
 
 if __name__ == "__main__":

@@ -15,11 +15,11 @@ import sys
 import threading
 import time
 from collections import deque
-from typing import Any
+from typing import Any, TypeVar
 
 import zenoh
 
-from jde_runtime.dispatch import Dispatcher
+from jde_runtime.dispatch import Dispatcher, decode_sample
 from jde_runtime.identity import ProcessIdentity, ServiceDescription
 from jde_runtime.params import (
     ParameterError,
@@ -30,7 +30,7 @@ from jde_runtime.params import (
 from jde_runtime.process import setup_logging, stop_on_signals
 from jde_runtime.protocol import Clock, Keys, MotorCommand, StepGrant
 from jde_runtime.robot import overrides as robot_overrides
-from jde_runtime.wire import DropCounter, MalformedMessage, Message, decode_or_drop
+from jde_runtime.wire import DropCounter, MalformedMessage, Message
 from jde_runtime.zenoh_session import add_zenoh_arguments, open_session, settings_from_args
 from maps import MapError
 from simulator.arguments import add_world_arguments
@@ -43,6 +43,7 @@ from simulator.protocol import SimReply, SimReset, SimResume, SimStats
 from simulator.scenario import ScenarioError, load_scenarios, read_robot
 
 log = logging.getLogger("jde.sim")
+M = TypeVar("M", bound=Message)
 RATE_UPDATE_STEPS = 10  # physics steps between refreshes of the measured rate in Clock
 
 
@@ -206,8 +207,7 @@ class SimService:
 
     def _on_motors(self, inbox: MotorInbox, sample: zenoh.Sample) -> None:
         arrival = time.perf_counter()
-        command = decode_or_drop(MotorCommand, sample.payload.to_bytes(), str(sample.key_expr),
-                                 self.drops)
+        command = decode_sample(MotorCommand, sample, self.drops)
         if command is not None:
             inbox.put(command)
             if inbox is self.robot_inbox:
@@ -220,8 +220,7 @@ class SimService:
             self.gate.wake()
 
     def _on_grant(self, sample: zenoh.Sample) -> None:
-        grant = decode_or_drop(StepGrant, sample.payload.to_bytes(), self.keys.step_grant,
-                               self.drops)
+        grant = decode_sample(StepGrant, sample, self.drops)
         if grant is not None and self.gate is not None:
             self.gate.on_grant(grant)
 
@@ -342,14 +341,21 @@ class SimService:
         finally:
             query.drop()
 
-    def _control(self, query: zenoh.Query) -> SimReply:
+    def _request(self, query: zenoh.Query, message_type: type[M], key: str) -> M | SimReply:
+        """The query's request, or the reply refusing a payload that is not one (counted in the
+        drops)."""
         raw = query.payload.to_bytes() if query.payload is not None else b""
         try:
-            request = SimReset.decode(raw)
+            return message_type.decode(raw)
         except MalformedMessage as error:
-            self.drops.drop(self.keys.sim_control, str(error))
-            return SimReply(ok=False, error=f"bad SimReset: {error}", run=self.sim.run,
-                            map_version=self.sim.map_version)
+            self.drops.drop(key, str(error))
+            return SimReply(ok=False, error=f"bad {message_type.__name__}: {error}",
+                            run=self.sim.run, map_version=self.sim.map_version)
+
+    def _control(self, query: zenoh.Query) -> SimReply:
+        request = self._request(query, SimReset, self.keys.sim_control)
+        if isinstance(request, SimReply):
+            return request
         try:
             reply = self.sim.configure(request)
         except Exception as error:  # one request must never stop the simulation
@@ -367,12 +373,9 @@ class SimService:
         return reply
 
     def _resume(self, query: zenoh.Query) -> SimReply:
-        raw = query.payload.to_bytes() if query.payload is not None else b""
-        try:
-            request = SimResume.decode(raw)
-        except MalformedMessage as error:
-            self.drops.drop(self.keys.sim_resume, str(error))
-            return SimReply(ok=False, error=f"bad SimResume: {error}", run=self.sim.run)
+        request = self._request(query, SimResume, self.keys.sim_resume)
+        if isinstance(request, SimReply):
+            return request
         if request.run != self.sim.run:
             return SimReply(ok=False, error=f"run {request.run} is not the current run "
                             f"{self.sim.run}", run=self.sim.run)
