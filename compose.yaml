@@ -136,6 +136,9 @@ services:
 
   obstacles:
     <<: *jde
+    env_file:
+      - ${JDE_SECRETS:-./secrets}/obstacles.env
+      - ${JDE_TLS_DIR:-./docker/no-tls}/client.env
     command: ["jde-schema", "obstacles", "--clock", "sim"]
     healthcheck:
       test: ["CMD", "python", "/opt/jde/docker/healthcheck.py", "schema", "obstacles"]
@@ -146,6 +149,9 @@ services:
 
   give-way:
     <<: *jde
+    env_file:
+      - ${JDE_SECRETS:-./secrets}/give-way.env
+      - ${JDE_TLS_DIR:-./docker/no-tls}/client.env
     command: ["jde-schema", "give-way", "--clock", "sim"]
     healthcheck:
       test: ["CMD", "python", "/opt/jde/docker/healthcheck.py", "schema", "give-way"]
@@ -156,6 +162,9 @@ services:
 
   recovery:
     <<: *jde
+    env_file:
+      - ${JDE_SECRETS:-./secrets}/recovery.env
+      - ${JDE_TLS_DIR:-./docker/no-tls}/client.env
     command: ["jde-schema", "recovery", "--clock", "sim"]
     healthcheck:
       test: ["CMD", "python", "/opt/jde/docker/healthcheck.py", "schema", "recovery"]
