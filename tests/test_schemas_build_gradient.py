@@ -93,23 +93,6 @@ def test_schema_builds_once_per_goal_and_serves_it(small):
     assert (latest.goal_id, latest.status, latest.goal_x) == (5, "ok", 2.0)
 
 
-def test_a_kept_field_is_published_again_when_woken_again(small):
-    """A restarted Navigation wakes Build-Gradient with the goal it already built: it must
-    hear the field (the same one, not rebuilt), or it plans until its timeout."""
-    schema, ctx = make_schema(BuildGradient, "build-gradient")
-    ctx.replies[ctx.keys.map] = small
-    ctx.feed(ctx.keys.pose, Pose(stamp=0.0, x=START[0], y=START[1]))
-    wake(schema, ctx, goal_x=GOAL[0], goal_y=GOAL[1], goal_id=4)
-    step(schema, ctx, 0.1)
-    step(schema, ctx, 0.1)
-    [first] = ctx.of_key(ctx.keys.stimulus(GRADIENT_STIMULUS))
-    ctx.command(SchemaState.SLEPT, {})
-    wake(schema, ctx, goal_x=GOAL[0], goal_y=GOAL[1], goal_id=4)
-    step(schema, ctx, 0.1)
-    step(schema, ctx, 0.1)
-    assert ctx.of_key(ctx.keys.stimulus(GRADIENT_STIMULUS)) == [first, first]
-
-
 def test_schema_reports_a_missing_map():
     schema, ctx = make_schema(BuildGradient, "build-gradient")
     ctx.feed(ctx.keys.pose, Pose(stamp=0.0, x=START[0], y=START[1]))
@@ -117,3 +100,28 @@ def test_schema_reports_a_missing_map():
     step(schema, ctx, 0.1)
     [field] = ctx.of_key(ctx.keys.stimulus(GRADIENT_STIMULUS))
     assert isinstance(field, GradientField) and (field.goal_id, field.status) == (2, "no_map")
+
+
+def test_a_kept_field_is_said_again_when_woken_and_dropped_on_a_new_simulation(small):
+    schema, ctx = make_schema(BuildGradient, "build-gradient")
+    keys = ctx.keys
+    gradient = keys.stimulus(GRADIENT_STIMULUS)
+    ctx.replies[keys.map] = small
+    ctx.feed(keys.pose, Pose(stamp=0.0, x=START[0], y=START[1]))
+    wake(schema, ctx, goal_x=GOAL[0], goal_y=GOAL[1], goal_id=4)
+    step(schema, ctx, 0.1)
+    [built] = ctx.of_key(gradient)
+    ctx.command(SchemaState.SLEPT, {})
+    # Woken again for the same goal (a restarted Navigation, or one that wants the sensed
+    # obstacles in): the good field is kept, not rebuilt, and published once more.
+    wake(schema, ctx, goal_x=GOAL[0], goal_y=GOAL[1], goal_id=4)
+    step(schema, ctx, 0.1)
+    step(schema, ctx, 0.1)
+    assert ctx.of_key(gradient) == [built, built]
+    # A new simulation with the robot elsewhere: the field is built again from there.
+    ctx.feed(keys.pose, Pose(stamp=0.0, x=2.0, y=6.5))
+    ctx.clock_reset()
+    step(schema, ctx, 0.1)
+    latest = ctx.of_key(gradient)[-1]
+    assert latest is not built and (latest.goal_id, latest.status) == (4, "ok")
+    assert (latest.start_x, latest.start_y) == (2.0, 6.5)
