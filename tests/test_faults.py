@@ -6,6 +6,7 @@ The VFF kill runs in the default set; the others are `slow` (CI runs them)."""
 
 from __future__ import annotations
 
+import itertools
 import os
 import signal
 import subprocess
@@ -29,6 +30,7 @@ START = (2.0, 12.25, 0.0)  # west end of the main corridor
 GOAL = (26.0, 12.25)  # 24 m east along it
 RATE = 2.0
 OUTCOME_WAIT_S = 150.0  # s wall
+DRIVERS = ("follow-gradient", "vff", "give-way", "recovery")  # schemas that drive the robot
 
 
 class Poses:
@@ -46,6 +48,10 @@ class Poses:
     def between(self, start: float, end: float) -> list[Pose]:
         with self._lock:
             return [pose for wall, pose in self.samples if start <= wall <= end]
+
+    def since(self, start: float) -> list[tuple[float, Pose]]:
+        with self._lock:
+            return [(wall, pose) for wall, pose in self.samples if wall >= start]
 
     def last(self) -> Pose:
         with self._lock:
@@ -97,20 +103,32 @@ def test_a_killed_vff_holds_the_robot_still_until_it_is_back(stack):
     os.kill(old, signal.SIGKILL)
     new = up.wait_restart("vff", 1)
     assert new != old and alive(new)
-    # Back: the runtime knows it again and Navigation has woken it.
-    wait_until(lambda: any(state != "SLEPT" and wall > killed_at
-                           for wall, state in states_after(observer, "vff", mark)), 30,
-               interval=0.1, what="vff woken again")
-    back_at = min(wall for wall, state in states_after(observer, "vff", mark)
-                  if state != "SLEPT")
+    # Back: the runtime put the dead one to sleep, knows the new one and Navigation has woken
+    # it (the old one's own changes may still arrive after the kill: they come before).
+    def woken_again() -> float | None:
+        events = states_after(observer, "vff", mark)
+        dead_at = next((wall for wall, state in events if state == "SLEPT"), None)
+        return next((wall for wall, state in events if dead_at is not None
+                     and wall >= dead_at and state != "SLEPT"), None)
+
+    back_at = wait_until(woken_again, 30, interval=0.1, what="vff woken again")
     # From the runtime's stop on (it hears the death within milliseconds) no driver's
-    # command is applied until VFF is back; stopping from 1.8 m/s takes 0.72 s of sim time
-    # (0.36 s at ×2), and from then on the robot is still. A restart can beat the braking.
-    down = poses.between(killed_at + 0.25, back_at - 0.05)
-    assert down, "no pose while vff was down"
-    assert {p.controller for p in down} == {"runtime"}, {p.controller for p in down}
-    held = poses.between(killed_at + 1.0, back_at - 0.1)
-    assert max((abs(p.v) for p in held), default=0.0) < 0.05, [p.v for p in held]
+    # command is applied until VFF is back: after the kill, the poses (in arrival order, a
+    # few from before it may arrive late) are the driver's, then the runtime's, braking
+    # (1.8 m/s to rest takes 0.72 s of sim time) and at rest once braked, then a driver's
+    # again only once VFF was woken. A restart can beat the braking.
+    after = poses.since(killed_at)
+    first_held = next((i for i, (_, p) in enumerate(after) if p.controller not in DRIVERS),
+                      None)
+    assert first_held is not None, "the robot was never held while vff was down"
+    held = list(itertools.takewhile(lambda sample: sample[1].controller not in DRIVERS,
+                                    after[first_held:]))
+    driving_again = after[first_held + len(held):]
+    assert not driving_again or driving_again[0][0] >= back_at - 0.05, "driven before vff was back"
+    speeds = [abs(p.v) for _, p in held]
+    assert all(b <= a + 0.01 for a, b in itertools.pairwise(speeds)), speeds  # braking only
+    braked = held[0][1].stamp + 0.72
+    assert max((abs(p.v) for _, p in held if p.stamp > braked), default=0.0) < 0.05, speeds
     assert_arrived(client, goal_id)
 
 
