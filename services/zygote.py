@@ -185,6 +185,12 @@ def become_child(control: socket.socket, children: dict[int, int], out: int) -> 
     os.close(out)
 
 
+def set_name(name: str) -> None:
+    """The process name ``ps`` and ``top`` show (15 bytes), not "python"."""
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_NAME, name.encode()[:15])
+
+
 def run(request: dict, zygote: int) -> None:
     """In the forked child: become ``python -m MODULE ARGV...`` with the request's env."""
     if not die_with(zygote):
@@ -192,8 +198,7 @@ def run(request: dict, zygote: int) -> None:
     for signum, disposition in STARTUP_DISPOSITIONS.items():
         if disposition is not None and signal.getsignal(signum) != disposition:
             signal.signal(signum, disposition)
-    with contextlib.suppress(OSError, AttributeError):  # what ps and top show, not "python"
-        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_NAME, request["name"].encode()[:15])
+    set_name(request["name"])
     gc.enable()
     os.environ.clear()
     os.environ.update(request["env"])
@@ -210,6 +215,7 @@ def main() -> None:
     parent, control_fd, *main_modules = sys.argv[1:]
     if not die_with(int(parent)):
         sys.exit(1)
+    set_name("jde-zygote")
     # The collector would write to every imported object's header in each child, copying the
     # shared pages: keep it off here and freeze what the imports made before forking.
     gc.disable()

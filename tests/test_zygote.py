@@ -110,6 +110,7 @@ def test_children_forked_by_the_zygote_talk_zenoh_with_a_state_of_their_own(echo
     zygote = zygote_pid(supervisor)
     children = {child.name: child for child in supervisor.children}
     assert all(isinstance(child.process, ForkedProcess) for child in children.values())
+    assert Path(f"/proc/{zygote}/comm").read_text().strip() == "jde-zygote"
     seen = {name: reports.of(child.pid) for name, child in children.items()}
     for name, report in seen.items():
         assert report["ppid"] == zygote  # forked, not spawned
