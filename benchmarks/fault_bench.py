@@ -17,7 +17,6 @@ forked from the zygote (``JDE_ZYGOTE=0``), and the ratio of the recovery p50s.
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import random
 import signal
@@ -46,6 +45,7 @@ GOAL = (37.0, 3.0)  # lab E2: corridor, north-south corridor, E1, E2 (about 50 m
 VICTIMS = (*SCHEMAS, "sim", "runtime")  # every process of the stack
 BRAKING_S = 0.8  # s sim: from 1.8 m/s at 2.5 m/s², with margin
 DRIVING_V = 0.2  # m/s
+DELIVERY_S = 0.1  # s wall: a pose may arrive this much after a state change it follows
 DRIVERS = ("follow-gradient", "vff")
 
 
@@ -80,22 +80,26 @@ def recovered_at(samples: list[tuple[float, Pose]], back: float) -> float:
 
 def speed_while_held(samples: list[tuple[float, Pose]], killed: float, woken: float,
                      rate: float) -> float:
-    """The largest speed once braked while the runtime held the robot for the dead VFF.
+    """The largest speed while VFF was down, once braked: within the runtime's hold, and of
+    any pose a driver commanded before VFF was woken again (``woken``, wall s).
 
-    Judged on the poses' own sim stamps, not on when this process received them (on a
-    loaded machine a pose from before the kill can arrive a second late): from the first
-    pose the runtime's stop was applied to, plus the braking time, to the first pose a
+    The hold is judged on the poses' own sim stamps, not on when this process received them
+    (on a loaded machine a pose from before the kill can arrive a second late): from the
+    first pose the runtime's stop was applied to, plus the braking time, to the first pose a
     driver commanded again. A robot never held is judged on reception times instead, from
-    ``killed`` plus the braking time to VFF's wake (``woken``), wall seconds."""
-    held_at = next((pose.stamp for _, pose in samples if pose.controller not in DRIVERS),
-                   None)
-    if held_at is None:
+    ``killed`` plus the braking time to ``woken``."""
+    first = next((i for i, (_, pose) in enumerate(samples) if pose.controller not in DRIVERS),
+                 None)
+    if first is None:
         return max((abs(p.v) for w, p in samples if killed + BRAKING_S / rate <= w < woken),
                    default=0.0)
-    driving_at = next((pose.stamp for _, pose in samples
-                       if pose.stamp > held_at and pose.controller in DRIVERS), math.inf)
-    return max((abs(pose.v) for _, pose in samples
-                if held_at + BRAKING_S <= pose.stamp < driving_at), default=0.0)
+    rest = samples[first:]
+    again = next((i for i, (_, pose) in enumerate(rest) if pose.controller in DRIVERS),
+                 len(rest))
+    braked = rest[0][1].stamp + BRAKING_S
+    held = [pose for _, pose in rest[:again] if pose.stamp >= braked]
+    early = [pose for wall, pose in rest[again:] if wall < woken - DELIVERY_S]
+    return max((abs(pose.v) for pose in held + early), default=0.0)
 
 
 def one_run(up: Up, client: StackClient, observer: Observer, poses: Poses,
