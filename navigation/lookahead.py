@@ -31,10 +31,15 @@ class Lookahead(NamedTuple):
 
 
 def warm_up() -> None:
-    """Compile (or load from numba's cache) the kernels now, not in the first iteration."""
+    """Compile (or load from numba's cache) the kernels now, not in the first iteration: for
+    a writable field and for a read-only one, as a message's buffer gives (numba compiles
+    each apart: seconds in the first iteration, which left a driver STALE and the robot held)."""
     field = np.arange(25, dtype=np.float32).reshape(5, 5)
-    _walk(field, 2, 2, 3.0)
-    _path(field, 2, 2, 3.0)
+    read_only = field.copy()
+    read_only.flags.writeable = False
+    for grid in (field, read_only):
+        _walk(grid, 2, 2, 3.0)
+        _path(grid, 2, 2, 3.0)
 
 
 def walk_path(field: np.ndarray, resolution: float, origin: Origin, x: float, y: float,

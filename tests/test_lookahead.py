@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from jde_runtime.params import apply_overrides, node_params
+from navigation import lookahead
 from navigation.echo_filter import unexplained
 from navigation.follow import follow_gradient, turn_speed
 from navigation.gradient import GradientParams, plan_gradient
@@ -79,3 +80,16 @@ def test_echoes_on_impassable_cells_are_explained():
     turned = unexplained(np.array([[0.5, 0.0]]), (1.0, 2.5, math.pi / 2), field, RES,
                          (0.0, 0.0))
     assert turned.tolist() == [False]  # 0.5 m north of the robot is the wall
+
+
+def test_warm_up_compiles_what_a_driver_runs_on_a_message_field():
+    """A field decoded from a message is a read-only array, which numba compiles apart: the
+    warm-up must cover it, or the driver's first iteration stalls for seconds."""
+    lookahead.warm_up()
+    compiled = (len(lookahead._walk.signatures), len(lookahead._path.signatures))
+    field = np.frombuffer(np.arange(400, dtype=np.float32).tobytes(), np.float32)
+    field = field.reshape(20, 20)
+    assert not field.flags.writeable
+    lookahead.look_ahead(field, 0.05, (0.0, 0.0), 0.5, 0.5, 0.5)
+    lookahead.walk_path(field, 0.05, (0.0, 0.0), 0.5, 0.5, 0.5)
+    assert (len(lookahead._walk.signatures), len(lookahead._path.signatures)) == compiled
