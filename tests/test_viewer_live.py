@@ -205,13 +205,21 @@ def test_a_recording_reads_back_and_replays_the_run_and_its_trace(live: Live,
     assert replayed == original  # samples, controllers, field and route, byte for byte
     with lock:
         heard = {round(p.stamp, 6): (p.x, p.y, p.controller) for p in poses}
+    # The replay publishes every pose of the file, as it was.
+    recorded = recorded_poses(out, f"{prefix}/sensors/pose")
+    for stamp, pose in recorded.items():
+        assert heard.get(stamp) == (pose.x, pose.y, pose.controller), stamp
+    # The file holds the run Navigation traced. Live, the simulator sheds a sensor sample a
+    # subscriber is too slow for (Zenoh's drop congestion control: a late scan is worthless
+    # to a robot), so on a loaded machine the recorder may miss a few; none on a quiet one.
     names = original.controllers
-    for stamp, x, y, _, owner in original.samples_array().tolist():
-        assert round(stamp, 6) in heard or min(abs(s - stamp) for s in heard) < 1e-4
-        hx, hy, controller = heard.get(round(stamp, 6)) or heard[min(
-            heard, key=lambda s: abs(s - stamp))]
-        assert math.hypot(hx - x, hy - y) < 1e-4  # the replay published the same poses
-        assert controller == (names[int(owner)] if owner >= 0 else "")
+    samples = original.samples_array().tolist()
+    kept = [sample for sample in samples if round(sample[0], 6) in recorded]
+    assert len(kept) >= 0.95 * len(samples), (len(kept), len(samples))
+    for stamp, x, y, _, owner in kept:
+        pose = recorded[round(stamp, 6)]
+        assert math.hypot(pose.x - x, pose.y - y) < 1e-4
+        assert pose.controller == (names[int(owner)] if owner >= 0 else "")
 
 
 class PageReader(threading.Thread):
@@ -328,3 +336,11 @@ def test_foxglove_clients_subscribe_and_receive_the_laser_and_the_map(live: Live
     assert len(scan[ranges_field][0]) == 8 * 180  # every beam of the simulator's laser
     grid = protobuf_fields(got["/map"])  # logged before we came: sent again on subscribe
     assert any(isinstance(v[0], bytes) and len(v[0]) == 200 * 160 for v in grid.values())
+
+
+def recorded_poses(path: Path, topic: str) -> dict[float, Pose]:
+    """The raw pose samples of a recording, by stamp (s, rounded to the µs)."""
+    with open(path, "rb") as stream:
+        return {round(pose.stamp, 6): pose for pose in (
+            Pose.decode(message.data) for _, channel, message in
+            make_reader(stream).iter_messages(topics=[topic]))}
