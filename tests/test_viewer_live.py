@@ -7,6 +7,7 @@ replay; the replayed trace is the original one), and Foxglove's WebSocket protoc
 from __future__ import annotations
 
 import asyncio
+import bisect
 import json
 import math
 import os
@@ -214,10 +215,18 @@ def test_a_recording_reads_back_and_replays_the_run_and_its_trace(live: Live,
     # to a robot), so on a loaded machine the recorder may miss a few; none on a quiet one.
     names = original.controllers
     samples = original.samples_array().tolist()
-    kept = [sample for sample in samples if round(sample[0], 6) in recorded]
+    stamps = sorted(recorded)
+
+    def recorded_at(stamp: float) -> Pose | None:
+        """The recorded pose at a trace stamp (the trace keeps its stamps as float32)."""
+        i = bisect.bisect_left(stamps, stamp)
+        near = [s for s in stamps[max(0, i - 1):i + 1] if abs(s - stamp) < 1e-4]
+        return recorded[near[0]] if near else None
+
+    kept = [(pose, x, y, owner) for stamp, x, y, _, owner in samples
+            if (pose := recorded_at(stamp)) is not None]
     assert len(kept) >= 0.95 * len(samples), (len(kept), len(samples))
-    for stamp, x, y, _, owner in kept:
-        pose = recorded[round(stamp, 6)]
+    for pose, x, y, owner in kept:
         assert math.hypot(pose.x - x, pose.y - y) < 1e-4
         assert pose.controller == (names[int(owner)] if owner >= 0 else "")
 
