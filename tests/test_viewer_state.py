@@ -10,6 +10,7 @@ import threading
 import numpy as np
 import pytest
 
+from jde_runtime.params import node_params
 from jde_runtime.protocol import (
     Clock,
     IterationReport,
@@ -28,7 +29,7 @@ from simulator.engine import SimConfig, encode
 from simulator.protocol import MoverSpec, MoverStates
 from tests.test_sim_world import _room_sim
 from viewer import render
-from viewer.state import LiveState, schema_rows
+from viewer.state import LiveState, schema_rows, security_rectangle
 from viewer.topics import message_type, rebase
 from viewer.web import Viewer
 
@@ -98,11 +99,11 @@ def test_frame_has_laser_echoes_in_the_world_and_the_security_rectangle() -> Non
     state.feed(KEYS.pose, pose(1.0, 1.0))
     state.set_tree(TreeReply(schemas=[SchemaInfo(
         name="vff", kind="actuation", state="READY", period=0.1,
-        params={"security_front": 1.2, "security_back": 0.25, "security_half_width": 0.32})]))
+        params=described_vff())]))  # VFF's own parameters: its rectangle is derived
     frame = render.frame_message(state.snapshot(), state.trail_since(-1, 0), (0.25, 0.25))
     assert frame["laser"] == [1.0, 3.0]
-    assert frame["security"] == {"front": 1.2, "back": 0.25, "half_width": 0.32,
-                                 "invaded": True}
+    assert frame["security"] == pytest.approx({"front": 1.2, "back": 0.25, "half_width": 0.32,
+                                               "invaded": True})
     assert frame["pose"]["controller"] == "follow-gradient"
     assert frame["trail"]["points"] == [1.0, 1.0, 0]
 
@@ -158,3 +159,21 @@ def test_goals_from_the_page_are_checked_before_anything_is_sent() -> None:
     viewer.state.set_tree(TreeReply(schemas=[SchemaInfo(
         name="navigation", kind="actuation", state="SLEPT", alive=False)]))
     assert viewer.goal(8.0, 4.0)["message"] == "the navigation schema is not running"
+
+
+def test_the_security_rectangle_is_derived_from_vffs_described_parameters():
+    """The tree carries VFF's parameters as its describe reply gives them: the reaches and the
+    robot's body, from which the rectangle is drawn (0.95 m ahead of a 0.25 m body...)."""
+    described = described_vff()
+    area = security_rectangle(described, "READY")
+    assert area == pytest.approx({"front": 1.2, "back": 0.25, "half_width": 0.32,
+                                  "invaded": True})
+    bigger = security_rectangle({**described, "robot.radius": 0.4}, "CHECKING")
+    assert bigger["front"] == pytest.approx(1.35) and not bigger["invaded"]
+    assert security_rectangle({}, "ACTIVE") is None  # no VFF described yet
+
+
+def described_vff() -> dict:
+    """VFF's parameters as its describe reply carries them (the scalars)."""
+    return {key: value for key, value in node_params("vff").items()
+            if isinstance(value, (bool, int, float, str))}

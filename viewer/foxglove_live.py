@@ -13,7 +13,7 @@ import foxglove
 from foxglove import Context
 
 from viewer.foxglove_out import FoxgloveOut
-from viewer.state import LiveState
+from viewer.state import LiveState, security_rectangle
 
 log = logging.getLogger("jde.view")
 RATE_HZ = 20.0  # wall: scans, poses, obstacles, statuses pushed per second
@@ -91,15 +91,8 @@ class FoxgloveLive(threading.Thread):
                 epoch, start, points, owners = state.trail_since(epoch, index)
                 index = start + len(points)
                 out.trail(epoch, start, points, owners, wall)
-                security = None
-                params = snap.vff_params
-                if "security_front" in params:
-                    invaded = any(r.name == "vff" and r.state in ("READY", "ACTIVE")
-                                  for r in snap.tree)
-                    security = {"front": params["security_front"],
-                                "back": params["security_back"],
-                                "half_width": params["security_half_width"],
-                                "invaded": invaded}
+                security = security_rectangle(snap.vff_params, next(
+                    (row.state for row in snap.tree if row.name == "vff"), ""))
                 out.robot_shape(self.radii[0], security,
                                 snap.pose.controller if snap.pose else "", wall)
                 out.obstacles(snap.movers, snap.intruder, self.radii[1], wall)

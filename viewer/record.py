@@ -53,7 +53,7 @@ from simulator.protocol import MoverStates, SimStats
 from viewer.foxglove_out import FoxgloveOut
 from viewer.recording import ALIVE_KIND, INFO, REPLY_KIND, SAMPLE
 from viewer.source import Poller, Source, query_raw
-from viewer.state import Trail, checked_live_arguments, schema_rows
+from viewer.state import Trail, checked_live_arguments, schema_rows, security_rectangle
 from viewer.topics import ALIVE, NAVIGATION, RAW_ENCODING, REPLY, message_type
 
 log = logging.getLogger("jde.record")
@@ -223,15 +223,12 @@ class Writer(threading.Thread):
                          self.clock.stamp if self.clock else None, wall)
 
     def _security(self) -> dict[str, Any] | None:
-        tree = self.tree
-        params = next((i.params for i in tree.schemas if i.name == "vff"), {}) if tree else {}
-        if "security_front" not in params:
+        info = next((i for i in self.tree.schemas if i.name == "vff"), None) if self.tree \
+            else None
+        if info is None:
             return None
         state = self.states.get("vff")
-        vff = state.state if state else next(i.state for i in tree.schemas if i.name == "vff")
-        return {"front": params["security_front"], "back": params["security_back"],
-                "half_width": params["security_half_width"],
-                "invaded": vff in ("READY", "ACTIVE")}
+        return security_rectangle(info.params, state.state if state else info.state)
 
     def _trail(self, wall: float) -> None:
         epoch, index = self.trail_sent

@@ -19,7 +19,7 @@ from jde_runtime.protocol import LaserScan, OccupancyGrid, Pose
 from maps import OccupancyMap
 from navigation import figure
 from schemas.messages import GradientField
-from viewer.state import Snapshot
+from viewer.state import Snapshot, security_rectangle
 
 FREE, OCCUPIED, UNKNOWN = (250, 250, 250), (45, 45, 45), (190, 190, 190)
 COLOURS = {"route": figure.ROUTE, "follow-gradient": figure.FOLLOW, "vff": figure.VFF,
@@ -96,13 +96,7 @@ def frame_message(snap: Snapshot, trail: tuple[int, int, list, list[str]],
     epoch, start, points, owners = trail
     clock, status, stats = snap.clock, snap.status, snap.stats
     vff_state = next((row.state for row in snap.tree if row.name == "vff"), "")
-    params = snap.vff_params
-    security = None
-    if all(name in params for name in ("security_front", "security_back",
-                                       "security_half_width")):
-        security = {"front": params["security_front"], "back": params["security_back"],
-                    "half_width": params["security_half_width"],
-                    "invaded": vff_state in ("READY", "ACTIVE")}
+    security = security_rectangle(snap.vff_params, vff_state)
     movers = []
     if snap.movers is not None:
         for name, shape, row in zip(snap.movers.names, snap.movers.shapes,

@@ -14,7 +14,7 @@ import functools
 import math
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
@@ -35,6 +35,7 @@ from jde_runtime.protocol import (
 from jde_runtime.robot import RobotSpec
 from jde_runtime.wire import MalformedMessage, Message
 from jde_runtime.zenoh_session import check_endpoint
+from schemas.body import vff_params
 from schemas.messages import GradientField, NavigationStatus
 from simulator.protocol import MoverStates, SimStats
 
@@ -49,6 +50,19 @@ def radii(params_file: str | None) -> tuple[float, float]:
     """Robot and intruder radius (m): the robot description's and the simulator's."""
     sim = parameters.node_params("simulator", params_file)
     return RobotSpec.from_params(sim).radius, float(sim["intruder_radius"])
+
+
+def security_rectangle(params: Mapping[str, Any], vff_state: str) -> dict[str, Any] | None:
+    """VFF's security rectangle to draw (front, back, half_width: m from the robot centre;
+    invaded while VFF is READY or ACTIVE), derived from VFF's parameters as its describe
+    reply gives them (the body's ``robot.*`` and the reaches: schemas.body); None without
+    them (no VFF yet, or another kind of VFF)."""
+    try:
+        area = vff_params(params).security
+    except (KeyError, TypeError, ValueError):
+        return None
+    return {"front": area.front, "back": area.back, "half_width": area.half_width,
+            "invaded": vff_state in ("READY", "ACTIVE")}
 
 
 def checked_live_arguments(args: argparse.Namespace) -> tuple[float, float]:
