@@ -64,13 +64,15 @@ class GiveWayParams:
     turn_spread: float = 0.5  # m/s: and this much faster once it has reached a wall
     max_spread: float = 0.15  # m: the growth is at most this (one step or two of a person)
     standstill_s: float = 3.0  # s the robot is then predicted standing where it stopped
+    latency_s: float = 0.0  # s before a command chosen now is at the base (an iteration and
+    #                         the transport): the present motion goes on until then
 
     def __post_init__(self) -> None:
         if min(self.radius, self.horizon_s, self.step_s, self.v_max, self.w_max, self.accel,
                self.brake, self.angular_accel) <= 0:
             raise ValueError("give-way sizes, times, speeds and accelerations must be > 0")
         if min(self.threat_margin, self.keep_margin, self.static_margin, self.min_speed,
-               self.v_back, self.clearance_weight) < 0:
+               self.v_back, self.clearance_weight, self.latency_s) < 0:
             raise ValueError("give-way margins and weights must be >= 0")
 
     @property
@@ -209,7 +211,10 @@ def simulate(pose: tuple[float, float, float], v: float, w: float, commands: np.
     dt = params.step_s
     out = np.empty((len(commands), len(params.times), 2))
     for k, t in enumerate(params.times):
-        target_v, target_w = targets(commands, t - dt, theta, heading, params)
+        if t - dt < params.latency_s - 1e-9:  # not at the base yet: the present motion
+            target_v, target_w = np.full_like(speed, v), np.full_like(turn, w)
+        else:
+            target_v, target_w = targets(commands, t - dt, theta, heading, params)
         rising = (target_v * speed >= 0) & (np.abs(target_v) > np.abs(speed))
         dv = np.where(rising, params.accel, params.brake) * dt
         speed = speed + np.clip(target_v - speed, -dv, dv)

@@ -194,6 +194,9 @@ give-way:
   turn_spread: 0.5             # m/s: and this much faster once it has reached a wall
   max_spread: 0.15             # m: the growth is at most this (a person in the middle of a
                                #    2.5 m corridor can still be passed)
+  latency_s: 0.1               # s from the pose a command is chosen on to its arrival at the
+                               #    base (an iteration, the transport): until then the
+                               #    prediction keeps the present motion
 
 recovery:
   goal_id: 0                   # goal whose field gives the direction (modulation)
@@ -342,6 +345,7 @@ ranges:
     spread: 0..10 m/s
     turn_spread: 0..10 m/s
     max_spread: 0..10 m
+    latency_s: 0..5 s
   recovery:
     goal_id: 0..1000000000000
     input_timeout_s: 0.001..3600 s

@@ -3,6 +3,7 @@ it picks in a corridor (step aside for someone coming, do not wait in his way)."
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -91,3 +92,15 @@ def test_waiting_in_the_way_is_not_safe(params, corridor):
     choice = choose((4.0, 2.25, 0.0), 0.0, 0.0, [person], walls, field, RES, ORIGIN, params,
                     reference=0.0)
     assert choice.motion != (0.0, 0.0, params.horizon_s, 0.0)
+
+
+def test_a_command_chosen_now_acts_only_after_the_latency(params):
+    """Until a command reaches the base the robot goes on as it moves: a stop chosen at 1 m/s
+    still covers about latency × 1 m/s first."""
+    stand = np.array([[0.0, 0.0, params.horizon_s, 0.0]])  # the sampled "stand still"
+    quick = dataclasses.replace(params, latency_s=0.0)
+    late = dataclasses.replace(params, latency_s=0.4)
+    now = simulate((0.0, 0.0, 0.0), 1.0, 0.0, stand, quick)[0]
+    delayed = simulate((0.0, 0.0, 0.0), 1.0, 0.0, stand, late)[0]
+    assert delayed[-1, 0] - now[-1, 0] == pytest.approx(0.4, abs=0.05)
+    assert delayed[1, 0] == pytest.approx(2 * params.step_s)  # still at 1 m/s after 2 steps

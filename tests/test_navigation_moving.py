@@ -19,9 +19,7 @@ from simulator.scenario import ScenarioError, load_scenarios
 
 REPO = Path(__file__).resolve().parents[1]
 WALL_MARGIN = 0.05  # m the body keeps off the map's walls (the benchmarks report it)
-KNOWN = {"two-people": "with a 30 ms command delay the robot, boxed in between the walker "
-                       "coming down the corridor and the one pacing across it, is still "
-                       "touched now and then (reached without contact with no delay)"}
+
 
 
 def cases() -> list:
@@ -35,10 +33,7 @@ def cases() -> list:
             continue  # the shared maps are not there
         for scenario in scenarios.scenarios:
             if only is None or scenario.name in only:
-                marks = ([pytest.mark.xfail(reason=KNOWN[scenario.name], strict=False)]
-                         if scenario.name in KNOWN else [])
-                found.append(pytest.param(scenario, scenarios.robot_radius, id=scenario.name,
-                                          marks=marks))
+                found.append(pytest.param(scenario, scenarios.robot_radius, id=scenario.name))
     return found
 
 
