@@ -15,6 +15,7 @@ from navigation.follow import FollowParams
 from navigation.giveway import GiveWayParams
 from navigation.gradient import GradientParams
 from navigation.vff import VffParams
+from schemas.rectangle import security_sizes
 
 
 def planner_params(params: Mapping[str, Any], margin: float | None = None) -> GradientParams:
@@ -43,9 +44,7 @@ def vff_params(params: Mapping[str, Any]) -> VffParams:
     width) and the top speeds within the robot's."""
     robot = RobotSpec.from_params(params)
     derived = {
-        "security_front": robot.radius + float(params["security_front_reach"]),
-        "security_back": robot.radius + float(params["security_back_reach"]),
-        "security_half_width": robot.radius + float(params["security_side_margin"]),
+        **security_sizes(params),
         "robot_radius": robot.radius,
         "guard_decel": min(float(params["guard_decel"]), robot.brake),
         "way_half_width": robot.radius + float(params["way_margin"]),

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from harness.processes import poll
 from harness.stack import SCHEMAS
 from tests.conftest import Processes, free_port, stop_processes
 from tests.test_viewer_live import BROWSER_ARGS, chromium
@@ -35,6 +36,7 @@ def test_the_page_comes_back_after_the_stack_and_the_view_restart(tmp_path: Path
     try:
         stack = start_stack(processes)
         view = processes.start("view", "viewer.web", "--port", str(port))
+        poll(lambda: "serving http://" in processes.log("view"), 30.0, "the view serving")
         with sync_api.sync_playwright() as driver:
             context = driver.chromium.launch_persistent_context(
                 str(tmp_path / "profile"), executable_path=browser, headless=True,

@@ -35,8 +35,8 @@ from jde_runtime.protocol import (
 from jde_runtime.robot import RobotSpec
 from jde_runtime.wire import MalformedMessage, Message
 from jde_runtime.zenoh_session import check_endpoint
-from schemas.body import vff_params
 from schemas.messages import GradientField, NavigationStatus
+from schemas.rectangle import security_sizes
 from simulator.protocol import MoverStates, SimStats
 
 TRAIL_STEP = 0.03  # m: a pose further than this from the last trail point extends the trail
@@ -58,10 +58,11 @@ def security_rectangle(params: Mapping[str, Any], vff_state: str) -> dict[str, A
     reply gives them (the body's ``robot.*`` and the reaches: schemas.body); None without
     them (no VFF yet, or another kind of VFF)."""
     try:
-        area = vff_params(params).security
+        sizes = security_sizes(params)
     except (KeyError, TypeError, ValueError):
         return None
-    return {"front": area.front, "back": area.back, "half_width": area.half_width,
+    return {"front": sizes["security_front"], "back": sizes["security_back"],
+            "half_width": sizes["security_half_width"],
             "invaded": vff_state in ("READY", "ACTIVE")}
 
 
