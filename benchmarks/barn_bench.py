@@ -34,7 +34,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -45,8 +44,8 @@ from benchmarks.barn_worlds import (
     TIME_LIMIT,
     BarnWorld,
     load_worlds,
-    scenario_entry,
     write_map,
+    write_scenarios,
 )
 from harness.local import LocalRuntime
 from harness.local_stack import navigate
@@ -127,16 +126,6 @@ def run_all(worlds: list[BarnWorld], radius: float, delay: float, maps: Path,
                   f"  score {outcome.score:.3f}  {shares}  ({outcome.wall_s:.1f} s wall)",
                   flush=True)
     return outcomes
-
-
-def write_scenarios(worlds: list[BarnWorld], directory: Path, radius: float) -> Path:
-    entries = [scenario_entry(world, write_map(world, directory).name) for world in worlds]
-    path = directory / "barn.yaml"
-    text = yaml.safe_dump({"robot": {"radius": radius}, "scenarios": entries},
-                          sort_keys=False, default_flow_style=None)
-    path.write_text("# BARN worlds (benchmarks/barn_bench.py --write-scenarios): jde-eval "
-                    f"{path.name} --json barn.json\n" + text)
-    return path
 
 
 def print_table(rows: dict[str, dict[str, float]], count: int) -> None:

@@ -27,9 +27,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import yaml
 from scipy.spatial import cKDTree
-
-from harness.barn import write_solid_map
 
 CELL = 0.15  # m, BARN grid cell
 CYLINDER = 0.075  # m, obstacle radius
@@ -133,3 +132,28 @@ def scenario_entry(world: BarnWorld, map_file: str) -> dict:
             "goal": [round(world.goal[0], 4), round(world.goal[1], 4)],
             "timeout_s": TIME_LIMIT, "success_radius": SUCCESS_RADIUS,
             "optimal_time_s": round(world.optimal_time, 4)}
+
+
+def write_solid_map(cells: np.ndarray, stem: str, directory: Path, resolution: float) -> Path:
+    """``directory/STEM.{pgm,yaml}`` (map_server, trinary) of bool ``cells`` (True = solid,
+    row 0 at the BOTTOM); the YAML's path."""
+    directory.mkdir(parents=True, exist_ok=True)
+    pixels = np.where(cells[::-1], 0, 254).astype(np.uint8)  # image row 0 = top
+    height, width = pixels.shape
+    (directory / f"{stem}.pgm").write_bytes(f"P5\n{width} {height}\n255\n".encode()
+                                            + pixels.tobytes())
+    path = directory / f"{stem}.yaml"
+    path.write_text(f"image: {stem}.pgm\nmode: trinary\nresolution: {resolution}\n"
+                    "origin: [0.0, 0.0, 0.0]\nnegate: 0\noccupied_thresh: 0.65\n"
+                    "free_thresh: 0.196\n")
+    return path
+
+
+def write_scenarios(worlds: list[BarnWorld], directory: Path, radius: float) -> Path:
+    entries = [scenario_entry(world, write_map(world, directory).name) for world in worlds]
+    path = directory / "barn.yaml"
+    text = yaml.safe_dump({"robot": {"radius": radius}, "scenarios": entries},
+                          sort_keys=False, default_flow_style=None)
+    path.write_text("# BARN worlds (benchmarks/barn_bench.py --write-scenarios): jde-eval "
+                    f"{path.name} --json barn.json\n" + text)
+    return path

@@ -7,8 +7,9 @@ scikit-fmm and scikit-image, all in the same run.
 Prints, per worker count: wall time (stack start-up included), scenarios per minute, sim
 seconds evaluated per wall second (the records' time_s summed), how many arrived; then the
 planner line (×N = the peer's time / ours, > 1: we are faster). The robot is a 0.22 m disc
-(the BARN Jackal's stand-in), the planner inflating by 0.30 m. Also the machine's core count
-and load average before and after, since the machine may be shared: run it twice.
+(the BARN Jackal's stand-in: the scenario file's robot, which the planner inflates by its
+margin). Also the machine's core count and load average before and after, since the machine
+may be shared: run it twice.
 """
 
 from __future__ import annotations
@@ -26,33 +27,24 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks import movingai
+from benchmarks.barn_worlds import JACKAL_RADIUS, load_worlds, write_scenarios
 from benchmarks.planner_bench import compare
-from harness import barn
 from jde_runtime.params import node_params
 from maps import load_map
-from navigation.gradient import GradientParams, warm_up
+from navigation.gradient import warm_up
+from schemas.body import planner_params
 
 REPO = Path(__file__).resolve().parents[1]
-BARN_PARAMS = """simulator:
-  robot_radius: 0.22
-build-gradient:
-  robot_radius: 0.30
-vff:
-  robot_radius: 0.22
-  security_half_width: 0.29
-"""
-
-
 def load() -> str:
     one, five, _ = os.getloadavg()
     return f"load average {one:.2f} (1 min), {five:.2f} (5 min) on {os.cpu_count()} cores"
 
 
-def evaluate(scenarios: Path, params: Path, workers: int, out: Path) -> tuple[float, list]:
+def evaluate(scenarios: Path, workers: int, out: Path) -> tuple[float, list]:
     began = time.perf_counter()
     result = subprocess.run(
         [sys.executable, "-m", "services.evaluate", str(scenarios), "--json", str(out),
-         "--params", str(params), "--workers", str(workers)],
+         "--workers", str(workers)],
         cwd=out.parent, env=dict(os.environ, PYTHONPATH=str(REPO)), capture_output=True,
         text=True)
     wall = time.perf_counter() - began
@@ -70,14 +62,12 @@ def main(argv: list[str] | None = None) -> None:
     print(load())
     with tempfile.TemporaryDirectory(prefix="eval-bench-") as scratch:
         directory = Path(scratch)
-        indices = list(range(0, 300, args.every))
-        scenarios = barn.write_scenarios(indices, directory, robot_radius=0.22)
-        params = directory / "barn-params.yaml"
-        params.write_text(BARN_PARAMS)
-        print(f"{len(indices)} BARN worlds, jde-eval in lockstep (its default)")
+        worlds = load_worlds()[::args.every]
+        scenarios = write_scenarios(worlds, directory, JACKAL_RADIUS)
+        print(f"{len(worlds)} BARN worlds, jde-eval in lockstep (its default)")
         records_by_workers = {}
         for workers in args.workers:
-            wall, records = evaluate(scenarios, params, workers, directory / f"w{workers}.json")
+            wall, records = evaluate(scenarios, workers, directory / f"w{workers}.json")
             records_by_workers[workers] = records
             sim = sum(r["time_s"] for r in records)
             reached = sum(r["reached"] for r in records)
@@ -89,8 +79,8 @@ def main(argv: list[str] | None = None) -> None:
         if len(counts) > 1:
             same = all(records_by_workers[n] == records_by_workers[counts[0]] for n in counts)
             print(f"  records identical across worker counts: {same}")
-    base = GradientParams.from_params(node_params("build-gradient"))
-    planner = dataclasses.replace(base, robot_radius=0.0, stop_at_start=False)
+    planner = dataclasses.replace(planner_params(node_params("build-gradient")),
+                                  robot_radius=0.0, stop_at_start=False)
     print(f"planner (numba load {warm_up() * 1000:.0f} ms, not in the figures):")
     warehouse = load_map(str(movingai.benchmarks_dir() / "maps" / "warehouse.yaml"))
     compare("warehouse", ~warehouse.solid, warehouse.resolution, args.repeat, planner)
