@@ -56,7 +56,8 @@ ROBOT = "bench"
 MAP = "office"
 LEGS = ((20.0, 3.0), (20.0, 12.25))  # m: south along the north-south corridor and back
 VFF_BUSY = ["security_side_margin=1.3", "security_front_reach=1.5",
-            "security_front_min_reach=1.5"]  # wider than the corridors, at any speed
+            "security_front_min_reach=1.5",  # wider than the corridors, at any speed,
+            "ignore_mapped=false"]  # and the walls count (VFF drives all along)
 STARTUP_S = 120.0  # s wall: first runs compile numba kernels
 LEG_TIMEOUT_S = 180.0  # s wall, at most, for one goal
 MEMORY_PERIOD_S = 1.0  # s wall between /proc samples
