@@ -13,7 +13,7 @@ import foxglove
 from foxglove import Context
 
 from viewer.foxglove_out import FoxgloveOut
-from viewer.state import LiveState, security_rectangle
+from viewer.state import LiveState
 
 log = logging.getLogger("jde.view")
 RATE_HZ = 20.0  # wall: scans, poses, obstacles, statuses pushed per second
@@ -91,9 +91,7 @@ class FoxgloveLive(threading.Thread):
                 epoch, start, points, owners = state.trail_since(epoch, index)
                 index = start + len(points)
                 out.trail(epoch, start, points, owners, wall)
-                security = security_rectangle(snap.vff_params, next(
-                    (row.state for row in snap.tree if row.name == "vff"), ""))
-                out.robot_shape(self.radii[0], security,
+                out.robot_shape(self.radii[0], snap.security,
                                 snap.pose.controller if snap.pose else "", wall)
                 out.obstacles(snap.movers, snap.intruder, self.radii[1], wall)
                 if snap.status is not None:

@@ -19,7 +19,7 @@ from jde_runtime.protocol import LaserScan, OccupancyGrid, Pose
 from maps import OccupancyMap
 from navigation import figure
 from schemas.messages import GradientField
-from viewer.state import Snapshot, security_rectangle
+from viewer.state import Snapshot
 
 FREE, OCCUPIED, UNKNOWN = (250, 250, 250), (45, 45, 45), (190, 190, 190)
 COLOURS = {"route": figure.ROUTE, "follow-gradient": figure.FOLLOW, "vff": figure.VFF,
@@ -95,8 +95,6 @@ def frame_message(snap: Snapshot, trail: tuple[int, int, list, list[str]],
     status, schema tree, the new trail points. ``radii``: robot and intruder radius, m."""
     epoch, start, points, owners = trail
     clock, status, stats = snap.clock, snap.status, snap.stats
-    vff_state = next((row.state for row in snap.tree if row.name == "vff"), "")
-    security = security_rectangle(snap.vff_params, vff_state)
     movers = []
     if snap.movers is not None:
         for name, shape, row in zip(snap.movers.names, snap.movers.shapes,
@@ -113,7 +111,7 @@ def frame_message(snap: Snapshot, trail: tuple[int, int, list, list[str]],
                                              "run": clock.run},
         "pose": _pose(snap.pose), "robot_radius": radii[0],
         "laser": laser_points(snap.scan) if snap.scan is not None else [],
-        "movers": movers, "intruder": intruder, "security": security,
+        "movers": movers, "intruder": intruder, "security": snap.security,
         "nav": None if status is None else {**status.to_obj(),
                                             "distance_left": _finite(status.distance_left)},
         "stats": None if stats is None else {

@@ -150,6 +150,12 @@ class Snapshot:
     last_sample_wall: float  # time.time() of the newest sample, 0 = none yet
     vff_params: dict[str, Any]
 
+    @property
+    def security(self) -> dict[str, Any] | None:
+        """VFF's security rectangle to draw (:func:`security_rectangle`)."""
+        return security_rectangle(self.vff_params, next(
+            (row.state for row in self.tree if row.name == "vff"), ""))
+
 
 def _decode(message_type: type[Message], raw: bytes | None) -> Any:
     if raw is None:
