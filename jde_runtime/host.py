@@ -20,25 +20,11 @@ from typing import Any
 
 import zenoh
 
-from jde_runtime import declarations
+from jde_runtime import declarations, protocol
 from jde_runtime.clock import ClockMode, SchemaClock
 from jde_runtime.dispatch import Dispatcher, decode_sample
 from jde_runtime.identity import ProcessIdentity, ReplyGate, SchemaHello, SchemaRefusal
 from jde_runtime.lifecycle import HostedSchema
-from jde_runtime.protocol import (
-    ActivationRequest,
-    ArbitrationReply,
-    ArbitrationRequest,
-    Clock,
-    IterateNow,
-    IterationDone,
-    IterationReport,
-    Keys,
-    MotorCommand,
-    SchemaCommand,
-    SchemaDescription,
-    StateChange,
-)
 from jde_runtime.publishers import Publishers
 from jde_runtime.query import first_valid_reply
 from jde_runtime.schema import Schema, Subscription
@@ -52,7 +38,7 @@ ORDER_CLOCK_WAIT_S = 5.0  # s wall: lockstep, the clock of an ordered instant is
 class SchemaHost(HostedSchema):
     """Hosts ``schema_type`` under ``name`` on an open Zenoh session."""
 
-    def __init__(self, session: zenoh.Session, keys: Keys, schema_type: type[Schema],
+    def __init__(self, session: zenoh.Session, keys: protocol.Keys, schema_type: type[Schema],
                  name: str, params: dict[str, Any], clock_mode: ClockMode,
                  stop: threading.Event) -> None:
         self._session = session
@@ -68,7 +54,8 @@ class SchemaHost(HostedSchema):
         self._clock_epoch = 0  # SchemaClock epochs: 1 = the first sim clock heard
         self._description = b""
         self._lockstep = False  # the runtime's commands say whether it schedules iterations
-        self._order: IterateNow | None = None  # lockstep: the iteration asked, not done yet
+        # lockstep: the iteration asked, not done yet
+        self._order: protocol.IterateNow | None = None
         self._order_since = 0.0  # s monotonic
         # Every subscription of the schema through one subscriber, in arrival order
         # (jde_runtime.dispatch): the data of an instant come before its clock and its order.
@@ -88,7 +75,7 @@ class SchemaHost(HostedSchema):
 
     # --- SchemaContext: the transport side ---------------------------------------------------
     @property
-    def keys(self) -> Keys:
+    def keys(self) -> protocol.Keys:
         return self._keys
 
     def now(self) -> float:
@@ -126,19 +113,19 @@ class SchemaHost(HostedSchema):
     def child_state(self, child: str) -> SchemaState:
         return self._child_states.get(child, SchemaState.SLEPT)
 
-    def send_motors(self, command: MotorCommand) -> None:
+    def send_motors(self, command: protocol.MotorCommand) -> None:
         self.publish(self._keys.schema_motors(self.name), command)
 
     def send_request(self, child: str, action: str, params: dict[str, Any]) -> None:
-        self.publish(self._keys.schema_request(self.name), ActivationRequest(
+        self.publish(self._keys.schema_request(self.name), protocol.ActivationRequest(
             requester=self.name, target=child, action=action, params=params))
 
-    def send_report(self, report: IterationReport) -> None:
+    def send_report(self, report: protocol.IterationReport) -> None:
         self.publish(self._keys.schema_report(self.name), report)
 
     def changed(self) -> None:
         identity, declared = self.identity, self._declaration
-        self._description = SchemaDescription(
+        self._description = protocol.SchemaDescription(
             name=self.name, kind=self.kind.value, period=self.schema.period,
             params=_wire_params(self.schema.params), state=self.state.value,
             pid=identity.pid, host=identity.host, parent=self.parent,
@@ -161,10 +148,12 @@ class SchemaHost(HostedSchema):
             self._declare(session.declare_queryable(keys.schema_arbitrate(self.name),
                                                     self._on_arbitrate))
             self._declare(session.declare_subscriber(keys.everything, self._inputs))
-            self._inputs.add(keys.schema_command(self.name), self._queued("command", SchemaCommand))
+            self._inputs.add(keys.schema_command(self.name),
+                             self._queued("command", protocol.SchemaCommand))
             self._inputs.add(keys.any_state, self._on_state_change)
             self._inputs.add(keys.clock, self._on_clock)
-            self._inputs.add(keys.schema_iterate(self.name), self._queued("iterate", IterateNow))
+            self._inputs.add(keys.schema_iterate(self.name),
+                             self._queued("iterate", protocol.IterateNow))
             self._inputs.add(keys.schema_refused(self.name), self._on_refused)
             self._declare(session.liveliness().declare_subscriber(
                 keys.runtime_alive, self._on_runtime, history=True))
@@ -202,7 +191,7 @@ class SchemaHost(HostedSchema):
     def _handle(self, event: tuple[Any, ...]) -> None:
         kind = event[0]
         if kind == "command":
-            command: SchemaCommand = event[1]
+            command: protocol.SchemaCommand = event[1]
             if self.suspended:
                 # State changes published while we were cut off never reached us: forget
                 # the children's states (SLEPT until heard again; a parent wakes them).
@@ -222,7 +211,7 @@ class SchemaHost(HostedSchema):
         elif kind == "iterate":
             self._lockstep = True
             if self._order is not None:  # superseded: the runtime gave up on it
-                self.publish(self._keys.schema_iterated(self.name), IterationDone(
+                self.publish(self._keys.schema_iterated(self.name), protocol.IterationDone(
                     name=self.name, run=self._order.run, stamp=self._order.stamp,
                     iterated=False))
             self._order, self._order_since = event[1], time.monotonic()
@@ -249,13 +238,13 @@ class SchemaHost(HostedSchema):
                 return  # the simulator's clock of that instant is still on its way
             self.log.warning("lockstep: no clock of instant %.3f s yet: iterating anyway",
                              order.stamp)
-            self._clock.on_clock(Clock(stamp=order.stamp, run=order.run))
+            self._clock.on_clock(protocol.Clock(stamp=order.stamp, run=order.run))
         self._order = None
         at = self._follow_clock()
         next_due = None
         if at is not None and self._clock.run == order.run:
             next_due = self.iterate_at(at)
-        self.publish(self._keys.schema_iterated(self.name), IterationDone(
+        self.publish(self._keys.schema_iterated(self.name), protocol.IterationDone(
             name=self.name, run=order.run, stamp=order.stamp, iterated=next_due is not None,
             next_stamp=next_due or 0.0))
 
@@ -295,7 +284,7 @@ class SchemaHost(HostedSchema):
         return queue_event
 
     def _on_clock(self, sample: zenoh.Sample) -> None:
-        clock = decode_sample(Clock, sample, self._drops)
+        clock = decode_sample(protocol.Clock, sample, self._drops)
         if clock is None or self._clock.mode is ClockMode.WALL:
             return
         self._clock.on_clock(clock)
@@ -304,7 +293,7 @@ class SchemaHost(HostedSchema):
             self._events.put(("tick",))
 
     def _on_state_change(self, sample: zenoh.Sample) -> None:
-        change = decode_sample(StateChange, sample, self._drops)
+        change = decode_sample(protocol.StateChange, sample, self._drops)
         if change is not None:
             self._child_states[change.name] = SchemaState(change.state)
 
@@ -326,12 +315,12 @@ class SchemaHost(HostedSchema):
     def _on_arbitrate(self, query: zenoh.Query) -> None:
         key = self._keys.schema_arbitrate(self.name)
         raw = query.payload.to_bytes() if query.payload is not None else b""
-        request = decode_or_drop(ArbitrationRequest, raw, key, self._drops)
+        request = decode_or_drop(protocol.ArbitrationRequest, raw, key, self._drops)
         if request is None:
             query.reply_err(b"malformed arbitration request")
             return
         winner = self.arbitrate(list(request.ready), list(request.awake)) or ""
-        query.reply(key, ArbitrationReply(winner=winner).encode())
+        query.reply(key, protocol.ArbitrationReply(winner=winner).encode())
 
 
 def _wire_params(params: dict[str, Any]) -> dict[str, ParamValue]:

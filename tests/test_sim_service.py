@@ -10,15 +10,7 @@ import numpy as np
 import pytest
 import zenoh
 
-from jde_runtime.protocol import (
-    Clock,
-    Collision,
-    Keys,
-    LaserScan,
-    MotorCommand,
-    OccupancyGrid,
-    Pose,
-)
+from jde_runtime import protocol
 from maps import OccupancyMap, load_map
 from simulator.protocol import SimReply, SimReset, SimStats
 from tests.conftest import Processes, wait_until
@@ -29,12 +21,13 @@ STARTUP_S = 30.0  # s wall: first start compiles/loads numba caches
 class Recorder:
     """Latest and all messages of some types on the simulator's keys."""
 
-    def __init__(self, session: zenoh.Session, keys: Keys) -> None:
+    def __init__(self, session: zenoh.Session, keys: protocol.Keys) -> None:
         self._lock = threading.Lock()
         self.messages: dict[str, list[tuple[float, object]]] = {}
-        types = {keys.clock: Clock, keys.laser: LaserScan, keys.pose: Pose,
-                 keys.intruder_pose: Pose, keys.sim_stats: SimStats,
-                 keys.collision: Collision}
+        types = {keys.clock: protocol.Clock, keys.laser: protocol.LaserScan,
+                 keys.pose: protocol.Pose,
+                 keys.intruder_pose: protocol.Pose, keys.sim_stats: SimStats,
+                 keys.collision: protocol.Collision}
         self._subs = [session.declare_subscriber(key, self._make(key, cls))
                       for key, cls in types.items()]
 
@@ -60,17 +53,17 @@ class Recorder:
 
 @pytest.fixture
 def recorder(client: zenoh.Session, robot: str):
-    rec = Recorder(client, Keys(robot))
+    rec = Recorder(client, protocol.Keys(robot))
     try:
         yield rec
     finally:
         rec.close()
 
 
-def start_sim(processes: Processes, recorder: Recorder, keys: Keys, *args: str):
+def start_sim(processes: Processes, recorder: Recorder, keys: protocol.Keys, *args: str):
     process = processes.start("sim", "simulator.service", *args)
     wait_until(lambda: recorder.last(keys.clock) or process.poll() is not None, STARTUP_S,
-               what="the simulator's first Clock")
+               what="the simulator's first protocol.Clock")
     assert process.poll() is None, processes.log("sim")
     return process
 
@@ -81,7 +74,7 @@ def query(client: zenoh.Session, key: str, payload: bytes | None = None) -> byte
     return replies[0].ok.payload.to_bytes()
 
 
-def measure_rate(recorder: Recorder, keys: Keys, seconds: float) -> float:
+def measure_rate(recorder: Recorder, keys: protocol.Keys, seconds: float) -> float:
     start = len(recorder.all(keys.clock))
     time.sleep(seconds)
     clocks = recorder.all(keys.clock)[start:]
@@ -93,7 +86,7 @@ def measure_rate(recorder: Recorder, keys: Keys, seconds: float) -> float:
 
 @pytest.mark.parametrize("rate", [1.0, 10.0])
 def test_clock_rate(processes, recorder, robot, rate: float) -> None:
-    keys = Keys(robot)
+    keys = protocol.Keys(robot)
     start_sim(processes, recorder, keys, "--map", "small", "--rate", str(rate))
     time.sleep(0.5)  # past the start-up transient
     measured = measure_rate(recorder, keys, 2.0)
@@ -107,18 +100,18 @@ def test_clock_rate(processes, recorder, robot, rate: float) -> None:
 
 
 def test_sensors_motors_and_bad_payloads(processes, recorder, client, robot) -> None:
-    keys = Keys(robot)
+    keys = protocol.Keys(robot)
     start_sim(processes, recorder, keys, "--map", "small", "--pose", "1.5", "1.5", "0",
               "--rate", "2", "--laser-beams", "90", "--laser-fov", "270")
-    scan = wait_until(lambda: recorder.last(keys.laser), 10.0, what="a LaserScan")
+    scan = wait_until(lambda: recorder.last(keys.laser), 10.0, what="a protocol.LaserScan")
     assert scan.count == 90 and scan.ranges_array().shape == (90,)
     assert scan.range_max == 8.0 and abs(scan.angle_min + 2.356) < 0.01
-    pose = wait_until(lambda: recorder.last(keys.pose), 5.0, what="a Pose")
+    pose = wait_until(lambda: recorder.last(keys.pose), 5.0, what="a protocol.Pose")
     assert abs(pose.x - 1.5) < 1e-6 and abs(pose.y - 1.5) < 1e-6
     # Garbage on the motor key never moves the robot (nor feeds the watchdog).
     for _ in range(20):
         client.put(keys.motors, b"\x93garbage")
-        client.put(keys.motors, MotorCommand(v=1.0, w=0.0).encode()[:-2])
+        client.put(keys.motors, protocol.MotorCommand(v=1.0, w=0.0).encode()[:-2])
         time.sleep(0.02)
     time.sleep(0.3)
     assert abs(recorder.last(keys.pose).x - 1.5) < 1e-3
@@ -126,7 +119,7 @@ def test_sensors_motors_and_bad_payloads(processes, recorder, client, robot) -> 
     deadline = time.monotonic() + 3.0
     while time.monotonic() < deadline:
         latest = recorder.last(keys.laser)
-        client.put(keys.motors, MotorCommand(v=0.5, w=0.0, source="tester", seq=latest.seq,
+        client.put(keys.motors, protocol.MotorCommand(v=0.5, w=0.0, source="tester", seq=latest.seq,
                                              stamp=latest.stamp).encode())
         time.sleep(0.05)
     moved = recorder.last(keys.pose)
@@ -140,9 +133,9 @@ def test_sensors_motors_and_bad_payloads(processes, recorder, client, robot) -> 
 
 
 def test_map_and_control_queryables(processes, recorder, client, robot) -> None:
-    keys = Keys(robot)
+    keys = protocol.Keys(robot)
     process = start_sim(processes, recorder, keys, "--map", "small", "--rate", "5")
-    grid = OccupancyGrid.decode(query(client, keys.map))
+    grid = protocol.OccupancyGrid.decode(query(client, keys.map))
     assert grid.version == 1
     small = load_map("small")
     assert (OccupancyMap.from_message(grid).occupied == small.occupied).all()
@@ -155,12 +148,13 @@ def test_map_and_control_queryables(processes, recorder, client, robot) -> None:
     good = SimReply.decode(query(client, keys.sim_control, reset.encode()))
     assert good.ok and good.run == 1 and good.map_version == 2
     wait_until(lambda: (c := recorder.last(keys.clock)) and c.run == 1, 5.0, what="run 1")
-    grid = OccupancyGrid.decode(query(client, keys.map))
+    grid = protocol.OccupancyGrid.decode(query(client, keys.map))
     assert grid.version == 2 and grid.width == 800
     # The teleoperated intruder drives from its own key.
     wait_until(lambda: recorder.last(keys.intruder_pose), 5.0, what="intruder pose")
     for _ in range(10):
-        client.put(keys.intruder_motors, MotorCommand(v=0.8, w=0.0, source="teleop").encode())
+        forward = protocol.MotorCommand(v=0.8, w=0.0, source="teleop")
+        client.put(keys.intruder_motors, forward.encode())
         time.sleep(0.03)
     intruder = recorder.last(keys.intruder_pose)
     assert intruder.x < 7.9 and intruder.controller == "teleop"
@@ -168,9 +162,9 @@ def test_map_and_control_queryables(processes, recorder, client, robot) -> None:
     # Backing into the west wall (face at x = 0.2) is published as a collision.
     deadline = time.monotonic() + 5.0
     while not recorder.all(keys.collision) and time.monotonic() < deadline:
-        client.put(keys.motors, MotorCommand(v=-1.0, w=0.0).encode())
+        client.put(keys.motors, protocol.MotorCommand(v=-1.0, w=0.0).encode())
         time.sleep(0.03)
-    collision = wait_until(lambda: recorder.last(keys.collision), 1.0, what="a Collision")
+    collision = wait_until(lambda: recorder.last(keys.collision), 1.0, what="a protocol.Collision")
     assert collision.other == "wall" and collision.count == 1 and abs(collision.x - 0.2) < 0.05
     assert processes.stop(process) == 0
     assert "run 1: map office" in processes.log("sim")

@@ -31,16 +31,8 @@ import zenoh
 from foxglove import Channel, Context, Schema
 
 from jde_runtime import params as parameters
+from jde_runtime import protocol
 from jde_runtime.process import setup_logging, stop_on_signals
-from jde_runtime.protocol import (
-    Clock,
-    Keys,
-    LaserScan,
-    OccupancyGrid,
-    Pose,
-    StateChange,
-    TreeReply,
-)
 from jde_runtime.wire import MalformedMessage
 from jde_runtime.zenoh_session import (
     ZenohSettings,
@@ -69,7 +61,7 @@ EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 class Writer(threading.Thread):
     """Owns the MCAP file: raw channels made on first use, Foxglove channels, flushing."""
 
-    def __init__(self, path: Path, keys: Keys, info: dict[str, str],
+    def __init__(self, path: Path, keys: protocol.Keys, info: dict[str, str],
                  radii: tuple[float, float], overwrite: bool = False) -> None:
         super().__init__(name="jde-record-writer", daemon=True)
         self.keys = keys
@@ -85,12 +77,12 @@ class Writer(threading.Thread):
         # Decoded state needed by Foxglove's channels and by the recorder's queries.
         self.trail = Trail()
         self.trail_sent = (-1, 0)
-        self.tree: TreeReply | None = None
-        self.states: dict[str, StateChange] = {}
-        self.clock: Clock | None = None
+        self.tree: protocol.TreeReply | None = None
+        self.states: dict[str, protocol.StateChange] = {}
+        self.clock: protocol.Clock | None = None
         self.stats: SimStats | None = None
         self.movers: MoverStates | None = None
-        self.intruder: Pose | None = None
+        self.intruder: protocol.Pose | None = None
         self.controller = ""
         self.run_id: int | None = None
         self.last_pose_stamp = -1.0
@@ -162,9 +154,9 @@ class Writer(threading.Thread):
         """Foxglove's channels from one raw message (decoded only when one is fed by it)."""
         keys, out = self.keys, self.out
         if key == keys.laser:
-            out.scan(LaserScan.decode(raw), wall)
+            out.scan(protocol.LaserScan.decode(raw), wall)
         elif key == keys.pose:
-            pose = Pose.decode(raw)
+            pose = protocol.Pose.decode(raw)
             if pose.stamp + 1e-6 < self.last_pose_stamp:
                 self.trail.clear()
             self.last_pose_stamp = pose.stamp
@@ -173,7 +165,7 @@ class Writer(threading.Thread):
             self.controller = pose.controller
             out.robot_shape(self.radii[0], self._security(), pose.controller, wall)
         elif key == keys.clock:
-            clock = Clock.decode(raw)
+            clock = protocol.Clock.decode(raw)
             if self.run_id is not None and clock.run != self.run_id:
                 self.map_wanted = True
                 self.trail.clear()
@@ -186,7 +178,7 @@ class Writer(threading.Thread):
             if key == keys.movers:
                 self.movers = MoverStates.decode(raw)
             else:
-                self.intruder = Pose.decode(raw)
+                self.intruder = protocol.Pose.decode(raw)
             if not self._throttled("obstacles", wall):
                 out.obstacles(self.movers, self.intruder, self.radii[1], wall)
         elif key == keys.schema_status(NAVIGATION):
@@ -198,15 +190,15 @@ class Writer(threading.Thread):
                 self.finished_goal = status.goal_id
             out.navigation(status, wall)
         elif key.startswith(f"{keys.prefix}/state/"):
-            change = StateChange.decode(raw)
+            change = protocol.StateChange.decode(raw)
             self.states[change.name] = change
             self._schemas(wall)
         elif key == keys.runtime_tree:
-            self.tree = TreeReply.decode(raw)
+            self.tree = protocol.TreeReply.decode(raw)
             self.states.clear()
             self._schemas(wall)
         elif key == keys.map:
-            out.occupancy(OccupancyGrid.decode(raw), wall)
+            out.occupancy(protocol.OccupancyGrid.decode(raw), wall)
         elif key == keys.stimulus("gradient"):
             out.field(GradientField.decode(raw), wall)
         elif key == keys.schema_trace(NAVIGATION):
@@ -245,7 +237,7 @@ class Recorder:
 
     def __init__(self, settings: ZenohSettings, path: Path, stop: threading.Event | None = None,
                  radii: tuple[float, float] = (0.25, 0.25), overwrite: bool = False) -> None:
-        self.keys = Keys(settings.robot)
+        self.keys = protocol.Keys(settings.robot)
         self.stop_event = stop or threading.Event()
         info = {"robot": self.keys.robot, "router": settings.router,
                 "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "format": "jde-nav/1"}
