@@ -115,11 +115,14 @@ class LatencyProbe:
         self._lock = threading.Lock()
         self.scans: dict[int, float] = {}  # seq → wall s at reception
         self.iterations: list[float] = []  # VFF iteration start, wall s
+        self.durations: list[float] = []  # VFF iteration wall time, s
         self.commands: list[tuple[int, float]] = []  # (seq, wall s) of gated VFF commands
+        self.ungated: dict[int, float] = {}  # seq → wall s VFF's own command was heard
         self._subscribers = [
             session.declare_subscriber(keys.laser, self._on_scan),
             session.declare_subscriber(keys.schema_report("vff"), self._on_report),
             session.declare_subscriber(keys.motors, self._on_command),
+            session.declare_subscriber(keys.schema_motors("vff"), self._on_ungated),
         ]
 
     def _on_scan(self, sample: zenoh.Sample) -> None:
@@ -134,6 +137,14 @@ class LatencyProbe:
             report = IterationReport.decode(sample.payload.to_bytes())
             with self._lock:
                 self.iterations.append(report.wall_time)
+                self.durations.append(report.duration_s)
+
+    def _on_ungated(self, sample: zenoh.Sample) -> None:
+        wall = time.time()
+        with contextlib.suppress(MalformedMessage):
+            command = MotorCommand.decode(sample.payload.to_bytes())
+            with self._lock:
+                self.ungated.setdefault(command.seq, wall)
 
     def _on_command(self, sample: zenoh.Sample) -> None:
         wall = time.time()
@@ -147,8 +158,9 @@ class LatencyProbe:
         for subscriber in self._subscribers:
             subscriber.undeclare()
 
-    def split(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(total, wait, path) in ms for every first command of a scan this process heard."""
+    def split(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(total, wait, path, gate) in ms for every first command of a scan this process
+        heard; gate: from VFF's own command to the runtime's gated one."""
         with self._lock:
             starts = np.sort(np.array(self.iterations))
             seen: set[int] = set()
@@ -161,9 +173,10 @@ class LatencyProbe:
                 # The iteration that used the scan: the last one started before the command.
                 index = int(np.searchsorted(starts, wall)) - 1
                 if index >= 0 and starts[index] >= sent - 0.002:
-                    rows.append((wall - sent, starts[index] - sent, wall - starts[index]))
-        table = np.array(rows).reshape(-1, 3) * 1000.0
-        return table[:, 0], table[:, 1], table[:, 2]
+                    rows.append((wall - sent, starts[index] - sent, wall - starts[index],
+                                 wall - self.ungated.get(seq, wall)))
+        table = np.array(rows).reshape(-1, 4) * 1000.0
+        return table[:, 0], table[:, 1], table[:, 2], table[:, 3]
 
 
 @dataclass
@@ -287,7 +300,7 @@ def latency_and_memory(args: argparse.Namespace, work: Path) -> None:
               f"({arrived} arrived): p50 {stats.command_latency_p50_ms:.2f} ms, "
               f"p99 {stats.command_latency_p99_ms:.2f} ms (target p99 <= 5 ms; worst rolling "
               f"p99 seen {max(p99s):.2f} ms)")
-    total, wait, path = probe.split()
+    total, wait, path, gate = probe.split()
     if total.size:
         def pct(values: np.ndarray) -> str:
             return f"p50 {np.percentile(values, 50):6.2f}  p99 {np.percentile(values, 99):6.2f}"
@@ -295,6 +308,9 @@ def latency_and_memory(args: argparse.Namespace, work: Path) -> None:
         print(f"     scan → command (as SimStats)      {pct(total)}")
         print(f"     scan waits for VFF's iteration    {pct(wait)}")
         print(f"     iteration start → gated command   {pct(path)}")
+        print(f"       of which VFF's iteration        "
+              f"{pct(np.array(probe.durations) * 1000.0)}")
+        print(f"       of which VFF's command → gated  {pct(gate)}")
         if np.percentile(wait, 50) > 5.0:
             print("   (VFF iterates every period of sim time from the tick it was woken at, so "
                   "in this run each scan waited ~"

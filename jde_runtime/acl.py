@@ -67,23 +67,21 @@ def grant(role: str) -> Grant:
     """The grant of ``role``; any name that is not a service role is a schema role."""
     k = Keys.any_robot()
     readers = (k.runtime_tree, k.map, k.any_schema("trace"), k.any_stimulus)
-    # Lockstep's order rests on one subscriber per process covering every key whose samples
-    # must be handled in arrival order (jde_runtime/dispatch.py): for the runtime and the
-    # schemas that is all of their robot's keys, so they may read everything (as an observer
-    # may); what each may WRITE stays its own.
+    # Each process reads the keys it uses, no others (jde_runtime/dispatch.py keeps their
+    # samples in arrival order); what each may WRITE stays its own.
     if role == RUNTIME:
         return Grant(
             put=(k.motors, k.any_state, k.any_schema("command"), k.any_schema("refused"),
                  k.any_schema("iterate"), k.step_grant),
             subscribe=(k.any_schema("report"), k.any_schema("motors"), k.any_schema("hello"),
-                       k.any_runtime_request, k.clock, k.everything),
+                       k.any_schema("iterated"), k.any_runtime_request, k.clock),
             serve=(k.runtime_tree,),
             query=(k.any_schema("describe"), k.any_schema("arbitrate"), k.sim_describe),
             token=(k.runtime_alive,))
     if role == SIM:
         return Grant(
             put=(k.laser, k.pose, k.clock, k.collision, k.sim_stats, k.intruder_pose),
-            subscribe=(k.motors, k.intruder_motors, k.motors_and_grants),
+            subscribe=(k.motors, k.intruder_motors, k.step_grant),
             serve=(k.map, k.sim_control, k.sim_describe, k.sim_resume),
             token=(k.sim_alive,))
     if role == OBSERVER:
@@ -98,9 +96,9 @@ def grant(role: str) -> Grant:
     return Grant(
         put=(k.schema_report(name), k.schema_motors(name), k.schema_status(name),
              k.schema_hello(name), k.schema_request(name), k.schema_iterated(name), *stimuli),
-        subscribe=(k.schema_command(name), k.schema_refused(name), k.any_state, k.clock,
-                   k.laser, k.pose, k.collision, k.intruder_pose, k.any_stimulus,
-                   k.everything),
+        subscribe=(k.schema_command(name), k.schema_refused(name), k.schema_iterate(name),
+                   k.any_state, k.clock, k.laser, k.pose, k.collision, k.intruder_pose,
+                   k.any_stimulus, k.any_schema("status")),
         serve=(k.schema_describe(name), k.schema_arbitrate(name), k.schema_trace(name),
                *stimuli),
         query=(k.map, k.any_stimulus, k.runtime_tree),

@@ -9,7 +9,12 @@ from jde_runtime import params as parameters
 from jde_runtime.clock import ClockMode
 from jde_runtime.host import SchemaHost
 from jde_runtime.plugins import registered_schemas
-from jde_runtime.process import setup_logging, startup_errors, stop_on_signals
+from jde_runtime.process import (
+    setup_logging,
+    startup_errors,
+    stop_on_signals,
+    yield_cpu,
+)
 from jde_runtime.protocol import Keys, check_name
 from jde_runtime.registry import resolve
 from jde_runtime.zenoh_session import add_zenoh_arguments, open_session, settings_from_args
@@ -52,6 +57,7 @@ def main(argv: list[str] | None = None) -> int:
                                             node=node)
         settings = settings_from_args(args)
         keys = Keys(settings.robot)
+        yield_cpu(int(values.get("nice", 0)))
         session = open_session(settings, stop=stop)
     with session:
         host = SchemaHost(session, keys, schema_type, name, values, ClockMode(args.clock), stop)

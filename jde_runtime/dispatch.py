@@ -1,20 +1,28 @@
-"""One Zenoh subscriber for many keys, so samples are handled in the order they arrived.
+"""Subscriptions whose samples are handled in the order they arrived, on the session's network
+thread.
 
-zenoh-python runs the callbacks of each subscriber on a thread of its own: two samples a
-sender published one after the other on two keys may be handled in either order by two
-subscribers of the receiving session (measured here: hundreds of inversions in 2000 samples).
-Through one subscriber on a key expression covering both they are handled in arrival order,
-which for one sender is its publication order, and the router keeps causality (a sample that
-caused another one arrives first). Lockstep relies on that: a schema must see the sensor data
-of an instant before the order to iterate at it, the runtime a schema's report before its
-motor command.
+zenoh-python runs a callback on a thread of its own per subscriber unless told otherwise
+(``Callback(indirect=True)``, the default): two samples a sender published one after the
+other on two keys may then be handled in either order by two subscribers of the receiving
+session (measured here: 7 inversions in 2000 samples), and every sample pays a thread switch.
+A direct callback (``indirect=False``) runs on the thread that read the sample from the link,
+so the handlers of all the keys of one session see the samples in arrival order (0 inversions
+in the same measure), which for one sender is its publication order, and the router keeps
+causality (a sample that caused another one arrives first). Lockstep relies on that: a schema
+must see the sensor data of an instant before the order to iterate at it, the runtime a
+schema's report before its motor command. Each process subscribes to its own keys only, so
+no process decodes, or even receives, what it does not use.
+
+A direct handler holds that network thread: it decodes and queues, and never waits (no
+query, no blocking put).
 """
 
 from __future__ import annotations
 
+import functools
 import logging
 from collections.abc import Callable
-from typing import TypeVar
+from typing import Any, TypeVar
 
 import zenoh
 
@@ -32,25 +40,25 @@ def decode_sample(message_type: type[M], sample: zenoh.Sample, drops: DropCounte
 
 
 class Dispatcher:
-    """Callable as a subscriber's callback: hands each sample to the handlers of its key (an
-    exact key, or a key expression with wildcards). Handlers may be added at any time."""
+    """Subscribes a session to each key (or key expression) given to :meth:`add`, with direct
+    callbacks: each sample goes to the handlers of the key it came through, in arrival order
+    across all the keys. Handlers may be added at any time; ``keep`` holds each declared
+    subscriber until the owner's end (e.g. an ``ExitStack``'s ``enter_context``)."""
 
-    def __init__(self) -> None:
-        self._exact: dict[str, tuple[Handler, ...]] = {}
-        self._patterns: tuple[tuple[zenoh.KeyExpr, Handler], ...] = ()
+    def __init__(self, session: zenoh.Session, keep: Callable[[Any], Any]) -> None:
+        self._session = session
+        self._keep = keep
+        self._handlers: dict[str, tuple[Handler, ...]] = {}
 
     def add(self, key: str, handler: Handler) -> None:
-        if "*" in key or "$" in key:
-            self._patterns = (*self._patterns, (zenoh.KeyExpr(key), handler))
-        else:
-            self._exact = {**self._exact, key: (*self._exact.get(key, ()), handler)}
+        known = key in self._handlers
+        self._handlers[key] = (*self._handlers.get(key, ()), handler)
+        if not known:
+            self._keep(self._session.declare_subscriber(key, zenoh.handlers.Callback(
+                functools.partial(self._deliver, key), indirect=False)))
 
-    def __call__(self, sample: zenoh.Sample) -> None:
-        handlers = self._exact.get(str(sample.key_expr), ())
-        if self._patterns:
-            handlers = (*handlers, *(handler for pattern, handler in self._patterns
-                                     if pattern.intersects(sample.key_expr)))
-        for handler in handlers:
+    def _deliver(self, key: str, sample: zenoh.Sample) -> None:
+        for handler in self._handlers[key]:
             try:
                 handler(sample)
             except Exception:  # one handler's bug must not starve the others

@@ -57,9 +57,9 @@ class SchemaHost(HostedSchema):
         # lockstep: the iteration asked, not done yet
         self._order: protocol.IterateNow | None = None
         self._order_since = 0.0  # s monotonic
-        # Every subscription of the schema through one subscriber, in arrival order
-        # (jde_runtime.dispatch): the data of an instant come before its clock and its order.
-        self._inputs = Dispatcher()
+        # Every subscription of the schema in arrival order (jde_runtime.dispatch): the data
+        # of an instant come before its clock and its order.
+        self._inputs = Dispatcher(session, self._declare)
         log = logging.getLogger(f"jde.{name}")
         self._drops = DropCounter(log)
         # Identity (jde_runtime/identity.py) and declared policy (jde_runtime/declarations.py).
@@ -145,9 +145,11 @@ class SchemaHost(HostedSchema):
         with self._entities:
             self._declare(session.declare_queryable(keys.schema_describe(self.name),
                                                     self._on_describe))
-            self._declare(session.declare_queryable(keys.schema_arbitrate(self.name),
-                                                    self._on_arbitrate))
-            self._declare(session.declare_subscriber(keys.everything, self._inputs))
+            # Answered on Zenoh's thread, with no thread switch: the runtime's action
+            # selection waits for this reply (the hook is the parent's quick choice).
+            self._declare(session.declare_queryable(
+                keys.schema_arbitrate(self.name),
+                zenoh.handlers.Callback(self._on_arbitrate, indirect=False)))
             self._inputs.add(keys.schema_command(self.name),
                              self._queued("command", protocol.SchemaCommand))
             self._inputs.add(keys.any_state, self._on_state_change)

@@ -26,10 +26,12 @@ robot:                         # the robot's body, one description for every nod
 # "LOW..HIGH UNIT" (both ends included) or "A|B UNIT"; no unit = dimensionless. A --param or
 # --params value outside its range is refused (exit 2), a modulation is logged and ignored.
 # "*" applies to every node: the framework's period grid needs a sane period from any schema,
-# and every node sees the robot's description as robot.<key>.
+# a schema's niceness (its start-up `nice`) is a Unix one, and every node sees the robot's
+# description as robot.<key>.
 ranges:
   "*":
     period: 0.001..3600 s
+    nice: 0..19
     robot.radius: 0.01..5 m
     robot.max_speed: 0.01..20 m/s
     robot.max_rotation: 0.01..50 rad/s

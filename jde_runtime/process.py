@@ -31,6 +31,14 @@ def startup_errors(prog: str) -> Iterator[None]:
         raise SystemExit(2) from None
 
 
+def yield_cpu(nice: int) -> None:
+    """Add ``nice`` to this process's niceness, before it starts any thread: Linux keeps a
+    niceness per thread and a new thread inherits its creator's, so Zenoh's threads yield
+    too. Raising it needs no privilege; the kernel caps it at 19."""
+    if nice > 0:
+        os.nice(nice)
+
+
 def stop_on_signals() -> threading.Event:
     """An event set by SIGINT or SIGTERM, so main loops end normally and close their sessions.
 

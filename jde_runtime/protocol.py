@@ -219,14 +219,8 @@ class Keys:
 
     @property
     def step_grant(self) -> str:
-        """Lockstep, runtime → simulator: :class:`StepGrant` (how far the world may go). Under
-        ``motors/`` so that one subscriber hears it in order with the motor commands."""
+        """Lockstep, runtime → simulator: :class:`StepGrant` (how far the world may go)."""
         return f"{self.prefix}/motors/grant"
-
-    @property
-    def motors_and_grants(self) -> str:
-        """``motors`` and ``step_grant`` (the lockstep simulator's one subscriber)."""
-        return f"{self.prefix}/motors/**"
 
     @property
     def sim_alive(self) -> str:

@@ -25,7 +25,11 @@ from jde_runtime.hierarchy import Hierarchy, RequestRefused
 from jde_runtime.identity import Owner, SchemaHello, sample_nonce
 from jde_runtime.lockstep import Lockstep
 from jde_runtime.ownership import Ownership
-from jde_runtime.process import setup_logging, startup_errors, stop_on_signals
+from jde_runtime.process import (
+    setup_logging,
+    startup_errors,
+    stop_on_signals,
+)
 from jde_runtime.protocol import (
     OPERATOR,
     ActivationRequest,
@@ -111,27 +115,21 @@ class RuntimeService:
         # Same priority as the state changes, so observers see both streams in decision order.
         declare = self._entities.enter_context
         self._motors = self._publishers[keys.motors]
-        if self._lockstep is None:
-            declare(session.declare_subscriber(keys.any_schema_report, self._on_report))
-            declare(session.declare_subscriber(keys.any_runtime_request, self._on_request))
-            declare(session.declare_subscriber(keys.any_schema_motors, self._on_motors))
-        else:
-            # One subscriber for everything a schema says during an iteration: report,
-            # requests, motor command, IterationDone, handled in that order
-            # (jde_runtime.dispatch; the requests live under runtime/request/, hence **).
-            outputs = Dispatcher()
-            outputs.add(keys.any_schema_report, self._on_report)
-            outputs.add(keys.any_runtime_request, self._on_request)
-            outputs.add(keys.any_schema_motors, self._on_motors)
-            outputs.add(keys.any_schema("iterated"), self._on_iterated)
-            declare(session.declare_subscriber(keys.everything, outputs))
-        declare(session.declare_subscriber(keys.any_schema("hello"), self._on_hello))
+        # What a schema says during an iteration: report, requests, motor command and
+        # (lockstep) IterationDone, handled in that order (jde_runtime.dispatch).
+        inputs = Dispatcher(session, declare)
+        inputs.add(keys.any_schema_report, self._on_report)
+        inputs.add(keys.any_runtime_request, self._on_request)
+        inputs.add(keys.any_schema_motors, self._on_motors)
+        if self._lockstep is not None:
+            inputs.add(keys.any_schema("iterated"), self._on_iterated)
+        inputs.add(keys.any_schema("hello"), self._on_hello)
+        inputs.add(keys.clock, self._on_clock)
         declare(session.liveliness().declare_subscriber(keys.sim_alive, self._on_sim_alive,
                                                         history=True))
         declare(session.declare_queryable(keys.runtime_tree, self._on_tree_query))
         declare(session.liveliness().declare_subscriber(keys.any_schema_alive, self._on_alive,
                                                         history=True))
-        declare(session.declare_subscriber(keys.clock, self._on_clock))
         declare(session.liveliness().declare_token(keys.runtime_alive))
         self._worker.start()
         self._forwarder.start()

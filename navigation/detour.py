@@ -39,14 +39,19 @@ def free_heading(points: np.ndarray, attraction: float, half_width: float,
     when given, else on both, the nearer one winning (left on a tie); (None, 0) when every
     heading within ``max_turn`` is blocked. The attraction itself, when free, is side 0."""
     points = np.asarray(points, np.float64).reshape(-1, 2)
-    if corridor_free(points, attraction, half_width, reach):
-        return attraction, 0
     sides = (side,) if side else (1, -1)
-    for k in range(1, int(max_turn / STEP) + 1):
-        for s in sides:
-            heading = attraction + s * k * STEP
-            if corridor_free(points, heading, half_width, reach):
-                return heading, s
+    tried = [(attraction, 0)] + [(attraction + s * k * STEP, s)
+                                 for k in range(1, int(max_turn / STEP) + 1) for s in sides]
+    # Every heading at once, in the order of preference: the same arithmetic, point by point,
+    # as corridor_free (so the same answer), without a Python loop over the headings.
+    c = np.array([math.cos(heading) for heading, _ in tried])[:, None]
+    s = np.array([math.sin(heading) for heading, _ in tried])[:, None]
+    along = points[:, 0] * c + points[:, 1] * s
+    across = points[:, 1] * c - points[:, 0] * s
+    blocked = ((along > 0.0) & (along <= reach) & (np.abs(across) < half_width)).any(axis=1)
+    free = np.flatnonzero(~blocked)
+    if free.size:
+        return tried[int(free[0])]
     if side:  # the kept side is closed: try the other one before giving up
         return free_heading(points, attraction, half_width, reach, 0, max_turn)
     return None, 0

@@ -3,6 +3,10 @@
 # schemas/body.py): these sections hold only margins beyond the body.
 
 navigation:
+  nice: 5                      # niceness added at start (0..19): the schemas due at the same
+                               #    instant as the drivers yield the CPU to them (the motor
+                               #    path: VFF and Follow-Gradient at 0; the supervisor, the
+                               #    drivers seldom in control at 5; planning, perception at 10)
   period: 0.2                  # s, sim time between iterations (paper: 200 ms)
   goal_x: 0.0                  # m, world frame: the destination (modulation parameter)
   goal_y: 0.0                  # m
@@ -29,6 +33,7 @@ navigation:
   settle_speed: 0.02           # m/s
 
 build-gradient:
+  nice: 10                     # yields the CPU to the motor path
   period: 0.1                  # s, sim time between checks for a new goal (perceptive)
   goal_x: 0.0                  # m, world frame: destination (modulation from Navigation)
   goal_y: 0.0                  # m
@@ -52,6 +57,7 @@ build-gradient:
                                #    past the robot's value (farther cells become unreached)
 
 follow-gradient:
+  nice: 0                      # on the motor path
   goal_id: 0                   # goal whose field is followed (modulation from Navigation)
   input_timeout_s: 0.5         # s sim time: an older pose is not used (the robot brakes)
   period: 0.1                  # s, sim time between iterations
@@ -79,6 +85,7 @@ follow-gradient:
   max_dw: 0.4                  # rad/s per iteration
 
 vff:
+  nice: 0                      # on the motor path
   goal_id: 0                   # goal whose field attracts (modulation from Navigation)
   input_timeout_s: 0.5         # s sim time: an older scan or pose is not used (preconditions
                                #    false, the robot brakes)
@@ -143,6 +150,7 @@ vff:
   guard_reaction_s: 0.15       # s: an iteration (0.1 s) plus transport before braking starts
 
 obstacles:
+  nice: 10                     # yields the CPU to the motor path
   period: 0.1                  # s sim time between checks for a new scan (perceptive)
   goal_id: 0                   # goal whose field tells the map's echoes apart (modulation)
   persist_s: 1.0               # s and scans a cell must have been hit, and not crossed by a
@@ -169,6 +177,7 @@ obstacles:
   still_s: 2.0                 # s a mover stays one after it last moved (turning round)
 
 give-way:
+  nice: 5                      # a driver seldom in control: yields to VFF and Follow-Gradient
   goal_id: 0                   # goal whose field gives the robot's way (modulation)
   input_timeout_s: 0.5         # s sim time: older scans, poses or tracks are not used
   period: 0.1                  # s sim time between iterations
@@ -199,6 +208,7 @@ give-way:
                                #    prediction keeps the present motion
 
 recovery:
+  nice: 5                      # a driver seldom in control: yields to VFF and Follow-Gradient
   goal_id: 0                   # goal whose field gives the direction (modulation)
   input_timeout_s: 0.5         # s sim time: an older pose is not used
   period: 0.1                  # s sim time between iterations

@@ -306,16 +306,16 @@ class Evaluation:
         except ConnectionError as error:
             raise (Interrupted if self.stop.is_set() else StackFailed)(str(error)) from None
         keys = self.keys
-        # One subscriber, so clocks, poses, scans and statuses come in the order they were
-        # sent (jde_runtime.dispatch): a record must not depend on the callbacks' threads.
-        inputs = Dispatcher()
+        # Clocks, poses, scans and statuses in the order they were sent (jde_runtime.dispatch):
+        # a record must not depend on the callbacks' threads. The session keeps the
+        # subscribers until it closes.
+        inputs = Dispatcher(self.session, lambda subscriber: subscriber)
         for key, kind, message_type in ((keys.pose, "pose", Pose),
                                         (keys.laser, "scan", LaserScan),
                                         (keys.clock, "clock", Clock),
                                         (keys.schema_status(client.NAVIGATION), "status",
                                          NavigationStatus)):
             inputs.add(key, client.decoder(message_type, self._queue(kind)))
-        self.session.declare_subscriber(keys.everything, inputs)
         self._wait_ready(self.session)
 
     def close(self) -> None:

@@ -135,6 +135,10 @@ class Simulation:
         self.steps = 0  # physics steps since start (all runs)
         self.scan_seq = 0
         self.measured_rate = 0.0  # sim s per wall s, set by the driving loop
+        # Off while lockstep holds the world at every scheduled instant: each hold publishes
+        # its own clock (SimService), and one at every clock_hz period besides would only make
+        # every process of the stack wake up for nothing between the instants.
+        self.periodic_clock = True
         self.world: World | None = None
         self._walls: dict[str, list[tuple[int, int, int, int]]] = {}
         self._grid_message: OccupancyGrid | None = None
@@ -239,7 +243,7 @@ class Simulation:
             self._publish_scan()
         if n % self._pose_every == 0:
             self._publish_poses()
-        if n % self._clock_every == 0:
+        if self.periodic_clock and n % self._clock_every == 0:
             self._publish_clock()
 
     def scan(self) -> np.ndarray:

@@ -244,17 +244,12 @@ class SimService:
                 self.outlet.publishers[key] = declare(session.declare_publisher(key, **options))
             entities.callback(self.outlet.publishers.clear)
             self.outlet.on_publish[keys.laser] = self._on_scan
-            robot_motors = lambda s: self._on_motors(self.robot_inbox, s)  # noqa: E731
-            if self.gate is None:
-                declare(session.declare_subscriber(keys.motors, robot_motors))
-            else:
-                # One subscriber: a grant is handled after the command forwarded before it.
-                gated = Dispatcher()
-                gated.add(keys.motors, robot_motors)
-                gated.add(keys.step_grant, self._on_grant)
-                declare(session.declare_subscriber(keys.motors_and_grants, gated))
-            declare(session.declare_subscriber(
-                keys.intruder_motors, lambda s: self._on_motors(self.intruder_inbox, s)))
+            # In arrival order: a grant is handled after the command forwarded before it.
+            commands = Dispatcher(session, declare)
+            commands.add(keys.motors, lambda s: self._on_motors(self.robot_inbox, s))
+            commands.add(keys.intruder_motors, lambda s: self._on_motors(self.intruder_inbox, s))
+            if self.gate is not None:
+                commands.add(keys.step_grant, self._on_grant)
             declare(session.declare_queryable(keys.map, lambda q: self._on_query("map", q)))
             declare(session.declare_queryable(keys.sim_control,
                                               lambda q: self._on_query("control", q)))
@@ -300,6 +295,7 @@ class SimService:
             command = self.intruder_inbox.take()
             if command is not None:
                 sim.command(command, intruder=True)
+            sim.periodic_clock = self._idle()
             sim.step()
             pacer = self._pacer()
             pacer.pace(sim.time)
@@ -311,10 +307,13 @@ class SimService:
                     next_stats = now + self.stats_period
                     self._publish_stats()
 
+    def _idle(self) -> bool:
+        """Whether nobody gates the steps: no lockstep, or lockstep with nobody to wait for."""
+        return self.gate is None or self.gate.idle(self.sim.run)
+
     def _pacer(self) -> Pacer:
         """The pacer for the next step: the idle one while lockstep has nobody to wait for."""
-        idle = self.gate is not None and self.gate.idle(self.sim.run)
-        pacer = self.idle_pacer if idle else self.pacer
+        pacer = self.idle_pacer if self.gate is not None and self._idle() else self.pacer
         if pacer is not self._paced_by:
             self._paced_by = pacer
             pacer.rebase(self.sim.time)
