@@ -32,11 +32,21 @@ def startup_errors(prog: str) -> Iterator[None]:
 
 
 def yield_cpu(nice: int) -> None:
-    """Add ``nice`` to this process's niceness, before it starts any thread: Linux keeps a
-    niceness per thread and a new thread inherits its creator's, so Zenoh's threads yield
-    too. Raising it needs no privilege; the kernel caps it at 19."""
-    if nice > 0:
+    """Add ``nice`` to the niceness of every thread of this process (Linux keeps one per
+    thread): those already running (a BLAS pool started at import) and, since a new thread
+    inherits its creator's, Zenoh's threads started afterwards. Raising it needs no
+    privilege; the kernel caps it at 19."""
+    if nice <= 0:
+        return
+    try:
+        threads = [int(task) for task in os.listdir("/proc/self/task")]
+    except OSError:  # no /proc: the calling thread only
         os.nice(nice)
+        return
+    for thread in threads:
+        with contextlib.suppress(OSError):  # a thread that just ended
+            os.setpriority(os.PRIO_PROCESS, thread,
+                           min(19, os.getpriority(os.PRIO_PROCESS, thread) + nice))
 
 
 def stop_on_signals() -> threading.Event:

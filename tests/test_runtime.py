@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import time
@@ -10,6 +11,8 @@ from pathlib import Path
 import pytest
 
 from harness.observer import Observer
+from jde_runtime.params import node_params
+from schemas import SCHEMAS
 from tests.conftest import Processes, wait_until
 
 TOYS = "harness.toy_schemas"
@@ -169,3 +172,33 @@ def test_perceptive_schema_is_only_slept_or_active(processes, observer, tmp_path
     observer.request("seer", "sleep")
     wait_state(observer, "seer", "SLEPT")
     assert observer.states("seer") == ["SLEPT", "ACTIVE", "SLEPT"]
+
+
+def thread_niceness(pid: int) -> list[int]:
+    """The niceness of every thread of ``pid`` (field 19 of each task's stat)."""
+    values = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        with contextlib.suppress(OSError):
+            values.append(int((task / "stat").read_text().rsplit(")", 1)[1].split()[16]))
+    return values
+
+
+def test_a_schema_started_with_nice_yields_in_every_thread(processes, observer):
+    start_runtime(processes)
+    seer = processes.start("seer", "jde_runtime.cli", "seer", "--class",
+                           f"{TOYS}:ToyPerception", "--clock", "wall", "--param", PERIOD,
+                           "--param", "nice=7")
+    plain = processes.start("plain", "jde_runtime.cli", "plain", "--class",
+                            f"{TOYS}:ToyPerception", "--clock", "wall", "--param", PERIOD)
+    wait_alive(observer, {"seer", "plain"})
+    # Zenoh's threads exist once the schema is known: they inherited the main thread's.
+    assert len(thread_niceness(seer.pid)) > 1
+    assert set(thread_niceness(seer.pid)) == {os.nice(0) + 7}
+    assert set(thread_niceness(plain.pid)) == {os.nice(0)}
+
+
+def test_the_planning_and_perception_schemas_yield_to_the_motor_path():
+    nice = {name: node_params(name)["nice"] for name in SCHEMAS}
+    motor_path = {"vff", "follow-gradient"}  # the drivers in control nearly all the time
+    assert {nice[name] for name in motor_path} == {0}
+    assert all(nice[name] > 0 for name in set(SCHEMAS) - motor_path)
