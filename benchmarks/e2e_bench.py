@@ -1,11 +1,12 @@
-"""End-to-end figures of the whole multi-process stack (runtime hosting the router, simulator,
-Navigation, Build-Gradient, Follow-Gradient, VFF — seven processes with this one):
+"""End-to-end figures of the whole multi-process stack (the runtime hosting the router, the
+simulator and every navigation schema, each its own process, forked from one zygote):
 
 1. scan → command latency: wall time from a LaserScan's publication by the simulator to the
    MotorCommand VFF computed from it reaching the simulator through the runtime's motor gate
    (measured by the simulator, read from SimStats). VFF's security rectangle is widened so it
    stays READY and drives (it has priority) while the robot shuttles along the office map's
-   corridors. Target: p99 ≤ 5 ms. Also split, from this process's own receptions, into the
+   corridors. Target: p50 and p99 ≤ 4 × a bare Zenoh hop's through the same router, in the
+   same run (printed as ratios). Also split, from this process's own receptions, into the
    wait of each scan for VFF's next periodic iteration (its phase against the laser is set by
    the tick VFF was woken at, so it changes from run to run) and the path from the iteration's
    start to the gated command.
@@ -298,14 +299,14 @@ def latency_and_memory(args: argparse.Namespace, work: Path) -> None:
                 if s.command_latency_samples]
         print(f"   {stats.command_latency_samples} samples over {legs} goals "
               f"({arrived} arrived): p50 {stats.command_latency_p50_ms:.2f} ms, "
-              f"p99 {stats.command_latency_p99_ms:.2f} ms (target p99 <= 5 ms; worst rolling "
+              f"p99 {stats.command_latency_p99_ms:.2f} ms at the simulator (worst rolling "
               f"p99 seen {max(p99s):.2f} ms)")
     total, wait, path, gate = probe.split()
     if total.size:
         def pct(values: np.ndarray) -> str:
             return f"p50 {np.percentile(values, 50):6.2f}  p99 {np.percentile(values, 99):6.2f}"
         print(f"   split from this process's receptions ({total.size} commands), ms:")
-        print(f"     scan → command (as SimStats)      {pct(total)}")
+        print(f"     scan heard → gated command heard  {pct(total)}")
         print(f"     scan waits for VFF's iteration    {pct(wait)}")
         print(f"     iteration start → gated command   {pct(path)}")
         print(f"       of which VFF's iteration        "
@@ -315,12 +316,18 @@ def latency_and_memory(args: argparse.Namespace, work: Path) -> None:
             print("   (VFF iterates every period of sim time from the tick it was woken at, so "
                   "in this run each scan waited ~"
                   f"{np.percentile(wait, 50):.0f} ms for its next iteration)")
-    if hop.size and total.size:
+    if hop.size and stats is not None and stats.command_latency_samples:
         hop50, hop99 = np.percentile(hop, [50, 99])
         print(f"   bare Zenoh hop through the same router ({hop.size} puts), ms: "
               f"p50 {hop50:.2f}  p99 {hop99:.2f}")
-        print(f"   scan → command / bare hop: p50 ×{np.percentile(total, 50) / hop50:.1f}, "
-              f"p99 ×{np.percentile(total, 99) / hop99:.1f} (target ≤ ×4 both)")
+        # The target's figure is the simulator's own: from the scan's publication to the
+        # command's reception, three hops (sim → VFF → runtime's gate → sim).
+        print(f"   scan → command at the simulator / bare hop: "
+              f"p50 ×{stats.command_latency_p50_ms / hop50:.1f}, "
+              f"p99 ×{stats.command_latency_p99_ms / hop99:.1f} (target ≤ ×4 both)")
+        if total.size:
+            print(f"   (heard here, one hop less: p50 ×{np.percentile(total, 50) / hop50:.1f}, "
+                  f"p99 ×{np.percentile(total, 99) / hop99:.1f})")
     if in_control:
         shares = {name: in_control.count(name) / len(in_control) for name in set(in_control)}
         print("   in control while driving: " + ", ".join(

@@ -98,8 +98,10 @@ class RuntimeService:
                                   replay=self._replay) if lockstep else None
         self._clock_run = -1  # run of the latest clock (lockstep hears each new run)
         self._motor_owner: str | None = None
-        # Motor commands bypass the worker, which may be waiting for a parent's arbitration;
-        # the lock makes "publish a state change + change the owner" atomic with respect to
+        # Motor commands bypass the worker, which may be waiting for a parent's arbitration,
+        # through a thread of their own (forwarding them on Zenoh's thread instead was slower:
+        # here that thread is the hosted router's, and it would wait for the interpreter); the
+        # lock makes "publish a state change + change the owner" atomic with respect to
         # forwarding, so no command of a schema is forwarded after it was published non-ACTIVE.
         self._motor_lock = threading.Lock()
         self._motor_queue: queue.Queue[tuple[str, MotorCommand, str] | None] = queue.Queue()
