@@ -145,10 +145,8 @@ class SchemaHost(HostedSchema):
         with self._entities:
             self._declare(session.declare_queryable(keys.schema_describe(self.name),
                                                     self._on_describe))
-            # Answered on Zenoh's thread, with no thread switch: the runtime's action
-            # selection waits for this reply (the hook is the parent's quick choice).
-            self._declare(session.declare_queryable(
-                keys.schema_arbitrate(self.name), self._on_arbitrate))
+            self._declare(session.declare_queryable(keys.schema_arbitrate(self.name),
+                                                    self._on_arbitrate))
             self._inputs.add(keys.schema_command(self.name),
                              self._queued("command", protocol.SchemaCommand))
             self._inputs.add(keys.any_state, self._on_state_change)
