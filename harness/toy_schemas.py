@@ -34,7 +34,8 @@ class ToyChild(Schema):
 
 class ToyParent(Schema):
     """Wakes the children listed in ``children`` (comma separated) while ACTIVE, re-waking
-    any that fell asleep; its arbitration prefers the order of ``priority``."""
+    any that fell asleep; its arbitration prefers the order of ``priority``. With
+    ``arbitration_log`` each arbitration it is asked for adds a line to that file."""
 
     def _names(self, param: str) -> list[str]:
         return [name for name in str(self.params.get(param, "")).split(",") if name]
@@ -51,6 +52,9 @@ class ToyParent(Schema):
                 self.ctx.wake(child)
 
     def arbitrate(self, ready: list[str], awake: list[str]) -> str | None:
+        if self.params.get("arbitration_log"):
+            with open(self.params["arbitration_log"], "a") as log:
+                log.write(f"{','.join(ready)}|{','.join(awake)}\n")
         for name in self._names("priority"):
             if name in ready:
                 return name

@@ -158,6 +158,7 @@ class Schema:
     def arbitrate(self, ready: list[str], awake: list[str]) -> str | None:
         """As a parent: choose the ACTIVE one among awake actuation children when zero or
         several are READY. Called from a transport thread: keep it a quick function of its
-        arguments and ``self.params``. The default: the earliest woken READY child, or
-        nobody when none is READY."""
+        arguments and ``self.params`` and of nothing else, since the runtime remembers each
+        answer until this schema is commanded again (jde_runtime/arbitration_memory.py). The
+        default: the earliest woken READY child, or nobody when none is READY."""
         return ready[0] if ready else None

@@ -20,6 +20,7 @@ from typing import Any
 import zenoh
 
 from jde_runtime import params as parameters
+from jde_runtime.arbitration_memory import ArbitrationMemory
 from jde_runtime.dispatch import Dispatcher, decode_sample
 from jde_runtime.hierarchy import Hierarchy, RequestRefused
 from jde_runtime.identity import Owner, SchemaHello, sample_nonce
@@ -90,6 +91,7 @@ class RuntimeService:
         self._owners = self._ownership.schemas
         self._impostors = self._ownership.refused  # messages refused for their sender
         self._hierarchy = Hierarchy(self._notify, self._ask_parent)
+        self._arbitrations = ArbitrationMemory()  # parents' answers, asked once each
         # Lockstep: this worker schedules every iteration and grants the simulator its steps;
         # motor commands then go through the worker too, in arrival order (jde_runtime.lockstep).
         self._lockstep = Lockstep(self._hierarchy, self._order, self._grant,
@@ -279,6 +281,7 @@ class RuntimeService:
         else:
             log.warning("schema %s is gone (liveliness lost)", name)
             self._owners.release(name)
+            self._arbitrations.forget(name)
             self._hierarchy.died(name)
 
     def _handle_hello(self, hello: SchemaHello) -> None:
@@ -304,6 +307,8 @@ class RuntimeService:
         (re)appearance in the hierarchy."""
         claim = self._ownership.settle(name, candidates)
         owner = claim.owner
+        if claim.new:
+            self._arbitrations.forget(name)
         if claim.new and owner is not None and owner.description is not None:
             description = owner.description
             log.info("schema %s (%s, period %.3f s, %s) is alive", name, description.kind,
@@ -405,6 +410,7 @@ class RuntimeService:
     # --- hierarchy callbacks ------------------------------------------------------------------
     def _notify(self, name: str, state: SchemaState, params: dict[str, Any],
                 reason: str) -> None:
+        self._arbitrations.forget(name)  # its state or parameters change
         record = self._hierarchy.schemas.get(name)
         seq = next(self._seq)
         parent = record.parent if record is not None and record.parent is not None else ""
@@ -436,6 +442,9 @@ class RuntimeService:
             self._motors.put(MotorCommand(v=0.0, w=0.0, source="runtime").encode())
 
     def _ask_parent(self, parent: str, ready: list[str], awake: list[str]) -> str | None:
+        remembered = self._arbitrations.recall(parent, ready, awake)
+        if remembered is not None:
+            return remembered.winner
         request = ArbitrationRequest(parent=parent, ready=ready, awake=awake).encode()
         key = self._keys.schema_arbitrate(parent)
         # Every reply as it comes (default consolidation would keep a late rogue's), and only
@@ -445,9 +454,12 @@ class RuntimeService:
             if reply.ok is None or not self._ownership.arbitration_reply_ok(parent, reply):
                 continue
             try:
-                return ArbitrationReply.decode(reply.ok.payload.to_bytes()).winner or None
+                winner = ArbitrationReply.decode(reply.ok.payload.to_bytes()).winner or None
             except MalformedMessage as error:
                 self._drops.drop(key, str(error))
+                continue
+            self._arbitrations.remember(parent, ready, awake, winner)
+            return winner
         current = [name for name in awake
                    if self._hierarchy.schemas[name].state is SchemaState.ACTIVE]
         log.warning("%s did not arbitrate among %s in time: keeping %s", parent, ready,

@@ -202,3 +202,41 @@ def test_the_planning_and_perception_schemas_yield_to_the_motor_path():
     motor_path = {"vff", "follow-gradient"}  # the drivers in control nearly all the time
     assert {nice[name] for name in motor_path} == {0}
     assert all(nice[name] > 0 for name in set(SCHEMAS) - motor_path)
+
+
+def test_a_parent_is_asked_once_per_situation_until_it_is_modulated(processes, observer,
+                                                                    tmp_path):
+    """Two READY siblings report every 50 ms; the parent's choice is a function of the
+    situation and of its parameters (Schema.arbitrate's contract), so the runtime asks it
+    once, not at every report, and asks again once the parent's parameters change."""
+    asked = tmp_path / "arbitrations.log"
+    ready_a, ready_b = tmp_path / "a.ready", tmp_path / "b.ready"
+    ready_a.touch()
+    ready_b.touch()
+    start_runtime(processes)
+    processes.start("parent", "jde_runtime.cli", "parent", "--class", f"{TOYS}:ToyParent",
+                    "--clock", "wall", "--param", PERIOD, "--param", "children=a,b",
+                    "--param", "priority=a,b", "--param", f"arbitration_log={asked}")
+    start_child(processes, "a", ready_a, 1.0)
+    start_child(processes, "b", ready_b, 2.0)
+    wait_alive(observer, {"parent", "a", "b"})
+    observer.request("parent", "wake")
+    wait_state(observer, "a", "ACTIVE")
+    wait_state(observer, "b", "READY")
+
+    def reports() -> int:
+        tree = observer.tree()
+        return sum(s.iterations for s in tree.schemas if s.name in ("a", "b")) if tree else 0
+
+    def asked_lines() -> list[str]:
+        return asked.read_text().splitlines() if asked.exists() else []
+
+    assert "a,b|a,b" in asked_lines()
+    before, reported = len(asked_lines()), reports()
+    wait_until(lambda: reports() >= reported + 40, 10.0, what="40 more reports of a and b")
+    assert len(asked_lines()) == before, asked_lines()[before:]
+
+    observer.request("parent", "modulate", priority="b,a")
+    wait_state(observer, "b", "ACTIVE")
+    assert asked_lines()[before:] == ["a,b|a,b"]
+    assert observer.states("a")[-2:] == ["ACTIVE", "READY"]
