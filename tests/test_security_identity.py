@@ -69,15 +69,22 @@ def test_rogue_arbitration_replies_are_ignored(stack: SecureStack, observer: Obs
     def late(query: zenoh.Query) -> None:
         threading.Timer(0.1, lambda: (query.reply(key, choose_b), query.drop())).start()
 
-    # Both kids are READY, so every report of either makes the runtime ask the parent.
+    # Both kids are READY, so the runtime asks the parent; it remembers the answer until it
+    # commands the parent again (jde_runtime/arbitration_memory.py): each modulation below
+    # makes it ask anew.
     early_rogue = counting_queryable(stack.session("parent"), key,
                                      lambda query: query.reply(key, choose_b))
     late_rogue = counting_queryable(stack.session("parent"), key, late)
     other_role = counting_queryable(stack.session("operator"), key,
                                     lambda query: query.reply(key, choose_b))
     mark = observer.mark()
-    wait_until(lambda: len(late_rogue) >= 10 and len(early_rogue) >= 10, 20,
-               what="the rogue queryables asked to arbitrate")
+
+    def asked_again() -> bool:
+        observer.request("parent", "modulate", priority="kid-a,kid-b")
+        time.sleep(0.1)
+        return len(late_rogue) >= 10 and len(early_rogue) >= 10
+
+    wait_until(asked_again, 20, what="the rogue queryables asked to arbitrate")
     time.sleep(0.5)  # the late replies of those rounds arrive too
     assert other_role == []  # the ACL never routed a query to the operator's queryable
     events = observer.since(mark)

@@ -100,7 +100,9 @@ def test_operator_cannot_reset_the_simulator(stack: SecureStack):
     after = watch.after(before.stamp + 1.0)
     assert moved(before, after) < 0.01
     assert reset(evaluator, stack, (2.5, 1.5, 0.0))[0].ok  # the reserved role can
-    assert abs(watch.after(after.stamp).x - 2.5) < 0.05
+    # Poses of the old run, published just before the reset, may still be on their way.
+    wait_until(lambda: abs(watch.now().x - 2.5) < 0.05, 10.0,
+               what="the robot at x 2.5 after the evaluator's reset")
 
 
 def test_operator_cannot_speak_for_navigation(stack: SecureStack):
