@@ -30,13 +30,17 @@ from navigation.gradient import GradientParams, plan_gradient, target_field, war
 from schemas.body import planner_params
 
 
-def best_of(repeat: int, run: Callable[[], object]) -> tuple[float, object]:
-    times, result = [], None
+def best_of(repeat: int, *runs: Callable[[], object]) -> list[tuple[float, object]]:
+    """(best time s, last result) of each of ``runs``, timed in turns (one of each per round),
+    so a load that comes and goes weighs on all of them alike."""
+    times: list[list[float]] = [[] for _ in runs]
+    results: list[object] = [None] * len(runs)
     for _ in range(repeat):
-        began = time.perf_counter()
-        result = run()
-        times.append(time.perf_counter() - began)
-    return min(times), result
+        for index, run in enumerate(runs):
+            began = time.perf_counter()
+            results[index] = run()
+            times[index].append(time.perf_counter() - began)
+    return [(min(spent), result) for spent, result in zip(times, results, strict=True)]
 
 
 def central_free_cell(passable: np.ndarray) -> tuple[int, int]:
@@ -58,8 +62,8 @@ def compare(name: str, passable: np.ndarray, resolution: float, repeat: int,
 
     goal_rc = central_free_cell(passable)
     goal = ((goal_rc[1] + 0.5) * resolution, (goal_rc[0] + 0.5) * resolution)
-    ours_s, ours = best_of(repeat, lambda: target_field(passable, resolution, (0.0, 0.0),
-                                                        goal, params))
+    def field() -> np.ndarray:
+        return target_field(passable, resolution, (0.0, 0.0), goal, params)
 
     def fmm() -> np.ndarray:
         phi = np.ones(passable.shape)
@@ -72,14 +76,13 @@ def compare(name: str, passable: np.ndarray, resolution: float, repeat: int,
         cumulative, _ = MCP_Geometric(costs).find_costs([goal_rc])
         return cumulative * resolution
 
-    fmm_s, fmm_t = best_of(repeat, fmm)
-    mcp_s, _ = best_of(repeat, mcp)
+    (ours_s, ours), (fmm_s, fmm_t), (mcp_s, _) = best_of(repeat, field, fmm, mcp)
     reached = np.isfinite(ours)
     start_rc = far_free_cell(ours)
     start = ((start_rc[1] + 0.5) * resolution, (start_rc[0] + 0.5) * resolution)
     occupied = ~passable
-    plan_s, plan = best_of(repeat, lambda: plan_gradient(occupied, resolution, (0.0, 0.0),
-                                                         start, goal, params))
+    [(plan_s, plan)] = best_of(repeat, lambda: plan_gradient(occupied, resolution, (0.0, 0.0),
+                                                             start, goal, params))
     fmm_values = np.ma.filled(fmm_t, np.nan)
     both = reached & np.isfinite(fmm_values) & (fmm_values > 1.0)
     rel = np.abs(ours[both] - fmm_values[both]) / fmm_values[both]
