@@ -231,7 +231,8 @@ def test_a_parent_is_asked_once_per_situation_until_it_is_modulated(processes, o
     def asked_lines() -> list[str]:
         return asked.read_text().splitlines() if asked.exists() else []
 
-    assert "a,b|a,b" in asked_lines()
+    # b's READY is published before the runtime asks the parent about the new situation.
+    wait_until(lambda: "a,b|a,b" in asked_lines(), 5.0, what="the parent asked about a and b")
     before, reported = len(asked_lines()), reports()
     wait_until(lambda: reports() >= reported + 40, 10.0, what="40 more reports of a and b")
     assert len(asked_lines()) == before, asked_lines()[before:]
