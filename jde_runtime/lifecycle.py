@@ -13,7 +13,8 @@ The order of the hooks, for every host:
 
 * ``setup()`` once, before the process announces itself;
 * a command from the runtime (:meth:`HostedSchema.command`): merge the modulation parameters,
-  ``on_modulate(changed)``, then the state transition — on waking ``on_wake()`` then
+  ``on_modulate(changed)`` (a ValueError there refuses the modulation: it is undone), then
+  the state transition — on waking ``on_wake()`` then
   ``on_state(old, new)``; on sleeping ``on_state(old, new)`` then ``on_sleep()``;
 * every ``period`` seconds of schema time while awake (:meth:`HostedSchema.tick`):
   ``preconditions()`` (actuation schemas), the iteration report, ``iterate()``;
@@ -121,12 +122,29 @@ class HostedSchema:
         if self.suspended:
             self.suspended = False
             self.log.warning("resumed by the runtime as %s", state.value)
+        previous = dict(self.schema.params)
         changed = merge_params(self.schema.params, params, self.log, self._ranges,
                                self._refused)
         if changed:
-            self.call("on_modulate", self.schema.on_modulate, changed)
-            self.changed()
+            self._modulate(changed, previous)
         self.transition(state)
+
+    def _modulate(self, changed: dict[str, Any], previous: dict[str, Any]) -> None:
+        """Run ``on_modulate``. Values each in range may still disagree together (a lower
+        bound above its upper one): a schema refuses them by raising ValueError, and the
+        modulation is undone, its derived settings rebuilt from the previous values."""
+        try:
+            self.schema.on_modulate(changed)
+        except ValueError as error:
+            self.log.warning("modulation %s refused: %s; parameters kept", changed, error)
+            self.schema.params.clear()
+            self.schema.params.update(previous)
+            self.call("on_modulate", self.schema.on_modulate,
+                      {key: previous[key] for key in changed})
+            return
+        except Exception:
+            self.log.exception("on_modulate hook of %s failed", self.name)
+        self.changed()
 
     def transition(self, new: SchemaState) -> None:
         """Move to ``new``, calling the hooks in their order (see the module docstring)."""

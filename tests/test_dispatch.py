@@ -34,7 +34,10 @@ def test_samples_on_several_keys_arrive_in_publication_order(router_endpoint):
         for key in KEYS[:2]:
             inputs.add(key, on(key))
         inputs.add("order/c/*", on("order/c/*"))  # a key expression, as the runtime uses
-        publishers = [sender.declare_publisher(key) for key in KEYS]
+        # BLOCK: a loaded machine must not shed any of them (the default drops when queues fill).
+        publishers = [sender.declare_publisher(key,
+                                               congestion_control=zenoh.CongestionControl.BLOCK)
+                      for key in KEYS]
         probe = sender.declare_publisher("order/probe")
         probe_heard = threading.Event()
         kept.enter_context(receiver.declare_subscriber("order/probe",

@@ -6,9 +6,11 @@ from __future__ import annotations
 
 from typing import Any
 
+from jde_runtime.params import node_params
 from jde_runtime.schema import Schema
 from jde_runtime.states import SchemaKind, SchemaState
-from tests.schema_fakes import FakeContext
+from schemas.follow_gradient import FollowGradient
+from tests.schema_fakes import FakeContext, make_schema
 
 ACTIVE, CHECKING, READY, SLEPT = (SchemaState.ACTIVE, SchemaState.CHECKING, SchemaState.READY,
                                   SchemaState.SLEPT)
@@ -117,3 +119,33 @@ def test_modulation_obeys_the_one_type_rule():
     assert ctx.schema.params["ready"] is False  # a string is not a bool: refused
     assert "unknown" not in ctx.schema.params
     assert ctx.schema.period == 0.2
+
+
+class Banded(Recorder):
+    """Refuses a band whose low end is not below its high end, as a real schema's settings do."""
+
+    def on_modulate(self, changed: dict[str, Any]) -> None:
+        super().on_modulate(changed)
+        if self.params["low"] >= self.params["high"]:
+            raise ValueError("need low < high")
+
+
+def test_a_modulation_the_schema_refuses_is_undone(caplog):
+    ctx = hosted(Banded, low=0.2, high=0.8)
+    ctx.command(ACTIVE, {"low": 1.0})  # in range alone, above high together
+    assert (ctx.schema.params["low"], ctx.schema.params["high"]) == (0.2, 0.8)
+    # The refused values were tried, then the previous ones restored through the same hook.
+    modulations = [call for call in ctx.schema.calls if call.startswith("on_modulate")]
+    assert modulations == ["on_modulate ['low']", "on_modulate ['low']"]
+    assert "modulation {'low': 1.0} refused: need low < high" in caplog.text
+    assert "Traceback" not in caplog.text
+    ctx.command(ACTIVE, {"low": 0.5})  # a consistent one still applies
+    assert ctx.schema.params["low"] == 0.5
+
+
+def test_follow_gradient_refuses_angle_ok_beyond_angle_stop(caplog):
+    schema, ctx = make_schema(FollowGradient, "follow-gradient")
+    ctx.command(CHECKING, {"angle_ok": 1.0})  # its default angle_stop is 0.8 rad
+    assert schema.params["angle_ok"] == node_params("follow-gradient")["angle_ok"]
+    assert "refused: need 0 <= angle_ok < angle_stop" in caplog.text
+    assert "hook of follow-gradient failed" not in caplog.text
