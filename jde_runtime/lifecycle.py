@@ -133,17 +133,23 @@ class HostedSchema:
         """Run ``on_modulate``. Values each in range may still disagree together (a lower
         bound above its upper one): a schema refuses them by raising ValueError, and the
         modulation is undone, its derived settings rebuilt from the previous values."""
-        try:
-            self.schema.on_modulate(changed)
-        except ValueError as error:
-            self.log.warning("modulation %s refused: %s; parameters kept", changed, error)
+        refusals: list[ValueError] = []
+
+        def modulate() -> None:
+            try:
+                self.schema.on_modulate(changed)
+            except ValueError as error:
+                refusals.append(error)
+
+        self.call("on_modulate", modulate)  # any other failure is logged there, as for any hook
+        if refusals:
+            self.log.warning("modulation %s refused: %s; parameters kept", changed,
+                             refusals[0])
             self.schema.params.clear()
             self.schema.params.update(previous)
             self.call("on_modulate", self.schema.on_modulate,
                       {key: previous[key] for key in changed})
             return
-        except Exception:
-            self.log.exception("on_modulate hook of %s failed", self.name)
         self.changed()
 
     def transition(self, new: SchemaState) -> None:
