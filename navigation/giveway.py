@@ -5,7 +5,10 @@ A mover is predicted at constant velocity until the field says a wall is there, 
 back (a person pacing, at a dead end: he does not go through the wall), its radius growing by
 ``spread`` m per second of prediction (it may turn or change pace) and by ``turn_spread`` m
 per second once it is at the wall (where it goes next is anybody's guess), by at most
-``max_spread`` in all. The robot's own
+``max_spread`` in all; and by ``along_spread`` m per second (at most ``max_along_spread``)
+along its line of travel only: the mover is then a capsule, somewhere on that line near its
+predicted point, for a walker may stop, speed up or turn round (and its tracked velocity lags
+a turn by half a second), while the room beside it stays as it is. The robot's own
 course, for the threat, is the way the field takes it (:func:`navigation.lookahead.walk_path`)
 at its current speed (at least ``min_speed``: a robot that stands still in a mover's path is
 still in it).
@@ -63,6 +66,9 @@ class GiveWayParams:
     spread: float = 0.05  # m/s: a mover's predicted radius grows this fast (it may turn)
     turn_spread: float = 0.5  # m/s: and this much faster once it has reached a wall
     max_spread: float = 0.15  # m: the growth is at most this (one step or two of a person)
+    along_spread: float = 0.0  # m/s: and this fast along its line of travel (it may stop,
+    #                            speed up or turn round; the tracker lags a turn)
+    max_along_spread: float = 0.0  # m: that growth is at most this
     standstill_s: float = 3.0  # s the robot is then predicted standing where it stopped
     latency_s: float = 0.0  # s before a command chosen now is at the base (an iteration and
     #                         the transport): the present motion goes on until then
@@ -72,7 +78,8 @@ class GiveWayParams:
                self.brake, self.angular_accel) <= 0:
             raise ValueError("give-way sizes, times, speeds and accelerations must be > 0")
         if min(self.threat_margin, self.keep_margin, self.static_margin, self.min_speed,
-               self.v_back, self.clearance_weight, self.latency_s) < 0:
+               self.v_back, self.clearance_weight, self.latency_s, self.along_spread,
+               self.max_along_spread) < 0:
             raise ValueError("give-way margins and weights must be >= 0")
 
     @property
@@ -107,6 +114,31 @@ def spread_radius(movers: list[Mover], times: np.ndarray, stops: np.ndarray,
     after = np.maximum(times[None, :] - stops[:, None], 0.0)
     return np.minimum(params.spread * times[None, :] + params.turn_spread * after,
                       params.max_spread)
+
+
+def along_radius(movers: list[Mover], times: np.ndarray, params: GiveWayParams) -> np.ndarray:
+    """(M, T) m each moving mover's predicted point may be off along its line of travel."""
+    moving = np.array([math.hypot(m.vx, m.vy) > 0.0 for m in movers], float)
+    return moving[:, None] * np.minimum(params.along_spread * times[None, :],
+                                        params.max_along_spread)
+
+
+def body_gaps(points: np.ndarray, movers: list[Mover], future: np.ndarray,
+              times: np.ndarray, stops: np.ndarray, params: GiveWayParams) -> np.ndarray:
+    """(..., M, T) m between the robot's body at ``points`` (..., T, 2) and each mover's
+    predicted body (``future`` (M, T, 2) from :func:`_predict`, grown by its spread and drawn
+    out along its line of travel)."""
+    heading = np.array([(m.vx, m.vy) for m in movers], np.float64).reshape(-1, 2)
+    norm = np.hypot(heading[:, 0], heading[:, 1])
+    unit = heading / np.where(norm > 0.0, norm, 1.0)[:, None]  # (M, 2); 0 when standing
+    offset = points[..., None, :, :] - future  # (..., M, T, 2)
+    along = offset[..., 0] * unit[:, None, 0] + offset[..., 1] * unit[:, None, 1]
+    reach = along_radius(movers, times, params)  # (M, T)
+    slide = np.clip(along, -reach, reach)
+    gaps = np.hypot(offset[..., 0] - slide * unit[:, None, 0],
+                    offset[..., 1] - slide * unit[:, None, 1])
+    gaps -= params.radius + np.array([m.radius for m in movers])[:, None]
+    return gaps - spread_radius(movers, times, stops, params)
 
 
 def _predict(movers: list[Mover], times: np.ndarray, field: np.ndarray | None,
@@ -164,9 +196,7 @@ def threat(course: np.ndarray, speed: float, movers: list[Mover], params: GiveWa
     robot = along(course, max(speed, params.min_speed) * times)
     worst = math.inf
     future, stops = _predict(movers, times, *(walls or (None, 1.0, (0.0, 0.0))))
-    grown = spread_radius(movers, times, stops, params)
-    for mover, positions, extra in zip(movers, future, grown, strict=True):
-        gaps = np.hypot(*(positions - robot).T) - params.radius - mover.radius - extra
+    for gaps in body_gaps(robot, movers, future, times, stops, params):
         nearest = int(np.argmin(gaps))
         if nearest == 0 and gaps[1] >= gaps[0]:
             continue  # going apart: it will not come closer than it is now
@@ -291,11 +321,8 @@ def choose(pose: tuple[float, float, float], v: float, w: float, movers: list[Mo
     paths = simulate(pose, v, w, commands, params, reference)  # (K, T, 2)
     future, stops = _predict(movers, params.times, field, resolution, origin)  # (M, T, 2)
     if len(future):
-        gaps = np.hypot(paths[:, None, :, 0] - future[None, :, :, 0],
-                        paths[:, None, :, 1] - future[None, :, :, 1])
-        gaps -= params.radius + np.array([m.radius for m in movers])[None, :, None]
-        gaps -= spread_radius(movers, params.times, stops, params)[None, :, :]
-        mover_gap = gaps.min(axis=(1, 2))
+        mover_gap = body_gaps(paths, movers, future, params.times, stops,
+                              params).min(axis=(1, 2))
     else:
         mover_gap = np.full(len(commands), math.inf)
     static_gap = echo_gap(paths, np.asarray(echoes, np.float64).reshape(-1, 2)) - params.radius

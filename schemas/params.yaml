@@ -5,8 +5,8 @@
 navigation:
   nice: 5                      # niceness added at start (0..19): the schemas due at the same
                                #    instant as the drivers yield the CPU to them (the motor
-                               #    path: VFF and Follow-Gradient at 0; the supervisor, the
-                               #    drivers seldom in control at 5; planning, perception at 10)
+                               #    path: VFF, Follow-Gradient, Give-Way and the tracker it
+                               #    reads at 0; the supervisor and Recovery at 5; planning at 10)
   period: 0.2                  # s, sim time between iterations (paper: 200 ms)
   goal_x: 0.0                  # m, world frame: the destination (modulation parameter)
   goal_y: 0.0                  # m
@@ -150,7 +150,7 @@ vff:
   guard_reaction_s: 0.15       # s: an iteration (0.1 s) plus transport before braking starts
 
 obstacles:
-  nice: 10                     # yields the CPU to the motor path
+  nice: 0                      # on the motor path: Give-Way sees a walker through its tracks
   period: 0.1                  # s sim time between checks for a new scan (perceptive)
   goal_id: 0                   # goal whose field tells the map's echoes apart (modulation)
   persist_s: 1.0               # s and scans a cell must have been hit, and not crossed by a
@@ -177,7 +177,7 @@ obstacles:
   still_s: 2.0                 # s a mover stays one after it last moved (turning round)
 
 give-way:
-  nice: 5                      # a driver seldom in control: yields to VFF and Follow-Gradient
+  nice: 0                      # on the motor path: it must see a walker in time at any load
   goal_id: 0                   # goal whose field gives the robot's way (modulation)
   input_timeout_s: 0.5         # s sim time: older scans, poses or tracks are not used
   period: 0.1                  # s sim time between iterations
@@ -203,6 +203,10 @@ give-way:
   turn_spread: 0.5             # m/s: and this much faster once it has reached a wall
   max_spread: 0.15             # m: the growth is at most this (a person in the middle of a
                                #    2.5 m corridor can still be passed)
+  along_spread: 0.2            # m/s: and grows this fast along its line of travel (it may stop,
+                               #    speed up or turn round, and its tracked velocity lags a turn
+                               #    by ~0.5 s), which leaves the room beside it as it is
+  max_along_spread: 0.3        # m: that growth is at most this
   latency_s: 0.1               # s from the pose a command is chosen on to its arrival at the
                                #    base (an iteration, the transport): until then the
                                #    prediction keeps the present motion
@@ -355,6 +359,8 @@ ranges:
     spread: 0..10 m/s
     turn_spread: 0..10 m/s
     max_spread: 0..10 m
+    along_spread: 0..10 m/s
+    max_along_spread: 0..10 m
     latency_s: 0..5 s
   recovery:
     goal_id: 0..1000000000000

@@ -10,7 +10,16 @@ import numpy as np
 import pytest
 
 from jde_runtime.params import node_params
-from navigation.giveway import Mover, choose, predict, simulate, stopped_at, threat
+from navigation.giveway import (
+    Mover,
+    body_gaps,
+    choose,
+    predict,
+    simulate,
+    spread_radius,
+    stopped_at,
+    threat,
+)
 from navigation.gradient import GradientParams, plan_gradient
 from schemas.body import give_way_params
 
@@ -63,6 +72,27 @@ def test_predictions_stop_at_walls(params, corridor):
     assert walled[:, :, 1].max() < 3.5  # it turned back before the wall
     assert walled[0, -1, 1] < walled[:, :, 1].max() - 0.5
     assert stopped_at([walker], times, field, RES, ORIGIN)[0] == pytest.approx(0.8, abs=0.25)
+
+
+def test_a_walker_is_drawn_out_along_its_line_of_travel_only(params):
+    """Where a walker will be along its way is uncertain (it may stop or turn round, and its
+    tracked velocity lags a turn): the robot keeps clear of more of its line of travel, not
+    of more of the room beside it."""
+    walker = Mover(0.0, 0.0, 0.0, 0.4, 0.3)  # walking north
+    times = params.times
+    future = predict([walker], times)
+    stops = np.full(1, math.inf)
+    ahead = body_gaps(future[0] + (0.0, 1.0), [walker], future, times, stops, params)[0]
+    beside = body_gaps(future[0] + (1.0, 0.0), [walker], future, times, stops, params)[0]
+    bodies = params.radius + walker.radius + spread_radius([walker], times, stops, params)[0]
+    assert beside == pytest.approx(1.0 - bodies)
+    drawn_out = np.minimum(params.along_spread * times, params.max_along_spread)
+    assert drawn_out[-1] > 0.0
+    assert ahead == pytest.approx(1.0 - drawn_out - bodies)
+    standing = Mover(0.0, 0.0, 0.0, 0.0, 0.3)  # no line of travel: grown alike all round
+    still = predict([standing], times)
+    assert body_gaps(still[0] + (0.0, 1.0), [standing], still, times, stops, params)[0] == (
+        pytest.approx(1.0 - bodies))
 
 
 def test_someone_coming_down_the_corridor_is_let_past(params, corridor):
