@@ -197,9 +197,11 @@ def test_a_schema_started_with_nice_yields_in_every_thread(processes, observer):
     assert set(thread_niceness(plain.pid)) == {os.nice(0)}
 
 
-def test_the_planning_and_perception_schemas_yield_to_the_motor_path():
+def test_the_planning_schemas_yield_to_the_motor_path():
     nice = {name: node_params(name)["nice"] for name in SCHEMAS}
-    motor_path = {"vff", "follow-gradient"}  # the drivers in control nearly all the time
+    # The drivers in control nearly all the time, and Give-Way with the tracker it reads (a
+    # walker seen late under load is a walker hit: CI found it at nice 5 and 10).
+    motor_path = {"vff", "follow-gradient", "give-way", "obstacles"}
     assert {nice[name] for name in motor_path} == {0}
     assert all(nice[name] > 0 for name in set(SCHEMAS) - motor_path)
 
