@@ -61,8 +61,11 @@ from jde_runtime.zenoh_session import (
 
 log = logging.getLogger("jde.runtime")
 
-DESCRIBE_ATTEMPTS = 5
+DESCRIBE_ATTEMPTS = 5  # quick attempts (a schema describes itself as soon as it is up)...
 DESCRIBE_RETRY_S = 0.2
+DESCRIBE_BACKOFF_S = (1.0, 30.0)  # ...then, while its token is held, slower ones, doubling
+#   (a schema starting on a loaded machine can answer seconds late; it must not be left out
+#   for good, and a token nobody stands behind must not keep the worker busy)
 
 
 class RuntimeService:
@@ -78,6 +81,7 @@ class RuntimeService:
         self._stale_min_wall = float(settings["stale_min_wall_s"])
         self._stale_check = float(settings["stale_check_s"])
         self._sim_now: float | None = None  # latest sim clock stamp (None: no simulator)
+        self._tokens: set[str] = set()  # schema names whose liveliness token is held
         self._events: queue.Queue[tuple[Any, ...]] = queue.Queue()
         self._drops = DropCounter(log)
         # Commands of a schema that just lost the motors are normal during a handover.
@@ -277,8 +281,10 @@ class RuntimeService:
 
     def _handle_alive(self, name: str, alive: bool, _attempt: int) -> None:
         if alive:
+            self._tokens.add(name)
             self._handle_describe(name, 0)
         else:
+            self._tokens.discard(name)
             log.warning("schema %s is gone (liveliness lost)", name)
             self._owners.release(name)
             self._arbitrations.forget(name)
@@ -291,16 +297,23 @@ class RuntimeService:
                                                               self._describe_timeout))
 
     def _handle_describe(self, name: str, attempt: int) -> None:
+        if attempt and (name not in self._tokens or self._owners.get(name) is not None):
+            return  # a retry, but gone meanwhile or described (by a hello) meanwhile
         found = self._ownership.describe(name, self._describe_timeout)
         if self._settle(name, found) is not None:
             return
         if attempt + 1 < DESCRIBE_ATTEMPTS:
-            timer = threading.Timer(DESCRIBE_RETRY_S, self._events.put,
-                                    args=(("describe", name, attempt + 1),))
-            timer.daemon = True
-            timer.start()
+            delay = DESCRIBE_RETRY_S
         else:
-            log.error("schema %s holds a liveliness token but never described itself", name)
+            first, longest = DESCRIBE_BACKOFF_S
+            delay = min(first * 2 ** (attempt + 1 - DESCRIBE_ATTEMPTS), longest)
+            if attempt + 1 == DESCRIBE_ATTEMPTS:
+                log.error("schema %s holds a liveliness token but has not described itself; "
+                          "asking again after %g s, then less and less often", name, delay)
+        timer = threading.Timer(delay, self._events.put,
+                                args=(("describe", name, attempt + 1),))
+        timer.daemon = True
+        timer.start()
 
     def _settle(self, name: str, candidates: list[Owner]) -> Owner | None:
         """The first process to describe itself under ``name`` owns it; a new owner is a

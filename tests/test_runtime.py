@@ -12,6 +12,7 @@ import pytest
 
 from harness.observer import Observer
 from jde_runtime.params import node_params
+from jde_runtime.protocol import Keys, SchemaDescription
 from schemas import SCHEMAS
 from tests.conftest import Processes, wait_until
 
@@ -243,3 +244,34 @@ def test_a_parent_is_asked_once_per_situation_until_it_is_modulated(processes, o
     wait_state(observer, "b", "ACTIVE")
     assert asked_lines()[before:] == ["a,b|a,b"]
     assert observer.states("a")[-2:] == ["ACTIVE", "READY"]
+
+
+def test_a_schema_that_describes_itself_late_is_still_adopted(processes, observer, client,
+                                                              robot):
+    """A schema on a loaded machine holds its liveliness token but answers describe seconds
+    late (past the quick attempts): the runtime keeps asking, less and less often, and takes
+    it in once it answers, instead of leaving it out for good."""
+    keys = Keys(robot)
+    start_runtime(processes)
+    wait_until(lambda: observer.tree() is not None, 15.0, what="the runtime's tree")
+    token = client.liveliness().declare_token(keys.schema_alive("late"))
+    try:
+        wait_until(lambda: "described itself" in processes.log("runtime"), 15.0,
+                   what="the runtime to give up its quick attempts")
+        assert "late" not in observer.alive_schemas()
+        description = SchemaDescription(
+            name="late", kind="perceptive", period=0.1, pid=os.getpid(), host="test",
+            instance="late-instance", nonce="late-nonce", zid=str(client.zid()),
+            started=time.time()).encode()
+        answering = client.declare_queryable(
+            keys.schema_describe("late"),
+            lambda query: query.reply(query.key_expr, description))
+        try:
+            began = time.monotonic()
+            wait_alive(observer, {"late"}, timeout=20.0)
+            assert time.monotonic() - began < 5.0  # the first slower attempts come soon
+        finally:
+            answering.undeclare()
+    finally:
+        token.undeclare()
+    assert "schema late (perceptive" in processes.log("runtime")
