@@ -116,13 +116,6 @@ def spread_radius(movers: list[Mover], times: np.ndarray, stops: np.ndarray,
                       params.max_spread)
 
 
-def along_radius(movers: list[Mover], times: np.ndarray, params: GiveWayParams) -> np.ndarray:
-    """(M, T) m each moving mover's predicted point may be off along its line of travel."""
-    moving = np.array([math.hypot(m.vx, m.vy) > 0.0 for m in movers], float)
-    return moving[:, None] * np.minimum(params.along_spread * times[None, :],
-                                        params.max_along_spread)
-
-
 def body_gaps(points: np.ndarray, movers: list[Mover], future: np.ndarray,
               times: np.ndarray, stops: np.ndarray, params: GiveWayParams) -> np.ndarray:
     """(..., M, T) m between the robot's body at ``points`` (..., T, 2) and each mover's
@@ -130,10 +123,11 @@ def body_gaps(points: np.ndarray, movers: list[Mover], future: np.ndarray,
     out along its line of travel)."""
     heading = np.array([(m.vx, m.vy) for m in movers], np.float64).reshape(-1, 2)
     norm = np.hypot(heading[:, 0], heading[:, 1])
-    unit = heading / np.where(norm > 0.0, norm, 1.0)[:, None]  # (M, 2); 0 when standing
+    # (M, 2); 0 when standing, which leaves a standing mover a disc (it slides nowhere)
+    unit = heading / np.where(norm > 0.0, norm, 1.0)[:, None]
     offset = points[..., None, :, :] - future  # (..., M, T, 2)
     along = offset[..., 0] * unit[:, None, 0] + offset[..., 1] * unit[:, None, 1]
-    reach = along_radius(movers, times, params)  # (M, T)
+    reach = np.minimum(params.along_spread * times, params.max_along_spread)  # (T,)
     slide = np.clip(along, -reach, reach)
     gaps = np.hypot(offset[..., 0] - slide * unit[:, None, 0],
                     offset[..., 1] - slide * unit[:, None, 1])
