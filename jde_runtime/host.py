@@ -25,10 +25,11 @@ from jde_runtime.clock import ClockMode, SchemaClock
 from jde_runtime.dispatch import Dispatcher, decode_sample
 from jde_runtime.identity import ProcessIdentity, ReplyGate, SchemaHello, SchemaRefusal
 from jde_runtime.lifecycle import HostedSchema
+from jde_runtime.process import set_realtime
 from jde_runtime.publishers import Publishers
 from jde_runtime.query import first_valid_reply
 from jde_runtime.schema import Schema, Subscription
-from jde_runtime.states import SchemaState
+from jde_runtime.states import SchemaKind, SchemaState
 from jde_runtime.wire import DropCounter, Message, ParamValue, decode_or_drop
 
 MAX_WAIT_S = 0.05
@@ -68,6 +69,7 @@ class SchemaHost(HostedSchema):
         self._gate = ReplyGate(session, keys, log)
         self._declaration = declarations.declaration(schema_type.node or name)
         self._modulatable = declarations.wire_ranges(self._declaration)
+        self._realtime = 0  # the real-time priority this process holds (0 = none)
         self._to_runtime = {keys.schema_report(name), keys.schema_motors(name),
                             keys.schema_request(name), keys.schema_iterated(name)}
         super().__init__(schema_type, name, params, log)
@@ -137,6 +139,19 @@ class SchemaHost(HostedSchema):
             operator_root=declared.operator_root if declared is not None else True,
             modulatable=self._modulatable,
             stimuli=list(declared.stimuli) if declared is not None else []).encode()
+        self._follow_control()
+
+    def _follow_control(self) -> None:
+        """An actuation schema with a ``realtime_priority`` takes it while ACTIVE (it may
+        command the motors: its scan → command path then preempts the rest of the stack) and
+        gives it back when it leaves ACTIVE or is suspended."""
+        priority = int(self.schema.params.get("realtime_priority", 0))
+        wanted = priority if self.active and self.kind is SchemaKind.ACTUATION else 0
+        if wanted != self._realtime:
+            self._realtime = wanted
+            if set_realtime(wanted, self.log) and priority > 0:
+                self.log.debug("real-time priority %d %s", priority,
+                              "taken" if wanted else "given back")
 
     # --- the loop -------------------------------------------------------------------------
     def run(self) -> None:

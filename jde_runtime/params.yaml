@@ -12,6 +12,9 @@ runtime:
   stale_check_s: 0.1           # s wall between two checks
   lockstep_wait_s: 10.0        # s wall, --lockstep: a schema that does not finish an iteration
                                #    this long after being asked is STALE; the world goes on
+  realtime_priority: 10        # SCHED_FIFO priority of every thread (0 = normal policy): the
+                               #    router and the motor gate it hosts are on every message's
+                               #    path (needs CAP_SYS_NICE; refused, it runs at normal)
 
 robot:                         # the robot's body, one description for every node (each sees it
                                # as robot.<key>; a scenario file's robot: overrides it)
@@ -26,12 +29,14 @@ robot:                         # the robot's body, one description for every nod
 # "LOW..HIGH UNIT" (both ends included) or "A|B UNIT"; no unit = dimensionless. A --param or
 # --params value outside its range is refused (exit 2), a modulation is logged and ignored.
 # "*" applies to every node: the framework's period grid needs a sane period from any schema,
-# a schema's niceness (its start-up `nice`) is a Unix one, and every node sees the robot's
+# a schema's niceness (its start-up `nice`) is a Unix one, a real-time priority a Linux
+# SCHED_FIFO one (0 = the normal policy), and every node sees the robot's
 # description as robot.<key>.
 ranges:
   "*":
     period: 0.001..3600 s
     nice: 0..19
+    realtime_priority: 0..99
     robot.radius: 0.01..5 m
     robot.max_speed: 0.01..20 m/s
     robot.max_rotation: 0.01..50 rad/s

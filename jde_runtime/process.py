@@ -38,15 +38,54 @@ def yield_cpu(nice: int) -> None:
     privilege; the kernel caps it at 19."""
     if nice <= 0:
         return
-    try:
-        threads = [int(task) for task in os.listdir("/proc/self/task")]
-    except OSError:  # no /proc: the calling thread only
-        os.nice(nice)
-        return
-    for thread in threads:
+    for thread in _threads():
         with contextlib.suppress(OSError):  # a thread that just ended
             os.setpriority(os.PRIO_PROCESS, thread,
                            min(19, os.getpriority(os.PRIO_PROCESS, thread) + nice))
+
+
+def _threads() -> list[int]:
+    """Every thread of this process (the calling one only without /proc)."""
+    try:
+        return [int(task) for task in os.listdir("/proc/self/task")]
+    except OSError:
+        return [0]
+
+
+_REFUSALS: list[int] = []  # the real-time priorities this process was refused
+
+
+def set_realtime(priority: int, log: logging.Logger) -> bool:
+    """Schedule every thread of this process first-in first-out at real-time ``priority``
+    (1..99), or back under the normal time-sharing policy (0, its niceness kept); threads
+    started afterwards inherit it from their creator.
+
+    Why: at a laser instant every process of the stack wakes on two cores, and a message on
+    the motor path waits behind the others' work at each of its ~ten thread wake-ups
+    (niceness only weighs the shares, it does not preempt). A real-time thread runs as soon
+    as it wakes. The processes given a priority use ~1-3 % of a core each, and the kernel
+    keeps 5 % of every second for the others whatever a real-time thread does
+    (sched_rt_runtime_us). Raising the policy needs CAP_SYS_NICE (root, or
+    ``docker --cap-add SYS_NICE``, or an rtprio limit); without it the process says so once
+    and runs at the normal priority. Returns whether every thread took the policy."""
+    policy = os.SCHED_FIFO if priority > 0 else os.SCHED_OTHER
+    try:
+        param = os.sched_param(priority)
+    except AttributeError:  # no sched_* calls on this platform
+        return False
+    for thread in _threads():
+        try:
+            os.sched_setscheduler(thread, policy, param)
+        except ProcessLookupError:  # a thread that just ended
+            continue
+        except OSError as error:
+            if not _REFUSALS:  # once: a driver asks at every turn in control
+                _REFUSALS.append(priority)
+                log.warning("real-time priority %d refused (%s: needs CAP_SYS_NICE, e.g. "
+                            "docker --cap-add SYS_NICE): running at the normal priority",
+                            priority, error.strerror)
+            return False
+    return True
 
 
 def stop_on_signals() -> threading.Event:

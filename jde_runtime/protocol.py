@@ -8,6 +8,7 @@ floats (see :func:`pack_array` / :func:`unpack_array`).
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 
@@ -267,7 +268,7 @@ def pack_array(array: np.ndarray, dtype: str = "<f4") -> bytes:
 
 def unpack_array(raw: bytes, shape: tuple[int, ...], dtype: str = "<f4") -> np.ndarray:
     """Inverse of :func:`pack_array`; raises ValueError when the size does not match."""
-    expected = int(np.prod(shape)) * np.dtype(dtype).itemsize
+    expected = math.prod(shape) * np.dtype(dtype).itemsize
     if len(raw) != expected:
         raise ValueError(f"array of {len(raw)} bytes does not match shape {shape} {dtype}")
     return np.frombuffer(raw, dtype=dtype).reshape(shape)
@@ -462,12 +463,18 @@ class LaserScan(Message):
     MAX_BYTES = 512 * 1024
 
     def ranges_array(self) -> np.ndarray:
-        return unpack_array(self.ranges, (self.count,))
+        """The ranges (m), read-only; unpacked once per message (its check, then each user)."""
+        ranges = self.__dict__.get("_ranges")
+        if ranges is None:
+            ranges = unpack_array(self.ranges, (self.count,))
+            object.__setattr__(self, "_ranges", ranges)  # a cache, not a field: frozen holds
+        return ranges
 
     def check(self) -> None:
         ranges = self.ranges_array()  # ValueError when the bytes do not match the count
         top = self.range_max * (1.0 + 1e-6)  # range_max itself went through float32
-        if not (np.isfinite(ranges).all() and (ranges >= 0.0).all() and (ranges <= top).all()):
+        # A NaN makes min and max NaN, which fails both comparisons; ±inf fails one.
+        if not (ranges.min() >= 0.0 and ranges.max() <= top):
             raise ValueError(f"ranges must be finite, in [0, range_max = {self.range_max}] m")
 
 

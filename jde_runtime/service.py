@@ -27,6 +27,7 @@ from jde_runtime.identity import Owner, SchemaHello, sample_nonce
 from jde_runtime.lockstep import Lockstep
 from jde_runtime.ownership import Ownership
 from jde_runtime.process import (
+    set_realtime,
     setup_logging,
     startup_errors,
     stop_on_signals,
@@ -508,6 +509,7 @@ def main(argv: list[str] | None = None) -> int:
         keys = Keys(settings.robot)
         config = parameters.apply_overrides(parameters.node_params("runtime", args.params),
                                             args.param, node="runtime")
+        set_realtime(int(config["realtime_priority"]), log)  # Zenoh's threads inherit it
         session = open_session(settings, host_router=not args.external_router, stop=stop)
     with session:
         service = RuntimeService(session, keys, config, lockstep=args.lockstep)

@@ -132,39 +132,75 @@ def _check_bounded(value: Any, where: str) -> Any:
     return value
 
 
-def _check_value(value: Any, annotation: Any, meta: typing.Mapping[str, Any], where: str) -> Any:
+Checker = typing.Callable[[Any, str], Any]  # (value, where) → the checked value
+
+
+def _checker(annotation: Any, meta: typing.Mapping[str, Any]) -> Checker:
+    """The check of one field, resolved once per message type (its annotation and limits do
+    not change): decoding then runs only the checks of that field, which matters on the
+    motor path, where a process that slept runs each line of Python several times slower."""
     origin = typing.get_origin(annotation)
     if annotation is ParamsDict:
-        return _check_params(value, where)
+        return _check_params
     if origin is list:
         (element_type,) = typing.get_args(annotation)
-        if not isinstance(value, list):
-            raise MalformedMessage(f"{where}: expected a list")
-        if len(value) > meta.get("max_len", MAX_LIST):
-            raise MalformedMessage(f"{where}: list too long")
+        limit = meta.get("max_len", MAX_LIST)
         # A range (and a set of choices) given for a list holds for each of its elements.
-        inner = {k: v for k, v in meta.items() if k in ("range", "choices")}
-        return [_check_value(item, element_type, inner, f"{where}[{i}]")
-                for i, item in enumerate(value)]
+        element = _checker(element_type, {k: v for k, v in meta.items()
+                                          if k in ("range", "choices")})
+
+        def check_list(value: Any, where: str) -> list[Any]:
+            if not isinstance(value, list):
+                raise MalformedMessage(f"{where}: expected a list")
+            if len(value) > limit:
+                raise MalformedMessage(f"{where}: list too long")
+            return [element(item, f"{where}[{i}]") for i, item in enumerate(value)]
+        return check_list
     if origin in (typing.Union, types.UnionType):
         options = [arg for arg in typing.get_args(annotation) if arg is not type(None)]
         if len(options) != 1:
             raise TypeError("only optional (X | None) unions are supported")
-        return None if value is None else _check_value(value, options[0], meta, where)
+        inner = _checker(options[0], meta)
+        return lambda value, where: None if value is None else inner(value, where)
     if isinstance(annotation, type) and issubclass(annotation, Message):
-        return annotation.from_obj(value, where)
-    checked = _check_scalar(value, annotation, where)
-    if isinstance(checked, (str, bytes)) and len(checked) > meta.get("max_len", MAX_STR):
-        raise MalformedMessage(f"{where}: too long ({len(checked)})")
-    if "choices" in meta and checked not in meta["choices"]:
-        raise MalformedMessage(f"{where}: {checked!r} is not one of {sorted(meta['choices'])}")
-    if "range" in meta:
-        low, high = meta["range"]
+        return annotation.from_obj
+    return _scalar_checker(annotation, meta)
+
+
+def _scalar_checker(kind: type, meta: typing.Mapping[str, Any]) -> Checker:
+    if kind not in (bool, int, float, str, bytes):
+        raise TypeError(f"unsupported field type {kind}")
+    max_len = meta.get("max_len", MAX_STR) if kind in (str, bytes) else None
+    choices = meta.get("choices")
+    low, high = meta.get("range", (None, None))
+    bounded = kind in (int, float)  # the default bound also closes a half-open range
+    # The usual value passes one comparison chain; anything else (an int for a float, NaN,
+    # out of range, too long) takes the full check below, which says what is wrong.
+    limit = MAX_INT if kind is int else MAX_FLOAT
+    floor = -limit if low is None else max(low, -limit)
+    ceiling = limit if high is None else min(high, limit)
+
+    plain = choices is None and low is None and high is None
+
+    def check(value: Any, where: str) -> Any:
+        if type(value) is kind:
+            if bounded:
+                if floor <= value <= ceiling:
+                    return value
+            elif (max_len is None or len(value) <= max_len) and (
+                    plain or (value in choices and low is None and high is None)):
+                return value
+        checked = _check_scalar(value, kind, where)
+        if max_len is not None and len(checked) > max_len:
+            raise MalformedMessage(f"{where}: too long ({len(checked)})")
+        if choices is not None and checked not in choices:
+            raise MalformedMessage(f"{where}: {checked!r} is not one of {sorted(choices)}")
         if (low is not None and checked < low) or (high is not None and checked > high):
             raise MalformedMessage(f"{where}: {checked} outside [{low}, {high}]")
-    if isinstance(checked, (int, float)) and not isinstance(checked, bool):
-        _check_bounded(checked, where)  # also the open side of a half-open range
-    return checked
+        if bounded:
+            _check_bounded(checked, where)
+        return checked
+    return check
 
 
 class ParamsDict(dict):
@@ -206,20 +242,17 @@ class Message:
     def from_obj(cls, obj: Any, where: str) -> Self:
         if not isinstance(obj, dict):
             raise MalformedMessage(f"{where}: expected a map")
-        hints = _hints(cls)
-        fields = {item.name: item for item in dataclasses.fields(cls)}  # type: ignore[arg-type]
-        unknown = set(obj) - set(fields)
+        names, fields = _plan(cls)
+        unknown = obj.keys() - names
         if unknown:
             raise MalformedMessage(f"{where}: unknown fields {sorted(map(str, unknown))}")
         values = {}
-        for name, item in fields.items():
+        for name, check, has_default in fields:
             if name not in obj:
-                has_default = (item.default is not dataclasses.MISSING
-                               or item.default_factory is not dataclasses.MISSING)
                 if not has_default:
                     raise MalformedMessage(f"{where}: missing field {name!r}")
                 continue
-            values[name] = _check_value(obj[name], hints[name], item.metadata, f"{where}.{name}")
+            values[name] = check(obj[name], f"{where}.{name}")
         try:
             message = cls(**values)
             message.check()
@@ -232,13 +265,21 @@ class Message:
         bytes and its shape); runs on every decoded message. Nothing to check by default."""
 
 
-_HINTS: dict[type, dict[str, Any]] = {}
+Plan = tuple[frozenset[str], list[tuple[str, Checker, bool]]]
+_PLANS: dict[type, Plan] = {}
 
 
-def _hints(cls: type) -> dict[str, Any]:
-    if cls not in _HINTS:
-        _HINTS[cls] = typing.get_type_hints(cls)
-    return _HINTS[cls]
+def _plan(cls: type) -> Plan:
+    """A message type's field names and, per field, (name, its check, has a default)."""
+    if cls not in _PLANS:
+        hints = typing.get_type_hints(cls)
+        fields = dataclasses.fields(cls)  # type: ignore[arg-type]
+        _PLANS[cls] = (frozenset(item.name for item in fields), [
+            (item.name, _checker(hints[item.name], item.metadata),
+             item.default is not dataclasses.MISSING
+             or item.default_factory is not dataclasses.MISSING)
+            for item in fields])
+    return _PLANS[cls]
 
 
 class DropCounter:

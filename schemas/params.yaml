@@ -7,6 +7,8 @@ navigation:
                                #    instant as the drivers yield the CPU to them (the motor
                                #    path: VFF, Follow-Gradient, Give-Way and the tracker it
                                #    reads at 0; the supervisor and Recovery at 5; planning at 10)
+                               #    A driver also takes a real-time priority while ACTIVE
+                               #    (realtime_priority): the one in control preempts the rest
   period: 0.2                  # s, sim time between iterations (paper: 200 ms)
   goal_x: 0.0                  # m, world frame: the destination (modulation parameter)
   goal_y: 0.0                  # m
@@ -58,6 +60,8 @@ build-gradient:
 
 follow-gradient:
   nice: 0                      # on the motor path
+  realtime_priority: 10        # SCHED_FIFO priority while ACTIVE (0 = never; needs
+                               #    CAP_SYS_NICE, else the normal priority)
   goal_id: 0                   # goal whose field is followed (modulation from Navigation)
   input_timeout_s: 0.5         # s sim time: an older pose is not used (the robot brakes)
   period: 0.1                  # s, sim time between iterations
@@ -86,6 +90,8 @@ follow-gradient:
 
 vff:
   nice: 0                      # on the motor path
+  realtime_priority: 10        # SCHED_FIFO priority while ACTIVE (0 = never; needs
+                               #    CAP_SYS_NICE, else the normal priority)
   goal_id: 0                   # goal whose field attracts (modulation from Navigation)
   input_timeout_s: 0.5         # s sim time: an older scan or pose is not used (preconditions
                                #    false, the robot brakes)
@@ -178,6 +184,8 @@ obstacles:
 
 give-way:
   nice: 0                      # on the motor path: it must see a walker in time at any load
+  realtime_priority: 10        # SCHED_FIFO priority while ACTIVE (0 = never; needs
+                               #    CAP_SYS_NICE, else the normal priority)
   goal_id: 0                   # goal whose field gives the robot's way (modulation)
   input_timeout_s: 0.5         # s sim time: older scans, poses or tracks are not used
   period: 0.1                  # s sim time between iterations
@@ -213,6 +221,8 @@ give-way:
 
 recovery:
   nice: 5                      # a driver seldom in control: yields to VFF and Follow-Gradient
+  realtime_priority: 10        # SCHED_FIFO priority while ACTIVE (0 = never; needs
+                               #    CAP_SYS_NICE, else the normal priority)
   goal_id: 0                   # goal whose field gives the direction (modulation)
   input_timeout_s: 0.5         # s sim time: an older pose is not used
   period: 0.1                  # s sim time between iterations

@@ -22,6 +22,9 @@ simulator:
   latency_window: 2000         # samples in the command latency percentiles
   lockstep_wait_s: 30.0        # s wall, --lockstep: held this long without the runtime's grant,
                                #    the world goes on alone (a hung runtime), until it grants again
+  realtime_priority: 10        # SCHED_FIFO priority of every thread (0 = normal policy), taken
+                               #    only at --rate 1 or slower: it is then the robot, paced by the
+                               #    wall clock; faster it would take a core from the schemas
 
 # Allowed values (format: jde_runtime/params.yaml): a --param outside them is refused.
 ranges:

@@ -27,7 +27,7 @@ from jde_runtime.params import (
     apply_overrides,
     node_params,
 )
-from jde_runtime.process import setup_logging, stop_on_signals
+from jde_runtime.process import set_realtime, setup_logging, stop_on_signals
 from jde_runtime.protocol import Clock, Keys, MotorCommand, StepGrant
 from jde_runtime.robot import overrides as robot_overrides
 from jde_runtime.wire import DropCounter, MalformedMessage, Message
@@ -140,6 +140,8 @@ def main(argv: list[str] | None = None) -> None:
     log.info("rate %s, dt %.3f s, laser %d beams over %.0f deg, %.1f m", args.rate or "max",
              config.dt, config.laser.beams, config.laser.fov_deg, config.laser.range_max)
     stop = stop_on_signals()
+    if 0 < args.rate <= 1:  # paced by the wall clock: it is the robot (see params.yaml)
+        set_realtime(int(params["realtime_priority"]), log)  # Zenoh's threads inherit it
     try:
         session = open_session(settings, stop=stop)
     except ConnectionError as error:

@@ -5,6 +5,8 @@ from __future__ import annotations
 import contextlib
 import os
 import signal
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -196,6 +198,58 @@ def test_a_schema_started_with_nice_yields_in_every_thread(processes, observer):
     assert len(thread_niceness(seer.pid)) > 1
     assert set(thread_niceness(seer.pid)) == {os.nice(0) + 7}
     assert set(thread_niceness(plain.pid)) == {os.nice(0)}
+
+
+def thread_scheduling(pid: int) -> set[tuple[int, int]]:
+    """(real-time priority, policy) of every thread of ``pid`` (fields 40 and 41 of each
+    task's stat; policy 0 = SCHED_OTHER, 1 = SCHED_FIFO)."""
+    values = set()
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        with contextlib.suppress(OSError):
+            fields = (task / "stat").read_text().rsplit(")", 1)[1].split()
+            values.add((int(fields[37]), int(fields[38])))
+    return values
+
+
+def realtime_granted() -> bool:
+    """Whether a process started here may take a real-time priority (CAP_SYS_NICE)."""
+    probe = subprocess.run([sys.executable, "-c", "import os; os.sched_setscheduler("
+                            "0, os.SCHED_FIFO, os.sched_param(1))"], capture_output=True)
+    return probe.returncode == 0
+
+
+def test_a_driver_takes_its_realtime_priority_only_while_active(processes, observer,
+                                                                tmp_path):
+    """At a laser instant every process wakes on two cores; the driver in control preempts
+    them while it is ACTIVE, and only then. Without the privilege it says so and drives at the
+    normal priority."""
+    granted = realtime_granted()
+    ready_a, ready_b = tmp_path / "a.ready", tmp_path / "b.ready"
+    ready_b.touch()
+    runtime = processes.start("runtime", "jde_runtime.service", "--external-router")
+    start_parent(processes, "parent", "a,b", "a,b")
+    a = processes.start("a", "jde_runtime.cli", "a", "--class", f"{TOYS}:ToyChild", "--clock",
+                        "wall", "--param", PERIOD, "--param", f"ready_file={ready_a}",
+                        "--param", "v=1.0", "--param", "realtime_priority=7")
+    start_child(processes, "b", ready_b, 2.0)
+    wait_alive(observer, {"parent", "a", "b"})
+    normal = {(0, os.SCHED_OTHER)}
+    assert thread_scheduling(runtime.pid) == ({(10, os.SCHED_FIFO)} if granted else normal)
+    observer.request("parent", "wake")
+    wait_state(observer, "b", "ACTIVE")
+    assert thread_scheduling(a.pid) == normal  # CHECKING: no priority
+    ready_a.touch()
+    wait_state(observer, "a", "ACTIVE")
+    held = {(7, os.SCHED_FIFO)} if granted else normal
+    wait_until(lambda: thread_scheduling(a.pid) == held, 2.0,
+               what=f"a's threads at {held} (now {thread_scheduling(a.pid)})")
+    ready_a.unlink()
+    wait_state(observer, "b", "ACTIVE")
+    wait_state(observer, "a", "CHECKING")
+    wait_until(lambda: thread_scheduling(a.pid) == normal, 2.0,
+               what=f"a's threads back to normal (now {thread_scheduling(a.pid)})")
+    if not granted:
+        assert "real-time priority 7 refused" in processes.log("a")
 
 
 def test_the_planning_schemas_yield_to_the_motor_path():
