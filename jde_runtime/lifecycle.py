@@ -240,19 +240,27 @@ class HostedSchema:
 
     def iterate_now(self, now: float) -> bool:
         """One iteration: preconditions (actuation schemas), the report, then ``iterate``
-        (unless the report put the schema to sleep). Returns the preconditions."""
+        (unless the report put the schema to sleep); an ACTIVE schema whose preconditions
+        hold iterates first (see below). Returns the preconditions."""
         started = time.perf_counter()
         wall_time = time.time()
         holds = True
         if self.kind is SchemaKind.ACTUATION:
             holds = bool(self.call("preconditions", self.schema.preconditions))
         self.iterations += 1
-        self.send_report(IterationReport(
+        report = IterationReport(
             name=self.name, iteration=self.iterations, stamp=max(0.0, now),
             preconditions=holds, state=self._state.value, duration_s=self.last_duration,
-            seq=self.command_seq, wall_time=wall_time))
-        if self._state.awake:  # an in-process runtime may have decided at once
+            seq=self.command_seq, wall_time=wall_time)
+        if holds and self.active:
+            # Its report changes nothing the runtime decides (the winner stays the winner),
+            # so its motor command leaves first: it is what the robot waits for.
             self.call("iterate", self.schema.iterate)
+            self.send_report(report)
+        else:
+            self.send_report(report)
+            if self._state.awake:  # an in-process runtime may have decided at once
+                self.call("iterate", self.schema.iterate)
         self.last_duration = time.perf_counter() - started
         return holds
 

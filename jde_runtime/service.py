@@ -105,11 +105,15 @@ class RuntimeService:
                                   replay=self._replay) if lockstep else None
         self._clock_run = -1  # run of the latest clock (lockstep hears each new run)
         self._motor_owner: str | None = None
-        # Motor commands bypass the worker, which may be waiting for a parent's arbitration,
-        # through a thread of their own (forwarding them on Zenoh's thread instead was slower:
-        # here that thread is the hosted router's, and it would wait for the interpreter); the
-        # lock makes "publish a state change + change the owner" atomic with respect to
-        # forwarding, so no command of a schema is forwarded after it was published non-ACTIVE.
+        # Motor commands bypass the worker, which may be waiting for a parent's arbitration:
+        # each is forwarded at once on Zenoh's thread (the hosted router's), which must never
+        # wait. So the forwarded put sheds instead of blocking (a simulator that does not read
+        # gets the next, fresher command), and while the worker holds the lock the command
+        # goes to a thread of its own instead. (That thread for every command cost a wake-up:
+        # 0.30-0.35 ms p50 from reception to forwarding, against 0.13-0.14 ms at once, with
+        # the motor path at a real-time priority.) The lock makes "publish a state change +
+        # change the owner" atomic with respect to forwarding, so no command of a schema is
+        # forwarded after it was published non-ACTIVE.
         self._motor_lock = threading.Lock()
         self._motor_queue: queue.Queue[tuple[str, MotorCommand, str] | None] = queue.Queue()
         self._forwarder = threading.Thread(target=self._forward_motors, name="runtime-motors",
@@ -124,6 +128,8 @@ class RuntimeService:
         # Same priority as the state changes, so observers see both streams in decision order.
         declare = self._entities.enter_context
         self._motors = self._publishers[keys.motors]
+        self._forwarded = declare(session.declare_publisher(
+            keys.motors, congestion_control=zenoh.CongestionControl.DROP, express=True))
         # What a schema says during an iteration: report, requests, motor command and
         # (lockstep) IterationDone, handled in that order (jde_runtime.dispatch).
         inputs = Dispatcher(session, declare)
@@ -200,7 +206,7 @@ class RuntimeService:
         if command is not None and name is not None:
             if self._lockstep is not None:  # after the report that came before it
                 self._events.put(("motors", name, command, sample_nonce(sample)))
-            else:
+            elif not self._forward(name, command, sample_nonce(sample), wait=False):
                 self._motor_queue.put((name, command, sample_nonce(sample)))
 
     def _on_hello(self, sample: zenoh.Sample) -> None:
@@ -359,16 +365,24 @@ class RuntimeService:
         while (item := self._motor_queue.get()) is not None:
             self._forward(*item)
 
-    def _forward(self, name: str, command: MotorCommand, nonce: str) -> None:
+    def _forward(self, name: str, command: MotorCommand, nonce: str, wait: bool = True) -> bool:
+        """Forward ``name``'s command if it owns the motors; False (nothing done) when not
+        ``wait``ing and the worker holds the motor lock."""
         if not self._genuine(name, nonce, self._keys.schema_motors(name)):
-            return
-        with self._motor_lock:
+            return True
+        if not self._motor_lock.acquire(blocking=wait):
+            return False
+        try:
             if name != self._motor_owner:
                 self._gated.drop(self._keys.schema_motors(name),
                                  f"{name} does not own the motors")
-                return
-            self._motors.put(MotorCommand(v=command.v, w=command.w, source=name,
-                                          stamp=command.stamp, seq=command.seq).encode())
+                return True
+            (self._motors if wait else self._forwarded).put(MotorCommand(
+                v=command.v, w=command.w, source=name, stamp=command.stamp,
+                seq=command.seq).encode())
+            return True
+        finally:
+            self._motor_lock.release()
 
     # --- lockstep ---------------------------------------------------------------------------
     def _handle_clock(self, clock: Clock) -> None:

@@ -8,6 +8,7 @@ down as the nearest obstacle ahead gets close.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -185,15 +186,24 @@ class VffCommand:
     side: int = 0  # detour side (+1 left, -1 right of the attraction; 0: none)
 
 
+@functools.lru_cache(maxsize=8)
+def beam_directions(angle_min: float, angle_increment: float, count: int) -> np.ndarray:
+    """(count, 2) unit vectors (cos, sin) of a scan's beams, robot frame, read-only: the same
+    for every scan of a laser, so computed once (this runs on the motor path)."""
+    angles = angle_min + angle_increment * np.arange(count)
+    directions = np.column_stack((np.cos(angles), np.sin(angles)))
+    directions.flags.writeable = False
+    return directions
+
+
 def laser_points(ranges: np.ndarray, angle_min: float, angle_increment: float,
                  range_max: float) -> np.ndarray:
     """(N, 2) robot-frame points (m) of the echoes; ranges ≥ range_max (no echo), ≤ 0 or
-    non-finite are dropped."""
+    non-finite are dropped (NaN fails both comparisons)."""
     ranges = np.asarray(ranges, np.float64).ravel()
-    angles = angle_min + angle_increment * np.arange(ranges.size)
-    echo = np.isfinite(ranges) & (ranges > 0.0) & (ranges < range_max)
-    r, a = ranges[echo], angles[echo]
-    return np.column_stack((r * np.cos(a), r * np.sin(a)))
+    echo = (ranges > 0.0) & (ranges < range_max)
+    directions = beam_directions(float(angle_min), float(angle_increment), ranges.size)
+    return ranges[echo, None] * directions[echo]
 
 
 def in_security_area(points: np.ndarray, area: SecurityArea) -> bool:

@@ -239,10 +239,11 @@ class Simulation:
         for event in world.take_collisions():
             self._emit(self.keys.collision, Collision(stamp=event.stamp, count=event.count,
                                                       x=event.x, y=event.y, other=event.other))
-        if n % self._laser_every == 0:
-            self._publish_scan()
+        # The scan last before the clock: what waits for it (VFF's iteration) starts soonest.
         if n % self._pose_every == 0:
             self._publish_poses()
+        if n % self._laser_every == 0:
+            self._publish_scan()
         if self.periodic_clock and n % self._clock_every == 0:
             self._publish_clock()
 
