@@ -140,7 +140,9 @@ def main() -> int:
                                       timeout=1.0))
             if any(r.ok for r in replies):
                 round_trips.append(time.perf_counter() - started)
-        hop = bare_hop(endpoint) / 1000.0  # s, through the runtime's router, same conditions
+        # Through the runtime's router, same conditions: its ends at the normal priority, as
+        # the path's are (a toy schema that is not ACTIVE, this process); the router at its own.
+        hop = bare_hop(endpoint) / 1000.0  # s
     finally:
         for child in children:
             child.send_signal(signal.SIGTERM)
