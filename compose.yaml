@@ -28,6 +28,8 @@ x-jde: &jde
     JDE_ROUTER: ${JDE_SCHEME:-tcp}/router:7447
     JDE_ROBOT: ${JDE_ROBOT:-robot}
   init: true
+  ulimits:
+    rtprio: 99  # the motor path may take its real-time priority (realtime_priority) unprivileged
   depends_on:
     router:
       condition: service_healthy

@@ -9,7 +9,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from jde_runtime.process import setup_logging, startup_errors, stop_on_signals
+from jde_runtime.params import node_params
+from jde_runtime.process import set_realtime, setup_logging, startup_errors, stop_on_signals
 from jde_runtime.zenoh_session import add_zenoh_arguments, open_session, settings_from_args
 
 
@@ -24,6 +25,9 @@ def main(argv: list[str] | None = None) -> int:
     log = setup_logging("jde.router", args.verbose)
     stop = stop_on_signals()
     with startup_errors("jde-router"):
+        # Every message passes the router: it takes the runtime's real-time priority, as when
+        # the runtime hosts it (jde_runtime/params.yaml).
+        set_realtime(int(node_params("runtime")["realtime_priority"]), log)
         session = open_session(settings_from_args(args), host_router=True)
     with session:
         log.info("Zenoh router listening on %s", args.router)

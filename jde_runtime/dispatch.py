@@ -10,8 +10,9 @@ so the handlers of all the keys of one session see the samples in arrival order 
 in the same measure), which for one sender is its publication order, and the router keeps
 causality (a sample that caused another one arrives first). Lockstep relies on that: a schema
 must see the sensor data of an instant before the order to iterate at it, the runtime a
-schema's report before its motor command. Each process subscribes to its own keys only, so
-no process decodes, or even receives, what it does not use.
+schema's report, requests and motor command before its IterationDone. Each process
+subscribes to its own keys only, so no process decodes, or even receives, what it does not
+use.
 
 A direct handler holds that network thread: it decodes and queues, and never waits (no
 query, no blocking put).

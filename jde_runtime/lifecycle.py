@@ -17,7 +17,9 @@ The order of the hooks, for every host:
   the state transition — on waking ``on_wake()`` then
   ``on_state(old, new)``; on sleeping ``on_state(old, new)`` then ``on_sleep()``;
 * every ``period`` seconds of schema time while awake (:meth:`HostedSchema.tick`):
-  ``preconditions()`` (actuation schemas), the iteration report, ``iterate()``;
+  ``preconditions()`` (actuation schemas), the iteration report, ``iterate()`` — except that
+  an ACTIVE schema whose preconditions hold runs ``iterate()`` before its report (its motor
+  command is what the robot waits for, and that report changes nothing the runtime decides);
 * when the schema clock goes back or a new simulation begins: ``on_clock_reset()``.
 
 When the runtime is lost, an awake schema is *suspended* (:meth:`HostedSchema.suspend`): no
