@@ -65,9 +65,9 @@ def set_realtime(priority: int, log: logging.Logger) -> bool:
     (niceness only weighs the shares, it does not preempt). A real-time thread runs as soon
     as it wakes. The processes given a priority use ~1-3 % of a core each, and the kernel
     keeps 5 % of every second for the others whatever a real-time thread does
-    (sched_rt_runtime_us). Raising the policy needs CAP_SYS_NICE (root, or
-    ``docker --cap-add SYS_NICE``, or an rtprio limit); without it the process says so once
-    and runs at the normal priority. Returns whether every thread took the policy."""
+    (sched_rt_runtime_us). Raising the policy needs CAP_SYS_NICE (root) or an rtprio limit
+    (``ulimit -r``; Compose sets one); without it the process says so once and runs at the
+    normal priority. Returns whether every thread took the policy."""
     policy = os.SCHED_FIFO if priority > 0 else os.SCHED_OTHER
     try:
         param = os.sched_param(priority)
@@ -81,8 +81,8 @@ def set_realtime(priority: int, log: logging.Logger) -> bool:
         except OSError as error:
             if not _REFUSALS:  # once: a driver asks at every turn in control
                 _REFUSALS.append(priority)
-                log.warning("real-time priority %d refused (%s: needs CAP_SYS_NICE, e.g. "
-                            "docker --cap-add SYS_NICE): running at the normal priority",
+                log.warning("real-time priority %d refused (%s: needs CAP_SYS_NICE or an "
+                            "rtprio limit, e.g. ulimit -r 99): running at the normal priority",
                             priority, error.strerror)
             return False
     return True
