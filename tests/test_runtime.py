@@ -261,6 +261,16 @@ def test_the_planning_schemas_yield_to_the_motor_path():
     assert all(nice[name] > 0 for name in set(SCHEMAS) - motor_path)
 
 
+def test_only_the_drivers_take_a_realtime_priority():
+    priority = {name: node_params(name).get("realtime_priority", 0) for name in SCHEMAS}
+    # A driver takes it while ACTIVE; the supervisor, the planner and the tracker are awake
+    # whenever the robot drives, and with them at it the drivers competed again.
+    drivers = {"vff", "follow-gradient", "give-way", "recovery"}
+    assert all(priority[name] > 0 for name in drivers)
+    assert all(priority[name] == 0 for name in set(SCHEMAS) - drivers)
+    assert node_params("runtime")["realtime_priority"] > 0  # it hosts the router
+
+
 def test_a_parent_is_asked_once_per_situation_until_it_is_modulated(processes, observer,
                                                                     tmp_path):
     """Two READY siblings report every 50 ms; the parent's choice is a function of the
