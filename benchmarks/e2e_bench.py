@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import logging
 import os
 import socket
 import statistics
@@ -49,9 +48,8 @@ import zenoh
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from benchmarks.zenoh_hop import bare_hop, hop_alongside
+from benchmarks.zenoh_hop import hop_alongside
 from jde_runtime.params import node_params
-from jde_runtime.process import set_realtime
 from jde_runtime.protocol import IterationReport, Keys, LaserScan, MotorCommand
 from jde_runtime.wire import MalformedMessage
 from jde_runtime.zenoh_session import ZenohSettings
@@ -69,7 +67,6 @@ VFF_BUSY = ["security_side_margin=1.3", "security_front_reach=1.5",
 STARTUP_S = 120.0  # s wall: first runs compile numba kernels
 LEG_TIMEOUT_S = 180.0  # s wall, at most, for one goal
 MEMORY_PERIOD_S = 1.0  # s wall between /proc samples
-LOG = logging.getLogger("e2e_bench")
 LASER_PERIOD_S = 1.0 / float(node_params("simulator")["laser_hz"])  # s: a scan's cadence
 
 
@@ -314,10 +311,9 @@ def latency_and_memory(args: argparse.Namespace, work: Path) -> None:
                 in_control += [s.in_control for _, s in statuses if s.phase == "driving"]
         peaks = {name: memory(pid)[1] for name, pid in processes.items()}
         probe.close()
-        set_realtime(router_priority, LOG)
-        warm_hop = bare_hop(stack.router)
-        set_realtime(0, LOG)
-    hop = alongside[0]
+        with hop_alongside(stack.router, 1000, 0.001, router_priority) as warm:
+            pass  # measured now, the robot standing
+    hop, warm_hop = alongside[0], warm[0]
     stats = stack.recorder.latest_stats()
     if stats is None or stats.command_latency_samples == 0:
         print("   no latency samples (did VFF ever drive?)")

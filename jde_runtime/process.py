@@ -52,7 +52,7 @@ def _threads() -> list[int]:
         return [0]
 
 
-_REFUSALS: list[int] = []  # the real-time priorities this process was refused
+_refusal_said = threading.Event()
 
 
 def set_realtime(priority: int, log: logging.Logger) -> bool:
@@ -79,8 +79,8 @@ def set_realtime(priority: int, log: logging.Logger) -> bool:
         except ProcessLookupError:  # a thread that just ended
             continue
         except OSError as error:
-            if not _REFUSALS:  # once: a driver asks at every turn in control
-                _REFUSALS.append(priority)
+            if not _refusal_said.is_set():  # once: a driver asks at every turn in control
+                _refusal_said.set()
                 log.warning("real-time priority %d refused (%s: needs CAP_SYS_NICE or an "
                             "rtprio limit, e.g. ulimit -r 99): running at the normal priority",
                             priority, error.strerror)

@@ -179,16 +179,15 @@ def _scalar_checker(kind: type, meta: typing.Mapping[str, Any]) -> Checker:
     limit = MAX_INT if kind is int else MAX_FLOAT
     floor = -limit if low is None else max(low, -limit)
     ceiling = limit if high is None else min(high, limit)
-
-    plain = choices is None and low is None and high is None
+    ranged = low is not None or high is not None
 
     def check(value: Any, where: str) -> Any:
         if type(value) is kind:
             if bounded:
                 if floor <= value <= ceiling:
                     return value
-            elif (max_len is None or len(value) <= max_len) and (
-                    plain or (value in choices and low is None and high is None)):
+            elif not ranged and (max_len is None or len(value) <= max_len) and (
+                    choices is None or value in choices):
                 return value
         checked = _check_scalar(value, kind, where)
         if max_len is not None and len(checked) > max_len:
