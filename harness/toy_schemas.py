@@ -32,6 +32,15 @@ class ToyChild(Schema):
             self.ctx.command_motors(v, 0.0)
 
 
+class HungChild(ToyChild):
+    """A :class:`ToyChild` whose first iteration as ACTIVE never ends: a busy loop holding the
+    interpreter (a driver's bug, at its real-time priority when it has one)."""
+
+    def iterate(self) -> None:
+        while self.ctx.active:
+            pass
+
+
 class ToyParent(Schema):
     """Wakes the children listed in ``children`` (comma separated) while ACTIVE, re-waking
     any that fell asleep; its arbitration prefers the order of ``priority``. With

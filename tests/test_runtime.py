@@ -261,6 +261,33 @@ def test_the_planning_schemas_yield_to_the_motor_path():
     assert all(nice[name] > 0 for name in set(SCHEMAS) - motor_path)
 
 
+def test_a_driver_hung_at_its_realtime_priority_goes_stale_and_the_motors_are_held(
+        processes, observer, tmp_path):
+    """A driver's busy loop at SCHED_FIFO neither freezes the machine nor keeps the motors:
+    the runtime (at its own real-time priority) finds it silent and stops the robot."""
+    ready_a, ready_b = tmp_path / "a.ready", tmp_path / "b.ready"
+    ready_b.touch()
+    start_runtime(processes)
+    start_parent(processes, "parent", "a,b", "a,b")
+    processes.start("a", "jde_runtime.cli", "a", "--class", f"{TOYS}:HungChild", "--clock",
+                    "wall", "--param", PERIOD, "--param", f"ready_file={ready_a}",
+                    "--param", "realtime_priority=10")
+    start_child(processes, "b", ready_b, 2.0)
+    wait_alive(observer, {"parent", "a", "b"})
+    observer.request("parent", "wake")
+    wait_state(observer, "b", "ACTIVE")
+    mark = observer.mark()
+    ready_a.touch()
+    wait_state(observer, "a", "ACTIVE")
+    wait_until(lambda: {s.name: s.stale for s in observer.tree().schemas}.get("a"), 10.0,
+               what="the hung driver STALE")
+    wait_until(lambda: any(e.kind == "motors" and e.name == "runtime" and e.value == 0.0
+                           for e in observer.since(mark)), 3.0, what="zero velocity")
+    began = time.monotonic()
+    subprocess.run(["true"], check=True)  # the machine still answers
+    assert time.monotonic() - began < 1.0
+
+
 def test_only_the_drivers_take_a_realtime_priority():
     priority = {name: node_params(name).get("realtime_priority", 0) for name in SCHEMAS}
     # A driver takes it while ACTIVE; the supervisor, the planner and the tracker are awake
