@@ -123,8 +123,10 @@ def test_operator_cannot_speak_for_navigation(stack: SecureStack):
     for target, action, params in attempts:
         operator.put(keys.runtime_request, ActivationRequest(
             requester=OPERATOR, target=target, action=action, params=params).encode())
-    log = wait_until(lambda: (text := stack.log("runtime")).count("refused ") >= 4 and text,
-                     10, interval=0.1, what="the runtime's refusals in its log")
+    # The runtime handles the requests in order: the last one's refusal comes last. (Counting
+    # "refused " raced: the stack is the module's, and an earlier test's lines count too.)
+    log = wait_until(lambda: "proximity_threshold is not" in (text := stack.log("runtime"))
+                     and text, 10, interval=0.1, what="the runtime's refusals in its log")
     assert "requester 'navigation' on the key of 'the operator'" in log
     assert "vff is not a root schema" in log
     assert "goal_x=1000000000.0 is outside" in log
