@@ -14,6 +14,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+import numba
 import numpy as np
 
 from navigation.detour import detour_heading
@@ -58,28 +59,11 @@ def guarded_speed(points: np.ndarray, v: float, w: float, guard: SpeedGuard) -> 
     nearest echo is now (sliding along a wall is allowed, approaching it is not). A round
     robot turning in place touches nothing, so V = 0 is always safe: VFF may stop, never
     drive into what it sees. Reversing (v ≤ 0) is not guarded."""
-    points = np.asarray(points, np.float64).reshape(-1, 2)
+    points = as_points(points)
     if v <= 0.0 or not len(points):
         return v
-    now = np.hypot(points[:, 0], points[:, 1])
-    keep = min(guard.radius + guard.margin, float(now.min())) - 1e-3
-    for scale in GUARD_SCALES:
-        u = v * scale
-        travel = u * guard.reaction_s + u * u / (2.0 * guard.decel)  # m until standstill
-        near = points[now < keep + travel + 1e-3]
-        if not len(near):
-            return u
-        d = np.linspace(travel / GUARD_SAMPLES, travel, GUARD_SAMPLES)
-        curvature = w / u
-        if abs(curvature) < 1e-6:
-            xs, ys = d, np.zeros_like(d)
-        else:
-            heading = curvature * d
-            xs, ys = np.sin(heading) / curvature, (1.0 - np.cos(heading)) / curvature
-        closest = np.hypot(near[:, None, 0] - xs[None, :], near[:, None, 1] - ys[None, :]).min()
-        if closest >= keep:
-            return u
-    return 0.0
+    return _guarded_speed(points, float(v), float(w), float(guard.radius + guard.margin),
+                          float(guard.reaction_s), float(guard.decel))
 
 
 @dataclass(frozen=True)
@@ -200,18 +184,15 @@ def laser_points(ranges: np.ndarray, angle_min: float, angle_increment: float,
                  range_max: float) -> np.ndarray:
     """(N, 2) robot-frame points (m) of the echoes; ranges ≥ range_max (no echo), ≤ 0 or
     non-finite are dropped (NaN fails both comparisons)."""
-    ranges = np.asarray(ranges, np.float64).ravel()
-    echo = (ranges > 0.0) & (ranges < range_max)
+    ranges = np.array(ranges, np.float64).ravel()  # a writable copy: one compiled kernel
     directions = beam_directions(float(angle_min), float(angle_increment), ranges.size)
-    return ranges[echo, None] * directions[echo]
+    return _echo_points(ranges, directions, float(range_max))
 
 
 def in_security_area(points: np.ndarray, area: SecurityArea) -> bool:
     """True when any robot-frame point lies in the rectangle −back ≤ x ≤ front, |y| ≤ half."""
-    points = np.asarray(points, np.float64).reshape(-1, 2)
-    inside_area = ((points[:, 0] <= area.front) & (points[:, 0] >= -area.back)
-                   & (np.abs(points[:, 1]) <= area.half_width))
-    return bool(inside_area.any())
+    return _in_rectangle(as_points(points), float(area.front), float(area.back),
+                         float(area.half_width))
 
 
 def repulsions(points: np.ndarray, angle_increment: float, params: VffParams,
@@ -219,14 +200,10 @@ def repulsions(points: np.ndarray, angle_increment: float, params: VffParams,
     """(N, 2) robot-frame repulsion of each point: −p̂ · gain / d² for points closer than
     ``window`` (zero beyond), the gain scaled by the scan's angular step so it does not
     depend on the laser, and by the point's weight (default 1: one beam)."""
-    points = np.asarray(points, np.float64).reshape(-1, 2)
-    weights = np.ones(len(points)) if weights is None else np.asarray(weights, np.float64)
-    d = np.hypot(points[:, 0], points[:, 1])
-    near = (d < params.window) & (d > 1e-6)
-    forces = np.zeros((len(points), 2))
+    points = as_points(points)
+    weights = np.ones(len(points)) if weights is None else np.array(weights, np.float64)
     gain = params.repulsion_gain * math.degrees(abs(angle_increment))
-    forces[near] = -gain * weights[near, None] * points[near] / d[near, None] ** 3  # p̂ / d²
-    return forces
+    return _repulsions(points, weights, float(params.window), float(gain))
 
 
 def vff_resultant(points: np.ndarray, attraction: float | None, angle_increment: float,
@@ -248,11 +225,8 @@ def path_blocked(points: np.ndarray, attraction: float, half_width: float,
                  reach: float) -> bool:
     """True when a robot-frame point (m) lies on the way along ``attraction`` (rad, robot
     frame): 0 < along ≤ ``reach`` m and |across| ≤ ``half_width`` m."""
-    points = np.asarray(points, np.float64).reshape(-1, 2)
-    c, s = math.cos(attraction), math.sin(attraction)
-    along = points[:, 0] * c + points[:, 1] * s
-    across = points[:, 1] * c - points[:, 0] * s
-    return bool(((along > 0.0) & (along <= reach) & (np.abs(across) <= half_width)).any())
+    return _on_way(as_points(points), math.cos(attraction), math.sin(attraction),
+                   float(reach), float(half_width))
 
 
 def steer(attraction: float | None, repulsion: np.ndarray, points: np.ndarray,
@@ -294,9 +268,7 @@ def steer(attraction: float | None, repulsion: np.ndarray, points: np.ndarray,
 
 def clearance_ahead(points: np.ndarray, half_width: float) -> float:
     """Distance (m) of the nearest point ahead (x > 0) within ±half_width; inf if none."""
-    points = np.asarray(points, np.float64).reshape(-1, 2)
-    ahead = (points[:, 0] > 0) & (np.abs(points[:, 1]) <= half_width)
-    return float(np.hypot(*points[ahead].T).min()) if ahead.any() else math.inf
+    return _clearance(as_points(points), float(half_width))
 
 
 def vff_command(ranges: np.ndarray, angle_min: float, angle_increment: float,
@@ -353,3 +325,106 @@ def vff_command(ranges: np.ndarray, angle_min: float, angle_increment: float,
                                clearance_slow=params.clearance_slow, v_close=params.v_close)
     cmd_v = guarded_speed(points, cmd_v, cmd_w, params.guard)
     return VffCommand(cmd_v, cmd_w, ready, wrap_angle(theta + error), error, clear, side)
+
+
+def as_points(points: np.ndarray) -> np.ndarray:
+    """``points`` as the (N, 2) C-ordered float64 array the kernels below are compiled for
+    (the same array when it already is one)."""
+    return np.ascontiguousarray(points, np.float64).reshape(-1, 2)
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the kernels now, not in the first iteration."""
+    points = laser_points(np.array([1.0, 9.0], np.float32), 0.0, 0.1, 8.0)
+    in_security_area(points, SecurityArea(1.0, 0.0, 0.5))
+    _repulsions(points, np.ones(len(points)), 1.5, 1.0)
+    path_blocked(points, 0.0, 0.5, 1.0)
+    guarded_speed(points, 0.5, 0.1, SpeedGuard(0.2, 0.05, 2.0, 0.2))
+    clearance_ahead(points, 0.5)
+
+
+# The kernels of the per-scan work on the motor path, each one pass over the points. Written
+# as loops, not numpy expressions: on these machines an iteration starts with cold caches
+# (its thread slept since the last scan), and a dozen numpy calls per function cost several
+# times a compiled loop's few hundred instructions.
+
+@numba.njit(cache=True)
+def _echo_points(ranges, directions, range_max):
+    count = 0
+    for r in ranges:
+        if 0.0 < r < range_max:
+            count += 1
+    points = np.empty((count, 2))
+    k = 0
+    for i, r in enumerate(ranges):
+        if 0.0 < r < range_max:
+            points[k, 0] = r * directions[i, 0]
+            points[k, 1] = r * directions[i, 1]
+            k += 1
+    return points
+
+
+@numba.njit(cache=True)
+def _guarded_speed(points, v, w, body, reaction_s, decel):
+    now = np.empty(points.shape[0])
+    for i in range(points.shape[0]):
+        now[i] = math.hypot(points[i, 0], points[i, 1])
+    keep = min(body, now.min()) - 1e-3
+    for scale in GUARD_SCALES:
+        u = v * scale
+        travel = u * reaction_s + u * u / (2.0 * decel)  # m until standstill
+        curvature = w / u
+        closest = math.inf
+        for i in range(points.shape[0]):
+            if not now[i] < keep + travel + 1e-3:
+                continue
+            for k in range(1, GUARD_SAMPLES + 1):  # poses along the stopping arc
+                d = travel * k / GUARD_SAMPLES
+                if abs(curvature) < 1e-6:
+                    x, y = d, 0.0
+                else:
+                    heading = curvature * d
+                    x, y = math.sin(heading) / curvature, (1.0 - math.cos(heading)) / curvature
+                closest = min(closest, math.hypot(points[i, 0] - x, points[i, 1] - y))
+        if closest >= keep:  # inf: no echo near enough to matter
+            return u
+    return 0.0
+
+
+@numba.njit(cache=True)
+def _in_rectangle(points, front, back, half_width):
+    for i in range(points.shape[0]):
+        if -back <= points[i, 0] <= front and abs(points[i, 1]) <= half_width:
+            return True
+    return False
+
+
+@numba.njit(cache=True)
+def _repulsions(points, weights, window, gain):
+    forces = np.zeros_like(points)
+    for i in range(points.shape[0]):
+        d = math.hypot(points[i, 0], points[i, 1])
+        if 1e-6 < d < window:
+            scale = d ** 3.0
+            forces[i, 0] = -gain * weights[i] * points[i, 0] / scale  # p̂ / d²
+            forces[i, 1] = -gain * weights[i] * points[i, 1] / scale
+    return forces
+
+
+@numba.njit(cache=True)
+def _on_way(points, c, s, reach, half_width):
+    for i in range(points.shape[0]):
+        along = points[i, 0] * c + points[i, 1] * s
+        across = points[i, 1] * c - points[i, 0] * s
+        if 0.0 < along <= reach and abs(across) <= half_width:
+            return True
+    return False
+
+
+@numba.njit(cache=True)
+def _clearance(points, half_width):
+    nearest = math.inf
+    for i in range(points.shape[0]):
+        if points[i, 0] > 0.0 and abs(points[i, 1]) <= half_width:
+            nearest = min(nearest, math.hypot(points[i, 0], points[i, 1]))
+    return nearest

@@ -19,6 +19,7 @@ from navigation.follow import field_direction
 from navigation.giveway import Mover, choose, threat
 from navigation.lookahead import walk_path
 from navigation.vff import laser_points
+from navigation.vff import warm_up as warm_vff
 from schemas.body import give_way_params
 from schemas.field_driver import FieldDriver
 from schemas.field_input import Field
@@ -32,6 +33,7 @@ class GiveWay(FieldDriver):
 
     def setup(self) -> None:
         super().setup()
+        warm_vff()  # laser_points' kernel
         self._settings = give_way_params(self.params)
         self._scan = self.ctx.subscribe(self.ctx.keys.laser, LaserScan)
         self._tracks = self.ctx.subscribe(self.ctx.keys.stimulus(TRACKS_STIMULUS),

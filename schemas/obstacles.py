@@ -23,6 +23,7 @@ from jde_runtime.schema import Schema
 from jde_runtime.states import SchemaKind
 from navigation._params import from_mapping
 from navigation.echo_filter import to_world, unexplained
+from navigation.echo_filter import warm_up as warm_echo_filter
 from navigation.evidence import EvidenceGrid
 from navigation.evidence import warm_up as warm_evidence
 from navigation.tracking import Tracker, TrackerParams, clusters
@@ -49,7 +50,8 @@ class Obstacles(Schema):
     node = "obstacles"
 
     def setup(self) -> None:
-        warm_evidence()
+        warm_evidence()  # the first iterations must not wait for numba
+        warm_echo_filter()
         self._settings = from_mapping(TrackerParams, self.params)
         self._tracker = Tracker(self._settings)
         self._evidence: EvidenceGrid | None = None

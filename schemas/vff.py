@@ -16,7 +16,9 @@ import numpy as np
 from jde_runtime.protocol import LaserScan
 from jde_runtime.states import SchemaState
 from navigation.echo_filter import unexplained
+from navigation.echo_filter import warm_up as warm_echo_filter
 from navigation.echo_memory import EchoMemory
+from navigation.echo_memory import warm_up as warm_echo_memory
 from navigation.follow import field_direction, wrap_angle
 from navigation.vff import (
     guarded_speed,
@@ -26,6 +28,7 @@ from navigation.vff import (
     security_at,
     vff_command,
 )
+from navigation.vff import warm_up as warm_vff
 from schemas.body import vff_params
 from schemas.field_driver import FieldDriver
 from schemas.field_input import Field
@@ -36,6 +39,9 @@ class VFF(FieldDriver):
 
     def setup(self) -> None:
         super().setup()
+        warm_vff()  # the first iteration must not wait for numba
+        warm_echo_memory()
+        warm_echo_filter()
         self._configure()
         self._scan = self.ctx.subscribe(self.ctx.keys.laser, LaserScan)
         self._invaded_at = -math.inf  # s sim time the rectangle was last invaded
@@ -67,8 +73,7 @@ class VFF(FieldDriver):
             pose = (scan.x, scan.y, scan.theta)
             points = laser_points(scan.ranges_array(), scan.angle_min, scan.angle_increment,
                                   scan.range_max)
-            self._memory.add(scan.stamp, pose, points[np.hypot(*points.T) < self._settings.window]
-                             if len(points) else points)
+            self._memory.add(scan.stamp, pose, points, within=self._settings.window)
             angle_max = scan.angle_min + scan.angle_increment * (scan.count - 1)
             self._perceived = (points, self._memory.out_of_view(
                 pose, scan.angle_min, angle_max, scan.angle_increment))
