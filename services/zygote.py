@@ -6,7 +6,10 @@ every process keeps its own copy of them. The zygote pays that once: it imports 
 MODULEs (the stack's main modules) import, the registered schemas' modules, and runs the
 project's kernel ``warm_up()`` functions and parses the shipped parameter files; then it forks
 one child per request of the supervisor, which runs its MODULE as ``__main__``. A start or a
-restart costs a fork, and the children share the imported pages copy-on-write.
+restart costs a fork, and the children share the imported pages copy-on-write. When numba had
+to compile kernels missing from its cache (a fresh clone), the zygote starts itself again
+(``JDE_ZYGOTE_RESTARTED`` set, once), loading them from the cache: otherwise the compiler's
+memory, some 120 MB, would be copied into every child.
 
 Forking is safe because the zygote never opens a Zenoh session (a process forked after one is
 open cannot open a working one) and runs no thread but its own (checked before it serves);
@@ -53,6 +56,7 @@ PR_SET_NAME = 15
 
 REPO = Path(__file__).resolve().parents[1]
 MAX_PACKET = 1 << 20  # bytes: a request carries a whole environment
+RECOMPILED = "JDE_ZYGOTE_RESTARTED"  # set when the zygote restarted after compiling: once
 
 
 def send(control: socket.socket, **message: object) -> None:
@@ -98,6 +102,21 @@ def preload(main_modules: list[str]) -> list[str]:
             _or_fail(lambda _name, call=warm_up: call(), name, failed)
     _or_fail(lambda _name: load_all(), "the shipped parameters", failed)  # parsed once
     return failed
+
+
+def compiled_anew() -> bool:
+    """True when numba compiled a project kernel rather than loading it from its cache."""
+    if "numba" not in sys.modules:
+        return False
+    from numba.core.registry import CPUDispatcher
+
+    for module in list(sys.modules.values()):
+        source = getattr(module, "__file__", None) or ""
+        if source and Path(source).resolve().is_relative_to(REPO) and any(
+                isinstance(value, CPUDispatcher) and value.stats.cache_misses
+                for value in vars(module).values()):
+            return True
+    return False
 
 
 def _or_fail(call, name: str, failed: list[str]):  # noqa: ANN001, ANN202 - local helper
@@ -222,6 +241,11 @@ def main() -> None:
     control = socket.socket(fileno=int(control_fd))
     began = time.monotonic()
     failed = preload(main_modules)
+    if compiled_anew() and RECOMPILED not in os.environ:
+        # A fresh clone: numba compiled kernels and wrote them to its cache. The compiler's
+        # memory (some 120 MB) would be copied into every child: start again, loading them.
+        os.environ[RECOMPILED] = "1"
+        os.execv(sys.executable, [sys.executable, "-m", "services.zygote", *sys.argv[1:]])
     gc.freeze()
     threads = len(os.listdir("/proc/self/task"))
     if threads != 1:

@@ -165,6 +165,29 @@ def test_without_the_zygote_children_are_spawned(echo):
     assert reports.of(child.pid)["ppid"] == os.getpid()
 
 
+def memory_of(pid: int) -> tuple[int, bool]:
+    """(VmRSS kB, restarted after compiling) of a process."""
+    status = dict(line.split(":", 1) for line in Path(f"/proc/{pid}/status").read_text()
+                  .splitlines())
+    environ = Path(f"/proc/{pid}/environ").read_bytes().split(b"\0")
+    return int(status["VmRSS"].split()[0]), b"JDE_ZYGOTE_RESTARTED=1" in environ
+
+
+def test_a_zygote_that_compiled_kernels_restarts_without_the_compilers_memory(echo, tmp_path):
+    make, reports = echo
+    cache = str(tmp_path / "numba-cache")  # empty: as on a fresh clone
+    fresh = make("echo-fresh", NUMBA_CACHE_DIR=cache)
+    reports.of(fresh.children[0].pid)
+    fresh_rss, restarted_once = memory_of(zygote_pid(fresh))
+    assert restarted_once
+    cached = make("echo-cached", NUMBA_CACHE_DIR=cache)  # the kernels now come from the cache
+    reports.of(cached.children[0].pid)
+    cached_rss, restarted_again = memory_of(zygote_pid(cached))
+    assert not restarted_again
+    # Without the restart the first zygote held ~120 MB more, copied into every child.
+    assert abs(fresh_rss - cached_rss) < 20_000, (fresh_rss, cached_rss)
+
+
 SUPERVISOR = '''
 import json, sys, time
 from services.launch import ProcessSpec, Supervisor
