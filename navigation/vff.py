@@ -59,7 +59,7 @@ def guarded_speed(points: np.ndarray, v: float, w: float, guard: SpeedGuard) -> 
     nearest echo is now (sliding along a wall is allowed, approaching it is not). A round
     robot turning in place touches nothing, so V = 0 is always safe: VFF may stop, never
     drive into what it sees. Reversing (v ≤ 0) is not guarded."""
-    points = as_points(points)
+    points = _as_points(points)
     if v <= 0.0 or not len(points):
         return v
     return _guarded_speed(points, float(v), float(w), float(guard.radius + guard.margin),
@@ -191,7 +191,7 @@ def laser_points(ranges: np.ndarray, angle_min: float, angle_increment: float,
 
 def in_security_area(points: np.ndarray, area: SecurityArea) -> bool:
     """True when any robot-frame point lies in the rectangle −back ≤ x ≤ front, |y| ≤ half."""
-    return _in_rectangle(as_points(points), float(area.front), float(area.back),
+    return _in_rectangle(_as_points(points), float(area.front), float(area.back),
                          float(area.half_width))
 
 
@@ -200,7 +200,7 @@ def repulsions(points: np.ndarray, angle_increment: float, params: VffParams,
     """(N, 2) robot-frame repulsion of each point: −p̂ · gain / d² for points closer than
     ``window`` (zero beyond), the gain scaled by the scan's angular step so it does not
     depend on the laser, and by the point's weight (default 1: one beam)."""
-    points = as_points(points)
+    points = _as_points(points)
     weights = np.ones(len(points)) if weights is None else np.array(weights, np.float64)
     gain = params.repulsion_gain * math.degrees(abs(angle_increment))
     return _repulsions(points, weights, float(params.window), float(gain))
@@ -225,7 +225,7 @@ def path_blocked(points: np.ndarray, attraction: float, half_width: float,
                  reach: float) -> bool:
     """True when a robot-frame point (m) lies on the way along ``attraction`` (rad, robot
     frame): 0 < along ≤ ``reach`` m and |across| ≤ ``half_width`` m."""
-    return _on_way(as_points(points), math.cos(attraction), math.sin(attraction),
+    return _on_way(_as_points(points), math.cos(attraction), math.sin(attraction),
                    float(reach), float(half_width))
 
 
@@ -268,7 +268,7 @@ def steer(attraction: float | None, repulsion: np.ndarray, points: np.ndarray,
 
 def clearance_ahead(points: np.ndarray, half_width: float) -> float:
     """Distance (m) of the nearest point ahead (x > 0) within ±half_width; inf if none."""
-    return _clearance(as_points(points), float(half_width))
+    return _clearance(_as_points(points), float(half_width))
 
 
 def vff_command(ranges: np.ndarray, angle_min: float, angle_increment: float,
@@ -327,7 +327,7 @@ def vff_command(ranges: np.ndarray, angle_min: float, angle_increment: float,
     return VffCommand(cmd_v, cmd_w, ready, wrap_angle(theta + error), error, clear, side)
 
 
-def as_points(points: np.ndarray) -> np.ndarray:
+def _as_points(points: np.ndarray) -> np.ndarray:
     """``points`` as the (N, 2) C-ordered float64 array the kernels below are compiled for
     (the same array when it already is one)."""
     return np.ascontiguousarray(points, np.float64).reshape(-1, 2)
