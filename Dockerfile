@@ -26,6 +26,7 @@ COPY --from=build /opt/jde /opt/jde
 ENV PATH=/opt/jde/bin:$PATH \
     PYTHONUNBUFFERED=1 \
     NUMBA_CACHE_DIR=/opt/jde/numba-cache \
+    MALLOC_ARENA_MAX=2 \
     JDE_ROUTER=tcp/router:7447 \
     JDE_ROBOT=robot
 # The Navigation schema writes its run traces under its trace_dir (relative to the cwd).

@@ -20,8 +20,8 @@ simulator and every navigation schema, each its own process, forked from one zyg
    are forked from), read from /proc while the robot drives in part 1: VmRSS (and the peak
    VmHWM) counts every page a process maps, shared ones in each sharer, so its sum counts
    the zygote's copy-on-write pages once per child; PSS (smaps_rollup) divides a shared page
-   among its sharers, so its sum is the memory the stack really holds: the target (≤ 600 MiB)
-   is judged on the PSS sum. ``JDE_ZYGOTE=0`` measures spawned processes instead.
+   among its sharers, so its sum is the memory the stack really holds: the target (≤ 600 MB,
+   572 MiB) is judged on the PSS sum. ``JDE_ZYGOTE=0`` measures spawned processes instead.
 
     python benchmarks/e2e_bench.py [--samples 1000] [--latency-rate 1] [--rates 10 20 30 50 0]
         [--rtf-param navigation:plan_timeout_s=600] [--skip-latency] [--skip-rtf]
@@ -68,6 +68,8 @@ STARTUP_S = 120.0  # s wall: first runs compile numba kernels
 LEG_TIMEOUT_S = 180.0  # s wall, at most, for one goal
 MEMORY_PERIOD_S = 1.0  # s wall between /proc samples
 LASER_PERIOD_S = 1.0 / float(node_params("simulator")["laser_hz"])  # s: a scan's cadence
+MEMORY_TARGET = 600e6  # bytes, the whole stack's PSS while driving (600 MB = 572 MiB)
+MIB = 1 << 20
 
 
 def free_port() -> int:
@@ -372,9 +374,12 @@ def latency_and_memory(args: argparse.Namespace, work: Path) -> None:
     for name in rss:
         print(f"   {name:<16} {pss[name] / 1024:7.1f}  {rss[name] / 1024:7.1f}  "
               f"{peaks.get(name, 0) / 1024:7.1f}")
-    print(f"   {'whole stack':<16} {sum(pss.values()) / 1024:7.1f}  "
+    whole = sum(pss.values()) * 1024  # bytes
+    print(f"   {'whole stack':<16} {whole / MIB:7.1f}  "
           f"{sum(rss.values()) / 1024:7.1f}  {sum(peaks.values()) / 1024:7.1f}  "
-          "(target: PSS sum ≤ 600 MiB; the VmRSS sum counts shared pages once per process)")
+          "(the VmRSS sum counts shared pages once per process)")
+    print(f"   PSS sum {whole / 1e6:.0f} MB (target ≤ {MEMORY_TARGET / 1e6:.0f} MB: "
+          f"{'met' if whole <= MEMORY_TARGET else 'NOT met'})")
 
 
 def real_time_factor(args: argparse.Namespace, work: Path) -> None:

@@ -31,7 +31,7 @@ READY_TIMEOUT_S = 120.0  # s wall: the zygote's imports and kernel caches, on a 
 REPLY_TIMEOUT_S = 10.0  # s wall: a fork is milliseconds; no answer = a zygote gone wrong
 ZYGOTE_STARTS = 3  # zygotes started at most, then children are spawned
 MAX_PACKET = 1 << 16
-STARTUP_ONLY = ("PYTHON", "NUMBA_", "OPENBLAS_", "OMP_", "MKL_")
+STARTUP_ONLY = ("PYTHON", "NUMBA_", "OPENBLAS_", "OMP_", "MKL_", "MALLOC_")
 """Prefixes of variables an interpreter or a preloaded library reads only when it starts: a
 child whose own environment sets one is spawned (the zygote started without it)."""
 

@@ -196,6 +196,10 @@ class Supervisor:
         path = env.get("PYTHONPATH", "")
         env["PYTHONPATH"] = str(REPO) + (os.pathsep + path if path else "")
         env["PYTHONUNBUFFERED"] = "1"
+        # glibc gives each thread that allocates an arena of its own (Zenoh runs a dozen per
+        # process) and keeps what was freed in each: with two per process the stack held
+        # 10-30 MB less while driving (e2e_bench, runs side by side), at the same latency.
+        env.setdefault("MALLOC_ARENA_MAX", "2")
         return env
 
     def start(self) -> None:
