@@ -4,19 +4,25 @@
 #   docker build --build-arg BASE_IMAGE=jde-nav-base:bookworm -t jde-nav .   # any Debian/Python
 #
 # BASE_IMAGE needs python3 (>= 3.11) with the venv module. When build/wheels/ holds wheels of
-# jde-nav and all its dependencies (`pip wheel . -w build/wheels`), the build installs them
-# with --no-index and needs no network at all; otherwise pip installs from the index.
+# every dependency and build/app/ the wheel of jde-nav (`pip wheel . -w build/wheels`, then
+# jde_nav-*.whl moved to build/app/, as docker/verify.sh does), the build installs them with
+# --no-index and needs no network at all; otherwise pip installs from the index.
 ARG BASE_IMAGE=python:3.11-slim-bookworm
 
 FROM ${BASE_IMAGE} AS build
-# Lets docker/verify.sh remove this stage's image afterwards.
+# Lets docker/verify.sh find this stage's images (its build cache) afterwards.
 LABEL jde-nav.stage=build
-COPY . /src
+# The dependencies first, in a layer of their own keyed by pyproject.toml and the dependency
+# wheels only: a rebuild after a change of the sources starts below it. (The wheels land
+# beside pyproject.toml; the wildcard lets the build go on when there is no build/wheels/.)
+COPY pyproject.toml docker/install_deps.py build/wheel[s] /src/deps/
 RUN python3 -m venv /opt/jde \
- && if ls /src/build/wheels/*.whl >/dev/null 2>&1; then \
-        /opt/jde/bin/pip install --no-cache-dir --no-index --find-links /src/build/wheels jde-nav; \
+ && /opt/jde/bin/python /src/deps/install_deps.py /src/deps/pyproject.toml /src/deps
+COPY . /src
+RUN if ls /src/build/app/jde_nav-*.whl >/dev/null 2>&1; then \
+        /opt/jde/bin/pip install --no-cache-dir --no-index --no-deps /src/build/app/jde_nav-*.whl; \
     else \
-        /opt/jde/bin/pip install --no-cache-dir /src; \
+        /opt/jde/bin/pip install --no-cache-dir --no-deps /src; \
     fi \
  && mkdir -p /opt/jde/docker && cp /src/docker/router.py /src/docker/healthcheck.py /opt/jde/docker/ \
  && NUMBA_CACHE_DIR=/opt/jde/numba-cache /opt/jde/bin/python /src/docker/warm_numba.py

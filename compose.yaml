@@ -18,6 +18,11 @@
 # network (Zenoh multicast scouting does not cross containers: endpoints are explicit). The
 # router port is published on the host's loopback only; set JDE_ROUTER_BIND=0.0.0.0 to let
 # other hosts (e.g. schemas running elsewhere, with their role's credentials) connect.
+# Real-time priority (the motor path's SCHED_FIFO, see ARCHITECTURE.md) is an opt-in override,
+# since many engines refuse the rlimit it needs (every container would fail to start):
+#   docker compose -f compose.yaml -f compose.rt.yaml up -d --build
+# Without it each process says once that its real-time priority was refused and runs at the
+# normal priority.
 # Variables: JDE_SECRETS, JDE_SCHEME, JDE_TLS_DIR, JDE_IMAGE, JDE_BASE_IMAGE, JDE_ROUTER_BIND,
 # JDE_ROUTER_PORT, JDE_ROBOT, JDE_MAP, JDE_RATE, JDE_HEALTH_INTERVAL.
 
@@ -28,8 +33,6 @@ x-jde: &jde
     JDE_ROUTER: ${JDE_SCHEME:-tcp}/router:7447
     JDE_ROBOT: ${JDE_ROBOT:-robot}
   init: true
-  ulimits:
-    rtprio: 99  # the motor path may take its real-time priority (realtime_priority) unprivileged
   depends_on:
     router:
       condition: service_healthy

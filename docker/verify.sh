@@ -10,10 +10,12 @@
 #   6. waits until every service is healthy, checks that a client without credentials is
 #      refused, sends a goal with jde-ctl as the operator from the host through the published
 #      router port and checks that it is reached (exit 0),
-#   7. tears everything down (containers, network, volume, our image) and prints timings.
+#   7. tears everything down (containers, network, volume, our image; the build stage stays
+#      as the next build's cache, the dependencies' layer above all) and prints timings.
 #
 # usage: sudo docker/verify.sh        env: JDE_VERIFY_GOAL ("X Y", default "20 3" on the
-#        office map: east-west corridor, then south), JDE_VERIFY_TIMEOUT (s for the goal, default 180), JDE_KEEP_IMAGE=1,
+#        office map: east-west corridor, then south), JDE_VERIFY_TIMEOUT (s for the goal, default 180),
+#        JDE_VERIFY_RT=1 (also compose.rt.yaml: the real-time override), JDE_KEEP_IMAGE=1,
 #        JDE_KEEP_DOCKERD=1, JDE_HEALTH_TIMEOUT (s, default 180), PYTHON (host interpreter for
 #        the wheels and the host venv of jde / jde-ctl, default python3).
 set -euo pipefail
@@ -32,13 +34,15 @@ started_dockerd=""
 compose_up=""
 t0=$SECONDS
 declare -a timings=()
+compose_files=(-f compose.yaml)
+[[ -n "${JDE_VERIFY_RT:-}" ]] && compose_files+=(-f compose.rt.yaml)
 
 step() { echo "== $*"; step_start=$SECONDS; }
 done_step() { timings+=("$1: $((SECONDS - step_start)) s"); }
 compose() {
     JDE_SECRETS="$work/secrets" \
     JDE_IMAGE="$image" JDE_BASE_IMAGE="$base_image" JDE_ROUTER_PORT="$port" \
-        JDE_HEALTH_INTERVAL=3s docker-compose -p "$project" -f compose.yaml "$@"
+        JDE_HEALTH_INTERVAL=3s docker-compose -p "$project" "${compose_files[@]}" "$@"
 }
 
 cleanup() {
@@ -54,7 +58,9 @@ cleanup() {
     fi
     if [[ -z "${JDE_KEEP_IMAGE:-}" ]] && docker image inspect "$image" >/dev/null 2>&1; then
         docker image rm "$image" >/dev/null
-        docker image prune -f --filter "label=jde-nav.stage=build" >/dev/null
+        # The build stage's images are the build cache of the next run (the dependencies'
+        # layer above all): only those unused for a week go.
+        docker image prune -f --filter "label=jde-nav.stage=build" --filter "until=168h" >/dev/null
     fi
     if [[ -n "$started_dockerd" && -z "${JDE_KEEP_DOCKERD:-}" ]]; then
         kill "$started_dockerd" 2>/dev/null && wait "$started_dockerd" 2>/dev/null
@@ -97,8 +103,11 @@ done_step "base image"
 
 step "wheels (host: $("$python" --version))"
 # A stale build/lib would put deleted modules back into the jde-nav wheel.
-rm -rf build/lib build/bdist.* build/wheels/jde_nav-*.whl
+rm -rf build/lib build/bdist.* build/wheels/jde_nav-*.whl build/app
 "$python" -m pip wheel -q . -w build/wheels
+# jde-nav's own wheel apart from its dependencies': the image installs the dependencies in a
+# layer of their own, which the engine's build cache keeps while they do not change.
+mkdir -p build/app && mv build/wheels/jde_nav-*.whl build/app/
 done_step "wheels"
 
 port="$("$python" -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')"
@@ -106,7 +115,8 @@ port="$("$python" -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0))
 step "host tools and credentials (jde secrets)"
 # The host's own jde / jde-ctl come from the wheels just built (no network, no system packages).
 "$python" -m venv "$work/venv"
-"$work/venv/bin/pip" install -q --no-index --find-links build/wheels jde-nav
+"$work/venv/bin/pip" install -q --no-index --find-links build/wheels --find-links build/app \
+    jde-nav
 "$work/venv/bin/jde" secrets "$work/secrets" >/dev/null
 done_step "host tools and credentials"
 
@@ -133,6 +143,10 @@ while :; do
     sleep 1
 done
 done_step "stack healthy (${#services[@]} services)"
+# What the engine made of the real-time priority: each process that wanted it says once
+# whether it was refused (the default compose.yaml asks the engine for no rtprio limit).
+refusals="$(compose logs --no-color 2>&1 | grep -c 'real-time priority .* refused' || true)"
+echo "   real-time priority refused in $refusals process(es), each at the normal priority"
 
 step "goal ${goal[*]} from the host"
 router="tcp/127.0.0.1:$port"

@@ -66,8 +66,8 @@ def set_realtime(priority: int, log: logging.Logger) -> bool:
     as it wakes. The processes given a priority use ~1-3 % of a core each, and the kernel
     keeps 5 % of every second for the others whatever a real-time thread does
     (sched_rt_runtime_us). Raising the policy needs CAP_SYS_NICE (root) or an rtprio limit
-    (``ulimit -r``; Compose sets one); without it the process says so once and runs at the
-    normal priority. Returns whether every thread took the policy."""
+    (``ulimit -r``; Compose's opt-in ``compose.rt.yaml``); without it the process says so
+    once and runs at the normal priority. Returns whether every thread took the policy."""
     policy = os.SCHED_FIFO if priority > 0 else os.SCHED_OTHER
     try:
         param = os.sched_param(priority)

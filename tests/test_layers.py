@@ -96,3 +96,22 @@ def test_compose_runs_the_processes_of_jde_up():
                 spec.name]["env_file"], spec.name
         else:
             assert set(stack_args) <= set(command[1:]), spec.name
+
+
+# What an engine may refuse a container (rootless Docker, Podman, hosted runners): a file
+# that asks for one of them does not start at all there.
+REFUSABLE = ("ulimits", "cap_add", "privileged", "sysctls", "devices", "security_opt")
+
+
+def test_compose_asks_nothing_an_engine_may_refuse_and_the_realtime_override_is_apart():
+    compose = yaml.safe_load((REPO / "compose.yaml").read_text())["services"]
+    asked = {(name, key) for name, service in compose.items() for key in REFUSABLE
+             if key in service}
+    assert not asked, f"compose.yaml asks for {sorted(asked)}: put it in an override file"
+    override = yaml.safe_load((REPO / "compose.rt.yaml").read_text())["services"]
+    # The override only raises the rtprio limit, of services the stack has, and of the ones
+    # whose parameters take a real-time priority.
+    assert set(override) <= set(compose)
+    assert {"router", "runtime", "sim", "follow-gradient", "vff"} <= set(override)
+    for name, service in override.items():
+        assert service == {"ulimits": {"rtprio": 99}}, name
