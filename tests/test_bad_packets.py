@@ -5,7 +5,6 @@ value with one clear line and keeps working."""
 
 from __future__ import annotations
 
-import argparse
 import os
 import subprocess
 import sys
@@ -27,9 +26,7 @@ from jde_runtime.protocol import (
     Pose,
 )
 from jde_runtime.wire import MalformedMessage
-from jde_runtime.zenoh_session import ZenohSettings
 from services.client import query_one
-from services.up import Watcher
 from simulator.protocol import MoverSpec, SimReply, SimReset
 from tests.conftest import REPO, Processes, wait_until
 from tests.test_runtime import TOYS, start_runtime, wait_alive, wait_state
@@ -282,22 +279,36 @@ def test_jde_up_refuses_a_goal_outside_the_map_at_once(tmp_path):
     assert "started" not in result.stdout  # nothing was started
 
 
-def test_a_failing_watcher_ends_jde_up_once(router_endpoint, robot, monkeypatch):
-    """The goal checked again against the map the simulator serves (e.g. --no-sim): a failure
-    there ends --once with the reason, instead of a dead thread and a stack that never
-    stops."""
-    def refuse(self, session):  # noqa: ANN001, ANN202
-        raise ValueError("goal (500, 500) is outside the map 'office'")
+@pytest.mark.slow
+def test_a_goal_outside_the_served_map_ends_jde_up_once(processes, router_endpoint, robot,
+                                                       tmp_path):
+    """With --no-sim (the robot is another process) the goal can only be checked against the
+    map the robot serves: a goal outside it ends --once with the reason, instead of a dead
+    thread and a stack that never stops; a goal inside it is sent and reached (the positive
+    control, on the same simulator)."""
+    processes.start("sim", "simulator.service", "--map", "small", "--rate", "5")
 
-    monkeypatch.setattr(Watcher, "_watch", refuse)
-    said: list[str] = []
-    supervisor = argparse.Namespace(say=said.append)
-    stop = threading.Event()
-    watcher = Watcher(argparse.Namespace(once=True), ZenohSettings(
-        router=router_endpoint, robot=robot), supervisor, stop)  # type: ignore[arg-type]
-    watcher.start()
-    watcher.join(30.0)
-    assert not watcher.is_alive() and stop.is_set()
-    assert watcher.outcome == "failed"
-    assert watcher.error == "goal (500, 500) is outside the map 'office'"
-    assert said == ["error: goal (500, 500) is outside the map 'office'"]
+    def up(*goal: str) -> subprocess.Popen[str]:
+        return subprocess.Popen(
+            [sys.executable, "-m", "services.up", "up", "--no-sim", "--external-router",
+             "--router", router_endpoint, "--robot", robot, "--goal",
+             *goal, "--once"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+            text=True, env=dict(os.environ, PYTHONPATH=str(REPO)), start_new_session=True)
+
+    outside = up("30", "20")  # outside the 10 × 8 m small map
+    try:
+        out, err = outside.communicate(timeout=120)
+    finally:
+        outside.kill()
+    assert outside.returncode != 0, out + err
+    errors = [line for line in out.splitlines() if "error:" in line]
+    assert len(errors) == 1 and "goal (30, 20) is outside the map 'small'" in errors[0], out
+    assert "navigating to" not in out and "Traceback" not in out + err
+
+    inside = up("8", "4")
+    try:
+        out, err = inside.communicate(timeout=180)
+    finally:
+        inside.kill()
+    assert "navigating to (8, 4)" in out, out + err
+    assert "arrived" in out and inside.returncode == 0, out + err

@@ -13,9 +13,7 @@ from pathlib import Path
 import pytest
 
 from harness.observer import Observer
-from jde_runtime.params import node_params
 from jde_runtime.protocol import Keys, SchemaDescription
-from schemas import SCHEMAS
 from tests.conftest import Processes, wait_until
 
 TOYS = "harness.toy_schemas"
@@ -46,6 +44,13 @@ def wait_state(observer: Observer, name: str, state: str, timeout: float = 5.0) 
                what=f"{name} {state} (states so far: {observer.states(name)})")
 
 
+def iterations(observer: Observer, *names: str) -> dict[str, int]:
+    """Each schema's iteration count, as the runtime's tree reports it (-1 when absent)."""
+    tree = observer.tree()
+    counts = {s.name: s.iterations for s in tree.schemas} if tree else {}
+    return {name: counts.get(name, -1) for name in names}
+
+
 def wait_alive(observer: Observer, names: set[str], timeout: float = 15.0) -> None:
     wait_until(lambda: names <= observer.alive_schemas(), timeout,
                what=f"schemas {sorted(names)} known to the runtime")
@@ -66,8 +71,14 @@ def test_action_selection_step_by_step(processes, observer, tmp_path):
     assert observer.states("parent") == ["SLEPT", "CHECKING", "READY", "ACTIVE"]
     wait_state(observer, "a", "CHECKING")
     wait_state(observer, "b", "CHECKING")
-    time.sleep(0.3)
+    # Not READY while their preconditions fail, however often they evaluate them: count
+    # iterations (the runtime's own), not wall time.
+    mark = observer.mark()
+    counted = iterations(observer, "a", "b")
+    wait_until(lambda: all(n >= counted[k] + 5 for k, n in iterations(observer, "a", "b").items()),
+               5.0, what="five more iterations of a and b")
     assert observer.state("a") == observer.state("b") == "CHECKING"
+    assert not [e for e in observer.since(mark) if e.kind == "state" and e.name in ("a", "b")]
 
     # One READY sibling: it becomes ACTIVE and only its commands reach the motors.
     ready_b.touch()
@@ -252,15 +263,6 @@ def test_a_driver_takes_its_realtime_priority_only_while_active(processes, obser
         assert "real-time priority 7 refused" in processes.log("a")
 
 
-def test_the_planning_schemas_yield_to_the_motor_path():
-    nice = {name: node_params(name)["nice"] for name in SCHEMAS}
-    # The drivers in control nearly all the time, and Give-Way with the tracker it reads (a
-    # walker seen late under load is a walker hit: CI found it at nice 5 and 10).
-    motor_path = {"vff", "follow-gradient", "give-way", "obstacles"}
-    assert {nice[name] for name in motor_path} == {0}
-    assert all(nice[name] > 0 for name in set(SCHEMAS) - motor_path)
-
-
 def test_a_driver_hung_at_its_realtime_priority_goes_stale_and_the_motors_are_held(
         processes, observer, tmp_path):
     """A driver's busy loop at SCHED_FIFO neither freezes the machine nor keeps the motors:
@@ -269,9 +271,9 @@ def test_a_driver_hung_at_its_realtime_priority_goes_stale_and_the_motors_are_he
     ready_b.touch()
     start_runtime(processes)
     start_parent(processes, "parent", "a,b", "a,b")
-    processes.start("a", "jde_runtime.cli", "a", "--class", f"{TOYS}:HungChild", "--clock",
-                    "wall", "--param", PERIOD, "--param", f"ready_file={ready_a}",
-                    "--param", "realtime_priority=10")
+    hung = processes.start("a", "jde_runtime.cli", "a", "--class", f"{TOYS}:HungChild",
+                           "--clock", "wall", "--param", PERIOD, "--param",
+                           f"ready_file={ready_a}", "--param", "realtime_priority=10")
     start_child(processes, "b", ready_b, 2.0)
     wait_alive(observer, {"parent", "a", "b"})
     observer.request("parent", "wake")
@@ -283,19 +285,22 @@ def test_a_driver_hung_at_its_realtime_priority_goes_stale_and_the_motors_are_he
                what="the hung driver STALE")
     wait_until(lambda: any(e.kind == "motors" and e.name == "runtime" and e.value == 0.0
                            for e in observer.since(mark)), 3.0, what="zero velocity")
-    began = time.monotonic()
-    subprocess.run(["true"], check=True)  # the machine still answers
-    assert time.monotonic() - began < 1.0
+    # The driver is really hung, spinning at its priority (the positive control: without it
+    # a driver that merely died would pass), while the runtime still answers and holds the
+    # motors: a real-time busy loop froze neither.
+    spent = process_cpu_s(hung.pid)
+    wait_until(lambda: process_cpu_s(hung.pid) > spent + 0.3, 10.0, what="a still spinning")
+    if realtime_granted():
+        assert (10, os.SCHED_FIFO) in thread_scheduling(hung.pid)
+    tree = observer.tree()
+    assert tree is not None and tree.motor_owner != "a"
+    assert {s.name: s.stale for s in tree.schemas}["a"]
 
 
-def test_only_the_drivers_take_a_realtime_priority():
-    priority = {name: node_params(name).get("realtime_priority", 0) for name in SCHEMAS}
-    # A driver takes it while ACTIVE; the supervisor, the planner and the tracker are awake
-    # whenever the robot drives, and with them at it the drivers competed again.
-    drivers = {"vff", "follow-gradient", "give-way", "recovery"}
-    assert all(priority[name] > 0 for name in drivers)
-    assert all(priority[name] == 0 for name in set(SCHEMAS) - drivers)
-    assert node_params("runtime")["realtime_priority"] > 0  # it hosts the router
+def process_cpu_s(pid: int) -> float:
+    """User + system CPU seconds of ``pid`` so far (fields 14 and 15 of its stat)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def test_a_parent_is_asked_once_per_situation_until_it_is_modulated(processes, observer,

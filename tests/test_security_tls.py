@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 import pytest
+import zenoh
 
 from jde_runtime.credentials import create, read_env_file
 from jde_runtime.zenoh_security import TlsFiles
@@ -131,17 +132,28 @@ def test_compose_router_takes_users_and_certificates_from_env_files(certs: Path,
         assert session is not None
         anonymous = ZenohSettings(router=base.router, tls=TlsFiles(ca_data=ca_data))
         assert stack.try_open(anonymous) is None
-        # The ACL is on: the operator's put on the motors never reaches a subscriber.
+        # The ACL is on: the operator's put on the motors never reaches the simulator, the
+        # runtime's does (sent after it on the same router: once the runtime's is heard, the
+        # operator's would have been too; the listener is known to be subscribed).
         heard: list[bytes] = []
-        sim = stack.settings("sim")
-        listener = stack.try_open(ZenohSettings(router=sim.router, user=sim.user,
-                                                password=sim.password,
-                                                tls=TlsFiles(ca_data=ca_data)))
-        assert listener is not None
-        listener.declare_subscriber(stack.keys.motors, lambda s: heard.append(b""))
-        time.sleep(0.3)
-        session.put(stack.keys.motors, b"x")
-        time.sleep(0.5)
-        assert heard == []
+
+        def open_as(role: str) -> zenoh.Session:
+            settings = stack.settings(role)
+            opened = stack.try_open(ZenohSettings(router=settings.router, user=settings.user,
+                                                  password=settings.password,
+                                                  tls=TlsFiles(ca_data=ca_data)))
+            assert opened is not None, role
+            return opened
+
+        listener, runtime = open_as("sim"), open_as("runtime")
+        listener.declare_subscriber(stack.keys.motors,
+                                    lambda sample: heard.append(sample.payload.to_bytes()))
+        deadline = time.monotonic() + 10.0
+        while b"runtime" not in heard and time.monotonic() < deadline:
+            session.put(stack.keys.motors, b"operator")
+            runtime.put(stack.keys.motors, b"runtime")
+            time.sleep(0.1)
+        assert b"runtime" in heard  # the positive control: the legitimate path works
+        assert b"operator" not in heard
     finally:
         stack.close()

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -84,15 +86,32 @@ def measure_rate(recorder: Recorder, keys: protocol.Keys, seconds: float) -> flo
     return float(np.polyfit(walls - walls[0], stamps, 1)[0])
 
 
+def busy_fraction(pid: int, measure: Callable[[], float]) -> tuple[float, float]:
+    """``measure()``'s result, and the share of the wall time it took that the simulator's
+    stepping (main) thread was running or waiting for a core (``/proc/PID/task/PID/
+    schedstat``: ns on a CPU, ns runnable on a run queue)."""
+    def ticks() -> tuple[float, int]:
+        fields = Path(f"/proc/{pid}/task/{pid}/schedstat").read_text().split()
+        return time.perf_counter(), int(fields[0]) + int(fields[1])
+    wall0, busy0 = ticks()
+    result = measure()
+    wall1, busy1 = ticks()
+    return result, (busy1 - busy0) * 1e-9 / (wall1 - wall0)
+
+
 @pytest.mark.parametrize("rate", [1.0, 10.0])
 def test_clock_rate(processes, recorder, robot, rate: float) -> None:
     keys = protocol.Keys(robot)
-    start_sim(processes, recorder, keys, "--map", "small", "--rate", str(rate))
-    time.sleep(0.5)  # past the start-up transient
-    measured = measure_rate(recorder, keys, 2.0)
-    # The pacer never runs ahead of the rate. How far behind it falls depends on what else
-    # runs on the machine (0.2× was seen at a load of 14 on 2 cores): only "it advances".
-    assert 0.05 * rate < measured < 1.05 * rate, measured
+    sim = start_sim(processes, recorder, keys, "--map", "small", "--rate", str(rate))
+    wait_until(lambda: recorder.last(keys.clock).stamp > 0.5 * rate, 10.0,
+               what="past the start-up transient")
+    measured, busy = busy_fraction(sim.pid, lambda: measure_rate(recorder, keys, 2.0))
+    # The pacer never runs ahead of the rate. It keeps the rate, or it falls behind only
+    # because its thread could not get enough of a core (another load on the machine: it
+    # ran or waited for a core nearly all the time); a simulator that ignored the rate
+    # would be neither on time nor busy.
+    assert measured < 1.05 * rate, measured
+    assert measured > 0.9 * rate or busy > 0.8, (measured, busy)
     clocks = [m for _, m in recorder.all(keys.clock)]
     stamps = [c.stamp for c in clocks]
     assert stamps == sorted(stamps)
@@ -108,13 +127,16 @@ def test_sensors_motors_and_bad_payloads(processes, recorder, client, robot) -> 
     assert scan.range_max == 8.0 and abs(scan.angle_min + 2.356) < 0.01
     pose = wait_until(lambda: recorder.last(keys.pose), 5.0, what="a protocol.Pose")
     assert abs(pose.x - 1.5) < 1e-6 and abs(pose.y - 1.5) < 1e-6
-    # Garbage on the motor key never moves the robot (nor feeds the watchdog).
+    # Garbage on the motor key never moves the robot (nor feeds the watchdog), while the
+    # world goes on: poses of a later sim time (a stalled simulator would pass otherwise).
     for _ in range(20):
         client.put(keys.motors, b"\x93garbage")
         client.put(keys.motors, protocol.MotorCommand(v=1.0, w=0.0).encode()[:-2])
         time.sleep(0.02)
-    time.sleep(0.3)
-    assert abs(recorder.last(keys.pose).x - 1.5) < 1e-3
+    after_garbage = recorder.last(keys.clock).stamp
+    later = wait_until(lambda: (p := recorder.last(keys.pose)).stamp > after_garbage + 0.3
+                       and p, 10.0, what="poses 0.3 s of sim time after the garbage")
+    assert abs(later.x - 1.5) < 1e-3 and abs(later.v) < 1e-6
     # Valid commands that echo the scan seq: the robot moves and latency is measured.
     deadline = time.monotonic() + 3.0
     while time.monotonic() < deadline:

@@ -84,16 +84,21 @@ def test_a_recording_holds_the_raw_bytes_and_foxglove_channels(tmp_path: Path) -
 def test_a_killed_recorder_leaves_a_file_readable_up_to_its_last_chunk(tmp_path: Path) -> None:
     path = tmp_path / "crash.mcap"
     script = textwrap.dedent(f"""
-        import os, signal, time
+        import os, signal, sys, time
         from jde_runtime.protocol import Clock, Keys
         from viewer.record import Writer
+        from viewer.recording import Contents, raw_records
         writer = Writer({str(path)!r}, Keys("rec"), {{"robot": "rec"}}, (0.25, 0.25))
         writer.start()
         for i in range(500):
             writer.put("sample", "jde/rec/sim/clock", Clock(stamp=i * 0.02).encode())
-        while not writer.inbox.empty():
+        # The writer closes its chunk every second: wait (bounded) until the file itself
+        # holds the 500, as another reader would see it, then write on and die mid-chunk.
+        deadline = time.monotonic() + 15.0
+        while len(list(raw_records({str(path)!r}, Contents()))) < 500:
+            if time.monotonic() > deadline:
+                sys.exit(3)  # never flushed
             time.sleep(0.05)
-        time.sleep(1.5)  # the writer closes its chunk every second
         for i in range(500, 600):
             writer.put("sample", "jde/rec/sim/clock", Clock(stamp=i * 0.02).encode())
         time.sleep(0.2)
