@@ -173,12 +173,12 @@ class StackClient:
 
     # --- acting ----------------------------------------------------------------------------
     def wait_ready(self, timeout: float = STARTUP_S) -> None:
-        """Until the runtime knows the four schemas alive and the simulator publishes."""
+        """Until the runtime knows every registered schema alive and the simulator publishes."""
         def ready() -> bool:
             tree = self.tree()
             alive = {s.name for s in tree.schemas if s.alive} if tree else set()
             return set(SCHEMAS) <= alive and self.last_pose() is not None
-        wait_for(ready, timeout, "the runtime, the simulator and the four schemas",
+        wait_for(ready, timeout, "the runtime, the simulator and every registered schema",
                  interval=0.2)
 
     def reset(self, pose: tuple[float, float, float], movers: Sequence[MoverSpec] = (),

@@ -33,8 +33,3 @@ class SchemaState(StrEnum):
     def awake(self) -> bool:
         return self is not SchemaState.SLEPT
 
-
-STATES_OF_KIND = {
-    SchemaKind.PERCEPTIVE: frozenset({SchemaState.SLEPT, SchemaState.ACTIVE}),
-    SchemaKind.ACTUATION: frozenset(SchemaState),
-}

@@ -4,9 +4,10 @@ Contract: ``Message.decode(raw)`` either returns a fully checked instance or rai
 :class:`MalformedMessage`. Every field is checked against its annotation (``float`` accepts
 ints but never bools, NaN or infinities; ``str`` and ``bytes`` are bounded in length; lists are
 bounded in length and checked element by element; nested messages are checked recursively),
-against an optional ``(low, high)`` range given as ``field(metadata={"range": ...})``, and against
-an optional set of allowed values given as ``metadata={"choices": ...}``. Unknown keys are
-rejected, so a wrong message on a key never half-decodes.
+and against the limits a field declares with :func:`checked_field` (``low``/``high``: a numeric
+range; ``choices``: the allowed strings; ``max_len``: a length). Unknown keys are rejected, so
+a wrong message on a key never half-decodes. The checks of each type are resolved once, on its
+first use.
 """
 
 from __future__ import annotations

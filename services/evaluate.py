@@ -2,7 +2,7 @@
 JSON record per scenario.
 
 The stack (runtime hosting a private router on a free loopback port unless ``--router``,
-simulator, the four schemas) is started once; each scenario resets the simulator (map,
+simulator, every registered schema) is started once; each scenario resets the simulator (map,
 start, moving obstacles) paused at t = 0, sends the goal, lets the world go once Navigation
 is awake, and follows Navigation's status and the robot's poses in sim time until arrival,
 failure or the scenario's ``timeout_s``. By default the stack runs in lockstep

@@ -1,5 +1,5 @@
 """The navigation behaviour on the full multi-process stack (jde-runtime, jde-sim at an
-accelerated rate and the four schemas, each its own process) on the office map.
+accelerated rate and every registered schema, each its own process) on the office map.
 
 Places come from maps/README.md. Every run is checked in sim-time terms (the schemas'
 limits) with generous wall-time bounds, since the machine is shared.

@@ -1,6 +1,6 @@
 """The secure navigation stack attacked from outside: a real router (hosted by the runtime,
-with the users file, hence the ACL), the simulator and the four schemas as real processes under
-their own roles, and attackers holding other roles' credentials, or none."""
+with the users file, hence the ACL), the simulator and every registered schema as real
+processes under their own roles, and attackers holding other roles' credentials, or none."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The viewer against a real stack (runtime, simulator and the four schemas as processes on
+"""The viewer against a real stack (runtime, simulator and every registered schema as processes on
 the small map at 5× sim rate, shared by the tests of this module): the page in headless
 Chromium (map and tree drawn, a click sends a goal, "arrived" shows), a recording read back
 with ``mcap`` and replayed under another robot name (``jde-ctl status`` and ``trace`` on the
@@ -11,6 +11,7 @@ import bisect
 import json
 import math
 import os
+import re
 import shutil
 import struct
 import subprocess
@@ -129,6 +130,7 @@ def test_the_page_draws_the_robot_and_a_click_sends_it_there(live: Live,
                 "document.getElementById('nav-phase').textContent === 'arrived'",
                 timeout=ARRIVE_S * 1000)
             page.wait_for_timeout(500)  # a few more frames: the trail up to the goal
+            latency = page.inner_text("#sim-latency")
             page.screenshot(path=str(tmp_path / "view.png"))
             owners = page.evaluate("jdeView.trailOwners")
             points = page.evaluate("jdeView.trailPoints")
@@ -136,6 +138,11 @@ def test_the_page_draws_the_robot_and_a_click_sends_it_there(live: Live,
             context.close()
     assert (tmp_path / "view.png").stat().st_size > 10_000
     assert "follow-gradient" in owners and points > 20  # the trail of this run, coloured
+    # The scan → command cell has a figure only once some command was computed from a scan
+    # (VFF's): Follow-Gradient drives from the pose, and no figure is not "0.00 ms".
+    figure = re.fullmatch(r"p50 ([\d.]+) ms, p99 ([\d.]+) ms \((\d+) commands\)", latency)
+    assert latency == "– (no command computed from a scan yet)" or (
+        figure and 0.0 < float(figure[1]) <= float(figure[2]) and int(figure[3]) > 0), latency
     pose = live.stack.last_pose()
     assert math.hypot(pose.x - goal[0], pose.y - goal[1]) < 0.6
 

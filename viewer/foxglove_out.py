@@ -99,7 +99,7 @@ _SIM = {
     "title": "jde.SimClock", "type": "object",
     "properties": {"stamp": {"type": "number"}, "rate": {"type": "number"},
                    "run": {"type": "integer"}, "latency_p50_ms": {"type": "number"},
-                   "latency_p99_ms": {"type": "number"}}}
+                   "latency_p99_ms": {"type": "number"}, "latency_samples": {"type": "integer"}}}
 
 
 def _colour(rgb: tuple[int, int, int], alpha: float = 1.0) -> Color:
@@ -301,8 +301,9 @@ class FoxgloveOut:
 
     def sim(self, clock: protocol.Clock, stats: simulation.SimStats | None, wall: float) -> None:
         message: dict[str, Any] = {"stamp": clock.stamp, "rate": clock.rate, "run": clock.run}
-        if stats is not None:
+        if stats is not None and stats.command_latency_samples > 0:  # no figure is not 0 ms
             message.update(latency_p50_ms=stats.command_latency_p50_ms,
-                           latency_p99_ms=stats.command_latency_p99_ms)
+                           latency_p99_ms=stats.command_latency_p99_ms,
+                           latency_samples=stats.command_latency_samples)
         self.sim_channel.log(message, log_time=_ns(wall))
 

@@ -52,7 +52,6 @@ log = logging.getLogger("jde.record")
 FLUSH_S = 1.0  # s wall: the current chunk is closed (written for good) this often
 TREE_PERIOD_S = 1.0  # s wall between tree queries
 TRACE_WAIT_S = 30.0  # s wall: how long a finished run's trace is waited for
-TRAIL_PERIOD_S = 0.5  # s wall between trail segments on /trail
 THROTTLED_S = 0.1  # s wall between /obstacles and /sim messages
 DONE = ("arrived", "failed")
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2

@@ -116,7 +116,8 @@ def frame_message(snap: Snapshot, trail: tuple[int, int, list, list[str]],
                                             "distance_left": _finite(status.distance_left)},
         "stats": None if stats is None else {
             "rate": stats.rate, "latency_p50_ms": stats.command_latency_p50_ms,
-            "latency_p99_ms": stats.command_latency_p99_ms},
+            "latency_p99_ms": stats.command_latency_p99_ms,
+            "latency_samples": stats.command_latency_samples},
         "tree": [row.to_json() for row in snap.tree], "motor_owner": snap.motor_owner,
         "trail": {"epoch": epoch, "start": start, "owners": owners,
                   "points": [round(v, 3) if i % 3 != 2 else v

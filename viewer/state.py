@@ -18,8 +18,6 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
-import msgpack
-
 from jde_runtime import params as parameters
 from jde_runtime.protocol import (
     Clock,
@@ -212,7 +210,7 @@ class LiveState:
         if key == keys.pose:
             self._on_pose(_decode(Pose, raw))
         elif key == keys.clock:
-            self._on_clock(raw)
+            self._on_clock(_decode(Clock, raw), raw)
         elif key == self._navigation_status:
             self._on_status(_decode(NavigationStatus, raw))
         elif key.startswith(self._prefix_state):
@@ -246,12 +244,11 @@ class LiveState:
         self.pose = pose
         self.trail.add(pose.x, pose.y, pose.controller)
 
-    def _on_clock(self, raw: bytes) -> None:
-        try:  # the run counter only, without the full validation, 50 times per sim second
-            run = msgpack.unpackb(raw).get("run")
-        except Exception:  # noqa: BLE001 - any malformed payload is simply ignored here
+    def _on_clock(self, clock: Clock | None, raw: bytes) -> None:
+        if clock is None:  # validated like every other payload: a malformed one is dropped
             return
-        if isinstance(run, int) and run != self.run:
+        run = clock.run
+        if run != self.run:
             with self._lock:
                 if self.run is not None:
                     self.trail.clear()

@@ -167,8 +167,12 @@ function panels(f) {
   }
   if (f.pose && f.clock) text("sim-run", `${f.clock.run} / ${f.pose.collisions}`);
   if (f.stats) {
-    text("sim-latency", `p50 ${f.stats.latency_p50_ms.toFixed(2)} ms, ` +
-      `p99 ${f.stats.latency_p99_ms.toFixed(2)} ms`);
+    // Only commands computed from a scan carry its seq (VFF, Give-Way, Recovery); while
+    // Follow-Gradient drives from the pose there is no figure, which is not 0 ms.
+    text("sim-latency", f.stats.latency_samples > 0
+      ? `p50 ${f.stats.latency_p50_ms.toFixed(2)} ms, ` +
+        `p99 ${f.stats.latency_p99_ms.toFixed(2)} ms (${f.stats.latency_samples} commands)`
+      : "– (no command computed from a scan yet)");
   }
   text("motors", f.motor_owner ? `motors: ${f.motor_owner}` : "motors: nobody");
   tree(f.tree);
