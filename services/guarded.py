@@ -1,7 +1,9 @@
-"""``python -m services.guarded PARENT_PID MODULE ARGS...``: run MODULE as ``__main__`` in a
-child that dies with its supervisor (Linux parent-death signal), set from inside the child so
-the supervisor needs no pre-exec hook (unsafe in a process with threads: a supervisor that
-restarts children has them)."""
+"""``python -m services.guarded PARENT_PID NAME TITLE MODULE ARGS...``: run MODULE as ``__main__``
+in a child that dies with its supervisor (Linux parent-death signal), set from inside the
+child so the supervisor needs no pre-exec hook (unsafe in a process with threads: a
+supervisor that restarts children has them), and that shows TITLE in ``ps`` (the command
+that would start it alone) and NAME as its short name, rather than this module's command
+line."""
 
 from __future__ import annotations
 
@@ -12,7 +14,10 @@ import runpy
 import signal
 import sys
 
+import setproctitle
+
 PR_SET_PDEATHSIG = 1
+PR_SET_NAME = 15
 
 
 def die_with(parent: int) -> bool:
@@ -23,10 +28,19 @@ def die_with(parent: int) -> bool:
     return os.getppid() == parent
 
 
+def show_as(title: str, name: str) -> None:
+    """What ``ps aux``, ``pgrep -f`` and ``top -c`` show (``title``, for the whole command
+    line) and ``ps -o comm``, ``top`` show (``name``, 15 bytes), not "python -m ..."."""
+    setproctitle.setproctitle(title)
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_NAME, name.encode()[:15])
+
+
 def main() -> None:
-    parent, module, *args = sys.argv[1:]
+    parent, name, title, module, *args = sys.argv[1:]
     if not die_with(int(parent)):
         sys.exit(1)
+    show_as(title, name)
     sys.argv = [module, *args]
     runpy.run_module(module, run_name="__main__", alter_sys=True)
 

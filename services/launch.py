@@ -2,9 +2,11 @@
 
 Every child is ``python -m MODULE ...``: forked by the stack's zygote, which imported the
 heavy modules once and never opens a Zenoh session, or else spawned (``sys.executable``, never
-a fork of a process holding a session; see :mod:`services.forked`), dying with the supervisor
-either way, in its own session / process group so a terminal Ctrl-C reaches only the
-supervisor, which then stops the children itself: SIGTERM to each group, a bounded wait,
+a fork of a process holding a session; see :mod:`services.forked`); either way the supervisor
+is its parent (the subreaper of the zygote's children), it dies with the supervisor and with
+nothing else, it shows in ``ps`` as the command that would start it alone, in its own
+session / process group so a terminal Ctrl-C reaches only the supervisor, which then stops
+the children itself: SIGTERM to each group, a bounded wait,
 SIGKILL for stragglers. Each output line is prefixed with the process name (and optionally
 copied to ``LOG_DIR/NAME.log``); the last lines of each child are kept so a death can be
 reported with its cause. The output never stalls a child: lines reach the terminal through a
@@ -35,8 +37,9 @@ from typing import IO
 
 from jde_runtime.plugins import registered_schemas
 from jde_runtime.robot import overrides as robot_overrides
-from services.forked import ForkedProcess, Launcher, Process
+from services.forked import Launcher, Process
 from services.output import LineSink
+from services.subreaper import AdoptedProcess
 from simulator.scenario import read_robot
 
 REPO = Path(__file__).resolve().parents[1]
@@ -310,6 +313,8 @@ class Supervisor:
         """Reap the children that died on their own since the last call (reported to
         ``on_death``), schedule their restarts and start those that are due; return the
         dead. Call it regularly (e.g. every 0.2 s)."""
+        if self.launcher.zygote_lost.is_set() and not self.stopping:
+            self.launcher.revive()  # the zygote alone: every child runs on
         dead = self.newly_dead()
         now = time.monotonic()
         for child in dead:
@@ -347,7 +352,8 @@ class Supervisor:
     def wait(self, stop: threading.Event, on_death: Callable[[Child], None],
              period: float = 0.2) -> None:
         """Supervise until ``stop`` is set (noticed within ``period`` s): every ``period``
-        s, at once when the zygote reports a child's end, and when a restart is due."""
+        s, at once when a child forked by the zygote (or the zygote) ends, and when a restart
+        is due."""
         while not stop.is_set():
             self.supervise(on_death)
             due = min((at for at, _spec in self._due.values()), default=math.inf)
@@ -369,7 +375,6 @@ class Supervisor:
             except subprocess.TimeoutExpired:
                 killed.append(child.name)
                 self._signal(child, signal.SIGKILL)
-                # A zygote that does not answer: closing it below kills its children.
                 with contextlib.suppress(subprocess.TimeoutExpired):
                     child.process.wait(5.0)
         for child in self.children:
@@ -385,7 +390,7 @@ class Supervisor:
         # Only a child not yet reaped: its pid (= its group id) cannot have been reused.
         if not child.running():
             return
-        if isinstance(child.process, ForkedProcess):  # its group, by the zygote that reaps it
+        if isinstance(child.process, AdoptedProcess):  # its group, checked against its reaping
             child.process.send_signal(signum)
             return
         try:

@@ -15,16 +15,22 @@ Forking is safe because the zygote never opens a Zenoh session (a process forked
 open cannot open a working one) and runs no thread but its own (checked before it serves);
 it installs no signal handler and configures no logging, and a child gets back the signal
 dispositions the zygote started with. Each child gets its own session and process group,
-stdin from /dev/null, stdout and stderr on the pipe the supervisor sent with the request, and
-a parent-death signal: the zygote dies with the supervisor, the children with the zygote.
+stdin from /dev/null, stdout and stderr on the pipe the supervisor sent with the request.
+
+The zygote is no child's parent, so its death costs no child: it forks an intermediate that
+forks the child and exits at once, and the child is re-parented to the supervisor (a child
+subreaper, see :mod:`services.subreaper`), which reaps it. Only then does the child arm its
+parent-death signal, so that it follows the supervisor (armed while the intermediate was its
+parent, it would fire as that exits); a child that finds itself re-parented to anyone else
+(the supervisor died meanwhile) exits. The zygote itself dies with the supervisor (its
+parent-death signal, and EOF on its control socket).
 
 On CONTROL_FD (a SOCK_SEQPACKET Unix socket, one JSON object per packet) the supervisor sends
-``{"op": "spawn", "name", "module", "argv", "env"}`` with the output pipe's write end attached, and
-``{"op": "signal", "pid", "signal"}`` (to the child's process group; ignored once the child
-is reaped, so a reused pid is never hit). The zygote answers ``{"op": "ready", "failed",
-"seconds"}`` once (or ``{"op": "unfit", "reason"}`` and exits), then ``{"op": "spawned",
-"pid"}`` or ``{"op": "error", "error"}`` per spawn, and sends ``{"op": "exit", "pid",
-"status"}`` (the raw wait status) for every child that ends. At EOF it exits.
+``{"op": "spawn", "name", "title", "module", "argv", "env"}`` with the output pipe's write
+end attached. The zygote answers ``{"op": "ready", "failed", "seconds", "recompiled"}``
+once (or ``{"op": "unfit", "reason"}`` and exits), then per spawn ``{"op": "spawned",
+"pid"}`` (sent by the intermediate, so it arrives even when the zygote dies between the two
+forks) or ``{"op": "error", "error"}``. At EOF it exits.
 """
 
 from __future__ import annotations
@@ -36,27 +42,23 @@ STARTUP_DISPOSITIONS = {signum: signal.getsignal(signum) for signum in signal.va
                         if signum not in (signal.SIGKILL, signal.SIGSTOP)}
 
 import ast  # noqa: E402 - after the snapshot above
-import contextlib  # noqa: E402
-import ctypes  # noqa: E402
 import gc  # noqa: E402
 import importlib  # noqa: E402
 import importlib.util  # noqa: E402
 import json  # noqa: E402
 import os  # noqa: E402
 import runpy  # noqa: E402
-import select  # noqa: E402
 import socket  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from services.guarded import die_with  # noqa: E402
-
-PR_SET_NAME = 15
+from services.guarded import die_with, show_as  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 MAX_PACKET = 1 << 20  # bytes: a request carries a whole environment
 RECOMPILED = "JDE_ZYGOTE_RESTARTED"  # set when the zygote restarted after compiling: once
+REPARENT_TIMEOUT_S = 5.0  # s wall: the intermediate exits right after forking the child
 
 
 def send(control: socket.socket, **message: object) -> None:
@@ -130,71 +132,64 @@ def _or_fail(call, name: str, failed: list[str]):  # noqa: ANN001, ANN202 - loca
 def serve(control: socket.socket) -> dict | None:
     """Fork children on request until the supervisor hangs up. Returns the request inside a
     forked child (which then runs it), None in the zygote at EOF."""
-    children: dict[int, int] = {}  # pidfd → pid
     while True:
-        readable, _, _ = select.select([control.fileno(), *children], [], [])
-        for fd in readable:
-            if fd != control.fileno():
-                pid = children.pop(fd)
-                os.close(fd)
-                _, status = os.waitpid(pid, 0)
-                send(control, op="exit", pid=pid, status=status)
-                continue
-            data, fds, _flags, _address = socket.recv_fds(control, MAX_PACKET, 1)
-            if not data:
-                return None
-            try:
-                request = json.loads(data)
-                if request["op"] == "signal":
-                    if request["pid"] in children.values():
-                        signal_group(request["pid"], request["signal"])
-                    continue
-                check_spawn(request)
-                out = fds.pop()
-            except (ValueError, KeyError, IndexError, TypeError) as error:
-                send(control, op="error", error=f"bad request: {error!r}")
-                continue
-            finally:
-                for extra in fds:
-                    os.close(extra)
-            sys.stdout.flush()
-            sys.stderr.flush()
-            try:
-                pid = os.fork()
-            except OSError as error:
-                os.close(out)
-                send(control, op="error", error=f"fork: {error}")
-                continue
-            if pid == 0:
-                become_child(control, children, out)
-                return request
+        data, fds, _flags, _address = socket.recv_fds(control, MAX_PACKET, 1)
+        if not data:
+            return None
+        try:
+            request = json.loads(data)
+            check_spawn(request)
+            out = fds.pop()
+        except (ValueError, KeyError, IndexError, TypeError) as error:
+            send(control, op="error", error=f"bad request: {error!r}")
+            continue
+        finally:
+            for extra in fds:
+                os.close(extra)
+        sys.stdout.flush()
+        sys.stderr.flush()
+        try:
+            intermediate = os.fork()
+        except OSError as error:
             os.close(out)
-            children[os.pidfd_open(pid)] = pid
-            send(control, op="spawned", pid=pid)
+            send(control, op="error", error=f"fork: {error}")
+            continue
+        if intermediate == 0:
+            request["intermediate"] = os.getpid()
+            if fork_child(control):
+                become_child(control, out)
+                return request
+        os.close(out)
+        # Reaped at once: it only forks the child, sends its pid and exits.
+        os.waitpid(intermediate, 0)
+
+
+def fork_child(control: socket.socket) -> bool:
+    """In the intermediate: fork the child (True in it); here send its pid and exit."""
+    try:
+        pid = os.fork()
+    except OSError as error:
+        send(control, op="error", error=f"fork: {error}")
+        os._exit(1)
+    if pid == 0:
+        return True
+    send(control, op="spawned", pid=pid)
+    os._exit(0)
 
 
 def check_spawn(request: dict) -> None:
     """Raise ValueError on a spawn request the child could not run."""
-    strings = [request.get("name"), request.get("module"), *request.get("argv", [None])]
+    strings = [request.get("name"), request.get("title"), request.get("module"),
+               *request.get("argv", [None])]
     env = request.get("env")
     if not isinstance(env, dict) or not all(isinstance(text, str) for text in
                                             [*strings, *env, *env.values()]):
-        raise ValueError("name, module, argv and env must be strings")
+        raise ValueError("name, title, module, argv and env must be strings")
 
 
-def signal_group(pid: int, signum: int) -> None:
-    try:
-        os.killpg(pid, signum)
-    except (ProcessLookupError, PermissionError):
-        with contextlib.suppress(ProcessLookupError):
-            os.kill(pid, signum)
-
-
-def become_child(control: socket.socket, children: dict[int, int], out: int) -> None:
+def become_child(control: socket.socket, out: int) -> None:
     """In the forked child: drop the zygote's descriptors and take the child's own."""
     control.close()
-    for pidfd in children:
-        os.close(pidfd)
     os.setsid()
     devnull = os.open(os.devnull, os.O_RDONLY)
     os.dup2(devnull, 0)
@@ -204,20 +199,24 @@ def become_child(control: socket.socket, children: dict[int, int], out: int) -> 
     os.close(out)
 
 
-def set_name(name: str) -> None:
-    """The process name ``ps`` and ``top`` show (15 bytes), not "python"."""
-    with contextlib.suppress(OSError, AttributeError):
-        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_NAME, name.encode()[:15])
+def follow(supervisor: int, intermediate: int) -> bool:
+    """Wait to be re-parented from the intermediate (exiting now) to the supervisor, then
+    arm the parent-death signal; False when the supervisor is not our parent then."""
+    deadline = time.monotonic() + REPARENT_TIMEOUT_S
+    while os.getppid() == intermediate and time.monotonic() < deadline:
+        time.sleep(0.0005)
+    return die_with(supervisor)
 
 
-def run(request: dict, zygote: int) -> None:
-    """In the forked child: become ``python -m MODULE ARGV...`` with the request's env."""
-    if not die_with(zygote):
+def run(request: dict, supervisor: int) -> None:
+    """In the forked child: become ``python -m MODULE ARGV...`` with the request's env, shown
+    in ``ps`` as the request's title (the command that would start it alone)."""
+    if not follow(supervisor, request["intermediate"]):
         os._exit(1)
     for signum, disposition in STARTUP_DISPOSITIONS.items():
         if disposition is not None and signal.getsignal(signum) != disposition:
             signal.signal(signum, disposition)
-    set_name(request["name"])
+    show_as(request["title"], request["name"])
     gc.enable()
     os.environ.clear()
     os.environ.update(request["env"])
@@ -234,7 +233,7 @@ def main() -> None:
     parent, control_fd, *main_modules = sys.argv[1:]
     if not die_with(int(parent)):
         sys.exit(1)
-    set_name("jde-zygote")
+    show_as(f"jde-zygote (fork server of pid {parent})", "jde-zygote")
     # The collector would write to every imported object's header in each child, copying the
     # shared pages: keep it off here and freeze what the imports made before forking.
     gc.disable()
@@ -252,11 +251,11 @@ def main() -> None:
         send(control, op="unfit", reason=f"{threads} threads after the imports (a fork "
                                          "would copy their locks held)")
         sys.exit(1)
-    send(control, op="ready", failed=failed, seconds=round(time.monotonic() - began, 2))
-    zygote = os.getpid()
+    send(control, op="ready", failed=failed, seconds=round(time.monotonic() - began, 2),
+         recompiled=RECOMPILED in os.environ)
     request = serve(control)
     if request is not None:
-        run(request, zygote)
+        run(request, int(parent))
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
 """The supervisor's zygote: children forked from a pre-imported process talk Zenoh, start
-with a state of their own, are restarted when killed, die with the supervisor; without a
-zygote (``JDE_ZYGOTE=0``) children are spawned as before."""
+with a state of their own, are the supervisor's children (not the zygote's), show the command
+that would start them alone, are restarted when killed, outlive the zygote, die with the
+supervisor; without a zygote (``JDE_ZYGOTE=0``) children are spawned as before."""
 
 from __future__ import annotations
 
@@ -17,8 +18,8 @@ import pytest
 import zenoh
 
 from harness.up_process import REPO, alive
-from services.forked import ForkedProcess
 from services.launch import Child, ProcessSpec, Supervisor
+from services.subreaper import AdoptedProcess
 from tests.conftest import wait_until
 
 # A child that reports, over Zenoh, what it inherited, until SIGTERM.
@@ -109,17 +110,21 @@ def test_children_forked_by_the_zygote_talk_zenoh_with_a_state_of_their_own(echo
     supervisor = make("echo-a", "echo-b")
     zygote = zygote_pid(supervisor)
     children = {child.name: child for child in supervisor.children}
-    assert all(isinstance(child.process, ForkedProcess) for child in children.values())
+    assert all(isinstance(child.process, AdoptedProcess) for child in children.values())
     assert Path(f"/proc/{zygote}/comm").read_text().strip() == "jde-zygote"
     seen = {name: reports.of(child.pid) for name, child in children.items()}
     for name, report in seen.items():
-        assert report["ppid"] == zygote  # forked, not spawned
+        assert report["ppid"] == os.getpid()  # adopted by the supervisor, not the zygote's
         assert report["pgid"] == report["sid"] == report["pid"]  # a session of its own
         assert report["fds"] == [0, 1, 2], report["fds"]  # nothing of the zygote's
         assert report["stdin"] == os.devnull
         assert report["sigterm"] and report["sigint"]  # a fresh interpreter's handlers
         assert report["tag"] == name and report["main"] == "__main__"
         assert Path(f"/proc/{report['pid']}/comm").read_text().strip() == name  # in ps, top
+        # ps aux, pgrep -f, top -c: the command that would start it alone, not the zygote's
+        cmdline = Path(f"/proc/{report['pid']}/cmdline").read_bytes().replace(b"\0", b" ")
+        assert cmdline.decode().strip() == f"python -m echo {report['argv'][0]} " \
+            f"{report['argv'][1]}", cmdline
         assert report["argv"][1].endswith("/report")
     assert seen["echo-a"]["random"] != seen["echo-b"]["random"]  # numpy reseeded per child
     # Output relayed line by line, under the child's name.
@@ -141,20 +146,38 @@ def test_a_killed_child_is_reported_with_its_status_and_restarted(echo):
     new = restarted(supervisor, "echo", 1)
     assert "killed by SIGKILL" in supervisor.death_report(old)
     assert old.process.returncode == -signal.SIGKILL
-    assert new.pid != old.pid and isinstance(new.process, ForkedProcess)
-    assert reports.of(new.pid)["ppid"] == zygote_pid(supervisor)
+    assert new.pid != old.pid and isinstance(new.process, AdoptedProcess)
+    assert reports.of(new.pid)["ppid"] == os.getpid()
 
 
-def test_a_dead_zygote_takes_its_children_and_a_new_one_brings_them_back(echo):
+def test_a_dead_zygote_costs_no_child_and_a_new_one_alone_takes_its_place(echo):
     make, reports = echo
-    supervisor = make("echo")
-    old, zygote = supervisor.children[0], zygote_pid(supervisor)
-    reports.of(old.pid)
+    supervisor = make("echo-a", "echo-b")
+    first, zygote = list(supervisor.children), zygote_pid(supervisor)
+    for child in first:
+        reports.of(child.pid)
     os.kill(zygote, signal.SIGKILL)
-    new = restarted(supervisor, "echo", 1)
-    wait_until(lambda: not alive(old.pid), 10, interval=0.05, what="the old child gone")
-    assert zygote_pid(supervisor) != zygote
-    assert reports.of(new.pid)["ppid"] == zygote_pid(supervisor)
+
+    def revived() -> bool:
+        supervisor.supervise()
+        return supervisor.launcher.zygote_pid not in (None, zygote)
+
+    wait_until(revived, 30, interval=0.05, what="a new zygote")
+    wait_until(lambda: not alive(zygote), 10, interval=0.05, what="the old zygote reaped")
+    # Every child runs on, is still supervised, and none was restarted.
+    assert all(child.running() and alive(child.pid) for child in first)
+    assert supervisor.restarts == {"echo-a": 0, "echo-b": 0}
+    assert supervisor.children == first
+    reports.by_pid.clear()
+    for child in first:
+        assert reports.of(child.pid)["ppid"] == os.getpid()  # still talking, ours
+    # Positive control: a child killed now is noticed, and restarted by the new zygote.
+    os.kill(first[0].pid, signal.SIGKILL)
+    new = restarted(supervisor, "echo-a", 1)
+    assert first[0].process.returncode == -signal.SIGKILL
+    assert isinstance(new.process, AdoptedProcess)
+    assert reports.of(new.pid)["ppid"] == os.getpid()
+    assert alive(first[1].pid) and supervisor.restarts["echo-b"] == 0
 
 
 def test_without_the_zygote_children_are_spawned(echo):
@@ -165,12 +188,11 @@ def test_without_the_zygote_children_are_spawned(echo):
     assert reports.of(child.pid)["ppid"] == os.getpid()
 
 
-def memory_of(pid: int) -> tuple[int, bool]:
-    """(VmRSS kB, restarted after compiling) of a process."""
-    status = dict(line.split(":", 1) for line in Path(f"/proc/{pid}/status").read_text()
-                  .splitlines())
-    environ = Path(f"/proc/{pid}/environ").read_bytes().split(b"\0")
-    return int(status["VmRSS"].split()[0]), b"JDE_ZYGOTE_RESTARTED=1" in environ
+def memory_of(supervisor: Supervisor) -> tuple[int, bool]:
+    """(VmRSS kB, restarted after compiling) of a supervisor's zygote."""
+    status = dict(line.split(":", 1) for line in Path(f"/proc/{zygote_pid(supervisor)}/status")
+                  .read_text().splitlines())
+    return int(status["VmRSS"].split()[0]), supervisor.launcher._zygote.recompiled
 
 
 def test_a_zygote_that_compiled_kernels_restarts_without_the_compilers_memory(echo, tmp_path):
@@ -178,11 +200,11 @@ def test_a_zygote_that_compiled_kernels_restarts_without_the_compilers_memory(ec
     cache = str(tmp_path / "numba-cache")  # empty: as on a fresh clone
     fresh = make("echo-fresh", NUMBA_CACHE_DIR=cache)
     reports.of(fresh.children[0].pid)
-    fresh_rss, restarted_once = memory_of(zygote_pid(fresh))
+    fresh_rss, restarted_once = memory_of(fresh)
     assert restarted_once
     cached = make("echo-cached", NUMBA_CACHE_DIR=cache)  # the kernels now come from the cache
     reports.of(cached.children[0].pid)
-    cached_rss, restarted_again = memory_of(zygote_pid(cached))
+    cached_rss, restarted_again = memory_of(cached)
     assert not restarted_again
     # Without the restart the first zygote held ~120 MB more, copied into every child.
     assert abs(fresh_rss - cached_rss) < 20_000, (fresh_rss, cached_rss)
@@ -216,7 +238,7 @@ def test_killing_the_supervisor_kills_the_zygote_and_its_children(echo, lone_sup
     _make, reports = echo
     zygote, child = json.loads(lone_supervisor.stdout.readline())
     try:
-        assert reports.of(child)["ppid"] == zygote
+        assert reports.of(child)["ppid"] == lone_supervisor.pid
         lone_supervisor.kill()
         wait_until(lambda: not alive(zygote) and not alive(child), 20, interval=0.05,
                    what="the zygote and its child gone with the supervisor")
