@@ -70,7 +70,7 @@ class GradientField(Message):
 NAVIGATION_PHASES = ["idle", "planning", "driving", "arrived", "failed"]
 FAILURE_REASONS = ["", "unreachable", "goal_in_obstacle", "goal_outside_map",
                    "start_in_obstacle", "stuck", "timeout", "no_map", "cancelled", "no_pose",
-                   "start_outside_map"]
+                   "start_outside_map", "simulator_restarted"]
 
 
 @dataclass(frozen=True)

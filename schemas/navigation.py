@@ -10,8 +10,8 @@ monitors progress: when the distance left has not fallen for ``replan_after_s`` 
 blocked by something the map does not hold), it wakes Build-Gradient again to keep the field
 up to date with the obstacles the laser found, and follows the field's revisions. It
 reports progress (NavigationStatus) every iteration, fails with a reason (a planner status,
-stuck, timeout, no_map, cancelled) and records each run as a trace (npz + Fig. 5 png) that it
-also serves as a RunTrace.
+stuck, timeout, no_map, cancelled, simulator_restarted) and records each run as a trace (npz
++ Fig. 5 png) that it also serves as a RunTrace.
 
 Phases of a run: planning → driving → arrived | failed. Arrival makes the preconditions
 false, so the runtime sleeps the subtree and stops the motors; so does a failure.
@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from jde_runtime.protocol import OccupancyGrid, Pose
+from jde_runtime.protocol import Clock, OccupancyGrid, Pose
 from jde_runtime.schema import Schema
 from jde_runtime.states import SchemaState
 from maps import OccupancyMap
@@ -125,6 +125,9 @@ class Navigation(Schema):
         self._run: Run | None = None
         self._trace: RunTrace | None = None
         self._last_now = 0.0  # s, schema clock at the latest iteration
+        self._clock = self.ctx.subscribe(keys.clock, Clock)
+        self._last_sim_run = -1  # the simulator's run at the latest iteration (-1: unknown)
+        self._reset_from_run: int | None = None  # the run before the latest clock reset
         self.ctx.serve(keys.schema_trace(self.ctx.name), lambda: self._trace)
 
     def _names(self, param: str) -> list[str]:
@@ -163,12 +166,16 @@ class Navigation(Schema):
         return self._driving()  # never drive on with one of them dead or hung
 
     def on_clock_reset(self) -> None:
-        """A new simulation (the simulator restarted or was reset): the robot is somewhere
-        else, perhaps in another world. Replan from where it is now (the map and the goal are
-        checked again); the trace marks the break."""
+        """A new simulation. Reset (its run counts up): the robot is somewhere else, perhaps
+        in another world; replan from where it is now (the map and the goal are checked
+        again), the trace marks the break. The simulator process started again (its runs
+        count from 0 again): its world began anew, the robot teleported to the start; the
+        goal fails with that reason (at the next iteration, once the new clock is surely
+        here) rather than end in a success it never drove to."""
         run = self._run
         if run is None or run.phase in DONE:
             return
+        self._reset_from_run = self._last_sim_run
         now = self.ctx.now()
         run.earlier_s += max(0.0, self._last_now - run.started)
         run.started = run.best_at = now
@@ -205,6 +212,7 @@ class Navigation(Schema):
     def iterate(self) -> None:
         now, run, pose = self.ctx.now(), self._run, self._pose.value
         self._last_now = now
+        self._check_simulator(run)
         if run is not None:
             if not run.written:
                 for sample in self._pose.drain():
@@ -325,6 +333,19 @@ class Navigation(Schema):
         left = distance_left(run.field, pose.x, pose.y, run.goal)
         if left > run.best_distance:
             run.best_distance, run.best_at = left, now
+
+    def _check_simulator(self, run: Run | None) -> None:
+        """Fail the goal when the clock reset was the simulator process starting again."""
+        clock = self._clock.value
+        if clock is None:
+            return
+        if (run is not None and run.phase not in DONE and self._reset_from_run is not None
+                and 0 <= clock.run <= self._reset_from_run):
+            self._finish(run, "failed", "simulator_restarted",
+                         "the simulator started again: its world (time, the robot's pose) "
+                         "began anew")
+        self._reset_from_run = None
+        self._last_sim_run = clock.run
 
     def _finish(self, run: Run, phase: str, reason: str, message: str) -> None:
         run.phase, run.reason, run.message = phase, reason, message

@@ -191,7 +191,8 @@ def _follow(session: zenoh.Session, keys: Keys, settings: ZenohSettings,
         trouble = _navigation_trouble(session, keys, settings)
         if trouble == "cancelled":
             progress.done("")
-            raise Failure("Navigation was put to sleep (cancelled)")
+            raise Failure("Navigation is asleep: the goal was cancelled, or lost with a "
+                          "restart of the runtime (which forgets every goal)")
         if trouble:
             if down_since is None:
                 down_since = time.monotonic()
@@ -220,7 +221,9 @@ def _reason(status: NavigationStatus) -> str:
              "start_in_obstacle": "the robot is inside an obstacle",
              "stuck": "the robot is stuck", "timeout": "Navigation gave up (timeout)",
              "no_map": "Navigation has no map", "cancelled": "cancelled",
-             "no_pose": "Navigation has no robot pose"}
+             "no_pose": "Navigation has no robot pose",
+             "simulator_restarted": "the simulator restarted (its world began again: the "
+                                    "robot's pose and time from the start)"}
     text = words.get(status.reason, status.reason or f"navigation {status.phase}")
     return f"failed: {text}" + (f" ({status.message})" if status.message else "")
 

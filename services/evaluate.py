@@ -12,9 +12,10 @@ whatever the schemas do). ``--workers N`` runs N private stacks side by side, ``
 sends the scenarios to a Dask cluster (:mod:`services.eval_pool`).
 
 Record fields: name, reached, reason ("" when reached; Navigation's failure reason,
-"timeout", "missed" = arrived outside success_radius, "stalled" = the sim clock stopped, or
-"sim_refused"), time_s (sim), path_length_m, collisions, min_clearance_m (smallest laser
-range minus the robot radius), mean_speed (path / time), peak_speed, vff_fraction (VFF's share
+"timeout", "missed" = arrived outside success_radius, "stalled" = the sim clock stopped,
+"simulator_restarted" = its process started again during the run, or "sim_refused"), time_s
+(sim), path_length_m, collisions, min_clearance_m (smallest laser range minus the robot
+radius), mean_speed (path / time), peak_speed, vff_fraction (VFF's share
 of the time a schema drove), route_length_m (Build-Gradient's reference route, 0 when none),
 score (BARN's: success · OT / clip(T, 2·OT, 8·OT), OT = the scenario's optimal_time_s or
 the route at 2 m/s; success = reached without collision) and spl (success · route /
@@ -528,6 +529,8 @@ class RunFollower:
                     self.started = message.stamp
             elif message.run > self.run:
                 self.in_run = False
+            elif self.in_run and self.outcome is None:  # its runs count from 0 again
+                self.end("simulator_restarted", self.clock)
         elif not self.in_run or self.outcome is not None:
             return
         elif kind == "pose":

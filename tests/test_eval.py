@@ -13,6 +13,7 @@ import sys
 import pytest
 
 from jde_runtime.credentials import create
+from jde_runtime.protocol import Clock, Pose
 from navigation.run_metrics import RunMetrics
 from services import evaluate
 from services.launch import Supervisor
@@ -93,6 +94,30 @@ def test_record_score_and_spl(tmp_path):
     metrics.add_pose(11.0, 11.0, 0.0, 1.0, "follow-gradient", collisions=1)
     touched = evaluate.record(scenario, metrics, True, "", 11.0, 8.0)
     assert touched["score"] == 0.0 and touched["spl"] == 0.0  # reached, but not a success
+
+
+def test_a_simulator_restarted_during_a_run_ends_it_with_that_reason(tmp_path):
+    path = tmp_path / "good.yaml"
+    path.write_text(GOOD)
+    [scenario] = load_scenarios(path).scenarios
+
+    def follower() -> evaluate.RunFollower:
+        run = evaluate.RunFollower(scenario, run=2, metrics=RunMetrics(robot_radius=0.25))
+        run.goal_id = 1
+        run.feed("clock", Clock(stamp=0.0, run=1))  # the previous run's last clock
+        run.feed("clock", Clock(stamp=0.1, run=2))
+        run.feed("pose", Pose(stamp=0.1, x=1.0, y=0.0, controller="follow-gradient"))
+        return run
+
+    reset = follower()  # positive control: the next run (a reset) ends nothing by itself
+    reset.feed("clock", Clock(stamp=0.0, run=3))
+    assert reset.outcome is None
+    restarted = follower()  # the simulator process again: its runs from 0, its robot at start
+    restarted.feed("clock", Clock(stamp=0.0, run=0))
+    restarted.feed("pose", Pose(stamp=0.0, x=9.0, y=9.0, controller="follow-gradient"))
+    assert restarted.outcome == "simulator_restarted"
+    assert restarted.verdict() == (False, "simulator_restarted")
+    assert restarted.metrics.position == (1.0, 0.0)  # the teleported pose is not taken
 
 
 @pytest.mark.slow

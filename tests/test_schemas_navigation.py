@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from jde_runtime.params import node_params
-from jde_runtime.protocol import OccupancyGrid, Pose, pack_array
+from jde_runtime.protocol import Clock, OccupancyGrid, Pose, pack_array
 from jde_runtime.states import SchemaState
 from maps import load_map
 from schemas.body import planner_params
@@ -311,3 +311,24 @@ def test_every_pose_between_iterations_is_in_the_trace(nav, field_ok):
                                      controller="follow-gradient"))
     schema.iterate()
     assert len(schema._run.recorder) - before == 4
+
+
+def test_a_restarted_simulator_fails_the_goal_where_a_reset_replans(nav, field_ok):
+    schema, ctx = nav
+    ctx.feed(ctx.keys.clock, Clock(stamp=ctx.time, run=2))
+    to_driving(schema, ctx, field_ok)
+    # A reset (jde-eval's, its run counts up): replanning, the goal goes on.
+    ctx.feed(ctx.keys.clock, Clock(stamp=0.0, run=3))
+    ctx.clock_reset()  # what a host does when the schema clock jumps back
+    step(schema, ctx, 0.2)
+    assert (statuses(ctx)[-1].phase, statuses(ctx)[-1].reason) == ("planning", "")
+    ctx.feed(ctx.keys.stimulus(GRADIENT_STIMULUS), field_ok)
+    step(schema, ctx, 0.2)
+    assert statuses(ctx)[-1].phase == "driving"
+    # The simulator process started again (its runs from 0): its robot was teleported.
+    ctx.feed(ctx.keys.clock, Clock(stamp=0.0, run=0))
+    ctx.clock_reset()  # what a host does when the schema clock jumps back
+    step(schema, ctx, 0.2)
+    status = statuses(ctx)[-1]
+    assert (status.phase, status.reason) == ("failed", "simulator_restarted")
+    assert "simulator started again" in status.message
