@@ -49,6 +49,20 @@ class Up:
             pids[name] = int(pid)
         return pids
 
+    def zygote_pids(self) -> list[int]:
+        """Every zygote it announced, oldest first."""
+        return [int(pid) for pid in re.findall(r"zygote ready \(pid (\d+)", self.stdout())]
+
+    def restart_count(self) -> int:
+        """Restarts of its processes announced so far (the zygote's own not counted)."""
+        return len(re.findall(r"restarted [\w-]+ \(pid \d+", self.stdout()))
+
+    def wait_zygote(self, count: int, timeout: float = 120.0) -> int:
+        """The pid of the ``count``-th zygote it announced (1: the first)."""
+        found = poll(lambda: len(self.zygote_pids()) >= count, timeout, f"zygote {count}", 0.1)
+        assert found
+        return self.zygote_pids()[count - 1]
+
     def wait_ready(self, timeout: float = 90.0) -> dict[str, int]:
         poll(lambda: "stack ready" in self.stdout() or self.process.poll() is not None,
              timeout, "jde up ready", 0.2)
@@ -71,7 +85,7 @@ class Up:
         if self.process.poll() is None:
             self.process.kill()
             self.process.wait(5)
-        for pid in self.current_pids().values():
+        for pid in [*self.current_pids().values(), *self.zygote_pids()]:
             if alive(pid):
                 os.kill(pid, signal.SIGKILL)
 

@@ -161,6 +161,7 @@ class Navigation(Schema):
                      if goal_id >= 1 else None)
         if self._run is not None:
             self.ctx.log.info("goal %d: (%.2f, %.2f)", goal_id, *goal)
+            self._check_simulator(None)  # note the simulator run the goal starts in
 
     def required_children(self) -> list[str]:
         return self._driving()  # never drive on with one of them dead or hung

@@ -38,6 +38,7 @@ from services.teleop import cmd_teleop
 ACCEPT_WAIT_S = 5.0  # s, wall: Navigation must report the new goal within this
 PLAN_WAIT_S = 15.0  # s, wall: without --wait, how long to wait for the plan's verdict
 SILENCE_S = 3.0  # s, wall without any status while waiting → check that Navigation lives
+ASLEEP_WAIT_S = 5.0  # s, wall: Navigation asleep without ending the goal → the goal was lost
 RESTART_WAIT_S = 30.0  # s, wall: how long --wait waits for a restarted Navigation / runtime
 CANCEL_WAIT_S = 3.0  # s, wall: the runtime must put Navigation to sleep within this
 
@@ -157,8 +158,9 @@ def _follow(session: zenoh.Session, keys: Keys, settings: ZenohSettings,
     stop = stop_on_signals()
     deadline = time.monotonic() + args.timeout if args.timeout else math.inf
     down_since: float | None = None  # Navigation or the runtime went away (a restart?)
+    asleep_since: float | None = None  # Navigation alive but asleep (re-woken after a restart?)
+    progress.show(status)
     while True:
-        progress.show(status)
         if status.phase == "arrived":
             progress.done(f"arrived at ({args.x:g}, {args.y:g}) in {status.elapsed_s:.1f} s "
                           "(sim time)")
@@ -178,27 +180,37 @@ def _follow(session: zenoh.Session, keys: Keys, settings: ZenohSettings,
                           "`jde-ctl cancel` stops it)", EXIT_TIMEOUT)
         following = _next_status(statuses, goal_id, min(wait, 0.5))
         if following is not None:
-            if down_since is not None:
+            if down_since is not None or asleep_since is not None:
                 progress.note("navigation restarted, resuming")
-                down_since = None
+                down_since = asleep_since = None
             elif status.phase == "driving" and following.phase == "planning":
                 progress.note("replanning (navigation restarted or a new simulation began), "
                               "resuming")
             status = following
+            progress.show(status)
             continue
+        # Only a status of this goal counts as news: a silent Navigation is looked at.
         if stop.is_set() or progress.silent_for() <= SILENCE_S:
             continue
         trouble = _navigation_trouble(session, keys, settings)
+        now = time.monotonic()
         if trouble == "cancelled":
-            progress.done("")
-            raise Failure("Navigation is asleep: the goal was cancelled, or lost with a "
-                          "restart of the runtime (which forgets every goal)")
-        if trouble:
+            # A cancel ends the goal with a status of its own: asleep without one, the goal
+            # was lost (a runtime that started again knows no goal), once the runtime had
+            # time to wake a Navigation that restarted alone.
+            asleep_since = asleep_since or now
+            if now - asleep_since > ASLEEP_WAIT_S:
+                progress.done("")
+                raise Failure(f"the goal was lost: Navigation asleep for {ASLEEP_WAIT_S:g} s "
+                              "without ending it (the runtime restarted: it forgets every "
+                              "goal; send it again)")
+        elif trouble:
+            asleep_since = None
             if down_since is None:
-                down_since = time.monotonic()
+                down_since = now
                 progress.note(f"{trouble}: waiting up to {RESTART_WAIT_S:g} s for it to "
                               "come back (the goal survives a restart)")
-            elif time.monotonic() - down_since > RESTART_WAIT_S:
+            elif now - down_since > RESTART_WAIT_S:
                 progress.done("")
                 raise Failure(f"{trouble} for more than {RESTART_WAIT_S:g} s")
 
