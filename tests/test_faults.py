@@ -1,6 +1,7 @@
 """Fault injection, from outside, on a real ``jde up`` stack (office map): processes killed
 mid-run, a motor owner stopped, the simulator restarted under the run. Each run must still
-arrive without contact, and the robot must never drive without its drivers.
+arrive without contact (but for a restarted simulator, whose world began again: the goal
+fails with that reason), and the robot must never drive without its drivers.
 
 The VFF kill runs in the default set; the others are `slow` (CI runs them)."""
 
@@ -164,15 +165,16 @@ def test_jde_ctl_follows_the_goal_through_a_navigation_restart(stack):
 
 
 @pytest.mark.slow
-def test_a_restarted_simulator_is_a_new_world_navigation_replans(stack):
+def test_a_restarted_simulator_ends_the_goal_with_that_reason_not_a_teleported_arrival(stack):
     up, client, _, poses = stack
     goal_id = drive_until_moving(client, poses)
     os.kill(up.pids()["sim"], signal.SIGKILL)
     up.wait_restart("sim", 1)
     status = client.wait_outcome(goal_id, OUTCOME_WAIT_S)
-    assert status.phase == "arrived", status
-    trace = client.trace(goal_id)
-    assert trace.breaks, "the trace does not mark the new simulation"
+    assert (status.phase, status.reason) == ("failed", "simulator_restarted"), status
+    # Positive control: in the new world a goal sent again arrives.
+    client.reset(START)
+    assert_arrived(client, drive_until_moving(client, poses))
 
 
 @pytest.mark.slow
