@@ -98,6 +98,10 @@ class Zygote:
         self.recompiled = bool(ready.get("recompiled", False))
         self.ready = True
 
+    def answered(self) -> bool:
+        """It has said whether it is ready (``wait_ready`` returns at once)."""
+        return self.ready or not self._replies.empty()
+
     def spawn(self, name: str, title: str, module: str, argv: list[str], env: dict[str, str],
               exited: threading.Event) -> AdoptedProcess:
         """Fork a child running ``python -m module argv...`` with ``env``, named ``name``
@@ -230,6 +234,11 @@ class Launcher:
             self._zygote.close(grace=1.0)
             self._zygote = None
             self._start_zygote()
+
+    def notice_ready(self) -> None:
+        """Report a new zygote as soon as it is ready, without waiting for it."""
+        if self._zygote is not None and not self._zygote.ready and self._zygote.answered():
+            self._usable_zygote()
 
     @property
     def zygote_pid(self) -> int | None:

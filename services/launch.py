@@ -315,6 +315,7 @@ class Supervisor:
         dead. Call it regularly (e.g. every 0.2 s)."""
         if self.launcher.zygote_lost.is_set() and not self.stopping:
             self.launcher.revive()  # the zygote alone: every child runs on
+        self.launcher.notice_ready()
         dead = self.newly_dead()
         now = time.monotonic()
         for child in dead:
