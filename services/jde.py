@@ -1,5 +1,5 @@
 """``jde``: the user command. ``jde up`` (the stack, :mod:`services.up`) and the commands that
-live in their own modules (``view``, ``record``, ``replay``, ``secrets``); each answers
+live in their own modules (``view``, ``record``, ``replay``, ``secrets``, ``ros2``); each answers
 ``--help``."""
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ COMMANDS = {
     "record": ("viewer.record", "record every message of a robot to an MCAP file"),
     "replay": ("viewer.replay", "republish a recording over Zenoh on sim time"),
     "secrets": ("services.secrets", "create the credentials of every role (secure stack)"),
+    "ros2": ("ros2_bridge.cli", "ROS 2: drive a ROS 2 robot (robot), show the stack (expose)"),
 }
 """Subcommand → (module with ``main(argv) -> int``, one-line help). Everything else goes to
 ``jde up``'s parser."""

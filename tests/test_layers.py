@@ -14,7 +14,7 @@ from services.launch import SCHEMAS, StackOptions, stack_specs
 
 REPO = Path(__file__).resolve().parents[1]
 PACKAGES = ("jde_runtime", "navigation", "maps", "schemas", "simulator", "services", "viewer",
-            "harness")
+            "ros2_bridge", "harness")
 ALLOWED = {
     "jde_runtime": {"jde_runtime"},
     "navigation": {"navigation"},
@@ -24,6 +24,8 @@ ALLOWED = {
     "services": {"services", "schemas", "simulator", "navigation", "maps", "jde_runtime"},
     "viewer": {"viewer", "services", "schemas", "simulator", "navigation", "maps",
                "jde_runtime"},
+    "ros2_bridge": {"ros2_bridge", "services", "schemas", "simulator", "navigation", "maps",
+                    "jde_runtime"},
     "harness": set(PACKAGES),
 }
 """Package → the project packages its modules may import (itself included)."""
@@ -61,6 +63,19 @@ def test_a_package_imports_only_the_layers_below_it(package):
 def test_algorithms_and_schemas_know_no_zenoh(package):
     users = [str(p.relative_to(REPO)) for p in source_files(package) if "zenoh" in imports_of(p)]
     assert users == []
+
+
+ROS_MODULES = {"rclpy", "sensor_msgs", "nav_msgs", "geometry_msgs", "std_msgs", "tf2_msgs",
+               "visualization_msgs", "rosgraph_msgs", "diagnostic_msgs", "builtin_interfaces"}
+
+
+@pytest.mark.parametrize("package", PACKAGES)
+def test_no_module_imports_ros_by_a_statement(package):
+    """rclpy and the messages are loaded by ros2_bridge.ros alone, by name, when a ROS command
+    runs: the project imports and works without the ros2 extra."""
+    users = {str(p.relative_to(REPO)): sorted(imports_of(p) & ROS_MODULES)
+             for p in source_files(package) if imports_of(p) & ROS_MODULES}
+    assert users == {}
 
 
 def test_the_layer_check_catches_a_framework_module_importing_an_application_one(tmp_path):

@@ -1,0 +1,33 @@
+"""``jde ros2 robot|expose``: the ROS 2 commands (each module answers ``--help``)."""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+COMMANDS = {
+    "robot": ("ros2_bridge.robot", "drive a ROS 2 robot (/scan, /odom, /map → stack → /cmd_vel)"),
+}
+
+
+def usage() -> str:
+    lines = ["usage: jde ros2 COMMAND [options]  (jde ros2 COMMAND --help for each)", "",
+             "commands:"]
+    lines += [f"  {name:<8} {text}" for name, (_module, text) in COMMANDS.items()]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in COMMANDS:
+        return importlib.import_module(COMMANDS[argv[0]][0]).main(argv[1:])
+    if argv and argv[0] in ("-h", "--help"):
+        print(usage())
+        return 0
+    wrong = f"unknown command {argv[0]!r}; " if argv else ""
+    print(f"jde ros2: error: {wrong}expected one of {', '.join(COMMANDS)}", file=sys.stderr)
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,419 @@
+"""``jde ros2 robot``: a ROS 2 robot as the stack's robot, in place of ``jde-sim``.
+
+One rclpy node (``jde_robot``) and one Zenoh session in one process. It plays the simulator's
+part on Zenoh with the same keys and messages, so no schema knows the difference: the laser,
+the pose and the clock (the ROS clock, ``use_sim_time`` included), the map queryable (the
+``/map`` topic, or ``--map FILE``), the ``sim_describe`` answer and the ``sim_alive`` token;
+it turns the runtime's gated motor command into ``/cmd_vel``. Topic names, the command lease,
+the input timeout and the laser's mounting are ROS parameters declared on the node (the
+command-line flags set them; ``--ros-args -p name:=value`` works too). Safety
+(:class:`ros2_bridge.safety.MotorGuard`): a zero Twist when the lease runs out, when the
+runtime goes, when the laser or the pose go silent, and when the bridge stops.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import logging
+import math
+import sys
+import threading
+import time
+from collections import deque
+from types import SimpleNamespace
+from typing import Any
+
+import zenoh
+
+from jde_runtime.dispatch import decode_sample
+from jde_runtime.identity import ProcessIdentity, ServiceDescription
+from jde_runtime.params import ParameterError, add_params_arguments, apply_overrides, node_params
+from jde_runtime.process import setup_logging, stop_on_signals
+from jde_runtime.protocol import Clock, Keys, MotorCommand, OccupancyGrid, Pose
+from jde_runtime.robot import RobotSpec
+from jde_runtime.wire import DropCounter
+from jde_runtime.zenoh_session import add_zenoh_arguments, open_session, settings_from_args
+from maps import MapError, load_map
+from ros2_bridge import conversions as conv
+from ros2_bridge import ros as rosmod
+from ros2_bridge.safety import MotorGuard
+from simulator.latency import LatencyTracker
+from simulator.protocol import SimReply, SimStats
+
+log = logging.getLogger("jde.ros2")
+NODE = "jde_robot"
+PARAMETERS: dict[str, Any] = {
+    "scan_topic": "/scan", "odom_topic": "/odom", "cmd_vel_topic": "/cmd_vel",
+    "map_topic": "/map", "pose_topic": "",  # "" = the odometry is the pose on the map
+    "stamped": False,  # TwistStamped on cmd_vel (Nav2's enable_stamped_cmd_vel)
+    "base_frame": "base_link",  # frame_id of a TwistStamped
+    "command_lease_s": 0.3,  # s: no motor command this long → a zero Twist
+    "input_timeout_s": 0.5,  # s: no laser or odometry this long → held still
+    "max_command_age_s": 0.5,  # s ROS time since the data a command was computed from
+    "laser_x": 0.0, "laser_y": 0.0, "laser_yaw": 0.0,  # m, m, rad: base_link → laser
+    "clock_hz": 50.0,  # Hz: the stack's Clock
+}
+ODOM_HISTORY = 200  # odometry poses kept to pair a localiser's stamp with (≈ 4 s at 50 Hz)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="jde ros2 robot",
+        description="Drive a ROS 2 robot with the stack: sensor_msgs/LaserScan on --scan and "
+                    "nav_msgs/Odometry on --odom become the stack's laser and pose, the map "
+                    "comes from nav_msgs/OccupancyGrid on --map-topic (or --map FILE), the "
+                    "ROS clock is the stack's clock, and the runtime's motor command goes out "
+                    "as geometry_msgs/Twist on --cmd-vel. The robot is held still (a zero "
+                    "Twist) when commands stop for the lease, when the runtime stops, when "
+                    "the laser or odometry go silent, and when this bridge stops. Arguments "
+                    "after --ros-args go to ROS (e.g. -p use_sim_time:=true).",
+        epilog="example: jde ros2 robot --map office --scan /base_scan --stamped")
+    parser.add_argument("--scan", metavar="TOPIC", help="LaserScan topic (default /scan)")
+    parser.add_argument("--odom", metavar="TOPIC", help="Odometry topic (default /odom)")
+    parser.add_argument("--cmd-vel", metavar="TOPIC", help="command topic (default /cmd_vel)")
+    parser.add_argument("--map-topic", metavar="TOPIC", help="OccupancyGrid topic (default /map)")
+    parser.add_argument("--pose-topic", metavar="TOPIC",
+                        help="geometry_msgs/PoseWithCovarianceStamped of a localiser (e.g. "
+                             "AMCL's /amcl_pose): the pose on the map, odometry in between "
+                             "(default: the odometry is the pose on the map)")
+    parser.add_argument("--stamped", action="store_true", default=None,
+                        help="publish TwistStamped (Nav2's enable_stamped_cmd_vel)")
+    parser.add_argument("--map", metavar="FILE",
+                        help="serve this map (shipped name or map_server YAML) instead of the "
+                             "map topic's")
+    parser.add_argument("--laser-offset", nargs=3, type=float, metavar=("X", "Y", "YAW"),
+                        help="the laser's mounting on base_link, m m rad (default 0 0 0)")
+    parser.add_argument("--lease", type=float, metavar="S",
+                        help=f"command lease, s (default {PARAMETERS['command_lease_s']:g})")
+    parser.add_argument("--input-timeout", type=float, metavar="S",
+                        help="laser/odometry silence that holds the robot, s (default "
+                             f"{PARAMETERS['input_timeout_s']:g})")
+    parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+    add_zenoh_arguments(parser)
+    add_params_arguments(parser)
+    return parser
+
+
+def overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """The node parameters the command-line flags set (flags win over --ros-args)."""
+    given = {"scan_topic": args.scan, "odom_topic": args.odom, "cmd_vel_topic": args.cmd_vel,
+             "map_topic": args.map_topic, "pose_topic": args.pose_topic,
+             "stamped": args.stamped, "command_lease_s": args.lease,
+             "input_timeout_s": args.input_timeout}
+    if args.laser_offset:
+        given.update(zip(("laser_x", "laser_y", "laser_yaw"), args.laser_offset, strict=True))
+    return {key: value for key, value in given.items() if value is not None}
+
+
+def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
+    """(ours, ROS's): everything from ``--ros-args`` on belongs to rclpy."""
+    if "--ros-args" in argv:
+        at = argv.index("--ros-args")
+        return argv[:at], argv[at:]
+    return argv, []
+
+
+def main(argv: list[str] | None = None) -> int:
+    ours, ros_args = split_ros_args(list(sys.argv[1:] if argv is None else argv))
+    args = build_parser().parse_args(ours)
+    try:
+        ros = rosmod.load()
+    except rosmod.MissingROS as error:
+        print(f"jde ros2 robot: error: {error}", file=sys.stderr)
+        return 2
+    try:
+        settings = settings_from_args(args)
+        keys = Keys(settings.robot)
+        params = apply_overrides(node_params("ros2", args.params), args.param, node="ros2")
+        spec = RobotSpec.from_params(params)
+        fixed_map = load_map(args.map).to_message(1) if args.map else None
+        values = overrides(args)
+        for flag, key in (("--lease", "command_lease_s"), ("--input-timeout", "input_timeout_s")):
+            if key in values and not values[key] > 0:
+                raise ValueError(f"{flag} must be > 0 s, got {values[key]}")
+    except (ParameterError, MapError, ValueError) as error:
+        print(f"jde ros2 robot: error: {error}", file=sys.stderr)
+        return 2
+    setup_logging("jde.ros2", args.verbose)
+    stop = stop_on_signals()  # rclpy's own handlers are off: ours stop the robot first
+    ros.rclpy.init(args=["jde_ros2_robot", *ros_args],
+                   signal_handler_options=ros.signals.SignalHandlerOptions.NO)
+    node = None
+    try:
+        node = ros.node.Node(NODE, parameter_overrides=[
+            ros.parameter.Parameter(key, value=value) for key, value in values.items()])
+        try:
+            session = open_session(settings, stop=stop)
+        except ConnectionError as error:
+            if stop.is_set():
+                return 0
+            print(f"jde ros2 robot: error: {error}", file=sys.stderr)
+            return 1
+        try:
+            RobotBridge(ros, node, session, keys, spec, fixed_map).run(stop)
+        finally:
+            session.close()
+    finally:
+        if node is not None:
+            node.destroy_node()
+        with contextlib.suppress(Exception):  # already shut down by a signal elsewhere
+            ros.rclpy.shutdown()
+    return 0
+
+
+class RobotBridge:
+    """The node's subscriptions, publishers and timers, and the Zenoh side."""
+
+    def __init__(self, ros: SimpleNamespace, node: Any, session: zenoh.Session, keys: Keys,
+                 spec: RobotSpec, fixed_map: OccupancyGrid | None) -> None:
+        self.ros, self.node, self.session, self.keys, self.spec = ros, node, session, keys, spec
+        self.p = {key: node.declare_parameter(key, default).value
+                  for key, default in PARAMETERS.items()}
+        self.guard = MotorGuard(float(self.p["command_lease_s"]), float(self.p["input_timeout_s"]))
+        self.mount = conv.Mount(float(self.p["laser_x"]), float(self.p["laser_y"]),
+                                float(self.p["laser_yaw"]))
+        self.drops = DropCounter(log, what="bad ROS message")
+        self.tracker = LatencyTracker()
+        self.grid = fixed_map
+        self.fixed_map = fixed_map is not None
+        self.pose: Pose | None = None
+        self.correction = (0.0, 0.0, 0.0)  # map → odom (a localiser's)
+        self.odom_history: deque[tuple[float, tuple[float, float, float]]] = deque(
+            maxlen=ODOM_HISTORY)
+        self.seq = 0
+        self.run_count = 0
+        self.last_stamp = -math.inf
+        self.reported = ""  # the hold reason last logged
+        self.publishers: dict[str, zenoh.Publisher] = {}
+        self._send_lock = threading.Lock()
+        self._rate = (time.monotonic(), 0.0, 0.0)  # (wall, ROS s) at the last stats
+        identity = ProcessIdentity()
+        self.description = ServiceDescription(
+            name="sim", instance=identity.instance, pid=identity.pid, host=identity.host,
+            started=identity.started).encode()
+
+    # --- wiring ---------------------------------------------------------------------------
+    def run(self, stop: threading.Event) -> None:
+        ros, node, keys, session = self.ros, self.node, self.keys, self.session
+        message_type = (ros.geometry_msgs.TwistStamped if self.p["stamped"]
+                        else ros.geometry_msgs.Twist)
+        self.cmd_pub = node.create_publisher(message_type, self.p["cmd_vel_topic"],
+                                             rosmod.reliable_qos(ros))
+        sensors = rosmod.sensor_qos(ros)  # best effort matches best-effort and reliable drivers
+        node.create_subscription(ros.sensor_msgs.LaserScan, self.p["scan_topic"], self._on_scan,
+                                 sensors)
+        node.create_subscription(ros.nav_msgs.Odometry, self.p["odom_topic"], self._on_odom,
+                                 sensors)
+        if self.p["pose_topic"]:
+            node.create_subscription(ros.geometry_msgs.PoseWithCovarianceStamped,
+                                     self.p["pose_topic"], self._on_localised,
+                                     rosmod.reliable_qos(ros))
+        if not self.fixed_map:
+            node.create_subscription(ros.nav_msgs.OccupancyGrid, self.p["map_topic"],
+                                     self._on_map, rosmod.latched_qos(ros))
+        steady = ros.clock.Clock(clock_type=ros.clock.ClockType.STEADY_TIME)
+        node.create_timer(self.guard.lease_s / 4.0, self._tick, clock=steady)
+        node.create_timer(1.0 / float(self.p["clock_hz"]), self._publish_clock, clock=steady)
+        node.create_timer(1.0, self._publish_stats, clock=steady)
+        with contextlib.ExitStack() as entities:
+            declare = entities.enter_context
+            for key in (keys.clock, keys.laser, keys.pose, keys.sim_stats):
+                self.publishers[key] = declare(session.declare_publisher(key))
+            declare(session.declare_subscriber(keys.motors, self._on_motors))
+            declare(session.liveliness().declare_subscriber(
+                keys.runtime_alive, self._on_runtime, history=True))
+            declare(session.declare_queryable(keys.map, self._on_map_query))
+            declare(session.declare_queryable(
+                keys.sim_describe, lambda q: q.reply(keys.sim_describe, self.description)))
+            declare(session.declare_queryable(keys.sim_control, self._on_control))
+            declare(session.liveliness().declare_token(keys.sim_alive))
+            log.info("ROS 2 robot %r: %s, %s → stack; stack → %s%s (lease %g s, inputs %g s)",
+                     keys.robot, self.p["scan_topic"], self.p["odom_topic"],
+                     self.p["cmd_vel_topic"], " (stamped)" if self.p["stamped"] else "",
+                     self.guard.lease_s, self.guard.stale_s)
+            executor = ros.executors.SingleThreadedExecutor()
+            executor.add_node(node)
+            try:
+                while not stop.is_set():
+                    executor.spin_once(timeout_sec=0.05)
+            finally:
+                self._halt("the bridge is stopping")
+                self.publishers.clear()
+
+    # --- ROS → stack ----------------------------------------------------------------------
+    def _on_scan(self, msg: Any) -> None:
+        topic = self.p["scan_topic"]
+        if self.pose is None:
+            self.drops.drop(topic, "no odometry yet: a scan needs the pose it was taken at")
+            return
+        try:
+            self.seq += 1
+            scan = conv.scan_to_stack(
+                stamp=self._stamp(msg.header.stamp), seq=self.seq, angle_min=msg.angle_min,
+                angle_max=msg.angle_max, angle_increment=msg.angle_increment,
+                range_min=msg.range_min, range_max=msg.range_max, ranges=msg.ranges,
+                pose=(self.pose.x, self.pose.y, self.pose.theta), mount=self.mount)
+        except conv.BadInput as error:
+            self.drops.drop(topic, str(error))
+            return
+        self.guard.heard("laser", time.monotonic())
+        self._put(self.keys.laser, scan.encode())
+        self.tracker.published(scan.seq, time.perf_counter())
+
+    def _on_odom(self, msg: Any) -> None:
+        pose, twist = msg.pose.pose, msg.twist.twist
+        o = pose.orientation
+        try:
+            raw = conv.odometry_to_pose(
+                stamp=self._stamp(msg.header.stamp), x=pose.position.x, y=pose.position.y,
+                orientation=(o.x, o.y, o.z, o.w), v=twist.linear.x, lateral=twist.linear.y,
+                w=twist.angular.z)
+        except conv.BadInput as error:
+            self.drops.drop(self.p["odom_topic"], str(error))
+            return
+        self.odom_history.append((raw.stamp, (raw.x, raw.y, raw.theta)))
+        x, y, theta = conv.compose(self.correction, (raw.x, raw.y, raw.theta))
+        self.pose = Pose(stamp=raw.stamp, x=x, y=y, theta=theta, v=raw.v, w=raw.w,
+                         lateral=raw.lateral, controller="ros2")
+        self.guard.heard("pose", time.monotonic())
+        self._put(self.keys.pose, self.pose.encode())
+
+    def _on_localised(self, msg: Any) -> None:
+        pose = msg.pose.pose
+        o = pose.orientation
+        try:
+            located = conv.odometry_to_pose(
+                stamp=self._stamp(msg.header.stamp), x=pose.position.x, y=pose.position.y,
+                orientation=(o.x, o.y, o.z, o.w), v=0.0, lateral=0.0, w=0.0)
+            if not self.odom_history:
+                raise conv.BadInput("a localised pose before any odometry")
+        except conv.BadInput as error:
+            self.drops.drop(self.p["pose_topic"], str(error))
+            return
+        _stamp, then = min(self.odom_history, key=lambda item: abs(item[0] - located.stamp))
+        self.correction = conv.map_correction((located.x, located.y, located.theta), then)
+
+    def _on_map(self, msg: Any) -> None:
+        info = msg.info
+        o = info.origin.orientation
+        try:
+            self.grid = conv.grid_to_stack(
+                name=self.p["map_topic"], version=(self.grid.version + 1 if self.grid else 1),
+                resolution=info.resolution, width=info.width, height=info.height,
+                origin=(info.origin.position.x, info.origin.position.y,
+                        conv.yaw_of(o.x, o.y, o.z, o.w)), data=msg.data)
+        except conv.BadInput as error:
+            self.drops.drop(self.p["map_topic"], str(error))
+            return
+        log.info("map from %s: %d×%d cells of %.3f m", self.p["map_topic"], info.width,
+                 info.height, info.resolution)
+
+    def _stamp(self, stamp: Any) -> float:
+        """A header stamp in the stack's clock; an unstamped message (0) is taken as now."""
+        seconds = rosmod.seconds(stamp)
+        return seconds if seconds > 0.0 else max(0.0, self._now())
+
+    def _now(self) -> float:
+        return rosmod.seconds(self.node.get_clock().now())
+
+    def _publish_clock(self) -> None:
+        now = self._now()
+        if now <= 0.0:  # use_sim_time before the first /clock
+            return
+        if now < self.last_stamp:  # the simulator behind /clock was reset: a new time line
+            self.run_count += 1
+        self.last_stamp = now
+        self._put(self.keys.clock, Clock(stamp=now, rate=self._rate[2],
+                                         run=self.run_count).encode())
+
+    def _publish_stats(self) -> None:
+        wall, ros_then, _rate = self._rate
+        now_wall, now = time.monotonic(), max(0.0, self._now())
+        rate = max(0.0, (now - ros_then) / (now_wall - wall)) if ros_then > 0.0 else 0.0
+        self._rate = (now_wall, now, min(rate, 1e6))
+        p50, p99, samples = self.tracker.percentiles()
+        self._put(self.keys.sim_stats, SimStats(
+            stamp=now, rate=self._rate[2], steps=self.seq, command_latency_p50_ms=p50,
+            command_latency_p99_ms=p99, command_latency_samples=samples).encode())
+
+    def _put(self, key: str, payload: bytes) -> None:
+        publisher = self.publishers.get(key)
+        if publisher is not None:
+            publisher.put(payload)
+
+    # --- stack → ROS ----------------------------------------------------------------------
+    def _on_motors(self, sample: zenoh.Sample) -> None:
+        arrival = time.perf_counter()
+        command = decode_sample(MotorCommand, sample, self.drops)
+        if command is None:
+            return
+        moving = command.v != 0.0 or command.w != 0.0
+        if moving and command.stamp > 0.0:
+            age = self._now() - command.stamp
+            if not -self.guard.lease_s <= age <= float(self.p["max_command_age_s"]):
+                self.drops.drop(self.keys.motors, f"stale command of {command.source} "
+                                f"({age:.2f} s old)")
+                return
+        v, w = conv.limit_command(command.v, command.w, self.spec.max_speed,
+                                  self.spec.max_rotation)
+        self._send(*self.guard.command(v, w, time.monotonic()))
+        self.tracker.received(command.seq, arrival)
+        self._report()
+
+    def _on_runtime(self, sample: zenoh.Sample) -> None:
+        alive = sample.kind == zenoh.SampleKind.PUT
+        self.guard.runtime(alive)
+        if not alive:
+            self._tick()
+
+    def _tick(self) -> None:
+        if self.guard.tick(time.monotonic()):
+            self._send(0.0, 0.0)
+        self._report()
+
+    def _report(self) -> None:
+        reason = self.guard.reason
+        if reason != self.reported:
+            self.reported = reason
+            if reason:
+                log.warning("robot held still: %s", reason)
+            else:
+                log.info("robot driven by the stack")
+
+    def _send(self, v: float, w: float) -> None:
+        ros = self.ros
+        if self.p["stamped"]:
+            msg = ros.geometry_msgs.TwistStamped()
+            msg.header.stamp = self.node.get_clock().now().to_msg()
+            msg.header.frame_id = self.p["base_frame"]
+            twist = msg.twist
+        else:
+            msg = twist = ros.geometry_msgs.Twist()
+        twist.linear.x, twist.angular.z = float(v), float(w)
+        with self._send_lock:
+            self.cmd_pub.publish(msg)
+
+    def _halt(self, why: str) -> None:
+        """A last zero Twist, waited for until acknowledged (bounded)."""
+        self._send(0.0, 0.0)
+        self.guard.stopped()
+        log.info("robot stopped: %s", why)
+        with contextlib.suppress(Exception):
+            self.cmd_pub.wait_for_all_acked(self.ros.duration.Duration(seconds=1.0))
+
+    # --- queries --------------------------------------------------------------------------
+    def _on_map_query(self, query: zenoh.Query) -> None:
+        if self.grid is None:
+            query.reply_err(f"no map yet: nothing on {self.p['map_topic']} (or use --map)"
+                            .encode())
+        else:
+            query.reply(self.keys.map, self.grid.encode())
+
+    def _on_control(self, query: zenoh.Query) -> None:
+        query.reply(self.keys.sim_control, SimReply(
+            ok=False, error="a ROS 2 robot cannot be reset from the stack").encode())
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,143 @@
+"""ROS 2 test rig: a DDS domain of its own per test, rclpy nodes in the test process, and the
+environment for the bridge processes (localhost-only discovery, the same domain).
+
+Import it only after ``pytest.importorskip("rclpy")``: it imports rclpy at the top.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import os
+import threading
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+
+import rclpy
+from geometry_msgs.msg import Twist
+from nav_msgs.msg import OccupancyGrid, Odometry
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from sensor_msgs.msg import LaserScan
+
+_domains = itertools.count((os.getpid() % 40) * 2)
+
+
+def next_domain() -> int:
+    """A DDS domain id for one test (1-100; the localhost range keeps tests off the LAN)."""
+    return 1 + next(_domains) % 100
+
+
+def ros_env(domain: int) -> dict[str, str]:
+    """What a child process needs to be in the test's DDS domain, on this host only."""
+    return {"ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+            "ROS_LOCALHOST_ONLY": "1"}
+
+
+@contextmanager
+def ros_node(domain: int, name: str = "test_robot") -> Iterator[Node]:
+    """An rclpy node in its own context on ``domain``, spun on a thread; shut down after."""
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain)
+    node = Node(name, context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    stop = threading.Event()
+
+    def spin() -> None:
+        while not stop.is_set() and context.ok():
+            executor.spin_once(timeout_sec=0.02)
+
+    spinner = threading.Thread(target=spin, name=f"spin-{name}", daemon=True)
+    spinner.start()
+    try:
+        yield node
+    finally:
+        stop.set()
+        spinner.join(timeout=2.0)
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+
+
+def reliable(depth: int = 10) -> QoSProfile:
+    return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def latched() -> QoSProfile:
+    return QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+@dataclass
+class Received:
+    """Twists heard on /cmd_vel, with their arrival (monotonic s)."""
+
+    lock: threading.Lock = field(default_factory=threading.Lock)
+    items: list[tuple[float, float, float]] = field(default_factory=list)  # (at, v, w)
+
+    def add(self, msg: Twist) -> None:
+        with self.lock:
+            self.items.append((time.monotonic(), msg.linear.x, msg.angular.z))
+
+    def since(self, at: float) -> list[tuple[float, float, float]]:
+        with self.lock:
+            return [item for item in self.items if item[0] >= at]
+
+    def first_stop_after(self, at: float) -> float | None:
+        """The arrival of the first zero Twist at or after ``at``."""
+        return next((t for t, v, w in self.since(at) if v == 0.0 and w == 0.0), None)
+
+
+class FakeRobot:
+    """A minimal ROS 2 robot driver: /scan and /odom at fixed rates (what it publishes is set
+    by the test), and every /cmd_vel Twist recorded."""
+
+    def __init__(self, node: Node, ranges: Callable[[], list[float]] | None = None,
+                 scan_hz: float = 10.0, odom_hz: float = 20.0) -> None:
+        self.node = node
+        self.pose = (1.5, 1.5, 0.0)
+        self.ranges = ranges or (lambda: [2.0] * 181)
+        self.scanning = True
+        self.odometry = True
+        self.cmd = Received()
+        self.scan_pub = node.create_publisher(LaserScan, "/scan", qos_profile_sensor_data)
+        self.odom_pub = node.create_publisher(Odometry, "/odom", reliable())
+        self.map_pub = node.create_publisher(OccupancyGrid, "/map", latched())
+        node.create_subscription(Twist, "/cmd_vel", self.cmd.add, reliable())
+        node.create_timer(1.0 / scan_hz, self._scan)
+        node.create_timer(1.0 / odom_hz, self._odom)
+
+    def scan_message(self) -> LaserScan:
+        msg = LaserScan()
+        msg.header.stamp = self.node.get_clock().now().to_msg()
+        msg.header.frame_id = "base_scan"
+        ranges = self.ranges()
+        msg.angle_min, msg.angle_increment = -1.5707963, 3.1415926 / (len(ranges) - 1)
+        msg.angle_max = msg.angle_min + msg.angle_increment * (len(ranges) - 1)
+        msg.range_min, msg.range_max = 0.1, 8.0
+        msg.ranges = [float(r) for r in ranges]
+        return msg
+
+    def _scan(self) -> None:
+        if self.scanning:
+            self.scan_pub.publish(self.scan_message())
+
+    def odom_message(self) -> Odometry:
+        msg = Odometry()
+        msg.header.stamp = self.node.get_clock().now().to_msg()
+        msg.header.frame_id, msg.child_frame_id = "odom", "base_link"
+        x, y, theta = self.pose
+        msg.pose.pose.position.x, msg.pose.pose.position.y = x, y
+        msg.pose.pose.orientation.z = math.sin(theta / 2)
+        msg.pose.pose.orientation.w = math.cos(theta / 2)
+        return msg
+
+    def _odom(self) -> None:
+        if self.odometry:
+            self.odom_pub.publish(self.odom_message())

@@ -1,0 +1,253 @@
+"""``jde ros2 robot`` against real rclpy nodes: a driver's /scan, /odom and /map reach the stack
+as its laser, pose and map; the runtime's commands reach /cmd_vel within the robot's limits;
+and the robot gets a zero Twist within the lease when commands stop, when the runtime is
+SIGKILLed, when /scan goes silent and when the bridge is stopped."""
+
+from __future__ import annotations
+
+import math
+import signal
+import threading
+import time
+from collections.abc import Iterator
+
+import numpy as np
+import pytest
+import zenoh
+
+pytest.importorskip("rclpy", reason="the ros2 extra is not installed (pip install -e '.[ros2]')")
+
+from jde_runtime.protocol import Clock, Keys, LaserScan, MotorCommand, OccupancyGrid, Pose  # noqa: E402
+from tests.conftest import Processes, wait_until  # noqa: E402
+from tests.ros2_rig import FakeRobot, next_domain, ros_env, ros_node  # noqa: E402
+
+LEASE_S, INPUTS_S = 0.3, 0.5  # the bridge's --lease and --input-timeout in these tests
+TICK_S = LEASE_S / 4  # how often the bridge checks them
+SLACK_S = 0.25  # delivery and scheduling on a loaded 2-core machine
+START_S = 60.0  # first start: rclpy, Fast DDS discovery, Zenoh
+
+
+class Latest:
+    """The last message of each stack key the test listens to."""
+
+    def __init__(self, session: zenoh.Session, keys: Keys) -> None:
+        self.values: dict[str, object] = {}
+        self.subscribers = [session.declare_subscriber(key, self._on(key, kind))
+                            for key, kind in ((keys.laser, LaserScan), (keys.pose, Pose),
+                                              (keys.clock, Clock))]
+
+    def _on(self, key: str, kind: type):
+        def receive(sample: zenoh.Sample) -> None:
+            self.values[key] = kind.decode(sample.payload.to_bytes())
+        return receive
+
+    def close(self) -> None:
+        for subscriber in self.subscribers:
+            subscriber.undeclare()
+
+
+class Runtime:
+    """The test plays the runtime: its liveliness token and a steady gated command."""
+
+    def __init__(self, session: zenoh.Session, keys: Keys, token: bool = True) -> None:
+        self.session, self.keys = session, keys
+        self.token = session.liveliness().declare_token(keys.runtime_alive) if token else None
+        self.command = (0.4, 0.2)
+        self.sending = threading.Event()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._send, daemon=True)
+        self._thread.start()
+
+    def _send(self) -> None:
+        publisher = self.session.declare_publisher(self.keys.motors)
+        try:
+            while not self._stop.wait(0.1):
+                if self.sending.is_set():
+                    v, w = self.command
+                    publisher.put(MotorCommand(v=v, w=w, source="vff").encode())
+        finally:
+            publisher.undeclare()
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+        if self.token is not None:
+            self.token.undeclare()
+
+
+@pytest.fixture
+def domain() -> int:
+    return next_domain()
+
+
+@pytest.fixture
+def latest(client: zenoh.Session, robot: str) -> Iterator[Latest]:
+    listener = Latest(client, Keys(robot))
+    yield listener
+    listener.close()
+
+
+def start_bridge(processes: Processes, domain: int, *args: str):
+    return processes.start("ros2", "ros2_bridge.robot", "--lease", str(LEASE_S),
+                           "--input-timeout", str(INPUTS_S), *args, env=ros_env(domain))
+
+
+def driving(fake: FakeRobot, since: float) -> bool:
+    return any(v != 0.0 for _t, v, _w in fake.cmd.since(since))
+
+
+def test_driver_topics_become_the_stack_robot(processes: Processes, domain: int,
+                                              client: zenoh.Session, robot: str,
+                                              latest: Latest) -> None:
+    keys = Keys(robot)
+    ranges = [2.0] * 181
+    ranges[10], ranges[20], ranges[30], ranges[40] = math.inf, math.nan, 0.05, 9.0
+    start_bridge(processes, domain)
+    with ros_node(domain) as node:
+        fake = FakeRobot(node, ranges=lambda: ranges)
+        fake.pose = (2.0, 1.0, 0.3)
+        grid = np.zeros((10, 20), np.int8)
+        grid[0, :], grid[9, 5:8], grid[4, 4] = 100, -1, 70
+        from nav_msgs.msg import OccupancyGrid as RosGrid
+        msg = RosGrid()
+        msg.header.frame_id = "map"
+        msg.info.resolution, msg.info.width, msg.info.height = 0.1, 20, 10
+        msg.info.origin.position.x, msg.info.origin.position.y = -1.0, -0.5
+        msg.info.origin.orientation.w = 1.0
+        msg.data = grid.reshape(-1).tolist()
+        fake.map_pub.publish(msg)
+        wait_until(lambda: keys.laser in latest.values and keys.clock in latest.values,
+                   START_S, what="the stack's laser and clock from the bridge")
+        scan = latest.values[keys.laser]
+        seen = scan.ranges_array()
+        assert scan.count == 181 and scan.range_max == pytest.approx(8.0)
+        assert scan.angle_min == pytest.approx(-math.pi / 2, abs=1e-6)
+        assert scan.angle_increment == pytest.approx(math.pi / 180, rel=1e-6)
+        assert all(seen[i] == pytest.approx(8.0) for i in (10, 20, 30, 40))  # no echo
+        assert np.delete(seen, [10, 20, 30, 40]) == pytest.approx(2.0)
+        assert (scan.x, scan.y, scan.theta) == pytest.approx((2.0, 1.0, 0.3), abs=1e-6)
+        clock = latest.values[keys.clock]
+        assert abs(clock.stamp - time.time()) < 2.0  # the ROS clock (here the system's)
+        assert clock.stamp - 2.0 < scan.stamp <= clock.stamp + 0.1
+        pose = latest.values[keys.pose]
+        assert (pose.x, pose.y, pose.theta) == pytest.approx((2.0, 1.0, 0.3), abs=1e-6)
+
+        def served() -> OccupancyGrid | None:
+            for reply in client.get(keys.map, timeout=2.0):
+                if reply.ok is not None:
+                    return OccupancyGrid.decode(reply.ok.payload.to_bytes())
+            return None
+
+        served_grid = wait_until(served, 20.0, what="the map served from /map")
+        cells = served_grid.cells_array()
+        assert (served_grid.width, served_grid.height) == (20, 10)
+        assert (served_grid.origin_x, served_grid.origin_y) == (-1.0, -0.5)
+        assert (cells[0] == 1).all() and (cells[9, 5:8] == 2).all() and cells[4, 4] == 1
+        assert cells[5, 5] == 0 and cells[9, 4] == 0
+
+
+def test_commands_reach_cmd_vel_and_stop_when_the_lease_runs_out(
+        processes: Processes, domain: int, client: zenoh.Session, robot: str,
+        latest: Latest) -> None:
+    keys = Keys(robot)
+    start_bridge(processes, domain)
+    runtime = Runtime(client, keys)
+    try:
+        with ros_node(domain) as node:
+            fake = FakeRobot(node)
+            wait_until(lambda: keys.laser in latest.values, START_S, what="the bridge")
+            runtime.command = (5.0, -9.0)  # beyond the robot's 2 m/s and 3 rad/s
+            runtime.sending.set()
+            began = time.monotonic()
+            wait_until(lambda: driving(fake, began), 20.0, what="a Twist from the stack")
+            _t, v, w = next(item for item in fake.cmd.since(began) if item[1] != 0.0)
+            assert (v, w) == (2.0, -3.0)
+            runtime.sending.clear()
+            stopped = time.monotonic()
+            wait_until(lambda: fake.cmd.first_stop_after(stopped), 5.0, what="a zero Twist")
+            assert fake.cmd.first_stop_after(stopped) - stopped <= LEASE_S + TICK_S + SLACK_S
+            time.sleep(LEASE_S)
+            last = fake.cmd.since(stopped)[-1]
+            assert last[1:] == (0.0, 0.0)
+    finally:
+        runtime.close()
+    assert "robot held still: no motor command" in processes.log("ros2")
+
+
+def test_a_sigkilled_runtime_stops_the_robot(processes: Processes, domain: int,
+                                             client: zenoh.Session, robot: str,
+                                             latest: Latest) -> None:
+    keys = Keys(robot)
+    runtime_process = processes.start("runtime", "jde_runtime.service", "--external-router")
+    start_bridge(processes, domain)
+    commands = Runtime(client, keys, token=False)  # the real runtime holds the token
+    try:
+        with ros_node(domain) as node:
+            fake = FakeRobot(node)
+            wait_until(lambda: keys.laser in latest.values, START_S, what="the bridge")
+            commands.sending.set()
+            began = time.monotonic()
+            wait_until(lambda: driving(fake, began), 30.0, what="driving with a runtime")
+            runtime_process.send_signal(signal.SIGKILL)
+            killed = time.monotonic()
+            wait_until(lambda: fake.cmd.first_stop_after(killed), 5.0, what="a zero Twist")
+            assert fake.cmd.first_stop_after(killed) - killed <= LEASE_S + SLACK_S
+            time.sleep(3 * 0.1)  # commands still come (from a dead runtime's key): held
+            after = fake.cmd.since(fake.cmd.first_stop_after(killed))
+            assert len(after) >= 2 and all(v == 0.0 and w == 0.0 for _t, v, w in after)
+    finally:
+        commands.close()
+    assert "robot held still: the runtime is not running" in processes.log("ros2")
+
+
+def test_a_silent_scan_holds_the_robot_until_it_speaks_again(
+        processes: Processes, domain: int, client: zenoh.Session, robot: str,
+        latest: Latest) -> None:
+    keys = Keys(robot)
+    start_bridge(processes, domain)
+    runtime = Runtime(client, keys)
+    try:
+        with ros_node(domain) as node:
+            fake = FakeRobot(node)
+            wait_until(lambda: keys.laser in latest.values, START_S, what="the bridge")
+            runtime.sending.set()
+            began = time.monotonic()
+            wait_until(lambda: driving(fake, began), 20.0, what="driving")
+            fake.scanning = False
+            silent = time.monotonic()
+            wait_until(lambda: fake.cmd.first_stop_after(silent), 5.0, what="a zero Twist")
+            assert fake.cmd.first_stop_after(silent) - silent <= INPUTS_S + TICK_S + SLACK_S
+            time.sleep(0.5)
+            after = fake.cmd.since(fake.cmd.first_stop_after(silent))
+            assert len(after) >= 3 and all(v == 0.0 for _t, v, _w in after)
+            fake.scanning = True  # the positive control: it drives again
+            resumed = time.monotonic()
+            wait_until(lambda: driving(fake, resumed), 5.0, what="driving again")
+    finally:
+        runtime.close()
+    log = processes.log("ros2")
+    assert "robot held still: the laser is silent" in log and "driven by the stack" in log
+
+
+def test_stopping_the_bridge_sends_a_zero_twist(processes: Processes, domain: int,
+                                                client: zenoh.Session, robot: str,
+                                                latest: Latest) -> None:
+    keys = Keys(robot)
+    bridge = start_bridge(processes, domain)
+    runtime = Runtime(client, keys)
+    try:
+        with ros_node(domain) as node:
+            fake = FakeRobot(node)
+            wait_until(lambda: keys.laser in latest.values, START_S, what="the bridge")
+            runtime.sending.set()
+            began = time.monotonic()
+            wait_until(lambda: driving(fake, began), 20.0, what="driving")
+            bridge.send_signal(signal.SIGTERM)
+            stopped = time.monotonic()
+            assert bridge.wait(10.0) == 0
+            stop = wait_until(lambda: fake.cmd.first_stop_after(stopped), 3.0,
+                              what="the bridge's last zero Twist")
+            assert stop - stopped <= LEASE_S + SLACK_S
+    finally:
+        runtime.close()
+    assert "robot stopped: the bridge is stopping" in processes.log("ros2")
