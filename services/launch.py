@@ -94,6 +94,7 @@ class StackOptions:
     verbose: bool = False
     schema_params: dict[str, list[str]] = field(default_factory=dict)  # name → key=value
     lockstep: bool = False  # runtime and simulator in lockstep (the schemas follow the runtime)
+    ros2_robot: bool = False  # a ROS 2 robot (jde ros2 robot) in place of the simulator
     body: dict[str, float] = field(default_factory=dict)
     """The robot for every process (a ``robot:`` section: radius, speeds, accelerations);
     empty: the ``robot:`` of ``scenario`` when given, else the parameters' own."""
@@ -108,7 +109,8 @@ def robot_section(options: StackOptions) -> dict[str, float]:
 
 
 def stack_specs(options: StackOptions) -> list[ProcessSpec]:
-    """The processes of the stack, in start order: runtime, simulator, schemas."""
+    """The processes of the stack, in start order: runtime, simulator (or the ROS 2 robot
+    bridge), schemas."""
     common = ("--router", options.router, "--robot", options.robot)
     params = ("--params", options.params) if options.params else ()
     body = tuple(arg for value in robot_overrides(robot_section(options))
@@ -130,6 +132,9 @@ def stack_specs(options: StackOptions) -> list[ProcessSpec]:
             sim += ["--scenario-name", options.scenario_name]
         sim += body
         specs.append(ProcessSpec("sim", "simulator.service", tuple(sim)))
+    elif options.ros2_robot:  # the bridge plays the simulator's part: same keys, same map query
+        bridge = common + params + verbose + (("--map", options.map) if options.map else ())
+        specs.append(ProcessSpec("ros2", "ros2_bridge.robot", bridge + body))
     for name in options.schemas:
         overrides = tuple(arg for value in options.schema_params.get(name, [])
                           for arg in ("--param", value))

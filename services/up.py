@@ -49,6 +49,7 @@ READY_WAIT_S = 120.0  # s, wall: first start compiles numba kernels; report what
 TRACE_WAIT_S = 5.0  # s, wall: Navigation settles the run, then serves its trace
 EXIT_OK, EXIT_DIED, EXIT_USAGE = 0, 1, 2
 EXIT_FAILED = 1  # --once: the run did not arrive
+ROS2_PARTS = ("robot", "expose")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -62,7 +63,8 @@ def build_parser() -> argparse.ArgumentParser:
                     f"({', '.join(SCHEMAS)}) as separate processes. Their output is "
                     "prefixed with the process name; a health line is printed every "
                     "--health-period seconds; a process that dies is reported loudly. "
-                    "Ctrl-C stops everything. Then operate it with jde-ctl.",
+                    "Ctrl-C stops everything. Then operate it with jde-ctl. With --ros2 robot "
+                    "a ROS 2 robot takes the simulator's place.",
         epilog="example: jde up --map office --goal 36 12 --figure run.png")
     add_zenoh_arguments(up)
     up.add_argument("--external-router", action="store_true",
@@ -85,6 +87,12 @@ def build_parser() -> argparse.ArgumentParser:
                          "robot arrived, 1 if it failed)")
     up.add_argument("--no-sim", action="store_true",
                     help="do not start the simulator (e.g. a real robot publishes the sensors)")
+    up.add_argument("--ros2", action="append", choices=ROS2_PARTS, default=[],
+                    metavar="robot|expose",
+                    help="robot: drive a ROS 2 robot (jde ros2 robot: /scan, /odom, /map in, "
+                         "/cmd_vel out) in place of the simulator, --map then being the map "
+                         "served to the schemas; expose: also show the stack to ROS 2 tools "
+                         "(jde ros2 expose); both may be given")
     up.add_argument("--log-dir", metavar="DIR", type=Path,
                     help="also write each process's output to DIR/NAME.log")
     up.add_argument("--health-period", type=non_negative, default=10.0, metavar="S",
@@ -131,7 +139,17 @@ def validate(args: argparse.Namespace) -> None:
                     else scenarios.scenarios[0])
     if args.map:
         resolve_map_path(args.map)
-    if args.goal and not args.no_sim:
+    ros2_robot = "robot" in args.ros2
+    if ros2_robot:
+        excluded = [flag for flag, given in (("--no-sim", args.no_sim),
+                                             ("--rate", args.rate is not None),
+                                             ("--lockstep", args.lockstep),
+                                             ("--scenario", args.scenario),
+                                             ("--intruder", args.intruder)) if given]
+        if excluded:
+            raise ValueError(f"--ros2 robot (a ROS 2 robot in place of the simulator) excludes "
+                             f"{', '.join(excluded)}")
+    if args.goal and not args.no_sim and (args.map or not ros2_robot):
         # The simulator's map is known here: a goal outside it is a usage error, found before
         # anything starts (the watcher checks again against the map the simulator serves).
         occupancy = load_map(args.map or (scenario.map_path if scenario else "office"))
@@ -149,15 +167,17 @@ def validate(args: argparse.Namespace) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    if args.rate is None:
-        args.rate = 0.0 if args.lockstep else 1.0
-    options = StackOptions(
-        router=args.router, robot=args.robot, external_router=args.external_router,
-        map=args.map, rate=args.rate, scenario=args.scenario,
-        scenario_name=args.scenario_name, params=args.params, sim=not args.no_sim,
-        verbose=args.verbose, lockstep=args.lockstep)
+    ros2_robot = "robot" in args.ros2
     try:
         validate(args)
+        if args.rate is None and not ros2_robot:
+            args.rate = 0.0 if args.lockstep else 1.0
+        options = StackOptions(
+            router=args.router, robot=args.robot, external_router=args.external_router,
+            map=args.map, rate=args.rate, scenario=args.scenario,
+            scenario_name=args.scenario_name, params=args.params,
+            sim=not args.no_sim and not ros2_robot, verbose=args.verbose,
+            lockstep=args.lockstep, ros2_robot=ros2_robot)
         specs = process_specs(args, options)
         settings = own_settings(args)
     except (ValueError, InsecureFile, ScenarioError, MapError,
