@@ -7,6 +7,7 @@ import sys
 
 COMMANDS = {
     "robot": ("ros2_bridge.robot", "drive a ROS 2 robot (/scan, /odom, /map → stack → /cmd_vel)"),
+    "expose": ("ros2_bridge.expose", "show the stack to ROS 2 tools (rviz2): topics and goals"),
 }
 
 

@@ -19,7 +19,7 @@ _MODULES = {
     "sensor_msgs": "sensor_msgs.msg", "nav_msgs": "nav_msgs.msg",
     "geometry_msgs": "geometry_msgs.msg", "rosgraph_msgs": "rosgraph_msgs.msg",
 }
-_OPTIONAL = {"diagnostic_msgs": "diagnostic_msgs.msg",
+_OPTIONAL = {"diagnostic_msgs": "diagnostic_msgs.msg", "std_msgs": "std_msgs.msg",
              "visualization_msgs": "visualization_msgs.msg", "tf2_msgs": "tf2_msgs.msg"}
 
 

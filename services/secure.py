@@ -17,7 +17,9 @@ from services.launch import ProcessSpec
 
 RUNTIME_MODULE, SIM_MODULE, SCHEMA_MODULE = ("jde_runtime.service", "simulator.service",
                                              "jde_runtime.cli")
-TOOL_ROLES = {"viewer.web": acl.OPERATOR_ROLE}  # the live page sends goals; others only read
+ROS2_ROBOT_MODULE = "ros2_bridge.robot"  # plays the simulator's part: the simulator's role
+# The live page and the ROS 2 side (rviz2's goals) send goals; other tools only read.
+TOOL_ROLES = {"viewer.web": acl.OPERATOR_ROLE, "ros2_bridge.expose": acl.OPERATOR_ROLE}
 
 
 def is_loopback(endpoint: str) -> bool:
@@ -44,7 +46,7 @@ def role_of(spec: ProcessSpec) -> str:
     view, the recorder) the least one that does its job."""
     if spec.module == SCHEMA_MODULE:
         return spec.name
-    return {RUNTIME_MODULE: acl.RUNTIME, SIM_MODULE: acl.SIM}.get(
+    return {RUNTIME_MODULE: acl.RUNTIME, SIM_MODULE: acl.SIM, ROS2_ROBOT_MODULE: acl.SIM}.get(
         spec.module, TOOL_ROLES.get(spec.module, acl.OBSERVER))
 
 

@@ -113,6 +113,9 @@ def build_parser() -> argparse.ArgumentParser:
 def process_specs(args: argparse.Namespace, options: StackOptions) -> list[ProcessSpec]:
     """The children, each with its role's credentials and the TLS files when asked for."""
     specs = stack_specs(options) + viewing.extra_specs(args)
+    if "expose" in args.ros2:
+        specs.append(ProcessSpec("ros2-expose", "ros2_bridge.expose",
+                                 ("--router", args.router, "--robot", args.robot)))
     if args.secrets:
         specs = secure.secure_specs(specs, args.secrets)
     return secure.tls_specs(specs, settings_from_args(args).tls)

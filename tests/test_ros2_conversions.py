@@ -154,3 +154,12 @@ def test_without_rclpy_every_ros2_command_says_what_to_install(tmp_path):
     helped = subprocess.run([sys.executable, "-m", "services.jde", "ros2", "robot", "--help"],
                             env=env, capture_output=True, text=True, timeout=60)
     assert helped.returncode == 0 and "--cmd-vel" in helped.stdout  # help needs no ROS
+
+
+def test_under_secrets_the_bridges_run_as_the_simulator_and_the_operator():
+    from jde_runtime import acl
+    from services.launch import ProcessSpec
+    from services.secure import role_of
+    assert role_of(ProcessSpec("ros2", "ros2_bridge.robot")) == acl.SIM
+    assert role_of(ProcessSpec("ros2-expose", "ros2_bridge.expose")) == acl.OPERATOR_ROLE
+    assert role_of(ProcessSpec("record", "viewer.record")) == acl.OBSERVER  # the control
