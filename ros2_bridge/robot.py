@@ -17,6 +17,7 @@ import argparse
 import contextlib
 import logging
 import math
+import re
 import sys
 import threading
 import time
@@ -54,6 +55,7 @@ PARAMETERS: dict[str, Any] = {
     "laser_x": 0.0, "laser_y": 0.0, "laser_yaw": 0.0,  # m, m, rad: base_link → laser
     "clock_hz": 50.0,  # Hz: the stack's Clock
 }
+NUMBERS = re.compile(r"-?\d[\d.e+-]*")
 ODOM_HISTORY = 200  # odometry poses kept to pair a localiser's stamp with (≈ 4 s at 50 Hz)
 
 
@@ -184,7 +186,7 @@ class RobotBridge:
         self.seq = 0
         self.run_count = 0
         self.last_stamp = -math.inf
-        self.reported = ""  # the hold reason last logged
+        self.reported = ""  # the cause of the hold last logged
         self.publishers: dict[str, zenoh.Publisher] = {}
         self._send_lock = threading.Lock()
         self._rate = (time.monotonic(), 0.0, 0.0)  # (wall, ROS s) at the last stats
@@ -255,7 +257,7 @@ class RobotBridge:
                 range_min=msg.range_min, range_max=msg.range_max, ranges=msg.ranges,
                 pose=(self.pose.x, self.pose.y, self.pose.theta), mount=self.mount)
         except conv.BadInput as error:
-            self.drops.drop(topic, str(error))
+            self._refuse(topic, error)
             return
         self.guard.heard("laser", time.monotonic())
         self._put(self.keys.laser, scan.encode())
@@ -270,7 +272,7 @@ class RobotBridge:
                 orientation=(o.x, o.y, o.z, o.w), v=twist.linear.x, lateral=twist.linear.y,
                 w=twist.angular.z)
         except conv.BadInput as error:
-            self.drops.drop(self.p["odom_topic"], str(error))
+            self._refuse(self.p["odom_topic"], error)
             return
         self.odom_history.append((raw.stamp, (raw.x, raw.y, raw.theta)))
         x, y, theta = conv.compose(self.correction, (raw.x, raw.y, raw.theta))
@@ -289,7 +291,7 @@ class RobotBridge:
             if not self.odom_history:
                 raise conv.BadInput("a localised pose before any odometry")
         except conv.BadInput as error:
-            self.drops.drop(self.p["pose_topic"], str(error))
+            self._refuse(self.p["pose_topic"], error)
             return
         _stamp, then = min(self.odom_history, key=lambda item: abs(item[0] - located.stamp))
         self.correction = conv.map_correction((located.x, located.y, located.theta), then)
@@ -304,10 +306,17 @@ class RobotBridge:
                 origin=(info.origin.position.x, info.origin.position.y,
                         conv.yaw_of(o.x, o.y, o.z, o.w)), data=msg.data)
         except conv.BadInput as error:
-            self.drops.drop(self.p["map_topic"], str(error))
+            self._refuse(self.p["map_topic"], error)
             return
         log.info("map from %s: %d×%d cells of %.3f m", self.p["map_topic"], info.width,
                  info.height, info.resolution)
+
+    def _refuse(self, topic: str, error: conv.BadInput) -> None:
+        """One warning line per topic and kind of problem (its reason without the numbers)
+        every few seconds: a driver that sends bad scans at 40 Hz must not flood the log, and
+        a second kind of problem must not hide behind the first."""
+        reason = str(error)
+        self.drops.drop(f"{topic} ({NUMBERS.sub('#', reason)[:48]})", reason)
 
     def _stamp(self, stamp: Any) -> float:
         """A header stamp in the stack's clock; an unstamped message (0) is taken as now."""
@@ -373,9 +382,10 @@ class RobotBridge:
         self._report()
 
     def _report(self) -> None:
-        reason = self.guard.reason
-        if reason != self.reported:
-            self.reported = reason
+        """One line when the cause of a hold changes (not each time its age does)."""
+        reason, cause = self.guard.reason, self.guard.cause
+        if cause != self.reported:
+            self.reported = cause
             if reason:
                 log.warning("robot held still: %s", reason)
             else:

@@ -35,6 +35,7 @@ class MotorGuard:
         self._runtime = False
         self._moving = False  # the last Twist sent was not a stop
         self.reason = "no motor command yet"  # why the robot is held ("" = it may move)
+        self.cause = "lease"  # what holds it, one word ("" = nothing): runtime, laser, pose, lease
 
     def heard(self, what: str, now: float) -> None:
         """A usable ``laser`` or ``pose`` arrived."""
@@ -46,13 +47,18 @@ class MotorGuard:
             self._runtime = alive
 
     def _problem(self, now: float) -> str:
+        """Why the robot may not move now ("" = it may); sets :attr:`cause`."""
+        self.cause = ""
         if not self._runtime:
+            self.cause = "runtime"
             return "the runtime is not running"
         for what, at in self._heard.items():
             if now - at > self.stale_s:
+                self.cause = what
                 age = "never heard" if at == -math.inf else f"silent for {now - at:.2f} s"
                 return f"the {what} is {age} (limit {self.stale_s:g} s)"
         if now - self._command_at > self.lease_s:
+            self.cause = "lease"
             return f"no motor command for {self.lease_s:g} s (the lease)"
         return ""
 

@@ -16,12 +16,16 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import rclpy
+import zenoh
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import OccupancyGrid, Odometry
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import LaserScan
+
+from jde_runtime.protocol import Clock, Keys, MotorCommand, Pose
+from jde_runtime.protocol import LaserScan as StackScan
 
 _domains = itertools.count((os.getpid() % 40) * 2)
 
@@ -105,6 +109,8 @@ class FakeRobot:
         self.ranges = ranges or (lambda: [2.0] * 181)
         self.scanning = True
         self.odometry = True
+        self.scan_fault: Callable[[LaserScan], None] | None = None  # spoils each scan
+        self.odom_fault: Callable[[Odometry], None] | None = None
         self.cmd = Received()
         self.scan_pub = node.create_publisher(LaserScan, "/scan", qos_profile_sensor_data)
         self.odom_pub = node.create_publisher(Odometry, "/odom", reliable())
@@ -126,7 +132,10 @@ class FakeRobot:
 
     def _scan(self) -> None:
         if self.scanning:
-            self.scan_pub.publish(self.scan_message())
+            msg = self.scan_message()
+            if self.scan_fault is not None:
+                self.scan_fault(msg)
+            self.scan_pub.publish(msg)
 
     def odom_message(self) -> Odometry:
         msg = Odometry()
@@ -140,4 +149,55 @@ class FakeRobot:
 
     def _odom(self) -> None:
         if self.odometry:
-            self.odom_pub.publish(self.odom_message())
+            msg = self.odom_message()
+            if self.odom_fault is not None:
+                self.odom_fault(msg)
+            self.odom_pub.publish(msg)
+
+
+class Latest:
+    """The last message of each stack key the test listens to."""
+
+    def __init__(self, session: zenoh.Session, keys: Keys) -> None:
+        self.values: dict[str, object] = {}
+        self.subscribers = [session.declare_subscriber(key, self._on(key, kind))
+                            for key, kind in ((keys.laser, StackScan), (keys.pose, Pose),
+                                              (keys.clock, Clock))]
+
+    def _on(self, key: str, kind: type):
+        def receive(sample: zenoh.Sample) -> None:
+            self.values[key] = kind.decode(sample.payload.to_bytes())
+        return receive
+
+    def close(self) -> None:
+        for subscriber in self.subscribers:
+            subscriber.undeclare()
+
+
+class Runtime:
+    """The test plays the runtime: its liveliness token and a steady gated command."""
+
+    def __init__(self, session: zenoh.Session, keys: Keys, token: bool = True) -> None:
+        self.session, self.keys = session, keys
+        self.token = session.liveliness().declare_token(keys.runtime_alive) if token else None
+        self.command = (0.4, 0.2)
+        self.sending = threading.Event()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._send, daemon=True)
+        self._thread.start()
+
+    def _send(self) -> None:
+        publisher = self.session.declare_publisher(self.keys.motors)
+        try:
+            while not self._stop.wait(0.1):
+                if self.sending.is_set():
+                    v, w = self.command
+                    publisher.put(MotorCommand(v=v, w=w, source="vff").encode())
+        finally:
+            publisher.undeclare()
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+        if self.token is not None:
+            self.token.undeclare()

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import math
 import signal
-import threading
 import time
 from collections.abc import Iterator
 
@@ -17,62 +16,14 @@ import zenoh
 
 pytest.importorskip("rclpy", reason="the ros2 extra is not installed (pip install -e '.[ros2]')")
 
-from jde_runtime.protocol import Clock, Keys, LaserScan, MotorCommand, OccupancyGrid, Pose  # noqa: E402
+from jde_runtime.protocol import Keys, OccupancyGrid  # noqa: E402
 from tests.conftest import Processes, wait_until  # noqa: E402
-from tests.ros2_rig import FakeRobot, next_domain, ros_env, ros_node  # noqa: E402
+from tests.ros2_rig import FakeRobot, Latest, Runtime, next_domain, ros_env, ros_node  # noqa: E402
 
 LEASE_S, INPUTS_S = 0.3, 0.5  # the bridge's --lease and --input-timeout in these tests
 TICK_S = LEASE_S / 4  # how often the bridge checks them
 SLACK_S = 0.25  # delivery and scheduling on a loaded 2-core machine
 START_S = 60.0  # first start: rclpy, Fast DDS discovery, Zenoh
-
-
-class Latest:
-    """The last message of each stack key the test listens to."""
-
-    def __init__(self, session: zenoh.Session, keys: Keys) -> None:
-        self.values: dict[str, object] = {}
-        self.subscribers = [session.declare_subscriber(key, self._on(key, kind))
-                            for key, kind in ((keys.laser, LaserScan), (keys.pose, Pose),
-                                              (keys.clock, Clock))]
-
-    def _on(self, key: str, kind: type):
-        def receive(sample: zenoh.Sample) -> None:
-            self.values[key] = kind.decode(sample.payload.to_bytes())
-        return receive
-
-    def close(self) -> None:
-        for subscriber in self.subscribers:
-            subscriber.undeclare()
-
-
-class Runtime:
-    """The test plays the runtime: its liveliness token and a steady gated command."""
-
-    def __init__(self, session: zenoh.Session, keys: Keys, token: bool = True) -> None:
-        self.session, self.keys = session, keys
-        self.token = session.liveliness().declare_token(keys.runtime_alive) if token else None
-        self.command = (0.4, 0.2)
-        self.sending = threading.Event()
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._send, daemon=True)
-        self._thread.start()
-
-    def _send(self) -> None:
-        publisher = self.session.declare_publisher(self.keys.motors)
-        try:
-            while not self._stop.wait(0.1):
-                if self.sending.is_set():
-                    v, w = self.command
-                    publisher.put(MotorCommand(v=v, w=w, source="vff").encode())
-        finally:
-            publisher.undeclare()
-
-    def close(self) -> None:
-        self._stop.set()
-        self._thread.join(timeout=2.0)
-        if self.token is not None:
-            self.token.undeclare()
 
 
 @pytest.fixture
