@@ -33,7 +33,7 @@ from jde_runtime.zenoh_session import add_zenoh_arguments, open_session, setting
 from ros2_bridge import conversions as conv
 from ros2_bridge import outbound
 from ros2_bridge import ros as rosmod
-from ros2_bridge.robot import split_ros_args
+from ros2_bridge.robot_args import split_ros_args
 from schemas.messages import GradientField, NavigationStatus
 from schemas.rectangle import security_sizes
 from services import client

@@ -13,7 +13,6 @@ runtime goes, when the laser or the pose go silent, and when the bridge stops.
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import logging
 import math
@@ -29,91 +28,25 @@ import zenoh
 
 from jde_runtime.dispatch import decode_sample
 from jde_runtime.identity import ProcessIdentity, ServiceDescription
-from jde_runtime.params import ParameterError, add_params_arguments, apply_overrides, node_params
-from jde_runtime.process import setup_logging, stop_on_signals
+from jde_runtime.params import ParameterError, apply_overrides, node_params
+from jde_runtime.process import set_realtime, setup_logging, stop_on_signals
 from jde_runtime.protocol import Clock, Keys, MotorCommand, OccupancyGrid, Pose
 from jde_runtime.robot import RobotSpec
 from jde_runtime.wire import DropCounter
-from jde_runtime.zenoh_session import add_zenoh_arguments, open_session, settings_from_args
+from jde_runtime.zenoh_session import open_session, settings_from_args
 from maps import MapError, load_map
 from ros2_bridge import conversions as conv
 from ros2_bridge import ros as rosmod
+from ros2_bridge.robot_args import PARAMETERS, build_parser, overrides, split_ros_args
 from ros2_bridge.safety import MotorGuard
 from simulator.latency import LatencyTracker
 from simulator.protocol import SimReply, SimStats
 
 log = logging.getLogger("jde.ros2")
 NODE = "jde_robot"
-PARAMETERS: dict[str, Any] = {
-    "scan_topic": "/scan", "odom_topic": "/odom", "cmd_vel_topic": "/cmd_vel",
-    "map_topic": "/map", "pose_topic": "",  # "" = the odometry is the pose on the map
-    "stamped": False,  # TwistStamped on cmd_vel (Nav2's enable_stamped_cmd_vel)
-    "base_frame": "base_link",  # frame_id of a TwistStamped
-    "command_lease_s": 0.3,  # s: no motor command this long → a zero Twist
-    "input_timeout_s": 0.5,  # s: no laser or odometry this long → held still
-    "max_command_age_s": 0.5,  # s ROS time since the data a command was computed from
-    "laser_x": 0.0, "laser_y": 0.0, "laser_yaw": 0.0,  # m, m, rad: base_link → laser
-    "clock_hz": 50.0,  # Hz: the stack's Clock
-}
 NUMBERS = re.compile(r"-?\d[\d.e+-]*")
+SWITCH_INTERVAL_S = 2e-4  # s: see RobotBridge.run
 ODOM_HISTORY = 200  # odometry poses kept to pair a localiser's stamp with (≈ 4 s at 50 Hz)
-
-
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="jde ros2 robot",
-        description="Drive a ROS 2 robot with the stack: sensor_msgs/LaserScan on --scan and "
-                    "nav_msgs/Odometry on --odom become the stack's laser and pose, the map "
-                    "comes from nav_msgs/OccupancyGrid on --map-topic (or --map FILE), the "
-                    "ROS clock is the stack's clock, and the runtime's motor command goes out "
-                    "as geometry_msgs/Twist on --cmd-vel. The robot is held still (a zero "
-                    "Twist) when commands stop for the lease, when the runtime stops, when "
-                    "the laser or odometry go silent, and when this bridge stops. Arguments "
-                    "after --ros-args go to ROS (e.g. -p use_sim_time:=true).",
-        epilog="example: jde ros2 robot --map office --scan /base_scan --stamped")
-    parser.add_argument("--scan", metavar="TOPIC", help="LaserScan topic (default /scan)")
-    parser.add_argument("--odom", metavar="TOPIC", help="Odometry topic (default /odom)")
-    parser.add_argument("--cmd-vel", metavar="TOPIC", help="command topic (default /cmd_vel)")
-    parser.add_argument("--map-topic", metavar="TOPIC", help="OccupancyGrid topic (default /map)")
-    parser.add_argument("--pose-topic", metavar="TOPIC",
-                        help="geometry_msgs/PoseWithCovarianceStamped of a localiser (e.g. "
-                             "AMCL's /amcl_pose): the pose on the map, odometry in between "
-                             "(default: the odometry is the pose on the map)")
-    parser.add_argument("--stamped", action="store_true", default=None,
-                        help="publish TwistStamped (Nav2's enable_stamped_cmd_vel)")
-    parser.add_argument("--map", metavar="FILE",
-                        help="serve this map (shipped name or map_server YAML) instead of the "
-                             "map topic's")
-    parser.add_argument("--laser-offset", nargs=3, type=float, metavar=("X", "Y", "YAW"),
-                        help="the laser's mounting on base_link, m m rad (default 0 0 0)")
-    parser.add_argument("--lease", type=float, metavar="S",
-                        help=f"command lease, s (default {PARAMETERS['command_lease_s']:g})")
-    parser.add_argument("--input-timeout", type=float, metavar="S",
-                        help="laser/odometry silence that holds the robot, s (default "
-                             f"{PARAMETERS['input_timeout_s']:g})")
-    parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
-    add_zenoh_arguments(parser)
-    add_params_arguments(parser)
-    return parser
-
-
-def overrides(args: argparse.Namespace) -> dict[str, Any]:
-    """The node parameters the command-line flags set (flags win over --ros-args)."""
-    given = {"scan_topic": args.scan, "odom_topic": args.odom, "cmd_vel_topic": args.cmd_vel,
-             "map_topic": args.map_topic, "pose_topic": args.pose_topic,
-             "stamped": args.stamped, "command_lease_s": args.lease,
-             "input_timeout_s": args.input_timeout}
-    if args.laser_offset:
-        given.update(zip(("laser_x", "laser_y", "laser_yaw"), args.laser_offset, strict=True))
-    return {key: value for key, value in given.items() if value is not None}
-
-
-def split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
-    """(ours, ROS's): everything from ``--ros-args`` on belongs to rclpy."""
-    if "--ros-args" in argv:
-        at = argv.index("--ros-args")
-        return argv[:at], argv[at:]
-    return argv, []
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -236,6 +169,11 @@ class RobotBridge:
                      self.guard.lease_s, self.guard.stale_s)
             executor = ros.executors.SingleThreadedExecutor()
             executor.add_node(node)
+            set_realtime(int(self.p["realtime_priority"]), log)  # every thread, DDS's too
+            # A command arrives on a Zenoh thread that needs the GIL, which the executor's
+            # thread holds while it runs a timer: by default it is handed over after up to
+            # 5 ms; the motor path must not wait for that.
+            sys.setswitchinterval(SWITCH_INTERVAL_S)
             try:
                 while not stop.is_set():
                     executor.spin_once(timeout_sec=0.05)
@@ -366,8 +304,11 @@ class RobotBridge:
                 return
         v, w = conv.limit_command(command.v, command.w, self.spec.max_speed,
                                   self.spec.max_rotation)
-        self._send(*self.guard.command(v, w, time.monotonic()))
-        self.tracker.received(command.seq, arrival)
+        self._send(*self.guard.command(v, w, time.monotonic()), stamp=command.stamp)
+        latency = self.tracker.received(command.seq, arrival)
+        if latency is not None:  # per command for benchmarks/ros2_bench.py (-v)
+            log.debug("command of the scan stamped %.6f: %.3f ms in the stack", command.stamp,
+                      latency)
         self._report()
 
     def _on_runtime(self, sample: zenoh.Sample) -> None:
@@ -391,11 +332,16 @@ class RobotBridge:
             else:
                 log.info("robot driven by the stack")
 
-    def _send(self, v: float, w: float) -> None:
+    def _send(self, v: float, w: float, stamp: float = 0.0) -> None:
+        """A Twist; stamped, with the time of the data it was computed from (the scan's
+        stamp: a driver's command timeout then counts from the data), or now when unknown."""
         ros = self.ros
         if self.p["stamped"]:
             msg = ros.geometry_msgs.TwistStamped()
-            msg.header.stamp = self.node.get_clock().now().to_msg()
+            if stamp > 0.0:
+                msg.header.stamp.sec, msg.header.stamp.nanosec = conv.split_seconds(stamp)
+            else:
+                msg.header.stamp = self.node.get_clock().now().to_msg()
             msg.header.frame_id = self.p["base_frame"]
             twist = msg.twist
         else:

@@ -27,15 +27,18 @@ class LatencyTracker:
             if len(self._published) > REMEMBERED_SCANS:
                 self._published.popitem(last=False)
 
-    def received(self, seq: int, wall: float) -> None:
+    def received(self, seq: int, wall: float) -> float | None:
         """A command computed from scan ``seq`` arrived at ``wall`` s; only the first command
-        per scan counts (later ones measure the sender, not the path)."""
+        per scan counts (later ones measure the sender, not the path). Its latency (ms), or
+        None when it does not count."""
         if seq <= 0:
-            return
+            return None
         with self._lock:
             sent = self._published.pop(seq, None)
-            if sent is not None:
-                self._samples.append((wall - sent) * 1000.0)
+            if sent is None:
+                return None
+            self._samples.append((wall - sent) * 1000.0)
+            return self._samples[-1]
 
     def percentiles(self) -> tuple[float, float, int]:
         """(p50 ms, p99 ms, samples); zeros before any sample."""

@@ -6,17 +6,23 @@ contact (the body's disc touching a wall or the person) is printed as ``CONTACT`
 once a second as ``POSE x y theta``.
 
     python -m tests.ros2_diffdrive --map small --pose 1.5 1.5 0 --walker 7.5 1 7.5 7 0.4
+
+With ``--stamped`` it takes TwistStamped and, from their stamps (the scan each command was
+computed from), measures the scan → command latency (``--latency-out FILE``).
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import sys
+import threading
 import time
 
 import numpy as np
 import rclpy
-from geometry_msgs.msg import Twist
+import rclpy.executors
+from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
@@ -35,6 +41,10 @@ def approach(value: float, target: float, up: float, down: float, dt: float) -> 
     return target if abs(target - value) <= step else value + math.copysign(step, target - value)
 
 
+def _key(stamp) -> int:
+    return round((stamp.sec + stamp.nanosec * 1e-9) * 1e4)
+
+
 class DiffDrive:
     def __init__(self, node: Node, args: argparse.Namespace) -> None:
         self.node, self.args = node, args
@@ -49,8 +59,20 @@ class DiffDrive:
         self.started = time.monotonic()
         self.last = self.started
         self.last_print = 0.0
+        self.published: dict[int, float] = {}  # scan stamp (0.1 ms) → its publication
+        self.latencies: list[tuple[float, float]] = []  # (scan stamp s, ms to its command)
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-        node.create_subscription(Twist, "/cmd_vel", self._on_cmd, reliable)
+        if args.stamped:
+            # Its own node and thread: a command is timed when it arrives, not when the
+            # physics step or the ray casting of this single-threaded driver let it run.
+            self.listener = Node("diffdrive_cmd")
+            self.listener.create_subscription(TwistStamped, "/cmd_vel", self._on_stamped,
+                                              reliable)
+            executor = rclpy.executors.SingleThreadedExecutor()
+            executor.add_node(self.listener)
+            threading.Thread(target=executor.spin, daemon=True).start()
+        else:
+            node.create_subscription(Twist, "/cmd_vel", self._on_cmd, reliable)
         self.odom_pub = node.create_publisher(Odometry, "/odom", reliable)
         self.scan_pub = node.create_publisher(LaserScan, "/scan", qos_profile_sensor_data)
         node.create_timer(1.0 / PHYSICS_HZ, self._step)
@@ -59,6 +81,16 @@ class DiffDrive:
 
     def _on_cmd(self, msg: Twist) -> None:
         self.target = (msg.linear.x, msg.angular.z)
+
+    def _on_stamped(self, msg: TwistStamped) -> None:
+        """The bridge stamps a command with its scan's stamp: the latency of that scan."""
+        # The stamp went through the stack as float seconds (0.4 µs steps at today's epoch).
+        key = _key(msg.header.stamp)
+        sent = next((self.published.pop(k) for k in (key, key - 1, key + 1)
+                     if k in self.published), None)
+        if sent is not None:
+            self.latencies.append((key / 1e4, (time.perf_counter() - sent) * 1000.0))
+        self._on_cmd(msg.twist)
 
     def walker(self) -> tuple[float, float]:
         x0, y0, x1, y1, speed = self.args.walker
@@ -115,6 +147,9 @@ class DiffDrive:
         msg.angle_max = params.angle_min + params.angle_increment * (params.beams - 1)
         msg.scan_time, msg.range_min, msg.range_max = 1.0 / SCAN_HZ, 0.05, params.range_max
         msg.ranges = np.where(ranges >= params.range_max, np.inf, ranges).tolist()
+        if len(self.published) > 100:
+            self.published.pop(next(iter(self.published)))
+        self.published[_key(msg.header.stamp)] = time.perf_counter()
         self.scan_pub.publish(msg)
 
 
@@ -128,16 +163,27 @@ def main() -> None:
     parser.add_argument("--accel", type=float, default=1.5)
     parser.add_argument("--brake", type=float, default=2.5)
     parser.add_argument("--angular-accel", type=float, default=6.0)
+    parser.add_argument("--stamped", action="store_true", help="take TwistStamped commands")
+    parser.add_argument("--latency-out", metavar="FILE",
+                        help="with --stamped: write each scan's stamp (s) and its scan → "
+                             "command latency (ms) there, a line each")
     args = parser.parse_args()
+    # The command listener's thread must not wait up to 5 ms for the GIL held by the
+    # physics: a C++ driver would not make it wait, and the hops it is compared with do not.
+    sys.setswitchinterval(2e-4)
     rclpy.init()
     node = Node("diffdrive")
-    DiffDrive(node, args)
+    drive = DiffDrive(node, args)
     print("diffdrive up", flush=True)
     try:
-        rclpy.spin(node)
+        executor = rclpy.executors.SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
     finally:
+        if args.latency_out:
+            np.savetxt(args.latency_out, np.array(drive.latencies).reshape(-1, 2), "%.4f")
         node.destroy_node()
         rclpy.try_shutdown()
 

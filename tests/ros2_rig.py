@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import rclpy
 import zenoh
-from geometry_msgs.msg import Twist
+from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import OccupancyGrid, Odometry
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -103,7 +103,7 @@ class FakeRobot:
     by the test), and every /cmd_vel Twist recorded."""
 
     def __init__(self, node: Node, ranges: Callable[[], list[float]] | None = None,
-                 scan_hz: float = 10.0, odom_hz: float = 20.0) -> None:
+                 scan_hz: float = 10.0, odom_hz: float = 20.0, stamped: bool = False) -> None:
         self.node = node
         self.pose = (1.5, 1.5, 0.0)
         self.ranges = ranges or (lambda: [2.0] * 181)
@@ -115,9 +115,17 @@ class FakeRobot:
         self.scan_pub = node.create_publisher(LaserScan, "/scan", qos_profile_sensor_data)
         self.odom_pub = node.create_publisher(Odometry, "/odom", reliable())
         self.map_pub = node.create_publisher(OccupancyGrid, "/map", latched())
-        node.create_subscription(Twist, "/cmd_vel", self.cmd.add, reliable())
+        self.stamped: list[TwistStamped] = []  # with stamped: every TwistStamped as it came
+        if stamped:
+            node.create_subscription(TwistStamped, "/cmd_vel", self._on_stamped, reliable())
+        else:
+            node.create_subscription(Twist, "/cmd_vel", self.cmd.add, reliable())
         node.create_timer(1.0 / scan_hz, self._scan)
         node.create_timer(1.0 / odom_hz, self._odom)
+
+    def _on_stamped(self, msg: TwistStamped) -> None:
+        self.stamped.append(msg)
+        self.cmd.add(msg.twist)
 
     def scan_message(self) -> LaserScan:
         msg = LaserScan()
@@ -181,6 +189,7 @@ class Runtime:
         self.session, self.keys = session, keys
         self.token = session.liveliness().declare_token(keys.runtime_alive) if token else None
         self.command = (0.4, 0.2)
+        self.stamp: float | None = None  # the data's stamp a command carries (None: 0)
         self.sending = threading.Event()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._send, daemon=True)
@@ -192,7 +201,8 @@ class Runtime:
             while not self._stop.wait(0.1):
                 if self.sending.is_set():
                     v, w = self.command
-                    publisher.put(MotorCommand(v=v, w=w, source="vff").encode())
+                    publisher.put(MotorCommand(v=v, w=w, source="vff",
+                                               stamp=self.stamp or 0.0).encode())
         finally:
             publisher.undeclare()
 

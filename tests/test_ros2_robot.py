@@ -202,3 +202,27 @@ def test_stopping_the_bridge_sends_a_zero_twist(processes: Processes, domain: in
     finally:
         runtime.close()
     assert "robot stopped: the bridge is stopping" in processes.log("ros2")
+
+
+def test_stamped_commands_carry_the_stamp_of_their_data(processes: Processes, domain: int,
+                                                        client: zenoh.Session, robot: str,
+                                                        latest: Latest) -> None:
+    keys = Keys(robot)
+    start_bridge(processes, domain, "--stamped")
+    runtime = Runtime(client, keys)
+    try:
+        with ros_node(domain) as node:
+            fake = FakeRobot(node, stamped=True)
+            stamped = fake.stamped
+            wait_until(lambda: keys.clock in latest.values, START_S, what="the bridge")
+            runtime.stamp = latest.values[keys.clock].stamp  # a scan's time, just now
+            runtime.sending.set()
+            wait_until(lambda: any(m.twist.linear.x for m in stamped), 20.0,
+                       what="a TwistStamped that drives")
+    finally:
+        runtime.close()
+    moving = next(m for m in stamped if m.twist.linear.x)
+    assert moving.header.frame_id == "base_link"
+    assert moving.header.stamp.sec + moving.header.stamp.nanosec * 1e-9 == pytest.approx(
+        runtime.stamp, abs=1e-6)
+    assert (moving.twist.linear.x, moving.twist.angular.z) == (0.4, 0.2)
