@@ -6,7 +6,11 @@ samples; the executor's thread decodes and publishes them (a timer drains the qu
 thread of its own asks the stack's queries (map, schema tree) now and then. Published:
 ``/scan``, ``/odom`` (and ``/tf`` odom → base_link when ``tf2_msgs`` is importable), ``/map``
 (transient local), ``/plan`` (the reference route), ``/diagnostics`` (the schema tree and the
-navigation status) and ``/jde/markers`` (VFF's security rectangle, the movers, the goal).
+navigation status) and ``/markers`` (VFF's security rectangle, the movers, the goal).
+The data topics are relative to the node's namespace (``--ros-args -r __ns:=/jde`` gives
+``/jde/scan`` ...): beside a ROS 2 robot, whose driver has ``/scan`` and ``/odom`` and its own
+TF, ``jde up --ros2 robot --ros2 expose`` puts them under ``/jde`` without TF; diagnostics,
+goals and TF keep their global names.
 Taken: ``/goal_pose`` (``geometry_msgs/PoseStamped``, rviz2's 2D Goal Pose) as a goal and
 ``/goal_cancel`` (``std_msgs/Empty``) as a cancel; a bad goal is refused with a warning.
 Stamps: the stack's, shifted onto the ROS clock when the two differ (a simulator's time).
@@ -44,7 +48,9 @@ NODE = "jde_expose"
 PARAMETERS: dict[str, Any] = {
     "map_frame": "map", "odom_frame": "odom", "base_frame": "base_link",
     "goal_topic": "/goal_pose", "cancel_topic": "/goal_cancel",
-    "diagnostics_period_s": 1.0,  # s between /diagnostics and /jde/markers
+    "diagnostics_period_s": 1.0,  # s between /diagnostics and markers
+    "publish_tf": True,  # /tf odom → base_link and /tf_static map → odom (the stack's pose is
+    #                      the pose on the map); off beside a robot that publishes its own
 }
 SAME_CLOCK_S = 1.0  # s: a stack clock this close to the ROS clock is the ROS clock itself
 MAP_PERIOD_S = 2.0  # s between two looks at the served map (its version)
@@ -54,7 +60,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="jde ros2 expose",
         description="Show the stack to ROS 2 tools: /scan, /odom, /map, /plan, /diagnostics, "
-                    "/jde/markers (and /tf when tf2_msgs is installed); take goals from "
+                    "/markers (and /tf when tf2_msgs is installed); take goals from "
                     "/goal_pose (rviz2's 2D Goal Pose) and cancels from /goal_cancel. Under "
                     "jde up --secrets it runs with the operator role. Arguments after "
                     "--ros-args go to ROS (e.g. -p map_frame:=world).",
@@ -134,17 +140,20 @@ class Expose:
         sensors, reliable = rosmod.sensor_qos(ros), rosmod.reliable_qos(ros)
         latched = rosmod.latched_qos(ros)
         self.pub = {
-            "scan": node.create_publisher(ros.sensor_msgs.LaserScan, "/scan", sensors),
-            "odom": node.create_publisher(ros.nav_msgs.Odometry, "/odom", reliable),
-            "map": node.create_publisher(ros.nav_msgs.OccupancyGrid, "/map", latched),
-            "plan": node.create_publisher(ros.nav_msgs.Path, "/plan", latched),
+            "scan": node.create_publisher(ros.sensor_msgs.LaserScan, "scan", sensors),
+            "odom": node.create_publisher(ros.nav_msgs.Odometry, "odom", reliable),
+            "map": node.create_publisher(ros.nav_msgs.OccupancyGrid, "map", latched),
+            "plan": node.create_publisher(ros.nav_msgs.Path, "plan", latched),
             "diagnostics": node.create_publisher(ros.diagnostic_msgs.DiagnosticArray,
                                                  "/diagnostics", reliable),
-            "markers": node.create_publisher(ros.visualization_msgs.MarkerArray, "/jde/markers",
+            "markers": node.create_publisher(ros.visualization_msgs.MarkerArray, "markers",
                                              reliable)}
-        if ros.tf2_msgs is not None:
+        if ros.tf2_msgs is not None and self.p["publish_tf"]:
             self.pub["tf"] = node.create_publisher(ros.tf2_msgs.TFMessage, "/tf", reliable)
-        else:
+            static = node.create_publisher(ros.tf2_msgs.TFMessage, "/tf_static", latched)
+            static.publish(outbound.map_to_odom(ros, self.frames, self._ros_now()))
+            self.static_tf = static  # kept: a late rviz2 gets it from this publisher
+        elif self.p["publish_tf"]:
             log.info("tf2_msgs is not importable: no /tf (in rviz2 use fixed frame %r; /odom "
                      "and the markers carry the pose)", self.frames.map)
         if self.goals:

@@ -69,6 +69,15 @@ def transform(ros: SimpleNamespace, frames: Frames, stamp: float, pose: Pose) ->
     return ros.tf2_msgs.TFMessage(transforms=[moved])
 
 
+def map_to_odom(ros: SimpleNamespace, frames: Frames, stamp: float) -> Any:
+    """tf2_msgs/TFMessage map → odom, the identity: the stack's pose is the pose on the map."""
+    same = ros.geometry_msgs.TransformStamped()
+    _header(same.header, frames.map, stamp)
+    same.child_frame_id = frames.odom
+    same.transform.rotation.w = 1.0
+    return ros.tf2_msgs.TFMessage(transforms=[same])
+
+
 def grid(ros: SimpleNamespace, frames: Frames, stamp: float, message: OccupancyGrid) -> Any:
     out = ros.nav_msgs.OccupancyGrid()
     _header(out.header, frames.map, stamp)

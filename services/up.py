@@ -114,8 +114,11 @@ def process_specs(args: argparse.Namespace, options: StackOptions) -> list[Proce
     """The children, each with its role's credentials and the TLS files when asked for."""
     specs = stack_specs(options) + viewing.extra_specs(args)
     if "expose" in args.ros2:
+        # Beside a ROS 2 robot its driver has /scan, /odom and the TF: the stack's go under /jde.
+        beside = (("--ros-args", "-r", "__ns:=/jde", "-p", "publish_tf:=false")
+                  if "robot" in args.ros2 else ())
         specs.append(ProcessSpec("ros2-expose", "ros2_bridge.expose",
-                                 ("--router", args.router, "--robot", args.robot)))
+                                 ("--router", args.router, "--robot", args.robot) + beside))
     if args.secrets:
         specs = secure.secure_specs(specs, args.secrets)
     return secure.tls_specs(specs, settings_from_args(args).tls)

@@ -34,6 +34,21 @@ def test_ros2_robot_excludes_what_only_the_simulator_does(capsys):
     up.validate(parser_args)
 
 
+def test_up_puts_the_exposed_topics_under_jde_beside_a_ros2_robot():
+    def expose_args(*parts: str) -> tuple[str, ...]:
+        argv = ["up", "--map", "small"] + [arg for part in parts for arg in ("--ros2", part)]
+        args = up.build_parser().parse_args(argv)
+        options = up.StackOptions(router=args.router, robot=args.robot, map="small",
+                                  sim="robot" not in parts, ros2_robot="robot" in parts)
+        specs = {spec.name: spec for spec in up.process_specs(args, options)}
+        assert ("ros2" in specs) == ("robot" in parts) and ("sim" in specs) != ("robot" in parts)
+        return specs["ros2-expose"].args
+
+    beside = expose_args("robot", "expose")
+    assert "__ns:=/jde" in beside and "publish_tf:=false" in beside
+    assert "--ros-args" not in expose_args("expose")  # with jde-sim: /scan, /odom, TF
+
+
 @pytest.mark.slow
 def test_jde_up_drives_a_ros2_robot_through_the_door(tmp_path: Path, robot: str) -> None:
     env = {**os.environ, **ros_env(next_domain()), "PYTHONPATH": str(REPO)}
