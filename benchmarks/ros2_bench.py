@@ -9,11 +9,13 @@ stack's own part of it (its scan's publication on Zenoh → the gated command ba
 the scan's stamp. The stack is ``jde up --no-sim`` with the bridge beside it (``--stamped``),
 driving a goal down the corridor with VFF's security rectangle widened as in e2e_bench.py, so
 VFF (whose commands carry their scan's stamp) drives all along.
-Meanwhile a process of its own publishes a LaserScan (sensor data QoS) and a TwistStamped
-(reliable) every 100 ms, as a scan and a command travel, to this process: the bare hops.
+The baseline, in the same run, from the same robot: each scan is also sent on /hop_scan to a
+bare rclpy relay (a process of its own, at the bridge's real-time priority) that answers at
+once with a TwistStamped of the same stamp on /hop_cmd (the QoS of /scan in, of /cmd_vel
+out): two bare hops, timed by the robot as it times its commands.
 
-Target: what the bridge adds per command (ROS − the stack's own part, same scan) ≤ hop(scan
-QoS) + hop(cmd QoS), at p50 and at p99: at most the two hops it inserts. (The stack's part
+Target: what the bridge adds per command (ROS − the stack's own part, same scan) ≤ the relay's
+round trip (two bare hops), at p50 and at p99: at most the two hops it inserts. (The stack's part
 includes the wait of each scan for VFF's next periodic iteration: a ROS laser's scans fall at
 any phase of VFF's period, the simulator's on it; it is the same in both figures.)
 
@@ -23,13 +25,13 @@ any phase of VFF's period, the simulator's on it; it is the same in both figures
 from __future__ import annotations
 
 import argparse
+import logging
 import os
 import re
 import signal
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 
@@ -40,86 +42,46 @@ sys.path.insert(0, str(REPO))
 
 from benchmarks.e2e_bench import VFF_BUSY
 from harness.processes import free_port, poll
+from jde_runtime.process import set_realtime
 from jde_runtime.protocol import Keys
 from jde_runtime.zenoh_session import ZenohSettings
+from ros2_bridge.robot_args import PARAMETERS
 from services.client import connect, missing, new_goal_id, send_goal
 from services.launch import SCHEMAS, stop_processes
 
 START, GOAL = ("2", "12.25", "0"), (37.0, 3.0)  # office: west corridor end → lab E2
 STACK_LINE = re.compile(r"command of the scan stamped ([\d.]+): ([\d.]+) ms in the stack")
-HOP_GAP_S = 0.1  # s between two bare-hop messages: a scan's cadence
 
 
-def _stamp_now(header) -> None:
-    ns = time.perf_counter_ns()  # CLOCK_MONOTONIC: one clock for every process here
-    header.stamp.sec, header.stamp.nanosec = divmod(ns, 1_000_000_000)
-
-
-def hop_sender(count: int) -> None:
-    """The bare hops' sender (``--hop-sender``): waits for its subscriber, then sends."""
+def relay() -> None:
+    """The bare relay (``--relay``): every /hop_scan answered at once by a TwistStamped with
+    its stamp on /hop_cmd, the QoS of /scan in and of /cmd_vel out: two bare rclpy hops."""
     import rclpy
+    import rclpy.executors
     from geometry_msgs.msg import TwistStamped
     from rclpy.node import Node
     from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
     from sensor_msgs.msg import LaserScan
     rclpy.init()
-    node = Node("hop_sender")
-    scans = node.create_publisher(LaserScan, "/hop_scan", qos_profile_sensor_data)
-    cmds = node.create_publisher(TwistStamped, "/hop_cmd",
-                                 QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
-    poll(lambda: scans.get_subscription_count() and cmds.get_subscription_count(), 60.0,
-         "the hop receiver")
-    scan = LaserScan(angle_min=-1.57, angle_increment=0.0175, range_max=8.0)
-    scan.ranges = [2.0] * 181
-    for _ in range(count):
-        _stamp_now(scan.header)
-        scans.publish(scan)
-        time.sleep(HOP_GAP_S / 2)
+    node = Node("hop_relay")
+    out = node.create_publisher(TwistStamped, "/hop_cmd",
+                                QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+
+    def answer(scan: LaserScan) -> None:
         cmd = TwistStamped()
-        _stamp_now(cmd.header)
-        cmds.publish(cmd)
-        time.sleep(HOP_GAP_S / 2)
-    node.destroy_node()
-    rclpy.shutdown()
+        cmd.header.stamp = scan.header.stamp
+        out.publish(cmd)
 
-
-class HopReceiver:
-    def __init__(self) -> None:
-        import rclpy
-        from geometry_msgs.msg import TwistStamped
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.node import Node
-        from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
-        from sensor_msgs.msg import LaserScan
-        self.rclpy = rclpy
-        rclpy.init()
-        self.node = Node("hop_receiver")
-        self.delays: dict[str, list[float]] = {"scan": [], "cmd": []}
-        self.node.create_subscription(LaserScan, "/hop_scan", self._on("scan"),
-                                      qos_profile_sensor_data)
-        self.node.create_subscription(TwistStamped, "/hop_cmd", self._on("cmd"), QoSProfile(
-            depth=10, reliability=ReliabilityPolicy.RELIABLE))
-        self.executor = SingleThreadedExecutor()
-        self.executor.add_node(self.node)
-        self.stop = threading.Event()
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-
-    def _on(self, what: str):
-        def receive(msg) -> None:
-            sent = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-            self.delays[what].append((time.perf_counter_ns() - sent) / 1e6)
-        return receive
-
-    def _spin(self) -> None:
-        while not self.stop.is_set():
-            self.executor.spin_once(timeout_sec=0.05)
-
-    def close(self) -> None:
-        self.stop.set()
-        self.thread.join(timeout=2.0)
-        self.node.destroy_node()
-        self.rclpy.shutdown()
+    node.create_subscription(LaserScan, "/hop_scan", answer, qos_profile_sensor_data)
+    # Like for like: the bridge runs at this real-time priority too (ros2_bridge/robot_args.py).
+    set_realtime(int(PARAMETERS["realtime_priority"]), logging.getLogger("jde.bench"))
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
 
 
 def percentiles(values: list[float] | np.ndarray) -> tuple[float, float, int]:
@@ -142,7 +104,7 @@ def one_round(number: int, seconds: float, work: Path) -> bool:
     params = work / "vff_busy.yaml"
     params.write_text("vff:\n" + "".join(f"  {item.replace('=', ': ')}\n" for item in VFF_BUSY))
     logs = [open(work / f"{name}{number}.log", "wb")  # noqa: SIM115 - closed below
-            for name in ("up", "bridge", "drive", "hop")]
+            for name in ("up", "bridge", "drive", "relay")]
     python = sys.executable
     started = [
         subprocess.Popen([python, "-m", "services.jde", "up", "--no-sim", "--health-period",
@@ -153,40 +115,37 @@ def one_round(number: int, seconds: float, work: Path) -> bool:
         subprocess.Popen([python, "-m", "tests.ros2_diffdrive", "--map", "office", "--pose",
                           *START, "--walker", "39", "1", "39", "2", "0", "--stamped",
                           "--latency-out", str(latencies)], env=env, cwd=REPO,
-                         stdout=logs[2], stderr=subprocess.STDOUT)]
-    hops = HopReceiver()
+                         stdout=logs[2], stderr=subprocess.STDOUT),
+        subprocess.Popen([python, __file__, "--relay"], env=env, stdout=logs[3],
+                         stderr=subprocess.STDOUT)]
     try:
         settings = ZenohSettings(router=router, robot=robot)
         keys = Keys(robot)
         with connect(settings, wait_s=60.0) as session:
             poll(lambda: not missing(session, keys, list(SCHEMAS), True), 120.0, "the stack")
-            started.append(subprocess.Popen(
-                [python, __file__, "--hop-sender", str(int(seconds / HOP_GAP_S))], env=env,
-                stdout=logs[3], stderr=subprocess.STDOUT))
             send_goal(session, keys, *GOAL, new_goal_id())
             time.sleep(seconds)
     finally:
         started[2].send_signal(signal.SIGINT)  # the robot writes its latencies on the way out
         with_timeout(started[2])
         stop_processes(started)
-        hops.close()
         for log in logs:
             log.close()
-    ros = np.loadtxt(latencies, ndmin=2) if latencies.exists() else np.zeros((0, 2))
+    rows = np.loadtxt(latencies, ndmin=2) if latencies.exists() else np.zeros((0, 3))
+    ros, bare = rows[rows[:, 0] == 0][:, 1:], rows[rows[:, 0] == 1][:, 2]
     stack = [(float(stamp), float(ms)) for stamp, ms in STACK_LINE.findall(
         (work / f"bridge{number}.log").read_text())]
     pairs = pair(ros, stack)
     r50, r99, rn = percentiles(pairs[:, 0])
     s50, s99, sn = percentiles(pairs[:, 1])
     a50, a99, _ = percentiles(pairs[:, 0] - pairs[:, 1])
-    h50, h99, hn = percentiles(hops.delays["scan"])
-    c50, c99, cn = percentiles(hops.delays["cmd"])
+    h50, h99, hn = percentiles(bare)
     print(f"round {number}: ROS /scan → /cmd_vel p50 {r50:.2f} ms, p99 {r99:.2f} ms; the "
           f"stack's own part p50 {s50:.2f} ms, p99 {s99:.2f} ms ({rn} commands, of {len(ros)} "
-          f"ROS and {len(stack)} stack samples); bare rclpy hop, /scan QoS p50 {h50:.2f} ms, "
-          f"p99 {h99:.2f} ms ({hn}); /cmd_vel QoS p50 {c50:.2f} ms, p99 {c99:.2f} ms ({cn})")
+          f"ROS and {len(stack)} stack samples); two bare rclpy hops (the relay) p50 "
+          f"{h50:.2f} ms, p99 {h99:.2f} ms ({hn})")
     met = rn > 0
-    for name, added, hop_ms in (("p50", a50, h50 + c50), ("p99", a99, h99 + c99)):
+    for name, added, hop_ms in (("p50", a50, h50), ("p99", a99, h99)):
         ok = added <= hop_ms
         met &= ok
         print(f"  {name}: the bridge adds {added:.2f} ms = {added / hop_ms:.2f} × the two bare "
@@ -221,10 +180,10 @@ def main() -> int:
     parser.add_argument("--rounds", type=int, default=2)
     parser.add_argument("--logs", metavar="DIR", type=Path,
                         help="keep every process's log there (default: a temporary directory)")
-    parser.add_argument("--hop-sender", type=int, metavar="N", help=argparse.SUPPRESS)
+    parser.add_argument("--relay", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
-    if args.hop_sender is not None:
-        hop_sender(args.hop_sender)
+    if args.relay:
+        relay()
         return 0
     with tempfile.TemporaryDirectory(prefix="ros2-bench-") as temporary:
         work = args.logs or Path(temporary)

@@ -8,7 +8,9 @@ once a second as ``POSE x y theta``.
     python -m tests.ros2_diffdrive --map small --pose 1.5 1.5 0 --walker 7.5 1 7.5 7 0.4
 
 With ``--stamped`` it takes TwistStamped and, from their stamps (the scan each command was
-computed from), measures the scan → command latency (``--latency-out FILE``).
+computed from), measures the scan → command latency (``--latency-out FILE``); it also sends
+each scan on /hop_scan and times the TwistStamped a bare relay answers on /hop_cmd (the
+baseline of benchmarks/ros2_bench.py).
 """
 
 from __future__ import annotations
@@ -59,15 +61,21 @@ class DiffDrive:
         self.started = time.monotonic()
         self.last = self.started
         self.last_print = 0.0
-        self.published: dict[int, float] = {}  # scan stamp (0.1 ms) → its publication
-        self.latencies: list[tuple[float, float]] = []  # (scan stamp s, ms to its command)
+        # Per path (0: the bridge and the stack on /cmd_vel; 1: a bare relay on /hop_cmd):
+        # scan stamp (0.1 ms) → its publication, and (path, stamp s, ms to its command).
+        self.published: tuple[dict[int, float], dict[int, float]] = ({}, {})
+        self.latencies: list[tuple[int, float, float]] = []
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         if args.stamped:
             # Its own node and thread: a command is timed when it arrives, not when the
             # physics step or the ray casting of this single-threaded driver let it run.
             self.listener = Node("diffdrive_cmd")
-            self.listener.create_subscription(TwistStamped, "/cmd_vel", self._on_stamped,
-                                              reliable)
+            self.listener.create_subscription(TwistStamped, "/cmd_vel",
+                                              lambda m: self._on_stamped(m, 0), reliable)
+            # The baseline: the same scan through a bare rclpy relay (/hop_scan → /hop_cmd).
+            self.hop_pub = node.create_publisher(LaserScan, "/hop_scan", qos_profile_sensor_data)
+            self.listener.create_subscription(TwistStamped, "/hop_cmd",
+                                              lambda m: self._on_stamped(m, 1), reliable)
             executor = rclpy.executors.SingleThreadedExecutor()
             executor.add_node(self.listener)
             threading.Thread(target=executor.spin, daemon=True).start()
@@ -82,15 +90,16 @@ class DiffDrive:
     def _on_cmd(self, msg: Twist) -> None:
         self.target = (msg.linear.x, msg.angular.z)
 
-    def _on_stamped(self, msg: TwistStamped) -> None:
+    def _on_stamped(self, msg: TwistStamped, path: int) -> None:
         """The bridge stamps a command with its scan's stamp: the latency of that scan."""
         # The stamp went through the stack as float seconds (0.4 µs steps at today's epoch).
         key = _key(msg.header.stamp)
-        sent = next((self.published.pop(k) for k in (key, key - 1, key + 1)
-                     if k in self.published), None)
+        published = self.published[path]
+        sent = next((published.pop(k) for k in (key, key - 1, key + 1) if k in published), None)
         if sent is not None:
-            self.latencies.append((key / 1e4, (time.perf_counter() - sent) * 1000.0))
-        self._on_cmd(msg.twist)
+            self.latencies.append((path, key / 1e4, (time.perf_counter() - sent) * 1000.0))
+        if path == 0:
+            self._on_cmd(msg.twist)
 
     def walker(self) -> tuple[float, float]:
         x0, y0, x1, y1, speed = self.args.walker
@@ -147,10 +156,14 @@ class DiffDrive:
         msg.angle_max = params.angle_min + params.angle_increment * (params.beams - 1)
         msg.scan_time, msg.range_min, msg.range_max = 1.0 / SCAN_HZ, 0.05, params.range_max
         msg.ranges = np.where(ranges >= params.range_max, np.inf, ranges).tolist()
-        if len(self.published) > 100:
-            self.published.pop(next(iter(self.published)))
-        self.published[_key(msg.header.stamp)] = time.perf_counter()
+        stamped = self.args.stamped
+        for published in self.published if stamped else ():
+            if len(published) > 100:
+                published.pop(next(iter(published)))
+            published[_key(msg.header.stamp)] = time.perf_counter()
         self.scan_pub.publish(msg)
+        if stamped:
+            self.hop_pub.publish(msg)
 
 
 def main() -> None:
@@ -165,8 +178,9 @@ def main() -> None:
     parser.add_argument("--angular-accel", type=float, default=6.0)
     parser.add_argument("--stamped", action="store_true", help="take TwistStamped commands")
     parser.add_argument("--latency-out", metavar="FILE",
-                        help="with --stamped: write each scan's stamp (s) and its scan → "
-                             "command latency (ms) there, a line each")
+                        help="with --stamped: write, a line each, the path (0 /cmd_vel, 1 the "
+                             "bare relay /hop_scan → /hop_cmd), the scan's stamp (s) and its "
+                             "scan → command latency (ms)")
     args = parser.parse_args()
     # The command listener's thread must not wait up to 5 ms for the GIL held by the
     # physics: a C++ driver would not make it wait, and the hops it is compared with do not.
@@ -183,7 +197,7 @@ def main() -> None:
         pass
     finally:
         if args.latency_out:
-            np.savetxt(args.latency_out, np.array(drive.latencies).reshape(-1, 2), "%.4f")
+            np.savetxt(args.latency_out, np.array(drive.latencies).reshape(-1, 3), "%.4f")
         node.destroy_node()
         rclpy.try_shutdown()
 
