@@ -28,6 +28,7 @@ from nav_msgs.msg import Path as RosPath
 from rclpy.qos import qos_profile_sensor_data  # noqa: E402
 from sensor_msgs.msg import LaserScan as RosScan  # noqa: E402
 from std_msgs.msg import Empty  # noqa: E402
+from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
 from harness.processes import REPO, free_port  # noqa: E402
 from jde_runtime.protocol import ActivationRequest, Keys, LaserScan, OccupancyGrid, Pose  # noqa: E402
@@ -68,16 +69,20 @@ def stamp_of(msg) -> float:
 
 TOPICS = {"/scan": (RosScan, qos_profile_sensor_data), "/odom": (Odometry, reliable()),
           "/map": (RosGrid, latched()), "/diagnostics": (DiagnosticArray, reliable()),
-          "/plan": (RosPath, latched())}
+          "/plan": (RosPath, latched()), "/markers": (MarkerArray, reliable())}
 
 
 def test_expose_shows_the_simulated_robot_and_takes_goals(processes: Processes,
                                                           client: zenoh.Session,
-                                                          robot: str) -> None:
+                                                          robot: str, tmp_path: Path) -> None:
     keys = Keys(robot)
     domain = next_domain()
     processes.start("runtime", "jde_runtime.service", "--external-router")
-    processes.start("sim", "simulator.service", "--map", "small", "--pose", "2", "1.5", "0.3")
+    scenario = tmp_path / "bin.yaml"  # one mover: a bin of radius 0.3 m at (4, 1.5)
+    scenario.write_text("scenarios:\n  - name: bin\n    map: small\n    start: [2, 1.5, 0.3]\n"
+                        "    goal: [8.5, 6.5]\n    timeout_s: 60\n    obstacles:\n"
+                        "      - {name: bin, circle: 0.3, path: [[4.0, 1.5]], speed: 0.0}\n")
+    processes.start("sim", "simulator.service", "--scenario", str(scenario))
     processes.start("expose", "ros2_bridge.expose", env=ros_env(domain))
     scans: dict[bytes, LaserScan] = {}
     poses: list[Pose] = []
@@ -93,7 +98,7 @@ def test_expose_shows_the_simulated_robot_and_takes_goals(processes: Processes,
         with ros_node(domain) as node:
             heard = Heard(node, TOPICS)
             wait_until(lambda: all(heard.last(t) for t in ("/scan", "/odom", "/map",
-                                                           "/diagnostics")),
+                                                           "/diagnostics", "/markers")),
                        START_S, what="/scan, /odom, /map and /diagnostics from expose")
             # /scan: the stack's own ranges (no echo as +inf), in base_link, on the ROS clock.
             arrived, scan = heard.last("/scan")
@@ -125,6 +130,15 @@ def test_expose_shows_the_simulated_robot_and_takes_goals(processes: Processes,
             names = {status.name: status for status in array.status}
             assert "jde/motors" in names and names["jde/motors"].level == b"\x00"
             assert "jde/runtime" not in names  # the runtime answers
+            # /markers: what was drawn is cleared first; the simulator's mover, in map.
+            def cylinders() -> list[Marker]:
+                return [m for m in heard.last("/markers")[1].markers
+                        if m.type == Marker.CYLINDER]
+
+            bins = wait_until(cylinders, 10.0, what="the mover's marker")
+            assert heard.last("/markers")[1].markers[0].action == Marker.DELETEALL
+            assert len(bins) == 1 and bins[0].header.frame_id == "map"
+            assert (bins[0].pose.position.x, bins[0].scale.x) == pytest.approx((4.0, 0.6))
             # Goals: bad ones refused with a warning, a good one woken Navigation.
             goals = node.create_publisher(PoseStamped, "/goal_pose", reliable())
             cancels = node.create_publisher(Empty, "/goal_cancel", reliable())

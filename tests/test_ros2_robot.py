@@ -226,3 +226,63 @@ def test_stamped_commands_carry_the_stamp_of_their_data(processes: Processes, do
     assert moving.header.stamp.sec + moving.header.stamp.nanosec * 1e-9 == pytest.approx(
         runtime.stamp, abs=1e-6)
     assert (moving.twist.linear.x, moving.twist.angular.z) == (0.4, 0.2)
+
+
+def test_the_ros_clock_and_a_localiser_make_the_stack_time_and_pose(
+        processes: Processes, domain: int, client: zenoh.Session, robot: str,
+        latest: Latest) -> None:
+    """use_sim_time: /clock (a simulator's) is the stack's clock and the scans' time line; a
+    localiser's pose (AMCL's PoseWithCovarianceStamped) corrects the odometry onto the map."""
+    from builtin_interfaces.msg import Time
+    from geometry_msgs.msg import PoseWithCovarianceStamped
+    from rosgraph_msgs.msg import Clock as RosClock
+
+    from tests.ros2_rig import reliable
+    keys = Keys(robot)
+    start_bridge(processes, domain, "--pose-topic", "/amcl_pose", "--ros-args", "-p",
+                 "use_sim_time:=true")
+    sim_time = [100.0]
+    with ros_node(domain) as node:
+        clock_pub = node.create_publisher(RosClock, "/clock", reliable())
+
+        def tick() -> None:
+            sim_time[0] += 0.01
+            sec, nanosec = divmod(round(sim_time[0] * 1e9), 1_000_000_000)
+            clock_pub.publish(RosClock(clock=Time(sec=sec, nanosec=nanosec)))
+
+        node.create_timer(0.01, tick)
+        fake = FakeRobot(node)
+        wall_stamped = fake.scan_message
+
+        def sim_stamped():  # the driver stamps with the simulator's clock, as Gazebo's do
+            msg = wall_stamped()
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(
+                round(sim_time[0] * 1e9), 1_000_000_000)
+            return msg
+
+        fake.scan_message = sim_stamped
+        wait_until(lambda: keys.laser in latest.values and keys.clock in latest.values
+                   and latest.values[keys.clock].stamp > 100.0, START_S,
+                   what="the stack's clock on /clock")
+        clock = latest.values[keys.clock]
+        assert 100.0 < clock.stamp < sim_time[0] + 0.1  # sim time, not the wall's 1.8e9 s
+        wait_until(lambda: latest.values[keys.laser].stamp > 100.0, 10.0, what="a sim scan")
+        assert abs(latest.values[keys.laser].stamp - sim_time[0]) < 1.0
+        # AMCL says the robot is at (5, 5, pi/2) on the map where the odometry says (1.5,
+        # 1.5, 0): the stack's pose is the localiser's, and the odometry moves it from there.
+        fake.pose = (1.5, 1.5, 0.0)
+        amcl = node.create_publisher(PoseWithCovarianceStamped, "/amcl_pose", reliable())
+        located = PoseWithCovarianceStamped()
+        located.header.frame_id = "map"
+        located.pose.pose.position.x, located.pose.pose.position.y = 5.0, 5.0
+        located.pose.pose.orientation.z = math.sin(math.pi / 4)
+        located.pose.pose.orientation.w = math.cos(math.pi / 4)
+        wait_until(lambda: amcl.get_subscription_count(), 10.0, what="the bridge's pose topic")
+        amcl.publish(located)
+        wait_until(lambda: latest.values[keys.pose].x == pytest.approx(5.0, abs=1e-3),
+                   10.0, what="the localised pose")
+        fake.pose = (2.5, 1.5, 0.0)  # 1 m along the odometry's x: the map's y
+        wait_until(lambda: latest.values[keys.pose].y == pytest.approx(6.0, abs=1e-3), 10.0,
+                   what="the odometry moving the localised pose")
+        pose = latest.values[keys.pose]
+        assert (pose.x, pose.theta) == pytest.approx((5.0, math.pi / 2), abs=1e-3)
