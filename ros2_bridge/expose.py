@@ -216,7 +216,8 @@ class Expose:
                     grid = self.grid
                 self.pub["map"].publish(outbound.grid(self.ros, self.frames, self._ros_now(),
                                                       grid))
-                log.info("map %s (%d×%d) on /map", grid.name, grid.width, grid.height)
+                log.info("map %s (%d×%d) on %s", grid.name, grid.width, grid.height,
+                         self.pub["map"].topic_name)
                 continue
             message_type, handler = self._decoders[key]
             try:
