@@ -3,7 +3,9 @@
 /odom (nav_msgs/Odometry, odom → base_link, aligned with the map) and ray-casts /scan
 (sensor_msgs/LaserScan, +inf for no echo) on a map, with a person walking across it. Every
 contact (the body's disc touching a wall or the person) is printed as ``CONTACT``; the pose
-once a second as ``POSE x y theta``.
+once a second as ``POSE x y theta``; each command to start or to stop moving as ``MOVE t`` or
+``ZERO t`` (t: time.monotonic(), one clock for every process here). SIGUSR1 silences /scan
+(and SIGUSR1 again brings it back), as a laser driver that hangs.
 
     python -m tests.ros2_diffdrive --map small --pose 1.5 1.5 0 --walker 7.5 1 7.5 7 0.4
 
@@ -17,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import signal
 import sys
 import threading
 import time
@@ -56,6 +59,8 @@ class DiffDrive:
         self.x, self.y, self.theta = args.pose
         self.v = self.w = 0.0
         self.target = (0.0, 0.0)
+        self.silent = False  # SIGUSR1 toggles: the laser driver stops publishing /scan
+        signal.signal(signal.SIGUSR1, self._toggle_laser)
         self.touching = False
         self.contacts = 0
         self.started = time.monotonic()
@@ -88,6 +93,9 @@ class DiffDrive:
         node.create_timer(1.0 / SCAN_HZ, self._scan)
 
     def _on_cmd(self, msg: Twist) -> None:
+        moving = msg.linear.x != 0.0 or msg.angular.z != 0.0
+        if moving != (self.target != (0.0, 0.0)):  # told to start or to stop: when (monotonic)
+            print(f"{'MOVE' if moving else 'ZERO'} {time.monotonic():.4f}", flush=True)
         self.target = (msg.linear.x, msg.angular.z)
 
     def _on_stamped(self, msg: TwistStamped, path: int) -> None:
@@ -100,6 +108,10 @@ class DiffDrive:
             self.latencies.append((path, key / 1e4, (time.perf_counter() - sent) * 1000.0))
         if path == 0:
             self._on_cmd(msg.twist)
+
+    def _toggle_laser(self, _signum: int, _frame: object) -> None:
+        self.silent = not self.silent
+        print(f"LASER {'OFF' if self.silent else 'ON'} {time.monotonic():.4f}", flush=True)
 
     def walker(self) -> tuple[float, float]:
         x0, y0, x1, y1, speed = self.args.walker
@@ -145,6 +157,8 @@ class DiffDrive:
         self.odom_pub.publish(msg)
 
     def _scan(self) -> None:
+        if self.silent:
+            return
         wx, wy = self.walker()
         ranges = self.laser.scan(self.x, self.y, self.theta,
                                  np.array([[wx, wy, WALKER_RADIUS]]), np.zeros((0, 5)))

@@ -7,15 +7,17 @@ from __future__ import annotations
 import math
 import os
 import re
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
 
 pytest.importorskip("rclpy", reason="the ros2 extra is not installed (pip install -e '.[ros2]')")
 
-from harness.processes import REPO, free_port  # noqa: E402
+from harness.processes import REPO, free_port, poll  # noqa: E402
 from services import up  # noqa: E402
 from services.launch import stop_processes  # noqa: E402
 from tests.ros2_rig import next_domain, ros_env  # noqa: E402
@@ -74,3 +76,68 @@ def test_jde_up_drives_a_ros2_robot_through_the_door(tmp_path: Path, robot: str)
     x, y = map(float, re.findall(r"POSE (\S+) (\S+)", log)[-1])
     assert math.hypot(x - GOAL[0], y - GOAL[1]) < 0.6  # the robot is there, not only the stack
     assert "robot stopped: the bridge is stopping" in done.stdout
+
+
+def _events(log: str, kind: str) -> list[float]:
+    return [float(t) for t in re.findall(rf"^{kind} (\S+)$", log, re.MULTILINE)]
+
+
+@pytest.mark.slow
+def test_the_driven_ros2_robot_is_stopped_within_the_lease(tmp_path: Path, robot: str) -> None:
+    """The same robot, driven by the whole stack, gets a zero Twist when its /scan goes silent
+    (within the input timeout), when the bridge is stopped and when the runtime is SIGKILLed
+    (within the lease); it is driven again in between, once the cause is gone."""
+    from ros2_bridge.robot_args import PARAMETERS
+    lease, inputs = PARAMETERS["command_lease_s"], PARAMETERS["input_timeout_s"]
+    slack = 0.3  # s: a tick of the guard (lease / 4), delivery, a loaded machine
+    env = {**os.environ, **ros_env(next_domain()), "PYTHONPATH": str(REPO)}
+    drive_log, up_log = tmp_path / "diffdrive.log", tmp_path / "up.log"
+    with open(drive_log, "wb") as out:
+        drive = subprocess.Popen([sys.executable, "-m", "tests.ros2_diffdrive", "--map",
+                                  "office", "--pose", "2", "12.25", "0"], cwd=REPO, env=env,
+                                 stdout=out, stderr=subprocess.STDOUT)
+    with open(up_log, "wb") as out:
+        stack = subprocess.Popen(
+            [sys.executable, "-m", "services.jde", "up", "--ros2", "robot", "--map", "office",
+             "--router", f"tcp/127.0.0.1:{free_port()}", "--robot", robot, "--goal", "37",
+             "3", "--health-period", "0"], cwd=tmp_path, env=env, stdout=out,
+            stderr=subprocess.STDOUT, start_new_session=True)
+
+    def moving_after(at: float) -> float:
+        return next((t for t in _events(drive_log.read_text(), "MOVE") if t > at), 0.0)
+
+    def stop_after(at: float) -> float | None:
+        return next((t for t in _events(drive_log.read_text(), "ZERO") if t > at), None)
+
+    def pid(name: str) -> int:
+        text = up_log.read_text()
+        found = re.findall(rf"{name} \(pid (\d+)", text) + re.findall(
+            rf"restarted {name} \(pid (\d+)", text)
+        return int(found[-1])
+
+    try:
+        began = time.monotonic()
+        poll(lambda: moving_after(began), RUN_WAIT_S, "the robot driven by the stack")
+        drive.send_signal(signal.SIGUSR1)  # the laser driver hangs
+        silent = time.monotonic()
+        stopped = poll(lambda: stop_after(silent), 10.0, "a zero Twist for the silent laser")
+        assert stopped - silent <= inputs + slack
+        drive.send_signal(signal.SIGUSR1)  # back: driven again (the positive control)
+        poll(lambda: moving_after(stopped), 30.0, "driven again with the laser back")
+        os.kill(pid("ros2"), signal.SIGTERM)  # the bridge stops (jde up restarts it)
+        terminated = time.monotonic()
+        stopped = poll(lambda: stop_after(terminated), 10.0, "the stopping bridge's zero Twist")
+        assert stopped - terminated <= lease + slack
+        poll(lambda: moving_after(stopped), 60.0, "driven again by the restarted bridge")
+        os.kill(pid("runtime"), signal.SIGKILL)
+        killed = time.monotonic()
+        stopped = poll(lambda: stop_after(killed), 10.0, "a zero Twist for the dead runtime")
+        assert stopped - killed <= lease + slack
+    finally:
+        stack.send_signal(signal.SIGINT)
+        try:
+            stack.wait(30)
+        except subprocess.TimeoutExpired:
+            stack.kill()
+        stop_processes([drive])
+    assert "CONTACT" not in drive_log.read_text()
