@@ -10,6 +10,9 @@ runtime:
   stale_min_wall_s: 1.0        # s wall: ... and this long is STALE; a STALE motor owner, or a
                                #    required child STALE, holds the robot still
   stale_check_s: 0.1           # s wall between two checks
+  lease_periods: 2.0           # periods: the motor owner's command lease; this long (schema
+                               #    time) without a command from it, the robot is stopped,
+                               #    whatever its liveliness says (jde_runtime/motor_lease.py)
   lockstep_wait_s: 10.0        # s wall, --lockstep: a schema that does not finish an iteration
                                #    this long after being asked is STALE; the world goes on
   realtime_priority: 10        # SCHED_FIFO priority of every thread (0 = normal policy): the
@@ -49,6 +52,7 @@ ranges:
     stale_periods: 1..1000 periods
     stale_min_wall_s: 0.01..3600 s
     stale_check_s: 0.01..60 s
+    lease_periods: 1..1000 periods
     lockstep_wait_s: 0.05..3600 s
   robot:
     radius: 0.01..5 m

@@ -25,6 +25,7 @@ from jde_runtime.dispatch import Dispatcher, decode_sample
 from jde_runtime.hierarchy import Hierarchy, RequestRefused
 from jde_runtime.identity import Owner, SchemaHello, sample_nonce
 from jde_runtime.lockstep import Lockstep
+from jde_runtime.motor_lease import MotorLease
 from jde_runtime.ownership import Ownership
 from jde_runtime.process import (
     set_realtime,
@@ -44,14 +45,13 @@ from jde_runtime.protocol import (
     Keys,
     MotorCommand,
     SchemaCommand,
-    SchemaInfo,
     StateChange,
     StepGrant,
-    TreeReply,
     check_name,
 )
 from jde_runtime.publishers import Publishers
 from jde_runtime.states import SchemaKind, SchemaState
+from jde_runtime.tree import tree_reply
 from jde_runtime.wire import DropCounter, MalformedMessage
 from jde_runtime.zenoh_session import (
     ZenohSettings,
@@ -62,6 +62,7 @@ from jde_runtime.zenoh_session import (
 
 log = logging.getLogger("jde.runtime")
 
+STOP = MotorCommand(v=0.0, w=0.0, source="runtime").encode()
 DESCRIBE_ATTEMPTS = 5  # quick attempts (a schema describes itself as soon as it is up)...
 DESCRIBE_RETRY_S = 0.2
 DESCRIBE_BACKOFF_S = (1.0, 30.0)  # ...then, while its token is held, slower ones, doubling
@@ -115,6 +116,11 @@ class RuntimeService:
         # change the owner" atomic with respect to forwarding, so no command of a schema is
         # forwarded after it was published non-ACTIVE.
         self._motor_lock = threading.Lock()
+        # In lockstep a silent driver stops the world too: no lease (jde_runtime.motor_lease).
+        # Its stop sheds rather than blocks: the lease is checked on Zenoh's thread.
+        self._lease = None if lockstep else MotorLease(
+            float(settings["lease_periods"]), self._motor_lock,
+            lambda: self._forwarded.put(STOP))
         self._motor_queue: queue.Queue[tuple[str, MotorCommand, str] | None] = queue.Queue()
         self._forwarder = threading.Thread(target=self._forward_motors, name="runtime-motors",
                                            daemon=True)
@@ -225,6 +231,8 @@ class RuntimeService:
         clock = decode_sample(Clock, sample, self._drops)
         if clock is not None:
             self._sim_now = clock.stamp
+            if self._lease is not None:  # at every clock (its resolution: 20 ms)
+                self._lease.check(clock.stamp, wait=False)
             if self._lockstep is not None and (clock.held or clock.run != self._clock_run):
                 self._clock_run = clock.run
                 self._events.put(("clock", clock))
@@ -272,6 +280,8 @@ class RuntimeService:
             try:
                 if event is not None:
                     self._handle(event)
+                if self._lease is not None:  # (without a simulator, time passes here)
+                    self._lease.check(self._schema_now(), wait=True)
                 if self._lockstep is not None:
                     self._lockstep.check()
                     self._lockstep.update()
@@ -377,6 +387,8 @@ class RuntimeService:
                 self._gated.drop(self._keys.schema_motors(name),
                                  f"{name} does not own the motors")
                 return True
+            if self._lease is not None:
+                self._lease.renew(name, self._schema_now())
             (self._motors if wait else self._forwarded).put(MotorCommand(
                 v=command.v, w=command.w, source=name, stamp=command.stamp,
                 seq=command.seq).encode())
@@ -412,22 +424,7 @@ class RuntimeService:
             StepGrant(run=run, until=until or 0.0, free=until is None).encode())
 
     def _handle_tree(self, query: zenoh.Query) -> None:
-        owner = self._hierarchy.motor_owner() or ""
-        infos = []
-        for r in sorted(self._hierarchy.schemas.values(), key=lambda r: r.name):
-            process = self._owners.get(r.name)
-            infos.append(SchemaInfo(
-                name=r.name, kind=r.kind.value, state=r.state.value, parent=r.parent or "",
-                period=r.period, alive=r.alive, iterations=r.iterations,
-                last_iteration_stamp=r.last_stamp, last_iteration_wall=r.last_wall,
-                last_duration_s=r.last_duration, params=r.params,
-                preconditions=r.preconditions, stale=r.stale, restarts=r.restarts,
-                zid=process.zid if process else "", pid=process.pid if process else 0,
-                host=process.host if process else ""))
-        reply = TreeReply(schemas=infos, motor_owner=owner, dropped_messages=self._drops.total,
-                          motors_held=self._hierarchy.held_by(),
-                          owners=self._ownership.service_owners(),
-                          refused=self._ownership.total)
+        reply = tree_reply(self._hierarchy, self._ownership, self._drops.total, self._lease)
         try:
             query.reply(self._keys.runtime_tree, reply.encode())
         finally:
@@ -464,10 +461,13 @@ class RuntimeService:
                 self._motor_owner or "nobody", owner or "nobody",
                 f" (held still: {held})" if held else "")
         self._motor_owner = owner
+        if self._lease is not None:
+            period = self._hierarchy.schemas[owner].period if owner is not None else 0.0
+            self._lease.grant(owner, period, self._schema_now())
         if owner is None:
             # Nobody drives any more: stop the robot instead of letting it coast on the
             # last command until the simulator's watchdog fires.
-            self._motors.put(MotorCommand(v=0.0, w=0.0, source="runtime").encode())
+            self._motors.put(STOP)
 
     def _ask_parent(self, parent: str, ready: list[str], awake: list[str]) -> str | None:
         remembered = self._arbitrations.recall(parent, ready, awake)

@@ -183,8 +183,9 @@ def test_a_stopped_motor_owner_goes_stale_and_the_robot_stops(stack):
     os.kill(pid, signal.SIGSTOP)
     stopped_at = time.time()
     try:
-        # STALE after 5 periods of sim time and 1 s of wall time; then the base brakes.
-        tree = wait_until(lambda: (t := client.tree()) and t.motors_held and t, 10,
+        # Its command lease holds the motors within 2 periods (tests/test_motor_lease.py);
+        # STALE after 5 periods of sim time and 1 s of wall time.
+        tree = wait_until(lambda: (t := client.tree()) and "STALE" in t.motors_held and t, 10,
                           interval=0.1, what="the motors held for a STALE owner")
         assert "follow-gradient" in tree.motors_held
         assert {s.name: s.stale for s in tree.schemas}["follow-gradient"]
