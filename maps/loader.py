@@ -10,6 +10,7 @@ map; the grids of :class:`OccupancyMap` are flipped so row 0 is the BOTTOM (y = 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -140,16 +141,29 @@ def shipped_maps() -> list[str]:
     return sorted(path.stem for path in MAPS_DIR.glob("*.yaml"))
 
 
-def resolve_map_path(path_or_name: str | Path) -> Path:
-    """The YAML path of a shipped map name (``office``) or of a path to a YAML file."""
+def inside(path: Path, within: Sequence[Path]) -> bool:
+    """Whether ``path`` (symbolic links followed) lies in one of the directories ``within``."""
+    real = path.resolve()
+    return any(real.is_relative_to(directory.resolve()) for directory in within)
+
+
+def resolve_map_path(path_or_name: str | Path, within: Sequence[Path] = ()) -> Path:
+    """The YAML path of a shipped map name (``office``) or of a path to a YAML file; with
+    ``within``, only a path inside those directories (checked before the file is looked at:
+    the error says nothing of a file elsewhere, not even whether it exists)."""
     text = str(path_or_name)
     if not text:
         raise MapError("empty map name")
     candidate = Path(text)
     if candidate.suffix.lower() in (".yaml", ".yml") or candidate.parent != Path("."):
+        shipped = MAPS_DIR / candidate.name
+        if within and not inside(candidate, within):
+            if candidate.parent == Path(".") and shipped.is_file():
+                return shipped
+            raise MapError(f"map {text!r} is not among the allowed maps (the shipped ones, "
+                           "the scenario's directory or a --maps directory)")
         if candidate.is_file():
             return candidate.resolve()
-        shipped = MAPS_DIR / candidate.name
         if candidate.parent == Path(".") and shipped.is_file():
             return shipped
         raise MapError(f"map file {text} does not exist")
@@ -175,9 +189,11 @@ def read_yaml(path: Path, error: type[Exception]) -> Any:
         raise error(f"{path}: not valid YAML ({str(problem).splitlines()[0]})") from None
 
 
-def load_map(path_or_name: str | Path) -> OccupancyMap:
-    """Load a shipped map by name or a map_server YAML by path; raise :class:`MapError`."""
-    path = resolve_map_path(path_or_name)
+def load_map(path_or_name: str | Path, within: Sequence[Path] = ()) -> OccupancyMap:
+    """Load a shipped map by name or a map_server YAML by path; raise :class:`MapError`.
+    With ``within`` (a simulator answering the network), the YAML and its image must both
+    lie inside those directories."""
+    path = resolve_map_path(path_or_name, within)
     spec = read_yaml(path, MapError)
     if not isinstance(spec, dict):
         raise MapError(f"{path}: expected a map of map_server fields")
@@ -205,6 +221,8 @@ def load_map(path_or_name: str | Path) -> OccupancyMap:
     if mode not in MODES:
         raise MapError(f"{path}: unknown mode {mode!r} (expected one of {', '.join(MODES)})")
     image_path = (path.parent / image_name).resolve()
+    if within and not inside(image_path, within):
+        raise MapError(f"{path}: its image is not among the allowed maps' files")
     pixels, alpha = _read_image(image_path, path)
     occupied, unknown = classify(pixels, negate=bool(negate), occupied_thresh=occupied_thresh,
                                  free_thresh=free_thresh, mode=mode)

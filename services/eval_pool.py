@@ -53,6 +53,7 @@ class StackPlan:
     goal_timeout_s: float  # s sim, Navigation's own limit beyond every scenario's
     router: str | None = None  # one stack only: its router endpoint (default a free port)
     secrets: str | None = None  # `jde secrets` directory: each process under its role
+    maps: tuple[str, ...] = ()  # the directories of the scenarios' maps (the simulator's --maps)
 
 
 def free_endpoint() -> str:
@@ -72,7 +73,7 @@ class PrivateStack:
         options = StackOptions(
             router=self.router, robot=robot, map=first_map, rate=plan.rate,
             params=plan.params, verbose=plan.verbose, lockstep=plan.lockstep, body=plan.body,
-            schema_params={"navigation": [f"trace_dir={trace_dir}",
+            maps=plan.maps, schema_params={"navigation": [f"trace_dir={trace_dir}",
                                           f"goal_timeout_s={plan.goal_timeout_s}"]})
         specs = stack_specs(options)
         if plan.secrets:

@@ -185,7 +185,8 @@ def main(argv: list[str] | None = None) -> int:
         rate=args.rate if args.rate is not None else (0.0 if args.lockstep else REALTIME_RATE),
         params=args.params, verbose=args.verbose, robot_radius=radius, body=scenario_set.robot,
         goal_timeout_s=max(s.timeout_s for s in selected) + GOAL_MARGIN_S, router=router,
-        secrets=args.secrets)
+        secrets=args.secrets,
+        maps=tuple(dict.fromkeys(str(Path(s.map_path).parent) for s in selected)))
     results = Results(args.json, selected)
     bar = ProgressBar(len(selected), live=args.workers == 1 and not args.dask)
     try:

@@ -94,6 +94,7 @@ class StackOptions:
     verbose: bool = False
     schema_params: dict[str, list[str]] = field(default_factory=dict)  # name → key=value
     lockstep: bool = False  # runtime and simulator in lockstep (the schemas follow the runtime)
+    maps: tuple[str, ...] = ()  # more directories the simulator may open maps from (--maps)
     body: dict[str, float] = field(default_factory=dict)
     """The robot for every process (a ``robot:`` section: radius, speeds, accelerations);
     empty: the ``robot:`` of ``scenario`` when given, else the parameters' own."""
@@ -128,6 +129,7 @@ def stack_specs(options: StackOptions) -> list[ProcessSpec]:
             sim += ["--scenario", options.scenario]
         if options.scenario_name:
             sim += ["--scenario-name", options.scenario_name]
+        sim += [arg for directory in options.maps for arg in ("--maps", directory)]
         sim += body
         specs.append(ProcessSpec("sim", "simulator.service", tuple(sim)))
     for name in options.schemas:

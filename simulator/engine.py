@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import msgpack
@@ -121,8 +122,12 @@ class Simulation:
     """One simulated robot world, reconfigurable at run time. Single-threaded: call every
     method from the simulation thread."""
 
-    def __init__(self, config: SimConfig, keys: Keys, emit: Emit) -> None:
+    def __init__(self, config: SimConfig, keys: Keys, emit: Emit,
+                 map_dirs: Sequence[Path] = ()) -> None:
         self.config = config
+        # The directories a reset may name maps from (simulator/map_dirs.py); () = any path,
+        # for in-process worlds whose requests come from the caller's own code.
+        self.map_dirs = tuple(map_dirs)
         self.keys = keys
         self._emit = emit
         self._rng = np.random.default_rng(config.seed)
@@ -185,7 +190,7 @@ class Simulation:
             if self.map is None:
                 raise MapError("no map loaded yet: the request must name one")
             return self.map
-        occupancy = load_map(name)
+        occupancy = load_map(name, self.map_dirs)
         if self.map is not None and occupancy.source == self.map.source:
             return self.map
         return occupancy

@@ -39,6 +39,7 @@ from simulator.engine import SimConfig, Simulation, encode, reset_request
 from simulator.freshness import CommandFreshness
 from simulator.latency import LatencyTracker
 from simulator.lockstep import WAIT_SLICE_S, StepGate
+from simulator.map_dirs import add_maps_argument, allowed_map_dirs
 from simulator.protocol import SimReply, SimReset, SimResume, SimStats
 from simulator.scenario import ScenarioError, load_scenarios, read_robot
 
@@ -70,6 +71,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="2-D robot simulator: publishes laser, pose and the sim clock over Zenoh "
                     "and drives a differential-drive robot from motor commands.")
     add_world_arguments(parser)
+    add_maps_argument(parser)
     parser.add_argument("--pose", type=float, nargs=3, metavar=("X", "Y", "THETA"),
                         help="start pose, m m rad (default: scenario start or near the "
                              "map centre)")
@@ -128,7 +130,7 @@ def main(argv: list[str] | None = None) -> None:
         keys = Keys(settings.robot)
         request = _initial_request(args)
         outlet = Outlet()
-        simulation = Simulation(config, keys, outlet.emit)
+        simulation = Simulation(config, keys, outlet.emit, allowed_map_dirs(args))
         reply = simulation.configure(request)
         if not reply.ok:
             raise ValueError(reply.error)
