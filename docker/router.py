@@ -28,7 +28,7 @@ def main(argv: list[str] | None = None) -> int:
         # Every message passes the router: it takes the runtime's real-time priority, as when
         # the runtime hosts it (jde_runtime/params.yaml).
         set_realtime(int(node_params("runtime")["realtime_priority"]), log)
-        session = open_session(settings_from_args(args), host_router=True)
+        session = open_session(settings_from_args(args, host_router=True), host_router=True)
     with session:
         log.info("Zenoh router listening on %s", args.router)
         stop.wait()

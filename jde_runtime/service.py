@@ -519,7 +519,7 @@ def main(argv: list[str] | None = None) -> int:
     setup_logging("jde.runtime", args.verbose)
     stop = stop_on_signals()
     with startup_errors("jde-runtime"):
-        settings: ZenohSettings = settings_from_args(args)
+        settings: ZenohSettings = settings_from_args(args, host_router=not args.external_router)
         keys = Keys(settings.robot)
         config = parameters.apply_overrides(parameters.node_params("runtime", args.params),
                                             args.param, node="runtime")

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import zenoh
 
 from jde_runtime import zenoh_security
+from jde_runtime.exposure import check_exposure as exposure_check
 from jde_runtime.zenoh_security import TlsFiles
 
 DEFAULT_ROUTER = "tcp/127.0.0.1:7447"
@@ -47,6 +48,7 @@ class ZenohSettings:
     password: str | None = None
     users_file: str | None = None  # a hosted router's user:password dictionary
     tls: TlsFiles = TlsFiles()
+    insecure: bool = False  # beyond loopback without authentication, by the user's choice
 
 
 def add_zenoh_arguments(parser: argparse.ArgumentParser, *, subcommand: bool = False) -> None:
@@ -61,15 +63,31 @@ def add_zenoh_arguments(parser: argparse.ArgumentParser, *, subcommand: bool = F
     parser.add_argument("--robot", default=argparse.SUPPRESS if subcommand else robot,
                         help="robot name, the namespace of every key "
                              f"(env JDE_ROBOT; default {robot})")
+    parser.add_argument("--insecure", action="store_true",
+                        default=argparse.SUPPRESS if subcommand
+                        else os.environ.get("JDE_INSECURE") == "1",
+                        help="allow a router beyond loopback without credentials, for a "
+                             "network that is yours alone (env JDE_INSECURE=1)")
     zenoh_security.add_tls_arguments(parser, subcommand=subcommand)
 
 
-def settings_from_args(args: argparse.Namespace) -> ZenohSettings:
-    return ZenohSettings(router=args.router, robot=args.robot,
-                         user=os.environ.get("JDE_ZENOH_USER") or None,
-                         password=os.environ.get("JDE_ZENOH_PASSWORD") or None,
-                         users_file=zenoh_security.users_file_from_env(),
-                         tls=zenoh_security.tls_from(args))
+def settings_from_args(args: argparse.Namespace, *, host_router: bool = False,
+                       exposure: bool = True) -> ZenohSettings:
+    """The settings of ``args`` and the environment; ValueError (jde_runtime.exposure) for a
+    session beyond loopback without authentication unless --insecure (``exposure`` False:
+    the caller checks it itself, knowing credentials it adds later)."""
+    settings = ZenohSettings(router=args.router, robot=args.robot,
+                             user=os.environ.get("JDE_ZENOH_USER") or None,
+                             password=os.environ.get("JDE_ZENOH_PASSWORD") or None,
+                             users_file=zenoh_security.users_file_from_env(),
+                             tls=zenoh_security.tls_from(args),
+                             insecure=bool(getattr(args, "insecure", False)))
+    if exposure:
+        authenticated = (bool(settings.users_file) if host_router
+                         else bool(settings.user and settings.password))
+        exposure_check(check_endpoint(settings.router), host_router=host_router,
+                       authenticated=authenticated, insecure=settings.insecure)
+    return settings
 
 
 def lease_s() -> float:

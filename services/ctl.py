@@ -90,7 +90,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    settings = settings_from_args(args)
+    try:
+        settings = settings_from_args(args)
+    except ValueError as error:  # beyond loopback without credentials (jde_runtime.exposure)
+        print(f"jde-ctl: error: {error}", file=sys.stderr)
+        return EXIT_USAGE
     command = {"goal": cmd_goal, "status": cmd_status, "cancel": cmd_cancel,
                "teleop": cmd_teleop, "trace": cmd_trace}[args.command]
     try:

@@ -5,12 +5,12 @@ to expose an unauthenticated router beyond loopback."""
 from __future__ import annotations
 
 import dataclasses
-import ipaddress
 import os
 from pathlib import Path
 
 from jde_runtime import acl
 from jde_runtime.credentials import USERS_FILE, check_directory, check_private, role_environment
+from jde_runtime.exposure import is_loopback
 from jde_runtime.zenoh_security import TlsFiles
 from jde_runtime.zenoh_session import ZenohSettings
 from services.launch import ProcessSpec
@@ -18,17 +18,6 @@ from services.launch import ProcessSpec
 RUNTIME_MODULE, SIM_MODULE, SCHEMA_MODULE = ("jde_runtime.service", "simulator.service",
                                              "jde_runtime.cli")
 TOOL_ROLES = {"viewer.web": acl.OPERATOR_ROLE}  # the live page sends goals; others only read
-
-
-def is_loopback(endpoint: str) -> bool:
-    """Whether ``proto/host:port`` listens or connects on this machine only."""
-    host = endpoint.partition("/")[2].rpartition(":")[0].strip("[]")
-    if host == "localhost":
-        return True
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return False  # a host name: another machine may reach it
 
 
 def check_exposure(endpoint: str, secrets_dir: str | None, insecure: bool) -> None:

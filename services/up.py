@@ -95,8 +95,6 @@ def build_parser() -> argparse.ArgumentParser:
                     help="secure mode: run every process under its own role with the "
                          "credentials `jde secrets DIR` made, and the router with their users "
                          "and the role ACL (env JDE_SECRETS)")
-    up.add_argument("--insecure", action="store_true",
-                    help="allow a --router reachable from other machines without --secrets")
     up.add_argument("-v", "--verbose", action="store_true", help="debug logging everywhere")
     viewing.add_up_arguments(up)
     return parser
@@ -107,12 +105,12 @@ def process_specs(args: argparse.Namespace, options: StackOptions) -> list[Proce
     specs = stack_specs(options) + viewing.extra_specs(args)
     if args.secrets:
         specs = secure.secure_specs(specs, args.secrets)
-    return secure.tls_specs(specs, settings_from_args(args).tls)
+    return secure.tls_specs(specs, settings_from_args(args, exposure=False).tls)
 
 
 def own_settings(args: argparse.Namespace) -> ZenohSettings:
     """jde up's own session: the evaluator role (it may reset the simulator: --intruder)."""
-    settings = settings_from_args(args)
+    settings = settings_from_args(args, exposure=False)  # validate() checked it, --secrets too
     settings = dataclasses.replace(settings, tls=secure.client_tls(settings.tls))
     return secure.as_role(settings, args.secrets, acl.SIM_CONTROL_ROLE)
 
@@ -160,6 +158,8 @@ def main(argv: list[str] | None = None) -> int:
         validate(args)
         specs = process_specs(args, options)
         settings = own_settings(args)
+        if args.insecure:  # the children check their exposure too: the user's choice is theirs
+            os.environ["JDE_INSECURE"] = "1"
     except (ValueError, InsecureFile, ScenarioError, MapError,
             parameters.ParameterError) as error:
         print(f"jde up: error: {error}", file=sys.stderr)

@@ -124,7 +124,7 @@ class NamespacedProcesses:
 
     def start(self, namespace: str, label: str, module: str,
               *args: str) -> subprocess.Popen[bytes]:
-        env = dict(os.environ, PYTHONPATH=str(REPO), PYTHONUNBUFFERED="1")
+        env = dict(os.environ, PYTHONPATH=str(REPO), PYTHONUNBUFFERED="1", JDE_INSECURE="1")
         with open(self.log_dir / f"{label}.log", "ab") as log:
             process = subprocess.Popen(
                 ["ip", "netns", "exec", namespace, sys.executable, "-m", module, *args],
@@ -135,7 +135,7 @@ class NamespacedProcesses:
     def run(self, namespace: str, label: str, *python_args: str,
             timeout: float) -> subprocess.CompletedProcess[str]:
         """Run ``python PYTHON_ARGS`` to completion inside ``namespace`` (bounded)."""
-        env = dict(os.environ, PYTHONPATH=str(REPO), PYTHONUNBUFFERED="1")
+        env = dict(os.environ, PYTHONPATH=str(REPO), PYTHONUNBUFFERED="1", JDE_INSECURE="1")
         result = subprocess.run(
             ["ip", "netns", "exec", namespace, sys.executable, *python_args],
             cwd=self.log_dir, env=env, capture_output=True, text=True, timeout=timeout,

@@ -391,12 +391,12 @@ def main(argv: list[str] | None = None) -> int:
         if args.numbered and not args.force:
             args.out = numbered(args.out)
         check_output(args.out, args.force)
+        settings = settings_from_args(args)
     except (ValueError, parameters.ParameterError) as error:
         print(f"jde record: error: {error}", file=sys.stderr)
         return EXIT_USAGE
     setup_logging("jde.record", args.verbose)
     stop = stop_on_signals()
-    settings = settings_from_args(args)
     began = time.monotonic()
     try:
         recorder = Recorder(settings, args.out, stop, body, overwrite=args.force)

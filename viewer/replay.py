@@ -31,6 +31,7 @@ from pathlib import Path
 import msgpack
 import zenoh
 
+from jde_runtime.exposure import check_exposure
 from jde_runtime.process import setup_logging, stop_on_signals
 from jde_runtime.protocol import Clock, Keys, TreeReply, check_name
 from jde_runtime.wire import MalformedMessage
@@ -208,6 +209,10 @@ def build_parser() -> argparse.ArgumentParser:
                         help="connect to a running router instead of hosting one")
     parser.add_argument("--robot", help="replay under this robot name (default: the recorded "
                                         "one)")
+    parser.add_argument("--insecure", action="store_true",
+                        default=os.environ.get("JDE_INSECURE") == "1",
+                        help="allow a router beyond loopback without credentials (env "
+                             "JDE_INSECURE=1)")
     parser.add_argument("--once", action="store_true",
                         help="exit when the recording is over (default: keep answering "
                              "queries until Ctrl-C)")
@@ -230,7 +235,9 @@ def recorded_robot(path: Path) -> tuple[str, Contents]:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        check_endpoint(args.router)
+        hosted = not args.external_router  # (a hosted replay router has no users file)
+        check_exposure(check_endpoint(args.router), host_router=hosted, authenticated=not hosted
+                       and bool(os.environ.get("JDE_ZENOH_USER")), insecure=args.insecure)
         if not args.recording.is_file():
             raise ValueError(f"no recording {args.recording}")
         robot, _ = recorded_robot(args.recording)

@@ -33,6 +33,7 @@ from websockets.datastructures import Headers
 from websockets.http11 import Request, Response
 
 from jde_runtime import params as parameters
+from jde_runtime.exposure import check_listen_host
 from jde_runtime.process import setup_logging, stop_on_signals
 from jde_runtime.protocol import Keys, OccupancyGrid, TreeReply
 from jde_runtime.wire import MalformedMessage
@@ -74,7 +75,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_zenoh_arguments(parser)
     parser.add_argument("--host", default="127.0.0.1",
                         help="address to serve the page on (default %(default)s; 0.0.0.0 "
-                             "for every interface)")
+                             "for every interface, with --insecure: the page has no login)")
     parser.add_argument("--port", type=port_number, default=8080,
                         help="HTTP/WebSocket port (default %(default)s; 0 = any free port)")
     parser.add_argument("--fps", type=positive, default=10.0,
@@ -285,12 +286,14 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         sizes = checked_live_arguments(args)
+        check_listen_host(args.host, args.insecure)
+        settings = settings_from_args(args)
     except (ValueError, parameters.ParameterError) as error:
         print(f"jde view: error: {error}", file=sys.stderr)
         return EXIT_USAGE
     setup_logging("jde.view", args.verbose)
     stop = stop_on_signals()
-    viewer = Viewer(settings_from_args(args), stop)
+    viewer = Viewer(settings, stop)
     bridge = None
     if args.foxglove:
         from viewer.foxglove_live import FoxgloveLive  # foxglove-sdk only when asked for
