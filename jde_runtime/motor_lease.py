@@ -26,7 +26,9 @@ log = logging.getLogger("jde.runtime")
 class MotorLease:
     """The current motor owner's lease, in seconds of schema time."""
 
-    def __init__(self, periods: float, lock: threading.Lock, stop: Callable[[], None]) -> None:
+    def __init__(self, periods: float, lock: threading.Lock, stop: Callable[[], None],
+                 enabled: bool = True) -> None:
+        self._enabled = enabled  # off in lockstep: a silent driver stops the world there
         self._periods = periods
         self._lock = lock
         self._stop = stop  # stops the base (a zero command from the runtime)
@@ -54,7 +56,7 @@ class MotorLease:
     def check(self, now: float, wait: bool) -> None:
         """Stop the base once when the owner's lease has run out at ``now``; without ``wait``
         (on Zenoh's thread, which never waits) a held lock means "at the next check"."""
-        if not self._lock.acquire(blocking=wait):
+        if not self._enabled or not self._lock.acquire(blocking=wait):
             return
         try:
             if self._expire(now):

@@ -25,6 +25,7 @@ from jde_runtime.dispatch import Dispatcher, decode_sample
 from jde_runtime.hierarchy import Hierarchy, RequestRefused
 from jde_runtime.identity import Owner, SchemaHello, sample_nonce
 from jde_runtime.lockstep import Lockstep
+from jde_runtime.memory import Trimmer
 from jde_runtime.motor_lease import MotorLease
 from jde_runtime.ownership import Ownership
 from jde_runtime.process import (
@@ -51,7 +52,7 @@ from jde_runtime.protocol import (
 )
 from jde_runtime.publishers import Publishers
 from jde_runtime.states import SchemaKind, SchemaState
-from jde_runtime.tree import tree_reply
+from jde_runtime.tree import TreeAnswers, tree_reply
 from jde_runtime.wire import DropCounter, MalformedMessage
 from jde_runtime.zenoh_session import (
     ZenohSettings,
@@ -118,15 +119,16 @@ class RuntimeService:
         self._motor_lock = threading.Lock()
         # In lockstep a silent driver stops the world too: no lease (jde_runtime.motor_lease).
         # Its stop sheds rather than blocks: the lease is checked on Zenoh's thread.
-        self._lease = None if lockstep else MotorLease(
-            float(settings["lease_periods"]), self._motor_lock,
-            lambda: self._forwarded.put(STOP))
+        self._lease = MotorLease(float(settings["lease_periods"]), self._motor_lock,
+                                 lambda: self._forwarded.put(STOP), enabled=not lockstep)
         self._motor_queue: queue.Queue[tuple[str, MotorCommand, str] | None] = queue.Queue()
         self._forwarder = threading.Thread(target=self._forward_motors, name="runtime-motors",
                                            daemon=True)
         self._worker = threading.Thread(target=self._run, name="runtime-worker", daemon=True)
         self._entities = contextlib.ExitStack()  # every declared entity, undeclared at stop
         self._publishers = Publishers(session, self._entities)
+        self._tree = TreeAnswers(keys.runtime_tree)  # queries answered in batches
+        self._trimmer = Trimmer()
 
     # --- lifecycle ------------------------------------------------------------------------
     def start(self) -> None:
@@ -225,14 +227,14 @@ class RuntimeService:
         self._events.put(("sim", sample.kind == zenoh.SampleKind.PUT))
 
     def _on_tree_query(self, query: zenoh.Query) -> None:
-        self._events.put(("tree", query))
+        if self._tree.park(query):
+            self._events.put(("tree",))
 
     def _on_clock(self, sample: zenoh.Sample) -> None:
         clock = decode_sample(Clock, sample, self._drops)
         if clock is not None:
             self._sim_now = clock.stamp
-            if self._lease is not None:  # at every clock (its resolution: 20 ms)
-                self._lease.check(clock.stamp, wait=False)
+            self._lease.check(clock.stamp, wait=False)  # at every clock (20 ms resolution)
             if self._lockstep is not None and (clock.held or clock.run != self._clock_run):
                 self._clock_run = clock.run
                 self._events.put(("clock", clock))
@@ -280,13 +282,13 @@ class RuntimeService:
             try:
                 if event is not None:
                     self._handle(event)
-                if self._lease is not None:  # (without a simulator, time passes here)
-                    self._lease.check(self._schema_now(), wait=True)
+                self._lease.check(self._schema_now(), wait=True)  # (no simulator's clock)
                 if self._lockstep is not None:
                     self._lockstep.check()
                     self._lockstep.update()
                 if time.monotonic() >= next_check:
                     next_check = time.monotonic() + self._stale_check
+                    self._trimmer.maybe()  # after a flood of large messages (jde_runtime.memory)
                     self._hierarchy.check_stale(self._schema_now(), time.time(),
                                                 self._stale_periods, self._stale_min_wall)
             except Exception:  # one bad event must not stop the runtime
@@ -387,8 +389,7 @@ class RuntimeService:
                 self._gated.drop(self._keys.schema_motors(name),
                                  f"{name} does not own the motors")
                 return True
-            if self._lease is not None:
-                self._lease.renew(name, self._schema_now())
+            self._lease.renew(name, self._schema_now())
             (self._motors if wait else self._forwarded).put(MotorCommand(
                 v=command.v, w=command.w, source=name, stamp=command.stamp,
                 seq=command.seq).encode())
@@ -423,19 +424,15 @@ class RuntimeService:
         self._publishers[self._keys.step_grant].put(
             StepGrant(run=run, until=until or 0.0, free=until is None).encode())
 
-    def _handle_tree(self, query: zenoh.Query) -> None:
-        reply = tree_reply(self._hierarchy, self._ownership, self._drops.total, self._lease)
-        try:
-            query.reply(self._keys.runtime_tree, reply.encode())
-        finally:
-            # Ends the query now: the worker's loop would otherwise hold it until the next
-            # event, and a querier waiting for all replies would wait for its timeout.
-            query.drop()
+    def _handle_tree(self) -> None:
+        self._tree.answer(lambda: tree_reply(self._hierarchy, self._ownership,
+                                             self._drops.total, self._lease).encode())
 
     # --- hierarchy callbacks ------------------------------------------------------------------
     def _notify(self, name: str, state: SchemaState, params: dict[str, Any],
                 reason: str) -> None:
         self._arbitrations.forget(name)  # its state or parameters change
+        self._tree.changed()
         record = self._hierarchy.schemas.get(name)
         seq = next(self._seq)
         parent = record.parent if record is not None and record.parent is not None else ""
@@ -461,9 +458,8 @@ class RuntimeService:
                 self._motor_owner or "nobody", owner or "nobody",
                 f" (held still: {held})" if held else "")
         self._motor_owner = owner
-        if self._lease is not None:
-            period = self._hierarchy.schemas[owner].period if owner is not None else 0.0
-            self._lease.grant(owner, period, self._schema_now())
+        period = self._hierarchy.schemas[owner].period if owner is not None else 0.0
+        self._lease.grant(owner, period, self._schema_now())
         if owner is None:
             # Nobody drives any more: stop the robot instead of letting it coast on the
             # last command until the simulator's watchdog fires.

@@ -29,8 +29,9 @@ from pathlib import Path
 
 import zenoh
 
-from jde_runtime import acl
+from jde_runtime import acl, limits
 from jde_runtime.credentials import check_private, parse_users
+from jde_runtime.protocol import Keys
 
 _private_dir: Path | None = None
 
@@ -110,6 +111,8 @@ def apply(config: zenoh.Config, *, endpoint: str, host_router: bool, user: str |
     # A message larger than the largest supported field is dropped by the receiving link
     # (before it is reassembled in memory), on the router as on every client.
     config.insert_json5("transport/link/rx/max_message_size", str(acl.MAX_MESSAGE_BYTES))
+    if host_router:  # per key, smaller: only fields, traces, the map and the tree are big
+        config.insert_json5("low_pass_filter", json.dumps(limits.size_limits(Keys.any_robot())))
     if endpoint.startswith("tls/"):
         _apply_tls(config, host_router, tls)
 

@@ -1,0 +1,95 @@
+"""Floods a reader can make, on a real secure router hosted by the runtime: an observer asking
+the tree as fast as it can, an operator putting 60 MB requests. Each key has its size
+(jde_runtime/limits.py), the runtime answers the tree in batches (jde_runtime/tree.py) and
+hands memory back (jde_runtime/memory.py): the legitimate queries and messages of the same run
+get through."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+
+import pytest
+
+from jde_runtime.protocol import ActivationRequest
+from jde_runtime.zenoh_session import RELIABLE_DELIVERY
+from tests.conftest import wait_until
+from tests.secure_stack import SecureStack, tree
+
+FLOOD_S = 5.0
+MB = 1024 * 1024
+
+
+@pytest.fixture
+def stack(tmp_path) -> Iterator[SecureStack]:
+    secure = SecureStack(tmp_path)
+    try:
+        secure.start_runtime()
+        wait_until(lambda: tree(secure.session("operator"), secure.keys) is not None, 60,
+                   interval=0.2, what="the runtime answering")
+        yield secure
+    finally:
+        secure.close()
+
+
+def rss_mib(pid: int) -> float:
+    with open(f"/proc/{pid}/status") as status:
+        line = next(line for line in status if line.startswith("VmRSS:"))
+    return int(line.split()[1]) / 1024
+
+
+def test_a_tree_query_flood_leaves_the_runtime_answering_others(stack: SecureStack):
+    operator = stack.session("operator")
+    flood = stack.start("flood", "harness.flood", stack.keys.runtime_tree, "0", str(FLOOD_S),
+                        "--queries", role="observer")
+    wait_until(lambda: "flooding" in stack.log("flood"), 30, what="the flood started")
+    answered, asked = [], 0
+    deadline = time.monotonic() + FLOOD_S
+    while time.monotonic() < deadline:  # the operator's own queries, during the flood
+        started = time.monotonic()
+        answered.append(tree(operator, stack.keys, timeout=1.0) is not None
+                        and time.monotonic() - started)
+        asked += 1
+        time.sleep(0.25)
+    assert flood.wait(30) == 0
+    queries, _, got = stack.log("flood").split("queries ")[1].split()[:3]
+    late = [a for a in answered if a is False]
+    print(f"\nflood: {queries} tree queries in {FLOOD_S:g} s, {got} answered; the operator's: "
+          f"{asked - len(late)} of {asked} answered, slowest "
+          f"{max((a for a in answered if a is not False), default=0):.3f} s")
+    assert int(queries) > 1000, "the flood did not flood"
+    assert len(late) <= 1, answered
+    assert tree(operator, stack.keys, timeout=1.0) is not None  # and right after
+
+
+def test_oversized_puts_on_small_keys_are_dropped_and_memory_stays(stack: SecureStack):
+    keys = stack.keys
+    runtime_pid = stack.processes.started[0][1].pid
+    heard: list[int] = []
+    fields: list[int] = []
+    observer = stack.session("observer")
+    observer.declare_subscriber(keys.runtime_request,
+                                lambda s: heard.append(len(s.payload.to_bytes())))
+    observer.declare_subscriber(keys.stimulus("gradient"),
+                                lambda s: fields.append(len(s.payload.to_bytes())))
+    operator = stack.session("operator")
+    small = ActivationRequest(requester="", target="navigation", action="wake").encode()
+    operator.put(keys.runtime_request, small)
+    wait_until(lambda: heard, 10, what="the operator's request delivered (positive control)")
+    before = rss_mib(runtime_pid)
+    flood = stack.start("flood", "harness.flood", keys.runtime_request, "60", str(FLOOD_S),
+                        role="operator")
+    assert flood.wait(60) == 0
+    puts = int(stack.log("flood").split("puts ")[1].split()[0])
+    time.sleep(1.0)
+    after = rss_mib(runtime_pid)
+    operator.put(keys.runtime_request, small)
+    stack.session("build-gradient").put(keys.stimulus("gradient"), bytes(8 * MB),
+                                        congestion_control=RELIABLE_DELIVERY)
+    wait_until(lambda: len(heard) == 2 and fields, 20, what="the small request and the field")
+    print(f"\n{puts} puts of 60 MB on the request key: runtime {before:.0f} -> {after:.0f} MiB")
+    assert puts >= 2
+    assert heard == [len(small)] * 2  # not one of the 60 MB puts delivered
+    assert fields == [8 * MB]  # a big key keeps its size
+    assert after - before < 20, (before, after)
+    assert stack.processes.started[0][1].poll() is None
