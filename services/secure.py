@@ -5,12 +5,12 @@ to expose an unauthenticated router beyond loopback."""
 from __future__ import annotations
 
 import dataclasses
-import ipaddress
 import os
 from pathlib import Path
 
 from jde_runtime import acl
 from jde_runtime.credentials import USERS_FILE, check_directory, check_private, role_environment
+from jde_runtime.exposure import is_loopback
 from jde_runtime.zenoh_security import TlsFiles
 from jde_runtime.zenoh_session import ZenohSettings
 from services.launch import ProcessSpec
@@ -20,17 +20,6 @@ RUNTIME_MODULE, SIM_MODULE, SCHEMA_MODULE = ("jde_runtime.service", "simulator.s
 ROS2_ROBOT_MODULE = "ros2_bridge.robot"  # plays the simulator's part: the simulator's role
 # The live page and the ROS 2 side (rviz2's goals) send goals; other tools only read.
 TOOL_ROLES = {"viewer.web": acl.OPERATOR_ROLE, "ros2_bridge.expose": acl.OPERATOR_ROLE}
-
-
-def is_loopback(endpoint: str) -> bool:
-    """Whether ``proto/host:port`` listens or connects on this machine only."""
-    host = endpoint.partition("/")[2].rpartition(":")[0].strip("[]")
-    if host == "localhost":
-        return True
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return False  # a host name: another machine may reach it
 
 
 def check_exposure(endpoint: str, secrets_dir: str | None, insecure: bool) -> None:
