@@ -2,7 +2,7 @@
 at the Jackal's size, beside DWA's published figures.
 
     python -m benchmarks.barn_bench [--every N] [--only I ...] [--radius 0.22] [--delay S]
-                                    [--paper] [--write-scenarios DIR]
+                                    [--paper] [--no-map] [--write-scenarios DIR]
 
 Each world runs in the in-process loop (harness.local: the real schemas and hierarchy, the
 simulation in lockstep; deterministic, ~60× real time): start 2.175 m before the obstacle
@@ -10,8 +10,9 @@ field's first column (the data's column −14.5), goal 10 m straight ahead, succ
 1 m of the goal without any contact within 100 s, time = until first within 1 m, score =
 success · OT / clip(T, 2·OT, 8·OT) with OT = the reference path (start → path cells → goal)
 at 2 m/s. The robot is a disc of radius 0.22 m standing in for the 0.508 × 0.430 m Jackal
-(``--radius``); the map is known (the cylinders are in the planner's map, as jde-eval's
-scenario files give it).
+(``--radius``); the map is known (the cylinders are in the planner's map) unless
+``--no-map``: the published protocol, the planner's map holds the arena's side walls only and
+the cylinders are seen only by the laser (a scenario's ``known_map:`` in jde-eval's files).
 
 Prints a line per world (outcome, time, OT, score, the drivers' shares), then success,
 collision and timeout rates (timeout = not there within 100 s, including runs Navigation
@@ -76,11 +77,15 @@ class Outcome:
     reason: str  # Navigation's phase/reason, "collision" or "late"
     shares: dict[str, float]  # driver → share of the samples
     wall_s: float
+    clearance: float  # m, least laser range minus the robot radius over the run
 
 
-def run_world(runtime: LocalRuntime, world: BarnWorld, maps: Path) -> Outcome:
+def run_world(runtime: LocalRuntime, world: BarnWorld, maps: Path, no_map: bool = False
+              ) -> Outcome:
     began = time.perf_counter()
-    run = navigate(runtime, str(write_map(world, maps)), world.start, world.goal, TIME_LIMIT)
+    known = str(write_map(world, maps, arena_only=True)) if no_map else ""
+    run = navigate(runtime, str(write_map(world, maps)), world.start, world.goal, TIME_LIMIT,
+                   known_map=known)
     xy, stamps = run.xy, np.array([p.stamp for p in run.poses])
     near = np.flatnonzero(np.hypot(*(xy - world.goal).T) <= SUCCESS_RADIUS)
     start = stamps[0] if len(stamps) else 0.0
@@ -95,7 +100,8 @@ def run_world(runtime: LocalRuntime, world: BarnWorld, maps: Path) -> Outcome:
     return Outcome(world.index, success, collision, time_s, world.optimal_time,
                    barn_score(success, time_s, world.optimal_time), reason,
                    {name: count / total for name, count in owners.items()},
-                   time.perf_counter() - began)
+                   time.perf_counter() - began,
+                   run.min_clearance(runtime.sim.config.robot.radius))
 
 
 def summary(outcomes: list[Outcome]) -> dict[str, float]:
@@ -108,22 +114,23 @@ def summary(outcomes: list[Outcome]) -> dict[str, float]:
 
 
 def run_all(worlds: list[BarnWorld], radius: float, delay: float, maps: Path,
-            overrides: dict[str, list[str]] | None = None, verbose: bool = True
-            ) -> list[Outcome]:
+            overrides: dict[str, list[str]] | None = None, verbose: bool = True,
+            no_map: bool = False) -> list[Outcome]:
     nodes = {name: list(values) for name, values in (overrides or {}).items()}
     nodes.setdefault("navigation", []).insert(0, f"trace_dir={maps / 'traces'}")
     runtime = LocalRuntime.registered(overrides=nodes, robot={"radius": radius},
                                       command_delay_s=delay)
     outcomes = []
     for world in worlds:
-        outcome = run_world(runtime, world, maps)
+        outcome = run_world(runtime, world, maps, no_map)
         outcomes.append(outcome)
         if verbose:
             shares = " ".join(f"{name}={share:.2f}" for name, share in
                               sorted(outcome.shares.items()) if name not in ("", "runtime"))
             print(f"  world {outcome.index:3d}: {'ok  ' if outcome.success else 'FAIL'} "
                   f"{outcome.reason:14} t {outcome.time_s:5.1f} s  OT {outcome.optimal_s:4.2f} s"
-                  f"  score {outcome.score:.3f}  {shares}  ({outcome.wall_s:.1f} s wall)",
+                  f"  score {outcome.score:.3f}  clearance {outcome.clearance:6.3f} m  {shares}"
+                  f"  ({outcome.wall_s:.1f} s wall)",
                   flush=True)
     return outcomes
 
@@ -151,6 +158,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--paper", action="store_true",
                         help="also run the paper's hierarchy (Follow-Gradient + VFF) as a "
                              "baseline in the same run")
+    parser.add_argument("--clearance", type=float, default=0.05,
+                        help="m: a run closer than this to a cylinder is a near miss "
+                             "(default %(default)s, robot.clearance)")
+    parser.add_argument("--no-map", action="store_true",
+                        help="the published protocol: the planner's map holds the arena only, "
+                             "the cylinders are seen only by the laser")
     parser.add_argument("--write-scenarios", type=Path, metavar="DIR",
                         help="write the maps and DIR/barn.yaml for jde-eval, run nothing")
     parser.add_argument("-q", "--quiet", action="store_true", help="no line per world")
@@ -170,20 +183,23 @@ def main(argv: list[str] | None = None) -> int:
     else:
         worlds = worlds[::args.every]
     if args.write_scenarios:
-        print(f"wrote {write_scenarios(worlds, args.write_scenarios, args.radius)}")
+        print(f"wrote {write_scenarios(worlds, args.write_scenarios, args.radius, args.no_map)}")
         return 0
     rows: dict[str, dict[str, float]] = {}
     with tempfile.TemporaryDirectory(prefix="barn-") as scratch:
         maps = Path(scratch)
         began = time.perf_counter()
-        print(f"== jde-nav, {len(worlds)} worlds, radius {args.radius} m, delay {args.delay} s")
-        ours = run_all(worlds, args.radius, args.delay, maps, verbose=not args.quiet)
+        print(f"== jde-nav, {len(worlds)} worlds, radius {args.radius} m, delay {args.delay} s, "
+              + ("no prior map" if args.no_map else "the map known"))
+        ours = run_all(worlds, args.radius, args.delay, maps, verbose=not args.quiet,
+                       no_map=args.no_map)
         rows["jde-nav"] = summary(ours)
         wall = time.perf_counter() - began
         if args.paper:
             print("== the paper's hierarchy (Follow-Gradient + VFF)")
             rows["paper's schemas as landed (same run)"] = summary(
-                run_all(worlds, args.radius, args.delay, maps, PAPER, not args.quiet))
+                run_all(worlds, args.radius, args.delay, maps, PAPER, not args.quiet,
+                        args.no_map))
     rows["DWA, published (50 worlds)"] = DWA
     print_table(rows, len(worlds))
     failed = Counter(o.reason for o in ours if not o.success)
@@ -193,6 +209,9 @@ def main(argv: list[str] | None = None) -> int:
     mean_t = np.mean([o.time_s / o.optimal_s for o in ours if o.success]) if any(
         o.success for o in ours) else math.nan
     print(f"successful runs: mean T / OT {mean_t:.2f}; {wall:.0f} s wall for jde-nav")
+    clearances = [o.clearance for o in ours]
+    print(f"least clearance {min(clearances):.3f} m; near misses (below {args.clearance:g} m) "
+          f"{sum(c < args.clearance for c in clearances)} of {len(ours)}")
     return 0
 
 

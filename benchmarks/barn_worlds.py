@@ -85,24 +85,28 @@ class BarnWorld:
     def optimal_time(self) -> float:
         return self.reference_length / OPTIMAL_SPEED
 
-    def cylinders(self) -> np.ndarray:
+    def cylinders(self, arena_only: bool = False) -> np.ndarray:
         """(N, 2) world centres of every cylinder, the side walls continued over the
-        extension."""
+        extension (``arena_only``: the side walls alone, as the published protocol's map)."""
         rows, cols = np.nonzero(self.grid)
+        if arena_only:
+            keep = (rows == 0) | (rows == SIZE - 1)
+            rows, cols = rows[keep], cols[keep]
         centres = [self.cell_xy(r, c) for r, c in zip(rows, cols, strict=True)]
         first, last = -math.floor(PAD_COLS), LENGTH_COLS - math.ceil(PAD_COLS)
         for col in [*range(first, 0), *range(SIZE, last)]:
             centres += [self.cell_xy(0, col), self.cell_xy(SIZE - 1, col)]
         return np.array(centres)
 
-    def solid(self, resolution: float) -> np.ndarray:
-        """bool (H, W), row 0 at the bottom: cells whose centre lies inside a cylinder."""
+    def solid(self, resolution: float, arena_only: bool = False) -> np.ndarray:
+        """bool (H, W), row 0 at the bottom: cells whose centre lies inside a cylinder (of
+        the side walls only with ``arena_only``)."""
         width = round(LENGTH_COLS * CELL / resolution)
         height = round(SIZE * CELL / resolution)
         xs = (np.arange(width) + 0.5) * resolution
         ys = (np.arange(height) + 0.5) * resolution
         grid_x, grid_y = np.meshgrid(xs, ys)
-        distance, _ = cKDTree(self.cylinders()).query(
+        distance, _ = cKDTree(self.cylinders(arena_only)).query(
             np.column_stack((grid_x.ravel(), grid_y.ravel())))
         return (distance < CYLINDER).reshape(height, width)
 
@@ -118,16 +122,19 @@ def load_worlds(path: Path | None = None, start_offset: float = START_OFFSET) ->
                 for i in range(len(grids))]
 
 
-def write_map(world: BarnWorld, directory: Path, resolution: float = 0.025) -> Path:
-    """``directory/barn_NNN.{pgm,yaml}`` (map_server, trinary); returns the YAML path."""
-    return write_solid_map(world.solid(resolution), f"barn_{world.index:03d}", directory,
-                           resolution)
+def write_map(world: BarnWorld, directory: Path, resolution: float = 0.025,
+              arena_only: bool = False) -> Path:
+    """``directory/barn_NNN.{pgm,yaml}`` (map_server, trinary; ``barn_NNN_arena`` with the
+    side walls only); returns the YAML path."""
+    stem = f"barn_{world.index:03d}" + ("_arena" if arena_only else "")
+    return write_solid_map(world.solid(resolution, arena_only), stem, directory, resolution)
 
 
-def scenario_entry(world: BarnWorld, map_file: str) -> dict:
-    """One scenario of a jde-eval file for ``world``."""
+def scenario_entry(world: BarnWorld, map_file: str, known_map: str = "") -> dict:
+    """One scenario of a jde-eval file for ``world`` (``known_map``: the planner's map)."""
     x, y, theta = world.start
     return {"name": f"barn-{world.index:03d}", "map": map_file,
+            **({"known_map": known_map} if known_map else {}),
             "start": [round(x, 4), round(y, 4), theta],
             "goal": [round(world.goal[0], 4), round(world.goal[1], 4)],
             "timeout_s": TIME_LIMIT, "success_radius": SUCCESS_RADIUS,
@@ -149,8 +156,13 @@ def write_solid_map(cells: np.ndarray, stem: str, directory: Path, resolution: f
     return path
 
 
-def write_scenarios(worlds: list[BarnWorld], directory: Path, radius: float) -> Path:
-    entries = [scenario_entry(world, write_map(world, directory).name) for world in worlds]
+def write_scenarios(worlds: list[BarnWorld], directory: Path, radius: float,
+                    no_map: bool = False) -> Path:
+    """The maps and ``directory/barn.yaml``; ``no_map``: the planner is given the arena
+    only (the published protocol), the cylinders are seen by the laser."""
+    entries = [scenario_entry(world, write_map(world, directory).name,
+                              write_map(world, directory, arena_only=True).name
+                              if no_map else "") for world in worlds]
     path = directory / "barn.yaml"
     text = yaml.safe_dump({"robot": {"radius": radius}, "scenarios": entries},
                           sort_keys=False, default_flow_style=None)

@@ -50,10 +50,11 @@ class LocalRun:
 
 def navigate(runtime: LocalRuntime, map_name: str, start: tuple[float, float, float],
              goal: tuple[float, float], timeout_s: float,
-             movers: Sequence[MoverSpec] = ()) -> LocalRun:
+             movers: Sequence[MoverSpec] = (), known_map: str = "") -> LocalRun:
     """Reset the simulation, send ``goal`` to Navigation (woken as by jde-ctl) and run until
-    its outcome (at most ``timeout_s`` + 5 s of sim time), then let the robot settle."""
-    runtime.reset(reset_request(map_name, start, list(movers)))
+    its outcome (at most ``timeout_s`` + 5 s of sim time), then let the robot settle.
+    ``known_map``: the planner's map when it is not the world's."""
+    runtime.reset(reset_request(map_name, start, list(movers), known_map=known_map))
     keys = runtime.keys
     poses = runtime.record(keys.pose)
     collisions = runtime.record(keys.collision)

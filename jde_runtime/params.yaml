@@ -24,6 +24,9 @@ robot:                         # the robot's body, one description for every nod
   accel: 1.5                   # m/s², motor-limited forward acceleration
   brake: 2.5                   # m/s², forward deceleration (also the watchdog stop)
   angular_accel: 6.0           # rad/s²
+  clearance: 0.05              # m, least room to walls and obstacles kept in clutter (planner
+                               #    inflation, drivers); below it a run is a near miss
+  clearance_open: 0.10         # m, the room kept where space allows
 
 # Allowed values, machine-read by jde_runtime/params.py (each file declares its own nodes'):
 # "LOW..HIGH UNIT" (both ends included) or "A|B UNIT"; no unit = dimensionless. A --param or
@@ -43,6 +46,8 @@ ranges:
     robot.accel: 0.01..100 m/s²
     robot.brake: 0.01..100 m/s²
     robot.angular_accel: 0.01..500 rad/s²
+    robot.clearance: 0.001..1 m
+    robot.clearance_open: 0.001..2 m
   runtime:
     dead_after_s: 0.01..60 s
     arbitration_timeout_s: 0.01..60 s
@@ -57,3 +62,5 @@ ranges:
     accel: 0.01..100 m/s²
     brake: 0.01..100 m/s²
     angular_accel: 0.01..500 rad/s²
+    clearance: 0.001..1 m
+    clearance_open: 0.001..2 m

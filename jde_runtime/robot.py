@@ -5,7 +5,7 @@ also sees as ``robot.<key>`` entries of its own parameters (:func:`jde_runtime.p
 node_params`), so ``--param robot.radius=0.22`` or a ``--params`` file changes it for one
 process and a scenario file's ``robot:`` for the whole stack. The simulator builds its body
 from it; the schemas derive what depends on it (the planner's inflation, VFF's security
-rectangle and speed guard, speed limits). The body is a disc.
+rectangle and speed guard, speed limits, the least clearance). The body is a disc.
 """
 
 from __future__ import annotations
@@ -28,6 +28,10 @@ class RobotSpec:
     accel: float = 1.5  # m/s², forward acceleration the motors give
     brake: float = 2.5  # m/s², forward deceleration
     angular_accel: float = 6.0  # rad/s²
+    # m: the least room kept to walls and obstacles, in clutter (the planner's inflation and
+    # the drivers keep it; a run below it is a near miss in jde-eval's summary) ...
+    clearance: float = 0.05
+    clearance_open: float = 0.10  # m: ... and where space allows
 
     def __post_init__(self) -> None:
         for item in dataclasses.fields(self):

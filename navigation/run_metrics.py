@@ -20,6 +20,7 @@ from scipy.spatial import cKDTree
 from navigation.grid import path_length
 
 IDLE_SOURCES = ("", "runtime")  # Pose.controller values that mean "no schema is driving"
+STANDING_SPEED = 0.05  # m/s: below it the robot stands (a contact then is the mover's doing)
 
 
 @dataclass
@@ -38,7 +39,12 @@ class RunMetrics:
     vff_s: float = 0.0  # s, sim time
     min_range: float = math.inf  # m, smallest laser range seen
     collisions: int = 0  # total since the reset, from the last pose
+    # Contacts that began while the robot stood still (|v| and the previous |v| below
+    # STANDING_SPEED): hit by a mover it could not get away from. Counted apart, never
+    # removed from ``collisions``.
+    collisions_standing: int = 0
     poses: int = 0
+    _last_speed: float = 0.0  # m/s, |v| of the previous pose
     _last: tuple[float, float, float, str] | None = None  # stamp, x, y, controller
 
     def add_pose(self, stamp: float, x: float, y: float, v: float, controller: str,
@@ -57,6 +63,9 @@ class RunMetrics:
                     self.vff_s += dt
         self._last = (stamp, x, y, controller)
         self.peak_speed = max(self.peak_speed, abs(v))
+        if collisions > self.collisions and max(abs(v), self._last_speed) < STANDING_SPEED:
+            self.collisions_standing += collisions - self.collisions
+        self._last_speed = abs(v)
         self.collisions = max(self.collisions, collisions)
         self.poses += 1
 
@@ -75,6 +84,7 @@ class RunMetrics:
             "time_s": round(time_s, 3),
             "path_length_m": round(self.path_length, 3),
             "collisions": self.collisions,
+            "collisions_standing": self.collisions_standing,
             "min_clearance_m": None if clearance is None else round(clearance, 3),
             "mean_speed": round(self.path_length / time_s, 3) if time_s > 0 else 0.0,
             "peak_speed": round(self.peak_speed, 3),

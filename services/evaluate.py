@@ -18,7 +18,9 @@ range minus the robot radius), mean_speed (path / time), peak_speed, vff_fractio
 of the time a schema drove), route_length_m (Build-Gradient's reference route, 0 when none),
 score (BARN's: success · OT / clip(T, 2·OT, 8·OT), OT = the scenario's optimal_time_s or
 the route at 2 m/s; success = reached without collision) and spl (success · route /
-max(path, route)).
+max(path, route)); band (the scenario's label) and collisions_standing (contacts that began
+while the robot stood still). At the end a summary per band (:mod:`services.eval_records`:
+success, contacts, near misses below ``robot.clearance``, time, score).
 
 The JSON file is rewritten (atomically: a temporary file beside it, then a rename) after every
 scenario, so it always holds every record finished so far, in scenario order whichever stack
@@ -55,10 +57,11 @@ from jde_runtime.protocol import Clock, Keys, LaserScan, Pose
 from jde_runtime.robot import ROBOT_NODE
 from jde_runtime.states import SchemaState
 from jde_runtime.zenoh_session import ZenohSettings, check_endpoint, open_session
-from navigation.run_metrics import OPTIMAL_SPEED, RunMetrics, barn_score, spl
+from navigation.run_metrics import RunMetrics
 from schemas.messages import NavigationStatus
 from services import client, secure
 from services.arguments import OneLineParser, non_negative, positive_int
+from services.eval_records import format_summary, record, summarize
 from services.launch import SCHEMAS, Supervisor
 from services.viewing import record_run
 from simulator.protocol import SimReset
@@ -178,8 +181,8 @@ def main(argv: list[str] | None = None) -> int:
     if not args.verbose:  # stderr belongs to the progress bar
         logging.getLogger("jde").setLevel(logging.WARNING)
     stop = stop_on_signals()
-    radius = float(scenario_set.robot.get(
-        "radius", parameters.node_params(ROBOT_NODE, args.params)["radius"]))
+    body = {**parameters.node_params(ROBOT_NODE, args.params), **scenario_set.robot}
+    radius = float(body["radius"])
     plan = eval_pool.StackPlan(
         robot=args.robot, lockstep=args.lockstep,
         rate=args.rate if args.rate is not None else (0.0 if args.lockstep else REALTIME_RATE),
@@ -200,7 +203,8 @@ def main(argv: list[str] | None = None) -> int:
         _write(args.json, records)  # also when something unexpected raised
     if code == EXIT_OK:
         reached = sum(1 for r in records if r["reached"])
-        print(f"jde-eval: {reached}/{len(records)} scenarios reached; wrote {args.json}",
+        print(f"jde-eval: {reached}/{len(records)} scenarios reached; wrote {args.json}\n"
+              + format_summary(summarize(records, body["clearance"]), body["clearance"]),
               file=sys.stderr)
     elif code == EXIT_INTERRUPTED or stop.is_set():
         print(f"\njde-eval: interrupted during scenario {len(records) + 1}/{len(selected)}; "
@@ -411,7 +415,7 @@ class Evaluation:
         # The world waits at t = 0 until Navigation has the goal: every run starts alike.
         reply = client.reset_sim(session, self.keys, SimReset(
             map=scenario.map_path, pose=list(scenario.start), movers=scenario.obstacles,
-            paused=True))
+            paused=True, known_map=scenario.known_map_path))
         metrics = RunMetrics(self.robot_radius)
         if not reply.ok:
             return self._record(scenario, metrics, False, "sim_refused", 0.0, 0.0)
@@ -490,18 +494,6 @@ class Evaluation:
             client.draw_trace(trace, path, client.grid(session, self.keys))
         except (OSError, ValueError) as error:
             print(f"\njde-eval: no figure for {path.stem}: {error}", file=sys.stderr)
-
-
-def record(scenario: Scenario, metrics: RunMetrics, reached: bool, reason: str, time_s: float,
-           route_m: float) -> dict[str, Any]:
-    """One scenario's JSON record (see the module's docstring)."""
-    summary = metrics.summary(time_s)
-    success = reached and summary["collisions"] == 0
-    optimal = scenario.optimal_time_s or route_m / OPTIMAL_SPEED
-    return {"name": scenario.name, "reached": reached, "reason": reason, **summary,
-            "route_length_m": round(route_m, 3),
-            "score": round(barn_score(success, time_s, optimal), 4),
-            "spl": round(spl(success, route_m, summary["path_length_m"]), 4)}
 
 
 class RunFollower:

@@ -129,7 +129,8 @@ class Simulation:
         self._clock_every = config.every("clock_hz")
         self._pose_every = config.every("pose_hz")
         self._laser_every = config.every("laser_hz")
-        self.map: OccupancyMap | None = None
+        self.map: OccupancyMap | None = None  # the world's
+        self.known_map: OccupancyMap | None = None  # the one served to map queries
         self.map_version = 0
         self.run = -1
         self.steps = 0  # physics steps since start (all runs)
@@ -151,6 +152,7 @@ class Simulation:
         refused request changes nothing."""
         try:
             occupancy = self._resolve_map(request.map)
+            known = self._resolve_known(request.known_map, occupancy)
             pose = self._check_pose(occupancy, request.pose, self.config.robot.radius, "pose")
             intruder = (self._check_pose(occupancy, request.intruder,
                                          self.config.intruder.radius, "intruder")
@@ -160,10 +162,12 @@ class Simulation:
         except (MapError, ValueError) as error:
             return SimReply(ok=False, error=str(error), run=max(self.run, 0),
                             map_version=self.map_version)
-        if occupancy is not self.map:
-            self.map = occupancy
+        if known is not self.known_map:
+            self.known_map = known
             self.map_version += 1
             self._grid_message = None
+        if occupancy is not self.map:
+            self.map = occupancy
             self._laser = Laser(self.config.laser, occupancy.solid, occupancy.resolution,
                                 occupancy.origin[:2], self._rng)
         walls = self._walls.setdefault(occupancy.source, merge_rectangles(occupancy.solid))
@@ -190,6 +194,14 @@ class Simulation:
             return self.map
         return occupancy
 
+    def _resolve_known(self, name: str, world: OccupancyMap) -> OccupancyMap:
+        if not name or name == world.source:
+            return world
+        occupancy = load_map(name)
+        if self.known_map is not None and occupancy.source == self.known_map.source:
+            return self.known_map
+        return occupancy
+
     @staticmethod
     def _check_pose(occupancy: OccupancyMap, pose: list[float], radius: float,
                     what: str) -> tuple[float, float, float]:
@@ -210,10 +222,11 @@ class Simulation:
         return x, y, theta
 
     def grid_message(self) -> OccupancyGrid:
-        """The current map as a message (its version changes with every map change)."""
+        """The map the planner is given (the world's unless the reset named a known map) as a
+        message (its version changes with every change of it)."""
         if self._grid_message is None:
-            assert self.map is not None, "configure() first"
-            self._grid_message = self.map.to_message(self.map_version)
+            assert self.known_map is not None, "configure() first"
+            self._grid_message = self.known_map.to_message(self.map_version)
         return self._grid_message
 
     # --- running --------------------------------------------------------------------------
@@ -291,7 +304,8 @@ class Simulation:
 
 def reset_request(map_name: str = "", pose: tuple[float, float, float] | None = None,
                   movers: list[MoverSpec] | None = None,
-                  intruder: tuple[float, float, float] | None = None) -> SimReset:
+                  intruder: tuple[float, float, float] | None = None,
+                  known_map: str = "") -> SimReset:
     """A :class:`SimReset` from plain values (None = default)."""
     return SimReset(map=map_name, pose=list(pose) if pose else [], movers=list(movers or []),
-                    intruder=list(intruder) if intruder else [])
+                    intruder=list(intruder) if intruder else [], known_map=known_map)

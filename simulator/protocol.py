@@ -47,6 +47,9 @@ class SimReset(Message):
     """Reset or reconfigure the simulator without restarting it."""
 
     map: str = ""  # map YAML path or shipped map name; "" = keep the current map
+    # The map served to the planner (map queries) when it is not the world's: "" = the world's
+    # map. The world's obstacles beyond it are then seen only by the laser.
+    known_map: str = ""
     # [x m, y m, theta rad]; [] = the map's default start. Bounded so no arithmetic on it
     # overflows; the simulator refuses a pose outside the map with a clear error.
     pose: list[float] = checked_field([], max_len=3, **COORD)

@@ -6,6 +6,10 @@ robot: {radius: 0.22, max_speed: 2.0}  # optional: the robot for the whole stack
 scenarios:
   - name: office-remote
     map: office.yaml             # relative to this file, or a shipped map name
+    known_map: arena.yaml        # optional: the map the planner is given (default: map, the
+                                 #   world's); the world's obstacles beyond it are seen only
+                                 #   by the laser (BARN's no-prior-map protocol)
+    band: easy                   # optional label: jde-eval's summary groups records by it
     start: [x, y, theta]         # m, m, rad
     goal: [x, y]                 # m
     timeout_s: 120               # s, sim time
@@ -36,7 +40,7 @@ DEFAULT_SUCCESS_RADIUS = 0.5  # m
 _TOP_KEYS = {"robot", "scenarios"}
 _ROBOT_KEYS = set(RobotSpec.keys())
 _SCENARIO_KEYS = {"name", "map", "start", "goal", "timeout_s", "success_radius", "obstacles",
-                  "optimal_time_s"}
+                  "optimal_time_s", "known_map", "band"}
 _OBSTACLE_KEYS = {"circle", "box", "path", "speed", "loop", "name"}
 
 
@@ -54,6 +58,8 @@ class Scenario:
     success_radius: float = DEFAULT_SUCCESS_RADIUS  # m
     obstacles: list[MoverSpec] = field(default_factory=list)
     optimal_time_s: float | None = None  # s, for the score (None: route / 2 m/s)
+    known_map_path: str = ""  # resolved YAML path of the planner's map; "" = the world's
+    band: str = ""  # a label the evaluation's summary groups by ("" = none)
 
 
 @dataclass(frozen=True)
@@ -122,12 +128,17 @@ def _scenario(item: Any, index: int, path: Path, radius: float,
     if "map" not in item:
         raise ScenarioError(f"{where}: missing key 'map'")
     map_path = _map_path(item["map"], path, f"{where}: map")
-    if map_path not in maps:
-        try:
-            maps[map_path] = load_map(map_path)
-        except MapError as error:
-            raise ScenarioError(f"{where}: map: {error}") from None
-    occupancy = maps[map_path]
+    occupancy = _loaded(maps, map_path, f"{where}: map")
+    known_path = ""
+    if item.get("known_map") is not None:
+        known_path = _map_path(item["known_map"], path, f"{where}: known_map")
+        known = _loaded(maps, known_path, f"{where}: known_map")
+        if not _same_area(known, occupancy):
+            raise ScenarioError(f"{where}: known_map must cover the same area as map "
+                                f"(origin and size)")
+    band = item.get("band", "")
+    if not isinstance(band, str):
+        raise ScenarioError(f"{where}: band must be a string, got {band!r}")
     start = _numbers(item.get("start"), 3, f"{where}: start", "[x, y, theta]")
     if not occupancy.contains(start[0], start[1]):
         raise ScenarioError(f"{where}: start ({start[0]}, {start[1]}) is outside the map")
@@ -149,7 +160,26 @@ def _scenario(item: Any, index: int, path: Path, radius: float,
         optimal = _positive(optimal, f"{where}: optimal_time_s")
     return Scenario(name=name, map_path=map_path, start=(start[0], start[1], start[2]),
                     goal=(goal[0], goal[1]), timeout_s=timeout, success_radius=success,
-                    obstacles=movers, optimal_time_s=optimal)
+                    obstacles=movers, optimal_time_s=optimal, known_map_path=known_path,
+                    band=band)
+
+
+def _same_area(a: OccupancyMap, b: OccupancyMap) -> bool:
+    """Origin and extent agree to within a cell of the coarser map."""
+    cell = max(a.resolution, b.resolution)
+    corners = ((a.origin[0], b.origin[0]), (a.origin[1], b.origin[1]),
+               (a.origin[0] + a.width * a.resolution, b.origin[0] + b.width * b.resolution),
+               (a.origin[1] + a.height * a.resolution, b.origin[1] + b.height * b.resolution))
+    return all(abs(p - q) < cell for p, q in corners)
+
+
+def _loaded(maps: dict[str, OccupancyMap], map_path: str, where: str) -> OccupancyMap:
+    if map_path not in maps:
+        try:
+            maps[map_path] = load_map(map_path)
+        except MapError as error:
+            raise ScenarioError(f"{where}: {error}") from None
+    return maps[map_path]
 
 
 def _map_path(value: Any, path: Path, where: str) -> str:

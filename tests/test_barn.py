@@ -57,3 +57,13 @@ def test_the_hard_worlds_are_driven_through(worlds, tmp_path):
     assert figures["success"] == 1.0, [(o.index, o.reason) for o in outcomes]
     assert figures["score"] > 0.3
     assert np.all([o.time_s < 4 * o.optimal_s for o in outcomes])
+
+
+def test_no_map_scenarios_give_the_planner_the_arena_only(worlds, tmp_path):
+    path = write_scenarios(worlds[:2], tmp_path, JACKAL_RADIUS, no_map=True)
+    scenario = load_scenarios(path).scenarios[0]
+    assert scenario.known_map_path.endswith("barn_000_arena.yaml")
+    full, arena = worlds[0].solid(0.025), worlds[0].solid(0.025, arena_only=True)
+    assert arena.sum() < full.sum() and not (arena & ~full).any()  # a part of the world
+    assert arena[:6].any(axis=0).mean() > 0.95  # the side wall runs the whole way
+    assert not arena[arena.shape[0] // 2].any()  # and nothing between the walls

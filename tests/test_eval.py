@@ -19,7 +19,8 @@ from services.launch import Supervisor
 from simulator.scenario import load_scenarios
 from tests.conftest import DOOR, REPO, scenario_file
 
-FIELDS = {"name", "reached", "reason", "time_s", "path_length_m", "collisions",
+FIELDS = {"name", "band", "reached", "reason", "time_s", "path_length_m", "collisions",
+          "collisions_standing",
           "min_clearance_m", "mean_speed", "peak_speed", "vff_fraction", "route_length_m",
           "score", "spl"}
 GOOD = scenario_file(DOOR)
@@ -132,3 +133,34 @@ def test_tiny_scenario_end_to_end(tmp_path, secure):
     assert box["score"] == 0.0 and box["spl"] == 0.0 and box["route_length_m"] == 0.0
     assert (figures / "door.png").read_bytes()[:4] == b"\x89PNG"
     assert "1/2 scenarios reached" in result.stderr
+
+
+def test_summary_per_band_counts_near_misses_and_standing_contacts():
+    from services.eval_records import format_summary, summarize
+
+    def item(band, reached, collisions, clearance, time_s=10.0, score=0.3, standing=0):
+        return {"band": band, "reached": reached, "collisions": collisions,
+                "collisions_standing": standing, "min_clearance_m": clearance,
+                "time_s": time_s, "score": score}
+
+    records = [item("easy", True, 0, 0.20), item("easy", True, 0, 0.03, time_s=20.0),
+               item("hard", True, 2, -0.01, score=0.0, standing=1),
+               item("hard", False, 0, None, score=0.0)]
+    easy, hard = summarize(records, clearance_m=0.05)
+    assert (easy["band"], easy["n"], easy["success"], easy["clean"]) == ("easy", 2, 2, 1)
+    assert easy["near_misses"] == 1 and easy["mean_time_s"] == pytest.approx(15.0)
+    assert easy["least_clearance_m"] == pytest.approx(0.03)
+    assert (hard["reached"], hard["success"], hard["runs_with_contact"]) == (1, 0, 1)
+    assert hard["contacts"] == 2 and hard["contacts_standing"] == 1
+    assert hard["near_misses"] == 1 and math.isnan(hard["mean_time_s"])
+    assert "easy" in format_summary([easy, hard], 0.05)
+
+
+def test_a_contact_while_standing_is_counted_apart():
+    metrics = RunMetrics(robot_radius=0.25)
+    metrics.add_pose(0.0, 0.0, 0.0, 1.0, "vff", 0)
+    metrics.add_pose(0.1, 0.1, 0.0, 1.0, "vff", 1)  # driving into it
+    metrics.add_pose(0.2, 0.1, 0.0, 0.0, "give-way", 1)
+    metrics.add_pose(0.3, 0.1, 0.0, 0.0, "give-way", 2)  # hit while standing
+    summary = metrics.summary(0.3)
+    assert summary["collisions"] == 2 and summary["collisions_standing"] == 1
