@@ -5,6 +5,15 @@ follows the bilinearly interpolated gradient of the field in steps of a fraction
 whenever that stalls (or would enter an impassable cell) it finishes with steepest descent
 on the target field over the 8-neighbourhood, which strictly decreases at every step and so
 always reaches the goal seeds: the route ends at the goal or the caller gets an error.
+
+The descent zig-zags across the field's valleys (a gradient step is a fraction of a cell
+along a gradient interpolated between cells, and in narrow corridors it bounces between the
+walls' slopes): on MovingAI maps its length was up to 6 % above the field's value at the
+start. So the descended route is then pulled taut (:func:`_shortcut`), from the start and then
+from the goal, twice: each anchor is joined to the farthest point of the route in line of
+sight through passable cells, which by the triangle inequality never lengthens it and keeps it
+in the same corridors, and the taut route is resampled at the descent's step, so consumers
+keep a dense route.
 """
 
 from __future__ import annotations
@@ -15,6 +24,8 @@ import numba
 import numpy as np
 
 _STALL_STEPS = 24  # continuous steps without reaching a new lowest target cell → fall back
+_LOOK_PAST = 8.0  # cells of hidden route the taut pass looks past for a vertex in sight
+_TAUT_PASSES = 2  # forward-and-back pulls of the route
 
 
 @numba.njit(cache=True)
@@ -217,6 +228,76 @@ def _descend(field, target, passable, start_u, start_v, goal_u, goal_v, seed_rad
     return out[: n + 1]
 
 
+@numba.njit(cache=True)
+def _visible(passable, a, b):
+    return line_clear(passable, a[0], a[1], b[0], b[1])
+
+
+@numba.njit(cache=True)
+def _shortcut(passable, route, step, look_past):
+    """``route`` (N, 2, cells) pulled taut through ``passable`` and resampled every ``step``
+    cells or closer. From each anchor (a point of the route), the next anchor is the farthest
+    point of the route in line of sight: the last vertex seen before ``look_past`` hidden ones
+    in a row, then the farthest point of the segment after it (bisection), so the route cuts
+    the corners the descent went round. Each chord replaces a piece of the route between two
+    of its points: the taut route is never longer."""
+    n = route.shape[0]
+    taut = np.empty((2 * n, 2))
+    taut[0] = route[0]
+    count = 1
+    anchor = route[0].copy()
+    i = 0  # the anchor lies on the segment route[i] → route[i + 1]
+    while i < n - 1:
+        nxt = -1
+        hidden = 0
+        j = i + 1
+        while j < n and hidden <= look_past:
+            if _visible(passable, anchor, route[j]):
+                nxt = j
+                hidden = 0
+            else:
+                hidden += 1
+            j += 1
+        if nxt < 0:  # not even the next vertex in sight (a corner the descent grazed)
+            nxt = i + 1
+            point = route[nxt].copy()
+        else:
+            point = route[nxt].copy()
+            if nxt < n - 1:
+                lo = 0.0
+                hi = 1.0
+                for _ in range(12):
+                    mid = 0.5 * (lo + hi)
+                    probe = route[nxt] + (route[nxt + 1] - route[nxt]) * mid
+                    if _visible(passable, anchor, probe):
+                        lo = mid
+                    else:
+                        hi = mid
+                point = route[nxt] + (route[nxt + 1] - route[nxt]) * lo
+        taut[count] = point
+        count += 1
+        anchor = point
+        i = nxt
+    if taut[count - 1, 0] != route[n - 1, 0] or taut[count - 1, 1] != route[n - 1, 1]:
+        taut[count] = route[n - 1]
+        count += 1
+    total = 0
+    for k in range(count - 1):
+        total += max(1, int(math.ceil(math.hypot(taut[k + 1, 0] - taut[k, 0],
+                                                 taut[k + 1, 1] - taut[k, 1]) / step)))
+    out = np.empty((total + 1, 2))
+    out[0] = taut[0]
+    m = 1
+    for k in range(count - 1):
+        a = taut[k]
+        b = taut[k + 1]
+        pieces = max(1, int(math.ceil(math.hypot(b[0] - a[0], b[1] - a[1]) / step)))
+        for q in range(1, pieces + 1):
+            out[m] = a + (b - a) * (q / pieces)
+            m += 1
+    return out
+
+
 def descend(field: np.ndarray, target: np.ndarray, passable: np.ndarray,
             start_uv: tuple[float, float], goal_uv: tuple[float, float],
             seed_radius: float, step: float) -> np.ndarray | None:
@@ -226,12 +307,19 @@ def descend(field: np.ndarray, target: np.ndarray, passable: np.ndarray,
     ``field``: distance field (any units, inf impassable); ``target``: travelled distance in
     CELLS (inf unreached); the start cell must be passable with a finite target. The route
     ends with a straight segment once the goal is within ``seed_radius`` cells and in line of
-    sight (:func:`line_clear`, the test that chose the wave's seeds). ``step``: cells per
-    continuous step.
+    sight (:func:`line_clear`, the test that chose the wave's seeds), and is then pulled taut
+    through the passable cells (never longer than the descent) and resampled every ``step``
+    cells. ``step``: cells per continuous step.
     """
+    passable = np.ascontiguousarray(passable, np.bool_)
     route = _descend(np.ascontiguousarray(field, np.float64),
-                     np.ascontiguousarray(target, np.float64),
-                     np.ascontiguousarray(passable, np.bool_),
+                     np.ascontiguousarray(target, np.float64), passable,
                      float(start_uv[0]), float(start_uv[1]), float(goal_uv[0]),
                      float(goal_uv[1]), float(seed_radius), float(step))
-    return route if len(route) else None
+    if not len(route):
+        return None
+    look_past = int(math.ceil(_LOOK_PAST / step))
+    for _ in range(_TAUT_PASSES):  # greedy from one end overshoots a corner; from the other
+        route = _shortcut(passable, route, float(step), look_past)[::-1]  # end it finds it
+        route = np.ascontiguousarray(_shortcut(passable, route, float(step), look_past)[::-1])
+    return route
