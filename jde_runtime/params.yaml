@@ -24,9 +24,12 @@ robot:                         # the robot's body, one description for every nod
   accel: 1.5                   # m/s², motor-limited forward acceleration
   brake: 2.5                   # m/s², forward deceleration (also the watchdog stop)
   angular_accel: 6.0           # rad/s²
-  clearance: 0.05              # m, least room to walls and obstacles kept in clutter (planner
-                               #    inflation, drivers); below it a run is a near miss
-  clearance_open: 0.10         # m, the room kept where space allows
+  clearance: 0.05              # m, least room to walls and obstacles kept in clutter: the floor
+                               #    of the planner's inflation and of the drivers' margins (VFF's
+                               #    guard and arc, Give-Way's walls); below it a run is a near
+                               #    miss in jde-eval's summary
+  clearance_open: 0.10         # m, the planner's inflation where space allows (it falls back to
+                               #    clearance when that closes every way)
 
 # Allowed values, machine-read by jde_runtime/params.py (each file declares its own nodes'):
 # "LOW..HIGH UNIT" (both ends included) or "A|B UNIT"; no unit = dimensionless. A --param or

@@ -2,7 +2,11 @@
 section, :mod:`jde_runtime.robot`), in one place: the planner's inflation, VFF's security
 rectangle, its speed guard and its way, and the drivers' speed limits. A schema's own section
 holds only margins beyond the body, so changing the robot (a scenario's ``robot:``) changes
-all of them together."""
+all of them together.
+
+The robot's least clearance (``robot.clearance``, m) is the floor of every margin that keeps
+room to walls and obstacles: the planner's inflation, VFF's speed guard and stopping arc,
+Give-Way's room to the walls. A schema's own margin may be larger, never smaller."""
 
 from __future__ import annotations
 
@@ -20,10 +24,22 @@ from schemas.rectangle import security_sizes
 
 def planner_params(params: Mapping[str, Any], margin: float | None = None) -> GradientParams:
     """Build-Gradient's planner: cells closer than robot.radius + ``inflation_margin`` (or
-    ``margin``) m to an occupied cell are impassable."""
+    ``margin``; at least robot.clearance) m to an occupied cell are impassable."""
     robot = RobotSpec.from_params(params)
-    extra = float(params["inflation_margin"] if margin is None else margin)
+    extra = max(float(params["inflation_margin"] if margin is None else margin),
+                robot.clearance)
     return GradientParams.from_params({**params, "robot_radius": robot.radius + extra})
+
+
+def planner_choices(params: Mapping[str, Any]) -> list[GradientParams]:
+    """Build-Gradient's planners in the order it tries them: the inflation where space allows
+    (robot.radius + the larger of ``inflation_margin`` and robot.clearance_open), then, when
+    that closes every way (or the start or the goal inside it), the clutter's floor
+    (robot.radius + robot.clearance)."""
+    robot = RobotSpec.from_params(params)
+    wide = planner_params(params, max(float(params["inflation_margin"]), robot.clearance_open))
+    tight = planner_params(params, robot.clearance)
+    return [wide] if tight.robot_radius >= wide.robot_radius else [wide, tight]
 
 
 def _speed_limits(params: Mapping[str, Any], robot: RobotSpec) -> dict[str, Any]:
@@ -40,10 +56,13 @@ def follow_params(params: Mapping[str, Any]) -> FollowParams:
 def vff_params(params: Mapping[str, Any]) -> VffParams:
     """VFF: the security rectangle (the body plus ``security_front_reach`` ahead,
     ``security_back_reach`` behind and ``security_side_margin`` to the sides), the speed guard
-    (the body's radius, braking at most the base's), the way along the attraction (the body's
-    width) and the top speeds within the robot's."""
+    (the body's radius, braking at most the base's; its margin and the stopping arc's at least
+    the robot's least clearance), the way along the attraction (the body's width) and the top
+    speeds within the robot's."""
     robot = RobotSpec.from_params(params)
     derived = {
+        "guard_margin": max(float(params["guard_margin"]), robot.clearance),
+        "arc_margin": max(float(params["arc_margin"]), robot.clearance),
         **security_sizes(params),
         "robot_radius": robot.radius,
         "guard_decel": min(float(params["guard_decel"]), robot.brake),
@@ -55,9 +74,12 @@ def vff_params(params: Mapping[str, Any]) -> VffParams:
 
 
 def give_way_params(params: Mapping[str, Any]) -> GiveWayParams:
-    """Give-Way: the robot's radius and accelerations, its top speeds within the robot's."""
+    """Give-Way: the robot's radius and accelerations, its top speeds within the robot's, its
+    room to the walls at least the robot's least clearance."""
     robot = RobotSpec.from_params(params)
     return from_mapping(GiveWayParams, {
-        **params, "radius": robot.radius, "accel": robot.accel, "brake": robot.brake,
+        **params, "radius": robot.radius,
+        "static_margin": max(float(params["static_margin"]), robot.clearance),
+        "accel": robot.accel, "brake": robot.brake,
         "angular_accel": robot.angular_accel, **_speed_limits(params, robot),
         "v_back": min(float(params["v_back"]), robot.max_speed)})

@@ -23,10 +23,14 @@ from maps import OccupancyMap
 from navigation.gradient import GradientParams, PlanningError, plan_gradient, warm_up
 from navigation.grid import path_length
 from navigation.replan import FieldState, timed_update
-from schemas.body import planner_params
+from schemas.body import planner_choices, planner_params
 from schemas.messages import GRADIENT_STIMULUS, SENSED_STIMULUS, GradientField, SensedObstacles
 
 GOAL_PARAMS = ("goal_x", "goal_y", "goal_id")
+
+
+TIGHTER_HELPS = ("unreachable", "start_in_obstacle", "goal_in_obstacle")
+"""Planner failures a smaller inflation may cure."""
 
 
 def build_field(grid: OccupancyGrid, start: tuple[float, float], goal: tuple[float, float],
@@ -66,6 +70,7 @@ class BuildGradient(Schema):
         self._built_for = 0  # goal_id of the published field
         self._grid: OccupancyGrid | None = None  # the map the field was built on
         self._state: FieldState | None = None  # for the updates with sensed obstacles
+        self._planner = planner_params(self.params)  # the inflation the field was built with
         self._sensed_stamp = -1.0
         self._built_at = 0.0  # s sim time of the latest build
         self._say_again = False  # publish the kept field once more (see on_wake)
@@ -107,8 +112,11 @@ class BuildGradient(Schema):
             field = GradientField(goal_id=goal_id, status="no_map", goal_x=goal[0],
                                   goal_y=goal[1], message="the map query got no reply")
         else:
-            field = build_field(grid, (pose.x, pose.y), goal, goal_id,
-                                planner_params(self.params))
+            for params in planner_choices(self.params):  # room to spare, else the floor
+                field = build_field(grid, (pose.x, pose.y), goal, goal_id, params)
+                self._planner = params
+                if field.status not in TIGHTER_HELPS:
+                    break
         self._latest, self._say_again = field, False
         self._built_for = goal_id
         self._grid, self._state, self._sensed_stamp = grid, None, -1.0
@@ -129,7 +137,7 @@ class BuildGradient(Schema):
                 sensed.resolution - latest.resolution) > 1e-9:
             return  # sensed on another grid (another map, or another goal's field)
         self._sensed_stamp = sensed.stamp
-        params = planner_params(self.params)
+        params = self._planner
         if self._state is None:
             occupancy = OccupancyMap.from_message(self._grid)
             self._state = FieldState.build(occupancy.solid, latest.target_array(),
@@ -146,6 +154,9 @@ class BuildGradient(Schema):
         except PlanningError as error:
             self.ctx.log.warning("goal %d: %s", latest.goal_id, error)
             route = np.array([[pose.x, pose.y], [latest.goal_x, latest.goal_y]])
+            tight = planner_choices(self.params)[-1]
+            if params != tight:  # the sensed obstacles closed the roomy ways: next period
+                self._planner, self._state, self._sensed_stamp = tight, None, -1.0  # the floor
         cells = int(state.sensed.sum())
         self._latest = dataclasses.replace(
             latest, field=pack_array(state.field), target=pack_array(state.target),

@@ -56,6 +56,25 @@ def test_sizes_derive_from_the_radius():
                                          ["robot.max_speed=1.0"])).drive.v_max == 1.0
 
 
+def test_the_least_clearance_is_the_floor_of_every_margin():
+    from schemas.body import give_way_params
+
+    def margins(clearance: float) -> tuple[float, float, float, float]:
+        body = [f"robot.clearance={clearance}", "robot.radius=0.2"]
+        vff = vff_params(apply_overrides(node_params("vff"), body))
+        planner = planner_params(apply_overrides(node_params("build-gradient"), body))
+        give_way = give_way_params(apply_overrides(node_params("give-way"), body))
+        return (planner.robot_radius - 0.2, vff.guard.margin, vff.contact_guard.margin,
+                give_way.static_margin)
+
+    own = (node_params("build-gradient")["inflation_margin"], node_params("vff")["guard_margin"],
+           node_params("vff")["arc_margin"], node_params("give-way")["static_margin"])
+    assert margins(0.001) == pytest.approx(own)  # below every margin: each keeps its own
+    assert margins(0.3) == pytest.approx((0.3,) * 4)  # above: every one keeps the clearance
+    with pytest.raises(ParameterError):
+        apply_overrides(node_params("vff"), ["robot.clearance=5"])  # outside 0.001..1 m
+
+
 def write_scenarios(path: Path, robot: str) -> Path:
     path.write_text(f"robot: {robot}\nscenarios:\n  - name: a\n    map: office\n"
                     "    start: [2.0, 12.25, 0.0]\n    goal: [7.0, 12.25]\n    timeout_s: 60\n")

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from jde_runtime.params import node_params
+from jde_runtime.params import apply_overrides, node_params
 from jde_runtime.protocol import OccupancyGrid, Pose
 from jde_runtime.states import SchemaState
 from maps import OccupancyMap, load_map
@@ -125,3 +125,26 @@ def test_a_kept_field_is_said_again_when_woken_and_dropped_on_a_new_simulation(s
     latest = ctx.of_key(gradient)[-1]
     assert latest is not built and (latest.goal_id, latest.status) == (4, "ok")
     assert (latest.start_x, latest.start_y) == (2.0, 6.5)
+
+
+def test_room_to_spare_where_it_fits_else_the_clutter_floor(small):
+    """The small map's 1.2 m door: a 0.52 m robot with the roomy inflation (0.10 m) does not
+    fit through it, with the clutter's least clearance (0.05 m) it does; the schema plans with
+    the roomy one first and falls back."""
+    from schemas.body import planner_choices
+
+    body = ["robot.radius=0.52", "robot.clearance=0.05", "robot.clearance_open=0.1"]
+    wide, tight = planner_choices(apply_overrides(node_params("build-gradient"), body))
+    assert (wide.robot_radius, tight.robot_radius) == pytest.approx((0.62, 0.57))
+    assert build_field(small, START, GOAL, 1, wide).status == "unreachable"
+    assert build_field(small, START, GOAL, 1, tight).status == "ok"
+    roomy = build_field(small, START, (4.5, 2.0), 1, wide)  # same room: the roomy one
+    assert roomy.status == "ok"
+    schema, ctx = make_schema(BuildGradient, "build-gradient", *body)
+    ctx.replies[ctx.keys.map] = small
+    ctx.feed(ctx.keys.pose, Pose(stamp=0.0, x=START[0], y=START[1]))
+    wake(schema, ctx, goal_x=GOAL[0], goal_y=GOAL[1], goal_id=3)
+    step(schema, ctx, 0.1)
+    [field] = ctx.of_key(ctx.keys.stimulus(GRADIENT_STIMULUS))
+    assert field.status == "ok"
+    assert schema._planner == tight
