@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import bisect
 import math
 
 import numpy as np
@@ -53,21 +54,25 @@ class MoverPath:
         self.lengths = np.hypot(segments[:, 0], segments[:, 1]) if len(points) > 1 else np.zeros(0)
         self.cumulative = np.concatenate([[0.0], np.cumsum(self.lengths)])
         self.total = float(self.cumulative[-1])
+        # Plain floats for at(): it runs for every mover at every physics step (twice), and
+        # numpy's per-call overhead on scalars made it most of a step with 20 movers.
+        self._xy = [(float(x), float(y)) for x, y in points]
+        self._lengths = [float(length) for length in self.lengths]
+        self._cumulative = [float(c) for c in self.cumulative]
+        self._headings = [self._heading(i) for i in range(max(1, len(self._lengths)))]
 
     def at(self, t: float) -> tuple[float, float, float]:
         """(x m, y m, heading rad) at sim time ``t`` s after the start."""
         if self.total <= 0.0 or self.speed <= 0.0:
-            return float(self.points[0, 0]), float(self.points[0, 1]), self._heading(0)
+            return self._xy[0][0], self._xy[0][1], self._headings[0]
         s = self.speed * t
         s = s % self.total if self.loop else min(s, self.total)
-        index = int(np.searchsorted(self.cumulative, s, side="right")) - 1
-        index = min(max(index, 0), len(self.lengths) - 1)
-        length = self.lengths[index]
-        fraction = (s - self.cumulative[index]) / length if length > 0 else 0.0
-        start, end = self.points[index], self.points[index + 1]
-        x = start[0] + (end[0] - start[0]) * fraction
-        y = start[1] + (end[1] - start[1]) * fraction
-        return float(x), float(y), self._heading(index)
+        index = bisect.bisect_right(self._cumulative, s) - 1
+        index = min(max(index, 0), len(self._lengths) - 1)
+        length = self._lengths[index]
+        fraction = (s - self._cumulative[index]) / length if length > 0 else 0.0
+        (x0, y0), (x1, y1) = self._xy[index], self._xy[index + 1]
+        return x0 + (x1 - x0) * fraction, y0 + (y1 - y0) * fraction, self._headings[index]
 
     def _heading(self, index: int) -> float:
         for i in range(index, len(self.lengths)):
