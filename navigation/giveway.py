@@ -30,6 +30,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from scipy import ndimage
 
@@ -133,6 +134,49 @@ def body_gaps(points: np.ndarray, movers: list[Mover], future: np.ndarray,
                     offset[..., 1] - slide * unit[:, None, 1])
     gaps -= params.radius + np.array([m.radius for m in movers])[:, None]
     return gaps - spread_radius(movers, times, stops, params)
+
+
+def least_body_gaps(paths: np.ndarray, movers: list[Mover], future: np.ndarray,
+                    times: np.ndarray, stops: np.ndarray, params: GiveWayParams) -> np.ndarray:
+    """(K,) the least of :func:`body_gaps` over the movers and times for each path of
+    ``paths`` (K, T, 2), as one compiled loop: with 20 movers and 300 sampled motions the
+    numpy expression built (K, M, T) arrays several times over at every iteration, most of
+    Give-Way's time."""
+    heading = np.array([(m.vx, m.vy) for m in movers], np.float64).reshape(-1, 2)
+    norm = np.hypot(heading[:, 0], heading[:, 1])
+    unit = heading / np.where(norm > 0.0, norm, 1.0)[:, None]
+    reach = np.minimum(params.along_spread * times, params.max_along_spread)
+    grown = (params.radius + np.array([m.radius for m in movers])[:, None]
+             + spread_radius(movers, times, stops, params))  # (M, T)
+    return _least_gaps(np.ascontiguousarray(paths, np.float64), unit,
+                       np.ascontiguousarray(future, np.float64),
+                       np.ascontiguousarray(reach, np.float64), grown)
+
+
+@numba.njit(cache=True)
+def _least_gaps(paths, unit, future, reach, grown):
+    k_count, t_count = paths.shape[0], paths.shape[1]
+    out = np.full(k_count, np.inf)
+    for k in range(k_count):
+        least = np.inf
+        for m in range(future.shape[0]):
+            ux, uy = unit[m, 0], unit[m, 1]
+            for t in range(t_count):
+                dx = paths[k, t, 0] - future[m, t, 0]
+                dy = paths[k, t, 1] - future[m, t, 1]
+                slide = min(max(dx * ux + dy * uy, -reach[t]), reach[t])
+                gap = math.hypot(dx - slide * ux, dy - slide * uy) - grown[m, t]
+                if gap < least:
+                    least = gap
+        out[k] = least
+    return out
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the gaps' kernel now, not in the first
+    iteration."""
+    _least_gaps(np.zeros((1, 2, 2)), np.zeros((1, 2)), np.zeros((1, 2, 2)), np.zeros(2),
+                np.zeros((1, 2)))
 
 
 def _predict(movers: list[Mover], times: np.ndarray, field: np.ndarray | None,
@@ -315,8 +359,7 @@ def choose(pose: tuple[float, float, float], v: float, w: float, movers: list[Mo
     paths = simulate(pose, v, w, commands, params, reference)  # (K, T, 2)
     future, stops = _predict(movers, params.times, field, resolution, origin)  # (M, T, 2)
     if len(future):
-        mover_gap = body_gaps(paths, movers, future, params.times, stops,
-                              params).min(axis=(1, 2))
+        mover_gap = least_body_gaps(paths, movers, future, params.times, stops, params)
     else:
         mover_gap = np.full(len(commands), math.inf)
     static_gap = echo_gap(paths, np.asarray(echoes, np.float64).reshape(-1, 2)) - params.radius

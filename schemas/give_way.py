@@ -17,6 +17,7 @@ from jde_runtime.states import SchemaState
 from navigation.echo_filter import to_world
 from navigation.follow import field_direction
 from navigation.giveway import Mover, choose, threat
+from navigation.giveway import warm_up as warm_giveway
 from navigation.lookahead import walk_path
 from navigation.vff import laser_points
 from navigation.vff import warm_up as warm_vff
@@ -34,6 +35,7 @@ class GiveWay(FieldDriver):
     def setup(self) -> None:
         super().setup()
         warm_vff()  # laser_points' kernel
+        warm_giveway()  # the gaps' kernel
         self._settings = give_way_params(self.params)
         self._scan = self.ctx.subscribe(self.ctx.keys.laser, LaserScan)
         self._tracks = self.ctx.subscribe(self.ctx.keys.stimulus(TRACKS_STIMULUS),

@@ -134,3 +134,21 @@ def test_a_command_chosen_now_acts_only_after_the_latency(params):
     delayed = simulate((0.0, 0.0, 0.0), 1.0, 0.0, stand, late)[0]
     assert delayed[-1, 0] - now[-1, 0] == pytest.approx(0.4, abs=0.05)
     assert delayed[1, 0] == pytest.approx(2 * params.step_s)  # still at 1 m/s after 2 steps
+
+
+def test_the_compiled_least_gaps_are_the_least_of_body_gaps(params):
+    """Give-Way's compiled loop against the numpy definition, on random paths and movers
+    (walking and standing)."""
+    from navigation.giveway import least_body_gaps
+
+    rng = np.random.default_rng(5)
+    times = params.times
+    for _ in range(20):
+        movers = [Mover(*rng.uniform(-5, 5, 2), *rng.choice([0.0, 1.0]) * rng.uniform(-2, 2, 2),
+                        rng.uniform(0.2, 0.6)) for _ in range(int(rng.integers(1, 6)))]
+        future = predict(movers, times)
+        stops = np.where(rng.random(len(movers)) < 0.5, np.inf, rng.uniform(0, 2, len(movers)))
+        paths = rng.uniform(-5, 5, (int(rng.integers(1, 30)), len(times), 2))
+        expected = body_gaps(paths, movers, future, times, stops, params).min(axis=(1, 2))
+        got = least_body_gaps(paths, movers, future, times, stops, params)
+        assert got == pytest.approx(expected, abs=1e-9)
