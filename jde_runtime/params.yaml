@@ -27,6 +27,12 @@ robot:                         # the robot's body, one description for every nod
   accel: 1.5                   # m/s², motor-limited forward acceleration
   brake: 2.5                   # m/s², forward deceleration (also the watchdog stop)
   angular_accel: 6.0           # rad/s²
+  clearance: 0.05              # m, least room to walls and obstacles kept in clutter: the floor
+                               #    of the planner's inflation and of the drivers' margins (VFF's
+                               #    guard and arc, Give-Way's walls); below it a run is a near
+                               #    miss in jde-eval's summary
+  clearance_open: 0.10         # m, the planner's inflation where space allows (it falls back to
+                               #    clearance when that closes every way)
 
 # Allowed values, machine-read by jde_runtime/params.py (each file declares its own nodes'):
 # "LOW..HIGH UNIT" (both ends included) or "A|B UNIT"; no unit = dimensionless. A --param or
@@ -46,6 +52,8 @@ ranges:
     robot.accel: 0.01..100 m/s²
     robot.brake: 0.01..100 m/s²
     robot.angular_accel: 0.01..500 rad/s²
+    robot.clearance: 0.001..1 m
+    robot.clearance_open: 0.001..2 m
   runtime:
     dead_after_s: 0.01..60 s
     arbitration_timeout_s: 0.01..60 s
@@ -61,3 +69,5 @@ ranges:
     accel: 0.01..100 m/s²
     brake: 0.01..100 m/s²
     angular_accel: 0.01..500 rad/s²
+    clearance: 0.001..1 m
+    clearance_open: 0.001..2 m
