@@ -109,6 +109,7 @@ class RobotBridge:
         self.mount = conv.Mount(float(self.p["laser_x"]), float(self.p["laser_y"]),
                                 float(self.p["laser_yaw"]))
         self.drops = DropCounter(log, what="bad ROS message")
+        self.stale = DropCounter(log, what="motor command")
         self.tracker = LatencyTracker()
         self.grid = fixed_map
         self.fixed_map = fixed_map is not None
@@ -292,14 +293,14 @@ class RobotBridge:
     # --- stack → ROS ----------------------------------------------------------------------
     def _on_motors(self, sample: zenoh.Sample) -> None:
         arrival = time.perf_counter()
-        command = decode_sample(MotorCommand, sample, self.drops)
+        command = decode_sample(MotorCommand, sample, self.stale)
         if command is None:
             return
         moving = command.v != 0.0 or command.w != 0.0
         if moving and command.stamp > 0.0:
             age = self._now() - command.stamp
             if not -self.guard.lease_s <= age <= float(self.p["max_command_age_s"]):
-                self.drops.drop(self.keys.motors, f"stale command of {command.source} "
+                self.stale.drop(self.keys.motors, f"stale command of {command.source} "
                                 f"({age:.2f} s old)")
                 return
         v, w = conv.limit_command(command.v, command.w, self.spec.max_speed,

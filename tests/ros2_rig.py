@@ -189,7 +189,9 @@ class Runtime:
         self.session, self.keys = session, keys
         self.token = session.liveliness().declare_token(keys.runtime_alive) if token else None
         self.command = (0.4, 0.2)
-        self.stamp: float | None = None  # the data's stamp a command carries (None: 0)
+        # The stamp of the data a command carries (None: 0, unstamped); every one sent.
+        self.stamp: Callable[[], float] | None = None
+        self.stamps: list[float] = []
         self.sending = threading.Event()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._send, daemon=True)
@@ -201,8 +203,9 @@ class Runtime:
             while not self._stop.wait(0.1):
                 if self.sending.is_set():
                     v, w = self.command
-                    publisher.put(MotorCommand(v=v, w=w, source="vff",
-                                               stamp=self.stamp or 0.0).encode())
+                    stamp = self.stamp() if self.stamp is not None else 0.0
+                    self.stamps.append(stamp)
+                    publisher.put(MotorCommand(v=v, w=w, source="vff", stamp=stamp).encode())
         finally:
             publisher.undeclare()
 

@@ -215,7 +215,8 @@ def test_stamped_commands_carry_the_stamp_of_their_data(processes: Processes, do
             fake = FakeRobot(node, stamped=True)
             stamped = fake.stamped
             wait_until(lambda: keys.clock in latest.values, START_S, what="the bridge")
-            runtime.stamp = latest.values[keys.clock].stamp  # a scan's time, just now
+            # Each command stamped with the latest stack time, as a driver stamps with its scan's.
+            runtime.stamp = lambda: latest.values[keys.clock].stamp
             runtime.sending.set()
             wait_until(lambda: any(m.twist.linear.x for m in stamped), 20.0,
                        what="a TwistStamped that drives")
@@ -223,8 +224,8 @@ def test_stamped_commands_carry_the_stamp_of_their_data(processes: Processes, do
         runtime.close()
     moving = next(m for m in stamped if m.twist.linear.x)
     assert moving.header.frame_id == "base_link"
-    assert moving.header.stamp.sec + moving.header.stamp.nanosec * 1e-9 == pytest.approx(
-        runtime.stamp, abs=1e-6)
+    carried = moving.header.stamp.sec + moving.header.stamp.nanosec * 1e-9
+    assert min(abs(carried - sent) for sent in runtime.stamps) < 1e-6
     assert (moving.twist.linear.x, moving.twist.angular.z) == (0.4, 0.2)
 
 
