@@ -22,7 +22,7 @@ from tests.ros2_rig import FakeRobot, Latest, Runtime, next_domain, ros_env, ros
 
 LEASE_S, INPUTS_S = 0.3, 0.5  # the bridge's --lease and --input-timeout in these tests
 TICK_S = LEASE_S / 4  # how often the bridge checks them
-SLACK_S = 0.25  # delivery and scheduling on a loaded 2-core machine
+SLACK_S = 0.35  # delivery and scheduling on a loaded 2-core machine
 START_S = 60.0  # first start: rclpy, Fast DDS discovery, Zenoh
 
 

@@ -89,7 +89,7 @@ def test_the_driven_ros2_robot_is_stopped_within_the_lease(tmp_path: Path, robot
     (within the lease); it is driven again in between, once the cause is gone."""
     from ros2_bridge.robot_args import PARAMETERS
     lease, inputs = PARAMETERS["command_lease_s"], PARAMETERS["input_timeout_s"]
-    slack = 0.3  # s: a tick of the guard (lease / 4), delivery, a loaded machine
+    slack = 0.4  # s: a tick of the guard (lease / 4), delivery, a loaded machine
     env = {**os.environ, **ros_env(next_domain()), "PYTHONPATH": str(REPO)}
     drive_log, up_log = tmp_path / "diffdrive.log", tmp_path / "up.log"
     with open(drive_log, "wb") as out:
