@@ -213,3 +213,26 @@ def test_a_goal_from_rclpy_drives_the_stack_to_arrival(tmp_path: Path, robot: st
         except subprocess.TimeoutExpired:
             up.kill()
             up.wait(5)
+
+
+def test_the_tf_messages_when_tf2_msgs_is_there():
+    """/tf and /tf_static (tf2_msgs is no wheel: its TFMessage is stood in for here; the
+    transforms are the real geometry_msgs ones)."""
+    from types import SimpleNamespace
+
+    import geometry_msgs.msg
+
+    from ros2_bridge import outbound
+    ros = SimpleNamespace(geometry_msgs=geometry_msgs.msg, tf2_msgs=SimpleNamespace(
+        TFMessage=lambda transforms: SimpleNamespace(transforms=transforms)))
+    frames = outbound.Frames()
+    moved = outbound.transform(ros, frames, 12.5, Pose(stamp=1.0, x=3.0, y=4.0, theta=1.0))
+    (odom_base,) = moved.transforms
+    assert (odom_base.header.frame_id, odom_base.child_frame_id) == ("odom", "base_link")
+    assert (odom_base.header.stamp.sec, odom_base.header.stamp.nanosec) == (12, 500_000_000)
+    r = odom_base.transform.rotation
+    assert (odom_base.transform.translation.x, odom_base.transform.translation.y) == (3.0, 4.0)
+    assert conv.yaw_of(r.x, r.y, r.z, r.w) == pytest.approx(1.0)
+    (map_odom,) = outbound.map_to_odom(ros, frames, 12.5).transforms
+    assert (map_odom.header.frame_id, map_odom.child_frame_id) == ("map", "odom")
+    assert map_odom.transform.rotation.w == 1.0 and map_odom.transform.translation.x == 0.0
