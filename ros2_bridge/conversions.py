@@ -99,11 +99,12 @@ def check_scan_geometry(angle_min: float, angle_max: float, angle_increment: flo
 def echo_ranges(ranges: Sequence[float] | np.ndarray, range_min: float, range_max: float,
                 no_echo: float) -> np.ndarray:
     """float32 ranges where inf, NaN and readings outside [range_min, range_max] are
-    ``no_echo`` (the stack's "nothing there")."""
-    values = np.asarray(ranges, dtype=np.float64)
-    with np.errstate(invalid="ignore"):
-        valid = np.isfinite(values) & (values >= max(range_min, 0.0)) & (values <= range_max)
-    return np.where(valid, np.minimum(values, no_echo), no_echo).astype(np.float32)
+    ``no_echo`` (the stack's "nothing there"). Few array operations: this runs for every scan
+    on the motor path (a NaN fails both comparisons, an inf the upper one)."""
+    values = np.asarray(ranges, dtype=np.float32)
+    valid = (values >= max(range_min, 0.0)) & (values <= range_max)
+    out = np.where(valid, values, np.float32(no_echo))
+    return np.minimum(out, np.float32(no_echo)) if range_max > no_echo else out
 
 
 def scan_to_stack(*, stamp: float, seq: int, angle_min: float, angle_max: float,

@@ -25,6 +25,7 @@ import queue
 import sys
 import threading
 import time
+from collections.abc import Callable
 from types import SimpleNamespace
 from typing import Any
 
@@ -181,7 +182,7 @@ class Expose:
             for subscriber in subscribers:
                 subscriber.undeclare()
 
-    def _queue(self, key: str):
+    def _queue(self, key: str) -> Callable[[zenoh.Sample], None]:
         def receive(sample: zenoh.Sample) -> None:
             self.inbox.put((key, sample.payload.to_bytes()))
         return receive

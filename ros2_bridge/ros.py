@@ -14,7 +14,7 @@ INSTALL_HINT = ("ROS 2 Python packages not found: pip install 'jde-nav[ros2]' "
                 "(or source a ROS 2 environment)")
 _MODULES = {
     "rclpy": "rclpy", "node": "rclpy.node", "qos": "rclpy.qos", "clock": "rclpy.clock",
-    "executors": "rclpy.executors", "signals": "rclpy.signals", "time": "rclpy.time",
+    "executors": "rclpy.executors", "signals": "rclpy.signals",
     "parameter": "rclpy.parameter", "duration": "rclpy.duration",
     "sensor_msgs": "sensor_msgs.msg", "nav_msgs": "nav_msgs.msg",
     "geometry_msgs": "geometry_msgs.msg", "rosgraph_msgs": "rosgraph_msgs.msg",
