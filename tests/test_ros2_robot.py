@@ -97,7 +97,7 @@ def test_driver_topics_become_the_stack_robot(processes: Processes, domain: int,
         assert cells[5, 5] == 0 and cells[9, 4] == 0
 
 
-def test_commands_reach_cmd_vel_and_stop_when_the_lease_runs_out(
+def test_commands_reach_cmd_vel_and_stop_when_held_or_the_lease_runs_out(
         processes: Processes, domain: int, client: zenoh.Session, robot: str,
         latest: Latest) -> None:
     keys = Keys(robot)
@@ -113,6 +113,14 @@ def test_commands_reach_cmd_vel_and_stop_when_the_lease_runs_out(
             wait_until(lambda: driving(fake, began), 20.0, what="a Twist from the stack")
             _t, v, w = next(item for item in fake.cmd.since(began) if item[1] != 0.0)
             assert (v, w) == (2.0, -3.0)
+            # The runtime holds the motors (its own stop): forwarded at once, not at the lease.
+            runtime.command = (0.0, 0.0)
+            held = time.monotonic()
+            wait_until(lambda: fake.cmd.first_stop_after(held), 5.0, what="the runtime's stop")
+            assert fake.cmd.first_stop_after(held) - held < LEASE_S
+            runtime.command = (0.4, 0.2)
+            resumed = time.monotonic()
+            wait_until(lambda: driving(fake, resumed), 5.0, what="driving again")
             runtime.sending.clear()
             stopped = time.monotonic()
             wait_until(lambda: fake.cmd.first_stop_after(stopped), 5.0, what="a zero Twist")
