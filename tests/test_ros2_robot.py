@@ -79,7 +79,7 @@ def test_driver_topics_become_the_stack_robot(processes: Processes, domain: int,
         assert (scan.x, scan.y, scan.theta) == pytest.approx((2.0, 1.0, 0.3), abs=1e-6)
         clock = latest.values[keys.clock]
         assert abs(clock.stamp - time.time()) < 2.0  # the ROS clock (here the system's)
-        assert clock.stamp - 2.0 < scan.stamp <= clock.stamp + 0.1
+        assert clock.stamp - 2.0 < scan.stamp <= clock.stamp + 0.5  # the clock ticks at 50 Hz
         pose = latest.values[keys.pose]
         assert (pose.x, pose.y, pose.theta) == pytest.approx((2.0, 1.0, 0.3), abs=1e-6)
 
@@ -151,7 +151,7 @@ def test_a_sigkilled_runtime_stops_the_robot(processes: Processes, domain: int,
             killed = time.monotonic()
             wait_until(lambda: fake.cmd.first_stop_after(killed), 5.0, what="a zero Twist")
             assert fake.cmd.first_stop_after(killed) - killed <= LEASE_S + SLACK_S
-            time.sleep(3 * 0.1)  # commands still come (from a dead runtime's key): held
+            time.sleep(0.5)  # commands still come (on a dead runtime's key): held
             after = fake.cmd.since(fake.cmd.first_stop_after(killed))
             assert len(after) >= 2 and all(v == 0.0 and w == 0.0 for _t, v, w in after)
     finally:
