@@ -42,6 +42,7 @@ from ros2_bridge.robot_args import split_ros_args
 from schemas.messages import GradientField, NavigationStatus
 from schemas.rectangle import security_sizes
 from services import client
+from services.arguments import OneLineParser
 from simulator.protocol import MoverStates
 
 log = logging.getLogger("jde.ros2")
@@ -58,7 +59,7 @@ MAP_PERIOD_S = 2.0  # s between two looks at the served map (its version)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="jde ros2 expose",
         description="Show the stack to ROS 2 tools: /scan, /odom, /map, /plan, /diagnostics, "
                     "/markers (and /tf when tf2_msgs is installed); take goals from "

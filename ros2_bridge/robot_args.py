@@ -8,6 +8,7 @@ from typing import Any
 
 from jde_runtime.params import add_params_arguments
 from jde_runtime.zenoh_session import add_zenoh_arguments
+from services.arguments import OneLineParser, finite
 
 PARAMETERS: dict[str, Any] = {
     "scan_topic": "/scan", "odom_topic": "/odom", "cmd_vel_topic": "/cmd_vel",
@@ -27,7 +28,7 @@ PARAMETERS: dict[str, Any] = {
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="jde ros2 robot",
         description="Drive a ROS 2 robot with the stack: sensor_msgs/LaserScan on --scan and "
                     "nav_msgs/Odometry on --odom become the stack's laser and pose, the map "
@@ -51,11 +52,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--map", metavar="FILE",
                         help="serve this map (shipped name or map_server YAML) instead of the "
                              "map topic's")
-    parser.add_argument("--laser-offset", nargs=3, type=float, metavar=("X", "Y", "YAW"),
+    parser.add_argument("--laser-offset", nargs=3, type=finite, metavar=("X", "Y", "YAW"),
                         help="the laser's mounting on base_link, m m rad (default 0 0 0)")
-    parser.add_argument("--lease", type=float, metavar="S",
+    parser.add_argument("--lease", type=finite, metavar="S",
                         help=f"command lease, s (default {PARAMETERS['command_lease_s']:g})")
-    parser.add_argument("--input-timeout", type=float, metavar="S",
+    parser.add_argument("--input-timeout", type=finite, metavar="S",
                         help="laser/odometry silence that holds the robot, s (default "
                              f"{PARAMETERS['input_timeout_s']:g})")
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")

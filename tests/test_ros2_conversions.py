@@ -163,3 +163,17 @@ def test_under_secrets_the_bridges_run_as_the_simulator_and_the_operator():
     assert role_of(ProcessSpec("ros2", "ros2_bridge.robot")) == acl.SIM
     assert role_of(ProcessSpec("ros2-expose", "ros2_bridge.expose")) == acl.OPERATOR_ROLE
     assert role_of(ProcessSpec("record", "viewer.record")) == acl.OBSERVER  # the control
+
+
+@pytest.mark.parametrize(("argv", "reason"), [
+    (["--lease", "nan"], "--lease: 'nan' is not a finite number"),
+    (["--laser-offset", "0.1", "a", "0"], "--laser-offset: 'a' is not a number"),
+    (["--bogus"], "unrecognized arguments: --bogus"),
+])
+def test_bad_arguments_of_jde_ros2_robot_get_one_line(capsys, argv, reason):
+    from ros2_bridge import robot_args
+    assert robot_args.build_parser().parse_args(["--lease", "0.2"]).lease == 0.2  # control
+    with pytest.raises(SystemExit) as stopped:
+        robot_args.build_parser().parse_args(argv)
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert stopped.value.code == 2 and len(lines) == 1 and reason in lines[0]
