@@ -25,6 +25,7 @@ import queue
 import sys
 import threading
 import time
+from collections.abc import Callable
 from types import SimpleNamespace
 from typing import Any
 
@@ -41,6 +42,7 @@ from ros2_bridge.robot_args import split_ros_args
 from schemas.messages import GradientField, NavigationStatus
 from schemas.rectangle import security_sizes
 from services import client
+from services.arguments import OneLineParser
 from simulator.protocol import MoverStates
 
 log = logging.getLogger("jde.ros2")
@@ -57,7 +59,7 @@ MAP_PERIOD_S = 2.0  # s between two looks at the served map (its version)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="jde ros2 expose",
         description="Show the stack to ROS 2 tools: /scan, /odom, /map, /plan, /diagnostics, "
                     "/markers (and /tf when tf2_msgs is installed); take goals from "
@@ -181,7 +183,7 @@ class Expose:
             for subscriber in subscribers:
                 subscriber.undeclare()
 
-    def _queue(self, key: str):
+    def _queue(self, key: str) -> Callable[[zenoh.Sample], None]:
         def receive(sample: zenoh.Sample) -> None:
             self.inbox.put((key, sample.payload.to_bytes()))
         return receive

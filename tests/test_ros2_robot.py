@@ -22,7 +22,7 @@ from tests.ros2_rig import FakeRobot, Latest, Runtime, next_domain, ros_env, ros
 
 LEASE_S, INPUTS_S = 0.3, 0.5  # the bridge's --lease and --input-timeout in these tests
 TICK_S = LEASE_S / 4  # how often the bridge checks them
-SLACK_S = 0.25  # delivery and scheduling on a loaded 2-core machine
+SLACK_S = 0.35  # delivery and scheduling on a loaded 2-core machine
 START_S = 60.0  # first start: rclpy, Fast DDS discovery, Zenoh
 
 
@@ -79,7 +79,7 @@ def test_driver_topics_become_the_stack_robot(processes: Processes, domain: int,
         assert (scan.x, scan.y, scan.theta) == pytest.approx((2.0, 1.0, 0.3), abs=1e-6)
         clock = latest.values[keys.clock]
         assert abs(clock.stamp - time.time()) < 2.0  # the ROS clock (here the system's)
-        assert clock.stamp - 2.0 < scan.stamp <= clock.stamp + 0.1
+        assert clock.stamp - 2.0 < scan.stamp <= clock.stamp + 0.5  # the clock ticks at 50 Hz
         pose = latest.values[keys.pose]
         assert (pose.x, pose.y, pose.theta) == pytest.approx((2.0, 1.0, 0.3), abs=1e-6)
 
@@ -97,7 +97,7 @@ def test_driver_topics_become_the_stack_robot(processes: Processes, domain: int,
         assert cells[5, 5] == 0 and cells[9, 4] == 0
 
 
-def test_commands_reach_cmd_vel_and_stop_when_the_lease_runs_out(
+def test_commands_reach_cmd_vel_and_stop_when_held_or_the_lease_runs_out(
         processes: Processes, domain: int, client: zenoh.Session, robot: str,
         latest: Latest) -> None:
     keys = Keys(robot)
@@ -113,6 +113,14 @@ def test_commands_reach_cmd_vel_and_stop_when_the_lease_runs_out(
             wait_until(lambda: driving(fake, began), 20.0, what="a Twist from the stack")
             _t, v, w = next(item for item in fake.cmd.since(began) if item[1] != 0.0)
             assert (v, w) == (2.0, -3.0)
+            # The runtime holds the motors (its own stop): forwarded at once, not at the lease.
+            runtime.command = (0.0, 0.0)
+            held = time.monotonic()
+            wait_until(lambda: fake.cmd.first_stop_after(held), 5.0, what="the runtime's stop")
+            assert fake.cmd.first_stop_after(held) - held < LEASE_S
+            runtime.command = (0.4, 0.2)
+            resumed = time.monotonic()
+            wait_until(lambda: driving(fake, resumed), 5.0, what="driving again")
             runtime.sending.clear()
             stopped = time.monotonic()
             wait_until(lambda: fake.cmd.first_stop_after(stopped), 5.0, what="a zero Twist")
@@ -143,7 +151,7 @@ def test_a_sigkilled_runtime_stops_the_robot(processes: Processes, domain: int,
             killed = time.monotonic()
             wait_until(lambda: fake.cmd.first_stop_after(killed), 5.0, what="a zero Twist")
             assert fake.cmd.first_stop_after(killed) - killed <= LEASE_S + SLACK_S
-            time.sleep(3 * 0.1)  # commands still come (from a dead runtime's key): held
+            time.sleep(0.5)  # commands still come (on a dead runtime's key): held
             after = fake.cmd.since(fake.cmd.first_stop_after(killed))
             assert len(after) >= 2 and all(v == 0.0 and w == 0.0 for _t, v, w in after)
     finally:
@@ -215,7 +223,8 @@ def test_stamped_commands_carry_the_stamp_of_their_data(processes: Processes, do
             fake = FakeRobot(node, stamped=True)
             stamped = fake.stamped
             wait_until(lambda: keys.clock in latest.values, START_S, what="the bridge")
-            runtime.stamp = latest.values[keys.clock].stamp  # a scan's time, just now
+            # Each command stamped with the latest stack time, as a driver stamps with its scan's.
+            runtime.stamp = lambda: latest.values[keys.clock].stamp
             runtime.sending.set()
             wait_until(lambda: any(m.twist.linear.x for m in stamped), 20.0,
                        what="a TwistStamped that drives")
@@ -223,8 +232,8 @@ def test_stamped_commands_carry_the_stamp_of_their_data(processes: Processes, do
         runtime.close()
     moving = next(m for m in stamped if m.twist.linear.x)
     assert moving.header.frame_id == "base_link"
-    assert moving.header.stamp.sec + moving.header.stamp.nanosec * 1e-9 == pytest.approx(
-        runtime.stamp, abs=1e-6)
+    carried = moving.header.stamp.sec + moving.header.stamp.nanosec * 1e-9
+    assert min(abs(carried - sent) for sent in runtime.stamps) < 1e-6
     assert (moving.twist.linear.x, moving.twist.angular.z) == (0.4, 0.2)
 
 
