@@ -17,9 +17,8 @@ from jde_runtime.process import (
 )
 from jde_runtime.protocol import Keys, check_name
 from jde_runtime.registry import resolve
+from jde_runtime.vouching import EXIT_REFUSED
 from jde_runtime.zenoh_session import add_zenoh_arguments, open_session, settings_from_args
-
-EXIT_REFUSED = 3  # the runtime refused this process: another one owns the name
 
 
 def build_parser() -> argparse.ArgumentParser:

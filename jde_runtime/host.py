@@ -21,6 +21,7 @@ from typing import Any
 import zenoh
 
 from jde_runtime import declarations, protocol
+from jde_runtime.authenticity import Signer
 from jde_runtime.clock import ClockMode, SchemaClock
 from jde_runtime.dispatch import Dispatcher, decode_sample
 from jde_runtime.identity import ProcessIdentity, ReplyGate, SchemaHello, SchemaRefusal
@@ -30,6 +31,7 @@ from jde_runtime.publishers import Publishers
 from jde_runtime.query import first_valid_reply
 from jde_runtime.schema import Schema, Subscription
 from jde_runtime.states import SchemaKind, SchemaState
+from jde_runtime.vouching import take_voucher
 from jde_runtime.wire import DropCounter, Message, ParamValue, decode_or_drop
 
 MAX_WAIT_S = 0.05
@@ -65,6 +67,8 @@ class SchemaHost(HostedSchema):
         self._drops = DropCounter(log)
         # Identity (jde_runtime/identity.py) and declared policy (jde_runtime/declarations.py).
         self.identity = ProcessIdentity()
+        self._signer = Signer(self.identity.nonce)
+        self._voucher = take_voucher()  # the supervisor's word (jde_runtime/vouching.py)
         self.refused: str | None = None  # why the runtime refused this process, if it did
         self._gate = ReplyGate(session, keys, log)
         self._declaration = declarations.declaration(schema_type.node or name)
@@ -103,9 +107,11 @@ class SchemaHost(HostedSchema):
                                  self._drops, accept=lambda reply: self._gate.accept(key, reply))
 
     def publish(self, key: str, message: Message) -> None:
-        # What goes to the runtime carries the secret nonce: it proves which process sent it.
-        attachment = self.identity.attachment if key in self._to_runtime else None
-        self._publishers[key].put(message.encode(), attachment=attachment)
+        # What goes to the runtime carries a MAC under the secret nonce: it proves which
+        # process sent it (jde_runtime/authenticity.py).
+        raw = message.encode()
+        attachment = self._signer.attachment(key, raw) if key in self._to_runtime else None
+        self._publishers[key].put(raw, attachment=attachment)
 
     def serve(self, key: str, reply: Callable[[], Message | None]) -> None:
         self._served[key] = reply
@@ -138,7 +144,8 @@ class SchemaHost(HostedSchema):
             started=identity.started,
             operator_root=declared.operator_root if declared is not None else True,
             modulatable=self._modulatable,
-            stimuli=list(declared.stimuli) if declared is not None else []).encode()
+            stimuli=list(declared.stimuli) if declared is not None else [],
+            voucher=self._voucher).encode()
         self._follow_control()
 
     def _follow_control(self) -> None:

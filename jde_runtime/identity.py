@@ -6,11 +6,12 @@ cannot tell them apart (a second token on a live key produces no event). So:
 
 * every schema process draws a public ``instance`` id and a secret ``nonce`` at start; its
   description (answered only to the runtime's describe query) carries both, with its pid, host,
-  Zenoh session id and start time; it attaches the nonce to its reports, motor commands and
-  activation requests, and announces itself with a :class:`SchemaHello`;
+  Zenoh session id and start time; the nonce keys the MAC of its reports, motor commands and
+  activation requests (jde_runtime/authenticity.py), and it announces itself with a
+  :class:`SchemaHello`;
 * the runtime (:class:`Owners`) keeps the *first* process that described itself under a name
   as its owner until that name's liveliness token goes; a later one is logged, told to exit
-  (:class:`SchemaRefusal`), and its reports, motors and requests are ignored (wrong nonce);
+  (:class:`SchemaRefusal`), and its reports, motors and requests are ignored (wrong MAC);
 * a reply names the session that sent it (``Reply.replier_id``), and the router refuses a
   second session with the zid of a connected one: the runtime accepts arbitration replies only
   from the owner's session, and publishes the owner of every service in its tree
@@ -30,6 +31,7 @@ from dataclasses import dataclass, field
 
 import zenoh
 
+from jde_runtime.authenticity import Signed, Verifier
 from jde_runtime.protocol import Keys, SchemaDescription, TreeReply
 from jde_runtime.query import valid_replies
 from jde_runtime.wire import Message, checked_field
@@ -78,25 +80,11 @@ class ProcessIdentity:
     host: str = field(default_factory=lambda: socket.gethostname()[:200])
     started: float = field(default_factory=time.time)
 
-    @property
-    def attachment(self) -> bytes:
-        return self.nonce.encode()
-
 
 def replier_zid(reply: zenoh.Reply) -> str:
     """The Zenoh session id of the process that sent ``reply`` ("" when unknown)."""
     replier = reply.replier_id
     return str(replier.zid) if replier is not None else ""
-
-
-def sample_nonce(sample: zenoh.Sample) -> str:
-    attachment = sample.attachment
-    if attachment is None:
-        return ""
-    try:
-        return attachment.to_bytes().decode("ascii", errors="replace")[:64]
-    except Exception:  # any odd attachment is simply not a nonce
-        return ""
 
 
 @dataclass(frozen=True)
@@ -111,6 +99,8 @@ class Owner:
     host: str = ""
     started: float = 0.0
     description: SchemaDescription | None = None
+    vouched: bool = False  # started by the supervisor (jde_runtime/vouching.py)
+    verifier: Verifier | None = field(default=None, compare=False)  # its messages' MACs
 
     def label(self) -> str:
         return f"pid {self.pid} on {self.host or '?'} (instance {self.instance}, zid {self.zid})"
@@ -123,10 +113,13 @@ class Claim:
     owner: Owner | None
     new: bool
     impostors: list[Owner]
+    replaced: Owner | None = None  # the previous owner, displaced by a vouched process
 
 
 class Owners:
-    """First owner wins, until :meth:`release` (its liveliness token went). Thread-safe: the
+    """First owner wins, until :meth:`release` (its liveliness token went) or a vouched process
+    (the supervisor's: jde_runtime/vouching.py) takes the name from an owner that is not
+    vouched or did not answer this describe round (it died: its restart). Thread-safe: the
     runtime's worker writes, Zenoh callbacks and the motor thread read."""
 
     def __init__(self) -> None:
@@ -134,17 +127,24 @@ class Owners:
         self._owners: dict[str, Owner] = {}
 
     def claim(self, name: str, candidates: list[Owner]) -> Claim:
+        vouched = [c for c in candidates if c.vouched]
         with self._lock:
-            current = self._owners.get(name)
+            current, replaced = self._owners.get(name), None
+            if current is not None and vouched and all(
+                    c.instance != current.instance for c in vouched):
+                answered = any(c.instance == current.instance and c.zid == current.zid
+                               for c in candidates)
+                if not current.vouched or not answered:
+                    replaced, current = current, None
             if current is None and candidates:
-                ordered = sorted(candidates, key=lambda c: (c.started, c.instance))
+                ordered = sorted(vouched or candidates, key=lambda c: (c.started, c.instance))
                 current = self._owners[name] = ordered[0]
                 new = True
             else:
                 new = False
             impostors = [c for c in candidates
                          if current is not None and c.instance != current.instance]
-            return Claim(current, new, impostors)
+            return Claim(current, new, impostors, replaced)
 
     def release(self, name: str) -> Owner | None:
         with self._lock:
@@ -154,22 +154,23 @@ class Owners:
         with self._lock:
             return self._owners.get(name)
 
-    def genuine(self, name: str, nonce: str) -> bool:
-        """Whether ``nonce`` is the one of ``name``'s owner (a message really from it)."""
+    def genuine(self, name: str, message: Signed) -> bool:
+        """Whether ``message`` really comes from ``name``'s owner, and is no replay."""
         with self._lock:
             owner = self._owners.get(name)
-        return owner is not None and bool(nonce) and secrets.compare_digest(owner.nonce, nonce)
+        return owner is not None and owner.verifier is not None and owner.verifier.check(message)
 
     def all(self) -> list[Owner]:
         with self._lock:
             return list(self._owners.values())
 
 
-def candidate(description: SchemaDescription, zid: str) -> Owner:
+def candidate(description: SchemaDescription, zid: str, vouched: bool = False) -> Owner:
     """An Owner candidate from a describe reply; the zid is the replier's, not the claimed."""
     return Owner(name=description.name, zid=zid, instance=description.instance,
                  nonce=description.nonce, pid=description.pid, host=description.host,
-                 started=description.started, description=description)
+                 started=description.started, description=description, vouched=vouched,
+                 verifier=Verifier(description.nonce))
 
 
 class ReplyGate:

@@ -9,11 +9,13 @@ Used by :class:`jde_runtime.service.RuntimeService` from its worker thread (``de
 from __future__ import annotations
 
 import logging
+import os
 from collections.abc import Callable
 
 import zenoh
 
 from jde_runtime import declarations
+from jde_runtime.authenticity import Signed
 from jde_runtime.hierarchy import RequestRefused
 from jde_runtime.identity import (
     Claim,
@@ -33,6 +35,7 @@ from jde_runtime.protocol import (
     ServiceOwner,
 )
 from jde_runtime.query import valid_replies
+from jde_runtime.vouching import vouched
 from jde_runtime.wire import DropCounter
 
 log = logging.getLogger("jde.runtime")
@@ -51,14 +54,16 @@ class Ownership:
         self.schemas = Owners()
         self.services = Owners()
         self.refused = DropCounter(log, what="message refused for its sender's identity")
+        # The supervisor vouches with the runtime's own password (jde_runtime/vouching.py).
+        self._vouch_key = os.environ.get("JDE_ZENOH_PASSWORD") or None
         self.refusals = 0
 
     @property
     def total(self) -> int:
         return self.refused.total + self.refusals
 
-    def genuine(self, name: str, nonce: str) -> bool:
-        return self.schemas.genuine(name, nonce)
+    def genuine(self, name: str, message: Signed) -> bool:
+        return self.schemas.genuine(name, message)
 
     # --- schemas ------------------------------------------------------------------------------
     def describe(self, name: str, timeout: float) -> list[Owner]:
@@ -73,12 +78,17 @@ class Ownership:
             if description.zid and description.zid != zid:
                 log.warning("a describe reply of %s claims session %s but came from %s",
                             name, description.zid, zid)
-            found.append(candidate(description, zid))
+            found.append(candidate(description, zid,
+                                   vouched(self._vouch_key, name, description.voucher)))
         return found
 
     def settle(self, name: str, candidates: list[Owner]) -> Claim:
         """The first process to describe itself under ``name`` owns it; refuse the others."""
         claim = self.schemas.claim(name, candidates)
+        if claim.replaced is not None and claim.owner is not None:
+            log.warning("schema %s: %s takes the name from %s, %s", name, claim.owner.label(),
+                        claim.replaced.label(), "which did not answer (dead)"
+                        if claim.replaced.vouched else "which the supervisor did not start")
         for impostor in claim.impostors:
             self.refuse(name, impostor, claim.owner)
         return claim

@@ -297,6 +297,7 @@ class SchemaDescription(Message):
     operator_root: bool = True  # the operator may wake it as a root
     modulatable: ParamsDict | None = None  # name → [low, high]; None = undeclared (any)
     stimuli: list[str] = checked_field([], max_len=16)  # stimulus names it publishes
+    voucher: str = checked_field("", max_len=128)  # the supervisor's (jde_runtime/vouching.py)
 
 
 @dataclass(frozen=True)

@@ -21,9 +21,10 @@ import zenoh
 
 from jde_runtime import params as parameters
 from jde_runtime.arbitration_memory import ArbitrationMemory
+from jde_runtime.authenticity import Signed, signed
 from jde_runtime.dispatch import Dispatcher, decode_sample
 from jde_runtime.hierarchy import Hierarchy, RequestRefused
-from jde_runtime.identity import Owner, SchemaHello, sample_nonce
+from jde_runtime.identity import Owner, SchemaHello
 from jde_runtime.lockstep import Lockstep
 from jde_runtime.memory import Trimmer
 from jde_runtime.motor_lease import MotorLease
@@ -121,7 +122,7 @@ class RuntimeService:
         # Its stop sheds rather than blocks: the lease is checked on Zenoh's thread.
         self._lease = MotorLease(float(settings["lease_periods"]), self._motor_lock,
                                  lambda: self._forwarded.put(STOP), enabled=not lockstep)
-        self._motor_queue: queue.Queue[tuple[str, MotorCommand, str] | None] = queue.Queue()
+        self._motor_queue: queue.Queue[tuple[str, MotorCommand, Signed] | None] = queue.Queue()
         self._forwarder = threading.Thread(target=self._forward_motors, name="runtime-motors",
                                            daemon=True)
         self._worker = threading.Thread(target=self._run, name="runtime-worker", daemon=True)
@@ -174,10 +175,10 @@ class RuntimeService:
             return
         self._events.put(("alive", name, sample.kind == zenoh.SampleKind.PUT, 0))
 
-    def _genuine(self, name: str, nonce: str, key: str) -> bool:
-        """Whether ``nonce`` is the one of the process that owns ``name``; if not, what came
-        on ``key`` is counted as an impostor's."""
-        if self._owners.genuine(name, nonce):
+    def _genuine(self, name: str, message: Signed, key: str) -> bool:
+        """Whether ``message`` comes from the process that owns ``name`` (its MAC and sequence
+        number: jde_runtime/authenticity.py); if not, it is counted as an impostor's."""
+        if self._owners.genuine(name, message):
             return True
         self._impostors.drop(key, "not from the process that owns the name")
         return False
@@ -189,7 +190,7 @@ class RuntimeService:
             if self._keys.schema_of(key) != report.name:
                 self._drops.drop(key, f"report names {report.name!r}")
                 return
-            if self._genuine(report.name, sample_nonce(sample), key):
+            if self._genuine(report.name, signed(sample), key):
                 self._events.put(("report", report))
 
     def _on_request(self, sample: zenoh.Sample) -> None:
@@ -204,7 +205,7 @@ class RuntimeService:
             self._impostors.drop(key, f"a request naming requester {request.requester!r} on "
                                       f"the key of {speaks_for or 'the operator'!r}")
             return
-        if speaks_for == OPERATOR or self._genuine(speaks_for, sample_nonce(sample), key):
+        if speaks_for == OPERATOR or self._genuine(speaks_for, signed(sample), key):
             self._events.put(("request", request))
 
     def _on_motors(self, sample: zenoh.Sample) -> None:
@@ -213,9 +214,9 @@ class RuntimeService:
         name = self._keys.schema_of(key)
         if command is not None and name is not None:
             if self._lockstep is not None:  # after the report that came before it
-                self._events.put(("motors", name, command, sample_nonce(sample)))
-            elif not self._forward(name, command, sample_nonce(sample), wait=False):
-                self._motor_queue.put((name, command, sample_nonce(sample)))
+                self._events.put(("motors", name, command, signed(sample)))
+            elif not self._forward(name, command, signed(sample), wait=False):
+                self._motor_queue.put((name, command, signed(sample)))
 
     def _on_hello(self, sample: zenoh.Sample) -> None:
         key = str(sample.key_expr)
@@ -243,7 +244,7 @@ class RuntimeService:
         key = str(sample.key_expr)
         done = decode_sample(IterationDone, sample, self._drops)
         if (done is not None and self._keys.schema_of(key) == done.name
-                and self._genuine(done.name, sample_nonce(sample), key)):
+                and self._genuine(done.name, signed(sample), key)):
             self._events.put(("iterated", done))
 
     # --- worker -----------------------------------------------------------------------------
@@ -339,6 +340,8 @@ class RuntimeService:
         (re)appearance in the hierarchy."""
         claim = self._ownership.settle(name, candidates)
         owner = claim.owner
+        if claim.replaced is not None:  # a vouched process took the name: a restart
+            self._hierarchy.died(name)
         if claim.new:
             self._arbitrations.forget(name)
         if claim.new and owner is not None and owner.description is not None:
@@ -377,10 +380,11 @@ class RuntimeService:
         while (item := self._motor_queue.get()) is not None:
             self._forward(*item)
 
-    def _forward(self, name: str, command: MotorCommand, nonce: str, wait: bool = True) -> bool:
+    def _forward(self, name: str, command: MotorCommand, message: Signed,
+                 wait: bool = True) -> bool:
         """Forward ``name``'s command if it owns the motors; False (nothing done) when not
         ``wait``ing and the worker holds the motor lock."""
-        if not self._genuine(name, nonce, self._keys.schema_motors(name)):
+        if not self._genuine(name, message, self._keys.schema_motors(name)):
             return True
         if not self._motor_lock.acquire(blocking=wait):
             return False

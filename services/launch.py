@@ -35,6 +35,7 @@ from typing import IO
 
 from jde_runtime.plugins import registered_schemas
 from jde_runtime.robot import overrides as robot_overrides
+from jde_runtime.vouching import EXIT_REFUSED
 from services.forked import ForkedProcess, Launcher, Process
 from services.output import LineSink
 from simulator.scenario import read_robot
@@ -330,7 +331,14 @@ class Supervisor:
     def _schedule(self, child: Child, now: float) -> None:
         name = child.name
         deaths = self._deaths[name]
-        deaths.append(now)
+        # Refused by the runtime (another process holds the name, maybe an impostor with a
+        # stolen password): never a reason to give up, the name must come back to ours.
+        refused = child.process.returncode == EXIT_REFUSED
+        if refused:
+            self.say(f"{name} was refused by the runtime: another process holds its name "
+                     "(an impostor?); retrying until ours has it", stream=sys.stderr)
+        else:
+            deaths.append(now)
         while deaths and now - deaths[0] > GIVE_UP_WINDOW_S:
             deaths.popleft()
         if len(deaths) >= GIVE_UP_DEATHS:

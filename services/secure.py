@@ -11,6 +11,7 @@ from pathlib import Path
 from jde_runtime import acl
 from jde_runtime.credentials import USERS_FILE, check_directory, check_private, role_environment
 from jde_runtime.exposure import is_loopback
+from jde_runtime.vouching import VOUCHER_ENV, voucher
 from jde_runtime.zenoh_security import TlsFiles
 from jde_runtime.zenoh_session import ZenohSettings
 from services.launch import ProcessSpec
@@ -38,14 +39,18 @@ def role_of(spec: ProcessSpec) -> str:
 
 
 def secure_specs(specs: list[ProcessSpec], secrets_dir: str) -> list[ProcessSpec]:
-    """``specs`` with each child's own credentials (the runtime also gets the users file)."""
+    """``specs`` with each child's own credentials (the runtime also gets the users file, each
+    schema the supervisor's voucher: jde_runtime/vouching.py)."""
     directory = check_directory(secrets_dir)
+    vouch_key = role_environment(directory, acl.RUNTIME)["JDE_ZENOH_PASSWORD"]
     result = []
     for spec in specs:
         env = role_environment(directory, role_of(spec))
         if spec.module == RUNTIME_MODULE:
             env["JDE_ZENOH_USERS"] = str(check_private(directory / USERS_FILE, "users file")
                                          .resolve())
+        if spec.module == SCHEMA_MODULE:
+            env[VOUCHER_ENV] = voucher(vouch_key, spec.name)
         result.append(dataclasses.replace(spec, env=spec.env + tuple(env.items())))
     return result
 

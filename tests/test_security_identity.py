@@ -122,3 +122,34 @@ def test_same_role_rogue_cannot_report_drive_or_request(stack: SecureStack,
     assert [e for e in events if e.kind == "state" and e.name == "kid-a"] == []
     assert observer.state("kid-a") == "ACTIVE"
     assert tree(observer.session, keys).refused >= before + 30
+
+
+def test_what_a_reader_sees_of_a_message_forges_nothing(stack: SecureStack, observer: Observer):
+    """An observer reads kid-a's motor commands with their attachments; a session with
+    kid-a's password then puts its own command with the latest attachment seen (what the
+    "secret" nonce was before), and copies of kid-a's own messages (replays)."""
+    keys = stack.keys
+    seen: list[tuple[bytes, bytes]] = []  # (payload, attachment) of kid-a's commands
+    spy = stack.session("observer")
+    spy.declare_subscriber(keys.schema_motors("kid-a"), lambda s: seen.append(
+        (s.payload.to_bytes(), s.attachment.to_bytes() if s.attachment is not None else b"")))
+    wait_until(lambda: len(seen) >= 3, 10, what="kid-a's commands seen by the observer")
+    rogue = stack.session("kid-a")
+    forged = MotorCommand(v=-0.5, w=1.23, source="kid-a").encode()
+    mark = observer.mark()
+    sent = 0
+    deadline = time.monotonic() + 2.0
+    while time.monotonic() < deadline:
+        payload, attachment = seen[-1]
+        rogue.put(keys.schema_motors("kid-a"), forged, attachment=attachment)
+        rogue.put(keys.schema_motors("kid-a"), payload, attachment=attachment)  # a replay
+        sent += 1
+        time.sleep(0.05)
+    time.sleep(0.3)
+    forwarded = [(e.value, e.name) for e in observer.since(mark) if e.kind == "motors"]
+    assert sent >= 20
+    assert not [v for v, _ in forwarded if v == -0.5], "a forged command reached the motors"
+    speeds = [v for v, source in forwarded if source == "kid-a"]
+    assert SPEED["kid-a"] in speeds  # kid-a's own commands still go through...
+    # ...each once: no replay doubled them (kid-a sends one per 50 ms period).
+    assert len(speeds) <= 2.0 / 0.05 + 8, len(speeds)

@@ -1,0 +1,107 @@
+"""Ownership that heals, on a real ``jde up --secrets`` stack: an attacker holding VFF's
+password holds VFF's liveliness token and answers VFF's describe query when the real VFF is
+killed. The restart the supervisor makes (vouched for: jde_runtime/vouching.py) takes the name
+back and the attacker is refused; the supervisor never gives up on a refused name."""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+from collections.abc import Iterator
+
+import pytest
+import zenoh
+
+from harness.up_process import Up, alive
+from jde_runtime.credentials import create, role_environment
+from jde_runtime.identity import SchemaRefusal
+from jde_runtime.protocol import Keys, SchemaDescription
+from jde_runtime.vouching import EXIT_REFUSED
+from jde_runtime.zenoh_session import ZenohSettings, open_session
+from services import client
+from services.launch import GIVE_UP_DEATHS, ProcessSpec, Supervisor
+from tests.conftest import wait_until
+
+
+@pytest.fixture
+def up(tmp_path, robot) -> Iterator[tuple[Up, dict[str, ZenohSettings]]]:
+    secrets = tmp_path / "secrets"
+    create(secrets)
+    stack = Up(tmp_path, robot, "--secrets", str(secrets), map_name="small", rate=2.0)
+    roles = {}
+    for role in ("vff", "observer"):
+        env = role_environment(secrets, role)
+        roles[role] = ZenohSettings(router=stack.router, robot=robot,
+                                    user=env["JDE_ZENOH_USER"],
+                                    password=env["JDE_ZENOH_PASSWORD"])
+    try:
+        stack.wait_ready()
+        yield stack, roles
+    finally:
+        stack.kill_everything()
+
+
+def vff_owner_pid(session: zenoh.Session, keys: Keys) -> int:
+    reply = client.query_one(session, keys.runtime_tree, client.TreeReply, timeout=1.0)
+    info = next((s for s in reply.schemas if s.name == "vff"), None) if reply else None
+    return info.pid if info is not None and info.alive else 0
+
+
+@pytest.mark.slow
+def test_an_impostor_holding_the_token_never_locks_a_restarted_vff_out(up):
+    stack, roles = up
+    keys = Keys(stack.robot)
+    with open_session(roles["observer"], wait_s=30) as observer, \
+            open_session(roles["vff"], wait_s=30) as attacker:
+        first = stack.pids()["vff"]
+        wait_until(lambda: vff_owner_pid(observer, keys) == first, 30, interval=0.2,
+                   what="the first VFF owning its name (positive control)")
+        refusals: list[SchemaRefusal] = []
+        attacker.declare_subscriber(keys.schema_refused("vff"), lambda s: refusals.append(
+            SchemaRefusal.decode(s.payload.to_bytes())))
+        forged = SchemaDescription(
+            name="vff", kind="actuation", period=0.1, pid=4242, host="attacker",
+            instance="attacker", nonce="f" * 32, zid=str(attacker.zid()), started=1.0).encode()
+        attacker.declare_queryable(keys.schema_describe("vff"),
+                                   lambda query: query.reply(keys.schema_describe("vff"),
+                                                             forged))
+        token = attacker.liveliness().declare_token(keys.schema_alive("vff"))
+        time.sleep(0.5)
+        os.kill(first, signal.SIGKILL)  # the token stays: the attacker holds one too
+        restarted = stack.wait_restart("vff", 1)
+        assert restarted != first and alive(restarted)
+        wait_until(lambda: vff_owner_pid(observer, keys) == restarted, 30, interval=0.2,
+                   what=f"the restarted VFF (pid {restarted}) owning its name; runtime says: "
+                        f"{stack.stdout()[-3000:]}")
+        wait_until(lambda: any(r.instance == "attacker" for r in refusals), 10, interval=0.1,
+                   what="the attacker refused as an impostor")
+        time.sleep(3.0)  # the name stays with it while the attacker goes on
+        assert vff_owner_pid(observer, keys) == restarted and alive(restarted)
+        token.undeclare()
+    out = stack.stdout() + stack.stderr()
+    assert "GAVE UP" not in out and "GIVING UP" not in out, out[-3000:]
+
+
+def test_the_supervisor_never_gives_up_on_a_name_an_impostor_holds(tmp_path, capsys):
+    """Positive control in the same supervisor: a child that fails on its own is given up."""
+    (tmp_path / "refused.py").write_text(f"import sys\nsys.exit({EXIT_REFUSED})\n")
+    (tmp_path / "broken.py").write_text("import sys\nsys.exit(1)\n")
+    output = open(tmp_path / "out.txt", "w")  # noqa: SIM115 - closed below
+    supervisor = Supervisor([ProcessSpec("refused", "refused"), ProcessSpec("broken", "broken")],
+                            output=output, log_dir=tmp_path / "logs", cwd=tmp_path,
+                            env=dict(os.environ, PYTHONPATH=str(tmp_path)))
+    supervisor.start()
+    try:
+        wait_until(lambda: supervisor.supervise() is not None and "broken" in supervisor.gave_up,
+                   60, interval=0.05, what="the supervisor giving up on the broken child")
+        assert supervisor.restarts["refused"] >= GIVE_UP_DEATHS - 1  # refused as often...
+        wait_until(lambda: supervisor.supervise() is not None
+                   and supervisor.restarts["refused"] > GIVE_UP_DEATHS, 30, interval=0.05,
+                   what="the refused child restarted past the give-up count")  # ...and on
+        assert "refused" not in supervisor.gave_up
+    finally:
+        supervisor.stop()
+        output.close()
+    said = (tmp_path / "out.txt").read_text() + capsys.readouterr().err
+    assert "refused was refused by the runtime" in said and "impostor" in said, said
