@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import contextlib
 import itertools
+import logging
 import math
 import threading
 import time
@@ -17,6 +18,7 @@ import numpy as np
 import zenoh
 
 from jde_runtime.files import atomic_path
+from jde_runtime.identity import ReplyGate
 from jde_runtime.protocol import (
     OPERATOR,
     ActivationRequest,
@@ -38,6 +40,7 @@ NAVIGATION = NAVIGATION_SCHEMA
 CONNECT_WAIT_S = 3.0  # s, wall: how long a tool waits for the router
 TRACE_POLL_S = 0.3  # s, wall between two trace queries while the run settles
 M = TypeVar("M", bound=Message)
+log = logging.getLogger("jde.client")
 _goal_ids = itertools.count()
 
 
@@ -119,8 +122,12 @@ def require_navigation(session: zenoh.Session, keys: Keys, router: str) -> None:
 
 
 def grid(session: zenoh.Session, keys: Keys, timeout: float = 3.0) -> OccupancyGrid | None:
-    """The simulator's current map, or None when nobody serves it."""
-    return query_one(session, keys.map, OccupancyGrid, timeout=timeout)
+    """The simulator's current map, or None when nobody serves it: only the reply of the
+    session the runtime names as the map's owner counts (a rogue replier with the simulator's
+    password answered first one goal in five)."""
+    gate = ReplyGate(session, keys, log)
+    return first_valid_reply(session, keys.map, OccupancyGrid, timeout=timeout,
+                             accept=lambda reply: gate.accept(keys.map, reply))
 
 
 def check_goal(x: float, y: float, occupancy: OccupancyGrid | None) -> None:

@@ -195,3 +195,30 @@ def test_map_replies_count_only_from_the_simulator(stack: SecureStack):
     assert gate.rejected == len(replies) - 1
     owners = {owner.key: owner for owner in tree(schema, keys).owners}
     assert owners[keys.map].name == "sim"
+
+
+def test_jde_ctl_goal_checks_the_map_of_the_simulator_only(stack: SecureStack):
+    """Rogue repliers with the simulator's password answer every map query, at once and late,
+    with a 2×2 map; jde-ctl goal keeps the reply of the session the runtime names (main: whichever
+    came first, and the goal was refused as outside the map 'rogue')."""
+    keys = stack.keys
+    rogue = OccupancyGrid(name="rogue", version=1, resolution=0.05, width=2, height=2,
+                          cells=bytes(4)).encode()
+    def late(query: zenoh.Query) -> None:  # kept by a default (latest reply) consolidation
+        threading.Timer(0.2, lambda: (query.reply(keys.map, rogue), query.drop())).start()
+
+    heard = counting_queryable(stack.session("sim"), keys.map,
+                               lambda query: query.reply(keys.map, rogue))
+    counting_queryable(stack.session("sim"), keys.map, late)
+    env = dict(os.environ, PYTHONPATH=str(REPO), JDE_ROUTER=stack.endpoint, JDE_ROBOT="robot",
+               **stack.env("operator"))
+    outcomes = []
+    for _ in range(6):
+        result = subprocess.run([sys.executable, "-m", "services.ctl", "goal", str(GOAL[0]),
+                                 str(GOAL[1])], cwd=REPO, env=env, capture_output=True,
+                                text=True, timeout=60)
+        outcomes.append((result.returncode, result.stdout[-300:] + result.stderr[-300:]))
+    subprocess.run([sys.executable, "-m", "services.ctl", "cancel"], cwd=REPO, env=env,
+                   capture_output=True, timeout=60)
+    assert len(heard) >= 6  # the rogue was asked every time
+    assert all(code == 0 and "rogue" not in text for code, text in outcomes), outcomes
