@@ -72,6 +72,23 @@ def role_environment(directory: str | os.PathLike[str], role: str) -> dict[str, 
             "JDE_ZENOH_PASSWORD": values["JDE_ZENOH_PASSWORD"]}
 
 
+CREDENTIALS_ENV = "JDE_ZENOH_CREDENTIALS"
+"""Names this process's ``<role>.env`` file (mode 0600): how a supervisor hands a child its
+password. A password in the environment sits in ``/proc/PID/environ`` for the process's whole
+life (root and the same user read it); a path to a private file says nothing."""
+
+
+def process_credentials() -> tuple[str | None, str | None]:
+    """(user, password) of this process: from the file ``JDE_ZENOH_CREDENTIALS`` names, else
+    ``JDE_ZENOH_USER`` / ``JDE_ZENOH_PASSWORD`` (a user's shell, a container's env file)."""
+    path = os.environ.get(CREDENTIALS_ENV)
+    if path:
+        values = read_env_file(path)
+        return values.get("JDE_ZENOH_USER") or None, values.get("JDE_ZENOH_PASSWORD") or None
+    return (os.environ.get("JDE_ZENOH_USER") or None,
+            os.environ.get("JDE_ZENOH_PASSWORD") or None)
+
+
 def check_directory(directory: str | os.PathLike[str]) -> Path:
     """The secrets directory, refused when group or others may enter it or read any file in
     it (one leaked file is one role's password: the whole set is checked at once)."""

@@ -9,13 +9,13 @@ Used by :class:`jde_runtime.service.RuntimeService` from its worker thread (``de
 from __future__ import annotations
 
 import logging
-import os
 from collections.abc import Callable
 
 import zenoh
 
 from jde_runtime import declarations
 from jde_runtime.authenticity import Signed
+from jde_runtime.credentials import process_credentials
 from jde_runtime.hierarchy import RequestRefused
 from jde_runtime.identity import (
     Claim,
@@ -55,7 +55,7 @@ class Ownership:
         self.services = Owners()
         self.refused = DropCounter(log, what="message refused for its sender's identity")
         # The supervisor vouches with the runtime's own password (jde_runtime/vouching.py).
-        self._vouch_key = os.environ.get("JDE_ZENOH_PASSWORD") or None
+        self._vouch_key = process_credentials()[1]
         self.refusals = 0
 
     @property

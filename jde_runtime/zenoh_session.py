@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import zenoh
 
 from jde_runtime import zenoh_security
+from jde_runtime.credentials import process_credentials
 from jde_runtime.exposure import check_exposure as exposure_check
 from jde_runtime.zenoh_security import TlsFiles
 
@@ -76,9 +77,8 @@ def settings_from_args(args: argparse.Namespace, *, host_router: bool = False,
     """The settings of ``args`` and the environment; ValueError (jde_runtime.exposure) for a
     session beyond loopback without authentication unless --insecure (``exposure`` False:
     the caller checks it itself, knowing credentials it adds later)."""
-    settings = ZenohSettings(router=args.router, robot=args.robot,
-                             user=os.environ.get("JDE_ZENOH_USER") or None,
-                             password=os.environ.get("JDE_ZENOH_PASSWORD") or None,
+    user, password = process_credentials()
+    settings = ZenohSettings(router=args.router, robot=args.robot, user=user, password=password,
                              users_file=zenoh_security.users_file_from_env(),
                              tls=zenoh_security.tls_from(args),
                              insecure=bool(getattr(args, "insecure", False)))

@@ -9,7 +9,13 @@ import os
 from pathlib import Path
 
 from jde_runtime import acl
-from jde_runtime.credentials import USERS_FILE, check_directory, check_private, role_environment
+from jde_runtime.credentials import (
+    CREDENTIALS_ENV,
+    USERS_FILE,
+    check_directory,
+    check_private,
+    role_environment,
+)
 from jde_runtime.exposure import is_loopback
 from jde_runtime.vouching import VOUCHER_ENV, voucher
 from jde_runtime.zenoh_security import TlsFiles
@@ -45,7 +51,10 @@ def secure_specs(specs: list[ProcessSpec], secrets_dir: str) -> list[ProcessSpec
     vouch_key = role_environment(directory, acl.RUNTIME)["JDE_ZENOH_PASSWORD"]
     result = []
     for spec in specs:
-        env = role_environment(directory, role_of(spec))
+        role = role_of(spec)
+        role_environment(directory, role)  # (checked now: a bad file fails jde up, not a child)
+        # The path of the role's 0600 file, not the password (jde_runtime/credentials.py).
+        env = {CREDENTIALS_ENV: str((directory / f"{role}.env").resolve())}
         if spec.module == RUNTIME_MODULE:
             env["JDE_ZENOH_USERS"] = str(check_private(directory / USERS_FILE, "users file")
                                          .resolve())

@@ -9,6 +9,7 @@ import os
 import signal
 import time
 from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 import zenoh
@@ -105,3 +106,26 @@ def test_the_supervisor_never_gives_up_on_a_name_an_impostor_holds(tmp_path, cap
         output.close()
     said = (tmp_path / "out.txt").read_text() + capsys.readouterr().err
     assert "refused was refused by the runtime" in said and "impostor" in said, said
+
+
+@pytest.mark.slow
+def test_no_child_of_a_secure_stack_holds_a_password_in_its_environment(tmp_path, robot):
+    """Spawned children (JDE_ZYGOTE=0: each its own exec, its environment in /proc) get the
+    path of their role's 0600 file, never the password; the stack coming up is the positive
+    control (every child authenticated with it)."""
+    secrets = tmp_path / "secrets"
+    create(secrets)
+    passwords = {role: role_environment(secrets, role)["JDE_ZENOH_PASSWORD"]
+                 for role in ("runtime", "sim", "vff", "navigation", "operator")}
+    stack = Up(tmp_path, robot, "--secrets", str(secrets), map_name="small", rate=2.0,
+               env={"JDE_ZYGOTE": "0"})
+    try:
+        pids = stack.wait_ready()
+        assert {"runtime", "sim", "vff", "navigation"} <= set(pids)
+        for name, pid in pids.items():
+            environ = Path(f"/proc/{pid}/environ").read_bytes().decode(errors="replace")
+            assert "JDE_ZENOH_PASSWORD" not in environ, name
+            assert not [role for role, word in passwords.items() if word in environ], name
+            assert "JDE_ZENOH_CREDENTIALS=" in environ, name
+    finally:
+        stack.kill_everything()

@@ -31,6 +31,7 @@ from pathlib import Path
 import msgpack
 import zenoh
 
+from jde_runtime.credentials import process_credentials
 from jde_runtime.exposure import check_exposure
 from jde_runtime.process import setup_logging, stop_on_signals
 from jde_runtime.protocol import Clock, Keys, TreeReply, check_name
@@ -236,8 +237,9 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         hosted = not args.external_router  # (a hosted replay router has no users file)
-        check_exposure(check_endpoint(args.router), host_router=hosted, authenticated=not hosted
-                       and bool(os.environ.get("JDE_ZENOH_USER")), insecure=args.insecure)
+        user, password = process_credentials()
+        check_exposure(check_endpoint(args.router), host_router=hosted,
+                       authenticated=not hosted and bool(user), insecure=args.insecure)
         if not args.recording.is_file():
             raise ValueError(f"no recording {args.recording}")
         robot, _ = recorded_robot(args.recording)
@@ -249,8 +251,7 @@ def main(argv: list[str] | None = None) -> int:
     setup_logging("jde.replay", args.verbose)
     stop = stop_on_signals()
     settings = ZenohSettings(router=args.router, robot=target.robot,
-                             user=os.environ.get("JDE_ZENOH_USER") or None,
-                             password=os.environ.get("JDE_ZENOH_PASSWORD") or None)
+                             user=user, password=password)
     try:
         session = open_session(settings, host_router=not args.external_router, stop=stop,
                                wait_s=10.0)
