@@ -2,7 +2,9 @@
 the tree as fast as it can, an operator putting 60 MB requests. Each key has its size
 (jde_runtime/limits.py), the runtime answers the tree in batches (jde_runtime/tree.py) and
 hands memory back (jde_runtime/memory.py): the legitimate queries and messages of the same run
-get through."""
+get through. (The tree flood passes on main too on a 2-core machine, whose flooders reach
+~1.5 k queries a second: the 10-30 s stall reported at 3 k a second was not reproduced; the
+oversized puts fail there: they reach the runtime and stay in its memory.)"""
 
 from __future__ import annotations
 
@@ -20,13 +22,32 @@ FLOOD_S = 5.0
 MB = 1024 * 1024
 
 
+TOYS = "harness.toy_schemas"
+KIDS = ("kid-a", "kid-b")
+
+
 @pytest.fixture
 def stack(tmp_path) -> Iterator[SecureStack]:
-    secure = SecureStack(tmp_path)
+    secure = SecureStack(tmp_path, extra_schemas=("parent", *KIDS))
     try:
         secure.start_runtime()
-        wait_until(lambda: tree(secure.session("operator"), secure.keys) is not None, 60,
-                   interval=0.2, what="the runtime answering")
+        # A tree worth building and a worker with reports to handle, as in a real stack.
+        secure.start("parent", "jde_runtime.cli", "parent", "--class", f"{TOYS}:ToyParent",
+                     "--clock", "wall", "--param", "period=0.05",
+                     "--param", "children=kid-a,kid-b", "--param", "priority=kid-a,kid-b",
+                     role="parent")
+        for kid in KIDS:
+            ready = tmp_path / f"{kid}.ready"
+            ready.touch()
+            secure.start(kid, "jde_runtime.cli", kid, "--class", f"{TOYS}:ToyChild",
+                         "--clock", "wall", "--param", "period=0.05",
+                         "--param", f"ready_file={ready}", role=kid)
+        operator = secure.session("operator")
+        wait_until(lambda: (t := tree(operator, secure.keys)) is not None
+                   and {"parent", *KIDS} <= {s.name for s in t.schemas if s.alive}, 60,
+                   interval=0.2, what="the toy schemas alive")
+        operator.put(secure.keys.runtime_request, ActivationRequest(
+            requester="", target="parent", action="wake").encode())
         yield secure
     finally:
         secure.close()
@@ -40,9 +61,10 @@ def rss_mib(pid: int) -> float:
 
 def test_a_tree_query_flood_leaves_the_runtime_answering_others(stack: SecureStack):
     operator = stack.session("operator")
-    flood = stack.start("flood", "harness.flood", stack.keys.runtime_tree, "0", str(FLOOD_S),
-                        "--queries", role="observer")
-    wait_until(lambda: "flooding" in stack.log("flood"), 30, what="the flood started")
+    floods = [stack.start(f"flood-{i}", "harness.flood", stack.keys.runtime_tree, "0",
+                          str(FLOOD_S), "--queries", role="observer") for i in range(2)]
+    wait_until(lambda: all("flooding" in stack.log(f"flood-{i}") for i in range(2)), 30,
+               what="the floods started")
     answered, asked = [], 0
     deadline = time.monotonic() + FLOOD_S
     while time.monotonic() < deadline:  # the operator's own queries, during the flood
@@ -51,13 +73,15 @@ def test_a_tree_query_flood_leaves_the_runtime_answering_others(stack: SecureSta
                         and time.monotonic() - started)
         asked += 1
         time.sleep(0.25)
-    assert flood.wait(30) == 0
-    queries, _, got = stack.log("flood").split("queries ")[1].split()[:3]
+    assert all(flood.wait(30) == 0 for flood in floods)
+    counts = [stack.log(f"flood-{i}").split("queries ")[1].split()[:3] for i in range(2)]
+    queries = sum(int(c[0]) for c in counts)
+    got = sum(int(c[2]) for c in counts)
     late = [a for a in answered if a is False]
-    print(f"\nflood: {queries} tree queries in {FLOOD_S:g} s, {got} answered; the operator's: "
+    print(f"\nfloods: {queries} tree queries in {FLOOD_S:g} s, {got} answered; the operator's: "
           f"{asked - len(late)} of {asked} answered, slowest "
           f"{max((a for a in answered if a is not False), default=0):.3f} s")
-    assert int(queries) > 1000, "the flood did not flood"
+    assert queries > 1000, "the floods did not flood"
     assert len(late) <= 1, answered
     assert tree(operator, stack.keys, timeout=1.0) is not None  # and right after
 
