@@ -222,3 +222,31 @@ def test_jde_ctl_goal_checks_the_map_of_the_simulator_only(stack: SecureStack):
                    capture_output=True, timeout=60)
     assert len(heard) >= 6  # the rogue was asked every time
     assert all(code == 0 and "rogue" not in text for code, text in outcomes), outcomes
+
+
+def test_the_viewer_shows_the_map_of_the_simulator_only(stack: SecureStack):
+    """The live view asks the map as the operator; rogue repliers with the simulator's
+    password answer at once and late (main: the late rogue's map was shown)."""
+    from viewer.web import Viewer  # the web server's module, only for this test
+
+    keys = stack.keys
+    rogue = OccupancyGrid(name="rogue", version=1, resolution=0.05, width=2, height=2,
+                          cells=bytes(4)).encode()
+
+    def late(query: zenoh.Query) -> None:
+        threading.Timer(0.2, lambda: (query.reply(keys.map, rogue), query.drop())).start()
+
+    heard = counting_queryable(stack.session("sim"), keys.map,
+                               lambda query: query.reply(keys.map, rogue))
+    counting_queryable(stack.session("sim"), keys.map, late)
+    stop = threading.Event()
+    viewer = Viewer(stack.settings("operator"), stop)
+    source = threading.Thread(target=viewer.run_source, daemon=True)
+    source.start()
+    try:
+        grid = wait_until(lambda: viewer.state.grid, 30, interval=0.1,
+                          what="the viewer's map")
+        assert heard and grid.name == "small", grid.name
+    finally:
+        stop.set()
+        source.join(10)

@@ -21,11 +21,15 @@ OnSample = Callable[[str, bytes], None]
 OnAlive = Callable[[str, bool], None]
 
 
-def query_raw(session: zenoh.Session, key: str, timeout: float = 2.0) -> bytes | None:
-    """The payload of the first good reply to a query on ``key``, or None."""
+def query_raw(session: zenoh.Session, key: str, timeout: float = 2.0,
+              accept: Callable[[zenoh.Reply], bool] | None = None) -> bytes | None:
+    """The payload of the first good reply to a query on ``key``, or None. With ``accept``,
+    every reply as it comes (no consolidation) and only those it accepts (the owner's:
+    jde_runtime.identity.ReplyGate)."""
+    options = {"consolidation": zenoh.ConsolidationMode.NONE} if accept is not None else {}
     try:
-        for reply in session.get(key, timeout=timeout):
-            if reply.ok is not None:
+        for reply in session.get(key, timeout=timeout, **options):
+            if reply.ok is not None and (accept is None or accept(reply)):
                 return reply.ok.payload.to_bytes()
     except zenoh.ZError as error:
         log.debug("query %s failed: %s", key, error)

@@ -22,6 +22,7 @@ import logging
 import sys
 import threading
 import time
+from collections.abc import Callable
 from http import HTTPStatus
 from pathlib import Path
 from typing import Any
@@ -34,6 +35,7 @@ from websockets.http11 import Request, Response
 
 from jde_runtime import params as parameters
 from jde_runtime.exposure import check_listen_host
+from jde_runtime.identity import ReplyGate
 from jde_runtime.process import setup_logging, stop_on_signals
 from jde_runtime.protocol import Keys, OccupancyGrid, TreeReply
 from jde_runtime.wire import MalformedMessage
@@ -103,6 +105,7 @@ class Viewer:
         self.source = Source(settings, live_keys(self.keys), self.state.feed,
                              self.state.set_alive, stop)
         self._asked_gradient = False
+        self._gate: ReplyGate | None = None  # the map and the field: their owner's replies
         self.source.pollers += [Poller(TREE_PERIOD_S, self._poll_tree),
                                 Poller(MAP_PERIOD_S, self._poll_map),
                                 Poller(GRADIENT_PERIOD_S, self._poll_gradient)]
@@ -111,16 +114,26 @@ class Viewer:
         self.state.set_tree(_decoded(TreeReply, query_raw(session, self.keys.runtime_tree,
                                                           timeout=1.0)))
 
+    def _owned(self, session: zenoh.Session, key: str) -> Callable[[zenoh.Reply], bool]:
+        """Accepts only the reply of the session the runtime names as ``key``'s owner (a rogue
+        with the simulator's password answered the map too)."""
+        if self._gate is None:
+            self._gate = ReplyGate(session, self.keys, log)
+        gate = self._gate
+        return lambda reply: gate.accept(key, reply)
+
     def _poll_map(self, session: zenoh.Session) -> None:
         if self.state.map_wanted:
-            self.state.set_grid(_decoded(OccupancyGrid, query_raw(session, self.keys.map)))
+            self.state.set_grid(_decoded(OccupancyGrid, query_raw(
+                session, self.keys.map, accept=self._owned(session, self.keys.map))))
 
     def _poll_gradient(self, session: zenoh.Session) -> None:
         # Once at start (a field built before the view), then while one is missing.
         if not self._asked_gradient or self.state.wants_gradient():
             self._asked_gradient = True
+            key = self.keys.stimulus("gradient")
             gradient = _decoded(GradientField, query_raw(
-                session, self.keys.stimulus("gradient"), timeout=2.0))
+                session, key, timeout=2.0, accept=self._owned(session, key)))
             status = self.state.status
             if gradient is not None and (status is None or status.goal_id == gradient.goal_id):
                 self.state.set_gradient(gradient)
