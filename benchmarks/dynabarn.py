@@ -112,15 +112,15 @@ def write(directory: Path, seed: int, per_band: int, radius: float,
     return path
 
 
-def run_local(path: Path, clearance: float) -> list[dict]:
+def run_local(path: Path, overrides: dict[str, list[str]] | None = None) -> list[dict]:
     from harness.local import LocalRuntime
     from harness.local_eval import evaluate_local
     from simulator.scenario import load_scenarios
 
     scenario_set = load_scenarios(path)
-    runtime = LocalRuntime.registered(
-        overrides={"navigation": [f"trace_dir={path.parent / 'traces'}"]},
-        robot=scenario_set.robot)
+    nodes = {name: list(values) for name, values in (overrides or {}).items()}
+    nodes.setdefault("navigation", []).insert(0, f"trace_dir={path.parent / 'traces'}")
+    runtime = LocalRuntime.registered(overrides=nodes, robot=scenario_set.robot)
     records = []
     for scenario in scenario_set.scenarios:
         began = time.perf_counter()
@@ -162,6 +162,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--bands", default=",".join(BANDS), help="comma-separated")
     parser.add_argument("--radius", type=float, default=JACKAL_RADIUS, help="robot radius, m")
     parser.add_argument("--json", type=Path, metavar="OUT.json", help="with --run: the records")
+    parser.add_argument("--set", action="append", default=[], metavar="SCHEMA:KEY=VALUE",
+                        help="with --run: a schema parameter (repeatable), e.g. "
+                             "give-way:threat_margin=0.8")
     args = parser.parse_args(argv)
     bands = [band for band in args.bands.split(",") if band]
     if not bands or any(band not in BANDS for band in bands) or args.per_band < 1:
@@ -173,12 +176,18 @@ def main(argv: list[str] | None = None) -> int:
     if args.write:
         print(f"wrote {write(args.write, args.seed, args.per_band, args.radius, bands)}")
         return 0
+    overrides: dict[str, list[str]] = {}
+    for item in args.set:
+        schema, _, value = item.partition(":")
+        if not schema or "=" not in value:
+            parser.error(f"--set {item!r}: expected SCHEMA:KEY=VALUE")
+        overrides.setdefault(schema, []).append(value)
     with tempfile.TemporaryDirectory(prefix="dynabarn-") as scratch:
         began = time.perf_counter()
         print(f"== DynaBARN-style, seed {args.seed}, {args.per_band} per band, radius "
-              f"{args.radius} m, in-process loop")
+              f"{args.radius} m, in-process loop" + (f", {' '.join(args.set)}" if args.set else ""))
         records = run_local(write(Path(scratch), args.seed, args.per_band, args.radius, bands),
-                            clearance)
+                            overrides)
     if args.json:
         args.json.write_text(json.dumps(records, indent=2) + "\n")
     report(records, clearance)
