@@ -224,7 +224,7 @@ def _navigation_trouble(session: zenoh.Session, keys: Keys, settings: ZenohSetti
     try:
         info = client.navigation_info(session, keys, settings.router)
     except client.StackError as error:
-        return str(error).split(":")[0]  # no runtime, Navigation dead or unknown
+        return str(error).split(": ")[0]  # the cause, without the hint (an endpoint has ":" too)
     if info.state == SchemaState.SLEPT:
         return "cancelled"
     return ""

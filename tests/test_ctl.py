@@ -181,3 +181,15 @@ def test_teleop_from_a_script_drives_the_intruder(stack: StackClient, client, ro
         assert result.returncode == 2 and "stdin line 1" in one_line_error(result)
     finally:
         subscriber.undeclare()
+
+
+def test_what_keeps_navigation_silent_is_said_whole(monkeypatch):
+    """The cause of a StackError without its hint: an endpoint's ':' is no separator."""
+    def no_runtime(session, keys, router):  # noqa: ANN001, ANN202
+        raise ctl.client.StackError(f"no runtime at {router} for robot 'r': is `jde up` "
+                                    "running?")
+
+    monkeypatch.setattr(ctl.client, "navigation_info", no_runtime)
+    settings = ctl.ZenohSettings(router="tcp/127.0.0.1:7447", robot="r")
+    trouble = ctl._navigation_trouble(None, ctl.Keys("r"), settings)  # type: ignore[arg-type]
+    assert trouble == "no runtime at tcp/127.0.0.1:7447 for robot 'r'"
