@@ -38,8 +38,15 @@ DESTINATIONS = {
 
 
 @pytest.fixture(scope="module")
+def maps_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Where the tests write their own maps: the simulator opens maps only from the shipped
+    ones and the directories it is given (--maps)."""
+    return tmp_path_factory.mktemp("maps")
+
+
+@pytest.fixture(scope="module")
 def stack(router_endpoint: str, tmp_path_factory: pytest.TempPathFactory,
-          request: pytest.FixtureRequest):
+          request: pytest.FixtureRequest, maps_dir: Path):
     robot = f"nav{os.getpid()}"
     log_dir = tmp_path_factory.mktemp("stack")
     processes = Processes(router_endpoint, robot, log_dir)
@@ -47,7 +54,8 @@ def stack(router_endpoint: str, tmp_path_factory: pytest.TempPathFactory,
     client = StackClient(session, robot)
     failed_before = request.session.testsfailed
     try:
-        start_stack(processes, "office", rate=RATE, trace_dir=str(log_dir / "traces"))
+        start_stack(processes, "office", rate=RATE, trace_dir=str(log_dir / "traces"),
+                    extra_sim_args=("--maps", str(maps_dir)))
         client.wait_ready()
         yield client, log_dir / "traces"
     finally:
@@ -169,9 +177,9 @@ def test_bad_goal_fails_with_its_reason_and_the_robot_stays(stack, goal, reason)
     assert moved < 0.05, moved
 
 
-def test_unreachable_goal(stack, tmp_path):
+def test_unreachable_goal(stack, maps_dir):
     client, _ = stack
-    closed = write_closed_map(tmp_path)
+    closed = write_closed_map(maps_dir)
     try:
         client.reset((1.0, 1.0, 0.0), map_name=str(closed))
         mark = client.mark()
