@@ -258,7 +258,8 @@ def test_a_healed_partition_resumes_the_run(link: Link, children: NamespacedProc
     back. Either way the healed run goes on to the goal; stale commands never drive."""
     robot = f"p{os.getpid()}"
     _start_split_stack(children, link, robot, RATE / 2, tmp_path / "traces")
-    env = dict(os.environ, PYTHONPATH=str(REPO))
+    # The namespaces stand for two machines of one private network, without credentials.
+    env = dict(os.environ, PYTHONPATH=str(REPO), JDE_INSECURE="1")
     ctl = subprocess.Popen(
         ["ip", "netns", "exec", link.a, sys.executable, "-m", "services.ctl", "goal",
          str(GOAL[0]), str(GOAL[1]), "--wait", "--timeout", str(GOAL_TIMEOUT_S),

@@ -112,13 +112,14 @@ def test_the_supervisor_never_gives_up_on_a_name_an_impostor_holds(tmp_path, cap
 def test_no_child_of_a_secure_stack_holds_a_password_in_its_environment(tmp_path, robot):
     """Spawned children (JDE_ZYGOTE=0: each its own exec, its environment in /proc) get the
     path of their role's 0600 file, never the password; the stack coming up is the positive
-    control (every child authenticated with it)."""
+    control (every child authenticated with it). SPT_NOENV keeps setproctitle from writing
+    the title over the environment's memory, so /proc shows what the child was given."""
     secrets = tmp_path / "secrets"
     create(secrets)
     passwords = {role: role_environment(secrets, role)["JDE_ZENOH_PASSWORD"]
                  for role in ("runtime", "sim", "vff", "navigation", "operator")}
     stack = Up(tmp_path, robot, "--secrets", str(secrets), map_name="small", rate=2.0,
-               env={"JDE_ZYGOTE": "0"})
+               env={"JDE_ZYGOTE": "0", "SPT_NOENV": "1"})
     try:
         pids = stack.wait_ready()
         assert {"runtime", "sim", "vff", "navigation"} <= set(pids)
