@@ -109,6 +109,13 @@ def test_the_driven_ros2_robot_is_stopped_within_the_lease(tmp_path: Path, robot
     def stop_after(at: float) -> float | None:
         return next((t for t in _events(drive_log.read_text(), "ZERO") if t > at), None)
 
+    def driving_at(at: float) -> bool:
+        """Whether the robot's last change of motion up to ``at`` was to move."""
+        log = drive_log.read_text()
+        moves = [t for t in _events(log, "MOVE") if t <= at]
+        zeros = [t for t in _events(log, "ZERO") if t <= at]
+        return bool(moves) and (not zeros or moves[-1] > zeros[-1])
+
     def pid(name: str) -> int:
         text = up_log.read_text()
         found = re.findall(rf"{name} \(pid (\d+)", text) + re.findall(
@@ -129,9 +136,13 @@ def test_the_driven_ros2_robot_is_stopped_within_the_lease(tmp_path: Path, robot
         stopped = poll(lambda: stop_after(terminated), 10.0, "the stopping bridge's zero Twist")
         assert stopped - terminated <= lease + slack
         poll(lambda: moving_after(stopped), 60.0, "driven again by the restarted bridge")
+        # Killed while it drives (on a loaded machine the stack may hold it a moment on its
+        # own: the runtime's command lease of a late driver).
+        poll(lambda: driving_at(time.monotonic()), 30.0, "the robot driving")
         os.kill(pid("runtime"), signal.SIGKILL)
         killed = time.monotonic()
-        stopped = poll(lambda: stop_after(killed), 10.0, "a zero Twist for the dead runtime")
+        stopped = killed if not driving_at(killed) else poll(
+            lambda: stop_after(killed), 10.0, "a zero Twist for the dead runtime")
         assert stopped - killed <= lease + slack
     finally:
         stack.send_signal(signal.SIGINT)
