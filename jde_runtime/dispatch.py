@@ -46,9 +46,12 @@ class Dispatcher:
     across all the keys. Handlers may be added at any time; ``keep`` holds each declared
     subscriber until the owner's end (e.g. an ``ExitStack``'s ``enter_context``)."""
 
-    def __init__(self, session: zenoh.Session, keep: Callable[[Any], Any]) -> None:
+    def __init__(self, session: zenoh.Session, keep: Callable[[Any], Any],
+                 accept: Callable[[str, zenoh.Sample], bool] | None = None) -> None:
         self._session = session
         self._keep = keep
+        # Checked once per sample before any handler (a schema's sensor signatures).
+        self._accept = accept
         self._handlers: dict[str, tuple[Handler, ...]] = {}
 
     def add(self, key: str, handler: Handler) -> None:
@@ -59,6 +62,8 @@ class Dispatcher:
                 functools.partial(self._deliver, key), indirect=False)))
 
     def _deliver(self, key: str, sample: zenoh.Sample) -> None:
+        if self._accept is not None and not self._accept(key, sample):
+            return
         for handler in self._handlers[key]:
             try:
                 handler(sample)

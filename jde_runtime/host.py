@@ -30,6 +30,7 @@ from jde_runtime.process import set_realtime
 from jde_runtime.publishers import Publishers
 from jde_runtime.query import first_valid_reply
 from jde_runtime.schema import Schema, Subscription
+from jde_runtime.sensor_gate import SensorGate
 from jde_runtime.states import SchemaKind, SchemaState
 from jde_runtime.vouching import take_voucher
 from jde_runtime.wire import DropCounter, Message, ParamValue, decode_or_drop
@@ -62,8 +63,10 @@ class SchemaHost(HostedSchema):
         self._order_since = 0.0  # s monotonic
         # Every subscription of the schema in arrival order (jde_runtime.dispatch): the data
         # of an instant come before its clock and its order.
-        self._inputs = Dispatcher(session, self._declare)
         log = logging.getLogger(f"jde.{name}")
+        # The simulator's sensor data only, signed under the key the runtime names for it.
+        self.sensors = SensorGate(session, keys, log, stop)
+        self._inputs = Dispatcher(session, self._declare, self.sensors.accept)
         self._drops = DropCounter(log)
         # Identity (jde_runtime/identity.py) and declared policy (jde_runtime/declarations.py).
         self.identity = ProcessIdentity()

@@ -68,6 +68,7 @@ class ServiceDescription(ProcessAnnouncement):
     """A non-schema service (the simulator) describing its process to the runtime."""
 
     started: float = checked_field(0.0, low=0.0)  # s, time.time() at process start
+    public_key: str = checked_field("", max_len=64)  # its sensor data's (sensor_signing.py)
 
 
 @dataclass(frozen=True)
@@ -100,6 +101,7 @@ class Owner:
     started: float = 0.0
     description: SchemaDescription | None = None
     vouched: bool = False  # started by the supervisor (jde_runtime/vouching.py)
+    public_key: str = ""  # the simulator's: its sensor data's signatures (sensor_signing.py)
     verifier: Verifier | None = field(default=None, compare=False)  # its messages' MACs
 
     def label(self) -> str:

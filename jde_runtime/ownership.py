@@ -139,7 +139,8 @@ class Ownership:
                                                 self._drops):
             found.append(Owner(name=SIM, zid=replier_zid(reply), instance=description.instance,
                                pid=description.pid, host=description.host,
-                               started=description.started))
+                               started=description.started,
+                               public_key=description.public_key))
         claim = self.services.claim(SIM, found)
         if claim.new and claim.owner is not None:
             log.info("simulator %s serves the map", claim.owner.label())
@@ -163,4 +164,8 @@ class Ownership:
         if sim is not None:
             owners += [ServiceOwner(key=key, zid=sim.zid, name=SIM)
                        for key in (keys.map, keys.sim_control, keys.sim_describe)]
+            if sim.public_key:  # schemas check its sensor data (jde_runtime/sensor_gate.py)
+                owners += [ServiceOwner(key=key, zid=sim.zid, name=SIM,
+                                        public_key=sim.public_key)
+                           for key in (keys.clock, keys.laser, keys.pose, keys.collision)]
         return owners

@@ -416,6 +416,8 @@ class ServiceOwner(Message):
     key: str = checked_field(max_len=512)
     zid: str = checked_field(max_len=64)
     name: str = ""
+    # Sensor keys: the Ed25519 public key its samples are signed under (sensor_signing.py).
+    public_key: str = checked_field("", max_len=64)
 
 
 @dataclass(frozen=True)

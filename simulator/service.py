@@ -30,6 +30,7 @@ from jde_runtime.params import (
 from jde_runtime.process import set_realtime, setup_logging, stop_on_signals
 from jde_runtime.protocol import Clock, Keys, MotorCommand, StepGrant
 from jde_runtime.robot import overrides as robot_overrides
+from jde_runtime.sensor_signing import SensorSigner
 from jde_runtime.wire import DropCounter, MalformedMessage, Message
 from jde_runtime.zenoh_session import add_zenoh_arguments, open_session, settings_from_args
 from maps import MapError
@@ -165,12 +166,17 @@ class Outlet:
     def __init__(self) -> None:
         self.publishers: dict[str, zenoh.Publisher] = {}
         self.on_publish: dict[str, Any] = {}
+        # Sensor data carry a signature the schemas check (jde_runtime/sensor_signing.py).
+        self.signer = SensorSigner()
+        self.signed: frozenset[str] = frozenset()
 
     def emit(self, key: str, message: Message) -> None:
         publisher = self.publishers.get(key)
         if publisher is None:
             return
-        publisher.put(encode(message))
+        raw = encode(message)
+        publisher.put(raw, attachment=self.signer.attachment(key, raw)
+                      if key in self.signed else None)
         hook = self.on_publish.get(key)
         if hook is not None:
             hook(message)
@@ -207,7 +213,7 @@ class SimService:
         # Tells the runtime which session serves the map (schemas accept no other's reply).
         self.description = ServiceDescription(
             name="sim", instance=identity.instance, pid=identity.pid, host=identity.host,
-            started=identity.started).encode()
+            started=identity.started, public_key=outlet.signer.public_key).encode()
 
     def _on_motors(self, inbox: MotorInbox, sample: zenoh.Sample) -> None:
         arrival = time.perf_counter()
@@ -247,6 +253,7 @@ class SimService:
                         keys.movers, keys.sim_stats):
                 self.outlet.publishers[key] = declare(session.declare_publisher(key, **options))
             entities.callback(self.outlet.publishers.clear)
+            self.outlet.signed = frozenset((keys.clock, keys.laser, keys.pose, keys.collision))
             self.outlet.on_publish[keys.laser] = self._on_scan
             # In arrival order: a grant is handled after the command forwarded before it.
             commands = Dispatcher(session, declare)
