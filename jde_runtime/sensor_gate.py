@@ -32,6 +32,7 @@ class SensorGate:
         self._verifiers: dict[str, SensorVerifier] = {}  # by public key: one seq state each
         self._wanted = threading.Event()
         self._stop = stop
+        self._log = log
         self.drops = DropCounter(log, what="sensor sample")
         threading.Thread(target=self._refresher, name="sensor-owners", daemon=True).start()
 
@@ -61,6 +62,8 @@ class SensorGate:
                 self._refresh()
             except zenoh.ZError:
                 return  # the session closed
+            except Exception:  # a bad reply must not end the checks: retried on the next want
+                self._log.exception("could not fetch the sensor owners from the runtime")
             self._stop.wait(max(0.0, REFRESH_S - (time.monotonic() - started)))
 
     def _refresh(self) -> None:

@@ -55,8 +55,9 @@ class RealPoses:
     def _receive(self, sample: zenoh.Sample) -> None:
         raw = sample.payload.to_bytes()
         pose = Pose.decode(raw)
-        if pose.controller == ROGUE:
-            return
+        latest = self.latest
+        if pose.controller == ROGUE or (latest is not None and pose.stamp <= latest.stamp):
+            return  # forged, or a replay (the simulator's stamps only increase)
         self.latest = pose
         if len(self.captured) < 200:
             attachment = sample.attachment
