@@ -23,6 +23,7 @@ import zenoh
 from jde_runtime import declarations, protocol
 from jde_runtime.authenticity import Signer
 from jde_runtime.clock import ClockMode, SchemaClock
+from jde_runtime.credentials import process_credentials
 from jde_runtime.dispatch import Dispatcher, decode_sample
 from jde_runtime.identity import ProcessIdentity, ReplyGate, SchemaHello, SchemaRefusal
 from jde_runtime.lifecycle import HostedSchema
@@ -65,7 +66,9 @@ class SchemaHost(HostedSchema):
         # of an instant come before its clock and its order.
         log = logging.getLogger(f"jde.{name}")
         # The simulator's sensor data only, signed under the key the runtime names for it.
-        self.sensors = SensorGate(session, keys, log, stop)
+        # A process with credentials (the secure stack) trusts no sample before that.
+        self.sensors = SensorGate(session, keys, log, stop,
+                                  closed=process_credentials()[0] is not None)
         self._inputs = Dispatcher(session, self._declare, self.sensors.accept)
         self._drops = DropCounter(log)
         # Identity (jde_runtime/identity.py) and declared policy (jde_runtime/declarations.py).

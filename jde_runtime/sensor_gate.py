@@ -19,12 +19,14 @@ REFRESH_S = 1.0  # s, wall: the runtime's tree is asked at most this often
 
 
 class SensorGate:
-    """``accept(key, sample)`` for the Dispatcher: True for a genuine sensor sample or one on
-    a key the runtime names no owner for; a background thread refreshes the table when a
+    """``accept(key, sample)`` for the Dispatcher: True for a genuine sensor sample; on a key
+    the runtime names no owner for (yet), True only when ``closed`` is False (the plain
+    loopback stack, or no runtime: a secure process drops it, else a rogue's samples would
+    count until the first tree fetch); a background thread refreshes the table when a
     sample finds it empty or stale (the simulator restarted with a new key pair)."""
 
     def __init__(self, session: zenoh.Session, keys: Keys, log: logging.Logger,
-                 stop: threading.Event) -> None:
+                 stop: threading.Event, closed: bool) -> None:
         self._session = session
         self._keys = keys
         self._sensors = frozenset((keys.clock, keys.laser, keys.pose, keys.collision))
@@ -32,6 +34,7 @@ class SensorGate:
         self._verifiers: dict[str, SensorVerifier] = {}  # by public key: one seq state each
         self._wanted = threading.Event()
         self._stop = stop
+        self._closed = closed
         self._log = log
         self.drops = DropCounter(log, what="sensor sample")
         threading.Thread(target=self._refresher, name="sensor-owners", daemon=True).start()
@@ -42,7 +45,9 @@ class SensorGate:
         verifier = self._table.get(key)
         if verifier is None:
             self._wanted.set()
-            return True
+            if self._closed:
+                self.drops.drop(key, "the runtime names no simulator for it yet")
+            return not self._closed
         attachment = sample.attachment
         why = verifier.check(str(sample.key_expr), sample.payload.to_bytes(),
                              attachment.to_bytes() if attachment is not None else b"")
