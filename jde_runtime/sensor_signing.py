@@ -10,8 +10,9 @@ the session it names as the simulator, jde_runtime/ownership.py), and the runtim
 in its tree (``TreeReply.owners``, which only the runtime role may answer). The attachment is
 an 8-byte sequence number (one counter per key) and the signature over the key expression,
 the sequence number and the payload; a schema accepts each key's numbers only increasing, so a
-copy seen on the wire replays nothing. Keys the runtime names no owner for stay open (a stack
-without a runtime), as jde_runtime/identity.py's ReplyGate does for replies.
+copy seen on the wire replays nothing. With credentials (the secure stack) a schema drops
+sensor samples until the runtime names the key; without, keys the runtime names no owner for
+stay open (a stack without a runtime), as jde_runtime/identity.py's ReplyGate does for replies.
 """
 
 from __future__ import annotations
