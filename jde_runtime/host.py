@@ -23,6 +23,7 @@ import zenoh
 from jde_runtime import declarations, protocol
 from jde_runtime.authenticity import Signer
 from jde_runtime.clock import ClockMode, SchemaClock
+from jde_runtime.credentials import process_credentials
 from jde_runtime.dispatch import Dispatcher, decode_sample
 from jde_runtime.identity import ProcessIdentity, ReplyGate, SchemaHello, SchemaRefusal
 from jde_runtime.lifecycle import HostedSchema
@@ -30,6 +31,7 @@ from jde_runtime.process import set_realtime
 from jde_runtime.publishers import Publishers
 from jde_runtime.query import first_valid_reply
 from jde_runtime.schema import Schema, Subscription
+from jde_runtime.sensor_gate import SensorGate
 from jde_runtime.states import SchemaKind, SchemaState
 from jde_runtime.vouching import take_voucher
 from jde_runtime.wire import DropCounter, Message, ParamValue, decode_or_drop
@@ -62,8 +64,12 @@ class SchemaHost(HostedSchema):
         self._order_since = 0.0  # s monotonic
         # Every subscription of the schema in arrival order (jde_runtime.dispatch): the data
         # of an instant come before its clock and its order.
-        self._inputs = Dispatcher(session, self._declare)
         log = logging.getLogger(f"jde.{name}")
+        # The simulator's sensor data only, signed under the key the runtime names for it.
+        # A process with credentials (the secure stack) trusts no sample before that.
+        self.sensors = SensorGate(session, keys, log, stop,
+                                  closed=process_credentials()[0] is not None)
+        self._inputs = Dispatcher(session, self._declare, self.sensors.accept)
         self._drops = DropCounter(log)
         # Identity (jde_runtime/identity.py) and declared policy (jde_runtime/declarations.py).
         self.identity = ProcessIdentity()
