@@ -19,11 +19,12 @@ REFRESH_S = 1.0  # s, wall: the runtime's tree is asked at most this often
 
 
 class SensorGate:
-    """``accept(key, sample)`` for the Dispatcher: True for a genuine sensor sample; on a key
-    the runtime names no owner for (yet), True only when ``closed`` is False (the plain
-    loopback stack, or no runtime: a secure process drops it, else a rogue's samples would
-    count until the first tree fetch); a background thread refreshes the table when a
-    sample finds it empty or stale (the simulator restarted with a new key pair)."""
+    """``accept(key, sample)`` for the Dispatcher. ``closed`` (a process with credentials: the
+    secure stack): True only for a genuine sensor sample, and False on a key the runtime names
+    no owner for yet (else a rogue's samples would count until the first tree fetch); a
+    background thread refreshes the table when a sample finds it empty or stale (the
+    simulator restarted with a new key pair). Not ``closed`` (the plain loopback stack):
+    every sample is taken unchecked."""
 
     def __init__(self, session: zenoh.Session, keys: Keys, log: logging.Logger,
                  stop: threading.Event, closed: bool) -> None:
@@ -40,14 +41,15 @@ class SensorGate:
         threading.Thread(target=self._refresher, name="sensor-owners", daemon=True).start()
 
     def accept(self, key: str, sample: zenoh.Sample) -> bool:
-        if key not in self._sensors:
+        # The plain loopback stack trusts every local user (README, threat model): no check,
+        # and no signature check on the motor path where nobody asked for one.
+        if key not in self._sensors or not self._closed:
             return True
         verifier = self._table.get(key)
         if verifier is None:
             self._wanted.set()
-            if self._closed:
-                self.drops.drop(key, "the runtime names no simulator for it yet")
-            return not self._closed
+            self.drops.drop(key, "the runtime names no simulator for it yet")
+            return False
         attachment = sample.attachment
         why = verifier.check(str(sample.key_expr), sample.payload.to_bytes(),
                              attachment.to_bytes() if attachment is not None else b"")
