@@ -5,7 +5,9 @@ A mover is predicted at constant velocity until the field says a wall is there, 
 back (a person pacing, at a dead end: he does not go through the wall), its radius growing by
 ``spread`` m per second of prediction (it may turn or change pace) and by ``turn_spread`` m
 per second once it is at the wall (where it goes next is anybody's guess), by at most
-``max_spread`` in all; and by ``along_spread`` m per second (at most ``max_along_spread``)
+``max_spread`` in all, and by ``fast_margin_s`` × its speed beyond ``walking_speed`` (a fast
+mover is tracked later and closes a gap sooner); and by ``along_spread`` m per second (at most
+``max_along_spread``)
 along its line of travel only: the mover is then a capsule, somewhere on that line near its
 predicted point, for a walker may stop, speed up or turn round (and its tracked velocity lags
 a turn by half a second), while the room beside it stays as it is. The robot's own
@@ -73,14 +75,19 @@ class GiveWayParams:
     standstill_s: float = 3.0  # s the robot is then predicted standing where it stopped
     latency_s: float = 0.0  # s before a command chosen now is at the base (an iteration and
     #                         the transport): the present motion goes on until then
+    fast_v_max: float = 1.2  # m/s, forward samples up to this with a mover faster than a walker
+    walking_speed: float = 1.0  # m/s: a mover faster than this is kept farther from, by
+    fast_margin_s: float = 0.0  # s × its speed beyond walking_speed, in every gap to it (at
+    #                             2 m/s a metre lost to a late track is half a second)
 
     def __post_init__(self) -> None:
-        if min(self.radius, self.horizon_s, self.step_s, self.v_max, self.w_max, self.accel,
+        if min(self.radius, self.horizon_s, self.step_s, self.v_max, self.fast_v_max, self.w_max,
+               self.accel,
                self.brake, self.angular_accel) <= 0:
             raise ValueError("give-way sizes, times, speeds and accelerations must be > 0")
         if min(self.threat_margin, self.keep_margin, self.static_margin, self.min_speed,
                self.v_back, self.clearance_weight, self.latency_s, self.along_spread,
-               self.max_along_spread) < 0:
+               self.max_along_spread, self.walking_speed, self.fast_margin_s) < 0:
             raise ValueError("give-way margins and weights must be >= 0")
 
     @property
@@ -132,8 +139,15 @@ def body_gaps(points: np.ndarray, movers: list[Mover], future: np.ndarray,
     slide = np.clip(along, -reach, reach)
     gaps = np.hypot(offset[..., 0] - slide * unit[:, None, 0],
                     offset[..., 1] - slide * unit[:, None, 1])
-    gaps -= params.radius + np.array([m.radius for m in movers])[:, None]
+    gaps -= (params.radius + np.array([m.radius for m in movers])
+             + fast_margin(movers, params))[:, None]
     return gaps - spread_radius(movers, times, stops, params)
+
+
+def fast_margin(movers: list[Mover], params: GiveWayParams) -> np.ndarray:
+    """(M,) m more room kept from each mover for its speed beyond a walker's."""
+    speed = np.array([math.hypot(m.vx, m.vy) for m in movers], np.float64)
+    return params.fast_margin_s * np.maximum(speed - params.walking_speed, 0.0)
 
 
 def least_body_gaps(paths: np.ndarray, movers: list[Mover], future: np.ndarray,
@@ -146,7 +160,8 @@ def least_body_gaps(paths: np.ndarray, movers: list[Mover], future: np.ndarray,
     norm = np.hypot(heading[:, 0], heading[:, 1])
     unit = heading / np.where(norm > 0.0, norm, 1.0)[:, None]
     reach = np.minimum(params.along_spread * times, params.max_along_spread)
-    grown = (params.radius + np.array([m.radius for m in movers])[:, None]
+    grown = (params.radius + (np.array([m.radius for m in movers])
+                              + fast_margin(movers, params))[:, None]
              + spread_radius(movers, times, stops, params))  # (M, T)
     return _least_gaps(np.ascontiguousarray(paths, np.float64), unit,
                        np.ascontiguousarray(future, np.float64),
@@ -249,11 +264,13 @@ back the way it came (retreating, turned round, is faster than backing up)."""
 HEADING_GAIN = 2.5  # rad/s per rad: how the sampled motions turn to their heading
 
 
-def candidates(params: GiveWayParams) -> np.ndarray:
-    """(K, 4) sampled motions: V m/s, heading rad (relative to the field's direction; for
-    backing off, to the robot's heading), held for s, after waiting (standing, turning to the
-    heading) for s; then a stop."""
-    speeds = [0.2 + (params.v_max - 0.2) * f for f in (0.0, 0.25, 0.5, 0.75, 1.0)]
+def candidates(params: GiveWayParams, fast: bool = False) -> np.ndarray:
+    """(K, 4) sampled motions: V m/s (up to ``v_max``, or ``fast_v_max`` when ``fast``: a
+    mover faster than a walker is got out of the way of at the robot's pace), heading rad
+    (relative to the field's direction; for backing off, to the robot's heading), held for s,
+    after waiting (standing, turning to the heading) for s; then a stop."""
+    top = params.fast_v_max if fast else params.v_max
+    speeds = [0.2 + (top - 0.2) * f for f in (0.0, 0.25, 0.5, 0.75, 1.0)]
     rows = [(0.0, 0.0, params.horizon_s, 0.0)]  # standing still
     for v in speeds:
         for heading in HEADINGS:
@@ -354,7 +371,8 @@ def choose(pose: tuple[float, float, float], v: float, w: float, movers: list[Mo
     the field's direction at the robot (None: its heading); the ``previous`` choice wins ties
     by ``stick`` m of progress, so the robot does not dither between equal ways. Not safe
     when no sample keeps the margins (the least unsafe one is returned)."""
-    commands = candidates(params)
+    commands = candidates(params, fast=any(math.hypot(m.vx, m.vy) > params.walking_speed
+                                           for m in movers))
     reference = pose[2] if reference is None else reference
     paths = simulate(pose, v, w, commands, params, reference)  # (K, T, 2)
     future, stops = _predict(movers, params.times, field, resolution, origin)  # (M, T, 2)

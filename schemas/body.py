@@ -82,4 +82,5 @@ def give_way_params(params: Mapping[str, Any]) -> GiveWayParams:
         "static_margin": max(float(params["static_margin"]), robot.clearance),
         "accel": robot.accel, "brake": robot.brake,
         "angular_accel": robot.angular_accel, **_speed_limits(params, robot),
-        "v_back": min(float(params["v_back"]), robot.max_speed)})
+        "v_back": min(float(params["v_back"]), robot.max_speed),
+        "fast_v_max": min(float(params["fast_v_max"]), robot.max_speed)})

@@ -175,10 +175,11 @@ obstacles:
   window_s: 0.8                # s of positions a track's velocity is fitted over
   coast_s: 1.0                 # s a track out of sight is still predicted (out of the 180° view)
   moving_speed: 0.15           # m/s from which a track is a mover
-  min_hits: 4                  # scans before a track's velocity counts
+  min_hits: 3                  # scans before a track's velocity counts (4 let a 1.9 m/s mover
+                               #    close 0.8 m before it counted)
   moving_distance: 0.25        # m a mover has travelled over window_s (a still thing seen from
                                #    a moving robot wobbles, but goes nowhere)
-  moving_evidence: 2           # scans that found a mover on cells seen free just before
+  moving_evidence: 1           # scans that found a mover on cells seen free just before
   fresh_fraction: 0.5          #    (at least this fraction of its echoes: it walked in)
   still_s: 2.0                 # s a mover stays one after it last moved (turning round)
 
@@ -194,13 +195,15 @@ give-way:
   standstill_s: 3.0            # s the robot is then predicted standing where it stopped (not in
                                #    a mover's way: it must not wait where it will be walked into)
   step_s: 0.2                  # s between predicted poses
-  threat_margin: 0.4           # m between the bodies: a mover coming this close to the robot on
+  threat_margin: 0.7           # m between the bodies: a mover coming this close to the robot on
                                #    its way (at its speed, at least min_speed) is a threat
   min_speed: 0.5               # m/s: the robot's own course is predicted at least this fast (a
                                #    robot standing in a mover's path is still in it)
   keep_margin: 0.15            # m between the bodies the chosen motion keeps over the horizon
   static_margin: 0.1           # m from the body to every other echo (walls)
   v_max: 1.2                   # m/s: forward samples up to this (at most robot.max_speed)
+  fast_v_max: 2.0              # m/s: up to this with a mover faster than walking_speed (out of
+                               #    a 2 m/s mover's way at the robot's pace; at most max_speed)
   v_back: 0.5                  # m/s: backwards at most
   w_max: 2.5                   # rad/s (turning round to retreat is part of giving way)
   clearance_weight: 0.3        # progress (m) one metre more clearance from a mover is worth
@@ -215,6 +218,8 @@ give-way:
                                #    speed up or turn round, and its tracked velocity lags a turn
                                #    by ~0.5 s), which leaves the room beside it as it is
   max_along_spread: 0.3        # m: that growth is at most this
+  walking_speed: 1.0           # m/s: a mover faster than this is kept farther from (threat and
+  fast_margin_s: 0.3           #    keep margins), by this many s × its speed beyond it
   latency_s: 0.1               # s from the pose a command is chosen on to its arrival at the
                                #    base (an iteration, the transport): until then the
                                #    prediction keeps the present motion
@@ -359,6 +364,9 @@ ranges:
     threat_margin: 0..10 m
     min_speed: 0..10 m/s
     keep_margin: 0..10 m
+    walking_speed: 0..20 m/s
+    fast_v_max: 0.01..10 m/s
+    fast_margin_s: 0..10 s
     static_margin: 0..10 m
     v_max: 0.01..10 m/s
     v_back: 0..10 m/s
