@@ -152,3 +152,22 @@ def test_the_compiled_least_gaps_are_the_least_of_body_gaps(params):
         expected = body_gaps(paths, movers, future, times, stops, params).min(axis=(1, 2))
         got = least_body_gaps(paths, movers, future, times, stops, params)
         assert got == pytest.approx(expected, abs=1e-9)
+
+
+def test_a_fast_mover_is_kept_farther_from_and_fled_at_the_robots_pace(params):
+    from navigation.giveway import candidates
+
+    assert candidates(params)[:, 0].max() == pytest.approx(params.v_max)
+    assert candidates(params, fast=True)[:, 0].max() == pytest.approx(params.fast_v_max)
+    assert params.fast_v_max > params.v_max and params.fast_margin_s > 0
+    times = params.times
+    stops = np.full(1, math.inf)
+    point = np.zeros((len(times), 2))
+    for speed, extra in ((params.walking_speed, 0.0),
+                         (2.0, params.fast_margin_s * (2.0 - params.walking_speed))):
+        mover = Mover(0.0, 3.0, speed, 0.0, 0.5)  # passing 3 m away
+        future = predict([mover], times)
+        plain = dataclasses.replace(params, fast_margin_s=0.0)
+        gaps = body_gaps(point, [mover], future, times, stops, params)[0]
+        assert gaps == pytest.approx(body_gaps(point, [mover], future, times, stops,
+                                               plain)[0] - extra)
