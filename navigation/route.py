@@ -8,12 +8,12 @@ always reaches the goal seeds: the route ends at the goal or the caller gets an 
 
 The descent zig-zags across the field's valleys (a gradient step is a fraction of a cell
 along a gradient interpolated between cells, and in narrow corridors it bounces between the
-walls' slopes): on MovingAI maps its length was up to 6 % above the field's value at the
-start. So the descended route is then pulled taut (:func:`_shortcut`), from the start and then
-from the goal, twice: each anchor is joined to the farthest point of the route in line of
-sight through passable cells, which by the triangle inequality never lengthens it and keeps it
-in the same corridors, and the taut route is resampled at the descent's step, so consumers
-keep a dense route.
+walls' slopes): on MovingAI maps its length was up to 8 % above the field's value at the
+start (185 of 975 cases above 3 %). So the descended route is then pulled taut
+(:func:`_shortcut`), from the start and then from the goal, twice: each anchor is joined to
+the farthest point of the route in line of sight through passable cells, which by the
+triangle inequality never lengthens it and keeps it in the same corridors, and the taut route
+is resampled at the descent's step, so consumers keep a dense route.
 """
 
 from __future__ import annotations
