@@ -219,7 +219,8 @@ give-way:
                                #    by ~0.5 s), which leaves the room beside it as it is
   max_along_spread: 0.3        # m: that growth is at most this
   walking_speed: 1.0           # m/s: a mover faster than this is kept farther from (threat and
-  fast_margin_s: 0.3           #    keep margins), by this many s × its speed beyond it
+  fast_margin_s: 0.0           #    keep margins), by this many s × its speed beyond it (0.3 did
+                               #    worse on our seeded DynaBARN-style sets: 0 until it helps)
   latency_s: 0.1               # s from the pose a command is chosen on to its arrival at the
                                #    base (an iteration, the transport): until then the
                                #    prediction keeps the present motion
