@@ -202,7 +202,7 @@ class Simulation:
     def _resolve_known(self, name: str, world: OccupancyMap) -> OccupancyMap:
         if not name or name == world.source:
             return world
-        occupancy = load_map(name)
+        occupancy = load_map(name, self.map_dirs)  # the same allow-list as the world's map
         if self.known_map is not None and occupancy.source == self.known_map.source:
             return self.known_map
         return occupancy

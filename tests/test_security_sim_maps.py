@@ -49,8 +49,9 @@ def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[SecureStac
         secure.close()
 
 
-def answer(session: zenoh.Session, stack: SecureStack, map_name: str) -> SimReply | None:
-    request = SimReset(map=map_name, pose=[1.5, 1.5, 0.0]).encode()
+def answer(session: zenoh.Session, stack: SecureStack, map_name: str,
+           known_map: str = "") -> SimReply | None:
+    request = SimReset(map=map_name, pose=[1.5, 1.5, 0.0], known_map=known_map).encode()
     for reply in session.get(stack.keys.sim_control, payload=request, timeout=5.0):
         if reply.ok is not None:
             return SimReply.decode(reply.ok.payload.to_bytes())
@@ -84,6 +85,12 @@ def test_a_reset_opens_no_map_outside_the_allowed_directories(stack):
     assert (refused[SHADOW].error.replace(SHADOW, "X")
             == refused["/no/such/file.yaml"].error.replace("/no/such/file.yaml", "X"))
     assert "image" in refused[str(allowed / "escape.yaml")].error
+    # The planner's map of a reset (known_map) is opened under the same rule.
+    assert answer(evaluator, secure, "small", known_map=str(allowed / "copy.yaml")).ok
+    shadow_known = answer(evaluator, secure, "small", known_map=SHADOW)
+    assert shadow_known is not None and not shadow_known.ok
+    assert (shadow_known.error.replace(SHADOW, "X")
+            == refused["/no/such/file.yaml"].error.replace("/no/such/file.yaml", "X"))
     assert reset(evaluator, secure, "small").ok  # and the simulator goes on
 
 
