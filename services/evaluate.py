@@ -190,7 +190,8 @@ def main(argv: list[str] | None = None) -> int:
         params=args.params, verbose=args.verbose, robot_radius=radius, body=scenario_set.robot,
         goal_timeout_s=max(s.timeout_s for s in selected) + GOAL_MARGIN_S, router=router,
         secrets=args.secrets,
-        maps=tuple(dict.fromkeys(str(Path(s.map_path).parent) for s in selected)))
+        maps=tuple(dict.fromkeys(str(Path(path).parent) for s in selected
+                                 for path in (s.map_path, s.known_map_path) if path)))
     results = Results(args.json, selected)
     bar = ProgressBar(len(selected), live=args.workers == 1 and not args.dask)
     try:

@@ -31,5 +31,6 @@ def allowed_map_dirs(args: argparse.Namespace) -> tuple[Path, ...]:
             dirs.append(resolve_map_path(args.map).parent)
     if args.scenario:
         dirs.append(Path(args.scenario).resolve().parent)
-        dirs += [Path(s.map_path).parent for s in load_scenarios(args.scenario).scenarios]
+        dirs += [Path(path).parent for s in load_scenarios(args.scenario).scenarios
+                 for path in (s.map_path, s.known_map_path) if path]
     return tuple(dict.fromkeys(dirs))
