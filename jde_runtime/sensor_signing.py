@@ -10,9 +10,9 @@ the session it names as the simulator, jde_runtime/ownership.py), and the runtim
 in its tree (``TreeReply.owners``, which only the runtime role may answer). The attachment is
 an 8-byte sequence number (one counter per key) and the signature over the key expression,
 the sequence number and the payload; a schema accepts each key's numbers only increasing, so a
-copy seen on the wire replays nothing. With credentials (the secure stack) a schema drops
-sensor samples until the runtime names the key; without, keys the runtime names no owner for
-stay open (a stack without a runtime), as jde_runtime/identity.py's ReplyGate does for replies.
+copy seen on the wire replays nothing. With credentials (the secure stack) the simulator
+signs and a schema drops sensor samples until the runtime names the key; without (the plain
+loopback stack, whose threat model trusts local users) neither signs nor checks.
 """
 
 from __future__ import annotations
@@ -26,6 +26,8 @@ from cryptography.hazmat.primitives.asymmetric.ed25519 import (
     Ed25519PrivateKey,
     Ed25519PublicKey,
 )
+
+from jde_runtime.credentials import process_credentials
 
 SIGNATURE_BYTES = 64
 _SEQ = struct.Struct("<Q")
@@ -49,6 +51,13 @@ class SensorSigner:
         with self._lock:
             seq = _SEQ.pack(next(self._counters.setdefault(key_expr, itertools.count(1))))
         return seq + self._key.sign(_signed_bytes(key_expr, seq, payload))
+
+
+def sensor_signer() -> SensorSigner | None:
+    """The simulator's signer in the secure stack (a process with credentials, whose schemas
+    drop unsigned sensor data: sensor_gate.py); None on the plain loopback stack, whose
+    schemas check nothing, so that no signature is computed on the motor path for nobody."""
+    return SensorSigner() if process_credentials()[0] is not None else None
 
 
 class SensorVerifier:

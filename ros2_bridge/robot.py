@@ -32,7 +32,7 @@ from jde_runtime.params import ParameterError, apply_overrides, node_params
 from jde_runtime.process import set_realtime, setup_logging, stop_on_signals
 from jde_runtime.protocol import Clock, Keys, MotorCommand, OccupancyGrid, Pose
 from jde_runtime.robot import RobotSpec
-from jde_runtime.sensor_signing import SensorSigner
+from jde_runtime.sensor_signing import sensor_signer
 from jde_runtime.wire import DropCounter
 from jde_runtime.zenoh_session import open_session, settings_from_args
 from maps import MapError, load_map
@@ -127,11 +127,12 @@ class RobotBridge:
         self._rate = (time.monotonic(), 0.0, 0.0)  # (wall, ROS s) at the last stats
         identity = ProcessIdentity()
         # It plays the simulator: its sensor data are signed the same way (sensor_signing.py).
-        self.signer = SensorSigner()
+        self.signer = sensor_signer()
         self.signed = frozenset((keys.clock, keys.laser, keys.pose, keys.collision))
         self.description = ServiceDescription(
             name="sim", instance=identity.instance, pid=identity.pid, host=identity.host,
-            started=identity.started, public_key=self.signer.public_key).encode()
+            started=identity.started,
+            public_key=self.signer.public_key if self.signer is not None else "").encode()
 
     # --- wiring ---------------------------------------------------------------------------
     def run(self, stop: threading.Event) -> None:
@@ -293,7 +294,7 @@ class RobotBridge:
         publisher = self.publishers.get(key)
         if publisher is not None:
             publisher.put(payload, attachment=self.signer.attachment(key, payload)
-                          if key in self.signed else None)
+                          if self.signer is not None and key in self.signed else None)
 
     # --- stack → ROS ----------------------------------------------------------------------
     def _on_motors(self, sample: zenoh.Sample) -> None:

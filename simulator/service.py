@@ -30,7 +30,7 @@ from jde_runtime.params import (
 from jde_runtime.process import set_realtime, setup_logging, stop_on_signals
 from jde_runtime.protocol import Clock, Keys, MotorCommand, StepGrant
 from jde_runtime.robot import overrides as robot_overrides
-from jde_runtime.sensor_signing import SensorSigner
+from jde_runtime.sensor_signing import sensor_signer
 from jde_runtime.wire import DropCounter, MalformedMessage, Message
 from jde_runtime.zenoh_session import add_zenoh_arguments, open_session, settings_from_args
 from maps import MapError
@@ -167,7 +167,7 @@ class Outlet:
         self.publishers: dict[str, zenoh.Publisher] = {}
         self.on_publish: dict[str, Any] = {}
         # Sensor data carry a signature the schemas check (jde_runtime/sensor_signing.py).
-        self.signer = SensorSigner()
+        self.signer = sensor_signer()
         self.signed: frozenset[str] = frozenset()
 
     def emit(self, key: str, message: Message) -> None:
@@ -176,7 +176,7 @@ class Outlet:
             return
         raw = encode(message)
         publisher.put(raw, attachment=self.signer.attachment(key, raw)
-                      if key in self.signed else None)
+                      if self.signer is not None and key in self.signed else None)
         hook = self.on_publish.get(key)
         if hook is not None:
             hook(message)
@@ -213,7 +213,8 @@ class SimService:
         # Tells the runtime which session serves the map (schemas accept no other's reply).
         self.description = ServiceDescription(
             name="sim", instance=identity.instance, pid=identity.pid, host=identity.host,
-            started=identity.started, public_key=outlet.signer.public_key).encode()
+            started=identity.started,
+            public_key=outlet.signer.public_key if outlet.signer is not None else "").encode()
 
     def _on_motors(self, inbox: MotorInbox, sample: zenoh.Sample) -> None:
         arrival = time.perf_counter()
