@@ -34,10 +34,11 @@ import zenoh
 from jde_runtime.process import setup_logging, stop_on_signals
 from jde_runtime.protocol import Clock, Keys, LaserScan, OccupancyGrid, Pose, TreeReply
 from jde_runtime.wire import DropCounter, MalformedMessage
-from jde_runtime.zenoh_session import add_zenoh_arguments, open_session, settings_from_args
+from jde_runtime.zenoh_session import add_zenoh_arguments, settings_from_args
 from ros2_bridge import conversions as conv
 from ros2_bridge import outbound
 from ros2_bridge import ros as rosmod
+from ros2_bridge.lifetime import run_node
 from ros2_bridge.robot_args import split_ros_args
 from schemas.messages import GradientField, NavigationStatus
 from schemas.rectangle import security_sizes
@@ -86,29 +87,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"jde ros2 expose: error: {error}", file=sys.stderr)
         return 2
     setup_logging("jde.ros2", args.verbose)
-    stop = stop_on_signals()
-    ros.rclpy.init(args=["jde_ros2_expose", *ros_args],
-                   signal_handler_options=ros.signals.SignalHandlerOptions.NO)
-    node = None
-    try:
-        node = ros.node.Node(NODE)
-        try:
-            session = open_session(settings, stop=stop)
-        except ConnectionError as error:
-            if stop.is_set():
-                return 0
-            print(f"jde ros2 expose: error: {error}", file=sys.stderr)
-            return 1
-        try:
-            Expose(ros, node, session, keys, goals=not args.no_goals).run(stop)
-        finally:
-            session.close()
-    finally:
-        if node is not None:
-            node.destroy_node()
-        with contextlib.suppress(Exception):
-            ros.rclpy.shutdown()
-    return 0
+    return run_node(ros, "jde ros2 expose", NODE, ros_args, settings, stop_on_signals(),
+                    lambda node, session: Expose(ros, node, session, keys,
+                                                 goals=not args.no_goals))
 
 
 class Expose:

@@ -34,10 +34,11 @@ from jde_runtime.protocol import Clock, Keys, MotorCommand, OccupancyGrid, Pose
 from jde_runtime.robot import RobotSpec
 from jde_runtime.sensor_signing import sensor_signer
 from jde_runtime.wire import DropCounter
-from jde_runtime.zenoh_session import open_session, settings_from_args
+from jde_runtime.zenoh_session import settings_from_args
 from maps import MapError, load_map
 from ros2_bridge import conversions as conv
 from ros2_bridge import ros as rosmod
+from ros2_bridge.lifetime import run_node
 from ros2_bridge.robot_args import PARAMETERS, build_parser, overrides, split_ros_args
 from ros2_bridge.safety import MotorGuard
 from simulator.latency import LatencyTracker
@@ -72,30 +73,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"jde ros2 robot: error: {error}", file=sys.stderr)
         return 2
     setup_logging("jde.ros2", args.verbose)
-    stop = stop_on_signals()  # rclpy's own handlers are off: ours stop the robot first
-    ros.rclpy.init(args=["jde_ros2_robot", *ros_args],
-                   signal_handler_options=ros.signals.SignalHandlerOptions.NO)
-    node = None
-    try:
-        node = ros.node.Node(NODE, parameter_overrides=[
-            ros.parameter.Parameter(key, value=value) for key, value in values.items()])
-        try:
-            session = open_session(settings, stop=stop)
-        except ConnectionError as error:
-            if stop.is_set():
-                return 0
-            print(f"jde ros2 robot: error: {error}", file=sys.stderr)
-            return 1
-        try:
-            RobotBridge(ros, node, session, keys, spec, fixed_map).run(stop)
-        finally:
-            session.close()
-    finally:
-        if node is not None:
-            node.destroy_node()
-        with contextlib.suppress(Exception):  # already shut down by a signal elsewhere
-            ros.rclpy.shutdown()
-    return 0
+    return run_node(
+        ros, "jde ros2 robot", NODE, ros_args, settings, stop_on_signals(),
+        lambda node, session: RobotBridge(ros, node, session, keys, spec, fixed_map),
+        [ros.parameter.Parameter(key, value=value) for key, value in values.items()])
 
 
 class RobotBridge:
