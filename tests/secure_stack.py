@@ -138,3 +138,23 @@ def counting_queryable(session: zenoh.Session, key: str,
 
     session.declare_queryable(key, handle)
     return heard
+
+
+TOYS = "harness.toy_schemas"
+
+
+def start_toy_hierarchy(secure: SecureStack, directory: Path, kids: tuple[str, ...],
+                        speeds: dict[str, float] | None = None) -> None:
+    """A toy parent (its own role) whose children ``kids`` (each its own role) are READY from
+    the start, ``speeds`` their V, every schema at a 50 ms period on the wall clock."""
+    secure.start("parent", "jde_runtime.cli", "parent", "--class", f"{TOYS}:ToyParent",
+                 "--clock", "wall", "--param", "period=0.05",
+                 "--param", f"children={','.join(kids)}", "--param",
+                 f"priority={','.join(kids)}", role="parent")
+    for kid in kids:
+        ready = directory / f"{kid}.ready"
+        ready.touch()
+        speed = ("--param", f"v={speeds[kid]}") if speeds and kid in speeds else ()
+        secure.start(kid, "jde_runtime.cli", kid, "--class", f"{TOYS}:ToyChild",
+                     "--clock", "wall", "--param", "period=0.05",
+                     "--param", f"ready_file={ready}", *speed, role=kid)

@@ -19,9 +19,8 @@ from jde_runtime.protocol import (
     MotorCommand,
 )
 from tests.conftest import wait_until
-from tests.secure_stack import ROBOT, SecureStack, counting_queryable, tree
+from tests.secure_stack import ROBOT, SecureStack, counting_queryable, start_toy_hierarchy, tree
 
-TOYS = "harness.toy_schemas"
 KIDS = ("kid-a", "kid-b")
 SPEED = {"kid-a": 0.5, "kid-b": 1.5}
 
@@ -32,17 +31,7 @@ def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[SecureStack]:
     secure = SecureStack(root, extra_schemas=("parent", *KIDS))
     try:
         secure.start_runtime()
-        secure.start("parent", "jde_runtime.cli", "parent", "--class", f"{TOYS}:ToyParent",
-                     "--clock", "wall", "--param", "period=0.05",
-                     "--param", "children=kid-a,kid-b", "--param", "priority=kid-a,kid-b",
-                     role="parent")
-        for kid in KIDS:
-            ready = root / f"{kid}.ready"
-            ready.touch()
-            secure.start(kid, "jde_runtime.cli", kid, "--class", f"{TOYS}:ToyChild",
-                         "--clock", "wall", "--param", "period=0.05",
-                         "--param", f"ready_file={ready}", "--param", f"v={SPEED[kid]}",
-                         role=kid)
+        start_toy_hierarchy(secure, root, KIDS, SPEED)
         yield secure
     finally:
         secure.close()

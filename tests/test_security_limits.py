@@ -16,13 +16,12 @@ import pytest
 from jde_runtime.protocol import ActivationRequest
 from jde_runtime.zenoh_session import RELIABLE_DELIVERY
 from tests.conftest import wait_until
-from tests.secure_stack import SecureStack, tree
+from tests.secure_stack import SecureStack, start_toy_hierarchy, tree
 
 FLOOD_S = 5.0
 MB = 1024 * 1024
 
 
-TOYS = "harness.toy_schemas"
 KIDS = ("kid-a", "kid-b")
 
 
@@ -32,16 +31,7 @@ def stack(tmp_path) -> Iterator[SecureStack]:
     try:
         secure.start_runtime()
         # A tree worth building and a worker with reports to handle, as in a real stack.
-        secure.start("parent", "jde_runtime.cli", "parent", "--class", f"{TOYS}:ToyParent",
-                     "--clock", "wall", "--param", "period=0.05",
-                     "--param", "children=kid-a,kid-b", "--param", "priority=kid-a,kid-b",
-                     role="parent")
-        for kid in KIDS:
-            ready = tmp_path / f"{kid}.ready"
-            ready.touch()
-            secure.start(kid, "jde_runtime.cli", kid, "--class", f"{TOYS}:ToyChild",
-                         "--clock", "wall", "--param", "period=0.05",
-                         "--param", f"ready_file={ready}", role=kid)
+        start_toy_hierarchy(secure, tmp_path, KIDS)
         operator = secure.session("operator")
         wait_until(lambda: (t := tree(operator, secure.keys)) is not None
                    and {"parent", *KIDS} <= {s.name for s in t.schemas if s.alive}, 60,
