@@ -2,7 +2,7 @@
 # SECURE BY DEFAULT: every process authenticates with its own role and the router enforces
 # the role ACL. Make the credentials once (they are read from ./secrets, or JDE_SECRETS):
 #
-#   jde secrets secrets                    # (or: python -m services.jde secrets secrets)
+#   jde secrets secrets                    # (or: python -m bringup.jde secrets secrets)
 #   docker compose up -d --build          (or Debian's docker-compose v1.29: docker-compose -f
 #                                           compose.yaml up -d --build)
 #   set -a; . secrets/operator.env; set +a

@@ -33,7 +33,7 @@ from harness.local import LocalRuntime
 from harness.local_stack import navigate
 from harness.processes import Processes, free_port
 from harness.stack import StackClient, StackTimeout, start_stack
-from jde_runtime.zenoh_session import ZenohSettings, make_config
+from jde_runtime.transport.zenoh_session import ZenohSettings, make_config
 from maps import load_map
 from navigation.gradient import clearance
 from navigation.run_metrics import RunFigures, overshoot, run_figures

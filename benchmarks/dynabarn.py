@@ -16,7 +16,7 @@ walls only: the movers are seen by the laser. World i of a band draws from
 
 ``--run`` runs the set in the in-process loop (harness.local: the real schemas and
 hierarchy, lockstep, no transport) and prints one line per world and the summary per band
-(:mod:`services.eval_records`: success, clean = success without a near miss below
+(:mod:`evaluation.records`: success, clean = success without a near miss below
 ``robot.clearance``, contacts, contacts while standing, near misses, time, score), beside the
 DynaBARN paper's DWA success per band.
 """
@@ -37,8 +37,8 @@ import yaml
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks.barn_worlds import JACKAL_RADIUS, write_solid_map
-from jde_runtime.params import node_params
-from jde_runtime.robot import ROBOT_NODE
+from jde_runtime.config.params import node_params
+from jde_runtime.config.robot_body import ROBOT_NODE
 
 ARENA = (26.0, 14.0)  # m
 RESOLUTION = 0.05  # m per cell
@@ -137,7 +137,7 @@ def run_local(path: Path, overrides: dict[str, list[str]] | None = None) -> list
 
 
 def report(records: list[dict], clearance: float) -> None:
-    from services.eval_records import format_summary, summarize
+    from evaluation.records import format_summary, summarize
 
     rows = summarize(records, clearance)
     print(format_summary(rows, clearance))

@@ -49,14 +49,17 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from benchmarks.zenoh_hop import hop_alongside
-from jde_runtime.params import node_params
-from jde_runtime.protocol import IterationReport, Keys, LaserScan, MotorCommand
-from jde_runtime.wire import MalformedMessage
-from jde_runtime.zenoh_session import ZenohSettings
-from schemas.messages import NavigationStatus
-from services.client import connect, missing, new_goal_id, send_goal
-from services.launch import SCHEMAS, StackOptions, Supervisor, stack_specs
-from simulator.protocol import SimStats
+from bringup.stack import PRELOAD, SCHEMAS, StackOptions, stack_specs
+from jde_runtime.config.params import node_params
+from jde_runtime.transport.zenoh_session import ZenohSettings
+from jde_runtime.wire.codec import MalformedMessage
+from jde_runtime.wire.keys import Keys
+from jde_runtime.wire.runtime_messages import IterationReport, MotorCommand
+from operator_tools.client import connect, missing, new_goal_id, send_goal
+from robot_interface.messages import LaserScan
+from schemas.navigation_messages import NavigationStatus
+from simulator.sim_messages import SimStats
+from supervisor.supervision import Supervisor
 
 ROBOT = "bench"
 MAP = "office"
@@ -211,7 +214,8 @@ def running_stack(rate: float, schema_params: dict[str, list[str]],
     options = StackOptions(router=endpoint, robot=ROBOT, map=MAP, rate=rate,
                            schema_params=schema_params)
     log_dir = work / f"rate-{rate:g}"
-    supervisor = Supervisor(stack_specs(options), output=None, log_dir=log_dir, cwd=work)
+    supervisor = Supervisor(stack_specs(options), output=None, log_dir=log_dir, cwd=work,
+                            preload=(PRELOAD,))
     supervisor.start()
     try:
         session = connect(ZenohSettings(router=endpoint, robot=ROBOT), wait_s=STARTUP_S)

@@ -29,7 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from benchmarks import movingai
 from benchmarks.barn_worlds import JACKAL_RADIUS, load_worlds, write_scenarios
 from benchmarks.planner_bench import compare
-from jde_runtime.params import node_params
+from jde_runtime.config.params import node_params
 from maps import load_map
 from navigation.gradient import warm_up
 from schemas.body import planner_params
@@ -43,7 +43,7 @@ def load() -> str:
 def evaluate(scenarios: Path, workers: int, out: Path) -> tuple[float, list]:
     began = time.perf_counter()
     result = subprocess.run(
-        [sys.executable, "-m", "services.evaluate", str(scenarios), "--json", str(out),
+        [sys.executable, "-m", "evaluation.evaluate", str(scenarios), "--json", str(out),
          "--workers", str(workers)],
         cwd=out.parent, env=dict(os.environ, PYTHONPATH=str(REPO)), capture_output=True,
         text=True)

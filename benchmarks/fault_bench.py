@@ -45,10 +45,11 @@ sys.path.insert(0, str(REPO))
 from harness.observer import Observer
 from harness.stack import StackClient, StackTimeout
 from harness.up_process import Up
-from jde_runtime.protocol import Keys, Pose
-from jde_runtime.zenoh_session import ZenohSettings, make_config
+from jde_runtime.transport.zenoh_session import ZenohSettings, make_config
+from jde_runtime.wire.keys import Keys
+from operator_tools import client as operator
+from robot_interface.messages import Pose
 from schemas import SCHEMAS
-from services import client as operator
 
 START = (2.0, 12.25, 0.0)
 GOAL = (37.0, 3.0)  # lab E2: corridor, north-south corridor, E1, E2 (about 50 m)
@@ -170,7 +171,7 @@ def kill_all_run(up: Up, client: StackClient, rate: float, restarts: dict[str, i
     client.reset(START)
     env = dict(os.environ, JDE_ROUTER=up.router, JDE_ROBOT=up.robot, PYTHONPATH=str(REPO))
     ctl = subprocess.Popen(
-        [sys.executable, "-m", "services.ctl", "goal", str(GOAL[0]), str(GOAL[1]), "--wait",
+        [sys.executable, "-m", "operator_tools.ctl", "goal", str(GOAL[0]), str(GOAL[1]), "--wait",
          "--timeout", str(CTL_TIMEOUT_S)], env=env, stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE, text=True)
     time.sleep(10.0 / rate)  # driving by then

@@ -21,7 +21,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from jde_runtime.params import node_params
+from jde_runtime.config.params import node_params
 from navigation.gradient import target_field, warm_up
 from schemas.body import planner_params
 

@@ -24,7 +24,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks import movingai
-from jde_runtime.params import node_params
+from jde_runtime.config.params import node_params
 from maps import MapError, load_map
 from navigation.gradient import GradientParams, plan_gradient, target_field, warm_up
 from schemas.body import planner_params

@@ -41,13 +41,14 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from benchmarks.e2e_bench import VFF_BUSY
+from bringup.stack import SCHEMAS
 from harness.processes import free_port, poll
-from jde_runtime.process import set_realtime
-from jde_runtime.protocol import Keys
-from jde_runtime.zenoh_session import ZenohSettings
+from jde_runtime.plumbing.process import set_realtime
+from jde_runtime.transport.zenoh_session import ZenohSettings
+from jde_runtime.wire.keys import Keys
+from operator_tools.client import connect, missing, new_goal_id, send_goal
 from ros2_bridge.robot_args import PARAMETERS
-from services.client import connect, missing, new_goal_id, send_goal
-from services.launch import SCHEMAS, stop_processes
+from supervisor.supervision import stop_processes
 
 START, GOAL = ("2", "12.25", "0"), (37.0, 3.0)  # office: west corridor end → lab E2
 STACK_LINE = re.compile(r"command of the scan stamped ([\d.]+): ([\d.]+) ms in the stack")
@@ -107,7 +108,7 @@ def one_round(number: int, seconds: float, work: Path) -> bool:
             for name in ("up", "bridge", "drive", "relay")]
     python = sys.executable
     started = [
-        subprocess.Popen([python, "-m", "services.jde", "up", "--no-sim", "--health-period",
+        subprocess.Popen([python, "-m", "bringup.jde", "up", "--no-sim", "--health-period",
                           "0", "--params", str(params), *common], env=env, cwd=work, stdout=logs[0],
                          stderr=subprocess.STDOUT),
         subprocess.Popen([python, "-m", "ros2_bridge.robot", "-v", "--stamped", "--map", "office",

@@ -31,16 +31,15 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from benchmarks.zenoh_hop import bare_hop
-from jde_runtime.protocol import (
-    OPERATOR,
+from jde_runtime.transport.zenoh_session import ZenohSettings, open_session
+from jde_runtime.wire.keys import OPERATOR, Keys
+from jde_runtime.wire.runtime_messages import (
     ActivationRequest,
     ArbitrationRequest,
     IterationReport,
-    Keys,
     StateChange,
     TreeReply,
 )
-from jde_runtime.zenoh_session import ZenohSettings, open_session
 
 
 def free_port() -> int:
@@ -96,9 +95,10 @@ def main() -> int:
                JDE_LOG="WARNING")
     workdir = Path(tempfile.mkdtemp(prefix="jde-bench-"))
     (workdir / "b.ready").touch()
-    schema = [sys.executable, "-m", "jde_runtime.cli"]
+    schema = [sys.executable, "-m", "jde_runtime.transport.schema_cli"]
     commands = [
-        [sys.executable, "-m", "jde_runtime.service"],  # hosts the router, as `jde up` does
+        # hosts the router, as `jde up` does
+        [sys.executable, "-m", "jde_runtime.transport.runtime_service"],
         [*schema, "parent", "--class", "harness.toy_schemas:ToyParent", "--clock", "wall",
          "--param", "period=0.05", "--param", "children=a,b", "--param", "priority=a,b"],
         [*schema, "a", "--class", "harness.toy_schemas:ToggleChild", "--clock", "wall",

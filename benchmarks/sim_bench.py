@@ -22,7 +22,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from jde_runtime.protocol import Keys, MotorCommand
+from jde_runtime.wire.keys import Keys
+from jde_runtime.wire.runtime_messages import MotorCommand
 from maps import load_map
 from simulator.engine import SimConfig, Simulation, encode, reset_request
 from simulator.laser import Laser, LaserParams
@@ -134,7 +135,7 @@ def main(argv: list[str] | None = None) -> None:
     if args.zenoh:
         import zenoh
 
-        from jde_runtime.zenoh_session import ZenohSettings, make_config
+        from jde_runtime.transport.zenoh_session import ZenohSettings, make_config
 
         with socket.socket() as probe:
             probe.bind(("127.0.0.1", 0))

@@ -31,8 +31,8 @@ import zenoh
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from jde_runtime.process import set_realtime
-from jde_runtime.zenoh_session import ZenohSettings, make_config
+from jde_runtime.plumbing.process import set_realtime
+from jde_runtime.transport.zenoh_session import ZenohSettings, make_config
 
 KEY = "bench/hop"
 

@@ -12,10 +12,15 @@ import argparse
 import dataclasses
 import sys
 
-from jde_runtime.protocol import Keys, TreeReply
-from jde_runtime.query import first_valid_reply
-from jde_runtime.zenoh_security import TlsFiles
-from jde_runtime.zenoh_session import add_zenoh_arguments, open_session, settings_from_args
+from jde_runtime.security.zenoh_security import TlsFiles
+from jde_runtime.transport.query import first_valid_reply
+from jde_runtime.transport.zenoh_session import (
+    add_zenoh_arguments,
+    open_session,
+    settings_from_args,
+)
+from jde_runtime.wire.keys import Keys
+from jde_runtime.wire.runtime_messages import TreeReply
 
 WAIT_S = 2.0  # s, wall: for the router session and for the liveliness reply
 

@@ -9,9 +9,18 @@ from __future__ import annotations
 import argparse
 import sys
 
-from jde_runtime.params import node_params
-from jde_runtime.process import set_realtime, setup_logging, startup_errors, stop_on_signals
-from jde_runtime.zenoh_session import add_zenoh_arguments, open_session, settings_from_args
+from jde_runtime.config.params import node_params
+from jde_runtime.plumbing.process import (
+    set_realtime,
+    setup_logging,
+    startup_errors,
+    stop_on_signals,
+)
+from jde_runtime.transport.zenoh_session import (
+    add_zenoh_arguments,
+    open_session,
+    settings_from_args,
+)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -26,7 +35,7 @@ def main(argv: list[str] | None = None) -> int:
     stop = stop_on_signals()
     with startup_errors("jde-router"):
         # Every message passes the router: it takes the runtime's real-time priority, as when
-        # the runtime hosts it (jde_runtime/params.yaml).
+        # the runtime hosts it (jde_runtime/config/params.yaml).
         set_realtime(int(node_params("runtime")["realtime_priority"]), log)
         session = open_session(settings_from_args(args, host_router=True), host_router=True)
     with session:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import time
 
-from jde_runtime.protocol import Keys
+from jde_runtime.wire.keys import Keys
 from navigation import lookahead, vicinity
 from navigation.gradient import warm_up
 from simulator.engine import SimConfig, Simulation, reset_request

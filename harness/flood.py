@@ -15,7 +15,7 @@ import time
 
 import zenoh
 
-from jde_runtime.zenoh_session import RELIABLE_DELIVERY, ZenohSettings, open_session
+from jde_runtime.transport.zenoh_session import RELIABLE_DELIVERY, ZenohSettings, open_session
 
 
 def main(argv: list[str] | None = None) -> int:

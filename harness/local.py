@@ -3,7 +3,7 @@ simulation stepped in lockstep, without Zenoh. Deterministic and much faster tha
 the tool for tuning, for fast behaviour tests and for the ablation benchmark.
 
 What stays the same as on the multi-process stack: the schema classes and their lifecycle
-(:class:`~jde_runtime.lifecycle.HostedSchema`: the hooks' order, the period grid of sim time,
+(:class:`~jde_runtime.core.lifecycle.HostedSchema`: the hooks' order, the period grid of sim time,
 the gate), the hierarchy's action selection (a parent's ``arbitrate`` is called
 directly), the motor gate (only :meth:`Hierarchy.motor_owner`'s commands reach the simulator;
 a zero command when nobody owns the motors) and the messages, which travel encoded and are
@@ -24,19 +24,20 @@ from collections import deque
 from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
-from jde_runtime.hierarchy import Hierarchy, RequestRefused
-from jde_runtime.lifecycle import HostedSchema
-from jde_runtime.params import apply_overrides, node_params
-from jde_runtime.plugins import registered_schemas
-from jde_runtime.protocol import OPERATOR, IterationReport, Keys, MotorCommand
-from jde_runtime.registry import resolve
-from jde_runtime.robot import overrides as robot_overrides
-from jde_runtime.schema import Schema, Subscription
-from jde_runtime.states import SchemaState
-from jde_runtime.wire import MalformedMessage, Message
-from schemas.messages import NAVIGATION_SCHEMA, NavigationStatus
+from jde_runtime.config.params import apply_overrides, modulation_merger, node_params
+from jde_runtime.config.plugins import registered_schemas
+from jde_runtime.config.registry import resolve
+from jde_runtime.config.robot_body import overrides as robot_overrides
+from jde_runtime.core.hierarchy import Hierarchy, RequestRefused
+from jde_runtime.core.lifecycle import HostedSchema
+from jde_runtime.core.schema import Schema, Subscription
+from jde_runtime.core.states import SchemaState
+from jde_runtime.wire.codec import MalformedMessage, Message
+from jde_runtime.wire.keys import OPERATOR, Keys
+from jde_runtime.wire.runtime_messages import IterationReport, MotorCommand
+from schemas.navigation_messages import NAVIGATION_SCHEMA, NavigationStatus
 from simulator.engine import SimConfig, Simulation
-from simulator.protocol import SimReset
+from simulator.sim_messages import SimReset
 
 log = logging.getLogger("jde.local")
 
@@ -48,7 +49,8 @@ class LocalContext(HostedSchema):
                  params: dict[str, Any]) -> None:
         self.keys = runtime.keys
         self._runtime = runtime
-        super().__init__(schema_type, name, params)
+        super().__init__(schema_type, name, params,
+                         modulation_merger(schema_type.node or name))
 
     def now(self) -> float:
         return self._runtime.sim.time

@@ -1,6 +1,6 @@
 """jde-eval's records from the in-process loop: a scenario run by
-:func:`harness.local_stack.navigate` and measured as :mod:`services.evaluate` measures it
-(:func:`services.eval_records.record`), for tuning sweeps over generated sets at a fraction
+:func:`harness.local_stack.navigate` and measured as :mod:`evaluation.evaluate` measures it
+(:func:`evaluation.records.record`), for tuning sweeps over generated sets at a fraction
 of the multi-process stack's cost. Lockstep both ways: the same set gives the same records
 every time."""
 
@@ -9,10 +9,10 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from evaluation.records import record
 from harness.local import LocalRuntime
 from harness.local_stack import navigate
 from navigation.run_metrics import RunMetrics
-from services.eval_records import record
 from simulator.scenario import Scenario
 
 

@@ -16,10 +16,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from harness.local import LocalRuntime
-from jde_runtime.protocol import Collision, LaserScan, Pose
-from schemas.messages import NavigationStatus, RunTrace
+from robot_interface.messages import Collision, LaserScan, Pose
+from schemas.navigation_messages import NavigationStatus, RunTrace
 from simulator.engine import reset_request
-from simulator.protocol import MoverSpec
+from simulator.sim_messages import MoverSpec
 
 SETTLE_S = 4.0  # s sim time: at most this long after the outcome for the trace
 TRACE_POLL_S = 0.2  # s sim time between two trace queries

@@ -9,15 +9,14 @@ from dataclasses import dataclass
 
 import zenoh
 
-from jde_runtime.protocol import (
-    OPERATOR,
+from jde_runtime.wire.keys import OPERATOR, Keys
+from jde_runtime.wire.runtime_messages import (
     ActivationRequest,
-    Keys,
     MotorCommand,
     StateChange,
     TreeReply,
 )
-from services import client
+from operator_tools import client
 
 
 @dataclass(frozen=True)

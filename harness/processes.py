@@ -10,7 +10,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from services.launch import stop_processes
+from supervisor.supervision import stop_processes
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -26,20 +26,16 @@ from dataclasses import dataclass
 
 import zenoh
 
+from bringup.stack import SCHEMAS, StackOptions, stack_specs
 from harness.processes import Processes, poll
-from jde_runtime.dispatch import decode_sample
-from jde_runtime.protocol import (
-    Collision,
-    Keys,
-    LaserScan,
-    Pose,
-    TreeReply,
-)
-from jde_runtime.wire import DropCounter, ParamValue
-from schemas.messages import NAVIGATION_SCHEMA, NavigationStatus, RunTrace
-from services import client
-from services.launch import SCHEMAS, StackOptions, stack_specs
-from simulator.protocol import MoverSpec, SimReply, SimReset
+from jde_runtime.transport.dispatch import decode_sample
+from jde_runtime.wire.codec import DropCounter, ParamValue
+from jde_runtime.wire.keys import Keys
+from jde_runtime.wire.runtime_messages import TreeReply
+from operator_tools import client
+from robot_interface.messages import Collision, LaserScan, Pose
+from schemas.navigation_messages import NAVIGATION_SCHEMA, NavigationStatus, RunTrace
+from simulator.sim_messages import MoverSpec, SimReply, SimReset
 
 STARTUP_S = 60.0  # s wall: first starts compile / load numba caches on a loaded machine
 
@@ -59,7 +55,7 @@ def start_stack(processes: Processes, map_name: str = "office", rate: float = 10
                 schema_params: Mapping[str, Iterable[str]] | None = None,
                 trace_dir: str | None = None, lockstep: bool = False,
                 params: str | None = None) -> None:
-    """Start the stack of ``jde up`` (:func:`services.launch.stack_specs`): the runtime (a
+    """Start the stack of ``jde up`` (:func:`bringup.stack.stack_specs`): the runtime (a
     client of the test router), jde-sim on ``map_name`` at ``rate`` and every registered
     schema on the sim clock. ``schema_params``: schema name → ``key=value`` overrides;
     ``trace_dir``: Navigation's trace directory; ``lockstep``: runtime and simulator in

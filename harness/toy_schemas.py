@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import os
 
-from jde_runtime.protocol import MotorCommand
-from jde_runtime.schema import Schema
-from jde_runtime.states import SchemaKind, SchemaState
+from jde_runtime.core.schema import Schema
+from jde_runtime.core.states import SchemaKind, SchemaState
+from jde_runtime.wire.runtime_messages import MotorCommand
 
 
 class ToyChild(Schema):

@@ -25,7 +25,7 @@ class Up:
         environment = dict(os.environ, PYTHONPATH=str(REPO), **(env or {}))
         with open(self.out, "wb") as out, open(self.err, "wb") as err:
             self.process = subprocess.Popen(
-                [sys.executable, "-m", "services.up", "up", "--map", map_name, "--rate",
+                [sys.executable, "-m", "bringup.up", "up", "--map", map_name, "--rate",
                  str(rate), "--router", self.router, "--robot", robot,
                  "--health-period", "1", *args], cwd=tmp_path, env=environment, stdout=out,
                 stderr=err, start_new_session=True)

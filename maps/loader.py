@@ -19,8 +19,8 @@ import numpy as np
 import yaml
 from PIL import Image, UnidentifiedImageError
 
-from jde_runtime.protocol import OccupancyGrid
-from jde_runtime.wire import MAX_COORD
+from jde_runtime.wire.codec import MAX_COORD
+from robot_interface.messages import OccupancyGrid
 
 MAPS_DIR = Path(__file__).resolve().parent
 MODES = ("trinary", "scale", "raw")

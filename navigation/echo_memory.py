@@ -64,7 +64,7 @@ def warm_up() -> None:
 
 
 # Loops rather than numpy expressions: this runs on the motor path at every scan, with cold
-# caches (see navigation.vff's kernels).
+# caches (see navigation.virtual_force_field's kernels).
 
 @numba.njit(cache=True)
 def _remember(keys, stamps, xy, stamp, x, y, theta, points, within, cell, duration):

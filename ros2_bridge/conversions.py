@@ -15,9 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from jde_runtime.protocol import LaserScan, OccupancyGrid, Pose, pack_array
-from jde_runtime.wire import MAX_COORD
+from jde_runtime.wire.codec import MAX_COORD, pack_array
 from maps.loader import FREE, OCCUPIED, UNKNOWN
+from robot_interface.messages import LaserScan, OccupancyGrid, Pose
 
 MAX_BEAMS = 100_000  # the stack's LaserScan bound (and the issue's)
 MAX_RANGE = 1000.0  # m, the stack's range_max bound

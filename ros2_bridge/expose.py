@@ -31,20 +31,22 @@ from typing import Any
 
 import zenoh
 
-from jde_runtime.process import setup_logging, stop_on_signals
-from jde_runtime.protocol import Clock, Keys, LaserScan, OccupancyGrid, Pose, TreeReply
-from jde_runtime.wire import DropCounter, MalformedMessage
-from jde_runtime.zenoh_session import add_zenoh_arguments, settings_from_args
+from jde_runtime.plumbing.process import setup_logging, stop_on_signals
+from jde_runtime.transport.zenoh_session import add_zenoh_arguments, settings_from_args
+from jde_runtime.wire.codec import DropCounter, MalformedMessage
+from jde_runtime.wire.keys import Keys
+from jde_runtime.wire.runtime_messages import Clock, TreeReply
+from operator_tools import client
+from operator_tools.command_line import OneLineParser
+from robot_interface.messages import LaserScan, OccupancyGrid, Pose
 from ros2_bridge import conversions as conv
 from ros2_bridge import outbound
 from ros2_bridge import ros as rosmod
 from ros2_bridge.lifetime import run_node
 from ros2_bridge.robot_args import split_ros_args
-from schemas.messages import GradientField, NavigationStatus
+from schemas.navigation_messages import GradientField, NavigationStatus
 from schemas.rectangle import security_sizes
-from services import client
-from services.arguments import OneLineParser
-from simulator.protocol import MoverStates
+from simulator.sim_messages import MoverStates
 
 log = logging.getLogger("jde.ros2")
 NODE = "jde_expose"

@@ -13,7 +13,7 @@ from typing import Any, Protocol
 
 import zenoh
 
-from jde_runtime.zenoh_session import ZenohSettings, open_session
+from jde_runtime.transport.zenoh_session import ZenohSettings, open_session
 
 
 class Bridge(Protocol):

@@ -14,10 +14,11 @@ from dataclasses import dataclass
 from types import SimpleNamespace
 from typing import Any
 
-from jde_runtime.protocol import LaserScan, OccupancyGrid, Pose, SchemaInfo, TreeReply
+from jde_runtime.wire.runtime_messages import SchemaInfo, TreeReply
+from robot_interface.messages import LaserScan, OccupancyGrid, Pose
 from ros2_bridge import conversions as conv
-from schemas.messages import GradientField, NavigationStatus
-from simulator.protocol import MoverStates
+from schemas.navigation_messages import GradientField, NavigationStatus
+from simulator.sim_messages import MoverStates
 
 OK, WARN, ERROR = "OK", "WARN", "ERROR"  # diagnostic_msgs/DiagnosticStatus levels
 MARKER_NS = "jde"

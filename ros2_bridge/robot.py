@@ -26,23 +26,25 @@ from typing import Any
 
 import zenoh
 
-from jde_runtime.dispatch import decode_sample
-from jde_runtime.identity import ProcessIdentity, ServiceDescription
-from jde_runtime.params import ParameterError, apply_overrides, node_params
-from jde_runtime.process import set_realtime, setup_logging, stop_on_signals
-from jde_runtime.protocol import Clock, Keys, MotorCommand, OccupancyGrid, Pose
-from jde_runtime.robot import RobotSpec
-from jde_runtime.sensor_signing import sensor_signer
-from jde_runtime.wire import DropCounter
-from jde_runtime.zenoh_session import settings_from_args
+from jde_runtime.config.params import ParameterError, apply_overrides, node_params
+from jde_runtime.config.robot_body import RobotSpec
+from jde_runtime.plumbing.process import set_realtime, setup_logging, stop_on_signals
+from jde_runtime.security.identity import ProcessIdentity, ServiceDescription
+from jde_runtime.security.sensor_signing import sensor_signer
+from jde_runtime.transport.dispatch import decode_sample
+from jde_runtime.transport.zenoh_session import settings_from_args
+from jde_runtime.wire.codec import DropCounter
+from jde_runtime.wire.keys import Keys
+from jde_runtime.wire.runtime_messages import Clock, MotorCommand
 from maps import MapError, load_map
+from robot_interface.messages import OccupancyGrid, Pose
 from ros2_bridge import conversions as conv
 from ros2_bridge import ros as rosmod
 from ros2_bridge.lifetime import run_node
 from ros2_bridge.robot_args import PARAMETERS, build_parser, overrides, split_ros_args
 from ros2_bridge.safety import MotorGuard
 from simulator.latency import LatencyTracker
-from simulator.protocol import SimReply, SimStats
+from simulator.sim_messages import SimReply, SimStats
 
 log = logging.getLogger("jde.ros2")
 NODE = "jde_robot"

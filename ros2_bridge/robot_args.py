@@ -6,9 +6,9 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from jde_runtime.params import add_params_arguments
-from jde_runtime.zenoh_session import add_zenoh_arguments
-from services.arguments import OneLineParser, finite
+from jde_runtime.config.params import add_params_arguments
+from jde_runtime.transport.zenoh_session import add_zenoh_arguments
+from operator_tools.command_line import OneLineParser, finite
 
 PARAMETERS: dict[str, Any] = {
     "scan_topic": "/scan", "odom_topic": "/odom", "cmd_vel_topic": "/cmd_vel",

@@ -20,5 +20,5 @@ in-process loop, the tests and the check of compose.yaml read it through the plu
 PARAMS = "params.yaml"
 """Their parameters, keyed by node (units in the comments)."""
 
-from schemas.declarations import DECLARATIONS as DECLARATIONS  # noqa: E402 - plugin data
+from schemas.navigation_declarations import DECLARATIONS as DECLARATIONS  # noqa: E402
 

@@ -1,5 +1,6 @@
 """What the navigation schemas derive from the robot's description (the ``robot:`` parameter
-section, :mod:`jde_runtime.robot`), in one place: the planner's inflation, VFF's security
+section, :mod:`jde_runtime.config.robot_body`), in one place: the planner's inflation, VFF's
+security
 rectangle, its speed guard and its way, and the drivers' speed limits. A schema's own section
 holds only margins beyond the body, so changing the robot (a scenario's ``robot:``) changes
 all of them together.
@@ -13,12 +14,12 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from jde_runtime.robot import RobotSpec
+from jde_runtime.config.robot_body import RobotSpec
 from navigation._params import from_mapping
 from navigation.follow import FollowParams
-from navigation.giveway import GiveWayParams
 from navigation.gradient import GradientParams
-from navigation.vff import VffParams
+from navigation.virtual_force_field import VffParams
+from navigation.yield_planning import GiveWayParams
 from schemas.rectangle import security_sizes
 
 

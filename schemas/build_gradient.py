@@ -16,15 +16,21 @@ from typing import Any
 
 import numpy as np
 
-from jde_runtime.protocol import OccupancyGrid, Pose, pack_array
-from jde_runtime.schema import Schema
-from jde_runtime.states import SchemaKind
+from jde_runtime.core.schema import Schema
+from jde_runtime.core.states import SchemaKind
+from jde_runtime.wire.codec import pack_array
 from maps import OccupancyMap
 from navigation.gradient import GradientParams, PlanningError, plan_gradient, warm_up
 from navigation.grid import path_length
 from navigation.replan import FieldState, timed_update
+from robot_interface.messages import OccupancyGrid, Pose
 from schemas.body import planner_choices, planner_params
-from schemas.messages import GRADIENT_STIMULUS, SENSED_STIMULUS, GradientField, SensedObstacles
+from schemas.navigation_messages import (
+    GRADIENT_STIMULUS,
+    SENSED_STIMULUS,
+    GradientField,
+    SensedObstacles,
+)
 
 GOAL_PARAMS = ("goal_x", "goal_y", "goal_id")
 

@@ -4,10 +4,10 @@ velocity; no field for the current goal yet → brake; otherwise the subclass's 
 
 from __future__ import annotations
 
-from jde_runtime.protocol import LaserScan, Pose
-from jde_runtime.schema import Schema
+from jde_runtime.core.schema import Schema
 from navigation import lookahead, vicinity
 from navigation.follow import brake
+from robot_interface.messages import LaserScan, Pose
 from schemas.field_input import Field, FieldInput
 
 

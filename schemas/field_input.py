@@ -6,8 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from jde_runtime.schema import SchemaContext
-from schemas.messages import GRADIENT_STIMULUS, GradientField
+from jde_runtime.core.schema import SchemaContext
+from schemas.navigation_messages import GRADIENT_STIMULUS, GradientField
 
 QUERY_EVERY_S = 1.0  # s sim time between two queries for a field not heard yet
 QUERY_TIMEOUT_S = 1.0  # s wall

@@ -1,7 +1,7 @@
 """Give-Way: an actuation schema that yields to what moves. READY while a tracked mover (the
 tracker's stimulus) is on a collision course with the robot's way down the field, and for
 ``hold_s`` after; when ACTIVE, the sampled motion that keeps clear of the movers' predicted
-positions and of every other echo, with the most progress (:mod:`navigation.giveway`): it
+positions and of every other echo, with the most progress (:mod:`navigation.yield_planning`): it
 slows, waits, steps aside or backs off, as keeping clear needs. Navigation's arbitration puts
 it before VFF and Follow-Gradient."""
 
@@ -12,19 +12,19 @@ from typing import Any
 
 import numpy as np
 
-from jde_runtime.protocol import LaserScan
-from jde_runtime.states import SchemaState
+from jde_runtime.core.states import SchemaState
 from navigation.echo_filter import to_world
 from navigation.follow import field_direction
-from navigation.giveway import Mover, choose, threat
-from navigation.giveway import warm_up as warm_giveway
 from navigation.lookahead import walk_path
-from navigation.vff import laser_points
-from navigation.vff import warm_up as warm_vff
+from navigation.virtual_force_field import laser_points
+from navigation.virtual_force_field import warm_up as warm_vff
+from navigation.yield_planning import Mover, choose, threat
+from navigation.yield_planning import warm_up as warm_giveway
+from robot_interface.messages import LaserScan
 from schemas.body import give_way_params
 from schemas.field_driver import FieldDriver
 from schemas.field_input import Field
-from schemas.messages import TRACKS_STIMULUS, TrackedObstacles
+from schemas.navigation_messages import TRACKS_STIMULUS, TrackedObstacles
 
 ECHO_CELL = 0.05  # m: static echoes are thinned to one per cell of this size
 

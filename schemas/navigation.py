@@ -27,13 +27,14 @@ from typing import Any
 
 import numpy as np
 
-from jde_runtime.protocol import Clock, OccupancyGrid, Pose
-from jde_runtime.schema import Schema
-from jde_runtime.states import SchemaState
+from jde_runtime.core.schema import Schema
+from jde_runtime.core.states import SchemaState
+from jde_runtime.wire.runtime_messages import Clock
 from maps import OccupancyMap
 from navigation.grid import inside, path_length, world_to_cell
+from robot_interface.messages import OccupancyGrid, Pose
 from schemas.field_input import Field
-from schemas.messages import (
+from schemas.navigation_messages import (
     FAILURE_REASONS,
     GRADIENT_STIMULUS,
     GradientField,

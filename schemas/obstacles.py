@@ -18,17 +18,17 @@ from typing import Any
 
 import numpy as np
 
-from jde_runtime.protocol import LaserScan
-from jde_runtime.schema import Schema
-from jde_runtime.states import SchemaKind
+from jde_runtime.core.schema import Schema
+from jde_runtime.core.states import SchemaKind
 from navigation._params import from_mapping
 from navigation.echo_filter import to_world, unexplained
 from navigation.echo_filter import warm_up as warm_echo_filter
 from navigation.evidence import EvidenceGrid
 from navigation.evidence import warm_up as warm_evidence
 from navigation.tracking import Tracker, TrackerParams, clusters
+from robot_interface.messages import LaserScan
 from schemas.field_input import Field, FieldInput
-from schemas.messages import (
+from schemas.navigation_messages import (
     SENSED_STIMULUS,
     TRACKS_STIMULUS,
     SensedObstacles,

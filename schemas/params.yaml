@@ -1,5 +1,5 @@
 # The navigation schemas' parameters, keyed by node, units in the comments. What depends on the
-# robot's size and speeds derives from the robot: section (jde_runtime/params.yaml; see
+# robot's size and speeds derives from the robot: section (jde_runtime/config/params.yaml; see
 # schemas/body.py): these sections hold only margins beyond the body.
 
 navigation:
@@ -243,9 +243,9 @@ recovery:
   turn_s: 4.0                  # s at most turning
   side_turn: 1.2               # rad
 
-# Allowed values (format: jde_runtime/params.yaml): a --param outside them is refused, a
+# Allowed values (format: jde_runtime/config/params.yaml): a --param outside them is refused, a
 # modulation outside them (e.g. from a parent) is logged and ignored. The robot.<key> entries
-# every node has are declared in jde_runtime/params.yaml.
+# every node has are declared in jde_runtime/config/params.yaml.
 ranges:
   navigation:
     period: 0.01..10 s

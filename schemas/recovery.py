@@ -4,7 +4,7 @@ READY when the distance left to the goal (Navigation's status) has not fallen fo
 ``stall_s`` (time spent yielding to a mover under Give-Way does not count), while it has
 attempts left (``attempts`` per goal), and until its manoeuvre is over; when ACTIVE it backs
 off a little and turns to face the field's direction, or on later attempts to one side then
-the other (:mod:`navigation.recovery`), then hands back to the others. Navigation's
+the other (:mod:`navigation.stall_recovery`), then hands back to the others. Navigation's
 ``replan_after_s`` has already put what the laser found in the field by then; when the
 attempts are spent, Navigation fails the goal as stuck."""
 
@@ -13,14 +13,14 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from jde_runtime.robot import RobotSpec
+from jde_runtime.config.robot_body import RobotSpec
 from navigation._params import from_mapping
 from navigation.follow import field_direction
 from navigation.grid import sample
-from navigation.recovery import Manoeuvre, RecoveryParams, StallMonitor, heading_offset
+from navigation.stall_recovery import Manoeuvre, RecoveryParams, StallMonitor, heading_offset
 from schemas.field_driver import FieldDriver
 from schemas.field_input import Field
-from schemas.messages import NAVIGATION_SCHEMA, NavigationStatus
+from schemas.navigation_messages import NAVIGATION_SCHEMA, NavigationStatus
 
 YIELDING = "give-way"  # the sibling whose waiting is on purpose
 BEHIND = 0.15  # m behind the body's middle where the field must be finite to back off

@@ -1,4 +1,5 @@
-"""VFF's security rectangle in the robot description's terms (:mod:`jde_runtime.robot`): the
+"""VFF's security rectangle in the robot description's terms
+(:mod:`jde_runtime.config.robot_body`): the
 body plus ``security_front_reach`` ahead, ``security_back_reach`` behind and
 ``security_side_margin`` to each side. Kept apart from :mod:`schemas.body` so that a viewer
 draws it from VFF's described parameters without loading the navigation algorithms."""
@@ -8,7 +9,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from jde_runtime.robot import RobotSpec
+from jde_runtime.config.robot_body import RobotSpec
 
 
 def security_sizes(params: Mapping[str, Any]) -> dict[str, float]:

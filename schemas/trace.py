@@ -17,10 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
-from jde_runtime.files import atomic_path
-from jde_runtime.protocol import Pose, pack_array
+from jde_runtime.plumbing.files import atomic_path
+from jde_runtime.wire.codec import pack_array
 from navigation.figure import render_run_png
-from schemas.messages import GradientField, RunTrace
+from robot_interface.messages import Pose
+from schemas.navigation_messages import GradientField, RunTrace
 
 
 class TraceRecorder:

@@ -13,14 +13,13 @@ from typing import Any
 
 import numpy as np
 
-from jde_runtime.protocol import LaserScan
-from jde_runtime.states import SchemaState
+from jde_runtime.core.states import SchemaState
 from navigation.echo_filter import unexplained
 from navigation.echo_filter import warm_up as warm_echo_filter
 from navigation.echo_memory import EchoMemory
 from navigation.echo_memory import warm_up as warm_echo_memory
 from navigation.follow import field_direction, wrap_angle
-from navigation.vff import (
+from navigation.virtual_force_field import (
     guarded_speed,
     in_security_area,
     laser_points,
@@ -28,7 +27,8 @@ from navigation.vff import (
     security_at,
     vff_command,
 )
-from navigation.vff import warm_up as warm_vff
+from navigation.virtual_force_field import warm_up as warm_vff
+from robot_interface.messages import LaserScan
 from schemas.body import vff_params
 from schemas.field_driver import FieldDriver
 from schemas.field_input import Field

@@ -20,22 +20,16 @@ import msgpack
 import numpy as np
 from scipy import ndimage
 
-from jde_runtime.protocol import (
-    Clock,
-    Collision,
-    Keys,
-    LaserScan,
-    MotorCommand,
-    OccupancyGrid,
-    Pose,
-)
-from jde_runtime.robot import RobotSpec
-from jde_runtime.wire import MAX_COORD, Message
+from jde_runtime.config.robot_body import RobotSpec
+from jde_runtime.wire.codec import MAX_COORD, Message
+from jde_runtime.wire.keys import Keys
+from jde_runtime.wire.runtime_messages import Clock, MotorCommand
 from maps import MapError, OccupancyMap, load_map
+from robot_interface.messages import Collision, LaserScan, OccupancyGrid, Pose
 from simulator.drive import DriveParams
 from simulator.laser import Laser, LaserParams
 from simulator.movers import check_mover
-from simulator.protocol import MoverSpec, MoverStates, SimReply, SimReset
+from simulator.sim_messages import MoverSpec, MoverStates, SimReply, SimReset
 from simulator.walls import merge_rectangles
 from simulator.world import Base, World
 
@@ -80,7 +74,7 @@ class SimConfig:
     def from_params(cls, params: dict[str, Any], **overrides: Any) -> SimConfig:
         """Build from the ``simulator:`` section of params.yaml (see its comments)."""
         p = {**params, **{k: v for k, v in overrides.items() if v is not None}}
-        body = RobotSpec.from_params(p)  # the robot: section (jde_runtime.robot)
+        body = RobotSpec.from_params(p)  # the robot: section (jde_runtime.config.robot_body)
         drive = {k: getattr(body, k) for k in ("max_speed", "max_rotation", "accel", "brake",
                                                 "angular_accel")}
         drive.update(mass=p["mass"], friction=p["friction"])

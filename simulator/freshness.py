@@ -13,7 +13,7 @@ from __future__ import annotations
 import bisect
 from collections import deque
 
-from jde_runtime.protocol import MotorCommand
+from jde_runtime.wire.runtime_messages import MotorCommand
 
 HISTORY = 4096  # (sim, wall) pairs kept: at one per 10 ms step, 40 s of sim time
 

@@ -7,8 +7,8 @@ import math
 
 import numpy as np
 
-from jde_runtime.wire import MAX_COORD
-from simulator.protocol import MoverSpec
+from jde_runtime.wire.codec import MAX_COORD
+from simulator.sim_messages import MoverSpec
 
 MAX_MOVER_SIZE = 100.0  # m, as MoverSpec's wire bound
 MAX_MOVER_SPEED = 20.0  # m/s

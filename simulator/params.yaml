@@ -1,5 +1,5 @@
 # The simulator's parameters (node `simulator`), units in the comments. The robot's body (radius,
-# top speeds, accelerations) is the `robot:` section of jde_runtime/params.yaml.
+# top speeds, accelerations) is the `robot:` section of jde_runtime/config/params.yaml.
 
 simulator:
   dt: 0.01                     # s, physics step (sim time); the periods below are multiples
@@ -26,7 +26,7 @@ simulator:
                                #    only at --rate 1 or slower: it is then the robot, paced by the
                                #    wall clock; faster it would take a core from the schemas
 
-# Allowed values (format: jde_runtime/params.yaml): a --param outside them is refused.
+# Allowed values (format: jde_runtime/config/params.yaml): a --param outside them is refused.
 ranges:
   simulator:
     dt: 0.0001..0.05 s

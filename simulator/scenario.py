@@ -2,7 +2,7 @@
 
 ```yaml
 robot: {radius: 0.22, max_speed: 2.0}  # optional: the robot for the whole stack (keys of the
-                                       # robot: parameter section, jde_runtime/robot.py)
+                                       # robot: parameter section, jde_runtime/config/robot_body.py)
 scenarios:
   - name: office-remote
     map: office.yaml             # relative to this file, or a shipped map name
@@ -30,10 +30,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from jde_runtime.robot import RobotSpec
+from jde_runtime.config.robot_body import RobotSpec
 from maps import MapError, OccupancyMap, load_map, resolve_map_path
 from maps.loader import read_yaml
-from simulator.protocol import MoverSpec
+from simulator.sim_messages import MoverSpec
 
 DEFAULT_RADIUS = RobotSpec().radius  # m, when the file gives none
 DEFAULT_SUCCESS_RADIUS = 0.5  # m

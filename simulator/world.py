@@ -16,7 +16,7 @@ import pymunk
 from maps import OccupancyMap
 from simulator.drive import DriveParams, drive_step
 from simulator.movers import MoverPath, check_mover
-from simulator.protocol import MoverSpec
+from simulator.sim_messages import MoverSpec
 from simulator.walls import merge_rectangles
 
 ROBOT, INTRUDER, MOVER, WALL = 1, 2, 3, 4

@@ -14,7 +14,7 @@ import zenoh
 
 from harness.observer import Observer
 from harness.processes import REPO, Processes, free_port, poll, stop_processes
-from jde_runtime.zenoh_session import ZenohSettings, make_config
+from jde_runtime.transport.zenoh_session import ZenohSettings, make_config
 
 __all__ = ["DOOR", "REPO", "Processes", "free_port", "scenario_file", "stop_processes",
            "wait_until"]

@@ -24,8 +24,10 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import LaserScan
 
-from jde_runtime.protocol import Clock, Keys, MotorCommand, Pose
-from jde_runtime.protocol import LaserScan as StackScan
+from jde_runtime.wire.keys import Keys
+from jde_runtime.wire.runtime_messages import Clock, MotorCommand
+from robot_interface.messages import LaserScan as StackScan
+from robot_interface.messages import Pose
 
 _domains = itertools.count((os.getpid() % 40) * 2)
 

@@ -1,5 +1,5 @@
 """A fake host for the schema unit tests: the framework's own lifecycle
-(:class:`~jde_runtime.lifecycle.HostedSchema`, as on the Zenoh host and in the in-process
+(:class:`~jde_runtime.core.lifecycle.HostedSchema`, as on the Zenoh host and in the in-process
 loop), with a transport that records what the schema publishes, commands and requests, and
 inputs the tests feed by hand."""
 
@@ -8,12 +8,13 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from jde_runtime.lifecycle import HostedSchema
-from jde_runtime.params import apply_overrides, node_params
-from jde_runtime.protocol import IterationReport, Keys, MotorCommand
-from jde_runtime.schema import Schema, Subscription
-from jde_runtime.states import SchemaState
-from jde_runtime.wire import Message
+from jde_runtime.config.params import apply_overrides, node_params
+from jde_runtime.core.lifecycle import HostedSchema
+from jde_runtime.core.schema import Schema, Subscription
+from jde_runtime.core.states import SchemaState
+from jde_runtime.wire.codec import Message
+from jde_runtime.wire.keys import Keys
+from jde_runtime.wire.runtime_messages import IterationReport, MotorCommand
 
 
 class FakeContext(HostedSchema):

@@ -16,9 +16,11 @@ from pathlib import Path
 import zenoh
 
 from harness.processes import Processes, free_port
-from jde_runtime.credentials import USERS_FILE, create, role_environment
-from jde_runtime.protocol import Keys, MotorCommand, Pose, TreeReply
-from jde_runtime.zenoh_session import ZenohSettings, make_config, open_session
+from jde_runtime.security.credentials import USERS_FILE, create, role_environment
+from jde_runtime.transport.zenoh_session import ZenohSettings, make_config, open_session
+from jde_runtime.wire.keys import Keys
+from jde_runtime.wire.runtime_messages import MotorCommand, TreeReply
+from robot_interface.messages import Pose
 from tests.conftest import wait_until
 
 ROBOT = "robot"
@@ -47,7 +49,7 @@ class SecureStack:
 
     def start_runtime(self, env: dict[str, str] | None = None) -> object:
         """The runtime hosting the router, with the users (hence the ACL)."""
-        return self.start("runtime", "jde_runtime.service", role="runtime",
+        return self.start("runtime", "jde_runtime.transport.runtime_service", role="runtime",
                           env={"JDE_ZENOH_USERS": str(self.secrets / USERS_FILE), **(env or {})})
 
     def settings(self, role: str | None) -> ZenohSettings:
@@ -147,7 +149,8 @@ def start_toy_hierarchy(secure: SecureStack, directory: Path, kids: tuple[str, .
                         speeds: dict[str, float] | None = None) -> None:
     """A toy parent (its own role) whose children ``kids`` (each its own role) are READY from
     the start, ``speeds`` their V, every schema at a 50 ms period on the wall clock."""
-    secure.start("parent", "jde_runtime.cli", "parent", "--class", f"{TOYS}:ToyParent",
+    secure.start("parent", "jde_runtime.transport.schema_cli", "parent", "--class",
+                 f"{TOYS}:ToyParent",
                  "--clock", "wall", "--param", "period=0.05",
                  "--param", f"children={','.join(kids)}", "--param",
                  f"priority={','.join(kids)}", role="parent")
@@ -155,6 +158,6 @@ def start_toy_hierarchy(secure: SecureStack, directory: Path, kids: tuple[str, .
         ready = directory / f"{kid}.ready"
         ready.touch()
         speed = ("--param", f"v={speeds[kid]}") if speeds and kid in speeds else ()
-        secure.start(kid, "jde_runtime.cli", kid, "--class", f"{TOYS}:ToyChild",
+        secure.start(kid, "jde_runtime.transport.schema_cli", kid, "--class", f"{TOYS}:ToyChild",
                      "--clock", "wall", "--param", "period=0.05",
                      "--param", f"ready_file={ready}", *speed, role=kid)

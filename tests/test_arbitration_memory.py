@@ -1,9 +1,9 @@
-"""jde_runtime.arbitration_memory: a parent's answers, per situation, until it is commanded
+"""jde_runtime.core.arbitration_memory: a parent's answers, per situation, until it is commanded
 again."""
 
 from __future__ import annotations
 
-from jde_runtime.arbitration_memory import Answer, ArbitrationMemory
+from jde_runtime.core.arbitration_memory import Answer, ArbitrationMemory
 
 
 def test_an_answer_is_recalled_for_the_same_situation_only():

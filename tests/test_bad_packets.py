@@ -17,17 +17,12 @@ import pytest
 import zenoh
 
 from harness.observer import Observer
-from jde_runtime.protocol import (
-    ActivationRequest,
-    Clock,
-    Keys,
-    LaserScan,
-    OccupancyGrid,
-    Pose,
-)
-from jde_runtime.wire import MalformedMessage
-from services.client import query_one
-from simulator.protocol import MoverSpec, SimReply, SimReset
+from jde_runtime.wire.codec import MalformedMessage
+from jde_runtime.wire.keys import Keys
+from jde_runtime.wire.runtime_messages import ActivationRequest, Clock
+from operator_tools.client import query_one
+from robot_interface.messages import LaserScan, OccupancyGrid, Pose
+from simulator.sim_messages import MoverSpec, SimReply, SimReset
 from tests.conftest import REPO, Processes, wait_until
 from tests.test_runtime import TOYS, start_runtime, wait_alive, wait_state
 
@@ -60,11 +55,14 @@ def start_sim_schemas(processes: Processes, tmp_path: Path) -> None:
     ready = tmp_path / "ready"
     ready.touch()
     sim_clock = ("--clock", "sim", "--param", "period=0.05")
-    processes.start("parent", "jde_runtime.cli", "parent", "--class", f"{TOYS}:ToyParent",
+    processes.start("parent", "jde_runtime.transport.schema_cli", "parent", "--class",
+                    f"{TOYS}:ToyParent",
                     *sim_clock, "--param", "children=a", "--param", "priority=a")
-    processes.start("a", "jde_runtime.cli", "a", "--class", f"{TOYS}:ToyChild", *sim_clock,
+    processes.start("a", "jde_runtime.transport.schema_cli", "a", "--class", f"{TOYS}:ToyChild",
+                    *sim_clock,
                     "--param", f"ready_file={ready}", "--param", "v=0.5")
-    processes.start("seer", "jde_runtime.cli", "seer", "--class", f"{TOYS}:ToyPerception",
+    processes.start("seer", "jde_runtime.transport.schema_cli", "seer", "--class",
+                    f"{TOYS}:ToyPerception",
                     *sim_clock)
 
 
@@ -164,9 +162,10 @@ def test_inconsistent_sensor_messages_kill_no_real_schema(processes, observer, c
     clock = FakeSimClock(client, keys)
     try:
         start_runtime(processes)
-        processes.start("vff", "jde_runtime.cli", "vff", "--clock", "sim")
+        processes.start("vff", "jde_runtime.transport.schema_cli", "vff", "--clock", "sim")
         # The operator wakes only roots: a toy root parent wakes VFF.
-        processes.start("boss", "jde_runtime.cli", "boss", "--class", f"{TOYS}:ToyParent",
+        processes.start("boss", "jde_runtime.transport.schema_cli", "boss", "--class",
+                        f"{TOYS}:ToyParent",
                         "--clock", "sim", "--param", "children=vff")
         wait_alive(observer, {"vff", "boss"}, timeout=30.0)
         observer.request("boss", "wake")
@@ -216,7 +215,7 @@ def test_inconsistent_sensor_messages_kill_no_real_schema(processes, observer, c
      ["'period' = 0", "[0.001, 3600] s"]),
 ])
 def test_a_param_outside_its_range_is_one_line_and_exit_2(args, words):
-    result = subprocess.run([sys.executable, "-m", "jde_runtime.cli", *args],
+    result = subprocess.run([sys.executable, "-m", "jde_runtime.transport.schema_cli", *args],
                             cwd=REPO, capture_output=True, text=True, timeout=60,
                             env=dict(os.environ, PYTHONPATH=str(REPO)))
     lines = result.stderr.strip().splitlines()
@@ -226,7 +225,7 @@ def test_a_param_outside_its_range_is_one_line_and_exit_2(args, words):
 
 def test_the_simulator_refuses_an_absurd_reset_and_keeps_running(processes, client, robot):
     keys = Keys(robot)
-    sim = processes.start("sim", "simulator.service", "--map", "small", "--rate", "1")
+    sim = processes.start("sim", "simulator.sim_service", "--map", "small", "--rate", "1")
     clocks: list[float] = []
     client.declare_subscriber(keys.clock, lambda s: clocks.append(
         Clock.decode(s.payload.to_bytes()).stamp))
@@ -270,7 +269,7 @@ class _Raw:
 
 def test_jde_up_refuses_a_goal_outside_the_map_at_once(tmp_path):
     result = subprocess.run(
-        [sys.executable, "-m", "services.up", "up", "--map", "small", "--goal", "500", "500",
+        [sys.executable, "-m", "bringup.up", "up", "--map", "small", "--goal", "500", "500",
          "--once"], cwd=tmp_path, capture_output=True, text=True, timeout=60,
         env=dict(os.environ, PYTHONPATH=str(REPO)))
     lines = result.stderr.strip().splitlines()
@@ -286,11 +285,11 @@ def test_a_goal_outside_the_served_map_ends_jde_up_once(processes, router_endpoi
     map the robot serves: a goal outside it ends --once with the reason, instead of a dead
     thread and a stack that never stops; a goal inside it is sent and reached (the positive
     control, on the same simulator)."""
-    processes.start("sim", "simulator.service", "--map", "small", "--rate", "5")
+    processes.start("sim", "simulator.sim_service", "--map", "small", "--rate", "5")
 
     def up(*goal: str) -> subprocess.Popen[str]:
         return subprocess.Popen(
-            [sys.executable, "-m", "services.up", "up", "--no-sim", "--external-router",
+            [sys.executable, "-m", "bringup.up", "up", "--no-sim", "--external-router",
              "--router", router_endpoint, "--robot", robot, "--goal",
              *goal, "--once"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
             text=True, env=dict(os.environ, PYTHONPATH=str(REPO)), start_new_session=True)

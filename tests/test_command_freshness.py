@@ -3,7 +3,7 @@ arrive (a healed partition's burst must not drive)."""
 
 from __future__ import annotations
 
-from jde_runtime.protocol import MotorCommand
+from jde_runtime.wire.runtime_messages import MotorCommand
 from simulator.freshness import HISTORY, CommandFreshness
 
 MAX_AGE_S = 0.5

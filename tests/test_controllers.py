@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from jde_runtime.params import node_params
+from jde_runtime.config.params import node_params
 from navigation.follow import (
     FollowParams,
     follow_gradient,

@@ -13,8 +13,8 @@ from pathlib import Path
 import pytest
 
 from harness.stack import StackClient, start_stack
-from jde_runtime.protocol import Pose
-from services import ctl
+from operator_tools import ctl
+from robot_interface.messages import Pose
 from tests.conftest import REPO, Processes, wait_until
 
 TOYS = "harness.toy_schemas"
@@ -23,7 +23,7 @@ TOYS = "harness.toy_schemas"
 def run_ctl(endpoint: str, robot: str, *args: str, timeout: float = 90.0,
             stdin: str | None = None) -> subprocess.CompletedProcess[str]:
     env = dict(os.environ, JDE_ROUTER=endpoint, JDE_ROBOT=robot, PYTHONPATH=str(REPO))
-    return subprocess.run([sys.executable, "-m", "services.ctl", *args], cwd=REPO, env=env,
+    return subprocess.run([sys.executable, "-m", "operator_tools.ctl", *args], cwd=REPO, env=env,
                           capture_output=True, text=True, timeout=timeout, input=stdin)
 
 
@@ -68,11 +68,13 @@ def test_status_shows_states_and_dead_schemas(processes: Processes, router_endpo
     assert result.returncode == 2 and "no runtime" in one_line_error(result)
     ready = tmp_path / "ready"
     ready.touch()
-    processes.start("runtime", "jde_runtime.service", "--external-router")
-    processes.start("parent", "jde_runtime.cli", "parent", "--class", f"{TOYS}:ToyParent",
+    processes.start("runtime", "jde_runtime.transport.runtime_service", "--external-router")
+    processes.start("parent", "jde_runtime.transport.schema_cli", "parent", "--class",
+                    f"{TOYS}:ToyParent",
                     "--clock", "wall", "--param", "period=0.05", "--param", "children=kid",
                     "--param", "priority=kid")
-    kid = processes.start("kid", "jde_runtime.cli", "kid", "--class", f"{TOYS}:ToyChild",
+    kid = processes.start("kid", "jde_runtime.transport.schema_cli", "kid", "--class",
+                          f"{TOYS}:ToyChild",
                           "--clock", "wall", "--param", "period=0.05",
                           "--param", f"ready_file={ready}", "--param", "v=0.5")
 
@@ -84,8 +86,8 @@ def test_status_shows_states_and_dead_schemas(processes: Processes, router_endpo
                what="both schemas in the status table")
     env_request = [sys.executable, "-c",
                    "import sys, zenoh\n"
-                   "from jde_runtime.protocol import Keys, ActivationRequest\n"
-                   "from jde_runtime.zenoh_session import ZenohSettings, make_config\n"
+                   "from jde_runtime.wire.runtime_messages import Keys, ActivationRequest\n"
+                   "from jde_runtime.transport.zenoh_session import ZenohSettings, make_config\n"
                    "s = zenoh.open(make_config(ZenohSettings(router=sys.argv[1])))\n"
                    "s.put(Keys(sys.argv[2]).runtime_request, ActivationRequest("
                    "requester='', target='parent', action='wake').encode())\n"
@@ -144,7 +146,7 @@ def test_goal_cancel_and_trace_on_the_stack(stack: StackClient, router_endpoint,
     # 10x real time): the waiting one reports it, the robot stops.
     stack.reset((1.0, 7.0, 0.0))
     env = dict(os.environ, JDE_ROUTER=router_endpoint, JDE_ROBOT=robot, PYTHONPATH=str(REPO))
-    waiting = subprocess.Popen([sys.executable, "-m", "services.ctl", "goal", "9.0", "1.0",
+    waiting = subprocess.Popen([sys.executable, "-m", "operator_tools.ctl", "goal", "9.0", "1.0",
                                 "--wait"], cwd=REPO, env=env, stdout=subprocess.PIPE,
                                stderr=subprocess.PIPE, text=True)
     try:

@@ -9,8 +9,8 @@ import threading
 
 import zenoh
 
-from jde_runtime.dispatch import Dispatcher
-from jde_runtime.zenoh_session import ZenohSettings, make_config
+from jde_runtime.transport.dispatch import Dispatcher
+from jde_runtime.transport.zenoh_session import ZenohSettings, make_config
 from tests.conftest import wait_until
 
 SAMPLES = 3000

@@ -12,12 +12,13 @@ import sys
 
 import pytest
 
-from jde_runtime.credentials import create
-from jde_runtime.protocol import Clock, Pose
+from evaluation import evaluate
+from jde_runtime.security.credentials import create
+from jde_runtime.wire.runtime_messages import Clock
 from navigation.run_metrics import RunMetrics
-from services import evaluate
-from services.launch import Supervisor
+from robot_interface.messages import Pose
 from simulator.scenario import load_scenarios
+from supervisor.supervision import Supervisor
 from tests.conftest import DOOR, REPO, scenario_file
 
 FIELDS = {"name", "band", "reached", "reason", "time_s", "path_length_m", "collisions",
@@ -132,7 +133,7 @@ def test_tiny_scenario_end_to_end(tmp_path, secure):
                                               20)))
     out, figures = tmp_path / "out.json", tmp_path / "figures"
     result = subprocess.run(
-        [sys.executable, "-m", "services.evaluate", str(scenarios), "--json", str(out),
+        [sys.executable, "-m", "evaluation.evaluate", str(scenarios), "--json", str(out),
          "--rate", "10", "--png-dir", str(figures), *secrets], cwd=tmp_path,
         env=dict(os.environ, PYTHONPATH=str(REPO)), capture_output=True, text=True,
         timeout=240)
@@ -161,7 +162,7 @@ def test_tiny_scenario_end_to_end(tmp_path, secure):
 
 
 def test_summary_per_band_counts_near_misses_and_standing_contacts():
-    from services.eval_records import format_summary, summarize
+    from evaluation.records import format_summary, summarize
 
     def item(band, reached, collisions, clearance, time_s=10.0, score=0.3, standing=0):
         return {"band": band, "reached": reached, "collisions": collisions,

@@ -22,9 +22,10 @@ import zenoh
 from harness.observer import Observer
 from harness.stack import StackClient
 from harness.up_process import REPO, Up, alive
-from jde_runtime.protocol import Keys, Pose
-from jde_runtime.zenoh_session import ZenohSettings, make_config
-from services import client as operator
+from jde_runtime.transport.zenoh_session import ZenohSettings, make_config
+from jde_runtime.wire.keys import Keys
+from operator_tools import client as operator
+from robot_interface.messages import Pose
 from tests.conftest import wait_until
 
 START = (2.0, 12.25, 0.0)  # west end of the main corridor
@@ -149,7 +150,7 @@ def test_a_killed_process_is_restarted_and_the_goal_arrives(stack, name):
 def test_jde_ctl_follows_the_goal_through_a_navigation_restart(stack):
     up, client, _, poses = stack
     env = dict(os.environ, PYTHONPATH=str(REPO), JDE_ROUTER=up.router, JDE_ROBOT=up.robot)
-    ctl = subprocess.Popen([sys.executable, "-m", "services.ctl", "goal", str(GOAL[0]),
+    ctl = subprocess.Popen([sys.executable, "-m", "operator_tools.ctl", "goal", str(GOAL[0]),
                             str(GOAL[1]), "--wait", "--timeout", str(OUTCOME_WAIT_S)],
                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:

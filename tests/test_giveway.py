@@ -9,8 +9,9 @@ import math
 import numpy as np
 import pytest
 
-from jde_runtime.params import node_params
-from navigation.giveway import (
+from jde_runtime.config.params import node_params
+from navigation.gradient import GradientParams, plan_gradient
+from navigation.yield_planning import (
     Mover,
     body_gaps,
     choose,
@@ -20,7 +21,6 @@ from navigation.giveway import (
     stopped_at,
     threat,
 )
-from navigation.gradient import GradientParams, plan_gradient
 from schemas.body import give_way_params
 
 RES = 0.05
@@ -139,7 +139,7 @@ def test_a_command_chosen_now_acts_only_after_the_latency(params):
 def test_the_compiled_least_gaps_are_the_least_of_body_gaps(params):
     """Give-Way's compiled loop against the numpy definition, on random paths and movers
     (walking and standing)."""
-    from navigation.giveway import least_body_gaps
+    from navigation.yield_planning import least_body_gaps
 
     rng = np.random.default_rng(5)
     times = params.times
@@ -155,7 +155,7 @@ def test_the_compiled_least_gaps_are_the_least_of_body_gaps(params):
 
 
 def test_a_fast_mover_is_kept_farther_from_and_fled_at_the_robots_pace(params):
-    from navigation.giveway import candidates
+    from navigation.yield_planning import candidates
 
     assert candidates(params)[:, 0].max() == pytest.approx(params.v_max)
     assert candidates(params, fast=True)[:, 0].max() == pytest.approx(params.fast_v_max)

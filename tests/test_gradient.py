@@ -8,10 +8,10 @@ import math
 import numpy as np
 import pytest
 
-from jde_runtime.params import node_params
+from jde_runtime.config.params import node_params
 from navigation.gradient import GradientParams, PlanningError, obstacle_field, plan_gradient
 from schemas.body import planner_params
-from schemas.messages import GRADIENT_STATUSES
+from schemas.navigation_messages import GRADIENT_STATUSES
 
 RES = 0.05
 

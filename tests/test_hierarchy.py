@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import pytest
 
-from jde_runtime.hierarchy import Hierarchy, RequestRefused
-from jde_runtime.protocol import OPERATOR
-from jde_runtime.states import SchemaKind, SchemaState
+from jde_runtime.core.hierarchy import Hierarchy, RequestRefused
+from jde_runtime.core.states import SchemaKind, SchemaState
+from jde_runtime.wire.keys import OPERATOR
 
 ACT, PER = SchemaKind.ACTUATION, SchemaKind.PERCEPTIVE
 SLEPT, CHECKING, READY, ACTIVE = (SchemaState.SLEPT, SchemaState.CHECKING, SchemaState.READY,

@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 
 from benchmarks.barn_worlds import write_solid_map
-from jde_runtime.protocol import Keys
+from jde_runtime.wire.keys import Keys
 from maps import MAPS_DIR, load_map
 from simulator.engine import SimConfig, Simulation
-from simulator.protocol import SimReset
 from simulator.scenario import ScenarioError, load_scenarios
+from simulator.sim_messages import SimReset
 
 
 def _arena(tmp_path: Path) -> Path:

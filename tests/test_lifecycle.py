@@ -1,4 +1,4 @@
-"""The one schema lifecycle (jde_runtime.lifecycle): the order of the user's hooks, the period
+"""The one schema lifecycle (jde_runtime.core.lifecycle): the order of the user's hooks, the period
 grid, the gate and guarded hooks, step by step. Every host (Zenoh, in-process, these fakes)
 runs this same code."""
 
@@ -6,9 +6,9 @@ from __future__ import annotations
 
 from typing import Any
 
-from jde_runtime.params import node_params
-from jde_runtime.schema import Schema
-from jde_runtime.states import SchemaKind, SchemaState
+from jde_runtime.config.params import node_params
+from jde_runtime.core.schema import Schema
+from jde_runtime.core.states import SchemaKind, SchemaState
 from schemas.follow_gradient import FollowGradient
 from tests.schema_fakes import FakeContext, make_schema
 

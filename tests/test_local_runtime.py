@@ -10,8 +10,8 @@ import numpy as np
 from harness.local import LocalRuntime
 from harness.local_stack import navigate
 from harness.toy_schemas import ToyChild, ToyParent, ToyPerception
-from jde_runtime.protocol import MotorCommand
-from jde_runtime.states import SchemaState
+from jde_runtime.core.states import SchemaState
+from jde_runtime.wire.runtime_messages import MotorCommand
 from simulator.engine import reset_request
 
 A, P = SchemaState.ACTIVE, SchemaState.SLEPT

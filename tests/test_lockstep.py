@@ -8,11 +8,12 @@ import time
 
 import pytest
 
-from jde_runtime.hierarchy import Hierarchy
-from jde_runtime.lockstep import Lockstep
-from jde_runtime.protocol import OPERATOR, StepGrant
-from jde_runtime.states import SchemaKind, SchemaState
-from simulator.lockstep import StepGate
+from jde_runtime.core.hierarchy import Hierarchy
+from jde_runtime.core.lockstep import Lockstep
+from jde_runtime.core.states import SchemaKind, SchemaState
+from jde_runtime.wire.keys import OPERATOR
+from jde_runtime.wire.runtime_messages import StepGrant
+from simulator.sim_lockstep import StepGate
 
 ACT, PER = SchemaKind.ACTUATION, SchemaKind.PERCEPTIVE
 

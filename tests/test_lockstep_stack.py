@@ -15,10 +15,10 @@ from pathlib import Path
 import pytest
 import zenoh
 
+from evaluation import evaluate
 from harness.stack import StackClient
 from harness.up_process import Up
-from jde_runtime.zenoh_session import ZenohSettings, make_config
-from services import evaluate
+from jde_runtime.transport.zenoh_session import ZenohSettings, make_config
 from tests.conftest import DOOR, REPO, scenario_file, wait_until
 
 SCENARIOS = scenario_file(DOOR, ("door-back", "small", [8.5, 6.5, 3.1416], [1.5, 1.5], 60))
@@ -31,7 +31,7 @@ def run_eval(tmp_path: Path, name: str, *args: str, timeout: float = 400.0,
     scenarios.write_text(text)
     out = tmp_path / f"{name}.json"
     result = subprocess.run(
-        [sys.executable, "-m", "services.evaluate", str(scenarios), "--json", str(out), *args],
+        [sys.executable, "-m", "evaluation.evaluate", str(scenarios), "--json", str(out), *args],
         cwd=tmp_path, env=dict(os.environ, PYTHONPATH=str(REPO)), capture_output=True,
         text=True, timeout=timeout)
     assert result.returncode == 0, result.stderr[-3000:]

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from jde_runtime.params import apply_overrides, node_params
+from jde_runtime.config.params import apply_overrides, node_params
 from navigation import lookahead
 from navigation.echo_filter import unexplained
 from navigation.follow import follow_gradient, turn_speed

@@ -1,4 +1,4 @@
-"""The driver's command lease (jde_runtime/motor_lease.py): unit rules, and VFF stopped with
+"""The driver's command lease (jde_runtime/core/motor_lease.py): unit rules, and VFF stopped with
 SIGSTOP while in control on a real ``jde up`` stack, the motors held within 0.3 s of sim time
 (on liveliness and STALE alone the robot drove on for about a second)."""
 
@@ -13,10 +13,11 @@ import time
 import pytest
 import zenoh
 
-from jde_runtime.motor_lease import MotorLease
-from jde_runtime.protocol import Clock, Keys, MotorCommand
-from services import client as operator
-from simulator.protocol import MoverSpec
+from jde_runtime.core.motor_lease import MotorLease
+from jde_runtime.wire.keys import Keys
+from jde_runtime.wire.runtime_messages import Clock, MotorCommand
+from operator_tools import client as operator
+from simulator.sim_messages import MoverSpec
 from tests.conftest import wait_until
 from tests.test_faults import GOAL, START, assert_arrived, stack  # noqa: F401 - the fixture
 

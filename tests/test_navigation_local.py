@@ -15,8 +15,8 @@ import pytest
 from harness.local import LocalRuntime
 from harness.local_stack import navigate
 from navigation.run_metrics import run_figures
-from simulator.protocol import MoverSpec
 from simulator.scenario import load_scenarios
+from simulator.sim_messages import MoverSpec
 
 SCENARIOS = load_scenarios(Path(__file__).resolve().parents[1] / "benchmarks"
                            / "behaviour_scenarios.yaml")

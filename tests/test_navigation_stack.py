@@ -16,12 +16,12 @@ import pytest
 import zenoh
 
 from harness.stack import StackClient, start_stack
-from jde_runtime.protocol import Pose
-from jde_runtime.zenoh_session import ZenohSettings, make_config
+from jde_runtime.transport.zenoh_session import ZenohSettings, make_config
 from navigation.run_metrics import RunFigures, route_deviation, run_figures
-from schemas.messages import NavigationStatus
+from robot_interface.messages import Pose
+from schemas.navigation_messages import NavigationStatus
 from schemas.trace import read_trace
-from simulator.protocol import MoverSpec
+from simulator.sim_messages import MoverSpec
 from tests.conftest import Processes
 
 # Whole navigation runs on the multi-process stack: in the `slow` set (CI runs it).

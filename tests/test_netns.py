@@ -23,8 +23,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from bringup.stack import StackOptions, stack_specs
 from schemas import SCHEMAS
-from services.launch import StackOptions, stack_specs
 from tests.conftest import show_logs_if_failed, stop_processes
 
 REPO = Path(__file__).resolve().parents[1]
@@ -220,7 +220,8 @@ def test_vff_in_another_namespace_drives_to_the_goal(link: Link,
     traces = tmp_path / "traces"
     _start_split_stack(children, link, robot, RATE, traces)
 
-    result = children.run(link.a, "ctl", "-m", "services.ctl", "goal", str(GOAL[0]), str(GOAL[1]),
+    result = children.run(link.a, "ctl", "-m", "operator_tools.ctl", "goal", str(GOAL[0]),
+                          str(GOAL[1]),
                           "--wait", "--timeout", str(GOAL_TIMEOUT_S),
                           "--router", link.endpoint, "--robot", robot,
                           timeout=GOAL_TIMEOUT_S + 60.0)
@@ -261,7 +262,7 @@ def test_a_healed_partition_resumes_the_run(link: Link, children: NamespacedProc
     # The namespaces stand for two machines of one private network, without credentials.
     env = dict(os.environ, PYTHONPATH=str(REPO), JDE_INSECURE="1")
     ctl = subprocess.Popen(
-        ["ip", "netns", "exec", link.a, sys.executable, "-m", "services.ctl", "goal",
+        ["ip", "netns", "exec", link.a, sys.executable, "-m", "operator_tools.ctl", "goal",
          str(GOAL[0]), str(GOAL[1]), "--wait", "--timeout", str(GOAL_TIMEOUT_S),
          "--router", link.endpoint, "--robot", robot],
         cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -15,10 +15,10 @@ from pathlib import Path
 import pytest
 import zenoh
 
+from bringup.stack import SCHEMAS
 from harness.stack import StackClient
 from harness.up_process import Up, alive
-from jde_runtime.zenoh_session import ZenohSettings, make_config
-from services.launch import SCHEMAS
+from jde_runtime.transport.zenoh_session import ZenohSettings, make_config
 from tests.conftest import wait_until
 
 START = (2.0, 12.25, 0.0)  # west end of the office's main corridor
@@ -57,7 +57,7 @@ def test_every_process_is_found_by_its_name_and_none_outlives_a_killed_jde_up(up
         assert pgrep(pattern(name, robot)) == {pid}, (name, cmdline(pid))
         assert f"--router {up.router} --robot {robot}" in cmdline(pid)
     assert cmdline(pids["vff"]).startswith("jde-schema vff --clock sim --router ")
-    assert "services.zygote" not in " ".join(cmdline(pid) for pid in pids.values())
+    assert "supervisor.zygote" not in " ".join(cmdline(pid) for pid in pids.values())
     assert pgrep(rf"^jde-zygote \(fork server of pid {up.process.pid}\)$") == {zygote}
     assert pgrep(pattern("vff", robot + "-other")) == set()  # another robot's: not ours
 

@@ -17,13 +17,16 @@ import numpy as np
 import pytest
 import zenoh
 
-from jde_runtime.files import atomic_path, write_text_atomic
-from jde_runtime.protocol import Keys, TreeReply, pack_array
-from jde_runtime.zenoh_session import ZenohSettings, make_config
+from bringup.stack import SCHEMAS
+from jde_runtime.plumbing.files import atomic_path, write_text_atomic
+from jde_runtime.transport.zenoh_session import ZenohSettings, make_config
+from jde_runtime.wire.codec import pack_array
+from jde_runtime.wire.keys import Keys
+from jde_runtime.wire.runtime_messages import TreeReply
+from operator_tools.client import query_one
 from schemas import trace as traces
-from schemas.messages import GradientField, RunTrace
-from services.client import query_one
-from services.launch import SCHEMAS, ProcessSpec, Supervisor
+from schemas.navigation_messages import GradientField, RunTrace
+from supervisor.supervision import ProcessSpec, Supervisor
 from tests.conftest import REPO, free_port, scenario_file, wait_until
 from tests.test_up import alive
 
@@ -134,7 +137,7 @@ def test_jde_up_survives_a_closed_stdout(tmp_path, robot):
     logs = tmp_path / "logs"
     with open(tmp_path / "up.err", "wb") as err:
         up = subprocess.Popen(
-            [sys.executable, "-m", "services.up", "up", "--map", "small", "--rate", "5",
+            [sys.executable, "-m", "bringup.up", "up", "--map", "small", "--rate", "5",
              "--router", router, "--robot", robot, "--health-period", "0.5", "--log-dir",
              str(logs)], cwd=tmp_path, env=dict(os.environ, PYTHONPATH=str(REPO)),
             stdout=subprocess.PIPE, stderr=err, start_new_session=True)
@@ -186,7 +189,7 @@ def test_an_interrupted_evaluation_keeps_its_finished_records(tmp_path):
     err_path = tmp_path / "eval.err"
     with open(err_path, "wb") as err:
         evaluation = subprocess.Popen(
-            [sys.executable, "-m", "services.evaluate", str(scenarios), "--json", str(out),
+            [sys.executable, "-m", "evaluation.evaluate", str(scenarios), "--json", str(out),
              "--rate", "1"], cwd=tmp_path, env=dict(os.environ, PYTHONPATH=str(REPO)),
             stdout=subprocess.DEVNULL, stderr=err)
     try:

@@ -9,10 +9,10 @@ from pathlib import Path
 
 import pytest
 
-from jde_runtime import params as parameters
-from jde_runtime.params import ParameterError, Range
-from jde_runtime.schema import Schema
-from jde_runtime.states import SchemaState
+from jde_runtime.config import params as parameters
+from jde_runtime.config.params import ParameterError, Range
+from jde_runtime.core.schema import Schema
+from jde_runtime.core.states import SchemaState
 from maps import MapError, load_map
 from tests.schema_fakes import FakeContext
 

@@ -34,7 +34,7 @@ def map_yaml(tmp_path_factory) -> Path:
 
 
 def run(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "services.plan", *args], cwd=ROOT,
+    return subprocess.run([sys.executable, "-m", "operator_tools.plan", *args], cwd=ROOT,
                           capture_output=True, text=True, timeout=120)
 
 

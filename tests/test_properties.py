@@ -20,24 +20,33 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import jde_runtime.protocol
-import schemas.messages
-import simulator.protocol
+import jde_runtime.wire.runtime_messages
+import schemas.navigation_messages
+import simulator.sim_messages
 from harness.local import LocalRuntime
 from harness.toy_schemas import ToyChild, ToyParent, ToyPerception
-from jde_runtime.hierarchy import RequestRefused
-from jde_runtime.params import node_params, node_ranges
-from jde_runtime.plugins import registered_schemas
-from jde_runtime.protocol import Keys, LaserScan, Pose
-from jde_runtime.registry import resolve
-from jde_runtime.states import SchemaState
-from jde_runtime.wire import MAX_FLOAT, MAX_INT, MAX_STAMP, MalformedMessage, Message, ParamsDict
+from jde_runtime.config.params import node_params, node_ranges
+from jde_runtime.config.plugins import registered_schemas
+from jde_runtime.config.registry import resolve
+from jde_runtime.core.hierarchy import RequestRefused
+from jde_runtime.core.states import SchemaState
+from jde_runtime.wire.codec import (
+    MAX_FLOAT,
+    MAX_INT,
+    MAX_STAMP,
+    MalformedMessage,
+    Message,
+    ParamsDict,
+)
+from jde_runtime.wire.keys import Keys
+from robot_interface.messages import LaserScan, Pose
 from simulator.engine import reset_request
-from simulator.protocol import SimReset
+from simulator.sim_messages import SimReset
 from tests.schema_fakes import FakeContext
 
-MESSAGE_MODULES = {module.__name__ for module in (jde_runtime.protocol, schemas.messages,
-                                                  simulator.protocol)}
+MESSAGE_MODULES = {module.__name__ for module in (jde_runtime.wire.runtime_messages,
+                                                  schemas.navigation_messages,
+                                                  simulator.sim_messages)}
 
 
 def message_types() -> list[type[Message]]:

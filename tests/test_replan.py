@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from jde_runtime.params import node_params
+from jde_runtime.config.params import node_params
 from maps import load_map
 from navigation.gradient import PlanningError, plan_gradient
 from navigation.replan import FieldState

@@ -9,12 +9,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from bringup.stack import SCHEMAS, StackOptions, stack_specs
 from harness.local import LocalRuntime
 from harness.local_stack import navigate
-from jde_runtime.params import ParameterError, apply_overrides, node_params
-from jde_runtime.robot import RobotSpec, overrides
+from jde_runtime.config.params import ParameterError, apply_overrides, node_params
+from jde_runtime.config.robot_body import RobotSpec, overrides
 from schemas.body import follow_params, planner_params, vff_params
-from services.launch import SCHEMAS, StackOptions, stack_specs
 from simulator.engine import SimConfig
 from simulator.scenario import ScenarioError, load_scenarios, read_robot
 

@@ -18,7 +18,8 @@ pytest.importorskip("rclpy", reason="the ros2 extra is not installed (pip instal
 
 from nav_msgs.msg import OccupancyGrid as RosGrid  # noqa: E402
 
-from jde_runtime.protocol import Keys, OccupancyGrid  # noqa: E402
+from jde_runtime.wire.keys import Keys  # noqa: E402
+from robot_interface.messages import OccupancyGrid  # noqa: E402
 from tests.conftest import Processes, wait_until  # noqa: E402
 from tests.ros2_rig import FakeRobot, Latest, Runtime, next_domain, ros_env, ros_node  # noqa: E402
 

@@ -11,7 +11,7 @@ import sys
 import numpy as np
 import pytest
 
-from jde_runtime.protocol import LaserScan
+from robot_interface.messages import LaserScan
 from ros2_bridge import cli
 from ros2_bridge import conversions as conv
 from ros2_bridge.safety import MotorGuard
@@ -146,20 +146,20 @@ def test_without_rclpy_every_ros2_command_says_what_to_install(tmp_path):
     (hidden / "__init__.py").write_text("raise ImportError('hidden by the test')\n")
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(tmp_path), str(REPO)]))
     for command in cli.COMMANDS:
-        done = subprocess.run([sys.executable, "-m", "services.jde", "ros2", command],
+        done = subprocess.run([sys.executable, "-m", "bringup.jde", "ros2", command],
                               env=env, capture_output=True, text=True, timeout=60)
         assert done.returncode == 2, done.stderr
         lines = done.stderr.strip().splitlines()
         assert len(lines) == 1 and "pip install 'jde-nav[ros2]'" in lines[0]
-    helped = subprocess.run([sys.executable, "-m", "services.jde", "ros2", "robot", "--help"],
+    helped = subprocess.run([sys.executable, "-m", "bringup.jde", "ros2", "robot", "--help"],
                             env=env, capture_output=True, text=True, timeout=60)
     assert helped.returncode == 0 and "--cmd-vel" in helped.stdout  # help needs no ROS
 
 
 def test_under_secrets_the_bridges_run_as_the_simulator_and_the_operator():
-    from jde_runtime import acl
-    from services.launch import ProcessSpec
-    from services.secure import role_of
+    from bringup.secure import role_of
+    from jde_runtime.security import acl
+    from supervisor.supervision import ProcessSpec
     assert role_of(ProcessSpec("ros2", "ros2_bridge.robot")) == acl.SIM
     assert role_of(ProcessSpec("ros2-expose", "ros2_bridge.expose")) == acl.OPERATOR_ROLE
     assert role_of(ProcessSpec("record", "viewer.record")) == acl.OBSERVER  # the control

@@ -31,11 +31,13 @@ from std_msgs.msg import Empty  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
 from harness.processes import REPO, free_port  # noqa: E402
-from jde_runtime.protocol import ActivationRequest, Keys, LaserScan, OccupancyGrid, Pose  # noqa: E402
-from jde_runtime.zenoh_session import ZenohSettings, open_session  # noqa: E402
+from jde_runtime.transport.zenoh_session import ZenohSettings, open_session  # noqa: E402
+from jde_runtime.wire.keys import Keys  # noqa: E402
+from jde_runtime.wire.runtime_messages import ActivationRequest  # noqa: E402
 from maps import load_map  # noqa: E402
+from robot_interface.messages import LaserScan, OccupancyGrid, Pose  # noqa: E402
 from ros2_bridge import conversions as conv  # noqa: E402
-from schemas.messages import NavigationStatus  # noqa: E402
+from schemas.navigation_messages import NavigationStatus  # noqa: E402
 from tests.conftest import Processes, wait_until  # noqa: E402
 from tests.ros2_rig import latched, next_domain, reliable, ros_env, ros_node  # noqa: E402
 
@@ -77,12 +79,12 @@ def test_expose_shows_the_simulated_robot_and_takes_goals(processes: Processes,
                                                           robot: str, tmp_path: Path) -> None:
     keys = Keys(robot)
     domain = next_domain()
-    processes.start("runtime", "jde_runtime.service", "--external-router")
+    processes.start("runtime", "jde_runtime.transport.runtime_service", "--external-router")
     scenario = tmp_path / "bin.yaml"  # one mover: a bin of radius 0.3 m at (4, 1.5)
     scenario.write_text("scenarios:\n  - name: bin\n    map: small\n    start: [2, 1.5, 0.3]\n"
                         "    goal: [8.5, 6.5]\n    timeout_s: 60\n    obstacles:\n"
                         "      - {name: bin, circle: 0.3, path: [[4.0, 1.5]], speed: 0.0}\n")
-    processes.start("sim", "simulator.service", "--scenario", str(scenario))
+    processes.start("sim", "simulator.sim_service", "--scenario", str(scenario))
     processes.start("expose", "ros2_bridge.expose", env=ros_env(domain))
     scans: dict[bytes, LaserScan] = {}
     poses: list[Pose] = []
@@ -172,7 +174,7 @@ def test_a_goal_from_rclpy_drives_the_stack_to_arrival(tmp_path: Path, robot: st
     router = f"tcp/127.0.0.1:{free_port()}"
     env = {**os.environ, **ros_env(domain), "PYTHONPATH": str(REPO)}
     out = open(tmp_path / "up.log", "wb")  # noqa: SIM115 - closed below
-    up = subprocess.Popen([sys.executable, "-m", "services.jde", "up", "--ros2", "expose",
+    up = subprocess.Popen([sys.executable, "-m", "bringup.jde", "up", "--ros2", "expose",
                            "--map", "small", "--router", router, "--robot", robot,
                            "--health-period", "0"], cwd=tmp_path, env=env, stdout=out,
                           stderr=subprocess.STDOUT, start_new_session=True)

@@ -16,7 +16,8 @@ import zenoh
 
 pytest.importorskip("rclpy", reason="the ros2 extra is not installed (pip install -e '.[ros2]')")
 
-from jde_runtime.protocol import Keys, OccupancyGrid  # noqa: E402
+from jde_runtime.wire.keys import Keys  # noqa: E402
+from robot_interface.messages import OccupancyGrid  # noqa: E402
 from tests.conftest import Processes, wait_until  # noqa: E402
 from tests.ros2_rig import FakeRobot, Latest, Runtime, next_domain, ros_env, ros_node  # noqa: E402
 
@@ -137,7 +138,8 @@ def test_a_sigkilled_runtime_stops_the_robot(processes: Processes, domain: int,
                                              client: zenoh.Session, robot: str,
                                              latest: Latest) -> None:
     keys = Keys(robot)
-    runtime_process = processes.start("runtime", "jde_runtime.service", "--external-router")
+    runtime_process = processes.start("runtime", "jde_runtime.transport.runtime_service",
+                                      "--external-router")
     start_bridge(processes, domain)
     commands = Runtime(client, keys, token=False)  # the real runtime holds the token
     try:

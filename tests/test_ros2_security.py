@@ -14,10 +14,11 @@ pytest.importorskip("rclpy", reason="the ros2 extra is not installed (pip instal
 
 from geometry_msgs.msg import PoseStamped  # noqa: E402
 
-from jde_runtime import acl  # noqa: E402
-from jde_runtime.protocol import ActivationRequest, LaserScan, MotorCommand, OccupancyGrid  # noqa: E402
-from services.launch import ProcessSpec  # noqa: E402
-from services.secure import role_of  # noqa: E402
+from bringup.secure import role_of  # noqa: E402
+from jde_runtime.security import acl  # noqa: E402
+from jde_runtime.wire.runtime_messages import ActivationRequest, MotorCommand  # noqa: E402
+from robot_interface.messages import LaserScan, OccupancyGrid  # noqa: E402
+from supervisor.supervision import ProcessSpec  # noqa: E402
 from tests.conftest import wait_until  # noqa: E402
 from tests.ros2_rig import FakeRobot, next_domain, reliable, ros_env, ros_node  # noqa: E402
 from tests.secure_stack import SecureStack  # noqa: E402

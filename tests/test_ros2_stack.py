@@ -17,9 +17,9 @@ import pytest
 
 pytest.importorskip("rclpy", reason="the ros2 extra is not installed (pip install -e '.[ros2]')")
 
+from bringup import up  # noqa: E402
 from harness.processes import REPO, free_port, poll  # noqa: E402
-from services import up  # noqa: E402
-from services.launch import stop_processes  # noqa: E402
+from supervisor.supervision import stop_processes  # noqa: E402
 from tests.ros2_rig import next_domain, ros_env  # noqa: E402
 
 GOAL = (8.5, 6.5)
@@ -63,7 +63,7 @@ def test_jde_up_drives_a_ros2_robot_through_the_door(tmp_path: Path, robot: str)
     figure = tmp_path / "run.png"
     try:
         done = subprocess.run(
-            [sys.executable, "-m", "services.jde", "up", "--ros2", "robot", "--map", "small",
+            [sys.executable, "-m", "bringup.jde", "up", "--ros2", "robot", "--map", "small",
              "--router", f"tcp/127.0.0.1:{free_port()}", "--robot", robot, "--goal",
              *map(str, GOAL), "--figure", str(figure), "--once", "--health-period", "5"],
             cwd=tmp_path, env=env, capture_output=True, text=True, timeout=RUN_WAIT_S)
@@ -98,7 +98,7 @@ def test_the_driven_ros2_robot_is_stopped_within_the_lease(tmp_path: Path, robot
                                  stdout=out, stderr=subprocess.STDOUT)
     with open(up_log, "wb") as out:
         stack = subprocess.Popen(
-            [sys.executable, "-m", "services.jde", "up", "--ros2", "robot", "--map", "office",
+            [sys.executable, "-m", "bringup.jde", "up", "--ros2", "robot", "--map", "office",
              "--router", f"tcp/127.0.0.1:{free_port()}", "--robot", robot, "--goal", "37",
              "3", "--health-period", "0"], cwd=tmp_path, env=env, stdout=out,
             stderr=subprocess.STDOUT, start_new_session=True)

@@ -10,7 +10,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from jde_runtime.params import node_params
+from jde_runtime.config.params import node_params
 from navigation.gradient import plan_gradient
 from navigation.grid import path_length
 from navigation.route import _descend

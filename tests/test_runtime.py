@@ -13,7 +13,8 @@ from pathlib import Path
 import pytest
 
 from harness.observer import Observer
-from jde_runtime.protocol import Keys, SchemaDescription
+from jde_runtime.wire.keys import Keys
+from jde_runtime.wire.runtime_messages import SchemaDescription
 from tests.conftest import Processes, wait_until
 
 TOYS = "harness.toy_schemas"
@@ -21,12 +22,12 @@ PERIOD = "period=0.05"
 
 
 def start_runtime(processes: Processes) -> None:
-    processes.start("runtime", "jde_runtime.service", "--external-router")
+    processes.start("runtime", "jde_runtime.transport.runtime_service", "--external-router")
 
 
 def start_child(processes: Processes, name: str, ready_file: Path, v: float,
                 *extra: str) -> None:
-    processes.start(name, "jde_runtime.cli", name, "--class", f"{TOYS}:ToyChild",
+    processes.start(name, "jde_runtime.transport.schema_cli", name, "--class", f"{TOYS}:ToyChild",
                     "--clock", "wall", "--param", PERIOD, "--param", f"ready_file={ready_file}",
                     "--param", f"v={v}", *extra)
 
@@ -34,7 +35,7 @@ def start_child(processes: Processes, name: str, ready_file: Path, v: float,
 def start_parent(processes: Processes, name: str, children: str, priority: str,
                  ready_file: Path | None = None) -> None:
     extra = ["--param", f"ready_file={ready_file}"] if ready_file else []
-    processes.start(name, "jde_runtime.cli", name, "--class", f"{TOYS}:ToyParent",
+    processes.start(name, "jde_runtime.transport.schema_cli", name, "--class", f"{TOYS}:ToyParent",
                     "--clock", "wall", "--param", PERIOD, "--param", f"children={children}",
                     "--param", f"priority={priority}", *extra)
 
@@ -176,7 +177,8 @@ def test_killed_schema_is_detected_and_can_be_woken_again(processes, observer, t
 
 def test_perceptive_schema_is_only_slept_or_active(processes, observer, tmp_path):
     start_runtime(processes)
-    processes.start("seer", "jde_runtime.cli", "seer", "--class", f"{TOYS}:ToyPerception",
+    processes.start("seer", "jde_runtime.transport.schema_cli", "seer", "--class",
+                    f"{TOYS}:ToyPerception",
                     "--clock", "wall", "--param", PERIOD)
     wait_alive(observer, {"seer"})
     observer.request("seer", "wake")
@@ -199,10 +201,10 @@ def thread_niceness(pid: int) -> list[int]:
 
 def test_a_schema_started_with_nice_yields_in_every_thread(processes, observer):
     start_runtime(processes)
-    seer = processes.start("seer", "jde_runtime.cli", "seer", "--class",
+    seer = processes.start("seer", "jde_runtime.transport.schema_cli", "seer", "--class",
                            f"{TOYS}:ToyPerception", "--clock", "wall", "--param", PERIOD,
                            "--param", "nice=7")
-    plain = processes.start("plain", "jde_runtime.cli", "plain", "--class",
+    plain = processes.start("plain", "jde_runtime.transport.schema_cli", "plain", "--class",
                             f"{TOYS}:ToyPerception", "--clock", "wall", "--param", PERIOD)
     wait_alive(observer, {"seer", "plain"})
     # Zenoh's threads exist once the schema is known: they inherited the main thread's.
@@ -237,9 +239,11 @@ def test_a_driver_takes_its_realtime_priority_only_while_active(processes, obser
     granted = realtime_granted()
     ready_a, ready_b = tmp_path / "a.ready", tmp_path / "b.ready"
     ready_b.touch()
-    runtime = processes.start("runtime", "jde_runtime.service", "--external-router")
+    runtime = processes.start("runtime", "jde_runtime.transport.runtime_service",
+                              "--external-router")
     start_parent(processes, "parent", "a,b", "a,b")
-    a = processes.start("a", "jde_runtime.cli", "a", "--class", f"{TOYS}:ToyChild", "--clock",
+    a = processes.start("a", "jde_runtime.transport.schema_cli", "a", "--class",
+                        f"{TOYS}:ToyChild", "--clock",
                         "wall", "--param", PERIOD, "--param", f"ready_file={ready_a}",
                         "--param", "v=1.0", "--param", "realtime_priority=7")
     start_child(processes, "b", ready_b, 2.0)
@@ -271,7 +275,8 @@ def test_a_driver_hung_at_its_realtime_priority_goes_stale_and_the_motors_are_he
     ready_b.touch()
     start_runtime(processes)
     start_parent(processes, "parent", "a,b", "a,b")
-    hung = processes.start("a", "jde_runtime.cli", "a", "--class", f"{TOYS}:HungChild",
+    hung = processes.start("a", "jde_runtime.transport.schema_cli", "a", "--class",
+                           f"{TOYS}:HungChild",
                            "--clock", "wall", "--param", PERIOD, "--param",
                            f"ready_file={ready_a}", "--param", "realtime_priority=10")
     start_child(processes, "b", ready_b, 2.0)
@@ -313,7 +318,8 @@ def test_a_parent_is_asked_once_per_situation_until_it_is_modulated(processes, o
     ready_a.touch()
     ready_b.touch()
     start_runtime(processes)
-    processes.start("parent", "jde_runtime.cli", "parent", "--class", f"{TOYS}:ToyParent",
+    processes.start("parent", "jde_runtime.transport.schema_cli", "parent", "--class",
+                    f"{TOYS}:ToyParent",
                     "--clock", "wall", "--param", PERIOD, "--param", "children=a,b",
                     "--param", "priority=a,b", "--param", f"arbitration_log={asked}")
     start_child(processes, "a", ready_a, 1.0)

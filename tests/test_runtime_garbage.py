@@ -7,7 +7,7 @@ import random
 import msgpack
 import zenoh
 
-from jde_runtime.protocol import Keys
+from jde_runtime.wire.keys import Keys
 from tests.conftest import wait_until
 from tests.test_runtime import start_child, start_parent, start_runtime, wait_alive
 

@@ -7,14 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from jde_runtime.params import apply_overrides, node_params
-from jde_runtime.protocol import OccupancyGrid, Pose
-from jde_runtime.states import SchemaState
+from jde_runtime.config.params import apply_overrides, node_params
+from jde_runtime.core.states import SchemaState
 from maps import OccupancyMap, load_map
 from navigation.gradient import GradientParams
+from robot_interface.messages import OccupancyGrid, Pose
 from schemas.body import planner_params
 from schemas.build_gradient import BuildGradient, build_field
-from schemas.messages import GRADIENT_STIMULUS, GradientField
+from schemas.navigation_messages import GRADIENT_STIMULUS, GradientField
 from tests.schema_fakes import make_schema, modulate, step, wake
 
 START = (2.0, 2.0)  # m, small map, west room

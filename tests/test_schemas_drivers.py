@@ -7,14 +7,15 @@ import math
 import numpy as np
 import pytest
 
-from jde_runtime.params import node_params
-from jde_runtime.protocol import LaserScan, OccupancyGrid, Pose, pack_array
-from jde_runtime.states import SchemaState
+from jde_runtime.config.params import node_params
+from jde_runtime.core.states import SchemaState
+from jde_runtime.wire.codec import pack_array
 from maps import load_map
+from robot_interface.messages import LaserScan, OccupancyGrid, Pose
 from schemas.body import planner_params
 from schemas.build_gradient import build_field
 from schemas.follow_gradient import FollowGradient
-from schemas.messages import GRADIENT_STIMULUS, GradientField
+from schemas.navigation_messages import GRADIENT_STIMULUS, GradientField
 from schemas.vff import VFF
 from tests.schema_fakes import FakeContext, make_schema, step, wake
 

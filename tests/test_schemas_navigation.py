@@ -8,14 +8,16 @@ import dataclasses
 import numpy as np
 import pytest
 
-from jde_runtime.params import node_params
-from jde_runtime.protocol import Clock, OccupancyGrid, Pose, pack_array
-from jde_runtime.states import SchemaState
+from jde_runtime.config.params import node_params
+from jde_runtime.core.states import SchemaState
+from jde_runtime.wire.codec import pack_array
+from jde_runtime.wire.runtime_messages import Clock
 from maps import load_map
+from robot_interface.messages import OccupancyGrid, Pose
 from schemas.body import planner_params
 from schemas.build_gradient import build_field
-from schemas.messages import GRADIENT_STIMULUS, GradientField, NavigationStatus
 from schemas.navigation import Navigation
+from schemas.navigation_messages import GRADIENT_STIMULUS, GradientField, NavigationStatus
 from schemas.trace import read_trace
 from tests.schema_fakes import FakeContext, make_schema, modulate, step, wake
 

@@ -10,14 +10,15 @@ import math
 import numpy as np
 import pytest
 
-from jde_runtime.params import node_params
-from jde_runtime.protocol import LaserScan, Pose, pack_array
-from jde_runtime.states import SchemaState
+from jde_runtime.config.params import node_params
+from jde_runtime.core.states import SchemaState
+from jde_runtime.wire.codec import pack_array
 from maps import load_map
+from robot_interface.messages import LaserScan, Pose
 from schemas.body import planner_params
 from schemas.build_gradient import BuildGradient, build_field
 from schemas.give_way import GiveWay
-from schemas.messages import (
+from schemas.navigation_messages import (
     GRADIENT_STIMULUS,
     SENSED_STIMULUS,
     TRACKS_STIMULUS,

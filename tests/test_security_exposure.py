@@ -13,8 +13,8 @@ import time
 from pathlib import Path
 
 from harness.processes import free_port
-from jde_runtime.credentials import USERS_FILE, create, role_environment
-from jde_runtime.zenoh_session import ZenohSettings, open_session
+from jde_runtime.security.credentials import USERS_FILE, create, role_environment
+from jde_runtime.transport.zenoh_session import ZenohSettings, open_session
 from tests.conftest import REPO, wait_until
 
 ELSEWHERE = "tcp/192.0.2.7:7447"  # TEST-NET-1: another machine's router, never reached
@@ -63,12 +63,12 @@ def test_every_program_refuses_beyond_loopback_without_credentials(tmp_path: Pat
     recording = tmp_path / "run.mcap"
     recording.write_bytes(b"")  # replay refuses the exposure before it reads the file
     attempts = {
-        "jde-runtime": start("jde_runtime.service", "--router", exposed),
+        "jde-runtime": start("jde_runtime.transport.runtime_service", "--router", exposed),
         "jde-router": start("docker.router", "--router", exposed),
         "jde replay": start("viewer.replay", str(recording), "--router", exposed),
-        "jde-sim": start("simulator.service", "--router", ELSEWHERE),
-        "jde-schema": start("jde_runtime.cli", "vff", "--router", ELSEWHERE),
-        "jde-ctl": start("services.ctl", "status", "--router", ELSEWHERE),
+        "jde-sim": start("simulator.sim_service", "--router", ELSEWHERE),
+        "jde-schema": start("jde_runtime.transport.schema_cli", "vff", "--router", ELSEWHERE),
+        "jde-ctl": start("operator_tools.ctl", "status", "--router", ELSEWHERE),
         "jde record": start("viewer.record", "--out", str(tmp_path / "r.mcap"),
                             "--router", ELSEWHERE),
         "jde view --host": start("viewer.web", "--host", "0.0.0.0", "--port", "0"),
@@ -81,7 +81,7 @@ def test_every_program_refuses_beyond_loopback_without_credentials(tmp_path: Pat
     # ahead (waiting for the router elsewhere).
     secrets = tmp_path / "secrets"
     create(secrets)
-    runtime = start("jde_runtime.service", "--router", exposed,
+    runtime = start("jde_runtime.transport.runtime_service", "--router", exposed,
                     env={**role_environment(secrets, "runtime"),
                          "JDE_ZENOH_USERS": str(secrets / USERS_FILE)})
     try:
@@ -95,8 +95,8 @@ def test_every_program_refuses_beyond_loopback_without_credentials(tmp_path: Pat
     finally:
         runtime.kill()
         runtime.communicate()
-    still_running(start("jde_runtime.cli", "vff", "--router", ELSEWHERE,
+    still_running(start("jde_runtime.transport.schema_cli", "vff", "--router", ELSEWHERE,
                         env=role_environment(secrets, "vff")), "jde-schema with vff's password")
-    _, err = start("services.ctl", "status", "--router", ELSEWHERE,
+    _, err = start("operator_tools.ctl", "status", "--router", ELSEWHERE,
                    "--insecure").communicate(timeout=60)
     assert "no router at" in err and "--insecure" not in err, err  # it tried to connect

@@ -10,10 +10,10 @@ from pathlib import Path
 
 import pytest
 
-from jde_runtime import acl
-from jde_runtime.credentials import InsecureFile, read_env_file, role_environment
-from jde_runtime.declarations import declaration, refusals, wire_ranges
-from services.secure import check_exposure, is_loopback
+from bringup.secure import check_exposure, is_loopback
+from jde_runtime.config.declarations import declaration, refusals, wire_ranges
+from jde_runtime.security import acl
+from jde_runtime.security.credentials import InsecureFile, read_env_file, role_environment
 from tests.conftest import REPO, free_port
 
 
@@ -33,7 +33,7 @@ def one_line(result: subprocess.CompletedProcess[str]) -> str:
 @pytest.fixture
 def secrets(tmp_path: Path) -> Path:
     directory = tmp_path / "secrets"
-    result = run("services.jde", "secrets", str(directory))
+    result = run("bringup.jde", "secrets", str(directory))
     assert result.returncode == 0, result.stderr
     return directory
 
@@ -52,9 +52,9 @@ def test_jde_secrets_writes_private_files_per_role(secrets: Path):
     users = (secrets / "users.txt").read_text().splitlines()
     assert sorted(line.split(":")[0] for line in users) == sorted(acl.roles())
 
-    again = run("services.jde", "secrets", str(secrets))
+    again = run("bringup.jde", "secrets", str(secrets))
     assert again.returncode == 2 and "use --force" in one_line(again)
-    forced = run("services.jde", "secrets", str(secrets), "--force")
+    forced = run("bringup.jde", "secrets", str(secrets), "--force")
     assert forced.returncode == 0
     assert role_environment(secrets, "operator")["JDE_ZENOH_PASSWORD"] != passwords["operator"]
 
@@ -63,20 +63,21 @@ def test_a_0644_credentials_file_is_refused(secrets: Path):
     (secrets / "operator.env").chmod(0o644)
     with pytest.raises(InsecureFile, match="chmod 600"):
         role_environment(secrets, "operator")
-    result = run("services.jde", "up", "--secrets", str(secrets), "--router",
+    result = run("bringup.jde", "up", "--secrets", str(secrets), "--router",
                  f"tcp/127.0.0.1:{free_port()}")
     assert result.returncode == 2
     assert "operator.env: mode 0644 lets group or others read it" in one_line(result)
     (secrets / "operator.env").chmod(0o600)
 
     (secrets / "users.txt").chmod(0o644)  # the router's users file
-    result = run("jde_runtime.service", env={"JDE_ZENOH_USERS": str(secrets / "users.txt"),
+    result = run("jde_runtime.transport.runtime_service",
+                 env={"JDE_ZENOH_USERS": str(secrets / "users.txt"),
                                              "JDE_ROUTER": f"tcp/127.0.0.1:{free_port()}"})
     assert result.returncode == 2 and "refusing users file" in one_line(result)
     (secrets / "users.txt").chmod(0o600)
 
     secrets.chmod(0o755)  # a directory others can list
-    result = run("services.jde", "up", "--secrets", str(secrets))
+    result = run("bringup.jde", "up", "--secrets", str(secrets))
     assert result.returncode == 2 and "refusing secrets directory" in one_line(result)
 
 
@@ -84,13 +85,14 @@ def test_a_readable_tls_key_is_refused(tmp_path: Path):
     key = tmp_path / "router.key"
     key.write_text("not really a key\n")
     key.chmod(0o644)
-    result = run("jde_runtime.service", "--router", f"tls/127.0.0.1:{free_port()}",
+    result = run("jde_runtime.transport.runtime_service", "--router",
+                 f"tls/127.0.0.1:{free_port()}",
                  "--tls-cert", str(key), "--tls-key", str(key))
     assert result.returncode == 2 and "refusing TLS private key" in one_line(result)
 
 
 def test_jde_up_refuses_an_exposed_router_without_credentials():
-    result = run("services.jde", "up", "--router", "tcp/0.0.0.0:7447")
+    result = run("bringup.jde", "up", "--router", "tcp/0.0.0.0:7447")
     assert result.returncode == 2 and "--secrets DIR" in one_line(result)
     assert is_loopback("tcp/127.0.0.1:7447") and is_loopback("tcp/[::1]:7447")
     assert is_loopback("tcp/localhost:7447") and not is_loopback("tcp/robot.lan:7447")
@@ -101,7 +103,7 @@ def test_jde_up_refuses_an_exposed_router_without_credentials():
 
 
 def test_jde_lists_its_subcommands():
-    result = run("services.jde", "--help")
+    result = run("bringup.jde", "--help")
     assert result.returncode == 0 and "secrets" in result.stdout and "up" in result.stdout
 
 

@@ -11,9 +11,9 @@ from collections.abc import Iterator
 import pytest
 import zenoh
 
-from jde_runtime.acl import MAX_MESSAGE_BYTES
-from jde_runtime.protocol import MotorCommand
-from jde_runtime.zenoh_session import RELIABLE_DELIVERY
+from jde_runtime.security.acl import MAX_MESSAGE_BYTES
+from jde_runtime.transport.zenoh_session import RELIABLE_DELIVERY
+from jde_runtime.wire.runtime_messages import MotorCommand
 from tests.conftest import wait_until
 from tests.secure_stack import SecureStack
 

@@ -12,7 +12,7 @@ import pytest
 import zenoh
 
 from harness.observer import Observer
-from jde_runtime.protocol import (
+from jde_runtime.wire.runtime_messages import (
     ActivationRequest,
     ArbitrationReply,
     IterationReport,
@@ -59,7 +59,7 @@ def test_rogue_arbitration_replies_are_ignored(stack: SecureStack, observer: Obs
         threading.Timer(0.1, lambda: (query.reply(key, choose_b), query.drop())).start()
 
     # Both kids are READY, so the runtime asks the parent; it remembers the answer until it
-    # commands the parent again (jde_runtime/arbitration_memory.py): each modulation below
+    # commands the parent again (jde_runtime/core/arbitration_memory.py): each modulation below
     # makes it ask anew.
     early_rogue = counting_queryable(stack.session("parent"), key,
                                      lambda query: query.reply(key, choose_b))

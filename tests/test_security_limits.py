@@ -1,7 +1,9 @@
 """Floods a reader can make, on a real secure router hosted by the runtime: an observer asking
 the tree as fast as it can, an operator putting 60 MB requests. Each key has its size
-(jde_runtime/limits.py), the runtime answers the tree in batches (jde_runtime/tree.py) and
-hands memory back (jde_runtime/memory.py): the legitimate queries and messages of the same run
+(jde_runtime/transport/limits.py), the runtime answers the tree in batches
+(jde_runtime/transport/tree.py) and
+hands memory back (jde_runtime/plumbing/memory.py): the legitimate queries and messages of the
+same run
 get through. (The tree flood passes on main too on a 2-core machine, whose flooders reach
 ~1.5 k queries a second: the 10-30 s stall reported at 3 k a second was not reproduced; the
 oversized puts fail there: they reach the runtime and stay in its memory.)"""
@@ -13,8 +15,8 @@ from collections.abc import Iterator
 
 import pytest
 
-from jde_runtime.protocol import ActivationRequest
-from jde_runtime.zenoh_session import RELIABLE_DELIVERY
+from jde_runtime.transport.zenoh_session import RELIABLE_DELIVERY
+from jde_runtime.wire.runtime_messages import ActivationRequest
 from tests.conftest import wait_until
 from tests.secure_stack import SecureStack, start_toy_hierarchy, tree
 

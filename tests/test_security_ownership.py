@@ -1,6 +1,7 @@
 """Ownership that heals, on a real ``jde up --secrets`` stack: an attacker holding VFF's
 password holds VFF's liveliness token and answers VFF's describe query when the real VFF is
-killed. The restart the supervisor makes (vouched for: jde_runtime/vouching.py) takes the name
+killed. The restart the supervisor makes (vouched for: jde_runtime/security/vouching.py) takes the
+name
 back and the attacker is refused; the supervisor never gives up on a refused name."""
 
 from __future__ import annotations
@@ -15,13 +16,14 @@ import pytest
 import zenoh
 
 from harness.up_process import Up, alive
-from jde_runtime.credentials import create, role_environment
-from jde_runtime.identity import SchemaRefusal
-from jde_runtime.protocol import Keys, SchemaDescription
-from jde_runtime.vouching import EXIT_REFUSED
-from jde_runtime.zenoh_session import ZenohSettings, open_session
-from services import client
-from services.launch import GIVE_UP_DEATHS, ProcessSpec, Supervisor
+from jde_runtime.security.credentials import create, role_environment
+from jde_runtime.security.identity import SchemaRefusal
+from jde_runtime.security.vouching import EXIT_REFUSED
+from jde_runtime.transport.zenoh_session import ZenohSettings, open_session
+from jde_runtime.wire.keys import Keys
+from jde_runtime.wire.runtime_messages import SchemaDescription
+from operator_tools import client
+from supervisor.supervision import GIVE_UP_DEATHS, ProcessSpec, Supervisor
 from tests.conftest import wait_until
 
 
@@ -89,7 +91,8 @@ def test_the_supervisor_never_gives_up_on_a_name_an_impostor_holds(tmp_path, cap
     (tmp_path / "refused.py").write_text(f"import sys\nsys.exit({EXIT_REFUSED})\n")
     (tmp_path / "broken.py").write_text("import sys\nsys.exit(1)\n")
     output = open(tmp_path / "out.txt", "w")  # noqa: SIM115 - closed below
-    supervisor = Supervisor([ProcessSpec("refused", "refused"), ProcessSpec("broken", "broken")],
+    specs = [ProcessSpec(name, name, refused_code=EXIT_REFUSED) for name in ("refused", "broken")]
+    supervisor = Supervisor(specs,
                             output=output, log_dir=tmp_path / "logs", cwd=tmp_path,
                             env=dict(os.environ, PYTHONPATH=str(tmp_path)))
     supervisor.start()

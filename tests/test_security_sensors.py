@@ -1,6 +1,7 @@
 """Attack 3: sensor data have an owner. A second session with the simulator's password
 publishes poses at the goal and replays the simulator's own samples while the robot drives
-there; Navigation believes only the simulator the runtime names (jde_runtime/sensor_signing.py)."""
+there; Navigation believes only the simulator the runtime names
+(jde_runtime/security/sensor_signing.py)."""
 
 from __future__ import annotations
 
@@ -14,10 +15,11 @@ from collections.abc import Iterator
 import pytest
 import zenoh
 
-from jde_runtime.protocol import Keys, Pose
-from jde_runtime.sensor_signing import SensorSigner, SensorVerifier
+from jde_runtime.security.sensor_signing import SensorSigner, SensorVerifier
+from jde_runtime.wire.keys import Keys
+from robot_interface.messages import Pose
 from schemas import SCHEMAS
-from simulator.protocol import SimReply, SimReset
+from simulator.sim_messages import SimReply, SimReset
 from tests.conftest import REPO, wait_until
 from tests.secure_stack import SecureStack, tree
 
@@ -31,9 +33,10 @@ def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[SecureStack]:
     secure = SecureStack(tmp_path_factory.mktemp("secure-sensors"))
     try:
         secure.start_runtime()
-        secure.start("sim", "simulator.service", "--map", "small", "--rate", "3", role="sim")
+        secure.start("sim", "simulator.sim_service", "--map", "small", "--rate", "3", role="sim")
         for name in SCHEMAS:
-            secure.start(name, "jde_runtime.cli", name, "--clock", "sim", role=name)
+            secure.start(name, "jde_runtime.transport.schema_cli", name, "--clock", "sim",
+                         role=name)
         observer = secure.session("observer")
         wait_until(lambda: (t := tree(observer, secure.keys)) is not None
                    and set(SCHEMAS) <= {s.name for s in t.schemas if s.alive}, 180,
@@ -97,7 +100,7 @@ def test_poses_forged_with_the_simulators_password_never_make_navigation_arrive(
     try:
         env = dict(os.environ, PYTHONPATH=str(REPO), JDE_ROUTER=stack.endpoint,
                    JDE_ROBOT="robot", **stack.env("operator"))
-        result = subprocess.run([sys.executable, "-m", "services.ctl", "goal", str(GOAL[0]),
+        result = subprocess.run([sys.executable, "-m", "operator_tools.ctl", "goal", str(GOAL[0]),
                                  str(GOAL[1]), "--wait", "--timeout", "90"], cwd=REPO, env=env,
                                 capture_output=True, text=True, timeout=150)
         at_arrival = real.latest

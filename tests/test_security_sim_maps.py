@@ -14,12 +14,12 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from jde_runtime.protocol import Keys
+from jde_runtime.wire.keys import Keys
 from maps import MAPS_DIR
 from simulator.engine import SimConfig, Simulation
 from simulator.map_dirs import allowed_map_dirs
-from simulator.protocol import SimReply, SimReset
-from simulator.service import build_parser
+from simulator.sim_messages import SimReply, SimReset
+from simulator.sim_service import build_parser
 from tests.conftest import wait_until
 from tests.secure_stack import SecureStack
 
@@ -42,7 +42,7 @@ def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[SecureStac
     try:
         secure.start_runtime()
         # The directory of --map is allowed (--maps DIR adds more: the unit test below).
-        secure.start("sim", "simulator.service", "--map", str(allowed / "copy.yaml"),
+        secure.start("sim", "simulator.sim_service", "--map", str(allowed / "copy.yaml"),
                      "--rate", "5", role="sim")
         yield secure, allowed, elsewhere
     finally:

@@ -15,11 +15,13 @@ import numpy as np
 import pytest
 import zenoh
 
-from jde_runtime.identity import ReplyGate
-from jde_runtime.protocol import OPERATOR, ActivationRequest, OccupancyGrid, StateChange
-from jde_runtime.zenoh_session import ZenohSettings
+from jde_runtime.security.identity import ReplyGate
+from jde_runtime.transport.zenoh_session import ZenohSettings
+from jde_runtime.wire.keys import OPERATOR
+from jde_runtime.wire.runtime_messages import ActivationRequest, StateChange
+from robot_interface.messages import OccupancyGrid
 from schemas import SCHEMAS
-from simulator.protocol import SimReply, SimReset
+from simulator.sim_messages import SimReply, SimReset
 from tests.conftest import REPO, wait_until
 from tests.secure_stack import (
     PoseWatch,
@@ -40,10 +42,11 @@ def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[SecureStack]:
     secure = SecureStack(root)
     try:
         secure.start_runtime()
-        secure.start("sim", "simulator.service", "--map", "small", "--rate", "5", role="sim")
+        secure.start("sim", "simulator.sim_service", "--map", "small", "--rate", "5", role="sim")
         for name in SCHEMAS:
             traces = ["--param", f"trace_dir={root / 'traces'}"] if name == "navigation" else []
-            secure.start(name, "jde_runtime.cli", name, "--clock", "sim", *traces, role=name)
+            secure.start(name, "jde_runtime.transport.schema_cli", name, "--clock", "sim", *traces,
+                         role=name)
         observer = secure.session("observer")
         wait_until(lambda: (t := tree(observer, secure.keys)) is not None
                    and set(SCHEMAS) <= {s.name for s in t.schemas if s.alive}, 60,
@@ -137,7 +140,8 @@ def test_operator_cannot_speak_for_navigation(stack: SecureStack):
 def test_impostor_schema_is_refused_and_logged(stack: SecureStack):
     observer = stack.session("observer")
     owner = next(s for s in tree(observer, stack.keys).schemas if s.name == "navigation")
-    impostor = stack.start("impostor", "jde_runtime.cli", "navigation", "--clock", "sim",
+    impostor = stack.start("impostor", "jde_runtime.transport.schema_cli", "navigation", "--clock",
+                           "sim",
                            role="navigation")
     assert impostor.wait(60) == 3  # told by the runtime to exit
     assert "refused by the runtime" in stack.log("impostor")
@@ -168,7 +172,7 @@ def test_operator_reaches_a_goal_despite_rogue_maps(stack: SecureStack):
                                      lambda query: query.reply(keys.map, walls))
     env = dict(os.environ, PYTHONPATH=str(REPO), JDE_ROUTER=stack.endpoint, JDE_ROBOT="robot",
                **stack.env("operator"))
-    result = subprocess.run([sys.executable, "-m", "services.ctl", "goal", str(GOAL[0]),
+    result = subprocess.run([sys.executable, "-m", "operator_tools.ctl", "goal", str(GOAL[0]),
                              str(GOAL[1]), "--wait", "--timeout", "90"], cwd=REPO, env=env,
                             capture_output=True, text=True, timeout=150)
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
@@ -214,11 +218,11 @@ def test_jde_ctl_goal_checks_the_map_of_the_simulator_only(stack: SecureStack):
                **stack.env("operator"))
     outcomes = []
     for _ in range(6):
-        result = subprocess.run([sys.executable, "-m", "services.ctl", "goal", str(GOAL[0]),
+        result = subprocess.run([sys.executable, "-m", "operator_tools.ctl", "goal", str(GOAL[0]),
                                  str(GOAL[1])], cwd=REPO, env=env, capture_output=True,
                                 text=True, timeout=60)
         outcomes.append((result.returncode, result.stdout[-300:] + result.stderr[-300:]))
-    subprocess.run([sys.executable, "-m", "services.ctl", "cancel"], cwd=REPO, env=env,
+    subprocess.run([sys.executable, "-m", "operator_tools.ctl", "cancel"], cwd=REPO, env=env,
                    capture_output=True, timeout=60)
     assert len(heard) >= 6  # the rogue was asked every time
     assert all(code == 0 and "rogue" not in text for code, text in outcomes), outcomes

@@ -12,9 +12,9 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from jde_runtime.credentials import create, read_env_file
-from jde_runtime.zenoh_security import TlsFiles
-from jde_runtime.zenoh_session import ZenohSettings, make_config
+from jde_runtime.security.credentials import create, read_env_file
+from jde_runtime.security.zenoh_security import TlsFiles
+from jde_runtime.transport.zenoh_session import ZenohSettings, make_config
 from tests.conftest import REPO, free_port, wait_until
 from tests.secure_stack import SecureStack, tree
 
@@ -50,7 +50,7 @@ def test_whole_stack_runs_over_tls(certs: Path, tmp_path: Path, mutual: bool):
     secrets = tmp_path / "secrets"
     create(secrets)
     endpoint = f"tls/127.0.0.1:{free_port()}"
-    command = [sys.executable, "-m", "services.jde", "up", "--secrets", str(secrets),
+    command = [sys.executable, "-m", "bringup.jde", "up", "--secrets", str(secrets),
                "--router", endpoint, "--tls-ca", str(certs / "ca.pem"),
                "--tls-cert", str(certs / "router.pem"), "--tls-key", str(certs / "router.key"),
                "--map", "small", "--rate", "5", "--goal", "3", "2", "--once",

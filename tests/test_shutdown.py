@@ -10,9 +10,9 @@ import pytest
 from tests.conftest import wait_until
 
 PROGRAMS = {
-    "runtime": ("jde_runtime.service", "--external-router"),
-    "schema": ("jde_runtime.cli", "follow-gradient"),
-    "simulator": ("simulator.service", "--map", "small", "--rate", "1"),
+    "runtime": ("jde_runtime.transport.runtime_service", "--external-router"),
+    "schema": ("jde_runtime.transport.schema_cli", "follow-gradient"),
+    "simulator": ("simulator.sim_service", "--map", "small", "--rate", "1"),
 }
 
 
@@ -21,7 +21,7 @@ PROGRAMS = {
 def test_signal_stops_process(processes, observer, program, signum):
     module, *args = PROGRAMS[program]
     if program == "schema":
-        processes.start("runtime", "jde_runtime.service", "--external-router")
+        processes.start("runtime", "jde_runtime.transport.runtime_service", "--external-router")
     process = processes.start(program, module, *args)
     if program == "schema":
         wait_until(lambda: "follow-gradient" in observer.alive_schemas(), 20.0,

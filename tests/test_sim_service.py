@@ -12,9 +12,11 @@ import numpy as np
 import pytest
 import zenoh
 
-from jde_runtime import protocol
+from jde_runtime.wire import runtime_messages as protocol
+from jde_runtime.wire.keys import Keys
 from maps import OccupancyMap, load_map
-from simulator.protocol import SimReply, SimReset, SimStats
+from robot_interface import messages as robot_messages
+from simulator.sim_messages import SimReply, SimReset, SimStats
 from tests.conftest import Processes, wait_until
 
 STARTUP_S = 30.0  # s wall: first start compiles/loads numba caches
@@ -23,13 +25,13 @@ STARTUP_S = 30.0  # s wall: first start compiles/loads numba caches
 class Recorder:
     """Latest and all messages of some types on the simulator's keys."""
 
-    def __init__(self, session: zenoh.Session, keys: protocol.Keys) -> None:
+    def __init__(self, session: zenoh.Session, keys: Keys) -> None:
         self._lock = threading.Lock()
         self.messages: dict[str, list[tuple[float, object]]] = {}
-        types = {keys.clock: protocol.Clock, keys.laser: protocol.LaserScan,
-                 keys.pose: protocol.Pose,
-                 keys.intruder_pose: protocol.Pose, keys.sim_stats: SimStats,
-                 keys.collision: protocol.Collision}
+        types = {keys.clock: protocol.Clock, keys.laser: robot_messages.LaserScan,
+                 keys.pose: robot_messages.Pose,
+                 keys.intruder_pose: robot_messages.Pose, keys.sim_stats: SimStats,
+                 keys.collision: robot_messages.Collision}
         self._subs = [session.declare_subscriber(key, self._make(key, cls))
                       for key, cls in types.items()]
 
@@ -55,15 +57,15 @@ class Recorder:
 
 @pytest.fixture
 def recorder(client: zenoh.Session, robot: str):
-    rec = Recorder(client, protocol.Keys(robot))
+    rec = Recorder(client, Keys(robot))
     try:
         yield rec
     finally:
         rec.close()
 
 
-def start_sim(processes: Processes, recorder: Recorder, keys: protocol.Keys, *args: str):
-    process = processes.start("sim", "simulator.service", *args)
+def start_sim(processes: Processes, recorder: Recorder, keys: Keys, *args: str):
+    process = processes.start("sim", "simulator.sim_service", *args)
     wait_until(lambda: recorder.last(keys.clock) or process.poll() is not None, STARTUP_S,
                what="the simulator's first protocol.Clock")
     assert process.poll() is None, processes.log("sim")
@@ -76,7 +78,7 @@ def query(client: zenoh.Session, key: str, payload: bytes | None = None) -> byte
     return replies[0].ok.payload.to_bytes()
 
 
-def measure_rate(recorder: Recorder, keys: protocol.Keys, seconds: float) -> float:
+def measure_rate(recorder: Recorder, keys: Keys, seconds: float) -> float:
     start = len(recorder.all(keys.clock))
     time.sleep(seconds)
     clocks = recorder.all(keys.clock)[start:]
@@ -101,7 +103,7 @@ def busy_fraction(pid: int, measure: Callable[[], float]) -> tuple[float, float]
 
 @pytest.mark.parametrize("rate", [1.0, 10.0])
 def test_clock_rate(processes, recorder, robot, rate: float) -> None:
-    keys = protocol.Keys(robot)
+    keys = Keys(robot)
     sim = start_sim(processes, recorder, keys, "--map", "small", "--rate", str(rate))
     wait_until(lambda: recorder.last(keys.clock).stamp > 0.5 * rate, 10.0,
                what="past the start-up transient")
@@ -119,13 +121,13 @@ def test_clock_rate(processes, recorder, robot, rate: float) -> None:
 
 
 def test_sensors_motors_and_bad_payloads(processes, recorder, client, robot) -> None:
-    keys = protocol.Keys(robot)
+    keys = Keys(robot)
     start_sim(processes, recorder, keys, "--map", "small", "--pose", "1.5", "1.5", "0",
               "--rate", "2", "--laser-beams", "90", "--laser-fov", "270")
-    scan = wait_until(lambda: recorder.last(keys.laser), 10.0, what="a protocol.LaserScan")
+    scan = wait_until(lambda: recorder.last(keys.laser), 10.0, what="a robot_messages.LaserScan")
     assert scan.count == 90 and scan.ranges_array().shape == (90,)
     assert scan.range_max == 8.0 and abs(scan.angle_min + 2.356) < 0.01
-    pose = wait_until(lambda: recorder.last(keys.pose), 5.0, what="a protocol.Pose")
+    pose = wait_until(lambda: recorder.last(keys.pose), 5.0, what="a robot_messages.Pose")
     assert abs(pose.x - 1.5) < 1e-6 and abs(pose.y - 1.5) < 1e-6
     # Garbage on the motor key never moves the robot (nor feeds the watchdog), while the
     # world goes on: poses of a later sim time (a stalled simulator would pass otherwise).
@@ -155,9 +157,9 @@ def test_sensors_motors_and_bad_payloads(processes, recorder, client, robot) -> 
 
 
 def test_map_and_control_queryables(processes, recorder, client, robot) -> None:
-    keys = protocol.Keys(robot)
+    keys = Keys(robot)
     process = start_sim(processes, recorder, keys, "--map", "small", "--rate", "5")
-    grid = protocol.OccupancyGrid.decode(query(client, keys.map))
+    grid = robot_messages.OccupancyGrid.decode(query(client, keys.map))
     assert grid.version == 1
     small = load_map("small")
     assert (OccupancyMap.from_message(grid).occupied == small.occupied).all()
@@ -170,7 +172,7 @@ def test_map_and_control_queryables(processes, recorder, client, robot) -> None:
     good = SimReply.decode(query(client, keys.sim_control, reset.encode()))
     assert good.ok and good.run == 1 and good.map_version == 2
     wait_until(lambda: (c := recorder.last(keys.clock)) and c.run == 1, 5.0, what="run 1")
-    grid = protocol.OccupancyGrid.decode(query(client, keys.map))
+    grid = robot_messages.OccupancyGrid.decode(query(client, keys.map))
     assert grid.version == 2 and grid.width == 800
     # The teleoperated intruder drives from its own key.
     wait_until(lambda: recorder.last(keys.intruder_pose), 5.0, what="intruder pose")
@@ -186,7 +188,8 @@ def test_map_and_control_queryables(processes, recorder, client, robot) -> None:
     while not recorder.all(keys.collision) and time.monotonic() < deadline:
         client.put(keys.motors, protocol.MotorCommand(v=-1.0, w=0.0).encode())
         time.sleep(0.03)
-    collision = wait_until(lambda: recorder.last(keys.collision), 1.0, what="a protocol.Collision")
+    collision = wait_until(lambda: recorder.last(keys.collision), 1.0,
+                           what="a robot_messages.Collision")
     assert collision.other == "wall" and collision.count == 1 and abs(collision.x - 0.2) < 0.05
     assert processes.stop(process) == 0
     assert "run 1: map office" in processes.log("sim")

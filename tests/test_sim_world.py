@@ -8,14 +8,16 @@ import math
 import numpy as np
 import pytest
 
-from jde_runtime.protocol import Clock, Collision, Keys, LaserScan, MotorCommand, Pose
+from jde_runtime.wire.keys import Keys
+from jde_runtime.wire.runtime_messages import Clock, MotorCommand
 from maps import OccupancyMap, load_map
-from simulator.clock import Pacer
+from robot_interface.messages import Collision, LaserScan, Pose
 from simulator.drive import DriveParams, drive_step
 from simulator.engine import SimConfig, Simulation, encode, reset_request
 from simulator.laser import Laser, LaserParams
 from simulator.movers import MoverPath
-from simulator.protocol import MoverSpec, SimReset
+from simulator.sim_clock import Pacer
+from simulator.sim_messages import MoverSpec, SimReset
 from simulator.walls import merge_rectangles
 from simulator.world import World
 

@@ -11,9 +11,9 @@ from pathlib import Path
 
 import pytest
 
+from bringup import up
+from bringup.stack import SCHEMAS
 from harness.up_process import Up, alive
-from services import up
-from services.launch import SCHEMAS
 from tests.conftest import wait_until
 
 EXPECTED = {"runtime", "sim", *SCHEMAS}  # every registered schema (Navigation's hierarchy)

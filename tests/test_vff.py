@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from jde_runtime.params import node_params
+from jde_runtime.config.params import node_params
 from navigation.echo_memory import EchoMemory
-from navigation.vff import (
+from navigation.virtual_force_field import (
     SpeedGuard,
     VffParams,
     clearance_ahead,

@@ -1,4 +1,5 @@
-"""VFF's per-scan work runs as compiled loops (navigation.vff, echo_memory, echo_filter): each
+"""VFF's per-scan work runs as compiled loops (navigation.virtual_force_field, echo_memory,
+echo_filter): each
 one gives what the plain numpy expression of its definition gives, on random scans, points,
 poses and memories (hypothesis)."""
 
@@ -11,10 +12,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from jde_runtime.params import node_params
+from jde_runtime.config.params import node_params
 from navigation.echo_filter import unexplained
 from navigation.echo_memory import EchoMemory
-from navigation.vff import (
+from navigation.virtual_force_field import (
     GUARD_SAMPLES,
     GUARD_SCALES,
     SecurityArea,

@@ -26,9 +26,9 @@ import zenoh
 from mcap.reader import make_reader
 
 from harness.stack import StackClient, start_stack
-from jde_runtime.protocol import Pose
-from jde_runtime.zenoh_session import ZenohSettings, make_config
-from schemas.messages import RunTrace
+from jde_runtime.transport.zenoh_session import ZenohSettings, make_config
+from robot_interface.messages import Pose
+from schemas.navigation_messages import RunTrace
 from tests.conftest import REPO, Processes, free_port, wait_until
 from viewer.foxglove_out import TOPICS
 
@@ -58,7 +58,8 @@ class Live:
 
     def ctl(self, *args: str) -> subprocess.CompletedProcess[str]:
         env = dict(os.environ, JDE_ROUTER=self.endpoint, PYTHONPATH=str(REPO))
-        return subprocess.run([sys.executable, "-m", "services.ctl", *args], cwd=REPO, env=env,
+        return subprocess.run([sys.executable, "-m", "operator_tools.ctl", *args], cwd=REPO,
+                              env=env,
                               capture_output=True, text=True, timeout=60)
 
 

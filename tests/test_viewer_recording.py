@@ -15,9 +15,11 @@ import msgpack
 import numpy as np
 from mcap.reader import make_reader
 
-from jde_runtime.protocol import Clock, Keys, LaserScan, Pose, SchemaInfo, TreeReply
+from jde_runtime.wire.keys import Keys
+from jde_runtime.wire.runtime_messages import Clock, SchemaInfo, TreeReply
 from maps import load_map
-from schemas.messages import NavigationStatus
+from robot_interface.messages import LaserScan, Pose
+from schemas.navigation_messages import NavigationStatus
 from tests.conftest import REPO
 from viewer.foxglove_out import TOPICS
 from viewer.record import Writer
@@ -85,7 +87,7 @@ def test_a_killed_recorder_leaves_a_file_readable_up_to_its_last_chunk(tmp_path:
     path = tmp_path / "crash.mcap"
     script = textwrap.dedent(f"""
         import os, signal, sys, time
-        from jde_runtime.protocol import Clock, Keys
+        from jde_runtime.wire.runtime_messages import Clock, Keys
         from viewer.record import Writer
         from viewer.recording import Contents, raw_records
         writer = Writer({str(path)!r}, Keys("rec"), {{"robot": "rec"}}, (0.25, 0.25))

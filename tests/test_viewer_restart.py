@@ -19,9 +19,9 @@ WAIT_MS = 60_000
 def start_stack(processes: Processes) -> list[subprocess.Popen[bytes]]:
     """The runtime hosting the router on the processes' endpoint, the simulator, the
     schemas."""
-    started = [processes.start("runtime", "jde_runtime.service"),
-               processes.start("sim", "simulator.service", "--map", "small", "--rate", "5")]
-    started += [processes.start(name, "jde_runtime.cli", name, "--clock", "sim")
+    started = [processes.start("runtime", "jde_runtime.transport.runtime_service"),
+               processes.start("sim", "simulator.sim_service", "--map", "small", "--rate", "5")]
+    started += [processes.start(name, "jde_runtime.transport.schema_cli", name, "--clock", "sim")
                 for name in SCHEMAS]
     return started
 

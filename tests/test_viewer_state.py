@@ -10,23 +10,22 @@ import threading
 import numpy as np
 import pytest
 
-from jde_runtime.params import node_params
-from jde_runtime.protocol import (
+from bringup import jde
+from jde_runtime.config.params import node_params
+from jde_runtime.transport.zenoh_session import ZenohSettings
+from jde_runtime.wire.keys import Keys
+from jde_runtime.wire.runtime_messages import (
     Clock,
     IterationReport,
-    Keys,
-    LaserScan,
-    Pose,
     SchemaInfo,
     StateChange,
     TreeReply,
 )
-from jde_runtime.zenoh_session import ZenohSettings
 from maps import load_map
-from schemas.messages import NavigationStatus
-from services import jde
+from robot_interface.messages import LaserScan, Pose
+from schemas.navigation_messages import NavigationStatus
 from simulator.engine import SimConfig, encode
-from simulator.protocol import MoverSpec, MoverStates
+from simulator.sim_messages import MoverSpec, MoverStates
 from tests.test_sim_world import _room_sim
 from viewer import render
 from viewer.state import LiveState, schema_rows, security_rectangle

@@ -14,8 +14,8 @@ from pathlib import Path
 import pytest
 from mcap.reader import make_reader
 
-from jde_runtime.protocol import Pose
-from schemas.messages import RunTrace
+from robot_interface.messages import Pose
+from schemas.navigation_messages import RunTrace
 from tests.conftest import REPO, free_port, wait_until
 from tests.test_up import alive, jde_up  # noqa: F401 - the fixture
 from viewer.recording import raw_records
@@ -59,7 +59,7 @@ def test_eval_records_one_file_per_scenario(tmp_path: Path) -> None:
          "timeout_s": 60}]}))
     directory = tmp_path / "runs"
     result = subprocess.run(
-        [sys.executable, "-m", "services.evaluate", str(scenarios), "--json",
+        [sys.executable, "-m", "evaluation.evaluate", str(scenarios), "--json",
          str(tmp_path / "out.json"), "--rate", "5", "--record-dir", str(directory)],
         cwd=REPO, env=dict(os.environ, PYTHONPATH=str(REPO)), capture_output=True, text=True,
         timeout=300)

@@ -5,8 +5,9 @@ from __future__ import annotations
 import pytest
 import zenoh
 
-from jde_runtime.protocol import Keys, TreeReply
-from jde_runtime.zenoh_session import ZenohSettings, make_config, open_session
+from jde_runtime.transport.zenoh_session import ZenohSettings, make_config, open_session
+from jde_runtime.wire.keys import Keys
+from jde_runtime.wire.runtime_messages import TreeReply
 from tests.conftest import Processes, free_port, wait_until
 
 
@@ -17,7 +18,7 @@ def test_hosted_router_checks_credentials(tmp_path, robot):
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     processes = Processes(endpoint, robot, tmp_path)
     try:
-        processes.start("runtime", "jde_runtime.service",
+        processes.start("runtime", "jde_runtime.transport.runtime_service",
                         env={"JDE_ZENOH_USERS": str(users)})
         good = ZenohSettings(router=endpoint, user="operator", password="s3cret")
         session = open_session(good, wait_s=15)

@@ -18,8 +18,8 @@ import pytest
 import zenoh
 
 from harness.up_process import REPO, alive
-from services.launch import Child, ProcessSpec, Supervisor
-from services.subreaper import AdoptedProcess
+from supervisor.subreaper import AdoptedProcess
+from supervisor.supervision import Child, ProcessSpec, Supervisor
 from tests.conftest import wait_until
 
 # A child that reports, over Zenoh, what it inherited, until SIGTERM.
@@ -27,7 +27,7 @@ ECHO = '''
 import json, os, signal, sys, time
 import numpy as np
 import zenoh
-from jde_runtime.zenoh_session import ZenohSettings, make_config
+from jde_runtime.transport.zenoh_session import ZenohSettings, make_config
 listed = os.listdir("/proc/self/fd")  # its own descriptor is closed by now: filtered below
 report = {
     "pid": os.getpid(), "ppid": os.getppid(), "pgid": os.getpgid(0), "sid": os.getsid(0),
@@ -38,7 +38,7 @@ report = {
     "random": float(np.random.random()), "tag": os.environ.get("ECHO_TAG"),
     "argv": sys.argv[1:], "main": __name__,
 }
-from jde_runtime.process import stop_on_signals
+from jde_runtime.plumbing.process import stop_on_signals
 stop = stop_on_signals()
 endpoint, key = sys.argv[1:3]
 print("echo up", flush=True)
@@ -212,7 +212,7 @@ def test_a_zygote_that_compiled_kernels_restarts_without_the_compilers_memory(ec
 
 SUPERVISOR = '''
 import json, sys, time
-from services.launch import ProcessSpec, Supervisor
+from supervisor.supervision import ProcessSpec, Supervisor
 supervisor = Supervisor([ProcessSpec("echo", "echo", tuple(sys.argv[1:3]))], output=None)
 supervisor.start()
 print(json.dumps([supervisor.launcher._zygote.pid, supervisor.children[0].pid]), flush=True)

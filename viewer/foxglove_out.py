@@ -61,9 +61,10 @@ from foxglove.messages import (
 )
 from foxglove.messages import Pose as FoxPose
 
-from jde_runtime import protocol
-from schemas import messages as nav
-from simulator import protocol as simulation
+from jde_runtime.wire import runtime_messages as protocol
+from robot_interface import messages as robot_messages
+from schemas import navigation_messages as nav
+from simulator import sim_messages as simulation
 from viewer.render import COLOURS
 from viewer.state import SchemaRow
 
@@ -145,7 +146,7 @@ class FoxgloveOut:
         self._shape_key: tuple[Any, ...] | None = None
 
     # --- grids ------------------------------------------------------------------------------
-    def occupancy(self, grid: protocol.OccupancyGrid, wall: float) -> None:
+    def occupancy(self, grid: robot_messages.OccupancyGrid, wall: float) -> None:
         cells = grid.cells_array()
         values = np.full(cells.shape, -1, np.int8)
         values[cells == 0] = 0
@@ -188,7 +189,7 @@ class FoxgloveOut:
         self.route_channel.log(SceneUpdate(entities=[entity]), log_time=_ns(wall))
 
     # --- robot ------------------------------------------------------------------------------
-    def scan(self, scan: protocol.LaserScan, wall: float) -> None:
+    def scan(self, scan: robot_messages.LaserScan, wall: float) -> None:
         ranges = scan.ranges_array().astype(np.float64)
         ranges[ranges >= scan.range_max] = math.nan  # no echo: nothing to draw
         end = scan.angle_min + scan.angle_increment * (scan.count - 1)
@@ -197,7 +198,7 @@ class FoxgloveOut:
             start_angle=scan.angle_min, end_angle=end, ranges=ranges.tolist()),
             log_time=_ns(wall))
 
-    def pose(self, pose: protocol.Pose, wall: float) -> None:
+    def pose(self, pose: robot_messages.Pose, wall: float) -> None:
         self.tf_channel.log(FrameTransform(
             timestamp=_stamp(wall), parent_frame_id=WORLD, child_frame_id=BASE,
             translation=Vector3(x=pose.x, y=pose.y, z=0.0), rotation=_yaw(pose.theta)),
@@ -263,7 +264,7 @@ class FoxgloveOut:
         self.trail_channel.log(SceneUpdate(deletions=update_deletions, entities=entities),
                                log_time=_ns(wall))
 
-    def obstacles(self, movers: simulation.MoverStates | None, intruder: protocol.Pose | None,
+    def obstacles(self, movers: simulation.MoverStates | None, intruder: robot_messages.Pose | None,
                   intruder_radius: float, wall: float) -> None:
         cylinders, cubes = [], []
         grey = Color(r=0.33, g=0.43, b=0.48, a=0.9)

@@ -30,18 +30,20 @@ import msgpack
 import zenoh
 from foxglove import Channel, Context, Schema
 
-from jde_runtime import params as parameters
-from jde_runtime import protocol
-from jde_runtime.process import setup_logging, stop_on_signals
-from jde_runtime.wire import MalformedMessage
-from jde_runtime.zenoh_session import (
+from jde_runtime.config import params as parameters
+from jde_runtime.plumbing.process import setup_logging, stop_on_signals
+from jde_runtime.transport.zenoh_session import (
     ZenohSettings,
     add_zenoh_arguments,
     settings_from_args,
 )
-from schemas.messages import GradientField, NavigationStatus, RunTrace
-from services.arguments import OneLineParser, positive
-from simulator.protocol import MoverStates, SimStats
+from jde_runtime.wire import runtime_messages as protocol
+from jde_runtime.wire.codec import MalformedMessage
+from jde_runtime.wire.keys import Keys
+from operator_tools.command_line import OneLineParser, positive
+from robot_interface import messages as robot_messages
+from schemas.navigation_messages import GradientField, NavigationStatus, RunTrace
+from simulator.sim_messages import MoverStates, SimStats
 from viewer.foxglove_out import FoxgloveOut
 from viewer.recording import ALIVE_KIND, INFO, REPLY_KIND, SAMPLE
 from viewer.source import Poller, Source, query_raw
@@ -60,7 +62,7 @@ EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 class Writer(threading.Thread):
     """Owns the MCAP file: raw channels made on first use, Foxglove channels, flushing."""
 
-    def __init__(self, path: Path, keys: protocol.Keys, info: dict[str, str],
+    def __init__(self, path: Path, keys: Keys, info: dict[str, str],
                  radii: tuple[float, float], overwrite: bool = False) -> None:
         super().__init__(name="jde-record-writer", daemon=True)
         self.keys = keys
@@ -81,7 +83,7 @@ class Writer(threading.Thread):
         self.clock: protocol.Clock | None = None
         self.stats: SimStats | None = None
         self.movers: MoverStates | None = None
-        self.intruder: protocol.Pose | None = None
+        self.intruder: robot_messages.Pose | None = None
         self.controller = ""
         self.run_id: int | None = None
         self.last_pose_stamp = -1.0
@@ -153,9 +155,9 @@ class Writer(threading.Thread):
         """Foxglove's channels from one raw message (decoded only when one is fed by it)."""
         keys, out = self.keys, self.out
         if key == keys.laser:
-            out.scan(protocol.LaserScan.decode(raw), wall)
+            out.scan(robot_messages.LaserScan.decode(raw), wall)
         elif key == keys.pose:
-            pose = protocol.Pose.decode(raw)
+            pose = robot_messages.Pose.decode(raw)
             if pose.stamp + 1e-6 < self.last_pose_stamp:
                 self.trail.clear()
             self.last_pose_stamp = pose.stamp
@@ -177,7 +179,7 @@ class Writer(threading.Thread):
             if key == keys.movers:
                 self.movers = MoverStates.decode(raw)
             else:
-                self.intruder = protocol.Pose.decode(raw)
+                self.intruder = robot_messages.Pose.decode(raw)
             if not self._throttled("obstacles", wall):
                 out.obstacles(self.movers, self.intruder, self.radii[1], wall)
         elif key == keys.schema_status(NAVIGATION):
@@ -197,7 +199,7 @@ class Writer(threading.Thread):
             self.states.clear()
             self._schemas(wall)
         elif key == keys.map:
-            out.occupancy(protocol.OccupancyGrid.decode(raw), wall)
+            out.occupancy(robot_messages.OccupancyGrid.decode(raw), wall)
         elif key == keys.stimulus("gradient"):
             out.field(GradientField.decode(raw), wall)
         elif key == keys.schema_trace(NAVIGATION):
@@ -236,7 +238,7 @@ class Recorder:
 
     def __init__(self, settings: ZenohSettings, path: Path, stop: threading.Event | None = None,
                  radii: tuple[float, float] = (0.25, 0.25), overwrite: bool = False) -> None:
-        self.keys = protocol.Keys(settings.robot)
+        self.keys = Keys(settings.robot)
         self.stop_event = stop or threading.Event()
         info = {"robot": self.keys.robot, "router": settings.router,
                 "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "format": "jde-nav/1"}

@@ -15,10 +15,10 @@ from typing import Any
 import numpy as np
 from PIL import Image
 
-from jde_runtime.protocol import LaserScan, OccupancyGrid, Pose
 from maps import OccupancyMap
 from navigation import figure
-from schemas.messages import GradientField
+from robot_interface.messages import LaserScan, OccupancyGrid, Pose
+from schemas.navigation_messages import GradientField
 from viewer.state import Snapshot
 
 FREE, OCCUPIED, UNKNOWN = (250, 250, 250), (45, 45, 45), (190, 190, 190)

@@ -31,18 +31,19 @@ from pathlib import Path
 import msgpack
 import zenoh
 
-from jde_runtime.credentials import process_credentials
-from jde_runtime.exposure import check_exposure
-from jde_runtime.process import setup_logging, stop_on_signals
-from jde_runtime.protocol import Clock, Keys, TreeReply, check_name
-from jde_runtime.wire import MalformedMessage
-from jde_runtime.zenoh_session import (
+from jde_runtime.plumbing.process import setup_logging, stop_on_signals
+from jde_runtime.security.credentials import process_credentials
+from jde_runtime.security.exposure import check_exposure
+from jde_runtime.transport.zenoh_session import (
     DEFAULT_ROUTER,
     ZenohSettings,
     check_endpoint,
     open_session,
 )
-from services.arguments import OneLineParser, non_negative
+from jde_runtime.wire.codec import MalformedMessage
+from jde_runtime.wire.keys import Keys, check_name
+from jde_runtime.wire.runtime_messages import Clock, TreeReply
+from operator_tools.command_line import OneLineParser, non_negative
 from viewer.recording import ALIVE_KIND, REPLY_KIND, Contents, RawRecord, raw_records
 from viewer.topics import rebase
 

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import zenoh
 
-from jde_runtime.protocol import Keys
-from jde_runtime.zenoh_session import ZenohSettings, open_session
+from jde_runtime.transport.zenoh_session import ZenohSettings, open_session
+from jde_runtime.wire.keys import Keys
 
 log = logging.getLogger("jde.view")
 OnSample = Callable[[str, bytes], None]
@@ -25,7 +25,7 @@ def query_raw(session: zenoh.Session, key: str, timeout: float = 2.0,
               accept: Callable[[zenoh.Reply], bool] | None = None) -> bytes | None:
     """The payload of the first good reply to a query on ``key``, or None. With ``accept``,
     every reply as it comes (no consolidation) and only those it accepts (the owner's:
-    jde_runtime.identity.ReplyGate)."""
+    jde_runtime.security.identity.ReplyGate)."""
     options = {"consolidation": zenoh.ConsolidationMode.NONE} if accept is not None else {}
     try:
         for reply in session.get(key, timeout=timeout, **options):

@@ -18,24 +18,16 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
-from jde_runtime import params as parameters
-from jde_runtime.protocol import (
-    Clock,
-    IterationReport,
-    Keys,
-    LaserScan,
-    OccupancyGrid,
-    Pose,
-    StateChange,
-    TreeReply,
-    check_name,
-)
-from jde_runtime.robot import RobotSpec
-from jde_runtime.wire import MalformedMessage, Message
-from jde_runtime.zenoh_session import check_endpoint
-from schemas.messages import GradientField, NavigationStatus
+from jde_runtime.config import params as parameters
+from jde_runtime.config.robot_body import RobotSpec
+from jde_runtime.transport.zenoh_session import check_endpoint
+from jde_runtime.wire.codec import MalformedMessage, Message
+from jde_runtime.wire.keys import Keys, check_name
+from jde_runtime.wire.runtime_messages import Clock, IterationReport, StateChange, TreeReply
+from robot_interface.messages import LaserScan, OccupancyGrid, Pose
+from schemas.navigation_messages import GradientField, NavigationStatus
 from schemas.rectangle import security_sizes
-from simulator.protocol import MoverStates, SimStats
+from simulator.sim_messages import MoverStates, SimStats
 
 TRAIL_STEP = 0.03  # m: a pose further than this from the last trail point extends the trail
 TRAIL_MAX = 20_000  # points kept (a long run is thinned to every other point beyond this)

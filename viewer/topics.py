@@ -14,23 +14,20 @@ Foxglove's channels (topics starting with ``/``) sit beside them in the same fil
 
 from __future__ import annotations
 
-from jde_runtime.protocol import (
+from jde_runtime.wire.codec import Message
+from jde_runtime.wire.keys import Keys
+from jde_runtime.wire.runtime_messages import (
     ActivationRequest,
     Clock,
-    Collision,
     IterationReport,
-    Keys,
-    LaserScan,
     MotorCommand,
-    OccupancyGrid,
-    Pose,
     SchemaCommand,
     StateChange,
     TreeReply,
 )
-from jde_runtime.wire import Message
-from schemas.messages import GradientField, NavigationStatus, RunTrace
-from simulator.protocol import MoverStates, SimStats
+from robot_interface.messages import Collision, LaserScan, OccupancyGrid, Pose
+from schemas.navigation_messages import GradientField, NavigationStatus, RunTrace
+from simulator.sim_messages import MoverStates, SimStats
 
 REPLY = "#reply"
 ALIVE = "#alive"

@@ -33,20 +33,22 @@ from websockets.asyncio.server import ServerConnection, serve
 from websockets.datastructures import Headers
 from websockets.http11 import Request, Response
 
-from jde_runtime import params as parameters
-from jde_runtime.exposure import check_listen_host
-from jde_runtime.identity import ReplyGate
-from jde_runtime.process import setup_logging, stop_on_signals
-from jde_runtime.protocol import Keys, OccupancyGrid, TreeReply
-from jde_runtime.wire import MalformedMessage
-from jde_runtime.zenoh_session import (
+from jde_runtime.config import params as parameters
+from jde_runtime.plumbing.process import setup_logging, stop_on_signals
+from jde_runtime.security.exposure import check_listen_host
+from jde_runtime.security.identity import ReplyGate
+from jde_runtime.transport.zenoh_session import (
     ZenohSettings,
     add_zenoh_arguments,
     settings_from_args,
 )
-from schemas.messages import GradientField
-from services import client
-from services.arguments import OneLineParser, port_number, positive
+from jde_runtime.wire.codec import MalformedMessage
+from jde_runtime.wire.keys import Keys
+from jde_runtime.wire.runtime_messages import TreeReply
+from operator_tools import client
+from operator_tools.command_line import OneLineParser, port_number, positive
+from robot_interface.messages import OccupancyGrid
+from schemas.navigation_messages import GradientField
 from viewer import render
 from viewer.source import Poller, Source, query_raw
 from viewer.state import LiveState, checked_live_arguments

@@ -1,0 +1,1 @@
+"""Batch evaluation (``jde-eval``): scenarios run on private stacks, locally or on Dask."""

@@ -1,0 +1,58 @@
+"""What each schema node declares: its modulation parameters with their ranges, whether the
+operator may wake it as a root, and the stimuli it publishes (the router's ACL lets only it
+publish and serve them).
+
+A schema's parameters are all in its params YAML, but only a few are *modulation*: the goal a
+parent hands down, not the safety margins (``security_front=0`` would switch VFF off). Each
+application declares its nodes in one module of its own, exported as its plugin's
+``DECLARATIONS`` (the navigation schemas: ``schemas/navigation_declarations.py``). A schema process
+announces its declaration in its description; the runtime refuses an activation request that
+sets anything else, or a value out of range, and the schema host applies the same check to
+what it receives (defence in depth for a stack without the ACL). A node without a declaration
+(a custom or test schema) accepts any parameter of its file, as before.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from jde_runtime.config.plugins import registered_declarations
+
+
+@dataclass(frozen=True)
+class Declaration:
+    ranges: dict[str, tuple[float, float]]  # parameter → inclusive [low, high]
+    operator_root: bool = False  # the operator may wake / sleep / modulate it directly
+    stimuli: tuple[str, ...] = ()  # stimulus names it publishes
+
+
+def declaration(node: str) -> Declaration | None:
+    """The declaration of a node (a plugin's ``DECLARATIONS``), or None (undeclared: any
+    parameter of its file may be modulated, as for a custom or test schema)."""
+    found = registered_declarations().get(node)
+    return found if isinstance(found, Declaration) else None
+
+
+def wire_ranges(decl: Declaration | None) -> dict[str, list[float]] | None:
+    """The declaration as it travels in a SchemaDescription (name → [low, high])."""
+    return None if decl is None else {k: [lo, hi] for k, (lo, hi) in decl.ranges.items()}
+
+
+def refusals(ranges: dict[str, Any] | None, params: dict[str, Any]) -> dict[str, str]:
+    """Parameter → why it may not be modulated under ``ranges`` (empty: all allowed).
+    ``ranges`` is the wire form; None = undeclared (anything goes)."""
+    if ranges is None:
+        return {}
+    problems = {}
+    for name, value in params.items():
+        bounds = ranges.get(name)
+        if bounds is None:
+            problems[name] = f"{name} is not a modulation parameter"
+        elif isinstance(value, bool) or not isinstance(value, (int, float)) \
+                or not math.isfinite(value):
+            problems[name] = f"{name}={value!r} is not a number"
+        elif not bounds[0] <= value <= bounds[1]:
+            problems[name] = f"{name}={value!r} is outside [{bounds[0]:g}, {bounds[1]:g}]"
+    return problems

@@ -1,0 +1,73 @@
+# The runtime's parameters (units in the comments). Every package brings its own nodes' file
+# (simulator/params.yaml, schemas/params.yaml); --params FILE (or JDE_PARAMS), one YAML keyed
+# by node, overrides any of them value by value, --param key=value one value of one node.
+
+runtime:
+  dead_after_s: 0.2            # s: a schema whose liveliness token is gone is dead at once;
+                               #    this bounds how long a missing describe reply is waited for
+  arbitration_timeout_s: 0.5   # s, wall: a parent that does not answer keeps the old winner
+  stale_periods: 5.0           # periods: an awake schema silent this long (schema time) ...
+  stale_min_wall_s: 1.0        # s wall: ... and this long is STALE; a STALE motor owner, or a
+                               #    required child STALE, holds the robot still
+  stale_check_s: 0.1           # s wall between two checks
+  lease_periods: 2.0           # periods: the motor owner's command lease; this long (schema
+                               #    time) without a command from it, the robot is stopped,
+                               #    whatever its liveliness says (jde_runtime/core/motor_lease.py)
+  lockstep_wait_s: 10.0        # s wall, --lockstep: a schema that does not finish an iteration
+                               #    this long after being asked is STALE; the world goes on
+  realtime_priority: 10        # SCHED_FIFO priority of every thread (0 = normal policy): the
+                               #    router and the motor gate it hosts are on every message's
+                               #    path (needs CAP_SYS_NICE; refused, it runs at normal)
+
+robot:                         # the robot's body, one description for every node (each sees it
+                               # as robot.<key>; a scenario file's robot: overrides it)
+  radius: 0.25                 # m, a disc
+  max_speed: 2.0               # m/s, |V| limit
+  max_rotation: 3.0            # rad/s, |W| limit
+  accel: 1.5                   # m/s², motor-limited forward acceleration
+  brake: 2.5                   # m/s², forward deceleration (also the watchdog stop)
+  angular_accel: 6.0           # rad/s²
+  clearance: 0.05              # m, least room to walls and obstacles kept in clutter: the floor
+                               #    of the planner's inflation and of the drivers' margins (VFF's
+                               #    guard and arc, Give-Way's walls); below it a run is a near
+                               #    miss in jde-eval's summary
+  clearance_open: 0.10         # m, the planner's inflation where space allows (it falls back to
+                               #    clearance when that closes every way)
+
+# Allowed values, machine-read by jde_runtime/config/params.py (each file declares its own nodes'):
+# "LOW..HIGH UNIT" (both ends included) or "A|B UNIT"; no unit = dimensionless. A --param or
+# --params value outside its range is refused (exit 2), a modulation is logged and ignored.
+# "*" applies to every node: the framework's period grid needs a sane period from any schema,
+# a schema's niceness (its start-up `nice`) is a Unix one, a real-time priority a Linux
+# SCHED_FIFO one (0 = the normal policy), and every node sees the robot's
+# description as robot.<key>.
+ranges:
+  "*":
+    period: 0.001..3600 s
+    nice: 0..19
+    realtime_priority: 0..99
+    robot.radius: 0.01..5 m
+    robot.max_speed: 0.01..20 m/s
+    robot.max_rotation: 0.01..50 rad/s
+    robot.accel: 0.01..100 m/s²
+    robot.brake: 0.01..100 m/s²
+    robot.angular_accel: 0.01..500 rad/s²
+    robot.clearance: 0.001..1 m
+    robot.clearance_open: 0.001..2 m
+  runtime:
+    dead_after_s: 0.01..60 s
+    arbitration_timeout_s: 0.01..60 s
+    stale_periods: 1..1000 periods
+    stale_min_wall_s: 0.01..3600 s
+    stale_check_s: 0.01..60 s
+    lease_periods: 1..1000 periods
+    lockstep_wait_s: 0.05..3600 s
+  robot:
+    radius: 0.01..5 m
+    max_speed: 0.01..20 m/s
+    max_rotation: 0.01..50 rad/s
+    accel: 0.01..100 m/s²
+    brake: 0.01..100 m/s²
+    angular_accel: 0.01..500 rad/s²
+    clearance: 0.001..1 m
+    clearance_open: 0.001..2 m

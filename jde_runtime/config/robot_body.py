@@ -1,0 +1,73 @@
+"""The one description of the robot's body: its size, top speeds and accelerations.
+
+It is the ``robot:`` section of the parameters (``jde_runtime/config/params.yaml``), which every
+node
+also sees as ``robot.<key>`` entries of its own parameters (:func:`jde_runtime.config.params.
+node_params`), so ``--param robot.radius=0.22`` or a ``--params`` file changes it for one
+process and a scenario file's ``robot:`` for the whole stack. The simulator builds its body
+from it; the schemas derive what depends on it (the planner's inflation, VFF's security
+rectangle and speed guard, speed limits, the least clearance). The body is a disc.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+ROBOT_NODE = "robot"
+PREFIX = ROBOT_NODE + "."
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    radius: float = 0.25  # m, the body is a disc
+    max_speed: float = 2.0  # m/s, |V| limit
+    max_rotation: float = 3.0  # rad/s, |W| limit
+    accel: float = 1.5  # m/s², forward acceleration the motors give
+    brake: float = 2.5  # m/s², forward deceleration
+    angular_accel: float = 6.0  # rad/s²
+    # m: the least room kept to walls and obstacles, in clutter (the planner's inflation and
+    # the drivers keep it; a run below it is a near miss in jde-eval's summary) ...
+    clearance: float = 0.05
+    clearance_open: float = 0.10  # m: ... and where space allows
+
+    def __post_init__(self) -> None:
+        for item in dataclasses.fields(self):
+            value = getattr(self, item.name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                    or not math.isfinite(value) or value <= 0:
+                raise ValueError(f"robot.{item.name} must be a number > 0, got {value!r}")
+
+    @classmethod
+    def keys(cls) -> tuple[str, ...]:
+        return tuple(item.name for item in dataclasses.fields(cls))
+
+    @classmethod
+    def from_section(cls, section: Mapping[str, Any]) -> RobotSpec:
+        """From a ``robot:`` section (missing keys keep the defaults, unknown ones are an
+        error)."""
+        unknown = sorted(set(section) - set(cls.keys()))
+        if unknown:
+            raise ValueError(f"unknown robot key(s) {', '.join(unknown)} "
+                             f"(known: {', '.join(cls.keys())})")
+        return cls(**{key: float(value) if isinstance(value, int) and not isinstance(
+            value, bool) else value for key, value in section.items()})
+
+    @classmethod
+    def from_params(cls, params: Mapping[str, Any]) -> RobotSpec:
+        """From a node's parameters (their ``robot.<key>`` entries)."""
+        return cls.from_section({key[len(PREFIX):]: value for key, value in params.items()
+                                 if key.startswith(PREFIX)})
+
+
+def prefixed(section: Mapping[str, Any]) -> dict[str, Any]:
+    """``{"radius": 0.2}`` → ``{"robot.radius": 0.2}``."""
+    return {PREFIX + key: value for key, value in section.items()}
+
+
+def overrides(section: Mapping[str, Any]) -> list[str]:
+    """``--param`` values (``robot.radius=0.2``) that give every node this robot."""
+    return [f"{PREFIX}{key}={value!r}" for key, value in section.items()]

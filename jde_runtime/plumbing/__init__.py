@@ -1,0 +1,1 @@
+"""Process plumbing: logging and signals, real-time priority, atomic files, memory trimming."""
