@@ -45,6 +45,7 @@ from typing import Any
 from bringup import secure
 from evaluation import worker_pool
 from evaluation.outcome import EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, ProgressBar
+from evaluation.private_stack import StackPlan
 from evaluation.records import format_summary, summarize
 from evaluation.stack_evaluation import GOAL_MARGIN_S
 from jde_runtime.config import params as parameters
@@ -152,7 +153,7 @@ def main(argv: list[str] | None = None) -> int:
     stop = stop_on_signals()
     body = {**parameters.node_params(ROBOT_NODE, args.params), **scenario_set.robot}
     radius = float(body["radius"])
-    plan = worker_pool.StackPlan(
+    plan = StackPlan(
         robot=args.robot, lockstep=args.lockstep,
         rate=args.rate if args.rate is not None else (0.0 if args.lockstep else REALTIME_RATE),
         params=args.params, verbose=args.verbose, robot_radius=radius, body=scenario_set.robot,

@@ -8,7 +8,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from jde_runtime.config.params import apply_overrides, node_params
+from jde_runtime.config.params import apply_overrides, modulation_merger, node_params
 from jde_runtime.core.lifecycle import HostedSchema
 from jde_runtime.core.schema import Schema, Subscription
 from jde_runtime.core.states import SchemaState
@@ -32,7 +32,8 @@ class FakeContext(HostedSchema):
         self.requests: list[tuple[str, str, dict[str, Any]]] = []
         self.reports: list[IterationReport] = []
         self.children: dict[str, SchemaState] = {}
-        super().__init__(schema_type, name, params)
+        super().__init__(schema_type, name, params,
+                         modulation_merger(schema_type.node or name))
 
     # --- SchemaContext: the transport side ---------------------------------------------------
     def now(self) -> float:

@@ -13,6 +13,8 @@ import sys
 import pytest
 
 from evaluation import evaluate
+from evaluation import records as eval_records
+from evaluation.stack_evaluation import RunFollower
 from jde_runtime.security.credentials import create
 from jde_runtime.wire.runtime_messages import Clock
 from navigation.run_metrics import RunMetrics
@@ -85,16 +87,16 @@ def test_record_score_and_spl(tmp_path):
     metrics = RunMetrics(robot_radius=0.25)
     for stamp in range(11):  # 10 m straight in 10 s
         metrics.add_pose(float(stamp), float(stamp), 0.0, 1.0, "follow-gradient", 0)
-    record = evaluate.record(scenario, metrics, True, "", 10.0, route_m=8.0)
+    record = eval_records.record(scenario, metrics, True, "", 10.0, route_m=8.0)
     assert set(record) == FIELDS
     assert record["score"] == pytest.approx(4.0 / 10.0)  # the scenario's optimal time
     assert record["spl"] == pytest.approx(0.8) and record["route_length_m"] == 8.0
     no_key = dataclasses.replace(scenario, optimal_time_s=None)
-    assert evaluate.record(no_key, metrics, True, "", 10.0, 8.0)["score"] == pytest.approx(
+    assert eval_records.record(no_key, metrics, True, "", 10.0, 8.0)["score"] == pytest.approx(
         (8.0 / 2.0) / 10.0)  # the route at 2 m/s
-    assert evaluate.record(scenario, metrics, False, "stuck", 10.0, 8.0)["score"] == 0.0
+    assert eval_records.record(scenario, metrics, False, "stuck", 10.0, 8.0)["score"] == 0.0
     metrics.add_pose(11.0, 11.0, 0.0, 1.0, "follow-gradient", collisions=1)
-    touched = evaluate.record(scenario, metrics, True, "", 11.0, 8.0)
+    touched = eval_records.record(scenario, metrics, True, "", 11.0, 8.0)
     assert touched["score"] == 0.0 and touched["spl"] == 0.0  # reached, but not a success
 
 
@@ -103,8 +105,8 @@ def test_a_simulator_restarted_during_a_run_ends_it_with_that_reason(tmp_path):
     path.write_text(GOOD)
     [scenario] = load_scenarios(path).scenarios
 
-    def follower() -> evaluate.RunFollower:
-        run = evaluate.RunFollower(scenario, run=2, metrics=RunMetrics(robot_radius=0.25))
+    def follower() -> RunFollower:
+        run = RunFollower(scenario, run=2, metrics=RunMetrics(robot_radius=0.25))
         run.goal_id = 1
         run.feed("clock", Clock(stamp=0.0, run=1))  # the previous run's last clock
         run.feed("clock", Clock(stamp=0.1, run=2))

@@ -21,6 +21,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import jde_runtime.wire.runtime_messages
+import robot_interface.messages
 import schemas.navigation_messages
 import simulator.sim_messages
 from harness.local import LocalRuntime
@@ -45,6 +46,7 @@ from simulator.sim_messages import SimReset
 from tests.schema_fakes import FakeContext
 
 MESSAGE_MODULES = {module.__name__ for module in (jde_runtime.wire.runtime_messages,
+                                                  robot_interface.messages,
                                                   schemas.navigation_messages,
                                                   simulator.sim_messages)}
 

@@ -17,6 +17,7 @@ from pathlib import Path
 import pytest
 import zenoh
 
+from bringup.stack import PRELOAD
 from harness.up_process import REPO, alive
 from supervisor.subreaper import AdoptedProcess
 from supervisor.supervision import Child, ProcessSpec, Supervisor
@@ -75,11 +76,12 @@ def echo(tmp_path: Path, router_endpoint: str, client: zenoh.Session, robot: str
     reports = Reports(client, key)
     made: list[Supervisor] = []
 
-    def make(*names: str, **env: str) -> Supervisor:
+    def make(*names: str, preload: tuple[str, ...] = (), **env: str) -> Supervisor:
         specs = [ProcessSpec(name, "echo", (router_endpoint, key), (("ECHO_TAG", name),))
                  for name in names]
         supervisor = Supervisor(specs, output=None, log_dir=tmp_path / "logs", cwd=tmp_path,
-                                env=dict(os.environ, PYTHONPATH=str(tmp_path), **env))
+                                env=dict(os.environ, PYTHONPATH=str(tmp_path), **env),
+                                preload=preload)
         made.append(supervisor)
         supervisor.start()
         return supervisor
@@ -198,11 +200,13 @@ def memory_of(supervisor: Supervisor) -> tuple[int, bool]:
 def test_a_zygote_that_compiled_kernels_restarts_without_the_compilers_memory(echo, tmp_path):
     make, reports = echo
     cache = str(tmp_path / "numba-cache")  # empty: as on a fresh clone
-    fresh = make("echo-fresh", NUMBA_CACHE_DIR=cache)
+    # The stack's preload imports the schemas, whose numba kernels then compile.
+    fresh = make("echo-fresh", preload=(PRELOAD,), NUMBA_CACHE_DIR=cache)
     reports.of(fresh.children[0].pid)
     fresh_rss, restarted_once = memory_of(fresh)
     assert restarted_once
-    cached = make("echo-cached", NUMBA_CACHE_DIR=cache)  # the kernels now come from the cache
+    # The kernels now come from the cache.
+    cached = make("echo-cached", preload=(PRELOAD,), NUMBA_CACHE_DIR=cache)
     reports.of(cached.children[0].pid)
     cached_rss, restarted_again = memory_of(cached)
     assert not restarted_again

@@ -143,7 +143,7 @@ def _shipped() -> tuple[dict[str, dict[str, Any]], dict[str, dict[str, Range]]]:
     """The shipped defaults and ranges, checked against each other once per process."""
     data: dict[str, dict[str, Any]] = {}
     ranges: dict[str, dict[str, Range]] = {}
-    for source in [resources.files("jde_runtime").joinpath(DEFAULTS_FILE), *parameter_files()]:
+    for source in [resources.files(__package__).joinpath(DEFAULTS_FILE), *parameter_files()]:
         parsed = _parse(source.read_text(), str(source))
         for node, entries in parsed.pop(RANGES, {}).items():
             if not isinstance(entries, dict):
