@@ -49,7 +49,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from benchmarks.zenoh_hop import hop_alongside
-from bringup.stack import PRELOAD, SCHEMAS, StackOptions, stack_specs
+from bringup.composition import PRELOAD, SCHEMAS, StackOptions, stack_specs
 from jde_runtime.config.params import node_params
 from jde_runtime.transport.zenoh_session import ZenohSettings
 from jde_runtime.wire.codec import MalformedMessage

@@ -41,7 +41,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from benchmarks.e2e_bench import VFF_BUSY
-from bringup.stack import SCHEMAS
+from bringup.composition import SCHEMAS
 from harness.processes import free_port, poll
 from jde_runtime.plumbing.process import set_realtime
 from jde_runtime.transport.zenoh_session import ZenohSettings

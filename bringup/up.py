@@ -24,7 +24,7 @@ from pathlib import Path
 import zenoh
 
 from bringup import secure, viewing
-from bringup.stack import PRELOAD, SCHEMAS, StackOptions, stack_specs
+from bringup.composition import PRELOAD, SCHEMAS, StackOptions, stack_specs
 from jde_runtime.config import params as parameters
 from jde_runtime.plumbing.process import setup_logging, stop_on_signals
 from jde_runtime.security import acl

@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from bringup import secure
-from bringup.stack import PRELOAD, StackOptions, stack_specs
+from bringup.composition import PRELOAD, StackOptions, stack_specs
 from evaluation.outcome import (
     ProgressBar,
 )

@@ -15,7 +15,7 @@ from typing import Any
 
 import zenoh
 
-from bringup.stack import SCHEMAS
+from bringup.composition import SCHEMAS
 from bringup.viewing import record_run
 from evaluation.outcome import Interrupted, ProgressBar, StackFailed, WorldLost
 from evaluation.records import record

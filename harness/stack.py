@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import zenoh
 
-from bringup.stack import SCHEMAS, StackOptions, stack_specs
+from bringup.composition import SCHEMAS, StackOptions, stack_specs
 from harness.processes import Processes, poll
 from jde_runtime.transport.dispatch import decode_sample
 from jde_runtime.wire.codec import DropCounter, ParamValue
@@ -55,7 +55,7 @@ def start_stack(processes: Processes, map_name: str = "office", rate: float = 10
                 schema_params: Mapping[str, Iterable[str]] | None = None,
                 trace_dir: str | None = None, lockstep: bool = False,
                 params: str | None = None) -> None:
-    """Start the stack of ``jde up`` (:func:`bringup.stack.stack_specs`): the runtime (a
+    """Start the stack of ``jde up`` (:func:`bringup.composition.stack_specs`): the runtime (a
     client of the test router), jde-sim on ``map_name`` at ``rate`` and every registered
     schema on the sim clock. ``schema_params``: schema name → ``key=value`` overrides;
     ``trace_dir``: Navigation's trace directory; ``lockstep``: runtime and simulator in

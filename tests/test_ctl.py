@@ -86,7 +86,8 @@ def test_status_shows_states_and_dead_schemas(processes: Processes, router_endpo
                what="both schemas in the status table")
     env_request = [sys.executable, "-c",
                    "import sys, zenoh\n"
-                   "from jde_runtime.wire.runtime_messages import Keys, ActivationRequest\n"
+                   "from jde_runtime.wire.keys import Keys\n"
+                   "from jde_runtime.wire.runtime_messages import ActivationRequest\n"
                    "from jde_runtime.transport.zenoh_session import ZenohSettings, make_config\n"
                    "s = zenoh.open(make_config(ZenohSettings(router=sys.argv[1])))\n"
                    "s.put(Keys(sys.argv[2]).runtime_request, ActivationRequest("

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from bringup.stack import SCHEMAS, StackOptions, stack_specs
+from bringup.composition import SCHEMAS, StackOptions, stack_specs
 
 REPO = Path(__file__).resolve().parents[1]
 FRAMEWORK = ("jde_runtime.wire", "jde_runtime.core", "jde_runtime.config",
@@ -117,6 +117,17 @@ def test_every_project_module_lies_in_a_room():
     assert tops - {"tests", "benchmarks", "docker"} == set(APPLICATION) | {"jde_runtime"}
     loose = [p.name for p in (REPO / "jde_runtime").glob("*.py") if p.name != "__init__.py"]
     assert loose == [], "jde_runtime's modules live in its sub-packages"
+
+
+def test_no_two_project_modules_share_a_file_name():
+    """A module's name says what it is wherever it is read (an import, a traceback, a log):
+    only the packages' ``__init__.py`` repeat."""
+    seen: dict[str, list[str]] = {}
+    for package in APPLICATION + ("jde_runtime",):
+        for path in source_files(package):
+            if path.name != "__init__.py":
+                seen.setdefault(path.name, []).append(str(path.relative_to(REPO)))
+    assert {name: paths for name, paths in seen.items() if len(paths) > 1} == {}
 
 
 @pytest.mark.parametrize("package", NO_TRANSPORT)

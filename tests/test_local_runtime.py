@@ -1,4 +1,4 @@
-"""The in-process closed loop (jde_runtime.local): toy hierarchies behave as over Zenoh
+"""The in-process closed loop (harness.local): toy hierarchies behave as over Zenoh
 (tests/test_runtime.py), and the navigation schemas drive the simulated robot to a goal."""
 
 from __future__ import annotations

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bringup.stack import StackOptions, stack_specs
+from bringup.composition import StackOptions, stack_specs
 from schemas import SCHEMAS
 from tests.conftest import show_logs_if_failed, stop_processes
 

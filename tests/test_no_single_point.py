@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from bringup.stack import SCHEMAS
+from bringup.composition import SCHEMAS
 from harness.stack import StackClient
 from harness.up_process import Up, alive
 from jde_runtime.transport.zenoh_session import ZenohSettings, make_config

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 import zenoh
 
-from bringup.stack import SCHEMAS
+from bringup.composition import SCHEMAS
 from jde_runtime.plumbing.files import atomic_path, write_text_atomic
 from jde_runtime.transport.zenoh_session import ZenohSettings, make_config
 from jde_runtime.wire.codec import pack_array

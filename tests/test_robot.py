@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bringup.stack import SCHEMAS, StackOptions, stack_specs
+from bringup.composition import SCHEMAS, StackOptions, stack_specs
 from harness.local import LocalRuntime
 from harness.local_stack import navigate
 from jde_runtime.config.params import ParameterError, apply_overrides, node_params

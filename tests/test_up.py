@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from bringup import up
-from bringup.stack import SCHEMAS
+from bringup.composition import SCHEMAS
 from harness.up_process import Up, alive
 from tests.conftest import wait_until
 

@@ -87,7 +87,8 @@ def test_a_killed_recorder_leaves_a_file_readable_up_to_its_last_chunk(tmp_path:
     path = tmp_path / "crash.mcap"
     script = textwrap.dedent(f"""
         import os, signal, sys, time
-        from jde_runtime.wire.runtime_messages import Clock, Keys
+        from jde_runtime.wire.keys import Keys
+        from jde_runtime.wire.runtime_messages import Clock
         from viewer.record import Writer
         from viewer.recording import Contents, raw_records
         writer = Writer({str(path)!r}, Keys("rec"), {{"robot": "rec"}}, (0.25, 0.25))

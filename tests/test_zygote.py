@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from bringup.stack import PRELOAD
+from bringup.composition import PRELOAD
 from harness.up_process import REPO, alive
 from supervisor.subreaper import AdoptedProcess
 from supervisor.supervision import Child, ProcessSpec, Supervisor

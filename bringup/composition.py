@@ -15,7 +15,7 @@ from simulator.scenario import read_robot
 from supervisor.supervision import ProcessSpec
 
 SCHEMAS = tuple(registered_schemas())
-PRELOAD = "bringup.stack:preload"
+PRELOAD = "bringup.composition:preload"
 """The zygote's call for the stack (see :mod:`supervisor.zygote`)."""
 
 
