@@ -35,21 +35,9 @@ from jde_runtime.security.vouching import take_voucher
 from jde_runtime.transport.dispatch import Dispatcher, decode_sample
 from jde_runtime.transport.publishers import Publishers
 from jde_runtime.transport.query import first_valid_reply
+from jde_runtime.wire import runtime_messages as messages
 from jde_runtime.wire.codec import DropCounter, Message, ParamValue, decode_or_drop
 from jde_runtime.wire.keys import Keys
-from jde_runtime.wire.runtime_messages import (
-    ActivationRequest,
-    ArbitrationReply,
-    ArbitrationRequest,
-    Clock,
-    IterateNow,
-    IterationDone,
-    IterationReport,
-    MotorCommand,
-    SchemaCommand,
-    SchemaDescription,
-    StateChange,
-)
 
 MAX_WAIT_S = 0.05
 ORDER_CLOCK_WAIT_S = 5.0  # s wall: lockstep, the clock of an ordered instant is this late at most
@@ -75,7 +63,7 @@ class SchemaHost(HostedSchema):
         self._description = b""
         self._lockstep = False  # the runtime's commands say whether it schedules iterations
         # lockstep: the iteration asked, not done yet
-        self._order: IterateNow | None = None
+        self._order: messages.IterateNow | None = None
         self._order_since = 0.0  # s monotonic
         # Every subscription of the schema in arrival order (jde_runtime.transport.dispatch): the
         # data
@@ -145,19 +133,19 @@ class SchemaHost(HostedSchema):
     def child_state(self, child: str) -> SchemaState:
         return self._child_states.get(child, SchemaState.SLEPT)
 
-    def send_motors(self, command: MotorCommand) -> None:
+    def send_motors(self, command: messages.MotorCommand) -> None:
         self.publish(self._keys.schema_motors(self.name), command)
 
     def send_request(self, child: str, action: str, params: dict[str, Any]) -> None:
-        self.publish(self._keys.schema_request(self.name), ActivationRequest(
+        self.publish(self._keys.schema_request(self.name), messages.ActivationRequest(
             requester=self.name, target=child, action=action, params=params))
 
-    def send_report(self, report: IterationReport) -> None:
+    def send_report(self, report: messages.IterationReport) -> None:
         self.publish(self._keys.schema_report(self.name), report)
 
     def changed(self) -> None:
         identity, declared = self.identity, self._declaration
-        self._description = SchemaDescription(
+        self._description = messages.SchemaDescription(
             name=self.name, kind=self.kind.value, period=self.schema.period,
             params=_wire_params(self.schema.params), state=self.state.value,
             pid=identity.pid, host=identity.host, parent=self.parent,
@@ -186,11 +174,11 @@ class SchemaHost(HostedSchema):
             self._declare(session.declare_queryable(keys.schema_arbitrate(self.name),
                                                     self._on_arbitrate))
             self._inputs.add(keys.schema_command(self.name),
-                             self._queued("command", SchemaCommand))
+                             self._queued("command", messages.SchemaCommand))
             self._inputs.add(keys.any_state, self._on_state_change)
             self._inputs.add(keys.clock, self._on_clock)
             self._inputs.add(keys.schema_iterate(self.name),
-                             self._queued("iterate", IterateNow))
+                             self._queued("iterate", messages.IterateNow))
             self._inputs.add(keys.schema_refused(self.name), self._on_refused)
             self._declare(session.liveliness().declare_subscriber(
                 keys.runtime_alive, self._on_runtime, history=True))
@@ -228,7 +216,7 @@ class SchemaHost(HostedSchema):
     def _handle(self, event: tuple[Any, ...]) -> None:
         kind = event[0]
         if kind == "command":
-            command: SchemaCommand = event[1]
+            command: messages.SchemaCommand = event[1]
             if self.suspended:
                 # State changes published while we were cut off never reached us: forget
                 # the children's states (SLEPT until heard again; a parent wakes them).
@@ -248,7 +236,7 @@ class SchemaHost(HostedSchema):
         elif kind == "iterate":
             self._lockstep = True
             if self._order is not None:  # superseded: the runtime gave up on it
-                self.publish(self._keys.schema_iterated(self.name), IterationDone(
+                self.publish(self._keys.schema_iterated(self.name), messages.IterationDone(
                     name=self.name, run=self._order.run, stamp=self._order.stamp,
                     iterated=False))
             self._order, self._order_since = event[1], time.monotonic()
@@ -275,13 +263,13 @@ class SchemaHost(HostedSchema):
                 return  # the simulator's clock of that instant is still on its way
             self.log.warning("lockstep: no clock of instant %.3f s yet: iterating anyway",
                              order.stamp)
-            self._clock.on_clock(Clock(stamp=order.stamp, run=order.run))
+            self._clock.on_clock(messages.Clock(stamp=order.stamp, run=order.run))
         self._order = None
         at = self._follow_clock()
         next_due = None
         if at is not None and self._clock.run == order.run:
             next_due = self.iterate_at(at)
-        self.publish(self._keys.schema_iterated(self.name), IterationDone(
+        self.publish(self._keys.schema_iterated(self.name), messages.IterationDone(
             name=self.name, run=order.run, stamp=order.stamp, iterated=next_due is not None,
             next_stamp=next_due or 0.0))
 
@@ -321,7 +309,7 @@ class SchemaHost(HostedSchema):
         return queue_event
 
     def _on_clock(self, sample: zenoh.Sample) -> None:
-        clock = decode_sample(Clock, sample, self._drops)
+        clock = decode_sample(messages.Clock, sample, self._drops)
         if clock is None or self._clock.mode is ClockMode.WALL:
             return
         self._clock.on_clock(clock)
@@ -330,7 +318,7 @@ class SchemaHost(HostedSchema):
             self._events.put(("tick",))
 
     def _on_state_change(self, sample: zenoh.Sample) -> None:
-        change = decode_sample(StateChange, sample, self._drops)
+        change = decode_sample(messages.StateChange, sample, self._drops)
         if change is not None:
             self._child_states[change.name] = SchemaState(change.state)
 
@@ -352,12 +340,12 @@ class SchemaHost(HostedSchema):
     def _on_arbitrate(self, query: zenoh.Query) -> None:
         key = self._keys.schema_arbitrate(self.name)
         raw = query.payload.to_bytes() if query.payload is not None else b""
-        request = decode_or_drop(ArbitrationRequest, raw, key, self._drops)
+        request = decode_or_drop(messages.ArbitrationRequest, raw, key, self._drops)
         if request is None:
             query.reply_err(b"malformed arbitration request")
             return
         winner = self.arbitrate(list(request.ready), list(request.awake)) or ""
-        query.reply(key, ArbitrationReply(winner=winner).encode())
+        query.reply(key, messages.ArbitrationReply(winner=winner).encode())
 
 
 def _wire_params(params: dict[str, Any]) -> dict[str, ParamValue]:
