@@ -128,7 +128,9 @@ class Owners:
         self._lock = threading.Lock()
         self._owners: dict[str, Owner] = {}
 
-    def claim(self, name: str, candidates: list[Owner]) -> Claim:
+    def claim(self, name: str, candidates: list[Owner], vouched_only: bool = False) -> Claim:
+        """Who owns ``name`` after a describe round; ``vouched_only``: a supervisor vouches
+        for this stack's processes, so an unvouched one never owns a name (it is refused)."""
         vouched = [c for c in candidates if c.vouched]
         with self._lock:
             current, replaced = self._owners.get(name), None
@@ -138,14 +140,16 @@ class Owners:
                                for c in candidates)
                 if not current.vouched or not answered:
                     replaced, current = current, None
-            if current is None and candidates:
-                ordered = sorted(vouched or candidates, key=lambda c: (c.started, c.instance))
+            eligible = vouched if vouched or vouched_only else candidates
+            if current is None and eligible:
+                ordered = sorted(eligible, key=lambda c: (c.started, c.instance))
                 current = self._owners[name] = ordered[0]
                 new = True
             else:
                 new = False
             impostors = [c for c in candidates
-                         if current is not None and c.instance != current.instance]
+                         if (current is not None or vouched_only)
+                         and (current is None or c.instance != current.instance)]
             return Claim(current, new, impostors, replaced)
 
     def release(self, name: str) -> Owner | None:

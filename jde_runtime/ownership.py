@@ -15,7 +15,6 @@ import zenoh
 
 from jde_runtime import declarations
 from jde_runtime.authenticity import Signed
-from jde_runtime.credentials import process_credentials
 from jde_runtime.hierarchy import RequestRefused
 from jde_runtime.identity import (
     Claim,
@@ -35,7 +34,7 @@ from jde_runtime.protocol import (
     ServiceOwner,
 )
 from jde_runtime.query import valid_replies
-from jde_runtime.vouching import vouched
+from jde_runtime.vouching import VouchRegistry
 from jde_runtime.wire import DropCounter
 
 log = logging.getLogger("jde.runtime")
@@ -54,8 +53,8 @@ class Ownership:
         self.schemas = Owners()
         self.services = Owners()
         self.refused = DropCounter(log, what="message refused for its sender's identity")
-        # The supervisor vouches with the runtime's own password (jde_runtime/vouching.py).
-        self._vouch_key = process_credentials()[1]
+        # The supervisor's one-time token per launch (jde_runtime/vouching.py).
+        self._vouches = VouchRegistry.from_environment()
         self.refusals = 0
 
     @property
@@ -78,13 +77,13 @@ class Ownership:
             if description.zid and description.zid != zid:
                 log.warning("a describe reply of %s claims session %s but came from %s",
                             name, description.zid, zid)
-            found.append(candidate(description, zid,
-                                   vouched(self._vouch_key, name, description.voucher)))
+            found.append(candidate(description, zid, self._vouches.vouches(
+                name, description.voucher, description.instance)))
         return found
 
     def settle(self, name: str, candidates: list[Owner]) -> Claim:
         """The first process to describe itself under ``name`` owns it; refuse the others."""
-        claim = self.schemas.claim(name, candidates)
+        claim = self.schemas.claim(name, candidates, vouched_only=self._vouches.manages(name))
         if claim.replaced is not None and claim.owner is not None:
             log.warning("schema %s: %s takes the name from %s, %s", name, claim.owner.label(),
                         claim.replaced.label(), "which did not answer (dead)"
@@ -92,6 +91,17 @@ class Ownership:
         for impostor in claim.impostors:
             self.refuse(name, impostor, claim.owner)
         return claim
+
+    def ended(self) -> list[str]:
+        """The names whose vouched owner's launch has ended (the supervisor saw its process
+        exit), released: the process is gone whoever still holds the name's liveliness token."""
+        gone = [owner.name for owner in self.schemas.all() if owner.vouched
+                and owner.description is not None
+                and self._vouches.ended(owner.name, owner.description.voucher)]
+        for name in gone:
+            log.warning("schema %s is gone (the supervisor saw its process end)", name)
+            self.schemas.release(name)
+        return gone
 
     def refuse(self, name: str, impostor: Owner, owner: Owner | None) -> None:
         """Log a process under a name another one owns, and tell it to exit."""

@@ -290,6 +290,8 @@ class RuntimeService:
                 if time.monotonic() >= next_check:
                     next_check = time.monotonic() + self._stale_check
                     self._trimmer.maybe()  # after a flood of large messages (jde_runtime.memory)
+                    for name in self._ownership.ended():  # the supervisor saw it end
+                        self._gone(name)
                     self._hierarchy.check_stale(self._schema_now(), time.time(),
                                                 self._stale_periods, self._stale_min_wall)
             except Exception:  # one bad event must not stop the runtime
@@ -307,8 +309,11 @@ class RuntimeService:
             self._tokens.discard(name)
             log.warning("schema %s is gone (liveliness lost)", name)
             self._owners.release(name)
-            self._arbitrations.forget(name)
-            self._hierarchy.died(name)
+            self._gone(name)
+
+    def _gone(self, name: str) -> None:
+        self._arbitrations.forget(name)
+        self._hierarchy.died(name)
 
     def _handle_hello(self, hello: SchemaHello) -> None:
         owner = self._owners.get(hello.name)

@@ -78,7 +78,8 @@ class PrivateStack:
         specs = stack_specs(options)
         if plan.secrets:
             specs = secure.secure_specs(specs, plan.secrets)
-        self.supervisor = Supervisor(specs, output=None, log_dir=log_dir or work_dir / "logs")
+        self.supervisor = Supervisor(specs, output=None, log_dir=log_dir or work_dir / "logs",
+                                     vouchers=secure.vouchers(specs) if plan.secrets else None)
         # jde-eval itself is the evaluator: the role that may reset the simulator.
         settings = secure.as_role(ZenohSettings(router=self.router, robot=robot), plan.secrets,
                                   acl.SIM_CONTROL_ROLE)

@@ -37,7 +37,7 @@ from typing import IO
 
 from jde_runtime.plugins import registered_schemas
 from jde_runtime.robot import overrides as robot_overrides
-from jde_runtime.vouching import EXIT_REFUSED
+from jde_runtime.vouching import EXIT_REFUSED, Vouchers
 from services.forked import Launcher, Process
 from services.output import LineSink
 from services.subreaper import AdoptedProcess
@@ -183,8 +183,9 @@ class Supervisor:
 
     def __init__(self, specs: list[ProcessSpec], *, output: IO[str] | None = sys.stdout,
                  log_dir: Path | None = None, env: dict[str, str] | None = None,
-                 cwd: Path | None = None) -> None:
+                 cwd: Path | None = None, vouchers: Vouchers | None = None) -> None:
         self.specs = specs
+        self.vouchers = vouchers  # a one-time token per launch (jde_runtime/vouching.py)
         self.cwd = cwd
         self.output = output
         self.log_dir = log_dir
@@ -227,8 +228,9 @@ class Supervisor:
         self.say(f"started {', '.join(f'{c.name} (pid {c.pid})' for c in self.children)}")
 
     def _spawn(self, spec: ProcessSpec) -> Child:
+        vouched = self.vouchers.launch(spec.name) if self.vouchers is not None else {}
         process = self.launcher.launch(spec.name, spec.module, spec.args, self.environment(),
-                                       dict(spec.env), self.cwd)
+                                       dict(spec.env) | vouched, self.cwd)
         child = Child(spec, process)
         child.reader = threading.Thread(target=self._relay, args=(child,),
                                         name=f"relay-{child.name}", daemon=True)
@@ -327,6 +329,8 @@ class Supervisor:
         dead = self.newly_dead()
         now = time.monotonic()
         for child in dead:
+            if self.vouchers is not None:  # the runtime releases the name at once
+                self.vouchers.ended(child.name)
             if on_death is not None:
                 on_death(child)
             self._schedule(child, now)
@@ -399,6 +403,8 @@ class Supervisor:
             if child.process.stdout is not None:
                 child.process.stdout.close()
         self.launcher.close()
+        if self.vouchers is not None:
+            self.vouchers.close()
         return killed
 
     @staticmethod

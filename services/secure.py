@@ -17,7 +17,7 @@ from jde_runtime.credentials import (
     role_environment,
 )
 from jde_runtime.exposure import is_loopback
-from jde_runtime.vouching import VOUCHER_ENV, voucher
+from jde_runtime.vouching import Vouchers
 from jde_runtime.zenoh_security import TlsFiles
 from jde_runtime.zenoh_session import ZenohSettings
 from services.launch import ProcessSpec
@@ -47,10 +47,8 @@ def role_of(spec: ProcessSpec) -> str:
 
 
 def secure_specs(specs: list[ProcessSpec], secrets_dir: str) -> list[ProcessSpec]:
-    """``specs`` with each child's own credentials (the runtime also gets the users file, each
-    schema the supervisor's voucher: jde_runtime/vouching.py)."""
+    """``specs`` with each child's own credentials (the runtime also gets the users file)."""
     directory = check_directory(secrets_dir)
-    vouch_key = role_environment(directory, acl.RUNTIME)["JDE_ZENOH_PASSWORD"]
     result = []
     for spec in specs:
         role = role_of(spec)
@@ -60,10 +58,15 @@ def secure_specs(specs: list[ProcessSpec], secrets_dir: str) -> list[ProcessSpec
         if spec.module == RUNTIME_MODULE:
             env["JDE_ZENOH_USERS"] = str(check_private(directory / USERS_FILE, "users file")
                                          .resolve())
-        if spec.module == SCHEMA_MODULE:
-            env[VOUCHER_ENV] = voucher(vouch_key, spec.name)
         result.append(dataclasses.replace(spec, env=spec.env + tuple(env.items())))
     return result
+
+
+def vouchers(specs: list[ProcessSpec]) -> Vouchers:
+    """The supervisor's one-time tokens for the schemas of ``specs``, which the runtime checks
+    (jde_runtime/vouching.py)."""
+    runtime = next((spec.name for spec in specs if spec.module == RUNTIME_MODULE), "")
+    return Vouchers([spec.name for spec in specs if spec.module == SCHEMA_MODULE], runtime)
 
 
 def tls_specs(specs: list[ProcessSpec], tls: TlsFiles) -> list[ProcessSpec]:

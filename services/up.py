@@ -192,7 +192,8 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_USAGE
     setup_logging("jde.up", args.verbose)
     stop = stop_on_signals()
-    supervisor = Supervisor(specs, output=sys.stdout, log_dir=args.log_dir)
+    supervisor = Supervisor(specs, output=sys.stdout, log_dir=args.log_dir,
+                            vouchers=secure.vouchers(specs) if args.secrets else None)
     supervisor.start()
     for line in viewing.announce(args):
         supervisor.say(line)

@@ -1,10 +1,13 @@
 """Ownership that heals, on a real ``jde up --secrets`` stack: an attacker holding VFF's
 password holds VFF's liveliness token and answers VFF's describe query when the real VFF is
-killed. The restart the supervisor makes (vouched for: jde_runtime/vouching.py) takes the name
-back and the attacker is refused; the supervisor never gives up on a refused name."""
+killed, without a voucher or with a copy of the first VFF's. The restart the supervisor makes
+(vouched for by a token of its own launch: jde_runtime/vouching.py) takes the name back and
+the attacker is refused; the dead VFF is released when its process ends; the supervisor never
+gives up on a refused name."""
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import signal
 import time
@@ -16,8 +19,8 @@ import zenoh
 
 from harness.up_process import Up, alive
 from jde_runtime.credentials import create, role_environment
-from jde_runtime.identity import SchemaRefusal
-from jde_runtime.protocol import Keys, SchemaDescription
+from jde_runtime.identity import SchemaHello, SchemaRefusal
+from jde_runtime.protocol import Keys, SchemaDescription, StateChange
 from jde_runtime.vouching import EXIT_REFUSED
 from jde_runtime.zenoh_session import ZenohSettings, open_session
 from services import client
@@ -26,12 +29,13 @@ from tests.conftest import wait_until
 
 
 @pytest.fixture
-def up(tmp_path, robot) -> Iterator[tuple[Up, dict[str, ZenohSettings]]]:
+def up(tmp_path, robot, request) -> Iterator[tuple[Up, dict[str, ZenohSettings]]]:
     secrets = tmp_path / "secrets"
     create(secrets)
-    stack = Up(tmp_path, robot, "--secrets", str(secrets), map_name="small", rate=2.0)
+    stack = Up(tmp_path, robot, "--secrets", str(secrets), map_name="small", rate=2.0,
+               env=getattr(request, "param", None))
     roles = {}
-    for role in ("vff", "observer"):
+    for role in ("vff", "observer", "runtime"):
         env = role_environment(secrets, role)
         roles[role] = ZenohSettings(router=stack.router, robot=robot,
                                     user=env["JDE_ZENOH_USER"],
@@ -77,6 +81,66 @@ def test_an_impostor_holding_the_token_never_locks_a_restarted_vff_out(up):
                         f"{stack.stdout()[-3000:]}")
         wait_until(lambda: any(r.instance == "attacker" for r in refusals), 10, interval=0.1,
                    what="the attacker refused as an impostor")
+        time.sleep(3.0)  # the name stays with it while the attacker goes on
+        assert vff_owner_pid(observer, keys) == restarted and alive(restarted)
+        token.undeclare()
+    out = stack.stdout() + stack.stderr()
+    assert "GAVE UP" not in out and "GIVING UP" not in out, out[-3000:]
+
+
+def first_description(session: zenoh.Session, keys: Keys, pid: int) -> SchemaDescription:
+    """What VFF (pid ``pid``) tells the runtime: the attacker's copy of its voucher."""
+    for _ in range(20):
+        for reply in session.get(keys.schema_describe("vff"), timeout=1.0):
+            if reply.ok is not None:
+                description = SchemaDescription.decode(reply.ok.payload.to_bytes())
+                if description.pid == pid:
+                    return description
+    raise AssertionError("VFF never described itself")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("up", [{"JDE_ZYGOTE": "0"}], indirect=True)  # a restart takes seconds
+def test_a_copy_of_the_dead_vffs_voucher_vouches_for_nobody(up):
+    """The attacker answers VFF's describe query with the first VFF's own voucher (a copy, as
+    from its environment or its description) and an earlier start time, and holds its token.
+    The dead VFF is released before its restart even says hello (the supervisor saw it end),
+    and the restart owns the name: a voucher is its launch's, once."""
+    stack, roles = up
+    keys = Keys(stack.robot)
+    with open_session(roles["observer"], wait_s=30) as observer, \
+            open_session(roles["runtime"], wait_s=30) as thief, \
+            open_session(roles["vff"], wait_s=30) as attacker:
+        first = stack.pids()["vff"]
+        wait_until(lambda: vff_owner_pid(observer, keys) == first, 30, interval=0.2,
+                   what="the first VFF owning its name (positive control)")
+        stolen = first_description(thief, keys, first)
+        assert stolen.voucher, "the supervisor vouched for nobody"
+        events: list[tuple[str, int]] = []  # ("dead", 0) from the runtime, ("hello", pid)
+        observer.declare_subscriber(keys.state("vff"), lambda s: events.append(
+            ("dead", 0)) if StateChange.decode(s.payload.to_bytes()).reason == "dead" else None)
+        observer.declare_subscriber(keys.schema_hello("vff"), lambda s: events.append(
+            ("hello", SchemaHello.decode(s.payload.to_bytes()).pid)))
+        refusals: list[SchemaRefusal] = []
+        attacker.declare_subscriber(keys.schema_refused("vff"), lambda s: refusals.append(
+            SchemaRefusal.decode(s.payload.to_bytes())))
+        forged = dataclasses.replace(stolen, pid=4242, host="attacker", instance="attacker",
+                                     zid=str(attacker.zid()), started=1.0).encode()
+        attacker.declare_queryable(keys.schema_describe("vff"),
+                                   lambda query: query.reply(keys.schema_describe("vff"),
+                                                             forged))
+        token = attacker.liveliness().declare_token(keys.schema_alive("vff"))
+        time.sleep(0.5)
+        os.kill(first, signal.SIGKILL)  # the token stays: the attacker holds one too
+        restarted = stack.wait_restart("vff", 1)
+        wait_until(lambda: vff_owner_pid(observer, keys) == restarted, 30, interval=0.2,
+                   what=f"the restarted VFF (pid {restarted}) owning its name; runtime says: "
+                        f"{stack.stdout()[-3000:]}")
+        wait_until(lambda: any(r.instance == "attacker" for r in refusals), 10, interval=0.1,
+                   what="the attacker refused as an impostor")
+        assert ("dead", 0) in events and ("hello", restarted) in events, events
+        assert events.index(("dead", 0)) < events.index(("hello", restarted)), (
+            f"the dead VFF was released only when its restart came: {events}")
         time.sleep(3.0)  # the name stays with it while the attacker goes on
         assert vff_owner_pid(observer, keys) == restarted and alive(restarted)
         token.undeclare()
