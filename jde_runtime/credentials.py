@@ -16,10 +16,14 @@ group or others may read it, with a one-line error naming the fix.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import secrets
+import shutil
 import stat
+import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 
 from jde_runtime import acl
@@ -87,6 +91,19 @@ def process_credentials() -> tuple[str | None, str | None]:
         return values.get("JDE_ZENOH_USER") or None, values.get("JDE_ZENOH_PASSWORD") or None
     return (os.environ.get("JDE_ZENOH_USER") or None,
             os.environ.get("JDE_ZENOH_PASSWORD") or None)
+
+
+@contextlib.contextmanager
+def credentials_file(user: str, password: str) -> Iterator[dict[str, str]]:
+    """The environment that hands a child ``user``'s password through a 0600 file of its own
+    (removed when the block ends), and no password of ours."""
+    directory = Path(tempfile.mkdtemp(prefix="jde-credentials-"))  # mode 0700
+    try:
+        path = _write(directory / f"{user}.env",
+                      f"JDE_ZENOH_USER={user}\nJDE_ZENOH_PASSWORD={password}\n")
+        yield {CREDENTIALS_ENV: str(path)}
+    finally:
+        shutil.rmtree(directory, ignore_errors=True)
 
 
 def check_directory(directory: str | os.PathLike[str]) -> Path:

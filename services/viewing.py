@@ -16,6 +16,7 @@ from pathlib import Path
 
 import zenoh
 
+from jde_runtime.credentials import credentials_file
 from jde_runtime.protocol import Keys
 from jde_runtime.zenoh_session import ZenohSettings
 from services import client
@@ -91,10 +92,23 @@ def record_run(settings: ZenohSettings, directory: Path | None, name: str,
     if directory is None:
         yield
         return
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+    env = {key: value for key, value in os.environ.items() if key not in PASSWORD_ENV}
+    env.update(PYTHONPATH=os.pathsep.join(
         filter(None, [str(REPO), os.environ.get("PYTHONPATH", "")])), PYTHONUNBUFFERED="1")
-    if settings.user and settings.password:  # a secure stack: the recorder logs in as we do
-        env.update(JDE_ZENOH_USER=settings.user, JDE_ZENOH_PASSWORD=settings.password)
+    with contextlib.ExitStack() as files:
+        if settings.user and settings.password:  # a secure stack: it logs in as we do, by a
+            env.update(files.enter_context(  # 0600 file (jde_runtime/credentials.py)
+                credentials_file(settings.user, settings.password)))
+        with _recorder(env, settings, directory, name, goal_id):
+            yield
+
+
+PASSWORD_ENV = ("JDE_ZENOH_USER", "JDE_ZENOH_PASSWORD")
+
+
+@contextlib.contextmanager
+def _recorder(env: dict[str, str], settings: ZenohSettings, directory: Path, name: str,
+              goal_id: Callable[[], int | None]) -> Iterator[None]:
     process = subprocess.Popen(
         [sys.executable, "-m", RECORD_MODULE, "--out", str(directory / f"{name}.mcap"),
          "--force", "--router", settings.router, "--robot", settings.robot],

@@ -24,8 +24,10 @@ from jde_runtime.protocol import Keys, SchemaDescription, StateChange
 from jde_runtime.vouching import EXIT_REFUSED
 from jde_runtime.zenoh_session import ZenohSettings, open_session
 from services import client
-from services.launch import GIVE_UP_DEATHS, ProcessSpec, Supervisor
+from services.launch import GIVE_UP_DEATHS, SCHEMAS, ProcessSpec, Supervisor
+from services.viewing import record_run
 from tests.conftest import wait_until
+from tests.secure_stack import SecureStack
 
 
 @pytest.fixture
@@ -175,7 +177,8 @@ def test_the_supervisor_never_gives_up_on_a_name_an_impostor_holds(tmp_path, cap
 @pytest.mark.slow
 def test_no_child_of_a_secure_stack_holds_a_password_in_its_environment(tmp_path, robot):
     """Spawned children (JDE_ZYGOTE=0: each its own exec, its environment in /proc) get the
-    path of their role's 0600 file, never the password; the stack coming up is the positive
+    path of their role's 0600 file, never the password, and a schema the path of its
+    launch's token file, never the token; the stack coming up is the positive
     control (every child authenticated with it). SPT_NOENV keeps setproctitle from writing
     the title over the environment's memory, so /proc shows what the child was given."""
     secrets = tmp_path / "secrets"
@@ -192,5 +195,43 @@ def test_no_child_of_a_secure_stack_holds_a_password_in_its_environment(tmp_path
             assert "JDE_ZENOH_PASSWORD" not in environ, name
             assert not [role for role, word in passwords.items() if word in environ], name
             assert "JDE_ZENOH_CREDENTIALS=" in environ, name
+            # A schema's voucher too: the path of its launch's token file, not the token.
+            assert "JDE_VOUCHER=" not in environ, name
+            assert ("JDE_VOUCHER_FILE=" in environ) == (name in SCHEMAS), name
     finally:
         stack.kill_everything()
+
+
+def recorder_pids() -> list[int]:
+    """This test's ``jde record`` children."""
+    found = []
+    for stat_file in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            parent = int(stat_file.read_text().rsplit(")", 1)[1].split()[1])
+            command = (stat_file.parent / "cmdline").read_bytes()
+        except (OSError, ValueError, IndexError):
+            continue
+        if parent == os.getpid() and b"viewer.record" in command:
+            found.append(int(stat_file.parent.name))
+    return found
+
+
+def test_jde_evals_recorder_logs_in_without_a_password_in_its_environment(tmp_path):
+    """The recorder of a secure ``jde-eval --record`` run (viewing.record_run) is handed the
+    evaluator's password by a 0600 file; its recording starting on the authenticated router is
+    the positive control (a wrong or missing password is refused there)."""
+    stack = SecureStack(tmp_path)
+    try:
+        stack.start_runtime()
+        settings = stack.settings("evaluator")
+        stack.session("observer")  # the router is up
+        with record_run(settings, tmp_path, "run", lambda: None):
+            pids = recorder_pids()
+            assert len(pids) == 1
+            environ = Path(f"/proc/{pids[0]}/environ").read_bytes()
+            assert settings.password.encode() not in environ
+            assert b"JDE_ZENOH_PASSWORD" not in environ and b"JDE_ZENOH_CREDENTIALS=" in environ
+        assert (tmp_path / "run.mcap").stat().st_size > 0
+        assert not recorder_pids()
+    finally:
+        stack.close()

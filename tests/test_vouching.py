@@ -14,8 +14,8 @@ from jde_runtime.identity import Owner, Owners
 from jde_runtime.vouching import (
     VOUCHER_FILE_ENV,
     VOUCHES_ENV,
-    VouchRegistry,
     Vouchers,
+    VouchRegistry,
     take_voucher,
 )
 
