@@ -24,7 +24,7 @@ simulator and every navigation schema, each its own process, forked from one zyg
    572 MiB) is judged on the PSS sum. ``JDE_ZYGOTE=0`` measures spawned processes instead.
 
     python benchmarks/e2e_bench.py [--samples 1000] [--latency-rate 1] [--rates 10 20 30 50 0]
-        [--rtf-param navigation:plan_timeout_s=600] [--skip-latency] [--skip-rtf]
+        [--rtf-param navigation:plan_timeout_s=600] [--skip-latency] [--skip-rtf] [--secure]
 """
 
 from __future__ import annotations
@@ -49,11 +49,14 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from benchmarks.zenoh_hop import hop_alongside
+from jde_runtime.acl import OPERATOR_ROLE
+from jde_runtime.credentials import create
 from jde_runtime.params import node_params
 from jde_runtime.protocol import IterationReport, Keys, LaserScan, MotorCommand
 from jde_runtime.wire import MalformedMessage
 from jde_runtime.zenoh_session import ZenohSettings
 from schemas.messages import NavigationStatus
+from services import secure
 from services.client import connect, missing, new_goal_id, send_goal
 from services.launch import SCHEMAS, StackOptions, Supervisor, stack_specs
 from simulator.protocol import SimStats
@@ -204,17 +207,24 @@ class Stack:
 
 @contextlib.contextmanager
 def running_stack(rate: float, schema_params: dict[str, list[str]],
-                  work: Path) -> Iterator[Stack]:
+                  work: Path, secrets: Path | None = None) -> Iterator[Stack]:
     """The whole stack on a free loopback port (the runtime hosts the router); all stopped
-    at the end."""
+    at the end. With ``secrets`` (a `jde secrets` directory) the secure stack of ``jde up
+    --secrets``: every process under its role, the ACL, vouchers, signed sensor data."""
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     options = StackOptions(router=endpoint, robot=ROBOT, map=MAP, rate=rate,
                            schema_params=schema_params)
     log_dir = work / f"rate-{rate:g}"
-    supervisor = Supervisor(stack_specs(options), output=None, log_dir=log_dir, cwd=work)
+    specs = stack_specs(options)
+    if secrets is not None:
+        specs = secure.secure_specs(specs, str(secrets))
+    supervisor = Supervisor(specs, output=None, log_dir=log_dir, cwd=work,
+                            vouchers=secure.vouchers(specs) if secrets else None)
     supervisor.start()
     try:
-        session = connect(ZenohSettings(router=endpoint, robot=ROBOT), wait_s=STARTUP_S)
+        settings = secure.as_role(ZenohSettings(router=endpoint, robot=ROBOT),
+                                  str(secrets) if secrets else None, OPERATOR_ROLE)
+        session = connect(settings, wait_s=STARTUP_S)
         recorder = Recorder(session, Keys(ROBOT))
         try:
             stack = Stack(supervisor, session, Keys(ROBOT), recorder, endpoint)
@@ -271,12 +281,18 @@ def memory(pid: int) -> tuple[int, int, int]:
 
 
 def latency_and_memory(args: argparse.Namespace, work: Path) -> None:
+    secrets = None
+    if args.secure:
+        secrets = work / "secrets"
+        create(secrets)
     print(f"== scan → command latency, rate {args.latency_rate:g}, VFF kept READY "
-          f"({' '.join(VFF_BUSY)}), until {args.samples} samples")
+          f"({' '.join(VFF_BUSY)}), until {args.samples} samples, "
+          f"{'SECURE stack (jde up --secrets)' if secrets else 'plain loopback stack'}")
     rss: dict[str, int] = {}
     pss: dict[str, int] = {}
     last_sample = [0.0]
-    with running_stack(args.latency_rate, {"vff": VFF_BUSY + args.vff_param}, work) as stack:
+    with running_stack(args.latency_rate, {"vff": VFF_BUSY + args.vff_param}, work,
+                       secrets) as stack:
         processes = {child.name: child.pid for child in stack.supervisor.children}
         if stack.supervisor.launcher.zygote_pid is not None:
             processes["(zygote)"] = stack.supervisor.launcher.zygote_pid
@@ -299,7 +315,7 @@ def latency_and_memory(args: argparse.Namespace, work: Path) -> None:
         # processes do: a fair baseline, not a slower one.
         router_priority = realtime_priority(processes["runtime"])
         with hop_alongside(stack.router, args.samples, LASER_PERIOD_S,
-                           router_priority) as alongside:
+                           router_priority, secrets) as alongside:
             while True:
                 stats = stack.recorder.latest_stats()
                 if stats is not None and stats.command_latency_samples >= args.samples:
@@ -313,7 +329,7 @@ def latency_and_memory(args: argparse.Namespace, work: Path) -> None:
                 in_control += [s.in_control for _, s in statuses if s.phase == "driving"]
         peaks = {name: memory(pid)[1] for name, pid in processes.items()}
         probe.close()
-        with hop_alongside(stack.router, 1000, 0.001, router_priority) as warm:
+        with hop_alongside(stack.router, 1000, 0.001, router_priority, secrets) as warm:
             pass  # measured now, the robot standing
     hop, warm_hop = alongside[0], warm[0]
     stats = stack.recorder.latest_stats()
@@ -426,6 +442,9 @@ def main(argv: list[str] | None = None) -> int:
                              "navigation:plan_timeout_s=300")
     parser.add_argument("--skip-latency", action="store_true")
     parser.add_argument("--skip-rtf", action="store_true")
+    parser.add_argument("--secure", action="store_true",
+                        help="latency and memory of the secure stack (fresh credentials, "
+                             "the ACL, sensor signatures; the hop through the same router)")
     args = parser.parse_args(argv)
     return run_parts("e2e_bench", "jde-e2e-", args, [(args.skip_latency, latency_and_memory),
                                                       (args.skip_rtf, real_time_factor)])

@@ -10,7 +10,7 @@ A scan travels once per laser period, so the baseline of the scan → command pa
 that cadence, while the stack runs (:func:`hop_alongside`); the hop 1 ms apart is the
 machine's best case, printed too.
 
-    python benchmarks/zenoh_hop.py ROUTER [--samples N] [--gap S] [--realtime P]
+    python benchmarks/zenoh_hop.py ROUTER [--samples N] [--gap S] [--realtime P] [--secrets DIR]
 """
 
 from __future__ import annotations
@@ -31,27 +31,34 @@ import zenoh
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from jde_runtime.acl import OBSERVER, SIM
+from jde_runtime.credentials import role_environment
 from jde_runtime.process import set_realtime
+from jde_runtime.protocol import Keys
 from jde_runtime.zenoh_session import ZenohSettings, make_config
 
 KEY = "bench/hop"
+SECURE_HOP_ROBOT = "hop-bench"  # the ACL lets the simulator's role put its stats, any robot's
 
 
 def bare_hop(router: str, samples: int = 1000, size: int = 1500,
-             timeout_s: float = 2.0, gap_s: float = 0.001) -> np.ndarray:
-    """One-way latencies (ms) of ``samples`` puts through ``router``, ``gap_s`` apart."""
+             timeout_s: float = 2.0, gap_s: float = 0.001,
+             secrets: Path | None = None) -> np.ndarray:
+    """One-way latencies (ms) of ``samples`` puts through ``router``, ``gap_s`` apart; with
+    ``secrets`` (a secure stack's router: authenticated, with the ACL) the sender is the
+    simulator's role and the receiver the observer's, on a key of a robot nobody runs."""
     arrived = threading.Event()
     stamps: list[float] = []
     payload = bytes(size)
-    config = make_config(ZenohSettings(router=router))
-    with zenoh.open(config) as sender, zenoh.open(make_config(ZenohSettings(router=router))) \
-            as receiver:
+    key = Keys(SECURE_HOP_ROBOT).sim_stats if secrets is not None else KEY
+    with zenoh.open(make_config(_as(router, secrets, SIM))) as sender, \
+            zenoh.open(make_config(_as(router, secrets, OBSERVER))) as receiver:
         def receive(_sample: zenoh.Sample) -> None:
             stamps.append(time.perf_counter())
             arrived.set()
 
-        subscriber = receiver.declare_subscriber(KEY, receive)
-        publisher = sender.declare_publisher(KEY, congestion_control=zenoh.CongestionControl.BLOCK,
+        subscriber = receiver.declare_subscriber(key, receive)
+        publisher = sender.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK,
                                              express=True)
         time.sleep(0.3)  # the subscription reaches the router
         latencies = []
@@ -67,14 +74,22 @@ def bare_hop(router: str, samples: int = 1000, size: int = 1500,
     return np.array(latencies[20:])
 
 
+def _as(router: str, secrets: Path | None, role: str) -> ZenohSettings:
+    if secrets is None:
+        return ZenohSettings(router=router)
+    env = role_environment(secrets, role)
+    return ZenohSettings(router=router, user=env["JDE_ZENOH_USER"],
+                         password=env["JDE_ZENOH_PASSWORD"])
+
+
 @contextlib.contextmanager
-def hop_alongside(router: str, samples: int, gap_s: float,
-                  realtime: int) -> Iterator[list[np.ndarray]]:
+def hop_alongside(router: str, samples: int, gap_s: float, realtime: int,
+                  secrets: Path | None = None) -> Iterator[list[np.ndarray]]:
     """A bare hop measured in a process of its own (at real-time priority ``realtime``, 0 =
     normal) while the caller's block runs; its latencies (ms) are in the yielded list once
     the block is left (waiting for the rest of the samples)."""
     command = [sys.executable, __file__, router, "--samples", str(samples), "--gap", str(gap_s),
-               "--realtime", str(realtime)]
+               "--realtime", str(realtime)] + (["--secrets", str(secrets)] if secrets else [])
     result: list[np.ndarray] = []
     with subprocess.Popen(command, stdout=subprocess.PIPE, text=True) as process:
         try:
@@ -94,9 +109,11 @@ def main(argv: list[str] | None = None) -> int:
                         help="s between a put's arrival and the next put (default %(default)s)")
     parser.add_argument("--realtime", type=int, default=0, metavar="P",
                         help="SCHED_FIFO priority of this process (default 0 = normal)")
+    parser.add_argument("--secrets", type=Path, metavar="DIR",
+                        help="a secure stack's `jde secrets` directory: hop as its roles")
     args = parser.parse_args(argv)
     set_realtime(args.realtime, logging.getLogger("zenoh_hop"))
-    for latency in bare_hop(args.router, args.samples, gap_s=args.gap):
+    for latency in bare_hop(args.router, args.samples, gap_s=args.gap, secrets=args.secrets):
         print(f"{latency:.4f}")
     return 0
 
