@@ -15,6 +15,7 @@ import zenoh
 
 from jde_runtime import declarations
 from jde_runtime.authenticity import Signed
+from jde_runtime.credentials import process_credentials
 from jde_runtime.hierarchy import RequestRefused
 from jde_runtime.identity import (
     Claim,
@@ -34,6 +35,7 @@ from jde_runtime.protocol import (
     ServiceOwner,
 )
 from jde_runtime.query import valid_replies
+from jde_runtime.sensor_signing import SensorVerifier
 from jde_runtime.vouching import VouchRegistry
 from jde_runtime.wire import DropCounter
 
@@ -56,6 +58,11 @@ class Ownership:
         # The supervisor's one-time token per launch (jde_runtime/vouching.py).
         self._vouches = VouchRegistry.from_environment()
         self.refusals = 0
+        # The clock the runtime reads (the command lease runs on it) is checked as schemas
+        # check it (jde_runtime/sensor_gate.py): in the secure stack, signed by the simulator.
+        self._check_clock = process_credentials()[0] is not None
+        self._clock_verifiers: dict[str, SensorVerifier] = {}  # by public key
+        self.forged = DropCounter(log, what="sensor sample")
 
     @property
     def total(self) -> int:
@@ -158,6 +165,26 @@ class Ownership:
             self.refusals += 1
             log.error("IMPOSTOR: a second simulator, %s; the map is %s's", impostor.label(),
                       claim.owner.label() if claim.owner else "?")
+
+    def clock_genuine(self, sample: zenoh.Sample) -> bool:
+        """Whether a clock sample is the simulator's: signed under the public key of the
+        simulator the runtime knows (every sample on the plain loopback stack)."""
+        if not self._check_clock:
+            return True
+        sim = self.services.get(SIM)
+        why = "no simulator known yet"
+        if sim is not None and sim.public_key:
+            verifier = self._clock_verifiers.get(sim.public_key)
+            if verifier is None:
+                verifier = self._clock_verifiers[sim.public_key] = SensorVerifier(
+                    sim.public_key)
+            attachment = sample.attachment
+            why = verifier.check(str(sample.key_expr), sample.payload.to_bytes(),
+                                 attachment.to_bytes() if attachment is not None else b"")
+            if why is None:
+                return True
+        self.forged.drop(str(sample.key_expr), why)
+        return False
 
     # --- the table schemas check replies against -----------------------------------------------
     def service_owners(self) -> list[ServiceOwner]:

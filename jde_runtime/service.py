@@ -233,7 +233,7 @@ class RuntimeService:
 
     def _on_clock(self, sample: zenoh.Sample) -> None:
         clock = decode_sample(Clock, sample, self._drops)
-        if clock is not None:
+        if clock is not None and self._ownership.clock_genuine(sample):
             self._sim_now = clock.stamp
             self._lease.check(clock.stamp, wait=False)  # at every clock (20 ms resolution)
             if self._lockstep is not None and (clock.held or clock.run != self._clock_run):

@@ -1,6 +1,7 @@
 """Attack 3: sensor data have an owner. A second session with the simulator's password
 publishes poses at the goal and replays the simulator's own samples while the robot drives
-there; Navigation believes only the simulator the runtime names (jde_runtime/sensor_signing.py)."""
+there; Navigation believes only the simulator the runtime names (jde_runtime/sensor_signing.py),
+and so do the live view and the runtime (the clock its command lease runs on)."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ from collections.abc import Iterator
 import pytest
 import zenoh
 
-from jde_runtime.protocol import Keys, Pose
+from jde_runtime.protocol import Clock, Keys, MotorCommand, Pose
 from jde_runtime.sensor_signing import SensorSigner, SensorVerifier
 from schemas import SCHEMAS
 from simulator.protocol import SimReply, SimReset
@@ -95,11 +96,7 @@ def test_poses_forged_with_the_simulators_password_never_make_navigation_arrive(
                              daemon=True)
     rogue.start()
     try:
-        env = dict(os.environ, PYTHONPATH=str(REPO), JDE_ROUTER=stack.endpoint,
-                   JDE_ROBOT="robot", **stack.env("operator"))
-        result = subprocess.run([sys.executable, "-m", "services.ctl", "goal", str(GOAL[0]),
-                                 str(GOAL[1]), "--wait", "--timeout", "90"], cwd=REPO, env=env,
-                                capture_output=True, text=True, timeout=150)
+        result = ctl_goal(stack, GOAL)
         at_arrival = real.latest
     finally:
         stop.set()
@@ -127,3 +124,85 @@ def test_a_signature_proves_the_sender_and_no_copy_replays():
     assert verifier.check("robot/laser", b"x", signer.attachment("robot/pose", b"x"))
     assert verifier.check("robot/pose", b"x", b"") is not None
     assert verifier.check("robot/pose", b"y", signer.attachment("robot/pose", b"y")) is None
+
+
+def test_the_viewer_shows_the_simulators_poses_only(stack: SecureStack):
+    """The live view (as the operator) while a rogue with the simulator's password publishes
+    poses at the goal: it shows the real robot's (positive control: its pose follows them)
+    and never a forged one (main: the rogue's poses were shown)."""
+    from viewer.web import Viewer  # the web server's module, only for this test
+
+    keys = stack.keys
+    real = RealPoses(stack.session("observer"), keys)
+    wait_until(lambda: len(real.captured) >= 20, 20, what="real poses")
+    stop = threading.Event()
+    rogue = threading.Thread(target=forge, args=(stack.session("sim"), keys, real, stop),
+                             daemon=True)
+    viewer = Viewer(stack.settings("operator"), stop)
+    source = threading.Thread(target=viewer.run_source, daemon=True)
+    rogue.start()
+    source.start()
+    shown: list[Pose] = []
+    try:
+        wait_until(lambda: (pose := viewer.state.pose) is not None and not shown.append(pose)
+                   and len(shown) >= 100, 30, interval=0.03, what="100 looks at the view")
+    finally:
+        stop.set()
+        rogue.join(timeout=5)
+        source.join(timeout=10)
+    forged = [pose for pose in shown if pose.controller == ROGUE]
+    assert not forged, f"the view showed {len(forged)} forged poses of {len(shown)}"
+    assert len({pose.stamp for pose in shown}) > 10  # the real ones, as they came
+
+
+def test_a_forged_clock_never_holds_the_motors(stack: SecureStack):
+    """A rogue with the simulator's password publishes clocks 1000 s ahead at 50 Hz while
+    the robot drives to a goal: the runtime's command lease, which runs on the clock it reads,
+    would stop the base after every command of the driver (main). Only the simulator's
+    signed clock counts: the goal is reached (positive control) with the lease quiet."""
+    keys = stack.keys
+    evaluator = stack.session("evaluator")
+    replies = [SimReply.decode(r.ok.payload.to_bytes()) for r in evaluator.get(
+        keys.sim_control, payload=SimReset(pose=list(START)).encode(), timeout=3.0)
+        if r.ok is not None]
+    assert replies and replies[0].ok
+    commands: list[str] = []  # the source of each command the runtime puts to the motors
+    stack.session("observer").declare_subscriber(keys.motors, lambda s: commands.append(
+        MotorCommand.decode(s.payload.to_bytes()).source))
+    clocks: list[Clock] = []
+    stack.session("observer").declare_subscriber(keys.clock, lambda s: clocks.append(
+        Clock.decode(s.payload.to_bytes())))
+    wait_until(lambda: clocks, 10, what="the simulator's clock")
+    stop = threading.Event()
+    rogue_session = stack.session("sim")
+
+    def forge_clock() -> None:
+        while not stop.wait(0.02):
+            real = max(c.stamp for c in clocks[-10:] if c.stamp < 500)
+            rogue_session.put(keys.clock, Clock(stamp=real + 1000.0, run=clocks[-1].run)
+                              .encode())
+
+    rogue = threading.Thread(target=forge_clock, daemon=True)
+    rogue.start()
+    try:
+        result = ctl_goal(stack, GOAL)
+    finally:
+        stop.set()
+        rogue.join(timeout=5)
+    assert result.returncode == 0 and "arrived" in result.stdout, (
+        result.stdout[-2000:] + result.stderr[-2000:])
+    driven = sum(source not in ("runtime", "") for source in commands)
+    stops = commands.count("runtime")
+    assert driven > 20, commands[-50:]  # it drove there
+    assert stops < 0.2 * driven, f"the runtime stopped the base {stops} times " \
+                                 f"for {driven} commands of the drivers"
+    assert f"dropped sensor sample on {keys.clock}" in stack.log("runtime")
+
+
+def ctl_goal(stack: SecureStack, goal: tuple[float, float]) -> subprocess.CompletedProcess:
+    """``jde-ctl goal X Y --wait`` as the operator."""
+    env = dict(os.environ, PYTHONPATH=str(REPO), JDE_ROUTER=stack.endpoint,
+               JDE_ROBOT="robot", **stack.env("operator"))
+    return subprocess.run([sys.executable, "-m", "services.ctl", "goal", str(goal[0]),
+                           str(goal[1]), "--wait", "--timeout", "90"], cwd=REPO, env=env,
+                          capture_output=True, text=True, timeout=150)

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import zenoh
 
 from jde_runtime.protocol import Keys
+from jde_runtime.sensor_gate import SensorGate
 from jde_runtime.zenoh_session import ZenohSettings, open_session
 
 log = logging.getLogger("jde.view")
@@ -66,11 +67,16 @@ class Source:
         self.pollers: list[Poller] = []
         self.session: zenoh.Session | None = None
         self._declared: list[object] = []
+        self._sensors: SensorGate | None = None
 
     def open(self) -> zenoh.Session:
         """Open the session and declare everything; ConnectionError when stopped first."""
         session = open_session(self.settings, stop=self.stop)
         self.session = session
+        # With credentials (the secure stack) only the simulator's signed sensor data count,
+        # as for the schemas (jde_runtime/sensor_gate.py): a rogue's poses are not shown.
+        self._sensors = SensorGate(session, self.keys, log, self.stop,
+                                   closed=bool(self.settings.user))
         for key_expr in self.key_exprs:
             self._declared.append(session.declare_subscriber(key_expr, self._sample))
         self._declared.append(session.liveliness().declare_subscriber(
@@ -78,7 +84,9 @@ class Source:
         return session
 
     def _sample(self, sample: zenoh.Sample) -> None:
-        self.on_sample(str(sample.key_expr), sample.payload.to_bytes())
+        key = str(sample.key_expr)
+        if self._sensors is None or self._sensors.accept(key, sample):
+            self.on_sample(key, sample.payload.to_bytes())
 
     def _token(self, sample: zenoh.Sample) -> None:
         self.on_alive(str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT)
