@@ -66,7 +66,10 @@ class Grant:
 def grant(role: str) -> Grant:
     """The grant of ``role``; any name that is not a service role is a schema role."""
     k = Keys.any_robot()
-    readers = (k.runtime_tree, k.map, k.any_schema("trace"), k.any_stimulus)
+    # The tree on the common key and on the role's own lane (jde_runtime/query_budget.py).
+    tree = (k.runtime_tree, k.tree_of(check_name(role, "role"))) if role not in (
+        RUNTIME, SIM) else ()
+    readers = (*tree, k.map, k.any_schema("trace"), k.any_stimulus)
     # Each process reads the keys it uses, no others (jde_runtime/dispatch.py keeps their
     # samples in arrival order); what each may WRITE stays its own.
     if role == RUNTIME:
@@ -75,7 +78,7 @@ def grant(role: str) -> Grant:
                  k.any_schema("iterate"), k.step_grant),
             subscribe=(k.any_schema("report"), k.any_schema("motors"), k.any_schema("hello"),
                        k.any_schema("iterated"), k.any_runtime_request, k.clock),
-            serve=(k.runtime_tree,),
+            serve=(k.runtime_tree, f"{k.runtime_tree}/*"),
             query=(k.any_schema("describe"), k.any_schema("arbitrate"), k.sim_describe),
             token=(k.runtime_alive,))
     if role == SIM:
@@ -101,7 +104,7 @@ def grant(role: str) -> Grant:
                    k.any_stimulus, k.any_schema("status")),
         serve=(k.schema_describe(name), k.schema_arbitrate(name), k.schema_trace(name),
                *stimuli),
-        query=(k.map, k.any_stimulus, k.runtime_tree),
+        query=(k.map, k.any_stimulus, *tree),
         token=(k.schema_alive(name),))
 
 

@@ -55,7 +55,7 @@ def main(argv: list[str] | None = None) -> int:
                                             args.param, strict=bool(schema_type.node),
                                             node=node)
         settings = settings_from_args(args)
-        keys = Keys(settings.robot)
+        keys = Keys(settings.robot, settings.user)  # (its role: its own lane of the tree)
         yield_cpu(int(values.get("nice", 0)))
         session = open_session(settings, stop=stop)
     with session:

@@ -209,7 +209,7 @@ class ReplyGate:
         if now - self._fetched < TABLE_REFRESH_S:
             return False
         self._fetched = now
-        for _, tree in valid_replies(self._session, self._keys.runtime_tree, TreeReply, 1.0):
+        for _, tree in valid_replies(self._session, self._keys.tree, TreeReply, 1.0):
             self._table = {owner.key: owner.zid for owner in tree.owners}
             return True
         return False

@@ -13,6 +13,8 @@ runtime:
   lease_periods: 2.0           # periods: the motor owner's command lease; this long (schema
                                #    time) without a command from it, the robot is stopped,
                                #    whatever its liveliness says (jde_runtime/motor_lease.py)
+  tree_queries_per_s: 100.0    # tree queries answered a second on each role's lane (and on
+                               #    the common key); more are dropped (query_budget.py)
   lockstep_wait_s: 10.0        # s wall, --lockstep: a schema that does not finish an iteration
                                #    this long after being asked is STALE; the world goes on
   realtime_priority: 10        # SCHED_FIFO priority of every thread (0 = normal policy): the
@@ -62,6 +64,7 @@ ranges:
     stale_check_s: 0.01..60 s
     lease_periods: 1..1000 periods
     lockstep_wait_s: 0.05..3600 s
+    tree_queries_per_s: 1..100000 1/s
   robot:
     radius: 0.01..5 m
     max_speed: 0.01..20 m/s

@@ -46,15 +46,16 @@ def check_name(name: str, what: str = "name") -> str:
 class Keys:
     """Key expressions of one robot's namespace."""
 
-    def __init__(self, robot: str) -> None:
+    def __init__(self, robot: str, role: str | None = None) -> None:
         self.robot = check_name(robot, "robot name")
         self.prefix = f"{ROOT}/{self.robot}"
+        self.role = check_name(role, "role") if role else None  # this process's, if it has one
 
     @classmethod
     def any_robot(cls) -> Keys:
         """Keys of every robot at once (``jde/*/...``): the patterns of the router's ACL."""
         keys = cls.__new__(cls)
-        keys.robot, keys.prefix = "*", f"{ROOT}/*"
+        keys.robot, keys.prefix, keys.role = "*", f"{ROOT}/*", None
         return keys
 
     @property
@@ -177,6 +178,16 @@ class Keys:
     def runtime_tree(self) -> str:
         """Queryable on the runtime: replies a :class:`TreeReply`."""
         return f"{self.prefix}/runtime/tree"
+
+    def tree_of(self, role: str) -> str:
+        """``role``'s own lane of the tree (jde_runtime/query_budget.py)."""
+        return f"{self.runtime_tree}/{check_name(role)}"
+
+    @property
+    def tree(self) -> str:
+        """The tree as this process asks it: on its role's lane, or on the common key without
+        a role (the plain stack)."""
+        return self.tree_of(self.role) if self.role else self.runtime_tree
 
     def state(self, name: str) -> str:
         """Runtime → all: :class:`StateChange` of one schema."""

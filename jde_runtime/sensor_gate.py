@@ -74,7 +74,7 @@ class SensorGate:
             self._stop.wait(max(0.0, REFRESH_S - (time.monotonic() - started)))
 
     def _refresh(self) -> None:
-        for _, tree in valid_replies(self._session, self._keys.runtime_tree, TreeReply, 1.0):
+        for _, tree in valid_replies(self._session, self._keys.tree, TreeReply, 1.0):
             table = {}
             for owner in tree.owners:
                 if owner.key in self._sensors and owner.public_key:

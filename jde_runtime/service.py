@@ -52,6 +52,7 @@ from jde_runtime.protocol import (
     check_name,
 )
 from jde_runtime.publishers import Publishers
+from jde_runtime.query_budget import QueryBudget
 from jde_runtime.states import SchemaKind, SchemaState
 from jde_runtime.tree import TreeAnswers, tree_reply
 from jde_runtime.wire import DropCounter, MalformedMessage
@@ -128,7 +129,8 @@ class RuntimeService:
         self._worker = threading.Thread(target=self._run, name="runtime-worker", daemon=True)
         self._entities = contextlib.ExitStack()  # every declared entity, undeclared at stop
         self._publishers = Publishers(session, self._entities)
-        self._tree = TreeAnswers(keys.runtime_tree)  # queries answered in batches
+        self._tree = TreeAnswers(keys.runtime_tree, budget=QueryBudget(  # in batches, and
+            float(settings["tree_queries_per_s"])))  # per role (jde_runtime/query_budget.py)
         self._trimmer = Trimmer()
 
     # --- lifecycle ------------------------------------------------------------------------
@@ -151,7 +153,8 @@ class RuntimeService:
         inputs.add(keys.clock, self._on_clock)
         declare(session.liveliness().declare_subscriber(keys.sim_alive, self._on_sim_alive,
                                                         history=True))
-        declare(session.declare_queryable(keys.runtime_tree, self._on_tree_query))
+        for tree in (keys.runtime_tree, f"{keys.runtime_tree}/*"):  # common key, roles' lanes
+            declare(session.declare_queryable(tree, self._on_tree_query))
         declare(session.liveliness().declare_subscriber(keys.any_schema_alive, self._on_alive,
                                                         history=True))
         declare(session.liveliness().declare_token(keys.runtime_alive))

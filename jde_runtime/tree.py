@@ -13,6 +13,7 @@ from jde_runtime.hierarchy import Hierarchy
 from jde_runtime.motor_lease import MotorLease
 from jde_runtime.ownership import Ownership
 from jde_runtime.protocol import SchemaInfo, TreeReply
+from jde_runtime.query_budget import QueryBudget
 
 
 def tree_reply(hierarchy: Hierarchy, ownership: Ownership, dropped: int,
@@ -42,8 +43,10 @@ class TreeAnswers:
     a second) and no state changed. A flood of queries costs the worker one build per pass
     instead of one per query (16 k queries in 5 s left it unresponsive for 10-30 s)."""
 
-    def __init__(self, key: str, fresh_s: float = 0.02) -> None:
+    def __init__(self, key: str, fresh_s: float = 0.02,
+                 budget: QueryBudget | None = None) -> None:
         self._key = key
+        self._budget = budget  # per-role rate limits (jde_runtime/query_budget.py)
         self._fresh_s = fresh_s  # s wall a reply is reused while no state changed
         self._lock = threading.Lock()
         self._parked: list[zenoh.Query] = []
@@ -51,7 +54,13 @@ class TreeAnswers:
         self._built = -float("inf")
 
     def park(self, query: zenoh.Query) -> bool:
-        """Keep ``query`` for the next batch; True when the worker must be asked for one."""
+        """Keep ``query`` for the next batch; True when the worker must be asked for one.
+        A query over its role's budget is dropped now."""
+        if self._budget is not None:
+            lane = str(query.key_expr)[len(self._key) + 1:]
+            if not self._budget.admit(lane):
+                query.drop()
+                return False
         with self._lock:
             self._parked.append(query)
             return len(self._parked) == 1
@@ -70,8 +79,9 @@ class TreeAnswers:
         if now - self._built > self._fresh_s:
             self._cached, self._built = build(), now
         for query in batch:
+            asked = str(query.key_expr)  # a role's lane is answered on that lane
             with contextlib.suppress(zenoh.ZError):  # its asker gave up meanwhile
-                query.reply(self._key, self._cached)
+                query.reply(asked if "*" not in asked else self._key, self._cached)
             # Ends the query now: a querier waiting for all replies would otherwise wait for
             # its timeout.
             query.drop()

@@ -86,7 +86,7 @@ def subscribe_status(session: zenoh.Session, keys: Keys,
 
 def tree(session: zenoh.Session, keys: Keys, router: str, timeout: float = 2.0) -> TreeReply:
     """The runtime's schema tree; StackError when no runtime answers."""
-    reply = query_one(session, keys.runtime_tree, TreeReply, timeout=timeout)
+    reply = query_one(session, keys.tree, TreeReply, timeout=timeout)
     if reply is None:
         raise StackError(f"no runtime at {router} for robot {keys.robot!r}: "
                          f"is `jde up` running?")
@@ -237,7 +237,7 @@ def missing(session: zenoh.Session, keys: Keys, schemas: tuple[str, ...] | list[
             need_sim: bool = True) -> list[str]:
     """Parts of the stack not up yet: "runtime", "sim" and the schemas the runtime does not
     know alive (an empty list = the stack is complete)."""
-    reply = query_one(session, keys.runtime_tree, TreeReply, timeout=1.0)
+    reply = query_one(session, keys.tree, TreeReply, timeout=1.0)
     if reply is None:
         absent = ["runtime", *schemas]
     else:

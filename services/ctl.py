@@ -116,7 +116,7 @@ def main(argv: list[str] | None = None) -> int:
 
 # --- goal -------------------------------------------------------------------------------------
 def cmd_goal(args: argparse.Namespace, settings: ZenohSettings) -> int:
-    keys = Keys(settings.robot)
+    keys = Keys(settings.robot, settings.user)  # (its role: its own lane of the tree)
     with client.connect(settings) as session:
         client.require_navigation(session, keys, settings.router)
         client.check_goal(args.x, args.y, client.grid(session, keys))
@@ -287,7 +287,7 @@ class Progress:
 
 # --- status -----------------------------------------------------------------------------------
 def cmd_status(args: argparse.Namespace, settings: ZenohSettings) -> int:
-    keys = Keys(settings.robot)
+    keys = Keys(settings.robot, settings.user)  # (its role: its own lane of the tree)
     with client.connect(settings) as session:
         reply = client.tree(session, keys, settings.router)
         sim = client.sim_alive(session, keys)
@@ -342,7 +342,7 @@ def _walk(schemas: list[SchemaInfo]) -> Iterator[tuple[int, SchemaInfo]]:
 
 # --- cancel -----------------------------------------------------------------------------------
 def cmd_cancel(args: argparse.Namespace, settings: ZenohSettings) -> int:
-    keys = Keys(settings.robot)
+    keys = Keys(settings.robot, settings.user)  # (its role: its own lane of the tree)
     with client.connect(settings) as session:
         client.require_navigation(session, keys, settings.router)
         slept = threading.Event()
@@ -365,7 +365,7 @@ def cmd_cancel(args: argparse.Namespace, settings: ZenohSettings) -> int:
 
 # --- trace ------------------------------------------------------------------------------------
 def cmd_trace(args: argparse.Namespace, settings: ZenohSettings) -> int:
-    keys = Keys(settings.robot)
+    keys = Keys(settings.robot, settings.user)  # (its role: its own lane of the tree)
     with client.connect(settings) as session:
         client.require_navigation(session, keys, settings.router)
         trace = client.last_trace(session, keys)

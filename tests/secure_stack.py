@@ -121,7 +121,7 @@ def drive_for(session: zenoh.Session, key: str, seconds: float, v: float = 1.0,
 
 
 def tree(session: zenoh.Session, keys: Keys, timeout: float = 2.0) -> TreeReply | None:
-    for reply in session.get(keys.runtime_tree, timeout=timeout):
+    for reply in session.get(keys.tree, timeout=timeout):
         if reply.ok is not None:
             return TreeReply.decode(reply.ok.payload.to_bytes())
     return None

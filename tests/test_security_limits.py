@@ -1,10 +1,11 @@
-"""Floods a reader can make, on a real secure router hosted by the runtime: an observer asking
-the tree as fast as it can, an operator putting 60 MB requests. Each key has its size
-(jde_runtime/limits.py), the runtime answers the tree in batches (jde_runtime/tree.py) and
-hands memory back (jde_runtime/memory.py): the legitimate queries and messages of the same run
-get through. (The tree flood passes on main too on a 2-core machine, whose flooders reach
-~1.5 k queries a second: the 10-30 s stall reported at 3 k a second was not reproduced; the
-oversized puts fail there: they reach the runtime and stay in its memory.)"""
+"""Floods a reader can make, on a real secure router hosted by the runtime: observers asking
+the tree as fast as they can, an operator putting 60 MB requests. Each key has its size
+(jde_runtime/limits.py), the runtime answers the tree in batches (jde_runtime/tree.py) within
+each role's budget (jde_runtime/query_budget.py) and hands memory back (jde_runtime/memory.py):
+the legitimate queries and messages of the same run get through. (On a 2-core machine the
+flooders reach ~1.1-1.5 k queries a second each: the 10-30 s stall reported at 3 k a second
+was not reproduced on main, where every flooding query is answered; the oversized puts fail
+there: they reach the runtime and stay in its memory.)"""
 
 from __future__ import annotations
 
@@ -13,10 +14,10 @@ from collections.abc import Iterator
 
 import pytest
 
-from jde_runtime.protocol import ActivationRequest
+from jde_runtime.protocol import ActivationRequest, Keys, StateChange
 from jde_runtime.zenoh_session import RELIABLE_DELIVERY
 from tests.conftest import wait_until
-from tests.secure_stack import SecureStack, start_toy_hierarchy, tree
+from tests.secure_stack import ROBOT, SecureStack, start_toy_hierarchy, tree
 
 FLOOD_S = 5.0
 MB = 1024 * 1024
@@ -50,30 +51,41 @@ def rss_mib(pid: int) -> float:
 
 
 def test_a_tree_query_flood_leaves_the_runtime_answering_others(stack: SecureStack):
-    operator = stack.session("operator")
+    """Two observers flood the tree; the operator (on its role's lane) and a schema (on its
+    own) go on asking, and the schemas go on iterating (main: "runtime does not answer",
+    Navigation STALE for a while). The floods get their role's budget, no more."""
+    operator, kid = stack.session("operator"), stack.session(KIDS[0])
+    stale: list[str] = []
+    operator.declare_subscriber(stack.keys.any_state, lambda s: stale.append(
+        str(s.key_expr)) if StateChange.decode(s.payload.to_bytes()).reason == "STALE" else None)
     floods = [stack.start(f"flood-{i}", "harness.flood", stack.keys.runtime_tree, "0",
                           str(FLOOD_S), "--queries", role="observer") for i in range(2)]
     wait_until(lambda: all("flooding" in stack.log(f"flood-{i}") for i in range(2)), 30,
                what="the floods started")
-    answered, asked = [], 0
+    lanes = {"operator": (operator, Keys(ROBOT, "operator")), "schema": (kid, Keys(ROBOT, KIDS[0]))}
+    answered: dict[str, list[float | bool]] = {lane: [] for lane in lanes}
     deadline = time.monotonic() + FLOOD_S
-    while time.monotonic() < deadline:  # the operator's own queries, during the flood
-        started = time.monotonic()
-        answered.append(tree(operator, stack.keys, timeout=1.0) is not None
-                        and time.monotonic() - started)
-        asked += 1
+    while time.monotonic() < deadline:  # the legitimate queries, during the flood
+        for lane, (session, keys) in lanes.items():
+            started = time.monotonic()
+            answered[lane].append(tree(session, keys, timeout=1.0) is not None
+                                  and time.monotonic() - started)
         time.sleep(0.25)
     assert all(flood.wait(30) == 0 for flood in floods)
     counts = [stack.log(f"flood-{i}").split("queries ")[1].split()[:3] for i in range(2)]
     queries = sum(int(c[0]) for c in counts)
     got = sum(int(c[2]) for c in counts)
-    late = [a for a in answered if a is False]
-    print(f"\nfloods: {queries} tree queries in {FLOOD_S:g} s, {got} answered; the operator's: "
-          f"{asked - len(late)} of {asked} answered, slowest "
-          f"{max((a for a in answered if a is not False), default=0):.3f} s")
+    print(f"\nfloods: {queries} tree queries in {FLOOD_S:g} s, {got} answered; " + "; ".join(
+        f"the {lane}'s: {sum(a is not False for a in got_)} of {len(got_)} answered, slowest "
+        f"{max((a for a in got_ if a is not False), default=0):.3f} s"
+        for lane, got_ in answered.items()))
     assert queries > 1000, "the floods did not flood"
-    assert len(late) <= 1, answered
-    assert tree(operator, stack.keys, timeout=1.0) is not None  # and right after
+    # The observers' budget: 100 a second and a burst of 100 (params.yaml), not every query.
+    assert got <= 100 * (FLOOD_S + 2) + 100, f"{got} flooding queries answered"
+    for lane, got_ in answered.items():
+        assert sum(a is False for a in got_) <= 1, (lane, got_)
+        assert tree(*lanes[lane], timeout=1.0) is not None  # and right after
+    assert not stale, f"STALE during the flood: {stale}"
 
 
 def test_oversized_puts_on_small_keys_are_dropped_and_memory_stays(stack: SecureStack):

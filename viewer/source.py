@@ -59,7 +59,7 @@ class Source:
     def __init__(self, settings: ZenohSettings, key_exprs: Iterable[str], on_sample: OnSample,
                  on_alive: OnAlive, stop: threading.Event) -> None:
         self.settings = settings
-        self.keys = Keys(settings.robot)
+        self.keys = Keys(settings.robot, settings.user)  # (its role: its lane of the tree)
         self.key_exprs = list(key_exprs)
         self.on_sample = on_sample
         self.on_alive = on_alive

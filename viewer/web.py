@@ -99,7 +99,7 @@ class Viewer:
 
     def __init__(self, settings: ZenohSettings, stop: threading.Event) -> None:
         self.settings = settings
-        self.keys = Keys(settings.robot)
+        self.keys = Keys(settings.robot, settings.user)  # (its role: its lane of the tree)
         self.state = LiveState(self.keys)
         self.stop = stop
         self.source = Source(settings, live_keys(self.keys), self.state.feed,
@@ -111,7 +111,7 @@ class Viewer:
                                 Poller(GRADIENT_PERIOD_S, self._poll_gradient)]
 
     def _poll_tree(self, session: zenoh.Session) -> None:
-        self.state.set_tree(_decoded(TreeReply, query_raw(session, self.keys.runtime_tree,
+        self.state.set_tree(_decoded(TreeReply, query_raw(session, self.keys.tree,
                                                           timeout=1.0)))
 
     def _owned(self, session: zenoh.Session, key: str) -> Callable[[zenoh.Reply], bool]:
