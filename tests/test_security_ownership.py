@@ -55,6 +55,21 @@ def vff_owner_pid(session: zenoh.Session, keys: Keys) -> int:
     return info.pid if info is not None and info.alive else 0
 
 
+def impersonate(attacker: zenoh.Session, keys: Keys, forged: SchemaDescription,
+                ) -> tuple[list[SchemaRefusal], zenoh.LivelinessToken]:
+    """The attacker answers VFF's describe query with ``forged`` and holds VFF's token; the
+    refusals the runtime sends it are collected."""
+    refusals: list[SchemaRefusal] = []
+    attacker.declare_subscriber(keys.schema_refused("vff"), lambda s: refusals.append(
+        SchemaRefusal.decode(s.payload.to_bytes())))
+    raw = forged.encode()
+    attacker.declare_queryable(keys.schema_describe("vff"),
+                               lambda query: query.reply(keys.schema_describe("vff"), raw))
+    token = attacker.liveliness().declare_token(keys.schema_alive("vff"))
+    time.sleep(0.5)
+    return refusals, token
+
+
 @pytest.mark.slow
 def test_an_impostor_holding_the_token_never_locks_a_restarted_vff_out(up):
     stack, roles = up
@@ -64,17 +79,9 @@ def test_an_impostor_holding_the_token_never_locks_a_restarted_vff_out(up):
         first = stack.pids()["vff"]
         wait_until(lambda: vff_owner_pid(observer, keys) == first, 30, interval=0.2,
                    what="the first VFF owning its name (positive control)")
-        refusals: list[SchemaRefusal] = []
-        attacker.declare_subscriber(keys.schema_refused("vff"), lambda s: refusals.append(
-            SchemaRefusal.decode(s.payload.to_bytes())))
-        forged = SchemaDescription(
+        refusals, token = impersonate(attacker, keys, SchemaDescription(
             name="vff", kind="actuation", period=0.1, pid=4242, host="attacker",
-            instance="attacker", nonce="f" * 32, zid=str(attacker.zid()), started=1.0).encode()
-        attacker.declare_queryable(keys.schema_describe("vff"),
-                                   lambda query: query.reply(keys.schema_describe("vff"),
-                                                             forged))
-        token = attacker.liveliness().declare_token(keys.schema_alive("vff"))
-        time.sleep(0.5)
+            instance="attacker", nonce="f" * 32, zid=str(attacker.zid()), started=1.0))
         os.kill(first, signal.SIGKILL)  # the token stays: the attacker holds one too
         restarted = stack.wait_restart("vff", 1)
         assert restarted != first and alive(restarted)
@@ -123,16 +130,9 @@ def test_a_copy_of_the_dead_vffs_voucher_vouches_for_nobody(up):
             ("dead", 0)) if StateChange.decode(s.payload.to_bytes()).reason == "dead" else None)
         observer.declare_subscriber(keys.schema_hello("vff"), lambda s: events.append(
             ("hello", SchemaHello.decode(s.payload.to_bytes()).pid)))
-        refusals: list[SchemaRefusal] = []
-        attacker.declare_subscriber(keys.schema_refused("vff"), lambda s: refusals.append(
-            SchemaRefusal.decode(s.payload.to_bytes())))
-        forged = dataclasses.replace(stolen, pid=4242, host="attacker", instance="attacker",
-                                     zid=str(attacker.zid()), started=1.0).encode()
-        attacker.declare_queryable(keys.schema_describe("vff"),
-                                   lambda query: query.reply(keys.schema_describe("vff"),
-                                                             forged))
-        token = attacker.liveliness().declare_token(keys.schema_alive("vff"))
-        time.sleep(0.5)
+        refusals, token = impersonate(attacker, keys, dataclasses.replace(
+            stolen, pid=4242, host="attacker", instance="attacker", zid=str(attacker.zid()),
+            started=1.0))
         os.kill(first, signal.SIGKILL)  # the token stays: the attacker holds one too
         restarted = stack.wait_restart("vff", 1)
         wait_until(lambda: vff_owner_pid(observer, keys) == restarted, 30, interval=0.2,

@@ -84,11 +84,7 @@ def test_poses_forged_with_the_simulators_password_never_make_navigation_arrive(
         stack: SecureStack):
     """Main: Navigation reported "arrived" at once while the robot stood at the start."""
     keys = stack.keys
-    evaluator = stack.session("evaluator")
-    replies = [SimReply.decode(r.ok.payload.to_bytes()) for r in evaluator.get(
-        keys.sim_control, payload=SimReset(pose=list(START)).encode(), timeout=3.0)
-        if r.ok is not None]
-    assert replies and replies[0].ok
+    reset_to_start(stack)
     real = RealPoses(stack.session("observer"), keys)
     wait_until(lambda: len(real.captured) >= 20, 20, what="real poses to replay")
     stop = threading.Event()
@@ -161,11 +157,7 @@ def test_a_forged_clock_never_holds_the_motors(stack: SecureStack):
     would stop the base after every command of the driver (main). Only the simulator's
     signed clock counts: the goal is reached (positive control) with the lease quiet."""
     keys = stack.keys
-    evaluator = stack.session("evaluator")
-    replies = [SimReply.decode(r.ok.payload.to_bytes()) for r in evaluator.get(
-        keys.sim_control, payload=SimReset(pose=list(START)).encode(), timeout=3.0)
-        if r.ok is not None]
-    assert replies and replies[0].ok
+    reset_to_start(stack)
     commands: list[str] = []  # the source of each command the runtime puts to the motors
     stack.session("observer").declare_subscriber(keys.motors, lambda s: commands.append(
         MotorCommand.decode(s.payload.to_bytes()).source))
@@ -197,6 +189,13 @@ def test_a_forged_clock_never_holds_the_motors(stack: SecureStack):
     assert stops < 0.2 * driven, f"the runtime stopped the base {stops} times " \
                                  f"for {driven} commands of the drivers"
     assert f"dropped sensor sample on {keys.clock}" in stack.log("runtime")
+
+
+def reset_to_start(stack: SecureStack) -> None:
+    replies = [SimReply.decode(r.ok.payload.to_bytes()) for r in stack.session("evaluator").get(
+        stack.keys.sim_control, payload=SimReset(pose=list(START)).encode(), timeout=3.0)
+        if r.ok is not None]
+    assert replies and replies[0].ok
 
 
 def ctl_goal(stack: SecureStack, goal: tuple[float, float]) -> subprocess.CompletedProcess:
