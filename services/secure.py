@@ -53,8 +53,10 @@ def secure_specs(specs: list[ProcessSpec], secrets_dir: str) -> list[ProcessSpec
     for spec in specs:
         role = role_of(spec)
         role_environment(directory, role)  # (checked now: a bad file fails jde up, not a child)
-        # The path of the role's 0600 file, not the password (jde_runtime/credentials.py).
-        env = {CREDENTIALS_ENV: str((directory / f"{role}.env").resolve())}
+        # The path of the role's 0600 file, not the password (jde_runtime/credentials.py);
+        # and no password of the shell that started us (a `set -a; . operator.env`).
+        env = {CREDENTIALS_ENV: str((directory / f"{role}.env").resolve()),
+               "JDE_ZENOH_USER": "", "JDE_ZENOH_PASSWORD": ""}
         if spec.module == RUNTIME_MODULE:
             env["JDE_ZENOH_USERS"] = str(check_private(directory / USERS_FILE, "users file")
                                          .resolve())

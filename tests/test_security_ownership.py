@@ -185,14 +185,17 @@ def test_no_child_of_a_secure_stack_holds_a_password_in_its_environment(tmp_path
     create(secrets)
     passwords = {role: role_environment(secrets, role)["JDE_ZENOH_PASSWORD"]
                  for role in ("runtime", "sim", "vff", "navigation", "operator")}
+    # The shell that starts it holds the operator's password (`set -a; . operator.env`).
+    operator = role_environment(secrets, "operator")
     stack = Up(tmp_path, robot, "--secrets", str(secrets), map_name="small", rate=2.0,
-               env={"JDE_ZYGOTE": "0", "SPT_NOENV": "1"})
+               env={"JDE_ZYGOTE": "0", "SPT_NOENV": "1", **operator})
     try:
         pids = stack.wait_ready()
         assert {"runtime", "sim", "vff", "navigation"} <= set(pids)
         for name, pid in pids.items():
             environ = Path(f"/proc/{pid}/environ").read_bytes().decode(errors="replace")
-            assert "JDE_ZENOH_PASSWORD" not in environ, name
+            values = dict(item.split("=", 1) for item in environ.split("\0") if "=" in item)
+            assert not values.get("JDE_ZENOH_PASSWORD"), name
             assert not [role for role, word in passwords.items() if word in environ], name
             assert "JDE_ZENOH_CREDENTIALS=" in environ, name
             # A schema's voucher too: the path of its launch's token file, not the token.
