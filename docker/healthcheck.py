@@ -58,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"jde-health: no liveliness token on {key}", file=sys.stderr)
             return 1
         if args.what == "schema":
-            tree = first_valid_reply(session, Keys(settings.robot).runtime_tree, TreeReply,
+            tree = first_valid_reply(session, Keys(settings.robot, settings.user).tree, TreeReply,
                                      timeout=WAIT_S)
             stale = tree is not None and any(info.name == args.name and info.stale
                                              for info in tree.schemas)

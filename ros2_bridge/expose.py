@@ -82,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         ros = rosmod.load("diagnostic_msgs", "visualization_msgs", "std_msgs")
         settings = settings_from_args(args)
-        keys = Keys(settings.robot)
+        keys = Keys(settings.robot, settings.user)  # (its role: its lane of the tree)
     except (rosmod.MissingROS, ValueError) as error:
         print(f"jde ros2 expose: error: {error}", file=sys.stderr)
         return 2
@@ -174,7 +174,7 @@ class Expose:
         next_map = 0.0
         while not stop.wait(float(self.p["diagnostics_period_s"]) / 2):
             with contextlib.suppress(zenoh.ZError):
-                tree = client.query_one(self.session, self.keys.runtime_tree, TreeReply,
+                tree = client.query_one(self.session, self.keys.tree, TreeReply,
                                         timeout=1.0)
                 with self._lock:
                     self.tree = tree

@@ -232,7 +232,7 @@ class Watcher(threading.Thread):
         super().__init__(name="jde-up-watcher", daemon=True)
         self.args = args
         self.settings = settings
-        self.keys = Keys(settings.robot)
+        self.keys = Keys(settings.robot, settings.user)  # (its role: its lane of the tree)
         self.supervisor = supervisor
         self.stop = stop
         self.schemas = list(SCHEMAS)
@@ -366,7 +366,7 @@ class Watcher(threading.Thread):
             parts.append("restarts " + ", ".join(f"{name} {n}" for name, n in restarts.items()))
         if self.supervisor.gave_up:
             parts.append(f"GAVE UP on {', '.join(self.supervisor.gave_up)}")
-        reply = client.query_one(session, self.keys.runtime_tree, TreeReply,
+        reply = client.query_one(session, self.keys.tree, TreeReply,
                                  timeout=1.0)
         if reply is None:
             parts.append("runtime does not answer")
