@@ -236,7 +236,7 @@ class Recorder:
 
     def __init__(self, settings: ZenohSettings, path: Path, stop: threading.Event | None = None,
                  radii: tuple[float, float] = (0.25, 0.25), overwrite: bool = False) -> None:
-        self.keys = protocol.Keys(settings.robot)
+        self.keys = protocol.Keys(settings.robot, settings.user)  # (its role's tree lane)
         self.stop_event = stop or threading.Event()
         info = {"robot": self.keys.robot, "router": settings.router,
                 "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "format": "jde-nav/1"}
@@ -258,14 +258,16 @@ class Recorder:
         if key == self.keys.sim_alive and alive:
             self.writer.map_wanted = True
 
-    def _reply(self, session: zenoh.Session, key: str, timeout: float = 2.0) -> bytes | None:
-        raw = query_raw(session, key, timeout)
+    def _reply(self, session: zenoh.Session, key: str, timeout: float = 2.0,
+               ask: str | None = None) -> bytes | None:
+        """The reply to a query on ``ask`` (default ``key``), recorded under ``key``."""
+        raw = query_raw(session, ask or key, timeout)
         if raw is not None:
             self.writer.put(REPLY_KIND, key, raw)
         return raw
 
     def _poll_tree(self, session: zenoh.Session) -> None:
-        self._reply(session, self.keys.runtime_tree, timeout=1.0)
+        self._reply(session, self.keys.runtime_tree, timeout=1.0, ask=self.keys.tree)
         if not self._asked_start:  # whatever was there before the recording started
             self._asked_start = True
             self._reply(session, self.keys.stimulus("gradient"))
@@ -328,7 +330,7 @@ class Recorder:
         session = self.source.session
         if session is not None:
             try:
-                self._reply(session, self.keys.runtime_tree, timeout=1.0)
+                self._reply(session, self.keys.runtime_tree, timeout=1.0, ask=self.keys.tree)
                 self._reply(session, self.keys.schema_trace(NAVIGATION), timeout=2.0)
             except zenoh.ZError:
                 pass
