@@ -64,6 +64,7 @@ class PrivateStack:
         if plan.secrets:
             specs = secure.secure_specs(specs, plan.secrets)
         self.supervisor = Supervisor(specs, output=None, log_dir=log_dir or work_dir / "logs",
+                                     vouchers=secure.vouchers(specs) if plan.secrets else None,
                                      preload=(PRELOAD,))
         # jde-eval itself is the evaluator: the role that may reset the simulator.
         settings = secure.as_role(ZenohSettings(router=self.router, robot=robot), plan.secrets,

@@ -33,7 +33,7 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO
+from typing import IO, Protocol
 
 from supervisor.forked import Launcher, Process
 from supervisor.output import LineSink
@@ -101,6 +101,21 @@ class Child:
         return self.process.poll() is None
 
 
+class Vouchers(Protocol):
+    """Who vouches for each launch of a child (the secure stack's one-time tokens,
+    jde_runtime/security/vouching.py): the supervisor only says when it launches and when a
+    launch has ended."""
+
+    def launch(self, name: str) -> dict[str, str]:
+        """The environment entries that tell the child ``name`` its voucher (a path)."""
+
+    def ended(self, name: str) -> None:
+        """``name``'s process has ended: its voucher vouches for nobody from now on."""
+
+    def close(self) -> None:
+        """The supervisor stops: every voucher ends."""
+
+
 class Supervisor:
     """Starts the children, relays their output, notices deaths and stops them all.
 
@@ -112,9 +127,11 @@ class Supervisor:
 
     def __init__(self, specs: list[ProcessSpec], *, output: IO[str] | None = sys.stdout,
                  log_dir: Path | None = None, env: dict[str, str] | None = None,
-                 cwd: Path | None = None, preload: tuple[str, ...] = ()) -> None:
+                 cwd: Path | None = None, preload: tuple[str, ...] = (),
+                 vouchers: Vouchers | None = None) -> None:
         self.specs = specs
         self.preload = preload  # the zygote's ``module:function`` calls (supervisor.zygote)
+        self.vouchers = vouchers  # a one-time token per launch (jde_runtime/security/vouching.py)
         self.cwd = cwd
         self.output = output
         self.log_dir = log_dir
@@ -158,8 +175,9 @@ class Supervisor:
         self.say(f"started {', '.join(f'{c.name} (pid {c.pid})' for c in self.children)}")
 
     def _spawn(self, spec: ProcessSpec) -> Child:
+        vouched = self.vouchers.launch(spec.name) if self.vouchers is not None else {}
         process = self.launcher.launch(spec.name, spec.module, spec.args, self.environment(),
-                                       dict(spec.env), self.cwd)
+                                       dict(spec.env) | vouched, self.cwd)
         child = Child(spec, process)
         child.reader = threading.Thread(target=self._relay, args=(child,),
                                         name=f"relay-{child.name}", daemon=True)
@@ -258,6 +276,8 @@ class Supervisor:
         dead = self.newly_dead()
         now = time.monotonic()
         for child in dead:
+            if self.vouchers is not None:  # the runtime releases the name at once
+                self.vouchers.ended(child.name)
             if on_death is not None:
                 on_death(child)
             self._schedule(child, now)
@@ -331,6 +351,8 @@ class Supervisor:
             if child.process.stdout is not None:
                 child.process.stdout.close()
         self.launcher.close()
+        if self.vouchers is not None:
+            self.vouchers.close()
         return killed
 
     @staticmethod

@@ -129,7 +129,9 @@ class Owners:
         self._lock = threading.Lock()
         self._owners: dict[str, Owner] = {}
 
-    def claim(self, name: str, candidates: list[Owner]) -> Claim:
+    def claim(self, name: str, candidates: list[Owner], vouched_only: bool = False) -> Claim:
+        """Who owns ``name`` after a describe round; ``vouched_only``: a supervisor vouches
+        for this stack's processes, so an unvouched one never owns a name (it is refused)."""
         vouched = [c for c in candidates if c.vouched]
         with self._lock:
             current, replaced = self._owners.get(name), None
@@ -139,14 +141,16 @@ class Owners:
                                for c in candidates)
                 if not current.vouched or not answered:
                     replaced, current = current, None
-            if current is None and candidates:
-                ordered = sorted(vouched or candidates, key=lambda c: (c.started, c.instance))
+            eligible = vouched if vouched or vouched_only else candidates
+            if current is None and eligible:
+                ordered = sorted(eligible, key=lambda c: (c.started, c.instance))
                 current = self._owners[name] = ordered[0]
                 new = True
             else:
                 new = False
             impostors = [c for c in candidates
-                         if current is not None and c.instance != current.instance]
+                         if (current is not None or vouched_only)
+                         and (current is None or c.instance != current.instance)]
             return Claim(current, new, impostors, replaced)
 
     def release(self, name: str) -> Owner | None:
@@ -206,7 +210,7 @@ class ReplyGate:
         if now - self._fetched < TABLE_REFRESH_S:
             return False
         self._fetched = now
-        for _, tree in valid_replies(self._session, self._keys.runtime_tree, TreeReply, 1.0):
+        for _, tree in valid_replies(self._session, self._keys.tree, TreeReply, 1.0):
             self._table = {owner.key: owner.zid for owner in tree.owners}
             return True
         return False

@@ -27,7 +27,8 @@ from jde_runtime.security.identity import (
     candidate,
     replier_zid,
 )
-from jde_runtime.security.vouching import vouched
+from jde_runtime.security.sensor_signing import SensorVerifier
+from jde_runtime.security.vouching import VouchRegistry
 from jde_runtime.transport.query import valid_replies
 from jde_runtime.wire.codec import DropCounter
 from jde_runtime.wire.keys import NAME_PATTERN, OPERATOR, Keys
@@ -49,9 +50,15 @@ class Ownership:
         self.schemas = Owners()
         self.services = Owners()
         self.refused = DropCounter(log, what="message refused for its sender's identity")
-        # The supervisor vouches with the runtime's own password (jde_runtime/security/vouching.py).
-        self._vouch_key = process_credentials()[1]
+        # The supervisor's one-time token per launch (jde_runtime/security/vouching.py).
+        self._vouches = VouchRegistry.from_environment()
         self.refusals = 0
+        # The clock the runtime reads (the command lease runs on it) is checked as schemas
+        # check it (jde_runtime/security/sensor_gate.py): in the secure stack, signed by the
+        # simulator.
+        self._check_clock = process_credentials()[0] is not None
+        self._clock_verifiers: dict[str, SensorVerifier] = {}  # by public key
+        self.forged = DropCounter(log, what="sensor sample")
 
     @property
     def total(self) -> int:
@@ -73,13 +80,13 @@ class Ownership:
             if description.zid and description.zid != zid:
                 log.warning("a describe reply of %s claims session %s but came from %s",
                             name, description.zid, zid)
-            found.append(candidate(description, zid,
-                                   vouched(self._vouch_key, name, description.voucher)))
+            found.append(candidate(description, zid, self._vouches.vouches(
+                name, description.voucher, description.instance)))
         return found
 
     def settle(self, name: str, candidates: list[Owner]) -> Claim:
         """The first process to describe itself under ``name`` owns it; refuse the others."""
-        claim = self.schemas.claim(name, candidates)
+        claim = self.schemas.claim(name, candidates, vouched_only=self._vouches.manages(name))
         if claim.replaced is not None and claim.owner is not None:
             log.warning("schema %s: %s takes the name from %s, %s", name, claim.owner.label(),
                         claim.replaced.label(), "which did not answer (dead)"
@@ -87,6 +94,17 @@ class Ownership:
         for impostor in claim.impostors:
             self.refuse(name, impostor, claim.owner)
         return claim
+
+    def ended(self) -> list[str]:
+        """The names whose vouched owner's launch has ended (the supervisor saw its process
+        exit), released: the process is gone whoever still holds the name's liveliness token."""
+        gone = [owner.name for owner in self.schemas.all() if owner.vouched
+                and owner.description is not None
+                and self._vouches.ended(owner.name, owner.description.voucher)]
+        for name in gone:
+            log.warning("schema %s is gone (the supervisor saw its process end)", name)
+            self.schemas.release(name)
+        return gone
 
     def refuse(self, name: str, impostor: Owner, owner: Owner | None) -> None:
         """Log a process under a name another one owns, and tell it to exit."""
@@ -143,6 +161,26 @@ class Ownership:
             self.refusals += 1
             log.error("IMPOSTOR: a second simulator, %s; the map is %s's", impostor.label(),
                       claim.owner.label() if claim.owner else "?")
+
+    def clock_genuine(self, sample: zenoh.Sample) -> bool:
+        """Whether a clock sample is the simulator's: signed under the public key of the
+        simulator the runtime knows (every sample on the plain loopback stack)."""
+        if not self._check_clock:
+            return True
+        sim = self.services.get(SIM)
+        why = "no simulator known yet"
+        if sim is not None and sim.public_key:
+            verifier = self._clock_verifiers.get(sim.public_key)
+            if verifier is None:
+                verifier = self._clock_verifiers[sim.public_key] = SensorVerifier(
+                    sim.public_key)
+            attachment = sample.attachment
+            why = verifier.check(str(sample.key_expr), sample.payload.to_bytes(),
+                                 attachment.to_bytes() if attachment is not None else b"")
+            if why is None:
+                return True
+        self.forged.drop(str(sample.key_expr), why)
+        return False
 
     # --- the table schemas check replies against -----------------------------------------------
     def service_owners(self) -> list[ServiceOwner]:

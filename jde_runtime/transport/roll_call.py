@@ -51,8 +51,12 @@ class RollCall:
             self._tokens.discard(name)
             log.warning("schema %s is gone (liveliness lost)", name)
             self._owners.release(name)
-            self._arbitrations.forget(name)
-            self._hierarchy.died(name)
+            self.gone(name)
+
+    def gone(self, name: str) -> None:
+        """``name``'s process is gone: forget its arbitration and take it out of the tree."""
+        self._arbitrations.forget(name)
+        self._hierarchy.died(name)
 
     def hello(self, hello: SchemaHello) -> None:
         owner = self._owners.get(hello.name)

@@ -37,6 +37,7 @@ from jde_runtime.security.ownership import Ownership
 from jde_runtime.transport.dispatch import Dispatcher, decode_sample
 from jde_runtime.transport.motor_gate import MotorGate
 from jde_runtime.transport.publishers import Publishers
+from jde_runtime.transport.query_budget import QueryBudget
 from jde_runtime.transport.roll_call import RollCall
 from jde_runtime.transport.tree import TreeAnswers, tree_reply
 from jde_runtime.transport.zenoh_session import (
@@ -106,7 +107,9 @@ class RuntimeService:
         self._worker = threading.Thread(target=self._run, name="runtime-worker", daemon=True)
         self._entities = contextlib.ExitStack()  # every declared entity, undeclared at stop
         self._publishers = Publishers(session, self._entities)
-        self._tree = TreeAnswers(keys.runtime_tree)  # queries answered in batches
+        # In batches, and within each role's budget (jde_runtime/transport/query_budget.py).
+        self._tree = TreeAnswers(keys.runtime_tree, budget=QueryBudget(
+            float(settings["tree_queries_per_s"])))
         self._trimmer = Trimmer()
 
     # --- lifecycle ------------------------------------------------------------------------
@@ -128,7 +131,8 @@ class RuntimeService:
         inputs.add(keys.clock, self._on_clock)
         declare(session.liveliness().declare_subscriber(keys.sim_alive, self._on_sim_alive,
                                                         history=True))
-        declare(session.declare_queryable(keys.runtime_tree, self._on_tree_query))
+        for tree in (keys.runtime_tree, f"{keys.runtime_tree}/*"):  # common key, roles' lanes
+            declare(session.declare_queryable(tree, self._on_tree_query))
         declare(session.liveliness().declare_subscriber(keys.any_schema_alive, self._on_alive,
                                                         history=True))
         declare(session.liveliness().declare_token(keys.runtime_alive))
@@ -208,7 +212,7 @@ class RuntimeService:
 
     def _on_clock(self, sample: zenoh.Sample) -> None:
         clock = decode_sample(Clock, sample, self._drops)
-        if clock is not None:
+        if clock is not None and self._ownership.clock_genuine(sample):
             self._sim_now = clock.stamp
             self._lease.check(clock.stamp, wait=False)  # at every clock (20 ms resolution)
             if self._lockstep is not None and (clock.held or clock.run != self._clock_run):
@@ -266,6 +270,8 @@ class RuntimeService:
                     next_check = time.monotonic() + self._stale_check
                     # after a flood of large messages (jde_runtime.plumbing.memory)
                     self._trimmer.maybe()
+                    for name in self._ownership.ended():  # the supervisor saw it end
+                        self._roll_call.gone(name)
                     self._hierarchy.check_stale(self._schema_now(), time.time(),
                                                 self._stale_periods, self._stale_min_wall)
             except Exception:  # one bad event must not stop the runtime
