@@ -1,8 +1,9 @@
 """BARN benchmark: the navigation stack over the 300 BARN worlds with the published protocol,
 at the Jackal's size, beside DWA's published figures.
 
-    python -m benchmarks.barn_bench [--every N] [--only I ...] [--radius 0.22] [--delay S]
-                                    [--paper] [--no-map] [--write-scenarios DIR]
+    python -m benchmarks.barn_bench [--every N | --only I ... | --sample N --seed S]
+                                    [--radius 0.22 | --jackal] [--delay S] [--paper] [--no-map]
+                                    [--write-scenarios DIR]
 
 Each world runs in the in-process loop (harness.local: the real schemas and hierarchy, the
 simulation in lockstep; deterministic, ~60× real time): start 2.175 m before the obstacle
@@ -10,13 +11,17 @@ field's first column (the data's column −14.5), goal 10 m straight ahead, succ
 1 m of the goal without any contact within 100 s, time = until first within 1 m, score =
 success · OT / clip(T, 2·OT, 8·OT) with OT = the reference path (start → path cells → goal)
 at 2 m/s. The robot is a disc of radius 0.22 m standing in for the 0.508 × 0.430 m Jackal
-(``--radius``); the map is known (the cylinders are in the planner's map) unless
-``--no-map``: the published protocol, the planner's map holds the arena's side walls only and
-the cylinders are seen only by the laser (a scenario's ``known_map:`` in jde-eval's files).
+(``--radius``), or with ``--jackal`` the 0.46 × 0.42 m rectangle of BARN's navigation stack
+(``robot.footprint``: the simulator's body, the planner's inflation, VFF's rectangle and
+guard, the clearances all use the polygon); the map is known (the cylinders are in the
+planner's map) unless ``--no-map``: the published protocol, the planner's map holds the
+arena's side walls only and the cylinders are seen only by the laser (a scenario's
+``known_map:`` in jde-eval's files).
 
-Prints a line per world (outcome, time, OT, score, the drivers' shares), then success,
-collision and timeout rates (timeout = not there within 100 s, including runs Navigation
-gave up as stuck) and the mean score, beside DWA's published 0.88 / 0.05 / 0.07 / 0.17
+Prints a line per world (outcome, time, OT, score, the drivers' shares), the figures per
+band of difficulty (BARN's worlds are ranked: 0-99 easy, 100-199 medium, 200-299 hard),
+then success, collision and timeout rates (timeout = not there within 100 s, including runs
+Navigation gave up as stuck) and the mean score, beside DWA's published 0.88 / 0.05 / 0.07 / 0.17
 (Perille et al. 2020, 500 runs on 50 worlds). ``--paper`` also runs the paper's hierarchy
 (Follow-Gradient and VFF only) in the same run, as a baseline. ``--write-scenarios DIR``
 writes the maps and a jde-eval scenario file (``DIR/barn.yaml``) instead, to run the
@@ -40,11 +45,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks.barn_worlds import (
     JACKAL,
+    JACKAL_FOOTPRINT,
     JACKAL_RADIUS,
     SUCCESS_RADIUS,
     TIME_LIMIT,
     BarnWorld,
     load_worlds,
+    robot_section,
     write_map,
     write_scenarios,
 )
@@ -77,7 +84,7 @@ class Outcome:
     reason: str  # Navigation's phase/reason, "collision" or "late"
     shares: dict[str, float]  # driver → share of the samples
     wall_s: float
-    clearance: float  # m, least laser range minus the robot radius over the run
+    clearance: float  # m, least room from the body's edge to a laser echo over the run
 
 
 def run_world(runtime: LocalRuntime, world: BarnWorld, maps: Path, no_map: bool = False
@@ -101,7 +108,7 @@ def run_world(runtime: LocalRuntime, world: BarnWorld, maps: Path, no_map: bool 
                    barn_score(success, time_s, world.optimal_time), reason,
                    {name: count / total for name, count in owners.items()},
                    time.perf_counter() - began,
-                   run.min_clearance(runtime.sim.config.robot.radius))
+                   run.min_clearance())
 
 
 def summary(outcomes: list[Outcome]) -> dict[str, float]:
@@ -115,10 +122,10 @@ def summary(outcomes: list[Outcome]) -> dict[str, float]:
 
 def run_all(worlds: list[BarnWorld], radius: float, delay: float, maps: Path,
             overrides: dict[str, list[str]] | None = None, verbose: bool = True,
-            no_map: bool = False) -> list[Outcome]:
+            no_map: bool = False, footprint: list[list[float]] | None = None) -> list[Outcome]:
     nodes = {name: list(values) for name, values in (overrides or {}).items()}
     nodes.setdefault("navigation", []).insert(0, f"trace_dir={maps / 'traces'}")
-    runtime = LocalRuntime.registered(overrides=nodes, robot={"radius": radius},
+    runtime = LocalRuntime.registered(overrides=nodes, robot=robot_section(radius, footprint),
                                       command_delay_s=delay)
     outcomes = []
     for world in worlds:
@@ -133,6 +140,25 @@ def run_all(worlds: list[BarnWorld], radius: float, delay: float, maps: Path,
                   f"  ({outcome.wall_s:.1f} s wall)",
                   flush=True)
     return outcomes
+
+
+BANDS = (("easy", 0, 100), ("medium", 100, 200), ("hard", 200, 300))  # world index ranges
+
+
+def print_bands(outcomes: list[Outcome], clearance: float) -> None:
+    """Success, contacts, near misses (below ``clearance`` m), T / OT and score per band."""
+    for band, low, high in BANDS:
+        some = [o for o in outcomes if low <= o.index < high]
+        if not some:
+            continue
+        ok = [o for o in some if o.success]
+        row = summary(some)
+        ratio = np.mean([o.time_s / o.optimal_s for o in ok]) if ok else math.nan
+        print(f"  {band:7} {len(some):3d} worlds: success {row['success']:.3f}  contact "
+              f"{sum(o.collision for o in some)}  near misses "
+              f"{sum(o.clearance < clearance for o in some)}  least clearance "
+              f"{min(o.clearance for o in some):6.3f} m  T/OT {ratio:.2f}  "
+              f"score {row['score']:.3f}")
 
 
 def print_table(rows: dict[str, dict[str, float]], count: int) -> None:
@@ -150,9 +176,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--every", type=int, default=1, metavar="N",
                         help="run every N-th world (default 1: all 300)")
     parser.add_argument("--only", type=int, nargs="+", metavar="I", help="these worlds only")
+    parser.add_argument("--sample", type=int, metavar="N",
+                        help="N worlds drawn at random (with --seed), in index order")
+    parser.add_argument("--seed", type=int, default=0,
+                        help="seed of --sample (default %(default)s)")
     parser.add_argument("--radius", type=float, default=JACKAL_RADIUS,
                         help=f"robot radius, m (default {JACKAL_RADIUS}: the disc standing in "
                              f"for the {JACKAL[0]} × {JACKAL[1]} m Jackal)")
+    parser.add_argument("--jackal", action="store_true",
+                        help="the robot is the 0.46 × 0.42 m rectangle (robot.footprint), "
+                             "not the disc")
     parser.add_argument("--delay", type=float, default=0.0,
                         help="motor command delay, sim s (default 0), like the transport's")
     parser.add_argument("--paper", action="store_true",
@@ -168,8 +201,10 @@ def main(argv: list[str] | None = None) -> int:
                         help="write the maps and DIR/barn.yaml for jde-eval, run nothing")
     parser.add_argument("-q", "--quiet", action="store_true", help="no line per world")
     args = parser.parse_args(argv)
-    if args.every < 1 or not args.radius > 0 or args.delay < 0:
-        parser.error("need --every >= 1, --radius > 0 and --delay >= 0")
+    if args.every < 1 or not args.radius > 0 or args.delay < 0 or (
+            args.sample is not None and args.sample < 1):
+        parser.error("need --every >= 1, --sample >= 1, --radius > 0 and --delay >= 0")
+    footprint = JACKAL_FOOTPRINT if args.jackal else None
     try:
         worlds = load_worlds()
     except FileNotFoundError as error:
@@ -180,26 +215,34 @@ def main(argv: list[str] | None = None) -> int:
         if bad:
             parser.error(f"no world {bad[0]} (0..{len(worlds) - 1})")
         worlds = [worlds[i] for i in args.only]
+    elif args.sample:
+        picked = np.random.default_rng(args.seed).choice(len(worlds), min(args.sample,
+                                                                         len(worlds)), False)
+        worlds = [worlds[i] for i in sorted(picked)]
     else:
         worlds = worlds[::args.every]
     if args.write_scenarios:
-        print(f"wrote {write_scenarios(worlds, args.write_scenarios, args.radius, args.no_map)}")
+        written = write_scenarios(worlds, args.write_scenarios, args.radius, args.no_map,
+                                  footprint)
+        print(f"wrote {written}")
         return 0
     rows: dict[str, dict[str, float]] = {}
     with tempfile.TemporaryDirectory(prefix="barn-") as scratch:
         maps = Path(scratch)
         began = time.perf_counter()
-        print(f"== jde-nav, {len(worlds)} worlds, radius {args.radius} m, delay {args.delay} s, "
+        body = f"footprint {JACKAL_FOOTPRINT}" if args.jackal else f"radius {args.radius} m"
+        print(f"== jde-nav, {len(worlds)} worlds ({' '.join(str(w.index) for w in worlds)}), "
+              f"{body}, delay {args.delay} s, "
               + ("no prior map" if args.no_map else "the map known"))
         ours = run_all(worlds, args.radius, args.delay, maps, verbose=not args.quiet,
-                       no_map=args.no_map)
+                       no_map=args.no_map, footprint=footprint)
         rows["jde-nav"] = summary(ours)
         wall = time.perf_counter() - began
         if args.paper:
             print("== the paper's hierarchy (Follow-Gradient + VFF)")
             rows["paper's schemas as landed (same run)"] = summary(
                 run_all(worlds, args.radius, args.delay, maps, PAPER, not args.quiet,
-                        args.no_map))
+                        args.no_map, footprint))
     rows["DWA, published (50 worlds)"] = DWA
     print_table(rows, len(worlds))
     failed = Counter(o.reason for o in ours if not o.success)
@@ -212,6 +255,8 @@ def main(argv: list[str] | None = None) -> int:
     clearances = [o.clearance for o in ours]
     print(f"least clearance {min(clearances):.3f} m; near misses (below {args.clearance:g} m) "
           f"{sum(c < args.clearance for c in clearances)} of {len(ours)}")
+    print("per band:")
+    print_bands(ours, args.clearance)
     return 0
 
 

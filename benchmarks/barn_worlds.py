@@ -43,6 +43,14 @@ TIME_LIMIT = 100.0  # s
 OPTIMAL_SPEED = 2.0  # m/s, the protocol's reference speed
 JACKAL = (0.508, 0.430)  # m, length × width of the Jackal
 JACKAL_RADIUS = 0.22  # m: the disc we simulate (the issue's circular stand-in)
+# The Jackal as BARN's navigation stack models it, 0.46 × 0.42 m round its centre: the
+# polygon footprint (robot.footprint) in place of the disc.
+JACKAL_FOOTPRINT = [[0.23, 0.21], [-0.23, 0.21], [-0.23, -0.21], [0.23, -0.21]]
+
+
+def robot_section(radius: float, footprint: list[list[float]] | None = None) -> dict:
+    """The scenario files' and the in-process loop's ``robot:``: the disc, or the polygon."""
+    return {"radius": radius, **({"footprint": footprint} if footprint else {})}
 
 
 def data_file() -> Path:
@@ -157,14 +165,15 @@ def write_solid_map(cells: np.ndarray, stem: str, directory: Path, resolution: f
 
 
 def write_scenarios(worlds: list[BarnWorld], directory: Path, radius: float,
-                    no_map: bool = False) -> Path:
+                    no_map: bool = False, footprint: list[list[float]] | None = None) -> Path:
     """The maps and ``directory/barn.yaml``; ``no_map``: the planner is given the arena
-    only (the published protocol), the cylinders are seen by the laser."""
+    only (the published protocol), the cylinders are seen by the laser; ``footprint``: the
+    robot is that polygon rather than the disc of ``radius``."""
     entries = [scenario_entry(world, write_map(world, directory).name,
                               write_map(world, directory, arena_only=True).name
                               if no_map else "") for world in worlds]
     path = directory / "barn.yaml"
-    text = yaml.safe_dump({"robot": {"radius": radius}, "scenarios": entries},
+    text = yaml.safe_dump({"robot": robot_section(radius, footprint), "scenarios": entries},
                           sort_keys=False, default_flow_style=None)
     path.write_text("# BARN worlds (benchmarks/barn_bench.py --write-scenarios): jde-eval "
                     f"{path.name} --json barn.json\n" + text)

@@ -134,7 +134,7 @@ def run_local(runtime: LocalRuntime, scenario: Scenario, robot_radius: float) ->
                               route.route_array())
     stamps = np.array([p.stamp for p in run.poses])
     return Result(scenario.name, run.status.phase, run.status.reason, figures,
-                  run.min_clearance(robot_radius), len(run.collisions),
+                  run.min_clearance(), len(run.collisions),
                   overshoot(run.xy, scenario.goal, scenario.success_radius),
                   wall_clearance(scenario, run.xy, robot_radius),
                   mover_gap(scenario, stamps, run.xy, robot_radius))

@@ -124,7 +124,7 @@ def run_local(path: Path, overrides: dict[str, list[str]] | None = None) -> list
     records = []
     for scenario in scenario_set.scenarios:
         began = time.perf_counter()
-        item = evaluate_local(runtime, scenario, scenario_set.robot_radius)
+        item = evaluate_local(runtime, scenario)
         records.append(item)
         ok = item["reached"] and not item["collisions"]
         print(f"  {item['name']:20} {'ok  ' if ok else 'FAIL'}"

@@ -16,18 +16,17 @@ from services.eval_records import record
 from simulator.scenario import Scenario
 
 
-def evaluate_local(runtime: LocalRuntime, scenario: Scenario,
-                   robot_radius: float) -> dict[str, Any]:
+def evaluate_local(runtime: LocalRuntime, scenario: Scenario) -> dict[str, Any]:
     """The record of one scenario run in ``runtime`` (time from the goal to Navigation's
     outcome, or the timeout)."""
     run = navigate(runtime, scenario.map_path, scenario.start, scenario.goal,
                    scenario.timeout_s, scenario.obstacles, scenario.known_map_path)
-    metrics = RunMetrics(robot_radius)
+    metrics = RunMetrics()
     for pose in run.poses:
         metrics.add_pose(pose.stamp, pose.x, pose.y, pose.v, pose.controller, pose.collisions)
     for _, nearest in run.clearances:
         if math.isfinite(nearest):
-            metrics.add_scan(nearest)
+            metrics.add_clearance(nearest)
     status = run.status
     position = metrics.position
     arrived = status.phase == "arrived" and position is not None

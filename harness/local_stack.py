@@ -1,6 +1,6 @@
 """The navigation stack in one process (:class:`harness.local.LocalRuntime`) and an
 operator-side helper mirroring :mod:`harness.stack`: reset, send a goal, run to the outcome,
-and keep what an observer would have recorded (poses, nearest laser echoes, collisions).
+and keep what an observer would have recorded (poses, clearances from the laser, collisions).
 
     runtime = LocalRuntime.registered(overrides={"follow-gradient": ["vicinity=3"]})
     run = navigate(runtime, "office", (2.0, 12.25, 0.0), (10.0, 12.25), timeout_s=60.0)
@@ -17,6 +17,7 @@ import numpy as np
 
 from harness.local import LocalRuntime
 from jde_runtime.protocol import Collision, LaserScan, Pose
+from navigation.footprint import Footprint
 from schemas.messages import NavigationStatus, RunTrace
 from simulator.engine import reset_request
 from simulator.protocol import MoverSpec
@@ -30,7 +31,7 @@ _goal_ids = itertools.count(1)
 class LocalRun:
     status: NavigationStatus
     poses: list[Pose]
-    clearances: list[tuple[float, float]]  # (stamp s, nearest laser echo m)
+    clearances: list[tuple[float, float]]  # (stamp s, m from the body's edge to an echo)
     collisions: list[Collision]
     trace: RunTrace | None
     goal_id: int
@@ -43,9 +44,9 @@ class LocalRun:
     def owners(self) -> list[str]:
         return [p.controller for p in self.poses]
 
-    def min_clearance(self, robot_radius: float) -> float:
+    def min_clearance(self) -> float:
         """m between the robot's edge and the nearest laser echo over the run."""
-        return min((d for _, d in self.clearances), default=math.inf) - robot_radius
+        return min((d for _, d in self.clearances), default=math.inf)
 
 
 def navigate(runtime: LocalRuntime, map_name: str, start: tuple[float, float, float],
@@ -59,11 +60,12 @@ def navigate(runtime: LocalRuntime, map_name: str, start: tuple[float, float, fl
     poses = runtime.record(keys.pose)
     collisions = runtime.record(keys.collision)
     clearances: list[tuple[float, float]] = []
+    body = runtime.sim.config.robot
+    footprint = Footprint.of(body.radius, body.footprint)
 
     def on_scan(scan: LaserScan) -> None:
-        ranges = scan.ranges_array()
-        echoes = ranges[ranges < scan.range_max]
-        clearances.append((scan.stamp, float(echoes.min()) if echoes.size else math.inf))
+        clearances.append((scan.stamp, footprint.scan_clearance(
+            scan.ranges_array(), scan.angle_min, scan.angle_increment, scan.range_max)))
 
     runtime.tap(keys.laser, on_scan)
     statuses = runtime.record(keys.schema_status("navigation"))

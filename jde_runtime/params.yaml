@@ -33,6 +33,10 @@ robot:                         # the robot's body, one description for every nod
                                #    miss in jde-eval's summary
   clearance_open: 0.10         # m, the planner's inflation where space allows (it falls back to
                                #    clearance when that closes every way)
+  footprint: []                # the body's corners, [[x, y], ...] m in the robot frame (x ahead,
+                               #    y left; a convex polygon round the centre of rotation and
+                               #    the laser), e.g. BARN's Jackal [[0.23, 0.21], [-0.23, 0.21],
+                               #    [-0.23, -0.21], [0.23, -0.21]]; [] = the disc of radius
 
 # Allowed values, machine-read by jde_runtime/params.py (each file declares its own nodes'):
 # "LOW..HIGH UNIT" (both ends included) or "A|B UNIT"; no unit = dimensionless. A --param or

@@ -5,7 +5,9 @@ also sees as ``robot.<key>`` entries of its own parameters (:func:`jde_runtime.p
 node_params`), so ``--param robot.radius=0.22`` or a ``--params`` file changes it for one
 process and a scenario file's ``robot:`` for the whole stack. The simulator builds its body
 from it; the schemas derive what depends on it (the planner's inflation, VFF's security
-rectangle and speed guard, speed limits, the least clearance). The body is a disc.
+rectangle and speed guard, speed limits, the least clearance). The body is a disc of
+``radius``, or, when ``footprint`` lists the corners of a convex polygon (m, robot frame: x
+ahead, y to the left, the centre of rotation and the laser at the origin), that polygon.
 """
 
 from __future__ import annotations
@@ -32,13 +34,41 @@ class RobotSpec:
     # the drivers keep it; a run below it is a near miss in jde-eval's summary) ...
     clearance: float = 0.05
     clearance_open: float = 0.10  # m: ... and where space allows
+    # The body's corners, a convex polygon around the origin (() = the disc of ``radius``).
+    footprint: tuple[tuple[float, float], ...] = ()
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "footprint", _polygon(self.footprint))
         for item in dataclasses.fields(self):
             value = getattr(self, item.name)
+            if item.name == "footprint":
+                continue
             if isinstance(value, bool) or not isinstance(value, (int, float)) \
                     or not math.isfinite(value) or value <= 0:
                 raise ValueError(f"robot.{item.name} must be a number > 0, got {value!r}")
+
+    @property
+    def outer_radius(self) -> float:
+        """m, the circle round the body (the room it sweeps turning in place)."""
+        if not self.footprint:
+            return self.radius
+        return max(math.hypot(x, y) for x, y in self.footprint)
+
+    @property
+    def front(self) -> float:
+        """m from the centre to the body's front."""
+        return max((x for x, _ in self.footprint), default=self.radius)
+
+    @property
+    def back(self) -> float:
+        """m from the centre to the body's back."""
+        return -min((x for x, _ in self.footprint), default=-self.radius)
+
+    @property
+    def half_width(self) -> float:
+        """m from the centre to the body's farther side: what a gap must leave room for on
+        each side of a robot driving through it along its heading."""
+        return max((abs(y) for _, y in self.footprint), default=self.radius)
 
     @classmethod
     def keys(cls) -> tuple[str, ...]:
@@ -70,3 +100,33 @@ def prefixed(section: Mapping[str, Any]) -> dict[str, Any]:
 def overrides(section: Mapping[str, Any]) -> list[str]:
     """``--param`` values (``robot.radius=0.2``) that give every node this robot."""
     return [f"{PREFIX}{key}={value!r}" for key, value in section.items()]
+
+
+def _polygon(corners: Any) -> tuple[tuple[float, float], ...]:
+    """``corners`` as a counter-clockwise tuple of (x, y), or ValueError: at least three
+    finite corners of a convex polygon with the origin strictly inside."""
+    where = "robot.footprint must be [] or a list of [x, y] corners (m)"
+    if not isinstance(corners, (list, tuple)):
+        raise ValueError(f"{where}, got {corners!r}")
+    points = []
+    for corner in corners:
+        if not isinstance(corner, (list, tuple)) or len(corner) != 2 or not all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                for v in corner):
+            raise ValueError(f"{where}, got the corner {corner!r}")
+        points.append((float(corner[0]), float(corner[1])))
+    if not points:
+        return ()
+    if len(points) < 3:
+        raise ValueError(f"{where}: at least 3 corners, got {len(points)}")
+    turns = [(bx - ax) * (cy - by) - (by - ay) * (cx - bx) for (ax, ay), (bx, by), (cx, cy)
+             in zip(points, points[1:] + points[:1], points[2:] + points[:2], strict=True)]
+    if not (all(t > 0 for t in turns) or all(t < 0 for t in turns)):
+        raise ValueError("robot.footprint must be a convex polygon, its corners in order")
+    if turns[0] < 0:
+        points.reverse()
+    # The origin (centre of rotation, laser) left of every counter-clockwise edge.
+    if not all((bx - ax) * -ay - (by - ay) * -ax > 0
+               for (ax, ay), (bx, by) in zip(points, points[1:] + points[:1], strict=True)):
+        raise ValueError("robot.footprint must have the robot's centre (0, 0) inside")
+    return tuple(points)

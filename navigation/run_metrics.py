@@ -29,15 +29,15 @@ class RunMetrics:
 
     Driving time is the sim time during which a schema's command was applied (the pose's
     controller is a schema name); ``vff_fraction`` is VFF's share of it. Clearance is the
-    smallest laser range minus the robot radius, so it covers the laser's field of view.
+    least room between the body's edge and a laser echo (:meth:`navigation.footprint.
+    Footprint.scan_clearance`), so it covers the laser's field of view.
     """
 
-    robot_radius: float  # m
     path_length: float = 0.0  # m
     peak_speed: float = 0.0  # m/s, largest |v|
     driving_s: float = 0.0  # s, sim time
     vff_s: float = 0.0  # s, sim time
-    min_range: float = math.inf  # m, smallest laser range seen
+    min_clearance: float = math.inf  # m, least room from the body to an echo seen
     collisions: int = 0  # total since the reset, from the last pose
     # Contacts that began while the robot stood still (|v| and the previous |v| below
     # STANDING_SPEED): hit by a mover it could not get away from. Counted apart, never
@@ -69,9 +69,9 @@ class RunMetrics:
         self.collisions = max(self.collisions, collisions)
         self.poses += 1
 
-    def add_scan(self, min_range: float) -> None:
-        """The smallest range of one scan, m."""
-        self.min_range = min(self.min_range, min_range)
+    def add_clearance(self, clearance: float) -> None:
+        """The least room (m) from the body's edge to an echo of one scan."""
+        self.min_clearance = min(self.min_clearance, clearance)
 
     @property
     def position(self) -> tuple[float, float] | None:
@@ -79,7 +79,7 @@ class RunMetrics:
 
     def summary(self, time_s: float) -> dict[str, float | int | None]:
         """The record's figures for a run of ``time_s`` sim seconds (None = not measured)."""
-        clearance = self.min_range - self.robot_radius if math.isfinite(self.min_range) else None
+        clearance = self.min_clearance if math.isfinite(self.min_clearance) else None
         return {
             "time_s": round(time_s, 3),
             "path_length_m": round(self.path_length, 3),

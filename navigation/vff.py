@@ -19,6 +19,7 @@ import numpy as np
 
 from navigation.detour import detour_heading
 from navigation.follow import DriveParams, brake, field_direction, fuzzy_drive, wrap_angle
+from navigation.footprint import as_corners, body_gap, extents, outer_radius
 from navigation.grid import Origin, inside, world_to_cell
 
 
@@ -37,14 +38,19 @@ class SecurityArea:
 class SpeedGuard:
     """How :func:`guarded_speed` keeps the robot off the echoes."""
 
-    radius: float  # m, the robot's real radius
+    radius: float  # m, the robot's real radius (a polygon's half width: its detour corridors)
     margin: float  # m kept between the robot's edge and any echo
     decel: float  # m/s², braking assumed (below the base's own)
     reaction_s: float  # s before braking starts (an iteration plus transport latency)
+    footprint: tuple[tuple[float, float], ...] = ()  # the polygon's corners; () = the disc
 
     def __post_init__(self) -> None:
         if self.radius < 0 or self.margin < 0 or self.decel <= 0 or self.reaction_s < 0:
             raise ValueError("need radius, margin, reaction_s >= 0 and decel > 0")
+
+    @functools.cached_property
+    def corners(self) -> np.ndarray:
+        return as_corners(self.footprint)
 
 
 GUARD_SCALES = (1.0, 0.7, 0.45, 0.25, 0.1)  # fractions of V tried, fastest first
@@ -56,14 +62,18 @@ def guarded_speed(points: np.ndarray, v: float, w: float, guard: SpeedGuard) -> 
     stopping arc — ``v`` for ``reaction_s`` then braking at ``decel``, turning at ``w``
     (rad/s) — keeps the robot centre at least radius + margin from every robot-frame echo
     of ``points`` (m), or, when an echo is already closer than that, no closer than the
-    nearest echo is now (sliding along a wall is allowed, approaching it is not). A round
-    robot turning in place touches nothing, so V = 0 is always safe: VFF may stop, never
-    drive into what it sees. Reversing (v ≤ 0) is not guarded."""
+    nearest echo is now (sliding along a wall is allowed, approaching it is not). For a
+    polygon the test is the body's edge (:func:`navigation.footprint.body_gap`) at each pose
+    of the arc, turned with it. A round robot turning in place touches nothing, so V = 0 is
+    always safe: VFF may stop, never drive into what it sees (a polygon's corners sweep its
+    outer circle as it turns in place). Reversing (v ≤ 0) is not guarded."""
     points = _as_points(points)
     if v <= 0.0 or not len(points):
         return v
-    return _guarded_speed(points, float(v), float(w), float(guard.radius + guard.margin),
-                          float(guard.reaction_s), float(guard.decel))
+    # m per radian turned the body's edge moves (0: a disc's does not)
+    sweep = outer_radius(guard.corners, 0.0)
+    return _guarded_speed(points, float(v), float(w), guard.corners, float(guard.radius), sweep,
+                          float(guard.margin), float(guard.reaction_s), float(guard.decel))
 
 
 @dataclass(frozen=True)
@@ -122,16 +132,21 @@ class VffParams:
                                         "clearance_stop", "clearance_slow", "v_close",
                                         "memory_s", "memory_cell", "hold_s",
                                         "way_half_width")}
+        footprint = tuple(map(tuple, mapping.get("robot_footprint", ())))
         guard = SpeedGuard(radius=mapping["robot_radius"], margin=mapping["guard_margin"],
-                           decel=mapping["guard_decel"], reaction_s=mapping["guard_reaction_s"])
+                           decel=mapping["guard_decel"], reaction_s=mapping["guard_reaction_s"],
+                           footprint=footprint)
         contact, contact_guard = None, None
         if "contact_margin" in mapping:
-            edge = mapping["robot_radius"] + mapping["contact_margin"]
-            contact = SecurityArea(front=edge, back=edge, half_width=edge)
+            margin = mapping["contact_margin"]
+            front, back, side = extents(guard.corners, mapping["robot_radius"])
+            contact = SecurityArea(front=front + margin, back=back + margin,
+                                   half_width=side + margin)
             contact_guard = SpeedGuard(radius=mapping["robot_radius"],
                                        margin=float(mapping.get("arc_margin", 0.0)),
                                        decel=mapping["guard_decel"],
-                                       reaction_s=mapping["guard_reaction_s"])
+                                       reaction_s=mapping["guard_reaction_s"],
+                                       footprint=footprint)
         return cls(security=security, guard=guard, drive=DriveParams.from_params(mapping),
                    front_min=float(mapping.get("security_front_min", 0.0)), contact=contact,
                    ignore_mapped=bool(mapping.get("ignore_mapped", False)),
@@ -365,27 +380,31 @@ def _echo_points(ranges, directions, range_max):
 
 
 @numba.njit(cache=True)
-def _guarded_speed(points, v, w, body, reaction_s, decel):
+def _guarded_speed(points, v, w, corners, radius, sweep, margin, reaction_s, decel):
     now = np.empty(points.shape[0])
     for i in range(points.shape[0]):
-        now[i] = math.hypot(points[i, 0], points[i, 1])
-    keep = min(body, now.min()) - 1e-3
+        now[i] = body_gap(points[i, 0], points[i, 1], corners, radius)
+    keep = min(margin, now.min()) - 1e-3
     for scale in GUARD_SCALES:
         u = v * scale
         travel = u * reaction_s + u * u / (2.0 * decel)  # m until standstill
         curvature = w / u
+        reach = travel * (1.0 + sweep * abs(curvature))
         closest = math.inf
         for i in range(points.shape[0]):
-            if not now[i] < keep + travel + 1e-3:
+            if not now[i] < keep + reach + 1e-3:
                 continue
             for k in range(1, GUARD_SAMPLES + 1):  # poses along the stopping arc
                 d = travel * k / GUARD_SAMPLES
                 if abs(curvature) < 1e-6:
-                    x, y = d, 0.0
+                    x, y, heading = d, 0.0, 0.0
                 else:
                     heading = curvature * d
                     x, y = math.sin(heading) / curvature, (1.0 - math.cos(heading)) / curvature
-                closest = min(closest, math.hypot(points[i, 0] - x, points[i, 1] - y))
+                dx, dy = points[i, 0] - x, points[i, 1] - y
+                c, s = math.cos(heading), math.sin(heading)
+                closest = min(closest, body_gap(c * dx + s * dy, c * dy - s * dx, corners,
+                                                radius))
         if closest >= keep:  # inf: no echo near enough to matter
             return u
     return 0.0

@@ -16,30 +16,48 @@ from typing import Any
 from jde_runtime.robot import RobotSpec
 from navigation._params import from_mapping
 from navigation.follow import FollowParams
+from navigation.footprint import Footprint
 from navigation.giveway import GiveWayParams
 from navigation.gradient import GradientParams
 from navigation.vff import VffParams
 from schemas.rectangle import security_sizes
 
 
-def planner_params(params: Mapping[str, Any], margin: float | None = None) -> GradientParams:
-    """Build-Gradient's planner: cells closer than robot.radius + ``inflation_margin`` (or
-    ``margin``; at least robot.clearance) m to an occupied cell are impassable."""
+def body_footprint(robot: RobotSpec) -> Footprint:
+    """The robot's body for the geometry (the disc, or the polygon of robot.footprint)."""
+    return Footprint.of(robot.radius, robot.footprint)
+
+
+def planner_params(params: Mapping[str, Any], margin: float | None = None,
+                   reach: float | None = None) -> GradientParams:
+    """Build-Gradient's planner: cells closer than ``reach`` (default the body's outer radius:
+    room to turn anywhere) + ``inflation_margin`` (or ``margin``; at least robot.clearance) m
+    to an occupied cell are impassable."""
     robot = RobotSpec.from_params(params)
     extra = max(float(params["inflation_margin"] if margin is None else margin),
                 robot.clearance)
-    return GradientParams.from_params({**params, "robot_radius": robot.radius + extra})
+    body = robot.outer_radius if reach is None else reach
+    return GradientParams.from_params({**params, "robot_radius": body + extra})
 
 
 def planner_choices(params: Mapping[str, Any]) -> list[GradientParams]:
-    """Build-Gradient's planners in the order it tries them: the inflation where space allows
-    (robot.radius + the larger of ``inflation_margin`` and robot.clearance_open), then, when
-    that closes every way (or the start or the goal inside it), the clutter's floor
-    (robot.radius + robot.clearance)."""
+    """Build-Gradient's planners in the order it tries them, each when the one before closes
+    every way (or has the start or the goal inside it): the inflation where space allows (the
+    body's outer radius + the larger of ``inflation_margin`` and robot.clearance_open), the
+    clutter's floor (outer radius + robot.clearance) and, for a body longer or wider than its
+    half width (a polygon), its half width + robot.clearance: a gap the robot passes along
+    its heading but could not turn round in (VFF's guard and rectangle, which know the
+    polygon, keep it off the sides). A disc has the first two only."""
     robot = RobotSpec.from_params(params)
-    wide = planner_params(params, max(float(params["inflation_margin"]), robot.clearance_open))
-    tight = planner_params(params, robot.clearance)
-    return [wide] if tight.robot_radius >= wide.robot_radius else [wide, tight]
+    choices = [planner_params(params, max(float(params["inflation_margin"]),
+                                          robot.clearance_open)),
+               planner_params(params, robot.clearance),
+               planner_params(params, robot.clearance, robot.half_width)]
+    kept = choices[:1]
+    for choice in choices[1:]:
+        if choice.robot_radius < kept[-1].robot_radius:
+            kept.append(choice)
+    return kept
 
 
 def _speed_limits(params: Mapping[str, Any], robot: RobotSpec) -> dict[str, Any]:
@@ -56,29 +74,30 @@ def follow_params(params: Mapping[str, Any]) -> FollowParams:
 def vff_params(params: Mapping[str, Any]) -> VffParams:
     """VFF: the security rectangle (the body plus ``security_front_reach`` ahead,
     ``security_back_reach`` behind and ``security_side_margin`` to the sides), the speed guard
-    (the body's radius, braking at most the base's; its margin and the stopping arc's at least
-    the robot's least clearance), the way along the attraction (the body's width) and the top
-    speeds within the robot's."""
+    (the body, disc or polygon, braking at most the base's; its margin and the stopping arc's
+    at least the robot's least clearance), the way along the attraction (the body's width)
+    and the top speeds within the robot's."""
     robot = RobotSpec.from_params(params)
     derived = {
         "guard_margin": max(float(params["guard_margin"]), robot.clearance),
         "arc_margin": max(float(params["arc_margin"]), robot.clearance),
         **security_sizes(params),
-        "robot_radius": robot.radius,
+        "robot_radius": robot.half_width, "robot_footprint": robot.footprint,
         "guard_decel": min(float(params["guard_decel"]), robot.brake),
-        "way_half_width": robot.radius + float(params["way_margin"]),
-        "security_front_min": robot.radius + float(params["security_front_min_reach"]),
+        "way_half_width": robot.half_width + float(params["way_margin"]),
+        "security_front_min": robot.front + float(params["security_front_min_reach"]),
         **_speed_limits(params, robot),
     }
     return VffParams.from_params({**params, **derived})
 
 
 def give_way_params(params: Mapping[str, Any]) -> GiveWayParams:
-    """Give-Way: the robot's radius and accelerations, its top speeds within the robot's, its
-    room to the walls at least the robot's least clearance."""
+    """Give-Way: the robot's outer radius (a polygon is the circle round it: a mover may come
+    from any side) and accelerations, its top speeds within the robot's, its room to the
+    walls at least the robot's least clearance."""
     robot = RobotSpec.from_params(params)
     return from_mapping(GiveWayParams, {
-        **params, "radius": robot.radius,
+        **params, "radius": robot.outer_radius,
         "static_margin": max(float(params["static_margin"]), robot.clearance),
         "accel": robot.accel, "brake": robot.brake,
         "angular_accel": robot.angular_accel, **_speed_limits(params, robot),

@@ -1,6 +1,6 @@
 """VFF's security rectangle in the robot description's terms (:mod:`jde_runtime.robot`): the
-body plus ``security_front_reach`` ahead, ``security_back_reach`` behind and
-``security_side_margin`` to each side. Kept apart from :mod:`schemas.body` so that a viewer
+body (a polygon's box) plus ``security_front_reach`` ahead, ``security_back_reach`` behind
+and ``security_side_margin`` to each side. Kept apart from :mod:`schemas.body` so that a viewer
 draws it from VFF's described parameters without loading the navigation algorithms."""
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from jde_runtime.robot import RobotSpec
 def security_sizes(params: Mapping[str, Any]) -> dict[str, float]:
     """``security_front``, ``security_back`` and ``security_half_width``: m from the robot's
     centre, from VFF's parameters (its reaches and the ``robot.*`` entries)."""
-    radius = RobotSpec.from_params(params).radius
-    return {"security_front": radius + float(params["security_front_reach"]),
-            "security_back": radius + float(params["security_back_reach"]),
-            "security_half_width": radius + float(params["security_side_margin"])}
+    robot = RobotSpec.from_params(params)
+    return {"security_front": robot.front + float(params["security_front_reach"]),
+            "security_back": robot.back + float(params["security_back_reach"]),
+            "security_half_width": robot.half_width + float(params["security_side_margin"])}

@@ -23,6 +23,7 @@ from typing import Any
 
 from jde_runtime import acl
 from jde_runtime.zenoh_session import ZenohSettings
+from navigation.footprint import Footprint
 from services import secure
 from services.evaluate import (
     EXIT_INTERRUPTED,
@@ -48,8 +49,8 @@ class StackPlan:
     rate: float
     params: str | None
     verbose: bool
-    robot_radius: float  # m: the scenario file's, else the parameters'
-    body: dict[str, float]  # the scenario file's robot: section, for every process
+    footprint: Footprint  # the body: the scenario file's, else the parameters'
+    body: dict[str, Any]  # the scenario file's robot: section, for every process
     goal_timeout_s: float  # s sim, Navigation's own limit beyond every scenario's
     router: str | None = None  # one stack only: its router endpoint (default a free port)
     secrets: str | None = None  # `jde secrets` directory: each process under its role
@@ -82,7 +83,7 @@ class PrivateStack:
         # jde-eval itself is the evaluator: the role that may reset the simulator.
         settings = secure.as_role(ZenohSettings(router=self.router, robot=robot), plan.secrets,
                                   acl.SIM_CONTROL_ROLE)
-        self.evaluation = Evaluation(settings, self.supervisor, plan.robot_radius, png_dir,
+        self.evaluation = Evaluation(settings, self.supervisor, plan.footprint, png_dir,
                                      stop)
         self.evaluation.record_dir = record_dir
         self.keep_logs = log_dir is not None

@@ -55,10 +55,12 @@ from jde_runtime.dispatch import Dispatcher
 from jde_runtime.files import write_text_atomic
 from jde_runtime.process import setup_logging, stop_on_signals
 from jde_runtime.protocol import Clock, Keys, LaserScan, Pose
-from jde_runtime.robot import ROBOT_NODE
+from jde_runtime.robot import ROBOT_NODE, RobotSpec
 from jde_runtime.states import SchemaState
 from jde_runtime.zenoh_session import ZenohSettings, check_endpoint, open_session
+from navigation.footprint import Footprint
 from navigation.run_metrics import RunMetrics
+from schemas.body import body_footprint
 from schemas.messages import NavigationStatus
 from services import client, secure
 from services.arguments import OneLineParser, non_negative, positive_int
@@ -183,11 +185,11 @@ def main(argv: list[str] | None = None) -> int:
         logging.getLogger("jde").setLevel(logging.WARNING)
     stop = stop_on_signals()
     body = {**parameters.node_params(ROBOT_NODE, args.params), **scenario_set.robot}
-    radius = float(body["radius"])
+    footprint = body_footprint(RobotSpec.from_section(body))
     plan = eval_pool.StackPlan(
         robot=args.robot, lockstep=args.lockstep,
         rate=args.rate if args.rate is not None else (0.0 if args.lockstep else REALTIME_RATE),
-        params=args.params, verbose=args.verbose, robot_radius=radius, body=scenario_set.robot,
+        params=args.params, verbose=args.verbose, footprint=footprint, body=scenario_set.robot,
         goal_timeout_s=max(s.timeout_s for s in selected) + GOAL_MARGIN_S, router=router,
         secrets=args.secrets,
         maps=tuple(dict.fromkeys(str(Path(path).parent) for s in selected
@@ -282,12 +284,12 @@ class ProgressBar:
 class Evaluation:
     """Runs scenarios one after the other on a started stack."""
 
-    def __init__(self, settings: ZenohSettings, supervisor: Supervisor, robot_radius: float,
+    def __init__(self, settings: ZenohSettings, supervisor: Supervisor, footprint: Footprint,
                  png_dir: Path | None, stop: threading.Event) -> None:
         self.settings = settings
         self.keys = Keys(settings.robot)
         self.supervisor = supervisor
-        self.robot_radius = robot_radius
+        self.footprint = footprint
         self.png_dir = png_dir
         self.stop = stop
         self.inbox: queue.Queue[tuple[str, Any]] = queue.Queue()
@@ -300,8 +302,10 @@ class Evaluation:
     def _queue(self, kind: str) -> Callable[[Any], None]:
         def receive(message: Any) -> None:
             if kind == "scan":
-                ranges = message.ranges_array()
-                message = float(ranges.min()) if len(ranges) else math.inf
+                message = self.footprint.scan_clearance(message.ranges_array(),
+                                                        message.angle_min,
+                                                        message.angle_increment,
+                                                        message.range_max)
             self.inbox.put((kind, message))
         return receive
 
@@ -365,7 +369,7 @@ class Evaluation:
                 return self._run_one(session, scenario, index, bar)
             except WorldLost:
                 self._sleep_navigation(session)
-        return self._record(scenario, RunMetrics(self.robot_radius), False, "sim_restarted",
+        return self._record(scenario, RunMetrics(), False, "sim_restarted",
                             0.0, 0.0)
 
     def _check_processes(self) -> None:
@@ -419,7 +423,7 @@ class Evaluation:
         reply = client.reset_sim(session, self.keys, SimReset(
             map=scenario.map_path, pose=list(scenario.start), movers=scenario.obstacles,
             paused=True, known_map=scenario.known_map_path))
-        metrics = RunMetrics(self.robot_radius)
+        metrics = RunMetrics()
         if not reply.ok:
             return self._record(scenario, metrics, False, "sim_refused", 0.0, 0.0)
         follower = RunFollower(scenario, reply.run, metrics)
@@ -531,7 +535,7 @@ class RunFollower:
             self.metrics.add_pose(message.stamp, message.x, message.y, message.v,
                                   message.controller, message.collisions)
         elif kind == "scan":
-            self.metrics.add_scan(message)
+            self.metrics.add_clearance(message)
         elif kind == "status" and message.goal_id == self.goal_id:
             self.status = message
             if message.phase in ("arrived", "failed"):

@@ -25,6 +25,8 @@ class DriveParams:
     brake: float = 2.5  # m/s², forward deceleration (also the watchdog stop)
     angular_accel: float = 6.0  # rad/s²
     friction: float = 0.35  # tyre/floor friction coefficient (friction circle, × g)
+    # The body's corners (robot frame, m, a convex polygon round the centre); () = the disc
+    footprint: tuple[tuple[float, float], ...] = ()
 
     def __post_init__(self) -> None:
         for name in ("radius", "mass", "max_speed", "max_rotation", "accel", "brake",
@@ -33,9 +35,9 @@ class DriveParams:
                 raise ValueError(f"drive parameter {name} must be > 0")
 
     @property
-    def moment(self) -> float:
-        """kg·m², a uniform disc."""
-        return 0.5 * self.mass * self.radius ** 2
+    def outer_radius(self) -> float:
+        """m, the circle round the body."""
+        return max((math.hypot(x, y) for x, y in self.footprint), default=self.radius)
 
 
 def _toward(value: float, target: float, max_change: float) -> float:

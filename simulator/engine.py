@@ -84,7 +84,7 @@ class SimConfig:
         drive = {k: getattr(body, k) for k in ("max_speed", "max_rotation", "accel", "brake",
                                                 "angular_accel")}
         drive.update(mass=p["mass"], friction=p["friction"])
-        robot = DriveParams(radius=body.radius, **drive)
+        robot = DriveParams(radius=body.radius, footprint=body.footprint, **drive)
         intruder = DriveParams(radius=p["intruder_radius"], **drive)
         laser = LaserParams(beams=int(p["laser_beams"]), fov_deg=float(p["laser_fov_deg"]),
                             range_max=float(p["laser_range"]), noise=float(p["laser_noise"]))
@@ -158,7 +158,8 @@ class Simulation:
         try:
             occupancy = self._resolve_map(request.map)
             known = self._resolve_known(request.known_map, occupancy)
-            pose = self._check_pose(occupancy, request.pose, self.config.robot.radius, "pose")
+            pose = self._check_pose(occupancy, request.pose, self.config.robot.outer_radius,
+                                    "pose")
             intruder = (self._check_pose(occupancy, request.intruder,
                                          self.config.intruder.radius, "intruder")
                         if request.intruder else None)

@@ -35,7 +35,6 @@ from maps import MapError, OccupancyMap, load_map, resolve_map_path
 from maps.loader import read_yaml
 from simulator.protocol import MoverSpec
 
-DEFAULT_RADIUS = RobotSpec().radius  # m, when the file gives none
 DEFAULT_SUCCESS_RADIUS = 0.5  # m
 _TOP_KEYS = {"robot", "scenarios"}
 _ROBOT_KEYS = set(RobotSpec.keys())
@@ -64,9 +63,9 @@ class Scenario:
 
 @dataclass(frozen=True)
 class ScenarioSet:
-    robot_radius: float  # m
+    robot_radius: float  # m, the body's outer radius (a polygon's circle round it)
     scenarios: list[Scenario]
-    robot: dict[str, float] = field(default_factory=dict)  # the file's robot: section
+    robot: dict[str, Any] = field(default_factory=dict)  # the file's robot: section
 
     def get(self, name: str) -> Scenario:
         for scenario in self.scenarios:
@@ -81,7 +80,7 @@ def load_scenarios(path: str | Path) -> ScenarioSet:
     path = Path(path)
     data = read_yaml(path, ScenarioError)
     robot = _robot(data, path)
-    radius = robot.get("radius", DEFAULT_RADIUS)
+    radius = RobotSpec.from_section(robot).outer_radius  # the start's room to turn anywhere
     items = data.get("scenarios")
     if not isinstance(items, list) or not items:
         raise ScenarioError(f"{path}: 'scenarios' must be a non-empty list")
@@ -97,14 +96,14 @@ def load_scenarios(path: str | Path) -> ScenarioSet:
     return ScenarioSet(robot_radius=radius, scenarios=scenarios, robot=robot)
 
 
-def read_robot(path: str | Path) -> dict[str, float]:
+def read_robot(path: str | Path) -> dict[str, Any]:
     """Only the file's ``robot:`` section, validated (what ``jde up --scenario`` hands to
     every process); the scenarios are not checked."""
     path = Path(path)
     return _robot(read_yaml(path, ScenarioError), path)
 
 
-def _robot(data: Any, path: Path) -> dict[str, float]:
+def _robot(data: Any, path: Path) -> dict[str, Any]:
     if not isinstance(data, dict):
         raise ScenarioError(f"{path}: expected a map with a 'scenarios' list")
     _no_unknown(data, _TOP_KEYS, f"{path}")
@@ -112,7 +111,13 @@ def _robot(data: Any, path: Path) -> dict[str, float]:
     if not isinstance(robot, dict):
         raise ScenarioError(f"{path}: robot must be a map, e.g. {{radius: 0.25}}")
     _no_unknown(robot, _ROBOT_KEYS, f"{path}: robot")
-    return {str(key): _positive(value, f"{path}: robot.{key}") for key, value in robot.items()}
+    section = {str(key): value if key == "footprint" else _positive(value, f"{path}: robot.{key}")
+               for key, value in robot.items()}
+    try:
+        RobotSpec.from_section(section)
+    except ValueError as error:
+        raise ScenarioError(f"{path}: {error}") from None
+    return section
 
 
 def _scenario(item: Any, index: int, path: Path, radius: float,

@@ -40,10 +40,16 @@ class Base:
                  collision_type: int, watchdog_s: float) -> None:
         self.params = params
         self.watchdog_s = watchdog_s
-        self.body = pymunk.Body(params.mass, params.moment)
+        if params.footprint:  # a uniform plate of that polygon
+            corners = list(params.footprint)
+            self.body = pymunk.Body(params.mass, pymunk.moment_for_poly(params.mass, corners))
+            self.shape: pymunk.Shape = pymunk.Poly(self.body, corners)
+        else:  # a uniform disc
+            self.body = pymunk.Body(params.mass, pymunk.moment_for_circle(params.mass, 0.0,
+                                                                          params.radius))
+            self.shape = pymunk.Circle(self.body, params.radius)
         self.body.position = (pose[0], pose[1])
         self.body.angle = pose[2]
-        self.shape = pymunk.Circle(self.body, params.radius)
         self.shape.collision_type = collision_type
         self.shape.friction = 0.2
         self.shape.elasticity = 0.0

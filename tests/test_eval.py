@@ -57,14 +57,14 @@ def test_unknown_scenario_selected(tmp_path, capsys):
 
 
 def test_run_metrics():
-    metrics = RunMetrics(robot_radius=0.25)
+    metrics = RunMetrics()
     # 1 m/s along x for 4 s sampled at 1 Hz: follow-gradient, vff, vff, then the runtime's stop.
     for stamp, controller in enumerate(["follow-gradient", "vff", "vff", "runtime", "runtime"]):
         metrics.add_pose(float(stamp), float(stamp), 0.0, 1.0 if stamp < 4 else 0.0,
                          controller, collisions=1 if stamp >= 2 else 0)
     metrics.add_pose(1.5, 99.0, 99.0, 50.0, "vff", 0)  # out of order: ignored
-    for nearest in (2.0, 0.75, 1.0):
-        metrics.add_scan(nearest)
+    for clearance in (1.75, 0.5, 0.75):
+        metrics.add_clearance(clearance)
     summary = metrics.summary(time_s=4.0)
     assert summary["path_length_m"] == pytest.approx(4.0)
     assert summary["vff_fraction"] == pytest.approx(2 / 3, abs=1e-3)  # 2 of the 3 driven seconds
@@ -73,7 +73,7 @@ def test_run_metrics():
     assert summary["peak_speed"] == pytest.approx(1.0)
     assert summary["collisions"] == 1
     assert metrics.position == (4.0, 0.0)
-    empty = RunMetrics(0.25).summary(0.0)
+    empty = RunMetrics().summary(0.0)
     assert empty["min_clearance_m"] is None and empty["vff_fraction"] == 0.0
 
 
@@ -81,7 +81,7 @@ def test_record_score_and_spl(tmp_path):
     path = tmp_path / "good.yaml"
     path.write_text(GOOD + "    optimal_time_s: 4.0\n")
     [scenario] = load_scenarios(path).scenarios
-    metrics = RunMetrics(robot_radius=0.25)
+    metrics = RunMetrics()
     for stamp in range(11):  # 10 m straight in 10 s
         metrics.add_pose(float(stamp), float(stamp), 0.0, 1.0, "follow-gradient", 0)
     record = evaluate.record(scenario, metrics, True, "", 10.0, route_m=8.0)
@@ -103,7 +103,7 @@ def test_a_simulator_restarted_during_a_run_ends_it_with_that_reason(tmp_path):
     [scenario] = load_scenarios(path).scenarios
 
     def follower() -> evaluate.RunFollower:
-        run = evaluate.RunFollower(scenario, run=2, metrics=RunMetrics(robot_radius=0.25))
+        run = evaluate.RunFollower(scenario, run=2, metrics=RunMetrics())
         run.goal_id = 1
         run.feed("clock", Clock(stamp=0.0, run=1))  # the previous run's last clock
         run.feed("clock", Clock(stamp=0.1, run=2))
@@ -182,7 +182,7 @@ def test_summary_per_band_counts_near_misses_and_standing_contacts():
 
 
 def test_a_contact_while_standing_is_counted_apart():
-    metrics = RunMetrics(robot_radius=0.25)
+    metrics = RunMetrics()
     metrics.add_pose(0.0, 0.0, 0.0, 1.0, "vff", 0)
     metrics.add_pose(0.1, 0.1, 0.0, 1.0, "vff", 1)  # driving into it
     metrics.add_pose(0.2, 0.1, 0.0, 0.0, "give-way", 1)

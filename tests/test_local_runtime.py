@@ -100,7 +100,7 @@ def test_navigation_arrives_on_the_small_map(tmp_path):
     assert (run.status.phase, run.status.reason) == ("arrived", ""), run.status
     last = run.poses[-1]
     assert math.hypot(last.x - 8.0, last.y - 4.0) < 0.6
-    assert not run.collisions and run.min_clearance(0.25) > 0.0
+    assert not run.collisions and run.min_clearance() > 0.0
     assert "follow-gradient" in run.owners
     assert run.trace is not None and run.trace.phase == "arrived"
     assert list(tmp_path.glob(f"*-goal{run.goal_id}.npz"))

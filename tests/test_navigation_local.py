@@ -43,14 +43,14 @@ def test_scenario_reached_without_contact(runtimes, name, delay):
                           np.array([p.v for p in run.poses]), run.owners, route)
     assert figures.follow_share > 0.3, figures
     assert 0.9 < figures.path_ratio < 1.3, figures
-    assert not run.collisions and run.min_clearance(0.25) > 0.0, run.collisions
+    assert not run.collisions and run.min_clearance() > 0.0, run.collisions
 
 
 def test_narrow_passage_n1_to_n2(runtimes):
     (start, goal) = NARROW
     run = navigate(runtimes[0.0], "office", (*start, 0.0), goal, 60.0)
     assert (run.status.phase, run.status.reason) == ("arrived", ""), run.status
-    assert not run.collisions and run.min_clearance(0.25) > 0.0
+    assert not run.collisions and run.min_clearance() > 0.0
     assert max(p.x for p in run.poses) < goal[0] + 0.6  # straight through, not round
     assert math.hypot(run.poses[-1].x - goal[0], run.poses[-1].y - goal[1]) < 0.6
 

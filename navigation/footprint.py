@@ -1,0 +1,101 @@
+"""The robot's body in its own frame: a disc of ``radius``, or a convex polygon (its corners
+counter-clockwise round the centre of rotation, x ahead, y to the left, m).
+
+What every user of the body needs from it: how far a robot-frame point is from the body's
+edge (:func:`body_gap`, negative inside: the speed guard's test along its stopping arc, the
+records' least clearance from a scan) and the body's reach in each direction
+(:func:`extents`, :func:`outer_radius`). The description itself (``robot.footprint``) and
+its checks are the robot's (``jde_runtime.robot``); here the corners are already a valid
+polygon.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numba
+import numpy as np
+
+Corners = Sequence[Sequence[float]]
+
+
+@numba.njit(cache=True)
+def body_gap(px: float, py: float, corners: np.ndarray, radius: float) -> float:
+    """m from the robot-frame point (px, py) to the body's edge, negative inside it: the disc
+    of ``radius`` when ``corners`` (K, 2) is empty, else that counter-clockwise convex
+    polygon."""
+    count = corners.shape[0]
+    if count == 0:
+        return math.hypot(px, py) - radius
+    inside = -math.inf  # the largest signed distance to an edge's line (all < 0 inside)
+    nearest = math.inf  # the distance to the nearest edge (segment)
+    for k in range(count):
+        ax, ay = corners[k, 0], corners[k, 1]
+        bx, by = corners[(k + 1) % count, 0], corners[(k + 1) % count, 1]
+        ex, ey = bx - ax, by - ay
+        length = math.hypot(ex, ey)
+        # Outward normal of a counter-clockwise edge: (ey, -ex) / length.
+        inside = max(inside, ((px - ax) * ey - (py - ay) * ex) / length)
+        t = min(max(((px - ax) * ex + (py - ay) * ey) / (length * length), 0.0), 1.0)
+        nearest = min(nearest, math.hypot(px - ax - t * ex, py - ay - t * ey))
+    return inside if inside <= 0.0 else nearest
+
+
+@numba.njit(cache=True)
+def _least_gap(points, corners, radius):
+    least = math.inf
+    for i in range(points.shape[0]):
+        least = min(least, body_gap(points[i, 0], points[i, 1], corners, radius))
+    return least
+
+
+def as_corners(corners: Corners) -> np.ndarray:
+    """The (K, 2) float64 array the kernels take (K = 0: the disc)."""
+    return np.ascontiguousarray(np.asarray(corners, np.float64).reshape(-1, 2))
+
+
+def outer_radius(corners: np.ndarray, radius: float) -> float:
+    """m, the circle round the body: what it sweeps turning in place."""
+    return float(np.hypot(corners[:, 0], corners[:, 1]).max()) if len(corners) else radius
+
+
+def extents(corners: np.ndarray, radius: float) -> tuple[float, float, float]:
+    """(front, back, half width) m from the centre: the body's box."""
+    if not len(corners):
+        return radius, radius, radius
+    return (float(corners[:, 0].max()), float(-corners[:, 0].min()),
+            float(np.abs(corners[:, 1]).max()))
+
+
+@dataclass(frozen=True, eq=False)
+class Footprint:
+    """The body: ``radius`` (the disc) when ``corners`` is empty, else the polygon."""
+
+    radius: float
+    corners: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+
+    @classmethod
+    def of(cls, radius: float, corners: Corners = ()) -> Footprint:
+        return cls(float(radius), as_corners(corners))
+
+    def gaps(self, points: np.ndarray) -> np.ndarray:
+        """m from each robot-frame point (N, 2) to the body's edge (negative inside)."""
+        points = np.asarray(points, np.float64).reshape(-1, 2)
+        return np.array([body_gap(float(x), float(y), self.corners, self.radius)
+                         for x, y in points])
+
+    def scan_clearance(self, ranges: np.ndarray, angle_min: float, increment: float,
+                       range_max: float) -> float:
+        """m from the body's edge to the nearest echo of a scan taken at the robot's centre
+        (ranges at ``range_max`` are no echo); inf when there is none."""
+        ranges = np.asarray(ranges, np.float64)
+        hit = ranges < range_max
+        if not hit.any():
+            return math.inf
+        if not len(self.corners):
+            return float(ranges[hit].min()) - self.radius
+        angles = angle_min + increment * np.flatnonzero(hit)
+        points = np.column_stack((ranges[hit] * np.cos(angles), ranges[hit] * np.sin(angles)))
+        return float(_least_gap(points, self.corners, self.radius))
