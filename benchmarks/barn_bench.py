@@ -1,7 +1,7 @@
 """BARN benchmark: the navigation stack over the 300 BARN worlds with the published protocol,
 at the Jackal's size, beside DWA's published figures.
 
-    python -m benchmarks.barn_bench [--every N | --only I ... | --sample N --seed S]
+    python -m benchmarks.barn_bench [--every N | --only I ... | --sample N --seed S --held-out K]
                                     [--radius 0.22 | --jackal] [--delay S] [--paper] [--no-map]
                                     [--write-scenarios DIR]
 
@@ -180,6 +180,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="N worlds drawn at random (with --seed), in index order")
     parser.add_argument("--seed", type=int, default=0,
                         help="seed of --sample (default %(default)s)")
+    parser.add_argument("--held-out", type=int, default=0, metavar="K",
+                        help="--sample never draws a world whose index is a multiple of K "
+                             "(e.g. 5: held out from sets tuned on with --every 5 or 10)")
     parser.add_argument("--radius", type=float, default=JACKAL_RADIUS,
                         help=f"robot radius, m (default {JACKAL_RADIUS}: the disc standing in "
                              f"for the {JACKAL[0]} × {JACKAL[1]} m Jackal)")
@@ -202,8 +205,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("-q", "--quiet", action="store_true", help="no line per world")
     args = parser.parse_args(argv)
     if args.every < 1 or not args.radius > 0 or args.delay < 0 or (
-            args.sample is not None and args.sample < 1):
-        parser.error("need --every >= 1, --sample >= 1, --radius > 0 and --delay >= 0")
+            args.sample is not None and args.sample < 1) or args.held_out < 0:
+        parser.error("need --every >= 1, --sample >= 1, --held-out >= 0, --radius > 0 and "
+                     "--delay >= 0")
     footprint = JACKAL_FOOTPRINT if args.jackal else None
     try:
         worlds = load_worlds()
@@ -216,9 +220,10 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f"no world {bad[0]} (0..{len(worlds) - 1})")
         worlds = [worlds[i] for i in args.only]
     elif args.sample:
-        picked = np.random.default_rng(args.seed).choice(len(worlds), min(args.sample,
-                                                                         len(worlds)), False)
-        worlds = [worlds[i] for i in sorted(picked)]
+        pool = [w for w in worlds if not args.held_out or w.index % args.held_out]
+        picked = np.random.default_rng(args.seed).choice(len(pool), min(args.sample,
+                                                                       len(pool)), False)
+        worlds = [pool[i] for i in sorted(picked)]
     else:
         worlds = worlds[::args.every]
     if args.write_scenarios:
