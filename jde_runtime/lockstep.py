@@ -11,8 +11,10 @@ The protocol, per simulator run:
   (:class:`~jde_runtime.protocol.IterateNow`): every awake schema whose grid instant has
   come, and every schema woken (or back from STALE) since the last instant, which iterates at
   once as it would on a free-running clock. It asks them in ROUNDS, one depth of the
-  hierarchy at a time (parents first): the schemas of a round iterate side by side on what
-  the rounds before them decided; each answers :class:`~jde_runtime.protocol.IterationDone`
+  hierarchy at a time (parents first), and at one depth each perceptive schema in a round of
+  its own before the others together (:func:`_round_of`): the schemas of a round iterate
+  side by side on what the rounds before them decided and published; each answers
+  :class:`~jde_runtime.protocol.IterationDone`
   after its report, requests and motor command. The runtime keeps back what a round's
   schemas say until every one of them has answered, then handles it schema by schema in a
   fixed order (wake order), so the result does not depend on which answered first, and a run
@@ -37,6 +39,7 @@ from typing import Any
 
 from jde_runtime.hierarchy import Hierarchy, SchemaRecord
 from jde_runtime.period_grid import next_instant, usable_period
+from jde_runtime.states import SchemaKind
 
 EPS = 1e-6  # s sim: instants this close are the same instant
 MAX_PER_INSTANT = 3  # iterations of one schema at one instant (woken again at once, say)
@@ -164,8 +167,8 @@ class Lockstep:
                if (at is None or at <= here + EPS) and self._count.get(name, 0) < MAX_PER_INSTANT]
         if due:
             ranks = {name: self._rank(name) for name in due}
-            depth = min(rank[0] for rank in ranks.values())
-            self.round = sorted((name for name in due if ranks[name][0] == depth),
+            first = min(_round_of(rank) for rank in ranks.values())
+            self.round = sorted((name for name in due if _round_of(ranks[name]) == first),
                                 key=ranks.__getitem__)
             self._deadline = self._clock() + self.wait_s
             for name in self.round:
@@ -207,12 +210,24 @@ class Lockstep:
             return usable_period(None)
         return usable_period(record.params.get("period", record.period))
 
-    def _rank(self, name: str) -> tuple[int, int]:
-        """Parents before children, then the order they were woken in."""
+    def _rank(self, name: str) -> tuple[int, int, int]:
+        """Parents before children; at one depth the perceptive schemas first, then the
+        others; then the order they were woken in."""
         record = self.hierarchy.schemas[name]
         depth, parent = 0, record.parent
         while parent:
             depth += 1
             above: SchemaRecord | None = self.hierarchy.schemas.get(parent)
             parent = above.parent if above is not None and depth < 64 else None
-        return depth, record.woken_order
+        return depth, 0 if record.kind is SchemaKind.PERCEPTIVE else 1, record.woken_order
+
+
+def _round_of(rank: tuple[int, int, int]) -> tuple[int, ...]:
+    """The round of a schema of this rank: each perceptive schema alone, the others of its
+    depth together. A schema reads what its siblings published; of two iterating side by
+    side, whether one has the other's output of this instant is a race of delivery, so a
+    driver would act on this instant's stimuli or the last one's as the load has it. Alone in
+    its round, a perceptive schema's output has arrived before anyone later is asked (it
+    answers after publishing, over the same links): the drivers act on this instant's
+    perception, a perceptive schema on the ones woken before it, every time."""
+    return rank if rank[1] == 0 else rank[:2]

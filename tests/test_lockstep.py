@@ -18,8 +18,8 @@ ACT, PER = SchemaKind.ACTUATION, SchemaKind.PERCEPTIVE
 
 
 class Rig:
-    """A hierarchy (navigation → planner, driver) and a Lockstep whose orders, grants and
-    give-ups are recorded, on a clock the test moves."""
+    """A hierarchy (navigation → planner, driver, guard) and a Lockstep whose orders, grants
+    and give-ups are recorded, on a clock the test moves."""
 
     def __init__(self, wait_s: float = 2.0) -> None:
         self.now = 0.0
@@ -29,7 +29,7 @@ class Rig:
         self.hierarchy = Hierarchy(lambda *_: None, lambda parent, ready, awake:
                                    ready[0] if ready else None)
         for name, kind, period in (("navigation", ACT, 0.2), ("planner", PER, 0.1),
-                                   ("driver", ACT, 0.1)):
+                                   ("driver", ACT, 0.1), ("guard", ACT, 0.1)):
             self.hierarchy.appeared(name, kind, period, {})
         self.lockstep = Lockstep(self.hierarchy, lambda *order: self.orders.append(order),
                                  lambda *grant: self.grants.append(grant),
@@ -62,22 +62,22 @@ def test_rounds_parents_first_then_the_next_instant_is_granted():
     rig.lockstep.clock(0, 0.2, held=True)
     assert rig.orders[-1] == ("navigation", 0, 0.2)
     # While Navigation iterates it wakes its children; they iterate at once, after it.
-    rig.hierarchy.request("navigation", "planner", "wake", {})
-    rig.hierarchy.request("navigation", "driver", "wake", {})
+    for child in ("planner", "driver", "guard"):
+        rig.hierarchy.request("navigation", child, "wake", {})
     rig.lockstep.update()
     assert len(rig.orders) == 2, "nobody is asked before Navigation's iteration is over"
     rig.iterate("navigation", 0.2, 0.2)
-    assert rig.orders[-2:] == [("planner", 0, 0.2), ("driver", 0, 0.2)]  # one round
-    rig.iterate("driver", 0.2, 0.1)
-    assert rig.grants == [(0, 0.2)], "the world waits for every due schema"
-    rig.iterate("planner", 0.2, 0.1)
-    assert rig.grants[-1] == (0, pytest.approx(0.3))
-    rig.lockstep.clock(0, 0.3, held=True)  # Navigation (0.4) is not due at 0.3
-    assert [o[0] for o in rig.orders[-2:]] == ["planner", "driver"]
-    rig.iterate("planner", 0.3, 0.1)
-    rig.iterate("driver", 0.3, 0.1)
-    assert rig.grants[-1] == (0, pytest.approx(0.4))
-    rig.lockstep.clock(0, 0.4, held=True)
+    for stamp, following in ((0.2, 0.3), (0.3, 0.4)):  # Navigation (0.4) is not due at 0.3
+        # The perceptive planner alone first: the drivers act on what it published then.
+        assert rig.orders[-1] == ("planner", 0, stamp)
+        rig.iterate("planner", stamp, 0.1)
+        assert rig.orders[-2:] == [("driver", 0, stamp), ("guard", 0, stamp)]  # one round
+        granted = len(rig.grants)
+        rig.iterate("guard", stamp, 0.1)
+        assert len(rig.grants) == granted, "the world waits for every due schema"
+        rig.iterate("driver", stamp, 0.1)
+        assert rig.grants[-1] == (0, pytest.approx(following))
+        rig.lockstep.clock(0, following, held=True)
     assert rig.orders[-1][0] == "navigation"
 
 
@@ -85,19 +85,19 @@ def test_what_a_round_says_is_handled_in_its_order_whatever_came_first():
     rig = Rig()
     rig.navigation_active()
     rig.lockstep.clock(0, 0.2, held=True)
-    rig.hierarchy.request("navigation", "planner", "wake", {})
     rig.hierarchy.request("navigation", "driver", "wake", {})
+    rig.hierarchy.request("navigation", "guard", "wake", {})
     assert not rig.lockstep.holds_back("navigation"), "a round of one: handled as it comes"
     rig.iterate("navigation", 0.2, 0.2)
     lockstep = rig.lockstep
-    assert lockstep.holds_back("driver") and lockstep.holds_back("planner")
+    assert lockstep.holds_back("driver") and lockstep.holds_back("guard")
+    lockstep.keep("guard", ("report", "guard"))
+    lockstep.keep("guard", ("motors", "guard"))
+    lockstep.done("guard", 0, 0.2, True, 0.3)
     lockstep.keep("driver", ("report", "driver"))
-    lockstep.keep("driver", ("motors", "driver"))
-    lockstep.done("driver", 0, 0.2, True, 0.3)
-    lockstep.keep("planner", ("report", "planner"))
     assert rig.replayed == [], "kept until every schema of the round answered"
-    lockstep.done("planner", 0, 0.2, True, 0.3)
-    assert rig.replayed == [("report", "planner"), ("report", "driver"), ("motors", "driver")]
+    lockstep.done("driver", 0, 0.2, True, 0.3)
+    assert rig.replayed == [("report", "driver"), ("report", "guard"), ("motors", "guard")]
     assert not lockstep.holds_back("driver")
 
 
