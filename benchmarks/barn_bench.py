@@ -44,6 +44,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks.barn_worlds import (
+    BANDS,
     JACKAL,
     JACKAL_FOOTPRINT,
     JACKAL_RADIUS,
@@ -140,9 +141,6 @@ def run_all(worlds: list[BarnWorld], radius: float, delay: float, maps: Path,
                   f"  ({outcome.wall_s:.1f} s wall)",
                   flush=True)
     return outcomes
-
-
-BANDS = (("easy", 0, 100), ("medium", 100, 200), ("hard", 200, 300))  # world index ranges
 
 
 def print_bands(outcomes: list[Outcome], clearance: float) -> None:

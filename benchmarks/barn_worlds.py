@@ -138,10 +138,18 @@ def write_map(world: BarnWorld, directory: Path, resolution: float = 0.025,
     return write_solid_map(world.solid(resolution, arena_only), stem, directory, resolution)
 
 
+BANDS = (("easy", 0, 100), ("medium", 100, 200), ("hard", 200, 300))  # world index ranges
+
+
+def band_of(index: int) -> str:
+    """BARN's worlds are ranked by difficulty: the band of world ``index``."""
+    return next(band for band, low, high in BANDS if low <= index < high)
+
+
 def scenario_entry(world: BarnWorld, map_file: str, known_map: str = "") -> dict:
     """One scenario of a jde-eval file for ``world`` (``known_map``: the planner's map)."""
     x, y, theta = world.start
-    return {"name": f"barn-{world.index:03d}", "map": map_file,
+    return {"name": f"barn-{world.index:03d}", "band": band_of(world.index), "map": map_file,
             **({"known_map": known_map} if known_map else {}),
             "start": [round(x, 4), round(y, 4), theta],
             "goal": [round(world.goal[0], 4), round(world.goal[1], 4)],
