@@ -19,6 +19,8 @@ import numba
 import numpy as np
 
 Corners = Sequence[Sequence[float]]
+TURN_SCALES = (1.0, 0.7, 0.45, 0.25, 0.1)  # fractions of W tried, fastest first
+TURN_SAMPLES = 8  # headings checked along the turn to standstill
 
 
 @numba.njit(cache=True)
@@ -49,6 +51,47 @@ def _least_gap(points, corners, radius):
     for i in range(points.shape[0]):
         least = min(least, body_gap(points[i, 0], points[i, 1], corners, radius))
     return least
+
+
+@numba.njit(cache=True)
+def _guarded_turn(points, w, corners, margin, reaction_s, decel):
+    now = np.empty(points.shape[0])
+    for i in range(points.shape[0]):
+        now[i] = body_gap(points[i, 0], points[i, 1], corners, 0.0)
+    keep = min(margin, now.min()) - 1e-3
+    reach = 0.0  # m, the farthest corner: it moves at most reach × the angle turned
+    for k in range(corners.shape[0]):
+        reach = max(reach, math.hypot(corners[k, 0], corners[k, 1]))
+    for scale in TURN_SCALES:
+        u = w * scale
+        turn = abs(u) * reaction_s + u * u / (2.0 * decel)  # rad until standstill
+        closest = math.inf
+        for i in range(points.shape[0]):
+            if not now[i] < keep + reach * turn + 1e-3:
+                continue
+            for k in range(1, TURN_SAMPLES + 1):
+                heading = math.copysign(turn * k / TURN_SAMPLES, u)
+                c, s = math.cos(heading), math.sin(heading)
+                closest = min(closest, body_gap(c * points[i, 0] + s * points[i, 1],
+                                                c * points[i, 1] - s * points[i, 0], corners,
+                                                0.0))
+        if closest >= keep:
+            return u
+    return 0.0
+
+
+def guarded_turn(points: np.ndarray, w: float, corners: np.ndarray, margin: float,
+                 reaction_s: float, decel: float) -> float:
+    """The fastest turn in place ≤ |w| rad/s (its sign; at TURN_SCALES of it, then 0) whose
+    rotation — ``w`` for ``reaction_s``, then braking at ``decel`` rad/s² — keeps the
+    polygon's edge ``margin`` m from every robot-frame echo of ``points``, or no closer than
+    the nearest is now. A disc turns freely (``corners`` empty); a rectangle's corners sweep
+    its outer circle, into what the laser sees beside and behind it."""
+    points = np.ascontiguousarray(points, np.float64).reshape(-1, 2)
+    if not len(corners) or not len(points) or w == 0.0:
+        return w
+    return float(_guarded_turn(points, float(w), corners, float(margin), float(reaction_s),
+                               float(decel)))
 
 
 def as_corners(corners: Corners) -> np.ndarray:
@@ -99,3 +142,10 @@ class Footprint:
         angles = angle_min + increment * np.flatnonzero(hit)
         points = np.column_stack((ranges[hit] * np.cos(angles), ranges[hit] * np.sin(angles)))
         return float(_least_gap(points, self.corners, self.radius))
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the kernels now, not in the first iteration."""
+    square = as_corners([[0.2, 0.2], [-0.2, 0.2], [-0.2, -0.2], [0.2, -0.2]])
+    guarded_turn(np.array([[0.3, 0.1]]), 1.0, square, 0.05, 0.1, 6.0)
+    _least_gap(np.array([[0.3, 0.1]]), square, 0.0)

@@ -14,12 +14,15 @@ from typing import Any
 import numpy as np
 
 from jde_runtime.protocol import LaserScan
+from jde_runtime.robot import RobotSpec
 from jde_runtime.states import SchemaState
 from navigation.echo_filter import unexplained
 from navigation.echo_filter import warm_up as warm_echo_filter
 from navigation.echo_memory import EchoMemory
 from navigation.echo_memory import warm_up as warm_echo_memory
 from navigation.follow import field_direction, wrap_angle
+from navigation.footprint import guarded_turn
+from navigation.footprint import warm_up as warm_footprint
 from navigation.vff import (
     guarded_speed,
     in_security_area,
@@ -33,6 +36,8 @@ from schemas.body import vff_params
 from schemas.field_driver import FieldDriver
 from schemas.field_input import Field
 
+IN_PLACE = 0.05  # m/s: slower than this a command turns the robot in place
+
 
 class VFF(FieldDriver):
     node = "vff"
@@ -42,6 +47,7 @@ class VFF(FieldDriver):
         warm_vff()  # the first iteration must not wait for numba
         warm_echo_memory()
         warm_echo_filter()
+        warm_footprint()
         self._configure()
         self._scan = self.ctx.subscribe(self.ctx.keys.laser, LaserScan)
         self._invaded_at = -math.inf  # s sim time the rectangle was last invaded
@@ -49,6 +55,7 @@ class VFF(FieldDriver):
 
     def _configure(self) -> None:
         self._settings = vff_params(self.params)
+        self._angular_decel = RobotSpec.from_params(self.params).angular_accel  # rad/s²
         self._memory = EchoMemory(self._settings.memory_s, self._settings.memory_cell)
         self._perceived_seq = -1  # seq of the scan whose echoes _perceived holds
         self._perceived: tuple[np.ndarray, tuple[np.ndarray, np.ndarray]] | None = None
@@ -136,4 +143,10 @@ class VFF(FieldDriver):
                               remembered=remembered, side=self._side, points=points,
                               unexpected=unexpected)
         self._side = command.side
-        return command.v, command.w
+        v, w = command.v, command.w
+        if v < IN_PLACE:  # a polygon turning in place sweeps its corners (its arcs are guarded)
+            guard = self._settings.guard
+            near = np.vstack((points, remembered[0])) if len(remembered[0]) else points
+            w = guarded_turn(near, w, guard.corners, guard.margin, guard.reaction_s,
+                             self._angular_decel)
+        return v, w

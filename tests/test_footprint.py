@@ -17,7 +17,7 @@ from jde_runtime.params import apply_overrides, node_params
 from jde_runtime.protocol import Keys, LaserScan
 from jde_runtime.robot import RobotSpec, overrides
 from maps import OccupancyMap
-from navigation.footprint import Footprint
+from navigation.footprint import Footprint, as_corners, guarded_turn
 from navigation.vff import SpeedGuard, guarded_speed
 from schemas.body import planner_choices, vff_params
 from simulator.drive import DriveParams
@@ -188,3 +188,25 @@ def test_a_polygon_robot_reaches_its_goal_without_contact(tmp_path):
     assert not run.collisions, run.collisions
     # In the passage the polygon's edge is at most (0.95 − 0.42) / 2 m from a wall.
     assert 0.0 < run.min_clearance() <= (0.95 - 2 * HALF_WIDTH) / 2 + 0.02
+
+
+def test_turning_in_place_keeps_the_corners_off_the_echoes():
+    """An echo just beside the rear right corner: a left turn swings that corner into it
+    (checked here by turning the box), so the turn is slowed or stopped; a right turn swings
+    it away, and a disc turns freely."""
+    corners = as_corners(JACKAL)
+    echo = np.array([[-0.12, -0.27]])  # inside the circle the corners sweep
+    assert box_gap(*echo[0]) > 0.04
+
+    def gap_after(turn: float) -> float:
+        c, s = math.cos(turn), math.sin(turn)  # the echo in the body's frame once turned
+        return box_gap(c * echo[0, 0] + s * echo[0, 1], c * echo[0, 1] - s * echo[0, 0])
+
+    assert gap_after(0.4) < 0.0 < min(gap_after(-a) for a in np.linspace(0.0, 1.0, 50))
+    left = guarded_turn(echo, 1.5, corners, 0.03, 0.1, 6.0)
+    assert 0.0 <= left < 1.5
+    turned = abs(left) * 0.1 + left * left / 12.0
+    assert min(gap_after(a) for a in np.linspace(0.0, turned, 50)) > 0.0
+    assert guarded_turn(echo, -1.5, corners, 0.03, 0.1, 6.0) == -1.5
+    assert guarded_turn(echo, 1.5, as_corners(()), 0.03, 0.1, 6.0) == 1.5
+    assert guarded_turn(np.array([[0.0, -1.0]]), 1.5, corners, 0.03, 0.1, 6.0) == 1.5
