@@ -23,7 +23,8 @@ def evaluate_local(runtime: LocalRuntime, scenario: Scenario) -> dict[str, Any]:
                    scenario.timeout_s, scenario.obstacles, scenario.known_map_path)
     metrics = RunMetrics()
     for pose in run.poses:
-        metrics.add_pose(pose.stamp, pose.x, pose.y, pose.v, pose.controller, pose.collisions)
+        metrics.add_pose(pose.stamp, pose.x, pose.y, pose.v, pose.controller, pose.collisions,
+                         pose.w)
     for _, nearest in run.clearances:
         if math.isfinite(nearest):
             metrics.add_clearance(nearest)

@@ -21,6 +21,7 @@ from navigation.grid import path_length
 
 IDLE_SOURCES = ("", "runtime")  # Pose.controller values that mean "no schema is driving"
 STANDING_SPEED = 0.05  # m/s: below it the robot stands (a contact then is the mover's doing)
+STANDING_TURN = 0.1  # rad/s: ... unless it turns faster (a polygon's corners sweep round)
 
 
 @dataclass
@@ -40,17 +41,18 @@ class RunMetrics:
     min_clearance: float = math.inf  # m, least room from the body to an echo seen
     collisions: int = 0  # total since the reset, from the last pose
     # Contacts that began while the robot stood still (|v| and the previous |v| below
-    # STANDING_SPEED): hit by a mover it could not get away from. Counted apart, never
-    # removed from ``collisions``.
+    # STANDING_SPEED, |w| and the previous |w| below STANDING_TURN): hit by a mover it could
+    # not get away from. Counted apart, never removed from ``collisions``.
     collisions_standing: int = 0
     poses: int = 0
     _last_speed: float = 0.0  # m/s, |v| of the previous pose
+    _last_turn: float = 0.0  # rad/s, |w| of the previous pose
     _last: tuple[float, float, float, str] | None = None  # stamp, x, y, controller
 
     def add_pose(self, stamp: float, x: float, y: float, v: float, controller: str,
-                 collisions: int) -> None:
+                 collisions: int, w: float = 0.0) -> None:
         """One pose: stamp s (sim), x, y m, forward speed v m/s, the controller whose
-        command was applied, collisions since the reset."""
+        command was applied, collisions since the reset, turn rate w rad/s."""
         if self._last is not None:
             last_stamp, last_x, last_y, last_controller = self._last
             if stamp < last_stamp:  # out of order: keep the newer one
@@ -63,9 +65,10 @@ class RunMetrics:
                     self.vff_s += dt
         self._last = (stamp, x, y, controller)
         self.peak_speed = max(self.peak_speed, abs(v))
-        if collisions > self.collisions and max(abs(v), self._last_speed) < STANDING_SPEED:
+        if (collisions > self.collisions and max(abs(v), self._last_speed) < STANDING_SPEED
+                and max(abs(w), self._last_turn) < STANDING_TURN):
             self.collisions_standing += collisions - self.collisions
-        self._last_speed = abs(v)
+        self._last_speed, self._last_turn = abs(v), abs(w)
         self.collisions = max(self.collisions, collisions)
         self.poses += 1
 

@@ -533,7 +533,7 @@ class RunFollower:
             return
         elif kind == "pose":
             self.metrics.add_pose(message.stamp, message.x, message.y, message.v,
-                                  message.controller, message.collisions)
+                                  message.controller, message.collisions, message.w)
         elif kind == "scan":
             self.metrics.add_clearance(message)
         elif kind == "status" and message.goal_id == self.goal_id:

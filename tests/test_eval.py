@@ -189,3 +189,9 @@ def test_a_contact_while_standing_is_counted_apart():
     metrics.add_pose(0.3, 0.1, 0.0, 0.0, "give-way", 2)  # hit while standing
     summary = metrics.summary(0.3)
     assert summary["collisions"] == 2 and summary["collisions_standing"] == 1
+    metrics.add_pose(0.4, 0.1, 0.0, 0.0, "vff", 2, w=1.0)
+    metrics.add_pose(0.5, 0.1, 0.0, 0.0, "vff", 3, w=1.0)  # turning in place into it
+    metrics.add_pose(0.6, 0.1, 0.0, 0.0, "vff", 3, w=0.0)
+    metrics.add_pose(0.7, 0.1, 0.0, 0.0, "vff", 4, w=0.0)  # still again: hit standing
+    summary = metrics.summary(0.7)
+    assert summary["collisions"] == 4 and summary["collisions_standing"] == 2
