@@ -43,6 +43,14 @@ TIME_LIMIT = 100.0  # s
 OPTIMAL_SPEED = 2.0  # m/s, the protocol's reference speed
 JACKAL = (0.508, 0.430)  # m, length × width of the Jackal
 JACKAL_RADIUS = 0.22  # m: the disc we simulate (the issue's circular stand-in)
+# The Jackal as BARN's navigation stack models it, 0.46 × 0.42 m round its centre: the
+# polygon footprint (robot.footprint) in place of the disc.
+JACKAL_FOOTPRINT = [[0.23, 0.21], [-0.23, 0.21], [-0.23, -0.21], [0.23, -0.21]]
+
+
+def robot_section(radius: float, footprint: list[list[float]] | None = None) -> dict:
+    """The scenario files' and the in-process loop's ``robot:``: the disc, or the polygon."""
+    return {"radius": radius, **({"footprint": footprint} if footprint else {})}
 
 
 def data_file() -> Path:
@@ -130,10 +138,18 @@ def write_map(world: BarnWorld, directory: Path, resolution: float = 0.025,
     return write_solid_map(world.solid(resolution, arena_only), stem, directory, resolution)
 
 
+BANDS = (("easy", 0, 100), ("medium", 100, 200), ("hard", 200, 300))  # world index ranges
+
+
+def band_of(index: int) -> str:
+    """BARN's worlds are ranked by difficulty: the band of world ``index``."""
+    return next(band for band, low, high in BANDS if low <= index < high)
+
+
 def scenario_entry(world: BarnWorld, map_file: str, known_map: str = "") -> dict:
     """One scenario of a jde-eval file for ``world`` (``known_map``: the planner's map)."""
     x, y, theta = world.start
-    return {"name": f"barn-{world.index:03d}", "map": map_file,
+    return {"name": f"barn-{world.index:03d}", "band": band_of(world.index), "map": map_file,
             **({"known_map": known_map} if known_map else {}),
             "start": [round(x, 4), round(y, 4), theta],
             "goal": [round(world.goal[0], 4), round(world.goal[1], 4)],
@@ -157,14 +173,15 @@ def write_solid_map(cells: np.ndarray, stem: str, directory: Path, resolution: f
 
 
 def write_scenarios(worlds: list[BarnWorld], directory: Path, radius: float,
-                    no_map: bool = False) -> Path:
+                    no_map: bool = False, footprint: list[list[float]] | None = None) -> Path:
     """The maps and ``directory/barn.yaml``; ``no_map``: the planner is given the arena
-    only (the published protocol), the cylinders are seen by the laser."""
+    only (the published protocol), the cylinders are seen by the laser; ``footprint``: the
+    robot is that polygon rather than the disc of ``radius``."""
     entries = [scenario_entry(world, write_map(world, directory).name,
                               write_map(world, directory, arena_only=True).name
                               if no_map else "") for world in worlds]
     path = directory / "barn.yaml"
-    text = yaml.safe_dump({"robot": {"radius": radius}, "scenarios": entries},
+    text = yaml.safe_dump({"robot": robot_section(radius, footprint), "scenarios": entries},
                           sort_keys=False, default_flow_style=None)
     path.write_text("# BARN worlds (benchmarks/barn_bench.py --write-scenarios): jde-eval "
                     f"{path.name} --json barn.json\n" + text)

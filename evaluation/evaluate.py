@@ -49,13 +49,14 @@ from evaluation.private_stack import StackPlan
 from evaluation.records import format_summary, summarize
 from evaluation.stack_evaluation import GOAL_MARGIN_S
 from jde_runtime.config import params as parameters
-from jde_runtime.config.robot_body import ROBOT_NODE
+from jde_runtime.config.robot_body import ROBOT_NODE, RobotSpec
 from jde_runtime.plumbing.files import write_text_atomic
 from jde_runtime.plumbing.process import setup_logging, stop_on_signals
 from jde_runtime.security import acl
 from jde_runtime.transport.zenoh_session import ZenohSettings, check_endpoint
 from jde_runtime.wire.keys import Keys
 from operator_tools.command_line import OneLineParser, non_negative, positive_int
+from schemas.body import body_footprint
 from simulator.scenario import Scenario, ScenarioError, ScenarioSet, load_scenarios
 
 REALTIME_RATE = 10.0  # sim s per wall s without lockstep, unless --rate
@@ -152,11 +153,11 @@ def main(argv: list[str] | None = None) -> int:
         logging.getLogger("jde").setLevel(logging.WARNING)
     stop = stop_on_signals()
     body = {**parameters.node_params(ROBOT_NODE, args.params), **scenario_set.robot}
-    radius = float(body["radius"])
+    footprint = body_footprint(RobotSpec.from_section(body))
     plan = StackPlan(
         robot=args.robot, lockstep=args.lockstep,
         rate=args.rate if args.rate is not None else (0.0 if args.lockstep else REALTIME_RATE),
-        params=args.params, verbose=args.verbose, robot_radius=radius, body=scenario_set.robot,
+        params=args.params, verbose=args.verbose, footprint=footprint, body=scenario_set.robot,
         goal_timeout_s=max(s.timeout_s for s in selected) + GOAL_MARGIN_S, router=router,
         secrets=args.secrets,
         maps=tuple(dict.fromkeys(str(Path(path).parent) for s in selected

@@ -24,6 +24,7 @@ from jde_runtime.transport.dispatch import Dispatcher
 from jde_runtime.transport.zenoh_session import ZenohSettings, open_session
 from jde_runtime.wire.keys import Keys
 from jde_runtime.wire.runtime_messages import Clock
+from navigation.footprint import Footprint
 from navigation.run_metrics import RunMetrics
 from operator_tools import client
 from robot_interface.messages import LaserScan, Pose
@@ -46,12 +47,12 @@ TRACE_WAIT_S = 10.0  # s, wall: Navigation settles the run, then serves its trac
 class Evaluation:
     """Runs scenarios one after the other on a started stack."""
 
-    def __init__(self, settings: ZenohSettings, supervisor: Supervisor, robot_radius: float,
+    def __init__(self, settings: ZenohSettings, supervisor: Supervisor, footprint: Footprint,
                  png_dir: Path | None, stop: threading.Event) -> None:
         self.settings = settings
         self.keys = Keys(settings.robot)
         self.supervisor = supervisor
-        self.robot_radius = robot_radius
+        self.footprint = footprint
         self.png_dir = png_dir
         self.stop = stop
         self.inbox: queue.Queue[tuple[str, Any]] = queue.Queue()
@@ -64,8 +65,10 @@ class Evaluation:
     def _queue(self, kind: str) -> Callable[[Any], None]:
         def receive(message: Any) -> None:
             if kind == "scan":
-                ranges = message.ranges_array()
-                message = float(ranges.min()) if len(ranges) else math.inf
+                message = self.footprint.scan_clearance(message.ranges_array(),
+                                                        message.angle_min,
+                                                        message.angle_increment,
+                                                        message.range_max)
             self.inbox.put((kind, message))
         return receive
 
@@ -130,7 +133,7 @@ class Evaluation:
                 return self._run_one(session, scenario, index, bar)
             except WorldLost:
                 self._sleep_navigation(session)
-        return self._record(scenario, RunMetrics(self.robot_radius), False, "sim_restarted",
+        return self._record(scenario, RunMetrics(), False, "sim_restarted",
                             0.0, 0.0)
 
     def _check_processes(self) -> None:
@@ -184,7 +187,7 @@ class Evaluation:
         reply = client.reset_sim(session, self.keys, SimReset(
             map=scenario.map_path, pose=list(scenario.start), movers=scenario.obstacles,
             paused=True, known_map=scenario.known_map_path))
-        metrics = RunMetrics(self.robot_radius)
+        metrics = RunMetrics()
         if not reply.ok:
             return self._record(scenario, metrics, False, "sim_refused", 0.0, 0.0)
         follower = RunFollower(scenario, reply.run, metrics)
@@ -294,9 +297,9 @@ class RunFollower:
             return
         elif kind == "pose":
             self.metrics.add_pose(message.stamp, message.x, message.y, message.v,
-                                  message.controller, message.collisions)
+                                  message.controller, message.collisions, message.w)
         elif kind == "scan":
-            self.metrics.add_scan(message)
+            self.metrics.add_clearance(message)
         elif kind == "status" and message.goal_id == self.goal_id:
             self.status = message
             if message.phase in ("arrived", "failed"):
