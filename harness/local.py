@@ -53,8 +53,9 @@ class LocalContext(HostedSchema):
     def now(self) -> float:
         return self._runtime.sim.time
 
-    def subscribe(self, key: str, message_type: type[Message],
-                  history: int = 0) -> Subscription[Message]:
+    def subscribe(self, key: str, message_type: type[Message], history: int = 0,
+                  iterate_on_arrival: bool = False) -> Subscription[Message]:
+        # Lockstep: the loop orders every iteration, so an arrival makes none.
         return self._runtime.subscribe(key, message_type, history)
 
     def query(self, key: str, message_type: type[Message], payload: Message | None = None,

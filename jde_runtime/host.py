@@ -52,6 +52,7 @@ class SchemaHost(HostedSchema):
         self._clock = SchemaClock(clock_mode)
         self._events: queue.Queue[tuple[Any, ...]] = queue.Queue()
         self._tick_pending = threading.Event()
+        self._arrival = threading.Event()  # an input to iterate on arrived (not lockstep)
         self._entities = contextlib.ExitStack()
         self._publishers = Publishers(session, self._entities)
         self._child_states: dict[str, SchemaState] = {}
@@ -94,14 +95,17 @@ class SchemaHost(HostedSchema):
         now = self._clock.now()
         return 0.0 if now is None else now
 
-    def subscribe(self, key: str, message_type: type[Message],
-                  history: int = 0) -> Subscription[Message]:
+    def subscribe(self, key: str, message_type: type[Message], history: int = 0,
+                  iterate_on_arrival: bool = False) -> Subscription[Message]:
         holder: Subscription[Message] = Subscription(history)
 
         def receive(sample: zenoh.Sample) -> None:
             message = decode_or_drop(message_type, sample.payload.to_bytes(), key, self._drops)
             if message is not None:
                 holder.receive(message)
+                if iterate_on_arrival:
+                    self._arrival.set()
+                    self._events.put(("arrival",))
 
         self._inputs.add(key, receive)
         return holder
@@ -248,6 +252,10 @@ class SchemaHost(HostedSchema):
         if self._lockstep:
             self._iterate_when_told()
         elif now is not None:
+            if self._arrival.is_set():
+                self._arrival.clear()
+                if self.arrived(now):
+                    return
             self.tick(now)
 
     def _iterate_when_told(self) -> None:

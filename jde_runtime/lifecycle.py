@@ -20,6 +20,9 @@ The order of the hooks, for every host:
   ``preconditions()`` (actuation schemas), the iteration report, ``iterate()`` — except that
   an ACTIVE schema whose preconditions hold runs ``iterate()`` before its report (its motor
   command is what the robot waits for, and that report changes nothing the runtime decides);
+* also, outside lockstep, when an input subscribed with ``iterate_on_arrival`` arrives
+  (:meth:`HostedSchema.arrived`): the same iteration at once, and the next periodic one
+  postponed (see there);
 * when the schema clock goes back or a new simulation begins: ``on_clock_reset()``.
 
 When the runtime is lost, an awake schema is *suspended* (:meth:`HostedSchema.suspend`): no
@@ -40,6 +43,8 @@ from jde_runtime.period_grid import next_instant, usable_period
 from jde_runtime.protocol import IterationReport, MotorCommand
 from jde_runtime.schema import Schema
 from jde_runtime.states import SchemaKind, SchemaState
+
+ARRIVAL_GRACE = 1.5  # periods from an iteration on arrival to the next periodic one
 
 
 class HostedSchema:
@@ -225,6 +230,21 @@ class HostedSchema:
         # Later iterations fall on multiples of the period, so schemas of one period iterate
         # at the same instants, right after the sensor data published at those instants.
         self._next_due = next_instant(now, self._period())
+        return True
+
+    def arrived(self, now: float) -> bool:
+        """An input the schema iterates on (subscribed with ``iterate_on_arrival``) arrived:
+        iterate at ``now`` if awake; True if it iterated. Data that do not fall on the period
+        grid (a ROS 2 laser's scans come at any phase of it) are then used as they come
+        instead of waiting up to a period for the next grid instant. The next periodic
+        iteration is postponed to ARRIVAL_GRACE periods later, so inputs at the period's rate,
+        a little early or late, each make the iteration, and without them the schema goes on
+        at its period (back on the grid). Lockstep hosts never call it: there the runtime
+        orders every iteration, at instants where the simulator's data fall on the grid."""
+        if not self._state.awake or self.suspended or not math.isfinite(now):
+            return False
+        self.iterate_now(now)
+        self._next_due = now + ARRIVAL_GRACE * self._period()
         return True
 
     def _period(self) -> float:

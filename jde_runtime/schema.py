@@ -10,7 +10,8 @@ Per state:
 
 * SLEPT: no hook runs except ``setup`` (once, at start) and ``on_modulate``.
 * awake (CHECKING, READY, ACTIVE; perceptive schemas are only ever ACTIVE): every
-  ``period`` seconds of sim time, ``preconditions()`` (actuation schemas) then ``iterate()``.
+  ``period`` seconds of sim time, ``preconditions()`` (actuation schemas) then ``iterate()``
+  (and also as an input subscribed with ``iterate_on_arrival`` arrives).
 * Only while ACTIVE do ``ctx.command_motors`` and ``ctx.wake/sleep/modulate`` take effect;
   otherwise they are dropped and return False. The runtime enforces the same rule.
 
@@ -76,9 +77,12 @@ class SchemaContext(Protocol):
     def now(self) -> float:
         """Seconds of the schema clock (sim time when a simulator runs)."""
 
-    def subscribe(self, key: str, message_type: type[M], history: int = 0) -> Subscription[M]:
+    def subscribe(self, key: str, message_type: type[M], history: int = 0,
+                  iterate_on_arrival: bool = False) -> Subscription[M]:
         """Keep the latest valid ``message_type`` published on ``key`` (and, with
-        ``history``, up to that many unread ones for :meth:`Subscription.drain`)."""
+        ``history``, up to that many unread ones for :meth:`Subscription.drain`). With
+        ``iterate_on_arrival`` each message makes the awake schema iterate as it arrives, as
+        well as on its period (not in lockstep: see ``HostedSchema.arrived``)."""
 
     def query(self, key: str, message_type: type[M], payload: Message | None = None,
               timeout: float = 2.0) -> M | None:

@@ -43,7 +43,9 @@ class VFF(FieldDriver):
         warm_echo_memory()
         warm_echo_filter()
         self._configure()
-        self._scan = self.ctx.subscribe(self.ctx.keys.laser, LaserScan)
+        # Each scan is used as it comes (a ROS 2 laser's fall at any phase of the period).
+        self._scan = self.ctx.subscribe(self.ctx.keys.laser, LaserScan,
+                                        iterate_on_arrival=True)
         self._invaded_at = -math.inf  # s sim time the rectangle was last invaded
         self._side = 0  # detour side kept while VFF drives round an obstacle
 

@@ -25,6 +25,7 @@ class FakeContext(HostedSchema):
         self.holders: dict[str, Subscription[Message]] = {}
         self.replies: dict[str, Message | Callable[[], Message | None] | None] = {}
         self.queries: list[str] = []
+        self.iterates_on: set[str] = set()  # keys subscribed with iterate_on_arrival
         self.published: list[tuple[str, Message]] = []
         self.served: dict[str, Callable[[], Message | None]] = {}
         self.motors: list[tuple[float, float, float, int]] = []
@@ -37,8 +38,10 @@ class FakeContext(HostedSchema):
     def now(self) -> float:
         return self.time
 
-    def subscribe(self, key: str, message_type: type,
-                  history: int = 0) -> Subscription[Message]:
+    def subscribe(self, key: str, message_type: type, history: int = 0,
+                  iterate_on_arrival: bool = False) -> Subscription[Message]:
+        if iterate_on_arrival:
+            self.iterates_on.add(key)
         return self.holders.setdefault(key, Subscription(history))
 
     def query(self, key: str, message_type: type, payload: Message | None = None,

@@ -10,6 +10,7 @@ from jde_runtime.params import node_params
 from jde_runtime.schema import Schema
 from jde_runtime.states import SchemaKind, SchemaState
 from schemas.follow_gradient import FollowGradient
+from schemas.vff import VFF
 from tests.schema_fakes import FakeContext, make_schema
 
 ACTIVE, CHECKING, READY, SLEPT = (SchemaState.ACTIVE, SchemaState.CHECKING, SchemaState.READY,
@@ -90,6 +91,36 @@ def test_iterations_fall_on_the_period_grid():
     assert ticks == [0.03, 0.1, 0.2, 0.31, 0.4]
     ctx.restart_period_grid()  # time jumped back (a new simulation)
     assert ctx.tick(0.01)
+
+
+def test_an_input_iterated_on_arrival_makes_the_iteration_as_it_comes():
+    ctx = hosted(ready=True)
+    assert not ctx.arrived(0.0)  # asleep: an arrival makes no iteration
+    ctx.command(ACTIVE, {})
+    assert ctx.tick(0.0)  # the first at once after waking, on the grid
+    # Scans at phase 0.04 of the 0.1 s grid, a little early or late: one iteration each, as
+    # it arrives; the grid instants in between make none.
+    events = [("arrival", 0.04), ("tick", 0.1), ("arrival", 0.145), ("tick", 0.2),
+              ("arrival", 0.238), ("tick", 0.3), ("tick", 0.35)]
+    done = [(kind, t) for kind, t in events
+            if (ctx.arrived(t) if kind == "arrival" else ctx.tick(t))]
+    assert done == [("arrival", 0.04), ("arrival", 0.145), ("arrival", 0.238)]
+    # The scans stop: the periodic iteration comes 1.5 periods after the last (a late tick),
+    # then on the grid again.
+    later = [t for t in (0.38, 0.39, 0.395, 0.4, 0.45, 0.5, 0.6) if ctx.tick(t)]
+    assert later == [0.39, 0.4, 0.5, 0.6]
+    assert [r.stamp for r in ctx.reports] == [0.0, 0.04, 0.145, 0.238, 0.39, 0.4, 0.5, 0.6]
+    assert len(ctx.motors) == 8  # every one of them commanded (ACTIVE, preconditions hold)
+    ctx.command(SLEPT, {})
+    assert not ctx.arrived(0.64) and len(ctx.reports) == 8
+    ctx.command(CHECKING, {})
+    ctx.suspend()  # the runtime is lost: nothing runs, arrivals included
+    assert not ctx.arrived(0.7) and len(ctx.reports) == 8
+
+
+def test_vff_iterates_on_its_scans_as_they_arrive():
+    _vff, ctx = make_schema(VFF, "vff")
+    assert ctx.iterates_on == {ctx.keys.laser}
 
 
 def test_preconditions_are_reported_and_a_failing_hook_does_not_stop_the_loop():
