@@ -122,6 +122,10 @@ class RobotBridge:
                         else ros.geometry_msgs.Twist)
         self.cmd_pub = node.create_publisher(message_type, self.p["cmd_vel_topic"],
                                              rosmod.reliable_qos(ros))
+        command = message_type()
+        if self.p["stamped"]:
+            command.header.frame_id = self.p["base_frame"]
+        self._command = (command, command.twist if self.p["stamped"] else command)
         sensors = rosmod.sensor_qos(ros)  # best effort matches best-effort and reliable drivers
         node.create_subscription(ros.sensor_msgs.LaserScan, self.p["scan_topic"], self._on_scan,
                                  sensors)
@@ -154,7 +158,7 @@ class RobotBridge:
                      keys.robot, self.p["scan_topic"], self.p["odom_topic"],
                      self.p["cmd_vel_topic"], " (stamped)" if self.p["stamped"] else "",
                      self.guard.lease_s, self.guard.stale_s)
-            executor = ros.executors.SingleThreadedExecutor()
+            executor = rosmod.motor_path_executor(ros)
             executor.add_node(node)
             set_realtime(int(self.p["realtime_priority"]), log)  # every thread, DDS's too
             # A command arrives on a Zenoh thread that needs the GIL, which the executor's
@@ -322,20 +326,17 @@ class RobotBridge:
 
     def _send(self, v: float, w: float, stamp: float = 0.0) -> None:
         """A Twist; stamped, with the time of the data it was computed from (the scan's
-        stamp: a driver's command timeout then counts from the data), or now when unknown."""
-        ros = self.ros
-        if self.p["stamped"]:
-            msg = ros.geometry_msgs.TwistStamped()
-            if stamp > 0.0:
-                msg.header.stamp.sec, msg.header.stamp.nanosec = conv.split_seconds(stamp)
-            else:
-                msg.header.stamp = self.node.get_clock().now().to_msg()
-            msg.header.frame_id = self.p["base_frame"]
-            twist = msg.twist
-        else:
-            msg = twist = ros.geometry_msgs.Twist()
-        twist.linear.x, twist.angular.z = float(v), float(w)
+        stamp: a driver's command timeout then counts from the data), or now when unknown.
+        One message object, refilled under the lock for each command: building one on a
+        thread that had slept cost half as much as publishing it (~80 µs)."""
         with self._send_lock:
+            msg, twist = self._command
+            if self.p["stamped"]:
+                if stamp > 0.0:
+                    msg.header.stamp.sec, msg.header.stamp.nanosec = conv.split_seconds(stamp)
+                else:
+                    msg.header.stamp = self.node.get_clock().now().to_msg()
+            twist.linear.x, twist.angular.z = float(v), float(w)
             self.cmd_pub.publish(msg)
 
     def _halt(self, why: str) -> None:
