@@ -39,6 +39,7 @@ from maps import MapError, load_map
 from ros2_bridge import conversions as conv
 from ros2_bridge import ros as rosmod
 from ros2_bridge.lifetime import run_node
+from ros2_bridge.mounting import StaticFrames, add_message
 from ros2_bridge.robot_args import PARAMETERS, build_parser, overrides, split_ros_args
 from ros2_bridge.safety import MotorGuard
 from simulator.latency import LatencyTracker
@@ -90,6 +91,9 @@ class RobotBridge:
         self.guard = MotorGuard(float(self.p["command_lease_s"]), float(self.p["input_timeout_s"]))
         self.mount = conv.Mount(float(self.p["laser_x"]), float(self.p["laser_y"]),
                                 float(self.p["laser_yaw"]))
+        # With tf2_msgs, /tf_static's base frame → the scan's frame, else the parameters.
+        self.frames = StaticFrames() if ros.tf2_msgs is not None else None
+        self.mounts: dict[str, conv.Mount] = {}  # scan frame_id → its mounting, decided once
         self.drops = DropCounter(log, what="bad ROS message")
         self.stale = DropCounter(log, what="motor command")
         self.tracker = LatencyTracker()
@@ -138,6 +142,13 @@ class RobotBridge:
         if not self.fixed_map:
             node.create_subscription(ros.nav_msgs.OccupancyGrid, self.p["map_topic"],
                                      self._on_map, rosmod.latched_qos(ros))
+        if self.frames is not None:
+            node.create_subscription(ros.tf2_msgs.TFMessage, "/tf_static", self._on_tf_static,
+                                     rosmod.latched_qos(ros, depth=100))
+        else:
+            log.info("tf2_msgs is not importable: the laser's mounting is the laser_x, laser_y, "
+                     "laser_yaw parameters (%g, %g, %g)", *(self.p[k] for k in (
+                         "laser_x", "laser_y", "laser_yaw")))
         steady = ros.clock.Clock(clock_type=ros.clock.ClockType.STEADY_TIME)
         node.create_timer(self.guard.lease_s / 4.0, self._tick, clock=steady)
         node.create_timer(1.0 / float(self.p["clock_hz"]), self._publish_clock, clock=steady)
@@ -184,13 +195,34 @@ class RobotBridge:
                 stamp=self._stamp(msg.header.stamp), seq=self.seq, angle_min=msg.angle_min,
                 angle_max=msg.angle_max, angle_increment=msg.angle_increment,
                 range_min=msg.range_min, range_max=msg.range_max, ranges=msg.ranges,
-                pose=(self.pose.x, self.pose.y, self.pose.theta), mount=self.mount)
+                pose=(self.pose.x, self.pose.y, self.pose.theta),
+                mount=self._mount_of(msg.header.frame_id))
         except conv.BadInput as error:
             self._refuse(topic, error)
             return
         self.guard.heard("laser", time.monotonic())
         self._put(self.keys.laser, scan.encode())
         self.tracker.published(scan.seq, time.perf_counter())
+
+    def _mount_of(self, frame: str) -> conv.Mount:
+        """The mounting of the laser whose scans are in ``frame``: /tf_static's transform
+        from the base frame when it links the two, else the laser_* parameters (decided
+        once per frame and each time /tf_static changes)."""
+        found = self.mounts.get(frame)
+        if found is None:
+            base = self.p["base_frame"]
+            linked = self.frames.mount(base, frame) if self.frames is not None else None
+            found = self.mounts[frame] = linked or self.mount
+            if self.frames is not None:
+                log.info("laser in frame %r mounted at (%.3f m, %.3f m, %.3f rad) on %r: %s",
+                         frame, found.x, found.y, found.yaw, base, "from /tf_static" if linked
+                         else "the laser_* parameters (/tf_static does not link them)")
+        return found
+
+    def _on_tf_static(self, msg: Any) -> None:
+        for error in add_message(self.frames, msg):
+            self._refuse("/tf_static", error)
+        self.mounts.clear()
 
     def _on_odom(self, msg: Any) -> None:
         pose, twist = msg.pose.pose, msg.twist.twist

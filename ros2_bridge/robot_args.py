@@ -53,7 +53,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="serve this map (shipped name or map_server YAML) instead of the "
                              "map topic's")
     parser.add_argument("--laser-offset", nargs=3, type=finite, metavar=("X", "Y", "YAW"),
-                        help="the laser's mounting on base_link, m m rad (default 0 0 0)")
+                        help="the laser's mounting on base_link, m m rad (default 0 0 0); "
+                             "with tf2_msgs installed, /tf_static's transform from base_link "
+                             "to the scan's frame_id wins where there is one")
     parser.add_argument("--lease", type=finite, metavar="S",
                         help=f"command lease, s (default {PARAMETERS['command_lease_s']:g})")
     parser.add_argument("--input-timeout", type=finite, metavar="S",

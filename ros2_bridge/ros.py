@@ -64,10 +64,10 @@ def reliable_qos(ros: SimpleNamespace, depth: int = 10) -> object:
                               history=ros.qos.HistoryPolicy.KEEP_LAST)
 
 
-def latched_qos(ros: SimpleNamespace) -> object:
+def latched_qos(ros: SimpleNamespace, depth: int = 1) -> object:
     """Reliable and transient local, depth 1: /map as map_server serves it (a late joiner
-    gets the last map)."""
-    return ros.qos.QoSProfile(depth=1, reliability=ros.qos.ReliabilityPolicy.RELIABLE,
+    gets the last map); /tf_static with a depth of 100, as tf2's static listener."""
+    return ros.qos.QoSProfile(depth=depth, reliability=ros.qos.ReliabilityPolicy.RELIABLE,
                               durability=ros.qos.DurabilityPolicy.TRANSIENT_LOCAL,
                               history=ros.qos.HistoryPolicy.KEEP_LAST)
 

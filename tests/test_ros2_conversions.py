@@ -14,6 +14,7 @@ import pytest
 from jde_runtime.protocol import LaserScan
 from ros2_bridge import cli
 from ros2_bridge import conversions as conv
+from ros2_bridge.mounting import StaticFrames, add_message
 from ros2_bridge.safety import MotorGuard
 from tests.conftest import REPO
 
@@ -59,6 +60,62 @@ def test_a_laser_off_centre_is_seen_from_the_robot_centre():
     assert ranges[middle] == pytest.approx(1.5, abs=1e-6)
     yawed = scan(mount=conv.Mount(yaw=math.pi / 2))
     assert yawed.angle_min == pytest.approx(-1.0 + math.pi / 2)
+
+
+def test_the_laser_mounting_from_tf_static():
+    frames = StaticFrames()
+    level = (0.0, 0.0, 0.0, 1.0)
+    frames.add("base_footprint", "base_link", (0.0, 0.0, 0.1), level)
+    frames.add("base_link", "laser_mount", (0.2, 0.0, 0.3), level)
+    frames.add("laser_mount", "laser", (0.05, 0.1, 0.0), conv.quaternion_of(math.pi / 2))
+    expected = (0.25, 0.1, math.pi / 2)  # the chain composed in the plane, heights ignored
+    for base in ("base_link", "base_footprint"):
+        found = frames.mount(base, "laser")
+        assert (found.x, found.y, found.yaw) == pytest.approx(expected)
+    assert frames.mount("base_link", "camera") is None  # not linked: the parameters hold
+    assert frames.mount("base_link", "base_link") is None  # no transform at all
+    frames.add("a", "b", (1.0, 0.0, 0.0), level)
+    frames.add("b", "a", (1.0, 0.0, 0.0), level)
+    assert frames.mount("base_link", "a") is None  # a loop ends the search
+    # A laser 0.5 m ahead (from TF) sees a wall 1 m ahead of it: 1.5 m from the centre.
+    frames.add("base_link", "front_laser", (0.5, 0.0, 0.2), level)
+    seen = scan(angle_min=-0.1, angle_max=0.1, angle_increment=0.1, ranges=[1.0, 1.0, 1.0],
+                mount=frames.mount("base_link", "front_laser"))
+    assert seen.ranges_array()[1] == pytest.approx(1.5, abs=1e-6)
+
+
+@pytest.mark.parametrize(("parent", "rotation", "reason"), [
+    ("base_link", (math.sin(0.1), 0.0, 0.0, math.cos(0.1)), "tilted or upside down"),
+    ("base_link", (1.0, 0.0, 0.0, 0.0), "tilted or upside down"),  # mounted upside down
+    ("base_link", (0.0, 0.0, 0.0, 0.0), "zero quaternion"),
+    ("base_link", (0.0, 0.0, math.nan, 1.0), "NaN or inf"),
+    ("", (0.0, 0.0, 0.0, 1.0), "two frames needed"),
+])
+def test_a_static_transform_the_plane_cannot_use_is_refused(parent, rotation, reason):
+    frames = StaticFrames()
+    with pytest.raises(conv.BadInput, match=reason):
+        frames.add(parent, "laser", (0.1, 0.0, 0.0), rotation)
+    assert frames.mount("base_link", "laser") is None
+
+
+def test_a_tf_message_fills_the_frames_and_says_what_it_refused():
+    """tf2_msgs has no wheel: its TFMessage is stood in for, its transforms are the real
+    geometry_msgs ones."""
+    from types import SimpleNamespace
+    geometry = pytest.importorskip("geometry_msgs.msg")
+    good, tilted = geometry.TransformStamped(), geometry.TransformStamped()
+    for stamped, child in ((good, "laser"), (tilted, "tilted_laser")):
+        stamped.header.frame_id, stamped.child_frame_id = "base_link", child
+        stamped.transform.translation.x = 0.3
+        stamped.transform.rotation.w = 1.0
+    tilted.transform.rotation.y, tilted.transform.rotation.w = math.sin(0.2), math.cos(0.2)
+    frames = StaticFrames()
+    refused = add_message(frames, SimpleNamespace(transforms=[good, tilted]))
+    assert [str(error) for error in refused] == [
+        "static transform 'base_link' → 'tilted_laser' is tilted or upside down: only a "
+        "level laser scans the plane"]
+    assert frames.mount("base_link", "laser") == conv.Mount(0.3, 0.0, 0.0)
+    assert frames.mount("base_link", "tilted_laser") is None
 
 
 def test_wide_beams_are_split_to_the_stack_bound():

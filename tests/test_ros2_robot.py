@@ -5,6 +5,7 @@ SIGKILLed, when /scan goes silent and when the bridge is stopped."""
 
 from __future__ import annotations
 
+import importlib.util
 import math
 import signal
 import time
@@ -95,6 +96,9 @@ def test_driver_topics_become_the_stack_robot(processes: Processes, domain: int,
         assert (served_grid.origin_x, served_grid.origin_y) == (-1.0, -0.5)
         assert (cells[0] == 1).all() and (cells[9, 5:8] == 2).all() and cells[4, 4] == 1
         assert cells[5, 5] == 0 and cells[9, 4] == 0
+    # Without tf2_msgs (no wheel of it here) the laser's mounting is the parameters': said once.
+    notice = "tf2_msgs is not importable: the laser's mounting is the laser_x, laser_y"
+    assert (notice in processes.log("ros2")) == (importlib.util.find_spec("tf2_msgs") is None)
 
 
 def test_commands_reach_cmd_vel_and_stop_when_held_or_the_lease_runs_out(
