@@ -1,7 +1,8 @@
 """The ROS 2 bridges in a secure stack (the router with the users and the role ACL): ``jde ros2
 robot`` under the simulator's role serves the laser and the map and drives /cmd_vel from the
 runtime's key only; ``jde ros2 expose`` under the operator role turns /goal_pose into the
-operator's request."""
+operator's request, under the observer role (``--no-goals``) it shows the stack to ROS and
+sends no goal, and an observer-role expose that tries to is stopped by the router."""
 
 from __future__ import annotations
 
@@ -12,7 +13,11 @@ import pytest
 
 pytest.importorskip("rclpy", reason="the ros2 extra is not installed (pip install -e '.[ros2]')")
 
+import re  # noqa: E402
+
 from geometry_msgs.msg import PoseStamped  # noqa: E402
+from rclpy.qos import qos_profile_sensor_data  # noqa: E402
+from sensor_msgs.msg import LaserScan as RosScan  # noqa: E402
 
 from jde_runtime import acl  # noqa: E402
 from jde_runtime.protocol import ActivationRequest, LaserScan, MotorCommand, OccupancyGrid  # noqa: E402
@@ -81,6 +86,70 @@ def test_the_bridges_work_under_their_roles_and_no_other_drives(tmp_path: Path) 
     finally:
         secure.close()
     assert (requests[0].target, requests[0].params["goal_x"]) == ("navigation", 0.25)
+
+
+def test_an_observer_expose_shows_the_stack_and_sends_no_goal(tmp_path: Path) -> None:
+    """Three exposes on one stack and one /goal_pose (a global name): read only under the
+    observer role (``--no-goals``: its topics published, no goal taken), an observer-role
+    expose that takes goals anyway (its goals are dropped by the router), and the operator's
+    (its goals reach the runtime: the positive control)."""
+    secure = SecureStack(tmp_path)
+    domain = next_domain()
+    keys = secure.keys
+    beside = ("-p", "publish_tf:=false")
+    try:
+        secure.start_runtime()
+        secure.start("ros2", "ros2_bridge.robot", role=acl.SIM, env=ros_env(domain))
+        secure.start("reader", "ros2_bridge.expose", "--no-goals", "--ros-args", "-r",
+                     "__ns:=/reader", *beside, role=acl.OBSERVER, env=ros_env(domain))
+        secure.start("rogue", "ros2_bridge.expose", "--ros-args", "-r", "__ns:=/rogue",
+                     *beside, role=acl.OBSERVER, env=ros_env(domain))
+        secure.start("operator", "ros2_bridge.expose", "--ros-args", "-r", "__ns:=/jde",
+                     *beside, role=acl.OPERATOR_ROLE, env=ros_env(domain))
+        observer = secure.session(acl.OBSERVER)
+        requests: list[ActivationRequest] = []
+        subscriber = observer.declare_subscriber(keys.runtime_request, lambda s: requests.append(
+            ActivationRequest.decode(s.payload.to_bytes())))
+        with ros_node(domain) as node:
+            fake = FakeRobot(node)
+            fake.map_pub.publish(_grid())
+            read: list[RosScan] = []
+            node.create_subscription(RosScan, "/reader/scan", read.append,
+                                     qos_profile_sensor_data)
+            # Publishing works under the observer role: the stack's scan on the reader's /scan.
+            wait_until(lambda: read, 60.0, what="the stack's scan from the observer's expose")
+            assert read[-1].header.frame_id and len(read[-1].ranges) == 181
+            goals = node.create_publisher(PoseStamped, "/goal_pose", reliable())
+            # The reader takes no goal at all: only the rogue and the operator listen.
+            wait_until(lambda: goals.get_subscription_count() >= 2, 30.0, what="the goal takers")
+            for label, space in (("rogue", "rogue"), ("operator", "jde")):
+                wait_until(lambda label=label, space=space: f"(4×3) on /{space}/map" in
+                           secure.log(label) or None, 30.0, what=f"{label}'s map")
+            assert goals.get_subscription_count() == 2
+            assert "read only" in secure.log("reader")
+            sent: dict[str, list[int]] = {"rogue": [], "operator": []}
+            for number, x in enumerate((0.25, 0.35)):
+                goal = PoseStamped()
+                goal.header.frame_id = "map"
+                goal.pose.position.x, goal.pose.position.y = x, 0.15
+                goals.publish(goal)
+                for label in sent:  # each taker says it sent the goal, after its put
+                    wait_until(lambda label=label, number=number: len(re.findall(
+                        r"goal (\d+) from /goal_pose", secure.log(label))) > number or None,
+                        20.0, what=f"{label}'s goal {number + 1}")
+                wait_until(lambda number=number: len(requests) > number, 20.0,
+                           what=f"the operator's request {number + 1}")
+            for label in sent:
+                sent[label] = [int(n) for n in re.findall(r"goal (\d+) from /goal_pose",
+                                                          secure.log(label))]
+        subscriber.undeclare()
+    finally:
+        secure.close()
+    # The rogue's first goal was put before the operator's second one was even published.
+    received = [int(r.params["goal_id"]) for r in requests]
+    assert received == sent["operator"] and len(received) == 2
+    assert not set(sent["rogue"]) & set(received) and len(sent["rogue"]) == 2
+    assert not re.search(r"goal \d+ from", secure.log("reader"))
 
 
 def _grid():
