@@ -18,6 +18,7 @@ import pytest
 pytest.importorskip("rclpy", reason="the ros2 extra is not installed (pip install -e '.[ros2]')")
 
 from harness.processes import REPO, free_port, poll  # noqa: E402
+from jde_runtime.credentials import create  # noqa: E402
 from services import up  # noqa: E402
 from services.launch import stop_processes  # noqa: E402
 from tests.ros2_rig import next_domain, ros_env  # noqa: E402
@@ -52,7 +53,14 @@ def test_up_puts_the_exposed_topics_under_jde_beside_a_ros2_robot():
 
 
 @pytest.mark.slow
-def test_jde_up_drives_a_ros2_robot_through_the_door(tmp_path: Path, robot: str) -> None:
+@pytest.mark.parametrize("secure", [False, True])
+def test_jde_up_drives_a_ros2_robot_through_the_door(tmp_path: Path, robot: str,
+                                                     secure: bool) -> None:
+    """Secure: every process under its own role, the bridge under the simulator's, signing
+    the sensor data the schemas then check."""
+    secrets = ["--secrets", str(tmp_path / "secrets")] if secure else []
+    if secure:
+        create(tmp_path / "secrets")
     env = {**os.environ, **ros_env(next_domain()), "PYTHONPATH": str(REPO)}
     drive_log = tmp_path / "diffdrive.log"
     with open(drive_log, "wb") as out:
@@ -65,7 +73,8 @@ def test_jde_up_drives_a_ros2_robot_through_the_door(tmp_path: Path, robot: str)
         done = subprocess.run(
             [sys.executable, "-m", "services.jde", "up", "--ros2", "robot", "--map", "small",
              "--router", f"tcp/127.0.0.1:{free_port()}", "--robot", robot, "--goal",
-             *map(str, GOAL), "--figure", str(figure), "--once", "--health-period", "5"],
+             *map(str, GOAL), "--figure", str(figure), "--once", "--health-period", "5",
+             *secrets],
             cwd=tmp_path, env=env, capture_output=True, text=True, timeout=RUN_WAIT_S)
     finally:
         stop_processes([drive])
