@@ -15,9 +15,10 @@ once with a TwistStamped of the same stamp on /hop_cmd (the QoS of /scan in, of 
 out): two bare hops, timed by the robot as it times its commands.
 
 Target: what the bridge adds per command (ROS − the stack's own part, same scan) ≤ the relay's
-round trip (two bare hops), at p50 and at p99: at most the two hops it inserts. (The stack's part
-includes the wait of each scan for VFF's next periodic iteration: a ROS laser's scans fall at
-any phase of VFF's period, the simulator's on it; it is the same in both figures.)
+round trip (two bare hops), at p50 and at p99: at most the two hops it inserts. Both figures
+are per scan, from the same command, so whatever the stack's part holds (VFF iterates on each
+scan as it arrives, so a ROS laser's scans no longer wait up to a period for VFF's grid)
+cancels out of the bridge's addition.
 
     python benchmarks/ros2_bench.py [--seconds 30] [--rounds 2]
 """
