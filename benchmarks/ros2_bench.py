@@ -6,9 +6,11 @@ publishes /scan (sensor data QoS) and takes TwistStamped on /cmd_vel (reliable);
 stamps each command with its scan's stamp, so the robot measures, per scan, its publication →
 the Twist computed from it (the ROS figure); the bridge (``-v``) logs, per command, the
 stack's own part of it (its scan's publication on Zenoh → the gated command back), paired by
-the scan's stamp. The stack is ``jde up --no-sim`` with the bridge beside it (``--stamped``),
-driving a goal down the corridor with VFF's security rectangle widened as in e2e_bench.py, so
-VFF (whose commands carry their scan's stamp) drives all along.
+the scan's stamp, and its own work on the scan (ROS callback → Zenoh put) and on the command
+(Zenoh arrival → Twist published): what it adds beyond that is its two ROS hops. The stack
+is ``jde up --no-sim`` with the bridge beside it (``--stamped``), driving a goal down the
+corridor with VFF's security rectangle widened as in e2e_bench.py, so VFF (whose commands
+carry their scan's stamp) drives all along.
 The baseline, in the same run, from the same robot: each scan is also sent on /hop_scan to a
 bare rclpy relay (a process of its own, at the bridge's real-time priority) that answers at
 once with a TwistStamped of the same stamp on /hop_cmd (the QoS of /scan in, of /cmd_vel
@@ -27,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import os
 import re
 import signal
@@ -51,7 +54,9 @@ from services.client import connect, missing, new_goal_id, send_goal
 from services.launch import SCHEMAS, stop_processes
 
 START, GOAL = ("2", "12.25", "0"), (37.0, 3.0)  # office: west corridor end → lab E2
-STACK_LINE = re.compile(r"command of the scan stamped ([\d.]+): ([\d.]+) ms in the stack")
+STACK_LINE = re.compile(r"command of the scan stamped ([\d.]+): ([\d.]+) ms in the stack, "
+                        r"([\d.]+) ms in the bridge")
+SCAN_LINE = re.compile(r"scan stamped ([\d.]+): ([\d.]+) ms in the bridge")
 
 
 def relay() -> None:
@@ -134,17 +139,25 @@ def one_round(number: int, seconds: float, work: Path) -> bool:
             log.close()
     rows = np.loadtxt(latencies, ndmin=2) if latencies.exists() else np.zeros((0, 3))
     ros, bare = rows[rows[:, 0] == 0][:, 1:], rows[rows[:, 0] == 1][:, 2]
-    stack = [(float(stamp), float(ms)) for stamp, ms in STACK_LINE.findall(
-        (work / f"bridge{number}.log").read_text())]
+    bridge_log = (work / f"bridge{number}.log").read_text()
+    inbound = {round(float(stamp) * 1e4): float(ms) for stamp, ms in SCAN_LINE.findall(bridge_log)}
+    # Per command: (stamp, the stack's part, the bridge's own work in and out).
+    stack = [(float(stamp), float(ms), float(out) + inbound.get(round(float(stamp) * 1e4),
+                                                                  math.nan))
+             for stamp, ms, out in STACK_LINE.findall(bridge_log)]
     pairs = pair(ros, stack)
     r50, r99, rn = percentiles(pairs[:, 0])
     s50, s99, sn = percentiles(pairs[:, 1])
     a50, a99, _ = percentiles(pairs[:, 0] - pairs[:, 1])
+    own = pairs[:, 2][np.isfinite(pairs[:, 2])]
+    w50, w99, _ = percentiles(own)
     h50, h99, hn = percentiles(bare)
     print(f"round {number}: ROS /scan → /cmd_vel p50 {r50:.2f} ms, p99 {r99:.2f} ms; the "
           f"stack's own part p50 {s50:.2f} ms, p99 {s99:.2f} ms ({rn} commands, of {len(ros)} "
           f"ROS and {len(stack)} stack samples); two bare rclpy hops (the relay) p50 "
-          f"{h50:.2f} ms, p99 {h99:.2f} ms ({hn})")
+          f"{h50:.2f} ms, p99 {h99:.2f} ms ({hn}); of what the bridge adds, its own work "
+          f"(scan in, command out; the rest is its two ROS hops) p50 {w50:.2f} ms, p99 "
+          f"{w99:.2f} ms")
     met = rn > 0
     for name, added, hop_ms in (("p50", a50, h50), ("p99", a99, h99)):
         ok = added <= hop_ms
@@ -154,17 +167,17 @@ def one_round(number: int, seconds: float, work: Path) -> bool:
     return met
 
 
-def pair(ros: np.ndarray, stack: list[tuple[float, float]]) -> np.ndarray:
-    """(ROS ms, stack ms) of the commands both sides measured, matched by the scan's stamp
-    (it crossed the stack as float seconds: 0.4 µs steps at today's epoch)."""
-    by_stamp = {round(stamp * 1e4): ms for stamp, ms in stack}
+def pair(ros: np.ndarray, stack: list[tuple[float, float, float]]) -> np.ndarray:
+    """(ROS ms, stack ms, bridge work ms) of the commands both sides measured, matched by the
+    scan's stamp (it crossed the stack as float seconds: 0.4 µs steps at today's epoch)."""
+    by_stamp = {round(stamp * 1e4): rest for stamp, *rest in stack}
     rows = []
     for stamp, ms in ros:
         key = round(stamp * 1e4)
         found = next((by_stamp[k] for k in (key, key - 1, key + 1) if k in by_stamp), None)
         if found is not None:
-            rows.append((ms, found))
-    return np.array(rows, dtype=float).reshape(-1, 2)
+            rows.append((ms, *found))
+    return np.array(rows, dtype=float).reshape(-1, 3)
 
 
 def with_timeout(process: subprocess.Popen, timeout: float = 10.0) -> None:

@@ -185,6 +185,7 @@ class RobotBridge:
 
     # --- ROS → stack ----------------------------------------------------------------------
     def _on_scan(self, msg: Any) -> None:
+        entered = time.perf_counter()
         topic = self.p["scan_topic"]
         if self.pose is None:
             self.drops.drop(topic, "no odometry yet: a scan needs the pose it was taken at")
@@ -202,7 +203,10 @@ class RobotBridge:
             return
         self.guard.heard("laser", time.monotonic())
         self._put(self.keys.laser, scan.encode())
-        self.tracker.published(scan.seq, time.perf_counter())
+        put = time.perf_counter()
+        self.tracker.published(scan.seq, put)
+        # Per scan for benchmarks/ros2_bench.py (-v): the bridge's own work on the way in.
+        log.debug("scan stamped %.6f: %.3f ms in the bridge", scan.stamp, (put - entered) * 1e3)
 
     def _mount_of(self, frame: str) -> conv.Mount:
         """The mounting of the laser whose scans are in ``frame``: /tf_static's transform
@@ -331,8 +335,8 @@ class RobotBridge:
         self._send(*self.guard.command(v, w, time.monotonic()), stamp=command.stamp)
         latency = self.tracker.received(command.seq, arrival)
         if latency is not None:  # per command for benchmarks/ros2_bench.py (-v)
-            log.debug("command of the scan stamped %.6f: %.3f ms in the stack", command.stamp,
-                      latency)
+            log.debug("command of the scan stamped %.6f: %.3f ms in the stack, %.3f ms in the "
+                      "bridge", command.stamp, latency, (time.perf_counter() - arrival) * 1e3)
         self._report()
 
     def _on_runtime(self, sample: zenoh.Sample) -> None:
