@@ -89,10 +89,11 @@ def test_the_bridges_work_under_their_roles_and_no_other_drives(tmp_path: Path) 
 
 
 def test_an_observer_expose_shows_the_stack_and_sends_no_goal(tmp_path: Path) -> None:
-    """Three exposes on one stack and one /goal_pose (a global name): read only under the
-    observer role (``--no-goals``: its topics published, no goal taken), an observer-role
-    expose that takes goals anyway (its goals are dropped by the router), and the operator's
-    (its goals reach the runtime: the positive control)."""
+    """Three exposes on one stack: read only under the observer role (``--no-goals``: its
+    topics published, no goal taken from /goal_pose), an observer-role expose that takes goals
+    anyway (on /rogue_goal: its goals are dropped by the router), and the operator's (on
+    /goal_pose: its goals reach the runtime, the positive control). Goals are told apart by
+    their destination (goal ids are milliseconds: two processes may draw the same)."""
     secure = SecureStack(tmp_path)
     domain = next_domain()
     keys = secure.keys
@@ -103,7 +104,8 @@ def test_an_observer_expose_shows_the_stack_and_sends_no_goal(tmp_path: Path) ->
         secure.start("reader", "ros2_bridge.expose", "--no-goals", "--ros-args", "-r",
                      "__ns:=/reader", *beside, role=acl.OBSERVER, env=ros_env(domain))
         secure.start("rogue", "ros2_bridge.expose", "--ros-args", "-r", "__ns:=/rogue",
-                     *beside, role=acl.OBSERVER, env=ros_env(domain))
+                     *beside, "-p", "goal_topic:=/rogue_goal", role=acl.OBSERVER,
+                     env=ros_env(domain))
         secure.start("operator", "ros2_bridge.expose", "--ros-args", "-r", "__ns:=/jde",
                      *beside, role=acl.OPERATOR_ROLE, env=ros_env(domain))
         observer = secure.session(acl.OBSERVER)
@@ -119,36 +121,33 @@ def test_an_observer_expose_shows_the_stack_and_sends_no_goal(tmp_path: Path) ->
             # Publishing works under the observer role: the stack's scan on the reader's /scan.
             wait_until(lambda: read, 60.0, what="the stack's scan from the observer's expose")
             assert read[-1].header.frame_id and len(read[-1].ranges) == 181
-            goals = node.create_publisher(PoseStamped, "/goal_pose", reliable())
-            # The reader takes no goal at all: only the rogue and the operator listen.
-            wait_until(lambda: goals.get_subscription_count() >= 2, 30.0, what="the goal takers")
+            takers = {label: node.create_publisher(PoseStamped, topic, reliable())
+                      for label, topic in (("rogue", "/rogue_goal"), ("operator", "/goal_pose"))}
             for label, space in (("rogue", "rogue"), ("operator", "jde")):
+                wait_until(lambda label=label: takers[label].get_subscription_count(), 30.0,
+                           what=f"{label}'s goal subscription")
                 wait_until(lambda label=label, space=space: f"(4×3) on /{space}/map" in
                            secure.log(label) or None, 30.0, what=f"{label}'s map")
-            assert goals.get_subscription_count() == 2
+            # The reader takes no goal at all: the operator alone listens on /goal_pose.
+            assert takers["operator"].get_subscription_count() == 1
             assert "read only" in secure.log("reader")
-            sent: dict[str, list[int]] = {"rogue": [], "operator": []}
-            for number, x in enumerate((0.25, 0.35)):
-                goal = PoseStamped()
-                goal.header.frame_id = "map"
-                goal.pose.position.x, goal.pose.position.y = x, 0.15
-                goals.publish(goal)
-                for label in sent:  # each taker says it sent the goal, after its put
+            for number in range(2):
+                for label, x in (("rogue", 0.35), ("operator", 0.25)):
+                    goal = PoseStamped()
+                    goal.header.frame_id = "map"
+                    goal.pose.position.x, goal.pose.position.y = x, 0.15
+                    takers[label].publish(goal)
+                    # Each says it sent the goal, after its put: the rogue's was put before
+                    # the operator's goal was even published.
                     wait_until(lambda label=label, number=number: len(re.findall(
-                        r"goal (\d+) from /goal_pose", secure.log(label))) > number or None,
-                        20.0, what=f"{label}'s goal {number + 1}")
+                        r"goal \d+ from /", secure.log(label))) > number or None, 20.0,
+                        what=f"{label}'s goal {number + 1}")
                 wait_until(lambda number=number: len(requests) > number, 20.0,
                            what=f"the operator's request {number + 1}")
-            for label in sent:
-                sent[label] = [int(n) for n in re.findall(r"goal (\d+) from /goal_pose",
-                                                          secure.log(label))]
         subscriber.undeclare()
     finally:
         secure.close()
-    # The rogue's first goal was put before the operator's second one was even published.
-    received = [int(r.params["goal_id"]) for r in requests]
-    assert received == sent["operator"] and len(received) == 2
-    assert not set(sent["rogue"]) & set(received) and len(sent["rogue"]) == 2
+    assert [r.params["goal_x"] for r in requests] == [0.25, 0.25]  # none of the rogue's 0.35
     assert not re.search(r"goal \d+ from", secure.log("reader"))
 
 
