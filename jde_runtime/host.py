@@ -103,7 +103,7 @@ class SchemaHost(HostedSchema):
             message = decode_or_drop(message_type, sample.payload.to_bytes(), key, self._drops)
             if message is not None:
                 holder.receive(message)
-                if iterate_on_arrival:
+                if iterate_on_arrival:  # the event only wakes the loop, which reads the flag
                     self._arrival.set()
                     self._events.put(("arrival",))
 
