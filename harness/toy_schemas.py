@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import os
 
-from jde_runtime.protocol import MotorCommand
+from jde_runtime.protocol import LaserScan, MotorCommand, Pose
 from jde_runtime.schema import Schema
 from jde_runtime.states import SchemaKind, SchemaState
 
@@ -74,6 +74,17 @@ class ToyPerception(Schema):
     """A perceptive schema that only iterates."""
 
     kind = SchemaKind.PERCEPTIVE
+
+
+class ArrivalPerception(Schema):
+    """A perceptive schema that iterates on each laser scan as it arrives (as well as on its
+    period) and keeps the latest pose without iterating on it."""
+
+    kind = SchemaKind.PERCEPTIVE
+
+    def setup(self) -> None:
+        self.ctx.subscribe(self.ctx.keys.laser, LaserScan, iterate_on_arrival=True)
+        self.ctx.subscribe(self.ctx.keys.pose, Pose)
 
 
 class ToggleChild(Schema):

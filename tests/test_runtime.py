@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from harness.observer import Observer
-from jde_runtime.protocol import Keys, SchemaDescription
+from jde_runtime.protocol import Keys, LaserScan, Pose, SchemaDescription
 from tests.conftest import Processes, wait_until
 
 TOYS = "harness.toy_schemas"
@@ -186,6 +186,29 @@ def test_perceptive_schema_is_only_slept_or_active(processes, observer, tmp_path
     observer.request("seer", "sleep")
     wait_state(observer, "seer", "SLEPT")
     assert observer.states("seer") == ["SLEPT", "ACTIVE", "SLEPT"]
+
+
+def test_a_schema_iterates_on_the_arrival_of_its_input(processes, observer, client, robot):
+    """Over Zenoh, outside lockstep: each scan makes one iteration as it arrives, long before
+    the schema's period (60 s) would; poses, subscribed without it, make none."""
+    keys = Keys(robot)
+    start_runtime(processes)
+    processes.start("seer", "jde_runtime.cli", "seer", "--class", f"{TOYS}:ArrivalPerception",
+                    "--clock", "wall", "--param", "period=60")
+    wait_alive(observer, {"seer"})
+    observer.request("seer", "wake")
+    wait_state(observer, "seer", "ACTIVE")
+    wait_until(lambda: iterations(observer, "seer")["seer"] == 1, 5.0,
+               what="the first iteration, at the wake")
+    for n in range(3):
+        client.put(keys.pose, Pose(stamp=time.time(), x=1.0, y=2.0, theta=0.0, v=0.0,
+                                   w=0.0).encode())
+        client.put(keys.laser, LaserScan(stamp=time.time(), seq=n + 1, angle_min=-1.0,
+                                         angle_increment=1.0, range_max=4.0, count=3,
+                                         ranges=bytes(12), x=1.0, y=2.0, theta=0.0).encode())
+        wait_until(lambda n=n: iterations(observer, "seer")["seer"] >= n + 2, 20.0,
+                   what=f"the iteration of scan {n + 1}")
+    assert iterations(observer, "seer")["seer"] == 4  # one per scan, none per pose
 
 
 def thread_niceness(pid: int) -> list[int]:
