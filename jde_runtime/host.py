@@ -53,6 +53,7 @@ class SchemaHost(HostedSchema):
         self._events: queue.Queue[tuple[Any, ...]] = queue.Queue()
         self._tick_pending = threading.Event()
         self._arrival = threading.Event()  # an input to iterate on arrived (not lockstep)
+        self._arrival_stamp: float | None = None  # its stamp
         self._entities = contextlib.ExitStack()
         self._publishers = Publishers(session, self._entities)
         self._child_states: dict[str, SchemaState] = {}
@@ -104,6 +105,7 @@ class SchemaHost(HostedSchema):
             if message is not None:
                 holder.receive(message)
                 if iterate_on_arrival:  # the event only wakes the loop, which reads the flag
+                    self._arrival_stamp = getattr(message, "stamp", None)
                     self._arrival.set()
                     self._events.put(("arrival",))
 
@@ -254,7 +256,7 @@ class SchemaHost(HostedSchema):
         elif now is not None:
             if self._arrival.is_set():
                 self._arrival.clear()
-                if self.arrived(now):
+                if self.arrived(now, self._arrival_stamp):
                     return
             self.tick(now)
 

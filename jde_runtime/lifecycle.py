@@ -39,7 +39,7 @@ from collections.abc import Callable
 from typing import Any
 
 from jde_runtime.params import merge_params, node_ranges
-from jde_runtime.period_grid import next_instant, usable_period
+from jde_runtime.period_grid import GRID_TOLERANCE, next_instant, usable_period
 from jde_runtime.protocol import IterationReport, MotorCommand
 from jde_runtime.schema import Schema
 from jde_runtime.states import SchemaKind, SchemaState
@@ -232,19 +232,27 @@ class HostedSchema:
         self._next_due = next_instant(now, self._period())
         return True
 
-    def arrived(self, now: float) -> bool:
-        """An input the schema iterates on (subscribed with ``iterate_on_arrival``) arrived:
-        iterate at ``now`` if awake; True if it iterated. Data that do not fall on the period
-        grid (a ROS 2 laser's scans come at any phase of it) are then used as they come
-        instead of waiting up to a period for the next grid instant. The next periodic
-        iteration is postponed to ARRIVAL_GRACE periods later, so inputs at the period's rate,
-        a little early or late, each make the iteration, and without them the schema goes on
+    def arrived(self, now: float, stamp: float | None = None) -> bool:
+        """An input the schema iterates on (subscribed with ``iterate_on_arrival``) arrived,
+        stamped ``stamp`` (None: unstamped): iterate at ``now`` if awake; True if it iterated.
+        Data that do not fall on the period grid (a ROS 2 laser's scans come at any phase of
+        it) are then used as they come instead of waiting up to a period for the next grid
+        instant. Data stamped at the next grid instant are that instant's (a simulator's,
+        published right before its clock): the periodic iteration takes them as the clock
+        of that instant arrives, as before. After an iteration on arrival the next periodic
+        one is postponed to ARRIVAL_GRACE periods later, so inputs at the period's rate, a
+        little early or late, each make the iteration, and without them the schema goes on
         at its period (back on the grid). Lockstep hosts never call it: there the runtime
-        orders every iteration, at instants where the simulator's data fall on the grid."""
+        orders every iteration."""
         if not self._state.awake or self.suspended or not math.isfinite(now):
             return False
+        period = self._period()
+        if self._next_due is None:  # just woken: the tick iterates at once, on the grid
+            return False
+        if stamp is not None and abs(stamp - self._next_due) <= GRID_TOLERANCE * period:
+            return False
         self.iterate_now(now)
-        self._next_due = now + ARRIVAL_GRACE * self._period()
+        self._next_due = now + ARRIVAL_GRACE * period
         return True
 
     def _period(self) -> float:

@@ -118,6 +118,22 @@ def test_an_input_iterated_on_arrival_makes_the_iteration_as_it_comes():
     assert not ctx.arrived(0.7) and len(ctx.reports) == 8
 
 
+def test_data_stamped_on_the_grid_wait_for_the_clock_of_their_instant():
+    """A simulator's scans are stamped at the grid instants and published right before that
+    instant's clock: the periodic iteration takes them, as without iterate_on_arrival."""
+    ctx = hosted(ready=True)
+    ctx.command(ACTIVE, {})
+    assert not ctx.arrived(0.0, stamp=0.0)  # just woken: the tick iterates at once
+    assert ctx.tick(0.0)
+    events = [("arrival", 0.08, 0.1), ("tick", 0.1, None), ("arrival", 0.18, 0.2),
+              ("tick", 0.2, None), ("arrival", 0.25, 0.25), ("tick", 0.3, None),
+              ("arrival", 0.33, None)]
+    done = [(kind, t) for kind, t, stamp in events
+            if (ctx.arrived(t, stamp) if kind == "arrival" else ctx.tick(t))]
+    # On the grid: the ticks; off it (0.25) or unstamped: at once, the next tick postponed.
+    assert done == [("tick", 0.1), ("tick", 0.2), ("arrival", 0.25), ("arrival", 0.33)]
+
+
 def test_vff_iterates_on_its_scans_as_they_arrive():
     _vff, ctx = make_schema(VFF, "vff")
     assert ctx.iterates_on == {ctx.keys.laser}
