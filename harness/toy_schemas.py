@@ -11,6 +11,7 @@ import os
 from jde_runtime.core.schema import Schema
 from jde_runtime.core.states import SchemaKind, SchemaState
 from jde_runtime.wire.runtime_messages import MotorCommand
+from robot_interface.messages import LaserScan, Pose
 
 
 class ToyChild(Schema):
@@ -74,6 +75,17 @@ class ToyPerception(Schema):
     """A perceptive schema that only iterates."""
 
     kind = SchemaKind.PERCEPTIVE
+
+
+class ArrivalPerception(Schema):
+    """A perceptive schema that iterates on each laser scan as it arrives (as well as on its
+    period) and keeps the latest pose without iterating on it."""
+
+    kind = SchemaKind.PERCEPTIVE
+
+    def setup(self) -> None:
+        self.ctx.subscribe(self.ctx.keys.laser, LaserScan, iterate_on_arrival=True)
+        self.ctx.subscribe(self.ctx.keys.pose, Pose)
 
 
 class ToggleChild(Schema):

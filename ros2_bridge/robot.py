@@ -41,6 +41,7 @@ from robot_interface.messages import OccupancyGrid, Pose
 from ros2_bridge import conversions as conv
 from ros2_bridge import ros as rosmod
 from ros2_bridge.lifetime import run_node
+from ros2_bridge.mounting import StaticFrames, add_message
 from ros2_bridge.robot_args import PARAMETERS, build_parser, overrides, split_ros_args
 from ros2_bridge.safety import MotorGuard
 from simulator.latency import LatencyTracker
@@ -92,6 +93,9 @@ class RobotBridge:
         self.guard = MotorGuard(float(self.p["command_lease_s"]), float(self.p["input_timeout_s"]))
         self.mount = conv.Mount(float(self.p["laser_x"]), float(self.p["laser_y"]),
                                 float(self.p["laser_yaw"]))
+        # With tf2_msgs, /tf_static's base frame → the scan's frame, else the parameters.
+        self.frames = StaticFrames() if ros.tf2_msgs is not None else None
+        self.mounts: dict[str, conv.Mount] = {}  # scan frame_id → its mounting, decided once
         self.drops = DropCounter(log, what="bad ROS message")
         self.stale = DropCounter(log, what="motor command")
         self.tracker = LatencyTracker()
@@ -124,6 +128,10 @@ class RobotBridge:
                         else ros.geometry_msgs.Twist)
         self.cmd_pub = node.create_publisher(message_type, self.p["cmd_vel_topic"],
                                              rosmod.reliable_qos(ros))
+        command = message_type()
+        if self.p["stamped"]:
+            command.header.frame_id = self.p["base_frame"]
+        self._command = (command, command.twist if self.p["stamped"] else command)
         sensors = rosmod.sensor_qos(ros)  # best effort matches best-effort and reliable drivers
         node.create_subscription(ros.sensor_msgs.LaserScan, self.p["scan_topic"], self._on_scan,
                                  sensors)
@@ -136,6 +144,13 @@ class RobotBridge:
         if not self.fixed_map:
             node.create_subscription(ros.nav_msgs.OccupancyGrid, self.p["map_topic"],
                                      self._on_map, rosmod.latched_qos(ros))
+        if self.frames is not None:
+            node.create_subscription(ros.tf2_msgs.TFMessage, "/tf_static", self._on_tf_static,
+                                     rosmod.latched_qos(ros, depth=100))
+        else:
+            log.info("tf2_msgs is not importable: the laser's mounting is the laser_x, laser_y, "
+                     "laser_yaw parameters (%g, %g, %g)", *(self.p[k] for k in (
+                         "laser_x", "laser_y", "laser_yaw")))
         steady = ros.clock.Clock(clock_type=ros.clock.ClockType.STEADY_TIME)
         node.create_timer(self.guard.lease_s / 4.0, self._tick, clock=steady)
         node.create_timer(1.0 / float(self.p["clock_hz"]), self._publish_clock, clock=steady)
@@ -156,7 +171,7 @@ class RobotBridge:
                      keys.robot, self.p["scan_topic"], self.p["odom_topic"],
                      self.p["cmd_vel_topic"], " (stamped)" if self.p["stamped"] else "",
                      self.guard.lease_s, self.guard.stale_s)
-            executor = ros.executors.SingleThreadedExecutor()
+            executor = rosmod.motor_path_executor(ros)
             executor.add_node(node)
             set_realtime(int(self.p["realtime_priority"]), log)  # every thread, DDS's too
             # A command arrives on a Zenoh thread that needs the GIL, which the executor's
@@ -172,6 +187,7 @@ class RobotBridge:
 
     # --- ROS → stack ----------------------------------------------------------------------
     def _on_scan(self, msg: Any) -> None:
+        entered = time.perf_counter()
         topic = self.p["scan_topic"]
         if self.pose is None:
             self.drops.drop(topic, "no odometry yet: a scan needs the pose it was taken at")
@@ -182,13 +198,37 @@ class RobotBridge:
                 stamp=self._stamp(msg.header.stamp), seq=self.seq, angle_min=msg.angle_min,
                 angle_max=msg.angle_max, angle_increment=msg.angle_increment,
                 range_min=msg.range_min, range_max=msg.range_max, ranges=msg.ranges,
-                pose=(self.pose.x, self.pose.y, self.pose.theta), mount=self.mount)
+                pose=(self.pose.x, self.pose.y, self.pose.theta),
+                mount=self._mount_of(msg.header.frame_id))
         except conv.BadInput as error:
             self._refuse(topic, error)
             return
         self.guard.heard("laser", time.monotonic())
         self._put(self.keys.laser, scan.encode())
-        self.tracker.published(scan.seq, time.perf_counter())
+        put = time.perf_counter()
+        self.tracker.published(scan.seq, put)
+        # Per scan for benchmarks/ros2_bench.py (-v): the bridge's own work on the way in.
+        log.debug("scan stamped %.6f: %.3f ms in the bridge", scan.stamp, (put - entered) * 1e3)
+
+    def _mount_of(self, frame: str) -> conv.Mount:
+        """The mounting of the laser whose scans are in ``frame``: /tf_static's transform
+        from the base frame when it links the two, else the laser_* parameters (decided
+        once per frame and each time /tf_static changes)."""
+        found = self.mounts.get(frame)
+        if found is None:
+            base = self.p["base_frame"]
+            linked = self.frames.mount(base, frame) if self.frames is not None else None
+            found = self.mounts[frame] = linked or self.mount
+            if self.frames is not None:
+                log.info("laser in frame %r mounted at (%.3f m, %.3f m, %.3f rad) on %r: %s",
+                         frame, found.x, found.y, found.yaw, base, "from /tf_static" if linked
+                         else "the laser_* parameters (/tf_static does not link them)")
+        return found
+
+    def _on_tf_static(self, msg: Any) -> None:
+        for error in add_message(self.frames, msg):
+            self._refuse("/tf_static", error)
+        self.mounts.clear()
 
     def _on_odom(self, msg: Any) -> None:
         pose, twist = msg.pose.pose, msg.twist.twist
@@ -297,8 +337,8 @@ class RobotBridge:
         self._send(*self.guard.command(v, w, time.monotonic()), stamp=command.stamp)
         latency = self.tracker.received(command.seq, arrival)
         if latency is not None:  # per command for benchmarks/ros2_bench.py (-v)
-            log.debug("command of the scan stamped %.6f: %.3f ms in the stack", command.stamp,
-                      latency)
+            log.debug("command of the scan stamped %.6f: %.3f ms in the stack, %.3f ms in the "
+                      "bridge", command.stamp, latency, (time.perf_counter() - arrival) * 1e3)
         self._report()
 
     def _on_runtime(self, sample: zenoh.Sample) -> None:
@@ -324,20 +364,17 @@ class RobotBridge:
 
     def _send(self, v: float, w: float, stamp: float = 0.0) -> None:
         """A Twist; stamped, with the time of the data it was computed from (the scan's
-        stamp: a driver's command timeout then counts from the data), or now when unknown."""
-        ros = self.ros
-        if self.p["stamped"]:
-            msg = ros.geometry_msgs.TwistStamped()
-            if stamp > 0.0:
-                msg.header.stamp.sec, msg.header.stamp.nanosec = conv.split_seconds(stamp)
-            else:
-                msg.header.stamp = self.node.get_clock().now().to_msg()
-            msg.header.frame_id = self.p["base_frame"]
-            twist = msg.twist
-        else:
-            msg = twist = ros.geometry_msgs.Twist()
-        twist.linear.x, twist.angular.z = float(v), float(w)
+        stamp: a driver's command timeout then counts from the data), or now when unknown.
+        One message object, refilled under the lock for each command: building one on a
+        thread that had slept cost half as much as publishing it (~80 µs)."""
         with self._send_lock:
+            msg, twist = self._command
+            if self.p["stamped"]:
+                if stamp > 0.0:
+                    msg.header.stamp.sec, msg.header.stamp.nanosec = conv.split_seconds(stamp)
+                else:
+                    msg.header.stamp = self.node.get_clock().now().to_msg()
+            twist.linear.x, twist.angular.z = float(v), float(w)
             self.cmd_pub.publish(msg)
 
     def _halt(self, why: str) -> None:

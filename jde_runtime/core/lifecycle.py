@@ -21,6 +21,9 @@ The order of the hooks, for every host:
   ``preconditions()`` (actuation schemas), the iteration report, ``iterate()`` — except that
   an ACTIVE schema whose preconditions hold runs ``iterate()`` before its report (its motor
   command is what the robot waits for, and that report changes nothing the runtime decides);
+* also, outside lockstep, when an input subscribed with ``iterate_on_arrival`` arrives
+  (:meth:`HostedSchema.arrived`): the same iteration at once, and the next periodic one
+  postponed (see there);
 * when the schema clock goes back or a new simulation begins: ``on_clock_reset()``.
 
 When the runtime is lost, an awake schema is *suspended* (:meth:`HostedSchema.suspend`): no
@@ -36,7 +39,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from jde_runtime.core.period_grid import next_instant, usable_period
+from jde_runtime.core.period_grid import GRID_TOLERANCE, next_instant, usable_period
 from jde_runtime.core.schema import Schema
 from jde_runtime.core.states import SchemaKind, SchemaState
 from jde_runtime.wire.runtime_messages import IterationReport, MotorCommand
@@ -47,6 +50,8 @@ ParamsMerger = Callable[[dict[str, Any], dict[str, Any], logging.Logger,
 parameters in place, each value checked against its range, and return what changed (each
 refusal logged once per ``reported`` mark). The configuration provides it
 (:func:`jde_runtime.config.params.modulation_merger`): the lifecycle reads no parameter file."""
+
+ARRIVAL_GRACE = 1.5  # periods from an iteration on arrival to the next periodic one
 
 
 class HostedSchema:
@@ -239,6 +244,29 @@ class HostedSchema:
         # Later iterations fall on multiples of the period, so schemas of one period iterate
         # at the same instants, right after the sensor data published at those instants.
         self._next_due = next_instant(now, self._period())
+        return True
+
+    def arrived(self, now: float, stamp: float | None = None) -> bool:
+        """An input the schema iterates on (subscribed with ``iterate_on_arrival``) arrived,
+        stamped ``stamp`` (None: unstamped): iterate at ``now`` if awake; True if it iterated.
+        Data that do not fall on the period grid (a ROS 2 laser's scans come at any phase of
+        it) are then used as they come instead of waiting up to a period for the next grid
+        instant. Data stamped at the next grid instant are that instant's (a simulator's,
+        published right before its clock): the periodic iteration takes them as the clock
+        of that instant arrives, as before. After an iteration on arrival the next periodic
+        one is postponed to ARRIVAL_GRACE periods later, so inputs at the period's rate, a
+        little early or late, each make the iteration, and without them the schema goes on
+        at its period (back on the grid). Lockstep hosts never call it: there the runtime
+        orders every iteration."""
+        if not self._state.awake or self.suspended or not math.isfinite(now):
+            return False
+        period = self._period()
+        if self._next_due is None:  # just woken: the tick iterates at once, on the grid
+            return False
+        if stamp is not None and abs(stamp - self._next_due) <= GRID_TOLERANCE * period:
+            return False
+        self.iterate_now(now)
+        self._next_due = now + ARRIVAL_GRACE * period
         return True
 
     def _period(self) -> float:
