@@ -14,6 +14,7 @@ from collections.abc import Iterator
 
 import pytest
 
+from jde_runtime.memory import TRIM_EVERY_S
 from jde_runtime.protocol import ActivationRequest, Keys, StateChange
 from jde_runtime.zenoh_session import RELIABLE_DELIVERY
 from tests.conftest import wait_until
@@ -107,8 +108,14 @@ def test_oversized_puts_on_small_keys_are_dropped_and_memory_stays(stack: Secure
                         role="operator")
     assert flood.wait(60) == 0
     puts = int(stack.log("flood").split("puts ")[1].split()[0])
-    time.sleep(1.0)
-    after = rss_mib(runtime_pid)
+    # Memory returns after the flood: within two of the runtime's trims (every 2 s) of the
+    # last put reassembled and dropped (a fixed 1 s after caught a trim or not by its phase).
+    settled: list[float] = []
+    poll_until = time.monotonic() + 2 * TRIM_EVERY_S + 1.0
+    while time.monotonic() < poll_until and not (settled and settled[-1] - before < 20):
+        time.sleep(0.2)
+        settled.append(rss_mib(runtime_pid))
+    after = settled[-1]
     operator.put(keys.runtime_request, small)
     stack.session("build-gradient").put(keys.stimulus("gradient"), bytes(8 * MB),
                                         congestion_control=RELIABLE_DELIVERY)
