@@ -46,14 +46,6 @@ def body_gap(px: float, py: float, corners: np.ndarray, radius: float) -> float:
 
 
 @numba.njit(cache=True)
-def _least_gap(points, corners, radius):
-    least = math.inf
-    for i in range(points.shape[0]):
-        least = min(least, body_gap(points[i, 0], points[i, 1], corners, radius))
-    return least
-
-
-@numba.njit(cache=True)
 def _guarded_turn(points, w, corners, margin, reaction_s, decel):
     now = np.empty(points.shape[0])
     for i in range(points.shape[0]):
@@ -124,10 +116,21 @@ class Footprint:
         return cls(float(radius), as_corners(corners))
 
     def gaps(self, points: np.ndarray) -> np.ndarray:
-        """m from each robot-frame point (N, 2) to the body's edge (negative inside)."""
+        """m from each robot-frame point (N, 2) to the body's edge (negative inside): what
+        :func:`body_gap` gives one point, for many at once (the records' clearance of every
+        scan, without a kernel to compile)."""
         points = np.asarray(points, np.float64).reshape(-1, 2)
-        return np.array([body_gap(float(x), float(y), self.corners, self.radius)
-                         for x, y in points])
+        if not len(self.corners):
+            return np.hypot(points[:, 0], points[:, 1]) - self.radius
+        a = self.corners[None, :, :]  # (1, K, 2)
+        edge = np.roll(self.corners, -1, axis=0)[None, :, :] - a
+        rel = points[:, None, :] - a  # (N, K, 2)
+        length = np.hypot(edge[..., 0], edge[..., 1])
+        outside = (rel[..., 0] * edge[..., 1] - rel[..., 1] * edge[..., 0]) / length
+        t = np.clip((rel * edge).sum(axis=2) / (length * length), 0.0, 1.0)
+        nearest = np.hypot(*(rel - t[..., None] * edge).transpose(2, 0, 1)).min(axis=1)
+        inside = outside.max(axis=1)
+        return np.where(inside <= 0.0, inside, nearest)
 
     def scan_clearance(self, ranges: np.ndarray, angle_min: float, increment: float,
                        range_max: float) -> float:
@@ -141,11 +144,10 @@ class Footprint:
             return float(ranges[hit].min()) - self.radius
         angles = angle_min + increment * np.flatnonzero(hit)
         points = np.column_stack((ranges[hit] * np.cos(angles), ranges[hit] * np.sin(angles)))
-        return float(_least_gap(points, self.corners, self.radius))
+        return float(self.gaps(points).min())
 
 
 def warm_up() -> None:
     """Compile (or load from numba's cache) the kernels now, not in the first iteration."""
     square = as_corners([[0.2, 0.2], [-0.2, 0.2], [-0.2, -0.2], [0.2, -0.2]])
     guarded_turn(np.array([[0.3, 0.1]]), 1.0, square, 0.05, 0.1, 6.0)
-    _least_gap(np.array([[0.3, 0.1]]), square, 0.0)

@@ -17,7 +17,7 @@ from jde_runtime.params import apply_overrides, node_params
 from jde_runtime.protocol import Keys, LaserScan
 from jde_runtime.robot import RobotSpec, overrides
 from maps import OccupancyMap
-from navigation.footprint import Footprint, as_corners, guarded_turn
+from navigation.footprint import Footprint, as_corners, body_gap, guarded_turn
 from navigation.vff import SpeedGuard, guarded_speed
 from schemas.body import planner_choices, vff_params
 from simulator.drive import DriveParams
@@ -59,6 +59,9 @@ def test_the_gap_to_the_polygon_is_the_distance_to_its_edge():
     points = np.random.default_rng(21).uniform(-0.8, 0.8, (2000, 2))
     expected = [box_gap(x, y) for x, y in points]
     assert footprint.gaps(points) == pytest.approx(expected, abs=1e-9)
+    # The kernel of the guards, one point at a time, says the same.
+    assert [body_gap(x, y, footprint.corners, 0.5) for x, y in points[:300]] == pytest.approx(
+        expected[:300], abs=1e-9)
     disc = Footprint.of(0.25)
     assert disc.gaps(points) == pytest.approx(np.hypot(*points.T) - 0.25)
 
