@@ -104,8 +104,10 @@ class SchemaHost(HostedSchema):
             message = decode_or_drop(message_type, sample.payload.to_bytes(), key, self._drops)
             if message is not None:
                 holder.receive(message)
-                if iterate_on_arrival:  # the event only wakes the loop, which reads the flag
-                    self._arrival_stamp = getattr(message, "stamp", None)
+                stamp = getattr(message, "stamp", None)
+                # Data of the next grid instant (a simulator's) wake nobody: its clock will.
+                if iterate_on_arrival and not self.awaits(stamp):
+                    self._arrival_stamp = stamp  # the event only wakes the loop
                     self._arrival.set()
                     self._events.put(("arrival",))
 

@@ -39,7 +39,7 @@ from collections.abc import Callable
 from typing import Any
 
 from jde_runtime.params import merge_params, node_ranges
-from jde_runtime.period_grid import GRID_TOLERANCE, next_instant, usable_period
+from jde_runtime.period_grid import DEFAULT_PERIOD, GRID_TOLERANCE, next_instant, usable_period
 from jde_runtime.protocol import IterationReport, MotorCommand
 from jde_runtime.schema import Schema
 from jde_runtime.states import SchemaKind, SchemaState
@@ -62,6 +62,7 @@ class HostedSchema:
         self.suspended = False
         self._state = SchemaState.SLEPT
         self._next_due: float | None = None
+        self._grid_period = DEFAULT_PERIOD  # s: the period of the latest grid computation
         self._ranges = node_ranges(schema_type.node or name)
         self._refused: set[tuple[str, str]] = set()  # modulations already logged as refused
         self._bad_clock = False  # a non-finite clock was already logged
@@ -247,17 +248,24 @@ class HostedSchema:
         if not self._state.awake or self.suspended or not math.isfinite(now):
             return False
         period = self._period()
-        if self._next_due is None:  # just woken: the tick iterates at once, on the grid
-            return False
-        if stamp is not None and abs(stamp - self._next_due) <= GRID_TOLERANCE * period:
+        if self._next_due is None or self.awaits(stamp):  # just woken: the tick, at once
             return False
         self.iterate_now(now)
         self._next_due = now + ARRIVAL_GRACE * period
         return True
 
+    def awaits(self, stamp: float | None) -> bool:
+        """Are data stamped ``stamp`` the next periodic iteration's (stamped at its grid
+        instant)? Then their arrival wakes nobody. Safe from a transport thread: it reads
+        two numbers the schema's thread writes."""
+        due = self._next_due
+        return (due is not None and stamp is not None
+                and abs(stamp - due) <= GRID_TOLERANCE * self._grid_period)
+
     def _period(self) -> float:
         """The schema's period (s), usable by the grid whatever its hook returns."""
-        return usable_period(self.call("period", _period, self.schema))
+        self._grid_period = usable_period(self.call("period", _period, self.schema))
+        return self._grid_period
 
     def iterate_at(self, now: float) -> float | None:
         """Lockstep: iterate at ``now`` because the runtime says so (it knows the grid too),
