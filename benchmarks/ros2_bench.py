@@ -108,7 +108,9 @@ def one_round(number: int, seconds: float, work: Path) -> bool:
     latencies = work / f"ros{number}.txt"
     common = ["--router", router, "--robot", robot]
     params = work / "vff_busy.yaml"
-    params.write_text("vff:\n" + "".join(f"  {item.replace('=', ': ')}\n" for item in VFF_BUSY))
+    # As jde up --ros2 robot runs it: VFF iterates on each scan as it arrives.
+    params.write_text("vff:\n" + "".join(f"  {item.replace('=', ': ')}\n"
+                                         for item in (*VFF_BUSY, "iterate_on_scan=true")))
     logs = [open(work / f"{name}{number}.log", "wb")  # noqa: SIM115 - closed below
             for name in ("up", "bridge", "drive", "relay")]
     python = sys.executable

@@ -96,6 +96,9 @@ vff:
   input_timeout_s: 0.5         # s sim time: an older scan or pose is not used (preconditions
                                #    false, the robot brakes)
   period: 0.1                  # s, sim time between iterations
+  iterate_on_scan: false       # also iterate on each scan as it arrives (read at start): for
+                               #    a ROS 2 laser, whose scans fall at any phase of the period
+                               #    (jde up --ros2 robot sets it); the simulator's fall on it
   security_front_reach: 0.95   # m: security rectangle ahead of the robot's front edge (> the
                                #    stop from 1.8 m/s at 2.5 m/s²: 0.65 m, + latency)
   security_back_reach: 0.0     # m: behind its back edge

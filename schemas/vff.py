@@ -43,9 +43,9 @@ class VFF(FieldDriver):
         warm_echo_memory()
         warm_echo_filter()
         self._configure()
-        # Each scan is used as it comes (a ROS 2 laser's fall at any phase of the period).
-        self._scan = self.ctx.subscribe(self.ctx.keys.laser, LaserScan,
-                                        iterate_on_arrival=True)
+        # Behind a ROS 2 laser, whose scans fall at any phase of the period: each as it comes.
+        self._scan = self.ctx.subscribe(self.ctx.keys.laser, LaserScan, iterate_on_arrival=bool(
+            self.params.get("iterate_on_scan", False)))
         self._invaded_at = -math.inf  # s sim time the rectangle was last invaded
         self._side = 0  # detour side kept while VFF drives round an obstacle
 

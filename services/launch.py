@@ -144,6 +144,8 @@ def stack_specs(options: StackOptions) -> list[ProcessSpec]:
     for name in options.schemas:
         overrides = tuple(arg for value in options.schema_params.get(name, [])
                           for arg in ("--param", value))
+        if options.ros2_robot and name == "vff":  # a ROS laser's scans fall off VFF's grid
+            overrides = ("--param", "iterate_on_scan=true") + overrides
         specs.append(ProcessSpec(name, "jde_runtime.cli", (name, "--clock", "sim") + common
                                  + params + verbose + body + overrides))
     return specs

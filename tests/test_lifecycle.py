@@ -134,8 +134,10 @@ def test_data_stamped_on_the_grid_wait_for_the_clock_of_their_instant():
     assert done == [("tick", 0.1), ("tick", 0.2), ("arrival", 0.25), ("arrival", 0.33)]
 
 
-def test_vff_iterates_on_its_scans_as_they_arrive():
+def test_vff_iterates_on_its_scans_as_they_arrive_when_told():
     _vff, ctx = make_schema(VFF, "vff")
+    assert ctx.iterates_on == set()  # the simulator's scans fall on its grid
+    _vff, ctx = make_schema(VFF, "vff", "iterate_on_scan=true")
     assert ctx.iterates_on == {ctx.keys.laser}
 
 

@@ -52,6 +52,16 @@ def test_up_puts_the_exposed_topics_under_jde_beside_a_ros2_robot():
     assert "--ros-args" not in expose_args("expose")  # with jde-sim: /scan, /odom, TF
 
 
+def test_behind_a_ros2_robot_vff_iterates_on_each_scan_as_it_arrives():
+    def vff_args(robot: bool) -> tuple[str, ...]:
+        options = up.StackOptions(router="tcp/127.0.0.1:7447", robot="robot", map="small",
+                                  sim=not robot, ros2_robot=robot)
+        return next(spec.args for spec in up.stack_specs(options) if spec.name == "vff")
+
+    assert "iterate_on_scan=true" in vff_args(True)
+    assert "iterate_on_scan=true" not in vff_args(False)  # jde-sim's scans fall on its grid
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("secure", [False, True])
 def test_jde_up_drives_a_ros2_robot_through_the_door(tmp_path: Path, robot: str,
