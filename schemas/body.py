@@ -11,6 +11,7 @@ Give-Way's room to the walls. A schema's own margin may be larger, never smaller
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from typing import Any
 
@@ -20,16 +21,22 @@ from navigation.follow import FollowParams
 from navigation.gradient import GradientParams
 from navigation.virtual_force_field import VffParams
 from navigation.yield_planning import GiveWayParams
+from schemas.parameters import (
+    BuildGradientSettings,
+    FollowGradientSettings,
+    GiveWaySettings,
+    VffSettings,
+)
 from schemas.rectangle import security_sizes
 
 
 def planner_params(params: Mapping[str, Any], margin: float | None = None) -> GradientParams:
     """Build-Gradient's planner: cells closer than robot.radius + ``inflation_margin`` (or
     ``margin``; at least robot.clearance) m to an occupied cell are impassable."""
-    robot = RobotSpec.from_params(params)
-    extra = max(float(params["inflation_margin"] if margin is None else margin),
-                robot.clearance)
-    return GradientParams.from_params({**params, "robot_radius": robot.radius + extra})
+    settings, robot = BuildGradientSettings.from_params(params), RobotSpec.from_params(params)
+    extra = max(settings.inflation_margin if margin is None else margin, robot.clearance)
+    return GradientParams.from_params({**dataclasses.asdict(settings),
+                                       "robot_radius": robot.radius + extra})
 
 
 def planner_choices(params: Mapping[str, Any]) -> list[GradientParams]:
@@ -37,21 +44,23 @@ def planner_choices(params: Mapping[str, Any]) -> list[GradientParams]:
     (robot.radius + the larger of ``inflation_margin`` and robot.clearance_open), then, when
     that closes every way (or the start or the goal inside it), the clutter's floor
     (robot.radius + robot.clearance)."""
-    robot = RobotSpec.from_params(params)
-    wide = planner_params(params, max(float(params["inflation_margin"]), robot.clearance_open))
+    settings, robot = BuildGradientSettings.from_params(params), RobotSpec.from_params(params)
+    wide = planner_params(params, max(settings.inflation_margin, robot.clearance_open))
     tight = planner_params(params, robot.clearance)
     return [wide] if tight.robot_radius >= wide.robot_radius else [wide, tight]
 
 
-def _speed_limits(params: Mapping[str, Any], robot: RobotSpec) -> dict[str, Any]:
-    return {"v_max": min(float(params["v_max"]), robot.max_speed),
-            "w_max": min(float(params["w_max"]), robot.max_rotation)}
+def _speed_limits(settings: FollowGradientSettings | VffSettings | GiveWaySettings,
+                  robot: RobotSpec) -> dict[str, Any]:
+    return {"v_max": min(settings.v_max, robot.max_speed),
+            "w_max": min(settings.w_max, robot.max_rotation)}
 
 
 def follow_params(params: Mapping[str, Any]) -> FollowParams:
     """Follow-Gradient's controller, its top speeds within the robot's."""
-    robot = RobotSpec.from_params(params)
-    return FollowParams.from_params({**params, **_speed_limits(params, robot)})
+    settings, robot = FollowGradientSettings.from_params(params), RobotSpec.from_params(params)
+    return FollowParams.from_params({**dataclasses.asdict(settings),
+                                     **_speed_limits(settings, robot)})
 
 
 def vff_params(params: Mapping[str, Any]) -> VffParams:
@@ -60,28 +69,28 @@ def vff_params(params: Mapping[str, Any]) -> VffParams:
     (the body's radius, braking at most the base's; its margin and the stopping arc's at least
     the robot's least clearance), the way along the attraction (the body's width) and the top
     speeds within the robot's."""
-    robot = RobotSpec.from_params(params)
+    settings, robot = VffSettings.from_params(params), RobotSpec.from_params(params)
     derived = {
-        "guard_margin": max(float(params["guard_margin"]), robot.clearance),
-        "arc_margin": max(float(params["arc_margin"]), robot.clearance),
+        "guard_margin": max(settings.guard_margin, robot.clearance),
+        "arc_margin": max(settings.arc_margin, robot.clearance),
         **security_sizes(params),
         "robot_radius": robot.radius,
-        "guard_decel": min(float(params["guard_decel"]), robot.brake),
-        "way_half_width": robot.radius + float(params["way_margin"]),
-        "security_front_min": robot.radius + float(params["security_front_min_reach"]),
-        **_speed_limits(params, robot),
+        "guard_decel": min(settings.guard_decel, robot.brake),
+        "way_half_width": robot.radius + settings.way_margin,
+        "security_front_min": robot.radius + settings.security_front_min_reach,
+        **_speed_limits(settings, robot),
     }
-    return VffParams.from_params({**params, **derived})
+    return VffParams.from_params({**dataclasses.asdict(settings), **derived})
 
 
 def give_way_params(params: Mapping[str, Any]) -> GiveWayParams:
     """Give-Way: the robot's radius and accelerations, its top speeds within the robot's, its
     room to the walls at least the robot's least clearance."""
-    robot = RobotSpec.from_params(params)
+    settings, robot = GiveWaySettings.from_params(params), RobotSpec.from_params(params)
     return from_mapping(GiveWayParams, {
-        **params, "radius": robot.radius,
-        "static_margin": max(float(params["static_margin"]), robot.clearance),
+        **dataclasses.asdict(settings), "radius": robot.radius,
+        "static_margin": max(settings.static_margin, robot.clearance),
         "accel": robot.accel, "brake": robot.brake,
-        "angular_accel": robot.angular_accel, **_speed_limits(params, robot),
-        "v_back": min(float(params["v_back"]), robot.max_speed),
-        "fast_v_max": min(float(params["fast_v_max"]), robot.max_speed)})
+        "angular_accel": robot.angular_accel, **_speed_limits(settings, robot),
+        "v_back": min(settings.v_back, robot.max_speed),
+        "fast_v_max": min(settings.fast_v_max, robot.max_speed)})

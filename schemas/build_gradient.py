@@ -31,6 +31,7 @@ from schemas.navigation_messages import (
     GradientField,
     SensedObstacles,
 )
+from schemas.parameters import BuildGradientSettings
 
 GOAL_PARAMS = ("goal_x", "goal_y", "goal_id")
 
@@ -64,6 +65,11 @@ def build_field(grid: OccupancyGrid, start: tuple[float, float], goal: tuple[flo
 class BuildGradient(Schema):
     kind = SchemaKind.PERCEPTIVE
     node = "build-gradient"
+
+    @property
+    def settings(self) -> BuildGradientSettings:
+        """This schema's parameters, typed (modulations included)."""
+        return BuildGradientSettings.from_params(self.params)
 
     def setup(self) -> None:
         planner_params(self.params)  # a bad parameter shows at start, not later
@@ -99,7 +105,7 @@ class BuildGradient(Schema):
             self._built_for = 0
 
     def iterate(self) -> None:
-        goal_id = int(self.params["goal_id"])
+        goal_id = self.settings.goal_id
         if goal_id < 1:
             return
         if self._built_for == goal_id:
@@ -111,9 +117,9 @@ class BuildGradient(Schema):
         pose = self._pose.value
         if pose is None:
             return  # no robot position yet: try again next period
-        goal = (float(self.params["goal_x"]), float(self.params["goal_y"]))
+        goal = (self.settings.goal_x, self.settings.goal_y)
         grid = self.ctx.query(self.ctx.keys.map, OccupancyGrid,
-                              timeout=float(self.params["map_timeout_s"]))
+                              timeout=self.settings.map_timeout_s)
         if grid is None:
             field = GradientField(goal_id=goal_id, status="no_map", goal_x=goal[0],
                                   goal_y=goal[1], message="the map query got no reply")
@@ -152,7 +158,7 @@ class BuildGradient(Schema):
                                            (latest.goal_x, latest.goal_y), params)
         state = self._state
         changed, elapsed = timed_update(state, sensed.mask(), (pose.x, pose.y),
-                                        float(self.params["replan_margin"]))
+                                        self.settings.replan_margin)
         if not changed:
             return
         try:

@@ -9,10 +9,16 @@ from navigation import lookahead, vicinity
 from navigation.follow import brake
 from robot_interface.messages import LaserScan, Pose
 from schemas.field_input import Field, FieldInput
+from schemas.parameters import DriverInputs
 
 
 class FieldDriver(Schema):
     """Subclasses implement :meth:`fresh_inputs` and :meth:`drive`."""
+
+    @property
+    def settings(self) -> DriverInputs:
+        """This schema's parameters, typed (modulations included)."""
+        return DriverInputs.from_params(self.params)
 
     def setup(self) -> None:
         vicinity.warm_up()  # the first iteration must not wait for numba
@@ -31,7 +37,7 @@ class FieldDriver(Schema):
 
     def is_fresh(self, message: LaserScan | Pose | None) -> bool:
         return (message is not None
-                and self.ctx.now() - message.stamp <= float(self.params["input_timeout_s"]))
+                and self.ctx.now() - message.stamp <= self.settings.input_timeout_s)
 
     def iterate(self) -> None:
         if not self.ctx.active:
@@ -40,7 +46,7 @@ class FieldDriver(Schema):
         if inputs is None:
             self.ctx.command_motors(0.0, 0.0, stamp=self.ctx.now())
             return
-        field = self._field.get(int(self.params["goal_id"]))
+        field = self._field.get(self.settings.goal_id)
         v, w = brake() if field is None else self.drive(field)
         stamp, seq = inputs
         self.ctx.command_motors(v, w, stamp=stamp, seq=seq)

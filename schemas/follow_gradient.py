@@ -10,17 +10,23 @@ from navigation.follow import follow_gradient
 from schemas.body import follow_params
 from schemas.field_driver import FieldDriver
 from schemas.field_input import Field
+from schemas.parameters import FollowGradientSettings
 
 
 class FollowGradient(FieldDriver):
     node = "follow-gradient"
 
+    @property
+    def settings(self) -> FollowGradientSettings:
+        """This schema's parameters, typed (modulations included)."""
+        return FollowGradientSettings.from_params(self.params)
+
     def setup(self) -> None:
         super().setup()
-        self._settings = follow_params(self.params)
+        self._algorithm = follow_params(self.params)
 
     def on_modulate(self, changed: dict[str, Any]) -> None:
-        self._settings = follow_params(self.params)
+        self._algorithm = follow_params(self.params)
 
     def preconditions(self) -> bool:
         return True
@@ -32,5 +38,5 @@ class FollowGradient(FieldDriver):
     def drive(self, field: Field) -> tuple[float, float]:
         pose = self._pose.value
         command = follow_gradient(field.field, field.resolution, field.origin,
-                                  (pose.x, pose.y, pose.theta), pose.v, pose.w, self._settings)
+                                  (pose.x, pose.y, pose.theta), pose.v, pose.w, self._algorithm)
         return command.v, command.w

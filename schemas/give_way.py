@@ -25,6 +25,7 @@ from schemas.body import give_way_params
 from schemas.field_driver import FieldDriver
 from schemas.field_input import Field
 from schemas.navigation_messages import TRACKS_STIMULUS, TrackedObstacles
+from schemas.parameters import GiveWaySettings
 
 ECHO_CELL = 0.05  # m: static echoes are thinned to one per cell of this size
 
@@ -32,11 +33,16 @@ ECHO_CELL = 0.05  # m: static echoes are thinned to one per cell of this size
 class GiveWay(FieldDriver):
     node = "give-way"
 
+    @property
+    def settings(self) -> GiveWaySettings:
+        """This schema's parameters, typed (modulations included)."""
+        return GiveWaySettings.from_params(self.params)
+
     def setup(self) -> None:
         super().setup()
         warm_vff()  # laser_points' kernel
         warm_giveway()  # the gaps' kernel
-        self._settings = give_way_params(self.params)
+        self._algorithm = give_way_params(self.params)
         self._scan = self.ctx.subscribe(self.ctx.keys.laser, LaserScan)
         self._tracks = self.ctx.subscribe(self.ctx.keys.stimulus(TRACKS_STIMULUS),
                                           TrackedObstacles)
@@ -45,7 +51,7 @@ class GiveWay(FieldDriver):
         self.last_gap = math.inf  # m, the latest threat's (for tests and logs)
 
     def on_modulate(self, changed: dict[str, Any]) -> None:
-        self._settings = give_way_params(self.params)
+        self._algorithm = give_way_params(self.params)
 
     def on_wake(self) -> None:
         self._threat_at = -math.inf
@@ -67,10 +73,10 @@ class GiveWay(FieldDriver):
 
     def preconditions(self) -> bool:
         pose, now = self._pose.value, self.ctx.now()
-        field = self._field.get(int(self.params["goal_id"]))
+        field = self._field.get(self.settings.goal_id)
         movers = self._movers()
         if movers and field is not None and self.is_fresh(pose):
-            settings = self._settings
+            settings = self._algorithm
             reach = settings.horizon_s * max(abs(pose.v), settings.min_speed)
             course = walk_path(field.field, field.resolution, field.origin, pose.x, pose.y,
                                reach)
@@ -78,7 +84,7 @@ class GiveWay(FieldDriver):
                                    (field.field, field.resolution, field.origin))
             if self.last_gap < settings.threat_margin:
                 self._threat_at = now
-        return 0.0 <= now - self._threat_at <= float(self.params["hold_s"])
+        return 0.0 <= now - self._threat_at <= self.settings.hold_s
 
     def fresh_inputs(self) -> tuple[float, int] | None:
         scan, pose = self._scan.value, self._pose.value
@@ -100,7 +106,7 @@ class GiveWay(FieldDriver):
         found = field_direction(field.field, field.resolution, field.origin, pose.x, pose.y,
                                 pose.v, 5, 0.5)
         choice = choose((pose.x, pose.y, pose.theta), pose.v, pose.w, movers, echoes,
-                        field.field, field.resolution, field.origin, self._settings,
+                        field.field, field.resolution, field.origin, self._algorithm,
                         reference=found[0] if found is not None else None,
                         previous=self._previous)
         self._previous = choice.motion

@@ -41,6 +41,7 @@ from schemas.navigation_messages import (
     NavigationStatus,
     RunTrace,
 )
+from schemas.parameters import NavigationSettings
 from schemas.trace import TraceRecorder, write_trace
 
 GOAL_PARAMS = ("goal_x", "goal_y", "goal_id")
@@ -117,6 +118,11 @@ def failure_reason(status: str) -> str:
 class Navigation(Schema):
     node = "navigation"
 
+    @property
+    def settings(self) -> NavigationSettings:
+        """This schema's parameters, typed (modulations included)."""
+        return NavigationSettings.from_params(self.params)
+
     def setup(self) -> None:
         keys = self.ctx.keys
         # Every pose goes into the trace (20 Hz), not only the latest at each iteration (5 Hz).
@@ -131,12 +137,14 @@ class Navigation(Schema):
         self._reset_from_run: int | None = None  # the run before the latest clock reset
         self.ctx.serve(keys.schema_trace(self.ctx.name), lambda: self._trace)
 
-    def _names(self, param: str) -> list[str]:
-        return [name.strip() for name in str(self.params[param]).split(",") if name.strip()]
+    @staticmethod
+    def _names(listed: str) -> list[str]:
+        """The schema names of a comma-separated parameter."""
+        return [name.strip() for name in listed.split(",") if name.strip()]
 
     def _driving(self) -> list[str]:
         """The children woken once the field is built: the drivers and their perception."""
-        return self._names("drivers") + self._names("perception")
+        return self._names(self.settings.drivers) + self._names(self.settings.perception)
 
     # --- goals ----------------------------------------------------------------------------
     def on_modulate(self, changed: dict[str, Any]) -> None:
@@ -144,7 +152,7 @@ class Navigation(Schema):
             self._new_goal()
 
     def on_wake(self) -> None:
-        run, goal_id = self._run, int(self.params["goal_id"])
+        run, goal_id = self._run, self.settings.goal_id
         if run is None or run.goal_id != goal_id or run.reason == "cancelled":
             self._new_goal()
 
@@ -155,8 +163,8 @@ class Navigation(Schema):
                 self._finish(previous, "failed", "cancelled", "superseded by a new goal")
             if not previous.written:
                 self._write(previous)
-        goal_id = int(self.params["goal_id"])
-        goal = (float(self.params["goal_x"]), float(self.params["goal_y"]))
+        goal_id = self.settings.goal_id
+        goal = (self.settings.goal_x, self.settings.goal_y)
         now = self.ctx.now()
         self._run = (Run(goal_id, goal, now, best_at=now, fields_seen=self._gradient.count)
                      if goal_id >= 1 else None)
@@ -206,7 +214,7 @@ class Navigation(Schema):
         if run is None or run.phase in DONE or pose is None:
             return False
         if math.hypot(run.goal[0] - pose.x, run.goal[1] - pose.y) <= float(
-                self.params["proximity_threshold"]):
+                self.settings.proximity_threshold):
             self._finish(run, "arrived", "", "")
             return False
         return True
@@ -221,9 +229,9 @@ class Navigation(Schema):
                     if sample.stamp >= run.started:  # not the poses from before the goal
                         run.recorder.add(sample)
             if run.phase not in DONE and run.elapsed(now) > float(
-                    self.params["goal_timeout_s"]):
+                    self.settings.goal_timeout_s):
                 self._finish(run, "failed", "timeout",
-                             f"not reached within {self.params['goal_timeout_s']} s")
+                             f"not reached within {self.settings.goal_timeout_s} s")
             if self.ctx.active and run.phase == "planning":
                 self._plan(run, now)
             elif self.ctx.active and run.phase == "driving" and pose is not None:
@@ -233,12 +241,12 @@ class Navigation(Schema):
         self._publish_status(run, pose, now)
 
     def arbitrate(self, ready: list[str], awake: list[str]) -> str | None:
-        for name in self._names("priority"):
+        for name in self._names(self.settings.priority):
             if name in ready:
                 return name
         if ready:
             return ready[0]
-        default = str(self.params["default_driver"])
+        default = self.settings.default_driver
         return default if default in awake else None
 
     # --- phases ---------------------------------------------------------------------------
@@ -248,13 +256,13 @@ class Navigation(Schema):
         for driver in self._driving():
             if self.ctx.child_state(driver) is not SchemaState.SLEPT:
                 self.ctx.sleep(driver)
-        if time.monotonic() - run.planning_since > float(self.params["plan_timeout_s"]):
+        if time.monotonic() - run.planning_since > self.settings.plan_timeout_s:
             self._finish(run, "failed", "timeout",
-                         f"no distance field within {self.params['plan_timeout_s']} s (wall)")
+                         f"no distance field within {self.settings.plan_timeout_s} s (wall)")
             return
         if not run.map_checked and not self._check_map(run):
             return
-        planner = str(self.params["planner"])
+        planner = self.settings.planner
         if run.planner_asked is None or (self.ctx.child_state(planner) is SchemaState.SLEPT
                                          and now - run.planner_asked > REWAKE_S):
             self.ctx.wake(planner, goal_x=run.goal[0], goal_y=run.goal[1],
@@ -283,7 +291,7 @@ class Navigation(Schema):
     def _check_map(self, run: Run) -> bool:
         """Capture the map and check the goal on it; False while it cannot go on."""
         grid = self.ctx.query(self.ctx.keys.map, OccupancyGrid,
-                              timeout=float(self.params["map_timeout_s"]))
+                              timeout=self.settings.map_timeout_s)
         if grid is None:
             run.map_failures += 1
             if run.map_failures >= MAP_ATTEMPTS:
@@ -310,17 +318,17 @@ class Navigation(Schema):
                     self.ctx.wake(driver, goal_id=run.goal_id)
             return
         self._follow_revisions(run, pose, now)
-        if run.sensed_at is None and now - run.best_at > float(self.params["replan_after_s"]):
+        if run.sensed_at is None and now - run.best_at > self.settings.replan_after_s:
             # No progress: what blocks the way is not in the map. The planner tracks it.
-            self.ctx.wake(str(self.params["planner"]), goal_x=run.goal[0], goal_y=run.goal[1],
+            self.ctx.wake(self.settings.planner, goal_x=run.goal[0], goal_y=run.goal[1],
                           goal_id=run.goal_id)
             run.sensed_at = now
             self.ctx.log.info("goal %d: no progress for %.1f s, replanning with the sensed "
                               "obstacles", run.goal_id, now - run.best_at)
         left = distance_left(run.field, pose.x, pose.y, run.goal)
-        if left < run.best_distance - float(self.params["stuck_progress"]):
+        if left < run.best_distance - self.settings.stuck_progress:
             run.best_distance, run.best_at = left, now
-        elif now - run.best_at > float(self.params["stuck_timeout_s"]):
+        elif now - run.best_at > self.settings.stuck_timeout_s:
             self._finish(run, "failed", "stuck",
                          f"{left:.2f} m left, no progress for {now - run.best_at:.1f} s")
 
@@ -357,15 +365,15 @@ class Navigation(Schema):
     def _settled(self, run: Run, pose: Pose | None, now: float) -> bool:
         """The robot has stopped after the outcome (so the trace shows any overshoot)."""
         assert run.ended is not None
-        slow = pose is None or abs(pose.v) < float(self.params["settle_speed"])
-        return slow or now - run.ended > float(self.params["settle_s"]) or now < run.ended
+        slow = pose is None or abs(pose.v) < self.settings.settle_speed
+        return slow or now - run.ended > self.settings.settle_s or now < run.ended
 
     def _write(self, run: Run) -> None:
         run.written = True
         self._trace = run.recorder.message(run.goal_id, run.phase, run.reason, run.gradient)
         stem = f"run-{time.strftime('%Y%m%d-%H%M%S')}-goal{run.goal_id}"
         try:
-            path = write_trace(self._trace, self.params["trace_dir"], stem)
+            path = write_trace(self._trace, self.settings.trace_dir, stem)
         except OSError as error:
             self.ctx.log.error("cannot write the trace of goal %d: %s", run.goal_id, error)
             return
@@ -376,7 +384,7 @@ class Navigation(Schema):
     def _in_control(self) -> str:
         if not self.ctx.active:
             return ""
-        for driver in self._names("drivers"):
+        for driver in self._names(self.settings.drivers):
             if self.ctx.child_state(driver) is SchemaState.ACTIVE:
                 return driver
         return self.ctx.name

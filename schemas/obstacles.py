@@ -13,6 +13,7 @@ for the goal being driven to (``goal_id``: the field that tells the map's echoes
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
@@ -35,6 +36,7 @@ from schemas.navigation_messages import (
     TrackedObstacle,
     TrackedObstacles,
 )
+from schemas.parameters import ObstaclesSettings
 
 
 def scan_echoes(scan: LaserScan) -> tuple[np.ndarray, np.ndarray]:
@@ -49,11 +51,16 @@ class Obstacles(Schema):
     kind = SchemaKind.PERCEPTIVE
     node = "obstacles"
 
+    @property
+    def settings(self) -> ObstaclesSettings:
+        """This schema's parameters, typed (modulations included)."""
+        return ObstaclesSettings.from_params(self.params)
+
     def setup(self) -> None:
         warm_evidence()  # the first iterations must not wait for numba
         warm_echo_filter()
-        self._settings = from_mapping(TrackerParams, self.params)
-        self._tracker = Tracker(self._settings)
+        self._algorithm = from_mapping(TrackerParams, dataclasses.asdict(self.settings))
+        self._tracker = Tracker(self._algorithm)
         self._evidence: EvidenceGrid | None = None
         self._scan = self.ctx.subscribe(self.ctx.keys.laser, LaserScan)
         self._field = FieldInput(self.ctx)
@@ -67,9 +74,9 @@ class Obstacles(Schema):
         self.ctx.serve(self._sensed_key, lambda: self._sensed)
 
     def on_modulate(self, changed: dict[str, Any]) -> None:
-        settings = from_mapping(TrackerParams, self.params)
-        if settings != self._settings:
-            self._settings = settings
+        settings = from_mapping(TrackerParams, dataclasses.asdict(self.settings))
+        if settings != self._algorithm:
+            self._algorithm = settings
             self._tracker = Tracker(settings)
 
     def on_wake(self) -> None:
@@ -97,7 +104,7 @@ class Obstacles(Schema):
         scan = self._scan.value
         if scan is None or scan.seq == self._seq:
             return
-        field = self._field.get(int(self.params["goal_id"]))
+        field = self._field.get(self.settings.goal_id)
         if field is None:
             return
         self._seq = scan.seq
@@ -113,22 +120,22 @@ class Obstacles(Schema):
         # have crossed) free a moment ago? Then what is there walked in.
         ray = world - (scan.x, scan.y)
         ray /= np.maximum(np.hypot(ray[:, 0], ray[:, 1]), 1e-9)[:, None]
-        fresh = grid.seen_free(world + float(self.params["fresh_depth"]) * ray,
-                               scan.stamp - float(self.params["fresh_s"]))
+        fresh = grid.seen_free(world + self.settings.fresh_depth * ray,
+                               scan.stamp - self.settings.fresh_s)
         grid.update(scan.stamp, pose, ranges, scan.angle_min, scan.angle_increment,
                     scan.range_max, unexpected)
-        found = clusters(world, (scan.x, scan.y), self._settings, fresh)
+        found = clusters(world, (scan.x, scan.y), self._algorithm, fresh)
         tracks = self._tracker.update(scan.stamp, found)
         obstacles = []
         for track in tracks:
             x, y = track.position(scan.stamp)
             obstacles.append(TrackedObstacle(id=track.id, x=x, y=y, vx=track.vx, vy=track.vy,
                                              radius=track.radius,
-                                             moving=track.moving(self._settings)))
+                                             moving=track.moving(self._algorithm)))
         message = TrackedObstacles(stamp=scan.stamp, seq=scan.seq, obstacles=obstacles)
         self._latest = message
         self.ctx.publish(self._key, message)
-        if scan.stamp - self._sensed_at >= float(self.params["sensed_period_s"]) \
+        if scan.stamp - self._sensed_at >= self.settings.sensed_period_s \
                 or scan.stamp < self._sensed_at:
             self._sensed_at = scan.stamp
             self._publish_sensed(scan.stamp, grid, [o for o in obstacles if o.moving])
@@ -136,8 +143,8 @@ class Obstacles(Schema):
     def _publish_sensed(self, stamp: float, grid: EvidenceGrid,
                         movers: list[TrackedObstacle]) -> None:
         """The persistent cells away from the movers, when they changed."""
-        cells = grid.persistent(stamp, float(self.params["persist_s"]),
-                                int(self.params["persist_hits"]))
+        cells = grid.persistent(stamp, self.settings.persist_s,
+                                self.settings.persist_hits)
         rows, cols = np.nonzero(cells)
         if len(rows) and movers:
             xs = grid.origin[0] + (cols + 0.5) * grid.resolution
@@ -145,7 +152,7 @@ class Obstacles(Schema):
             keep = np.ones(len(rows), bool)
             for mover in movers:
                 keep &= np.hypot(xs - mover.x, ys - mover.y) > mover.radius + float(
-                    self.params["mover_clearance"])
+                    self.settings.mover_clearance)
             rows, cols = rows[keep], cols[keep]
         flat = (rows * grid.shape[1] + cols).astype("<i4")
         previous = self._sensed

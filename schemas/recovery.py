@@ -10,6 +10,7 @@ attempts are spent, Navigation fails the goal as stuck."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
@@ -21,6 +22,7 @@ from navigation.stall_recovery import Manoeuvre, RecoveryParams, StallMonitor, h
 from schemas.field_driver import FieldDriver
 from schemas.field_input import Field
 from schemas.navigation_messages import NAVIGATION_SCHEMA, NavigationStatus
+from schemas.parameters import RecoverySettings
 
 YIELDING = "give-way"  # the sibling whose waiting is on purpose
 BEHIND = 0.15  # m behind the body's middle where the field must be finite to back off
@@ -29,18 +31,23 @@ BEHIND = 0.15  # m behind the body's middle where the field must be finite to ba
 class Recovery(FieldDriver):
     node = "recovery"
 
+    @property
+    def settings(self) -> RecoverySettings:
+        """This schema's parameters, typed (modulations included)."""
+        return RecoverySettings.from_params(self.params)
+
     def setup(self) -> None:
         super().setup()
-        self._settings = from_mapping(RecoveryParams, self.params)
+        self._algorithm = from_mapping(RecoveryParams, dataclasses.asdict(self.settings))
         self._status = self.ctx.subscribe(self.ctx.keys.schema_status(NAVIGATION_SCHEMA),
                                           NavigationStatus)
-        self._monitor = StallMonitor(self._settings)
+        self._monitor = StallMonitor(self._algorithm)
         self._manoeuvre: Manoeuvre | None = None
         self.attempts = 0  # made for the current goal
 
     def on_modulate(self, changed: dict[str, Any]) -> None:
-        self._settings = from_mapping(RecoveryParams, self.params)
-        self._monitor.params = self._settings
+        self._algorithm = from_mapping(RecoveryParams, dataclasses.asdict(self.settings))
+        self._monitor.params = self._algorithm
         if "goal_id" in changed:
             self.attempts = 0
 
@@ -56,19 +63,19 @@ class Recovery(FieldDriver):
             self._manoeuvre = None
             self._monitor.reset(now)
         status = self._status.value
-        goal_id = int(self.params["goal_id"])
+        goal_id = self.settings.goal_id
         if status is None or status.goal_id != goal_id or status.phase != "driving":
             self._monitor.reset(now)
             return False
         stalled = self._monitor.update(now, status.distance_left,
                                        yielding=status.in_control == YIELDING)
-        if not stalled or self.attempts >= self._settings.attempts:
+        if not stalled or self.attempts >= self._algorithm.attempts:
             return False
         pose = self._pose.value
         if not self.is_fresh(pose):
             return False
-        self._manoeuvre = Manoeuvre(self._settings, (pose.x, pose.y, pose.theta), now,
-                                    heading_offset(self.attempts, self._settings))
+        self._manoeuvre = Manoeuvre(self._algorithm, (pose.x, pose.y, pose.theta), now,
+                                    heading_offset(self.attempts, self._algorithm))
         self.attempts += 1
         self.ctx.log.info("goal %d: no progress for %.1f s, recovery attempt %d", goal_id,
                           now - self._monitor.since, self.attempts)

@@ -32,10 +32,16 @@ from robot_interface.messages import LaserScan
 from schemas.body import vff_params
 from schemas.field_driver import FieldDriver
 from schemas.field_input import Field
+from schemas.parameters import VffSettings
 
 
 class VFF(FieldDriver):
     node = "vff"
+
+    @property
+    def settings(self) -> VffSettings:
+        """This schema's parameters, typed (modulations included)."""
+        return VffSettings.from_params(self.params)
 
     def setup(self) -> None:
         super().setup()
@@ -48,8 +54,8 @@ class VFF(FieldDriver):
         self._side = 0  # detour side kept while VFF drives round an obstacle
 
     def _configure(self) -> None:
-        self._settings = vff_params(self.params)
-        self._memory = EchoMemory(self._settings.memory_s, self._settings.memory_cell)
+        self._algorithm = vff_params(self.params)
+        self._memory = EchoMemory(self._algorithm.memory_s, self._algorithm.memory_cell)
         self._perceived_seq = -1  # seq of the scan whose echoes _perceived holds
         self._perceived: tuple[np.ndarray, tuple[np.ndarray, np.ndarray]] | None = None
 
@@ -73,7 +79,7 @@ class VFF(FieldDriver):
             pose = (scan.x, scan.y, scan.theta)
             points = laser_points(scan.ranges_array(), scan.angle_min, scan.angle_increment,
                                   scan.range_max)
-            self._memory.add(scan.stamp, pose, points, within=self._settings.window)
+            self._memory.add(scan.stamp, pose, points, within=self._algorithm.window)
             angle_max = scan.angle_min + scan.angle_increment * (scan.count - 1)
             self._perceived = (points, self._memory.out_of_view(
                 pose, scan.angle_min, angle_max, scan.angle_increment))
@@ -87,16 +93,16 @@ class VFF(FieldDriver):
         now = self.ctx.now()
         if self._invaded(scan, np.vstack((points, hidden))):
             self._invaded_at = now
-        return 0.0 <= now - self._invaded_at <= self._settings.hold_s
+        return 0.0 <= now - self._invaded_at <= self._algorithm.hold_s
 
     def _invaded(self, scan: LaserScan, points: np.ndarray) -> bool:
         """An echo in the security rectangle (its front as long as the stopping distance at
         the current speed); with ``ignore_mapped``, echoes the field explains (the map's
         obstacles, already avoided by the field) count only inside the contact rectangle."""
-        settings = self._settings
+        settings = self._algorithm
         pose = self._pose.value
         area = security_at(settings, abs(pose.v) if pose is not None else 0.0)
-        field = self._field.get(int(self.params["goal_id"])) if settings.ignore_mapped else None
+        field = self._field.get(self.settings.goal_id) if settings.ignore_mapped else None
         if field is None or settings.contact is None:
             return in_security_area(points, area)
         scan_pose = (scan.x, scan.y, scan.theta)
@@ -126,13 +132,13 @@ class VFF(FieldDriver):
         scan, pose = self._scan.value, self._pose.value
         points, remembered = self._perceive(scan)
         unexpected = None
-        if self._settings.ignore_mapped:
+        if self._algorithm.ignore_mapped:
             both = np.vstack((points, remembered[0])) if len(remembered[0]) else points
             unexpected = unexplained(both, (scan.x, scan.y, scan.theta), field.field,
                                      field.resolution, field.origin)
         command = vff_command(scan.ranges_array(), scan.angle_min, scan.angle_increment,
                               scan.range_max, field.field, field.resolution, field.origin,
-                              (scan.x, scan.y, scan.theta), pose.v, pose.w, self._settings,
+                              (scan.x, scan.y, scan.theta), pose.v, pose.w, self._algorithm,
                               remembered=remembered, side=self._side, points=points,
                               unexpected=unexpected)
         self._side = command.side

@@ -2,3 +2,5 @@
 
 PARAMS = "params.yaml"
 """The simulator's parameters (node ``simulator``, units in the comments)."""
+
+from simulator.parameters import PARAMETERS as PARAMETERS  # noqa: E402

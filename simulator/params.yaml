@@ -25,24 +25,3 @@ simulator:
   realtime_priority: 10        # SCHED_FIFO priority of every thread (0 = normal policy), taken
                                #    only at --rate 1 or slower: it is then the robot, paced by the
                                #    wall clock; faster it would take a core from the schemas
-
-# Allowed values (format: jde_runtime/config/params.yaml): a --param outside them is refused.
-ranges:
-  simulator:
-    dt: 0.0001..0.05 s
-    clock_hz: 0.1..10000 Hz
-    pose_hz: 0.1..10000 Hz
-    laser_hz: 0.1..10000 Hz
-    laser_beams: 1..100000 beams
-    laser_fov_deg: 1..360 deg
-    laser_range: 0.1..1000 m
-    laser_noise: 0..10 m
-    watchdog_s: 0.001..3600 s
-    max_command_age_s: 0.01..3600 s
-    intruder_radius: 0.01..10 m
-    mass: 0.01..1000000 kg
-    friction: 0.001..10
-    seed: 0..4294967295
-    stats_period_s: 0.01..3600 s
-    latency_window: 1..1000000 samples
-    lockstep_wait_s: 0.05..3600 s

@@ -30,12 +30,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from jde_runtime.config.robot_body import RobotSpec
+from jde_runtime.config.params import node_params
+from jde_runtime.config.robot_body import ROBOT_NODE, RobotSpec
 from maps import MapError, OccupancyMap, load_map, resolve_map_path
 from maps.loader import read_yaml
 from simulator.sim_messages import MoverSpec
 
-DEFAULT_RADIUS = RobotSpec().radius  # m, when the file gives none
 DEFAULT_SUCCESS_RADIUS = 0.5  # m
 _TOP_KEYS = {"robot", "scenarios"}
 _ROBOT_KEYS = set(RobotSpec.keys())
@@ -81,7 +81,7 @@ def load_scenarios(path: str | Path) -> ScenarioSet:
     path = Path(path)
     data = read_yaml(path, ScenarioError)
     robot = _robot(data, path)
-    radius = robot.get("radius", DEFAULT_RADIUS)
+    radius = robot.get("radius", RobotSpec.from_section(node_params(ROBOT_NODE)).radius)
     items = data.get("scenarios")
     if not isinstance(items, list) or not items:
         raise ScenarioError(f"{path}: 'scenarios' must be a non-empty list")

@@ -1,5 +1,6 @@
-"""Parameters declare their ranges (with units) in the params YAML files, and every change of a
-parameter — a file, --param, a modulation — is refused outside them. Plus the size limit of
+"""Parameters declare their ranges (with units) once, in their node's settings class
+(jde_runtime.config.settings), and every change of a parameter — a file, --param, a
+modulation — is refused outside them. Plus the size limit of
 map images."""
 
 from __future__ import annotations
@@ -10,7 +11,8 @@ from pathlib import Path
 import pytest
 
 from jde_runtime.config import params as parameters
-from jde_runtime.config.params import ParameterError, Range
+from jde_runtime.config.params import ParameterError
+from jde_runtime.config.settings import param
 from jde_runtime.core.schema import Schema
 from jde_runtime.core.states import SchemaState
 from maps import MapError, load_map
@@ -22,7 +24,7 @@ def test_every_numeric_parameter_declares_its_range():
         ranges = parameters.node_ranges(node)
         for key, value in values.items():
             if isinstance(value, (int, float)) and not isinstance(value, bool):
-                assert key in ranges, f"{node}.{key} has no range in its params file"
+                assert key in ranges, f"{node}.{key} has no range in its declaration"
                 ranges[key].check(key, value)  # the default lies inside
 
 
@@ -33,10 +35,15 @@ def test_ranges_say_their_unit():
     assert str(parameters.node_ranges("a-toy-schema")["period"]) == "[0.001, 3600] s"
 
 
-@pytest.mark.parametrize("text", ["0..", "1..0 s", "fast", "3|", 5, None, "1...2 s", "0..1..2 s"])
-def test_a_malformed_range_is_refused(text):
-    with pytest.raises(ParameterError, match="expected 'LOW..HIGH UNIT'"):
-        Range.parse(text, "somewhere")
+@pytest.mark.parametrize("bounds, words", [
+    ({"low": 1, "high": 0}, "empty range 1..0"),
+    ({"low": 0}, "give low and high, or choices, or neither"),
+    ({"low": 0, "high": 1, "choices": (3, 5)}, "give low and high, or choices, or neither"),
+])
+def test_a_malformed_declaration_is_refused(bounds, words):
+    with pytest.raises(ParameterError, match=words):
+        param(**bounds)
+    assert param(0, 1, "m") is not None and param(choices=(3, 5)) is not None
 
 
 @pytest.mark.parametrize("override, words", [
@@ -60,9 +67,11 @@ def test_a_parameter_file_outside_the_ranges_is_refused(tmp_path):
         parameters.load_all(path)
     path.write_text("vff:\n  window: 2.0\n")
     assert parameters.load_all(path)["vff"]["window"] == 2.0
-    path.write_text("ranges:\n  vff:\n    window: 0..1000 m\n")
-    with pytest.raises(ParameterError, match="shipped parameter files only"):
+    path.write_text("vff:\n  windw: 2.0\n")  # a typo of a declared node's key
+    with pytest.raises(ParameterError, match="mine.yaml: vff: unknown parameter 'windw'"):
         parameters.load_all(path)
+    path.write_text("my-schema:\n  anything: 2\n")  # an undeclared (custom) node takes any
+    assert parameters.load_all(path)["my-schema"] == {"anything": 2}
 
 
 class Periodic(Schema):

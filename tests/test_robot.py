@@ -27,10 +27,14 @@ def test_every_node_sees_the_robot_section():
 
 
 def test_bad_robot_values_are_refused():
+    shipped = node_params("robot")
+    assert RobotSpec.from_section(shipped).radius == shipped["radius"]
     with pytest.raises(ValueError, match="robot.radius"):
-        RobotSpec(radius=0.0)
+        RobotSpec.from_section({**shipped, "radius": 0.0})
     with pytest.raises(ValueError, match="unknown robot key"):
-        RobotSpec.from_section({"wheels": 4})
+        RobotSpec.from_section({**shipped, "wheels": 4})
+    with pytest.raises(ValueError, match="missing robot key.*brake"):
+        RobotSpec.from_section({key: v for key, v in shipped.items() if key != "brake"})
     with pytest.raises(ParameterError, match="expects a float"):
         apply_overrides(node_params("vff"), ["robot.radius=wide"])
 

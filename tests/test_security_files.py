@@ -108,10 +108,10 @@ def test_jde_lists_its_subcommands():
 
 
 def test_modulation_is_declared_per_schema():
-    vff = wire_ranges(declaration("vff"))
+    vff = wire_ranges("vff")
     assert refusals(vff, {"goal_id": 3}) == {}
-    assert "security_front" in refusals(vff, {"security_front": 0.0})
-    navigation = wire_ranges(declaration("navigation"))
+    assert "security_front_reach" in refusals(vff, {"security_front_reach": 0.0})
+    navigation = wire_ranges("navigation")
     assert "goal_x" in refusals(navigation, {"goal_x": float("inf")})
     assert "goal_id" in refusals(navigation, {"goal_id": True})
     assert refusals(None, {"anything": 1}) == {}  # an undeclared (custom) schema

@@ -1,173 +1,132 @@
 """Parameters of every node, from YAML keyed by node name, with CLI overrides, and the one
-rule every change of a parameter obeys (``--param``, a file, a modulation): its type and its
-declared range.
+rule every change of a parameter obeys (``--param``, a file, a modulation): its declared type
+and range.
 
-The defaults: the runtime's ``jde_runtime/config/params.yaml`` plus the file each plugin ships (see
-:mod:`jde_runtime.config.plugins`), units in their comments. ``--params FILE`` (one YAML keyed by
-node)
-overrides any of them value by value; ``--param key=value`` one value of the node being started.
+The values: the runtime's ``jde_runtime/config/params.yaml`` plus the file each plugin ships
+(see :mod:`jde_runtime.config.plugins`), units in their comments. ``--params FILE`` (one YAML
+keyed by node) overrides any of them value by value; ``--param key=value`` one value of the
+node being started.
 
-Each shipped file ends with a ``ranges:`` section, keyed by node like the parameters (``"*"``:
-every node), that declares the allowed values of the numeric parameters with their unit::
-
-    ranges:
-      follow-gradient:
-        period: 0.01..10 s         # LOW..HIGH UNIT, both ends included
-        vicinity: 3|5 cells        # one of these values
-        friction: 0..10            # no unit: dimensionless
-
+What each parameter is (type, range with unit, whether a parent may modulate it) is declared
+once, as a field of the node's :class:`jde_runtime.config.settings.Settings` (the framework's
+in :mod:`jde_runtime.config.runtime_settings` and :mod:`jde_runtime.config.robot_body`, a
+plugin's in its ``PARAMETERS``); :func:`node_declarations` is every reader's view of them.
+The shipped files are checked against them once per process: an unknown key, a declared one
+without a value, a wrong type or a value out of range is a one-line :class:`ParameterError`.
 A value outside its range is refused like a value of the wrong type: ``--param`` and a file
-with a one-line :class:`ParameterError`, a modulation with one warning (and ignored).
+with a one-line error, a modulation with one warning (and ignored).
 """
 
 from __future__ import annotations
 
 import argparse
 import copy
+import dataclasses
 import functools
 import logging
 import math
 import os
-import re
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import yaml
 
-from jde_runtime.config.plugins import parameter_files
-from jde_runtime.config.robot_body import ROBOT_NODE, prefixed
+from jde_runtime.config.plugins import parameter_files, registered_parameters
+from jde_runtime.config.robot_body import PREFIX, ROBOT_NODE, RobotSpec, prefixed
+from jde_runtime.config.runtime_settings import EveryNode, RuntimeSettings
+from jde_runtime.config.settings import Param, ParameterError, Range, Settings
 
 DEFAULTS_FILE = "params.yaml"
-RANGES = "ranges"  # the section of a shipped file that declares the allowed values
-EVERY_NODE = "*"  # a ranges entry for every node (e.g. every schema's period)
 MAX_REPORTED = 256  # distinct refused modulations logged per schema; later ones at debug
-
-
-class ParameterError(ValueError):
-    """A parameter file or override that cannot be used."""
-
-
-_NUMBER = r"[-+]?(?:\d+(?:\.\d+)?|\.\d+)(?:[eE][-+]?\d+)?"
-_INTERVAL = re.compile(rf"^\s*({_NUMBER})\s*\.\.\s*({_NUMBER})\s*(.*?)\s*$")
-_CHOICES = re.compile(rf"^\s*({_NUMBER}(?:\s*\|\s*{_NUMBER})+)\s*(.*?)\s*$")
-
-
-@dataclass(frozen=True)
-class Range:
-    """The allowed values of one numeric parameter: ``low``..``high`` (both included) or one
-    of ``choices``, in ``unit`` ("" = dimensionless)."""
-
-    low: float = -math.inf
-    high: float = math.inf
-    choices: tuple[float, ...] = ()
-    unit: str = ""
-
-    @classmethod
-    def parse(cls, text: Any, where: str) -> Range:
-        """``"LOW..HIGH UNIT"`` or ``"A|B|... UNIT"``; ParameterError otherwise."""
-        if isinstance(text, str):
-            interval = _INTERVAL.match(text)
-            if interval and ".." not in interval[3]:
-                low, high = float(interval[1]), float(interval[2])
-                if low <= high:
-                    return cls(low=low, high=high, unit=interval[3])
-            choices = _CHOICES.match(text)
-            if choices:
-                values = tuple(float(v) for v in choices[1].split("|"))
-                return cls(choices=values, unit=choices[2])
-        raise ParameterError(f"{where}: expected 'LOW..HIGH UNIT' or 'A|B UNIT', got {text!r}")
-
-    def __str__(self) -> str:
-        unit = f" {self.unit}" if self.unit else ""
-        if self.choices:
-            return f"one of {', '.join(map(_number, self.choices))}{unit}"
-        return f"[{_number(self.low)}, {_number(self.high)}]{unit}"
-
-    def check(self, key: str, value: Any) -> None:
-        """ParameterError unless ``value`` is an allowed number (or None: "not set")."""
-        if value is None:
-            return
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ParameterError(f"parameter {key!r} expects a number in {self}, got {value!r}")
-        allowed = (value in self.choices if self.choices
-                   else self.low <= value <= self.high)
-        if not allowed:
-            raise ParameterError(f"parameter {key!r} = {value!r} is outside its range {self}")
-
 
 Ranges = Mapping[str, Range]
 
 
-def _number(value: float) -> str:
-    """A bound as written in the file: 9007199254740992 rather than 9.0072e+15."""
-    return str(int(value)) if value.is_integer() and abs(value) < 1e17 else f"{value:g}"
+def declared_nodes() -> dict[str, type[Settings]]:
+    """Node → the settings class that declares its parameters (the framework's, then every
+    plugin's)."""
+    return {"runtime": RuntimeSettings, ROBOT_NODE: RobotSpec, **registered_parameters()}
 
 
-def load_all(path: str | os.PathLike[str] | None = None) -> dict[str, dict[str, Any]]:
-    """Every node's parameters: the shipped defaults, overridden value by value by the YAML
-    file at ``path`` when given (each of its values obeys :func:`coerce` and the ranges)."""
-    data = copy.deepcopy(_shipped()[0])
-    if path is not None:
-        try:
-            text = Path(path).read_text()
-        except OSError as error:
-            raise ParameterError(f"cannot read parameter file {path}: {error.strerror}") from None
-        parsed = _parse(text, str(path))
-        if RANGES in parsed:
-            raise ParameterError(f"{path}: '{RANGES}' is declared by the shipped parameter "
-                                 "files only")
-        for node, values in parsed.items():
-            defaults = data.setdefault(node, {})
-            ranges = node_ranges(node)
-            for key, value in values.items():
-                if key in defaults or key in ranges:
-                    try:
-                        value = coerce(key, value, defaults.get(key), ranges.get(key))
-                    except ParameterError as error:
-                        raise ParameterError(f"{path}: {node}: {error}") from None
-                defaults[key] = value
-    return data
+@functools.cache
+def node_declarations(node: str) -> dict[str, Param]:
+    """Every parameter ``node`` may have → its declaration: the names every node may have
+    (:class:`EveryNode`), the robot's as ``robot.<key>``, and the node's own (a field declared
+    without a range takes :class:`EveryNode`'s). Read by the loader, ``--param``, modulation,
+    the schema host, the runtime and the ACL (through
+    :func:`jde_runtime.config.declarations.wire_ranges`)."""
+    every = EveryNode.declared()
+    declared = dict(every)
+    if node != ROBOT_NODE:
+        declared.update({PREFIX + key: item for key, item in RobotSpec.declared().items()})
+    own = declared_nodes().get(node)
+    for key, item in (own.declared() if own else {}).items():
+        if item.range is None and key in every:
+            item = dataclasses.replace(item, range=every[key].range)
+        declared[key] = item
+    return declared
 
 
 def node_ranges(node: str) -> dict[str, Range]:
     """The declared ranges of ``node``'s parameters (those for every node included)."""
-    ranges = _shipped()[1]
-    return {**ranges.get(EVERY_NODE, {}), **ranges.get(node, {})}
+    return {key: item.range for key, item in node_declarations(node).items()
+            if item.range is not None}
+
+
+def load_all(path: str | os.PathLike[str] | None = None) -> dict[str, dict[str, Any]]:
+    """Every node's parameters: the shipped defaults, overridden value by value by the YAML
+    file at ``path`` when given (each of its values obeys :func:`coerce` and the ranges; a
+    declared node takes only its declared keys)."""
+    data = copy.deepcopy(_shipped())
+    if path is None:
+        return data
+    try:
+        text = Path(path).read_text()
+    except OSError as error:
+        raise ParameterError(f"cannot read parameter file {path}: {error.strerror}") from None
+    nodes = declared_nodes()
+    for node, values in _parse(text, str(path)).items():
+        defaults = data.setdefault(node, {})
+        declared = node_declarations(node)
+        for key, value in values.items():
+            if key in defaults or key in declared:
+                try:
+                    value = coerce(key, value, defaults.get(key), declared[key].range
+                                   if key in declared else None)
+                except ParameterError as error:
+                    raise ParameterError(f"{path}: {node}: {error}") from None
+            elif node in nodes:
+                raise ParameterError(f"{path}: {node}: unknown parameter {key!r}")
+            defaults[key] = value
+    return data
 
 
 @functools.cache
-def _shipped() -> tuple[dict[str, dict[str, Any]], dict[str, dict[str, Range]]]:
-    """The shipped defaults and ranges, checked against each other once per process."""
+def _shipped() -> dict[str, dict[str, Any]]:
+    """The shipped values, checked against the declarations once per process."""
     data: dict[str, dict[str, Any]] = {}
-    ranges: dict[str, dict[str, Range]] = {}
     for source in [resources.files(__package__).joinpath(DEFAULTS_FILE), *parameter_files()]:
-        parsed = _parse(source.read_text(), str(source))
-        for node, entries in parsed.pop(RANGES, {}).items():
-            if not isinstance(entries, dict):
-                raise ParameterError(f"{source}: {RANGES}.{node}: expected a map")
-            for key, text in entries.items():
-                where = f"{source}: {RANGES}.{node}.{key}"
-                ranges.setdefault(str(node), {})[str(key)] = Range.parse(text, where)
-        for node, values in parsed.items():
+        for node, values in _parse(source.read_text(), str(source)).items():
             data.setdefault(node, {}).update(values)
-    for node, entries in ranges.items():
-        if node == EVERY_NODE:
-            continue
-        for key in entries:
-            if key not in data.get(node, {}):
-                raise ParameterError(f"{RANGES}.{node}.{key}: no such parameter")
-    for node, values in data.items():
-        allowed = {**ranges.get(EVERY_NODE, {}), **ranges.get(node, {})}
+    nodes = declared_nodes()
+    for node in sorted(set(nodes) | set(data)):
+        if node not in nodes:
+            raise ParameterError(f"shipped parameters of {node}: no declaration of the node")
+        declared, values = node_declarations(node), data.setdefault(node, {})
         for key, value in values.items():
-            if key in allowed:
-                try:
-                    allowed[key].check(key, value)
-                except ParameterError as error:
-                    raise ParameterError(f"shipped default of {node}: {error}") from None
-    return data, ranges
+            if key not in declared:
+                raise ParameterError(f"shipped parameters of {node}: {key!r} is not declared")
+            try:
+                values[key] = declared[key].check(key, value)
+            except ParameterError as error:
+                raise ParameterError(f"shipped default of {node}: {error}") from None
+        missing = [key for key in nodes[node].declared() if key not in values]
+        if missing:
+            raise ParameterError(f"shipped parameters of {node}: no value for "
+                                 f"{', '.join(missing)}")
+    return data
 
 
 def _parse(text: str, source: str) -> dict[str, dict[str, Any]]:

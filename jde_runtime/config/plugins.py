@@ -5,6 +5,8 @@ A package declares itself in the ``jde.plugins`` entry-point group of its distri
 
 * ``SCHEMAS`` — schema name → ``"module:Class"``, in the order a stack starts them;
 * ``PARAMS`` — the file name, inside that module's package, of its nodes' parameter YAML;
+* ``PARAMETERS`` — node → its :class:`jde_runtime.config.settings.Settings` class, the one
+  declaration of each parameter in that file (type, range with unit, modulated or not);
 * ``DECLARATIONS`` — node → :class:`jde_runtime.config.declarations.Declaration` (what a parent may
   modulate, whether the operator may wake it, the stimuli it publishes).
 """
@@ -40,6 +42,14 @@ def registered_declarations() -> dict[str, object]:
     declared: dict[str, object] = {}
     for module in plugin_modules():
         declared.update(getattr(module, "DECLARATIONS", {}))
+    return declared
+
+
+def registered_parameters() -> dict[str, type]:
+    """Every plugin's parameter declarations: node → Settings class."""
+    declared: dict[str, type] = {}
+    for module in plugin_modules():
+        declared.update(getattr(module, "PARAMETERS", {}))
     return declared
 
 

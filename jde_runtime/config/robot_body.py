@@ -17,22 +17,26 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from jde_runtime.config.settings import Settings, param
+
 ROBOT_NODE = "robot"
 PREFIX = ROBOT_NODE + "."
 
 
 @dataclass(frozen=True)
-class RobotSpec:
-    radius: float = 0.25  # m, the body is a disc
-    max_speed: float = 2.0  # m/s, |V| limit
-    max_rotation: float = 3.0  # rad/s, |W| limit
-    accel: float = 1.5  # m/s², forward acceleration the motors give
-    brake: float = 2.5  # m/s², forward deceleration
-    angular_accel: float = 6.0  # rad/s²
-    # m: the least room kept to walls and obstacles, in clutter (the planner's inflation and
+class RobotSpec(Settings):
+    """The ``robot:`` section, declared once (its values and their meaning: the YAML)."""
+
+    radius: float = param(0.01, 5, "m")  # the body is a disc
+    max_speed: float = param(0.01, 20, "m/s")  # |V| limit
+    max_rotation: float = param(0.01, 50, "rad/s")  # |W| limit
+    accel: float = param(0.01, 100, "m/s²")  # forward acceleration the motors give
+    brake: float = param(0.01, 100, "m/s²")  # forward deceleration
+    angular_accel: float = param(0.01, 500, "rad/s²")
+    # the least room kept to walls and obstacles, in clutter (the planner's inflation and
     # the drivers keep it; a run below it is a near miss in jde-eval's summary) ...
-    clearance: float = 0.05
-    clearance_open: float = 0.10  # m: ... and where space allows
+    clearance: float = param(0.001, 1, "m")
+    clearance_open: float = param(0.001, 2, "m")  # ... and where space allows
 
     def __post_init__(self) -> None:
         for item in dataclasses.fields(self):
@@ -47,12 +51,14 @@ class RobotSpec:
 
     @classmethod
     def from_section(cls, section: Mapping[str, Any]) -> RobotSpec:
-        """From a ``robot:`` section (missing keys keep the defaults, unknown ones are an
-        error)."""
+        """From a whole ``robot:`` section (a missing or unknown key is an error)."""
         unknown = sorted(set(section) - set(cls.keys()))
         if unknown:
             raise ValueError(f"unknown robot key(s) {', '.join(unknown)} "
                              f"(known: {', '.join(cls.keys())})")
+        missing = sorted(set(cls.keys()) - set(section))
+        if missing:
+            raise ValueError(f"missing robot key(s) {', '.join(missing)}")
         return cls(**{key: float(value) if isinstance(value, int) and not isinstance(
             value, bool) else value for key, value in section.items()})
 

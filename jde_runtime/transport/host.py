@@ -95,7 +95,7 @@ class SchemaHost(HostedSchema):
         self.refused: str | None = None  # why the runtime refused this process, if it did
         self._gate = ReplyGate(session, keys, log)
         self._declaration = declarations.declaration(schema_type.node or name)
-        self._modulatable = declarations.wire_ranges(self._declaration)
+        self._modulatable = declarations.wire_ranges(schema_type.node or name)
         self._priority = DrivingPriority(log)
         self._to_runtime = {keys.schema_report(name), keys.schema_motors(name),
                             keys.schema_request(name), keys.schema_iterated(name)}
