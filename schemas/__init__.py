@@ -21,5 +21,5 @@ PARAMS = "params.yaml"
 """Their parameters, keyed by node (units in the comments)."""
 
 from schemas.navigation_declarations import DECLARATIONS as DECLARATIONS  # noqa: E402
-from schemas.parameters import PARAMETERS as PARAMETERS  # noqa: E402
+from schemas.navigation_parameters import PARAMETERS as PARAMETERS  # noqa: E402
 

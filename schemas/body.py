@@ -21,7 +21,7 @@ from navigation.follow import FollowParams
 from navigation.gradient import GradientParams
 from navigation.virtual_force_field import VffParams
 from navigation.yield_planning import GiveWayParams
-from schemas.parameters import (
+from schemas.navigation_parameters import (
     BuildGradientSettings,
     FollowGradientSettings,
     GiveWaySettings,

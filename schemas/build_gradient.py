@@ -31,7 +31,7 @@ from schemas.navigation_messages import (
     GradientField,
     SensedObstacles,
 )
-from schemas.parameters import BuildGradientSettings
+from schemas.navigation_parameters import BuildGradientSettings
 
 GOAL_PARAMS = ("goal_x", "goal_y", "goal_id")
 

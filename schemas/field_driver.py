@@ -9,7 +9,7 @@ from navigation import lookahead, vicinity
 from navigation.follow import brake
 from robot_interface.messages import LaserScan, Pose
 from schemas.field_input import Field, FieldInput
-from schemas.parameters import DriverInputs
+from schemas.navigation_parameters import DriverInputs
 
 
 class FieldDriver(Schema):

@@ -10,7 +10,7 @@ from navigation.follow import follow_gradient
 from schemas.body import follow_params
 from schemas.field_driver import FieldDriver
 from schemas.field_input import Field
-from schemas.parameters import FollowGradientSettings
+from schemas.navigation_parameters import FollowGradientSettings
 
 
 class FollowGradient(FieldDriver):

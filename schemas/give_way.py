@@ -25,7 +25,7 @@ from schemas.body import give_way_params
 from schemas.field_driver import FieldDriver
 from schemas.field_input import Field
 from schemas.navigation_messages import TRACKS_STIMULUS, TrackedObstacles
-from schemas.parameters import GiveWaySettings
+from schemas.navigation_parameters import GiveWaySettings
 
 ECHO_CELL = 0.05  # m: static echoes are thinned to one per cell of this size
 

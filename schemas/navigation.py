@@ -41,7 +41,7 @@ from schemas.navigation_messages import (
     NavigationStatus,
     RunTrace,
 )
-from schemas.parameters import NavigationSettings
+from schemas.navigation_parameters import NavigationSettings
 from schemas.trace import TraceRecorder, write_trace
 
 GOAL_PARAMS = ("goal_x", "goal_y", "goal_id")

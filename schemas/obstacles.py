@@ -36,7 +36,7 @@ from schemas.navigation_messages import (
     TrackedObstacle,
     TrackedObstacles,
 )
-from schemas.parameters import ObstaclesSettings
+from schemas.navigation_parameters import ObstaclesSettings
 
 
 def scan_echoes(scan: LaserScan) -> tuple[np.ndarray, np.ndarray]:

@@ -1,6 +1,8 @@
 # The navigation schemas' parameters, keyed by node, units in the comments. What depends on the
 # robot's size and speeds derives from the robot: section (jde_runtime/config/params.yaml; see
 # schemas/body.py): these sections hold only margins beyond the body.
+# Each key is declared (type, range with unit, modulated or not) in schemas/navigation_parameters.py,
+# which the loader checks this file against.
 
 navigation:
   nice: 5                      # niceness added at start (0..19): the schemas due at the same

@@ -22,7 +22,7 @@ from navigation.stall_recovery import Manoeuvre, RecoveryParams, StallMonitor, h
 from schemas.field_driver import FieldDriver
 from schemas.field_input import Field
 from schemas.navigation_messages import NAVIGATION_SCHEMA, NavigationStatus
-from schemas.parameters import RecoverySettings
+from schemas.navigation_parameters import RecoverySettings
 
 YIELDING = "give-way"  # the sibling whose waiting is on purpose
 BEHIND = 0.15  # m behind the body's middle where the field must be finite to back off

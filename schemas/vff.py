@@ -32,7 +32,7 @@ from robot_interface.messages import LaserScan
 from schemas.body import vff_params
 from schemas.field_driver import FieldDriver
 from schemas.field_input import Field
-from schemas.parameters import VffSettings
+from schemas.navigation_parameters import VffSettings
 
 
 class VFF(FieldDriver):

@@ -3,4 +3,4 @@
 PARAMS = "params.yaml"
 """The simulator's parameters (node ``simulator``, units in the comments)."""
 
-from simulator.parameters import PARAMETERS as PARAMETERS  # noqa: E402
+from simulator.sim_parameters import PARAMETERS as PARAMETERS  # noqa: E402

@@ -1,5 +1,7 @@
 # The simulator's parameters (node `simulator`), units in the comments. The robot's body (radius,
 # top speeds, accelerations) is the `robot:` section of jde_runtime/config/params.yaml.
+# Each key is declared (type, range with unit) in simulator/sim_parameters.py, which the loader
+# checks this file against.
 
 simulator:
   dt: 0.01                     # s, physics step (sim time); the periods below are multiples

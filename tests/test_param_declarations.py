@@ -13,7 +13,7 @@ from importlib import resources
 import pytest
 import yaml
 
-import schemas.parameters
+import schemas.navigation_parameters
 from jde_runtime.config import params as parameters
 from jde_runtime.config.declarations import refusals, wire_ranges
 from jde_runtime.config.plugins import parameter_files
@@ -27,7 +27,7 @@ from jde_runtime.transport import schema_cli
 from jde_runtime.wire.codec import DropCounter
 from jde_runtime.wire.keys import Keys
 from jde_runtime.wire.runtime_messages import ActivationRequest, SchemaDescription
-from schemas.parameters import NavigationSettings
+from schemas.navigation_parameters import NavigationSettings
 from tests.schema_fakes import FakeContext
 
 
@@ -102,7 +102,7 @@ class NavigationLike(Schema):
 def test_one_range_changed_in_its_declaration_is_seen_everywhere(
         tmp_path, monkeypatch, capsys, fresh_declarations, caplog):
     assert parameters.node_ranges("navigation")["goal_timeout_s"].high == 86_400  # as shipped
-    monkeypatch.setitem(schemas.parameters.PARAMETERS, "navigation", NarrowNavigation)
+    monkeypatch.setitem(schemas.navigation_parameters.PARAMETERS, "navigation", NarrowNavigation)
     parameters.node_declarations.cache_clear()
     inside, outside = 400.0, 600.0  # both inside the shipped range
     words = "'goal_timeout_s' = 600.0 is outside its range [1, 500] s"

@@ -1,6 +1,9 @@
 # The runtime's parameters (units in the comments). Every package brings its own nodes' file
 # (simulator/params.yaml, schemas/params.yaml); --params FILE (or JDE_PARAMS), one YAML keyed
 # by node, overrides any of them value by value, --param key=value one value of one node.
+# Each key is declared (type, range with unit) in jde_runtime/config/runtime_settings.py (the
+# runtime, and what every node may have: period, nice, realtime_priority) and
+# jde_runtime/config/robot_body.py (robot:); the loader checks this file against them.
 
 runtime:
   dead_after_s: 0.2            # s: a schema whose liveliness token is gone is dead at once;

@@ -37,18 +37,47 @@ class GoalPlace(GoalId):
 
 
 @dataclass(frozen=True)
-class DriverInputs(GoalId):
-    """What every driver along the field reads (schemas/field_driver.py)."""
+class Scheduled(Settings):
+    """What every navigation schema has: its start-up niceness and its period."""
 
+    nice: int = param()
+    period: float = param(0.01, 10, "s")
+
+
+@dataclass(frozen=True)
+class DriverInputs(Scheduled, GoalId):
+    """What every driver along the field has (schemas/field_driver.py)."""
+
+    realtime_priority: int = param()  # while ACTIVE
     input_timeout_s: float = param(0.001, 3600, "s")  # an older input is not used
 
 
 @dataclass(frozen=True)
-class NavigationSettings(GoalPlace):
+class Steering(DriverInputs):
+    """What Follow-Gradient and VFF steer by down the field (navigation/follow.py)."""
+
+    vicinity: int = param(choices=(3, 5), unit="cells")
+    lookahead_m: float = param(0, 100, "m")
+    lookahead_s: float = param(0, 100, "s")
+    v_max: float = param(0, 10, "m/s")
+    v_near: float = param(0, 10, "m/s")
+    w_max: float = param(0, 20, "rad/s")
+    w_gain: float = param(0, 100, "1/s")
+    angle_ok: float = param(0, 3.14159, "rad")
+    angle_stop: float = param(0, 3.14159, "rad")
+    angle_linear: float = param(0, 3.14159, "rad")
+    angle_saturate: float = param(0.001, 3.14159, "rad")
+    speed_control: bool = param()
+    slow_distance: float = param(0, 1000, "m")
+    drive_control: bool = param()
+    max_dv: float = param(0.001, 10, "m/s")
+    max_dw: float = param(0.001, 20, "rad/s")
+
+
+@dataclass(frozen=True)
+class NavigationSettings(Scheduled, GoalPlace):
     """The ``navigation:`` section."""
 
-    nice: int = param()
-    period: float = param(0.01, 10, "s")
     proximity_threshold: float = param(0.01, 100, "m")
     stuck_timeout_s: float = param(1, 3600, "s", modulated=True)
     stuck_progress: float = param(0, 1000, "m")
@@ -67,11 +96,9 @@ class NavigationSettings(GoalPlace):
 
 
 @dataclass(frozen=True)
-class BuildGradientSettings(GoalPlace):
+class BuildGradientSettings(Scheduled, GoalPlace):
     """The ``build-gradient:`` section."""
 
-    nice: int = param()
-    period: float = param(0.01, 10, "s")
     map_timeout_s: float = param(0.01, 600, "s")
     inflation_margin: float = param(0, 10, "m")
     obstacle_influence: float = param(0.001, 100, "m")
@@ -84,38 +111,16 @@ class BuildGradientSettings(GoalPlace):
 
 
 @dataclass(frozen=True)
-class FollowGradientSettings(DriverInputs):
+class FollowGradientSettings(Steering):
     """The ``follow-gradient:`` section."""
 
-    nice: int = param()
-    realtime_priority: int = param()
-    period: float = param(0.01, 10, "s")
-    vicinity: int = param(choices=(3, 5), unit="cells")
-    lookahead_m: float = param(0, 100, "m")
-    lookahead_s: float = param(0, 100, "s")
     turn_accel: float = param(0, 100, "m/s²")
-    v_max: float = param(0, 10, "m/s")
-    v_near: float = param(0, 10, "m/s")
-    w_max: float = param(0, 20, "rad/s")
-    w_gain: float = param(0, 100, "1/s")
-    angle_ok: float = param(0, 3.14159, "rad")
-    angle_stop: float = param(0, 3.14159, "rad")
-    angle_linear: float = param(0, 3.14159, "rad")
-    angle_saturate: float = param(0.001, 3.14159, "rad")
-    speed_control: bool = param()
-    slow_distance: float = param(0, 1000, "m")
-    drive_control: bool = param()
-    max_dv: float = param(0.001, 10, "m/s")
-    max_dw: float = param(0.001, 20, "rad/s")
 
 
 @dataclass(frozen=True)
-class VffSettings(DriverInputs):
+class VffSettings(Steering):
     """The ``vff:`` section."""
 
-    nice: int = param()
-    realtime_priority: int = param()
-    period: float = param(0.01, 10, "s")
     security_front_reach: float = param(0, 100, "m")
     security_back_reach: float = param(0, 100, "m")
     security_side_margin: float = param(0, 100, "m")
@@ -128,24 +133,8 @@ class VffSettings(DriverInputs):
     way_reach: float = param(0, 100, "m")
     mapped_reach: float = param(0, 100, "m")
     detour: bool = param()
-    lookahead_m: float = param(0, 100, "m")
-    lookahead_s: float = param(0, 100, "s")
     window: float = param(0.01, 100, "m")
-    vicinity: int = param(choices=(3, 5), unit="cells")
     repulsion_gain: float = param(0, 1000)
-    v_max: float = param(0, 10, "m/s")
-    v_near: float = param(0, 10, "m/s")
-    w_max: float = param(0, 20, "rad/s")
-    w_gain: float = param(0, 100, "1/s")
-    angle_ok: float = param(0, 3.14159, "rad")
-    angle_stop: float = param(0, 3.14159, "rad")
-    angle_linear: float = param(0, 3.14159, "rad")
-    angle_saturate: float = param(0.001, 3.14159, "rad")
-    speed_control: bool = param()
-    slow_distance: float = param(0, 1000, "m")
-    drive_control: bool = param()
-    max_dv: float = param(0.001, 10, "m/s")
-    max_dw: float = param(0.001, 20, "rad/s")
     clearance_stop: float = param(0, 100, "m")
     clearance_slow: float = param(0.001, 100, "m")
     v_close: float = param(0, 10, "m/s")
@@ -158,11 +147,9 @@ class VffSettings(DriverInputs):
 
 
 @dataclass(frozen=True)
-class ObstaclesSettings(GoalId):
+class ObstaclesSettings(Scheduled, GoalId):
     """The ``obstacles:`` section."""
 
-    nice: int = param()
-    period: float = param(0.01, 10, "s")
     persist_s: float = param(0, 3600, "s")
     persist_hits: int = param(1, 1000000, "scans")
     mover_clearance: float = param(0, 10, "m")
@@ -189,9 +176,6 @@ class ObstaclesSettings(GoalId):
 class GiveWaySettings(DriverInputs):
     """The ``give-way:`` section."""
 
-    nice: int = param()
-    realtime_priority: int = param()
-    period: float = param(0.01, 10, "s")
     hold_s: float = param(0, 60, "s")
     horizon_s: float = param(0.1, 60, "s")
     standstill_s: float = param(0, 60, "s")
@@ -221,9 +205,6 @@ class GiveWaySettings(DriverInputs):
 class RecoverySettings(DriverInputs):
     """The ``recovery:`` section."""
 
-    nice: int = param()
-    realtime_priority: int = param()
-    period: float = param(0.01, 10, "s")
     stall_s: float = param(0.1, 1000000, "s")
     progress: float = param(0.001, 1000, "m")
     attempts: int = param(0, 1000)
