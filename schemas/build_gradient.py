@@ -69,7 +69,7 @@ class BuildGradient(Schema):
     @property
     def settings(self) -> BuildGradientSettings:
         """This schema's parameters, typed (modulations included)."""
-        return BuildGradientSettings.from_params(self.params)
+        return BuildGradientSettings.of(self.params)
 
     def setup(self) -> None:
         planner_params(self.params)  # a bad parameter shows at start, not later

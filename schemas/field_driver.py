@@ -18,7 +18,7 @@ class FieldDriver(Schema):
     @property
     def settings(self) -> DriverInputs:
         """This schema's parameters, typed (modulations included)."""
-        return DriverInputs.from_params(self.params)
+        return DriverInputs.of(self.params)
 
     def setup(self) -> None:
         vicinity.warm_up()  # the first iteration must not wait for numba

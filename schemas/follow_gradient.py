@@ -19,7 +19,7 @@ class FollowGradient(FieldDriver):
     @property
     def settings(self) -> FollowGradientSettings:
         """This schema's parameters, typed (modulations included)."""
-        return FollowGradientSettings.from_params(self.params)
+        return FollowGradientSettings.of(self.params)
 
     def setup(self) -> None:
         super().setup()

@@ -36,7 +36,7 @@ class GiveWay(FieldDriver):
     @property
     def settings(self) -> GiveWaySettings:
         """This schema's parameters, typed (modulations included)."""
-        return GiveWaySettings.from_params(self.params)
+        return GiveWaySettings.of(self.params)
 
     def setup(self) -> None:
         super().setup()

@@ -121,7 +121,7 @@ class Navigation(Schema):
     @property
     def settings(self) -> NavigationSettings:
         """This schema's parameters, typed (modulations included)."""
-        return NavigationSettings.from_params(self.params)
+        return NavigationSettings.of(self.params)
 
     def setup(self) -> None:
         keys = self.ctx.keys

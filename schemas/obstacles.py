@@ -54,7 +54,7 @@ class Obstacles(Schema):
     @property
     def settings(self) -> ObstaclesSettings:
         """This schema's parameters, typed (modulations included)."""
-        return ObstaclesSettings.from_params(self.params)
+        return ObstaclesSettings.of(self.params)
 
     def setup(self) -> None:
         warm_evidence()  # the first iterations must not wait for numba

@@ -34,7 +34,7 @@ class Recovery(FieldDriver):
     @property
     def settings(self) -> RecoverySettings:
         """This schema's parameters, typed (modulations included)."""
-        return RecoverySettings.from_params(self.params)
+        return RecoverySettings.of(self.params)
 
     def setup(self) -> None:
         super().setup()

@@ -41,7 +41,7 @@ class VFF(FieldDriver):
     @property
     def settings(self) -> VffSettings:
         """This schema's parameters, typed (modulations included)."""
-        return VffSettings.from_params(self.params)
+        return VffSettings.of(self.params)
 
     def setup(self) -> None:
         super().setup()

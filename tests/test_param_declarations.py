@@ -153,3 +153,12 @@ def test_one_range_changed_in_its_declaration_is_seen_everywhere(
                                                params={"goal_timeout_s": outside}))
     runtime.check_policy(ActivationRequest(requester="", target="navigation", action="modulate",
                                            params={"goal_timeout_s": inside}))
+
+
+def test_settings_follow_their_parameters_changed_in_place():
+    params = parameters.node_params("navigation")
+    first = NavigationSettings.of(params)
+    assert first.goal_timeout_s == params["goal_timeout_s"]
+    assert NavigationSettings.of(params) is first  # unchanged: not built again
+    params["goal_timeout_s"] = 40.0  # as a modulation merges it: the same dict, changed
+    assert NavigationSettings.of(params).goal_timeout_s == 40.0

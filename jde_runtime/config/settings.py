@@ -139,6 +139,21 @@ class Settings:
             values[name] = value
         return cls(**values)
 
+    @classmethod
+    def of(cls: type[S], params: typing.Mapping[str, Any]) -> S:
+        """:meth:`from_params`, built again only when ``params`` differ from the last call's:
+        a schema reads its settings on its motor path every iteration, and its parameters
+        change only with a modulation (comparing them costs a fraction of building them)."""
+        last = _LAST.get(cls)
+        if last is not None and last[0] == params:
+            return typing.cast(S, last[1])
+        settings = cls.from_params(params)
+        _LAST[cls] = (dict(params), settings)
+        return settings
+
+
+_LAST: dict[type, tuple[dict[str, Any], Settings]] = {}  # class → (parameters, settings)
+
 
 @functools.cache
 def _declared(cls: type[Settings]) -> dict[str, Param]:
