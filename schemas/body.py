@@ -11,6 +11,7 @@ Give-Way's room to the walls. A schema's own margin may be larger, never smaller
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from typing import Any
 
@@ -21,6 +22,12 @@ from navigation.footprint import Footprint
 from navigation.gradient import GradientParams
 from navigation.virtual_force_field import VffParams
 from navigation.yield_planning import GiveWayParams
+from schemas.navigation_parameters import (
+    BuildGradientSettings,
+    FollowGradientSettings,
+    GiveWaySettings,
+    VffSettings,
+)
 from schemas.rectangle import security_sizes
 
 
@@ -34,11 +41,11 @@ def planner_params(params: Mapping[str, Any], margin: float | None = None,
     """Build-Gradient's planner: cells closer than ``reach`` (default the body's outer radius:
     room to turn anywhere) + ``inflation_margin`` (or ``margin``; at least robot.clearance) m
     to an occupied cell are impassable."""
-    robot = RobotSpec.from_params(params)
-    extra = max(float(params["inflation_margin"] if margin is None else margin),
-                robot.clearance)
+    settings, robot = BuildGradientSettings.from_params(params), RobotSpec.from_params(params)
+    extra = max(settings.inflation_margin if margin is None else margin, robot.clearance)
     body = robot.outer_radius if reach is None else reach
-    return GradientParams.from_params({**params, "robot_radius": body + extra})
+    return GradientParams.from_params({**dataclasses.asdict(settings),
+                                       "robot_radius": body + extra})
 
 
 def planner_choices(params: Mapping[str, Any]) -> list[GradientParams]:
@@ -49,9 +56,8 @@ def planner_choices(params: Mapping[str, Any]) -> list[GradientParams]:
     half width (a polygon), its half width + robot.clearance: a gap the robot passes along
     its heading but could not turn round in (VFF's guard and rectangle, which know the
     polygon, keep it off the sides). A disc has the first two only."""
-    robot = RobotSpec.from_params(params)
-    choices = [planner_params(params, max(float(params["inflation_margin"]),
-                                          robot.clearance_open)),
+    settings, robot = BuildGradientSettings.from_params(params), RobotSpec.from_params(params)
+    choices = [planner_params(params, max(settings.inflation_margin, robot.clearance_open)),
                planner_params(params, robot.clearance),
                planner_params(params, robot.clearance, robot.half_width)]
     kept = choices[:1]
@@ -61,15 +67,17 @@ def planner_choices(params: Mapping[str, Any]) -> list[GradientParams]:
     return kept
 
 
-def _speed_limits(params: Mapping[str, Any], robot: RobotSpec) -> dict[str, Any]:
-    return {"v_max": min(float(params["v_max"]), robot.max_speed),
-            "w_max": min(float(params["w_max"]), robot.max_rotation)}
+def _speed_limits(settings: FollowGradientSettings | VffSettings | GiveWaySettings,
+                  robot: RobotSpec) -> dict[str, Any]:
+    return {"v_max": min(settings.v_max, robot.max_speed),
+            "w_max": min(settings.w_max, robot.max_rotation)}
 
 
 def follow_params(params: Mapping[str, Any]) -> FollowParams:
     """Follow-Gradient's controller, its top speeds within the robot's."""
-    robot = RobotSpec.from_params(params)
-    return FollowParams.from_params({**params, **_speed_limits(params, robot)})
+    settings, robot = FollowGradientSettings.from_params(params), RobotSpec.from_params(params)
+    return FollowParams.from_params({**dataclasses.asdict(settings),
+                                     **_speed_limits(settings, robot)})
 
 
 def vff_params(params: Mapping[str, Any]) -> VffParams:
@@ -78,29 +86,29 @@ def vff_params(params: Mapping[str, Any]) -> VffParams:
     (the body, disc or polygon, braking at most the base's; its margin and the stopping arc's
     at least the robot's least clearance), the way along the attraction (the body's width)
     and the top speeds within the robot's."""
-    robot = RobotSpec.from_params(params)
+    settings, robot = VffSettings.from_params(params), RobotSpec.from_params(params)
     derived = {
-        "guard_margin": max(float(params["guard_margin"]), robot.clearance),
-        "arc_margin": max(float(params["arc_margin"]), robot.clearance),
+        "guard_margin": max(settings.guard_margin, robot.clearance),
+        "arc_margin": max(settings.arc_margin, robot.clearance),
         **security_sizes(params),
         "robot_radius": robot.half_width, "robot_footprint": robot.footprint,
-        "guard_decel": min(float(params["guard_decel"]), robot.brake),
-        "way_half_width": robot.half_width + float(params["way_margin"]),
-        "security_front_min": robot.front + float(params["security_front_min_reach"]),
-        **_speed_limits(params, robot),
+        "guard_decel": min(settings.guard_decel, robot.brake),
+        "way_half_width": robot.half_width + settings.way_margin,
+        "security_front_min": robot.front + settings.security_front_min_reach,
+        **_speed_limits(settings, robot),
     }
-    return VffParams.from_params({**params, **derived})
+    return VffParams.from_params({**dataclasses.asdict(settings), **derived})
 
 
 def give_way_params(params: Mapping[str, Any]) -> GiveWayParams:
     """Give-Way: the robot's outer radius (a polygon is the circle round it: a mover may come
     from any side) and accelerations, its top speeds within the robot's, its room to the
     walls at least the robot's least clearance."""
-    robot = RobotSpec.from_params(params)
+    settings, robot = GiveWaySettings.from_params(params), RobotSpec.from_params(params)
     return from_mapping(GiveWayParams, {
-        **params, "radius": robot.outer_radius,
-        "static_margin": max(float(params["static_margin"]), robot.clearance),
+        **dataclasses.asdict(settings), "radius": robot.outer_radius,
+        "static_margin": max(settings.static_margin, robot.clearance),
         "accel": robot.accel, "brake": robot.brake,
-        "angular_accel": robot.angular_accel, **_speed_limits(params, robot),
-        "v_back": min(float(params["v_back"]), robot.max_speed),
-        "fast_v_max": min(float(params["fast_v_max"]), robot.max_speed)})
+        "angular_accel": robot.angular_accel, **_speed_limits(settings, robot),
+        "v_back": min(settings.v_back, robot.max_speed),
+        "fast_v_max": min(settings.fast_v_max, robot.max_speed)})

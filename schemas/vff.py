@@ -35,12 +35,18 @@ from robot_interface.messages import LaserScan
 from schemas.body import vff_params
 from schemas.field_driver import FieldDriver
 from schemas.field_input import Field
+from schemas.navigation_parameters import VffSettings
 
 IN_PLACE = 0.05  # m/s: slower than this a command turns the robot in place
 
 
 class VFF(FieldDriver):
     node = "vff"
+
+    @property
+    def settings(self) -> VffSettings:
+        """This schema's parameters, typed (modulations included)."""
+        return VffSettings.of(self.params)
 
     def setup(self) -> None:
         super().setup()
@@ -50,15 +56,15 @@ class VFF(FieldDriver):
         warm_footprint()
         self._configure()
         # Behind a ROS 2 laser, whose scans fall at any phase of the period: each as it comes.
-        self._scan = self.ctx.subscribe(self.ctx.keys.laser, LaserScan, iterate_on_arrival=bool(
-            self.params.get("iterate_on_scan", False)))
+        self._scan = self.ctx.subscribe(self.ctx.keys.laser, LaserScan,
+                                        iterate_on_arrival=self.settings.iterate_on_scan)
         self._invaded_at = -math.inf  # s sim time the rectangle was last invaded
         self._side = 0  # detour side kept while VFF drives round an obstacle
 
     def _configure(self) -> None:
-        self._settings = vff_params(self.params)
+        self._algorithm = vff_params(self.params)
         self._angular_decel = RobotSpec.from_params(self.params).angular_accel  # rad/s²
-        self._memory = EchoMemory(self._settings.memory_s, self._settings.memory_cell)
+        self._memory = EchoMemory(self._algorithm.memory_s, self._algorithm.memory_cell)
         self._perceived_seq = -1  # seq of the scan whose echoes _perceived holds
         self._perceived: tuple[np.ndarray, tuple[np.ndarray, np.ndarray]] | None = None
 
@@ -82,7 +88,7 @@ class VFF(FieldDriver):
             pose = (scan.x, scan.y, scan.theta)
             points = laser_points(scan.ranges_array(), scan.angle_min, scan.angle_increment,
                                   scan.range_max)
-            self._memory.add(scan.stamp, pose, points, within=self._settings.window)
+            self._memory.add(scan.stamp, pose, points, within=self._algorithm.window)
             angle_max = scan.angle_min + scan.angle_increment * (scan.count - 1)
             self._perceived = (points, self._memory.out_of_view(
                 pose, scan.angle_min, angle_max, scan.angle_increment))
@@ -96,16 +102,16 @@ class VFF(FieldDriver):
         now = self.ctx.now()
         if self._invaded(scan, np.vstack((points, hidden))):
             self._invaded_at = now
-        return 0.0 <= now - self._invaded_at <= self._settings.hold_s
+        return 0.0 <= now - self._invaded_at <= self._algorithm.hold_s
 
     def _invaded(self, scan: LaserScan, points: np.ndarray) -> bool:
         """An echo in the security rectangle (its front as long as the stopping distance at
         the current speed); with ``ignore_mapped``, echoes the field explains (the map's
         obstacles, already avoided by the field) count only inside the contact rectangle."""
-        settings = self._settings
+        settings = self._algorithm
         pose = self._pose.value
         area = security_at(settings, abs(pose.v) if pose is not None else 0.0)
-        field = self._field.get(int(self.params["goal_id"])) if settings.ignore_mapped else None
+        field = self._field.get(self.settings.goal_id) if settings.ignore_mapped else None
         if field is None or settings.contact is None:
             return in_security_area(points, area)
         scan_pose = (scan.x, scan.y, scan.theta)
@@ -135,19 +141,19 @@ class VFF(FieldDriver):
         scan, pose = self._scan.value, self._pose.value
         points, remembered = self._perceive(scan)
         unexpected = None
-        if self._settings.ignore_mapped:
+        if self._algorithm.ignore_mapped:
             both = np.vstack((points, remembered[0])) if len(remembered[0]) else points
             unexpected = unexplained(both, (scan.x, scan.y, scan.theta), field.field,
                                      field.resolution, field.origin)
         command = vff_command(scan.ranges_array(), scan.angle_min, scan.angle_increment,
                               scan.range_max, field.field, field.resolution, field.origin,
-                              (scan.x, scan.y, scan.theta), pose.v, pose.w, self._settings,
+                              (scan.x, scan.y, scan.theta), pose.v, pose.w, self._algorithm,
                               remembered=remembered, side=self._side, points=points,
                               unexpected=unexpected)
         self._side = command.side
         v, w = command.v, command.w
         if v < IN_PLACE:  # a polygon turning in place sweeps its corners (its arcs are guarded)
-            guard = self._settings.guard
+            guard = self._algorithm.guard
             near = np.vstack((points, remembered[0])) if len(remembered[0]) else points
             w = guarded_turn(near, w, guard.corners, guard.margin, guard.reaction_s,
                              self._angular_decel)

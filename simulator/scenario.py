@@ -30,7 +30,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from jde_runtime.config.robot_body import RobotSpec
+from jde_runtime.config.params import node_params
+from jde_runtime.config.robot_body import ROBOT_NODE, RobotSpec
 from maps import MapError, OccupancyMap, load_map, resolve_map_path
 from maps.loader import read_yaml
 from simulator.sim_messages import MoverSpec
@@ -80,7 +81,7 @@ def load_scenarios(path: str | Path) -> ScenarioSet:
     path = Path(path)
     data = read_yaml(path, ScenarioError)
     robot = _robot(data, path)
-    radius = RobotSpec.from_section(robot).outer_radius  # the start's room to turn anywhere
+    radius = _spec(robot).outer_radius  # the start's room to turn anywhere
     items = data.get("scenarios")
     if not isinstance(items, list) or not items:
         raise ScenarioError(f"{path}: 'scenarios' must be a non-empty list")
@@ -114,10 +115,16 @@ def _robot(data: Any, path: Path) -> dict[str, Any]:
     section = {str(key): value if key == "footprint" else _positive(value, f"{path}: robot.{key}")
                for key, value in robot.items()}
     try:
-        RobotSpec.from_section(section)
+        _spec(section)
     except ValueError as error:
         raise ScenarioError(f"{path}: {error}") from None
     return section
+
+
+def _spec(section: dict[str, Any]) -> RobotSpec:
+    """The robot a scenario file's ``robot:`` section describes: the shipped robot with the
+    section's keys in place of its own."""
+    return RobotSpec.from_section({**node_params(ROBOT_NODE), **section})
 
 
 def _scenario(item: Any, index: int, path: Path, radius: float,

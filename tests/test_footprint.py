@@ -38,18 +38,21 @@ def box_gap(x: float, y: float) -> float:
     return math.hypot(max(dx, 0.0), max(dy, 0.0)) + min(max(dx, dy), 0.0)
 
 
+SHIPPED = node_params("robot")  # the shipped robot: a disc
+
+
 def test_the_description_takes_a_convex_polygon_round_the_centre_only():
-    robot = RobotSpec.from_section({"footprint": list(reversed(JACKAL))})  # clockwise
+    robot = RobotSpec.from_section({**SHIPPED, "footprint": list(reversed(JACKAL))})  # clockwise
     assert robot.footprint == tuple(map(tuple, JACKAL))  # made counter-clockwise
     assert robot.outer_radius == pytest.approx(OUTER)
     assert (robot.front, robot.back, robot.half_width) == (HALF_LENGTH, HALF_LENGTH, HALF_WIDTH)
-    disc = RobotSpec(radius=0.3)
+    disc = RobotSpec.from_section({**SHIPPED, "radius": 0.3})
     assert (disc.outer_radius, disc.front, disc.back, disc.half_width) == (0.3,) * 4
     for bad, says in (([[1, 0], [0, 1]], "at least 3"), ([[0, 0], [1, 0], [0, 1]], "inside"),
                       ([[1, 1], [-1, 1], [1, -1], [-1, -1]], "convex"),
                       ([[1, 0], [0, 1], [-1, math.nan]], "corner"), ("square", "list")):
         with pytest.raises(ValueError, match=says):
-            RobotSpec(footprint=bad)
+            RobotSpec.from_section({**SHIPPED, "footprint": bad})
     # Through --param, as jde up and jde-eval hand a scenario's robot to every process.
     params = apply_overrides(node_params("vff"), overrides({"footprint": JACKAL}), node="vff")
     assert RobotSpec.from_params(params).footprint == tuple(map(tuple, JACKAL))

@@ -1,6 +1,9 @@
 # The runtime's parameters (units in the comments). Every package brings its own nodes' file
 # (simulator/params.yaml, schemas/params.yaml); --params FILE (or JDE_PARAMS), one YAML keyed
 # by node, overrides any of them value by value, --param key=value one value of one node.
+# Each key is declared (type, range with unit) in jde_runtime/config/runtime_settings.py (the
+# runtime, and what every node may have: period, nice, realtime_priority) and
+# jde_runtime/config/robot_body.py (robot:); the loader checks this file against them.
 
 runtime:
   dead_after_s: 0.2            # s: a schema whose liveliness token is gone is dead at once;
@@ -39,42 +42,3 @@ robot:                         # the robot's body, one description for every nod
                                #    y left; a convex polygon round the centre of rotation and
                                #    the laser), e.g. BARN's Jackal [[0.23, 0.21], [-0.23, 0.21],
                                #    [-0.23, -0.21], [0.23, -0.21]]; [] = the disc of radius
-
-# Allowed values, machine-read by jde_runtime/config/params.py (each file declares its own nodes'):
-# "LOW..HIGH UNIT" (both ends included) or "A|B UNIT"; no unit = dimensionless. A --param or
-# --params value outside its range is refused (exit 2), a modulation is logged and ignored.
-# "*" applies to every node: the framework's period grid needs a sane period from any schema,
-# a schema's niceness (its start-up `nice`) is a Unix one, a real-time priority a Linux
-# SCHED_FIFO one (0 = the normal policy), and every node sees the robot's
-# description as robot.<key>.
-ranges:
-  "*":
-    period: 0.001..3600 s
-    nice: 0..19
-    realtime_priority: 0..99
-    robot.radius: 0.01..5 m
-    robot.max_speed: 0.01..20 m/s
-    robot.max_rotation: 0.01..50 rad/s
-    robot.accel: 0.01..100 m/s²
-    robot.brake: 0.01..100 m/s²
-    robot.angular_accel: 0.01..500 rad/s²
-    robot.clearance: 0.001..1 m
-    robot.clearance_open: 0.001..2 m
-  runtime:
-    dead_after_s: 0.01..60 s
-    arbitration_timeout_s: 0.01..60 s
-    stale_periods: 1..1000 periods
-    stale_min_wall_s: 0.01..3600 s
-    stale_check_s: 0.01..60 s
-    lease_periods: 1..1000 periods
-    lockstep_wait_s: 0.05..3600 s
-    tree_queries_per_s: 1..100000 1/s
-  robot:
-    radius: 0.01..5 m
-    max_speed: 0.01..20 m/s
-    max_rotation: 0.01..50 rad/s
-    accel: 0.01..100 m/s²
-    brake: 0.01..100 m/s²
-    angular_accel: 0.01..500 rad/s²
-    clearance: 0.001..1 m
-    clearance_open: 0.001..2 m
