@@ -55,9 +55,10 @@ from jde_runtime.transport.zenoh_session import ZenohSettings
 from jde_runtime.wire.codec import MalformedMessage
 from jde_runtime.wire.keys import Keys
 from jde_runtime.wire.runtime_messages import IterationReport, MotorCommand
-from operator_tools.client import connect, missing, new_goal_id, send_goal
+from operator_tools.client import connect, missing
+from operator_tools.goal_follower import new_goal, put_goal
 from robot_interface.messages import LaserScan
-from schemas.navigation_messages import NavigationStatus
+from schemas.navigation_messages import NavigationPhase, NavigationStatus
 from simulator.sim_messages import SimStats
 from supervisor.supervision import Supervisor
 
@@ -240,12 +241,13 @@ def drive(stack: Stack, goal: tuple[float, float], timeout: float,
           on_wait: Callable[[], None] | None = None) -> list[tuple[float, NavigationStatus]]:
     """Send ``goal`` and wait for its outcome; the goal's statuses (last = outcome, unless the
     wall ``timeout`` ran out)."""
-    goal_id = new_goal_id()
-    send_goal(stack.session, stack.keys, goal[0], goal[1], goal_id)
+    sent = new_goal(*goal)
+    goal_id = sent.goal_id
+    put_goal(stack.session, stack.keys, sent)
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         statuses = stack.recorder.of_goal(goal_id)
-        if statuses and statuses[-1][1].phase in ("arrived", "failed"):
+        if statuses and NavigationPhase(statuses[-1][1].phase).done:
             return statuses
         stack.check_alive()
         if on_wait is not None:

@@ -46,7 +46,8 @@ from harness.processes import free_port, poll
 from jde_runtime.plumbing.process import set_realtime
 from jde_runtime.transport.zenoh_session import ZenohSettings
 from jde_runtime.wire.keys import Keys
-from operator_tools.client import connect, missing, new_goal_id, send_goal
+from operator_tools.client import connect, missing
+from operator_tools.goal_follower import new_goal, put_goal
 from ros2_bridge.robot_args import PARAMETERS
 from supervisor.supervision import stop_processes
 
@@ -124,7 +125,7 @@ def one_round(number: int, seconds: float, work: Path) -> bool:
         keys = Keys(robot)
         with connect(settings, wait_s=60.0) as session:
             poll(lambda: not missing(session, keys, list(SCHEMAS), True), 120.0, "the stack")
-            send_goal(session, keys, *GOAL, new_goal_id())
+            put_goal(session, keys, new_goal(*GOAL))
             time.sleep(seconds)
     finally:
         started[2].send_signal(signal.SIGINT)  # the robot writes its latencies on the way out

@@ -42,7 +42,8 @@ from maps import MapError, load_map, resolve_map_path
 from operator_tools import client
 from operator_tools.client import schema_condition
 from operator_tools.command_line import OneLineParser, finite, non_negative
-from schemas.navigation_messages import NavigationStatus
+from operator_tools.goal_follower import Feedback, GoalFollower, Outcome
+from schemas.navigation_messages import NavigationPhase, NavigationStatus, RunResult
 from simulator.scenario import ScenarioError, load_scenarios
 from simulator.sim_messages import SimReset, SimStats
 from simulator.world_arguments import add_world_arguments
@@ -221,7 +222,7 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_DIED
     if watcher.error is not None:
         print(f"jde up: error: {watcher.error}", file=sys.stderr)
-    if args.once and watcher.outcome != "arrived":
+    if args.once and watcher.outcome is not RunResult.ARRIVED:
         return EXIT_FAILED
     return EXIT_OK
 
@@ -241,7 +242,7 @@ class Watcher(threading.Thread):
         self.schemas = list(SCHEMAS)
         self.stats: SimStats | None = None
         self.status: NavigationStatus | None = None
-        self.outcome: str | None = None  # phase that ended the --goal run
+        self.outcome: RunResult | None = None  # how the --goal run ended
         self.error: str | None = None  # why the watcher gave up (one line)
 
     def say(self, message: str) -> None:
@@ -270,7 +271,7 @@ class Watcher(threading.Thread):
         self.error = " ".join(reason.split())[:300]
         self.say(f"error: {self.error}")
         if self.args.once:
-            self.outcome = "failed"
+            self.outcome = RunResult.FAILED
             self.stop.set()
 
     def _watch(self, session: zenoh.Session) -> None:
@@ -282,28 +283,27 @@ class Watcher(threading.Thread):
             return
         if self.args.intruder:
             self._add_intruder(session)
-        goal_id = None
+        run = None
         if self.args.goal:
-            goal_id = client.new_goal_id()
             x, y = self.args.goal
             client.check_goal(x, y, client.grid(session, keys))
-            client.send_goal(session, keys, x, y, goal_id)
-            self.say(f"goal {goal_id}: navigating to ({x:g}, {y:g})")
+            run = GoalFollower(session, keys).send(x, y)  # follows as long as the session
+            self.say(f"goal {run.goal.name}: navigating to ({x:g}, {y:g})")
         period = self.args.health_period
         next_health = time.monotonic() + period if period > 0 else math.inf
         last_phase = ""
         while not self.stop.wait(0.2):
-            status = self.status
-            if goal_id is not None and status is not None and status.goal_id == goal_id \
-                    and status.phase != last_phase:
-                last_phase = status.phase
-                self.say(f"goal {goal_id}: {_describe(status)}")
-                if status.phase in ("arrived", "failed"):
-                    self._figure(session, goal_id)
-                    goal_id = None
-                    self.outcome = status.phase
-                    if self.args.once:
-                        self.stop.set()
+            while run is not None and (event := run.next_event(0.0)) is not None:
+                match event:
+                    case Feedback(status=status) if status.phase != last_phase:
+                        last_phase = status.phase
+                        self.say(f"goal {run.goal.name}: {_describe(status)}")
+                    case Outcome():
+                        self.say(f"goal {run.goal.name}: {_ended(event)}")
+                        self._figure(session, run.goal_id)
+                        run, self.outcome = None, event.result
+                        if self.args.once:
+                            self.stop.set()
             if time.monotonic() >= next_health:
                 next_health = time.monotonic() + period
                 self.say(self._health(session))
@@ -379,7 +379,8 @@ class Watcher(threading.Thread):
             held = f" (held still: {reply.motors_held})" if reply.motors_held else ""
             parts.append(f"motors: {reply.motor_owner or 'nobody'}{held}")
         status = self.status
-        if status is not None and status.phase not in ("idle", "arrived", "failed"):
+        if status is not None and status.phase != NavigationPhase.IDLE \
+                and not NavigationPhase(status.phase).done:
             parts.append(f"navigation: {_describe(status)} by {status.in_control or '-'}")
         stats = self.stats
         if stats is not None:
@@ -393,6 +394,12 @@ class Watcher(threading.Thread):
 
     def _on_status(self, status: NavigationStatus) -> None:
         self.status = status
+
+
+def _ended(outcome: Outcome) -> str:
+    if outcome.arrived:
+        return f"arrived (sim t {outcome.elapsed_s:.1f} s)"
+    return f"{outcome.result}: {outcome.reason or '?'} {outcome.message}".rstrip()
 
 
 def _describe(status: NavigationStatus) -> str:

@@ -26,8 +26,9 @@ from jde_runtime.wire.keys import Keys
 from jde_runtime.wire.runtime_messages import Clock
 from navigation.run_metrics import RunMetrics
 from operator_tools import client
+from operator_tools.goal_follower import Goal, GoalTracker, Outcome, new_goal, put_goal
 from robot_interface.messages import LaserScan, Pose
-from schemas.navigation_messages import NavigationStatus
+from schemas.navigation_messages import GoalResult, NavigationStatus
 from simulator.scenario import Scenario
 from simulator.sim_messages import SimReset
 from supervisor.supervision import Supervisor
@@ -86,7 +87,9 @@ class Evaluation:
                                         (keys.laser, "scan", LaserScan),
                                         (keys.clock, "clock", Clock),
                                         (keys.schema_status(client.NAVIGATION), "status",
-                                         NavigationStatus)):
+                                         NavigationStatus),
+                                        (keys.schema_result(client.NAVIGATION), "result",
+                                         GoalResult)):
             inputs.add(key, client.decoder(message_type, self._queue(kind)))
         self._wait_ready(self.session)
 
@@ -189,10 +192,11 @@ class Evaluation:
             return self._record(scenario, metrics, False, "sim_refused", 0.0, 0.0)
         follower = RunFollower(scenario, reply.run, metrics)
         self._placed(follower)
-        goal_id = client.new_goal_id()
-        follower.goal_id = self.goal_id = goal_id
+        goal = new_goal(*scenario.goal)
+        follower.follow(goal)
+        goal_id = self.goal_id = goal.goal_id
         follower.started = 0.0
-        client.send_goal(session, self.keys, scenario.goal[0], scenario.goal[1], goal_id)
+        put_goal(session, self.keys, goal)
         self._until_awake(session)
         if not client.resume_sim(session, self.keys, reply.run).ok:
             raise WorldLost(scenario.name)  # another run began meanwhile (a restart)
@@ -271,20 +275,24 @@ class RunFollower:
         self.scenario = scenario
         self.run = run
         self.metrics = metrics
-        self.goal_id: int | None = None
+        self.goal: GoalTracker | None = None  # the goal protocol's view of the run
         self.in_run = False  # a Clock of the new run was seen: poses are of this run
         self.clock = 0.0  # s, sim time of the run
         self.started: float | None = None  # s sim, when the goal was sent
         self.status: NavigationStatus | None = None
-        self.outcome: str | None = None  # None running, else the phase or our reason
+        self.outcome: Outcome | str | None = None  # None running, the goal's result, or our
+        #                                           reason to stop following it
         self.ended = 0.0
+
+    def follow(self, goal: Goal) -> None:
+        self.goal = GoalTracker(goal)
 
     def feed(self, kind: str, message: Any) -> None:
         if kind == "clock":
             if message.run == self.run:
                 self.in_run = True
                 self.clock = message.stamp
-                if self.goal_id is not None and self.started is None:
+                if self.goal is not None and self.started is None:
                     self.started = message.stamp
             elif message.run > self.run:
                 self.in_run = False
@@ -297,15 +305,18 @@ class RunFollower:
                                   message.controller, message.collisions)
         elif kind == "scan":
             self.metrics.add_scan(message)
-        elif kind == "status" and message.goal_id == self.goal_id:
-            self.status = message
-            if message.phase in ("arrived", "failed"):
-                self.end(message.phase, message.stamp)
+        elif kind in ("status", "result") and self.goal is not None:
+            events = (self.goal.on_status(message) if kind == "status"
+                      else self.goal.on_result(message))
+            self.status = self.goal.status
+            for event in events:
+                if isinstance(event, Outcome):
+                    self.end(event, self.status.stamp if self.status else self.clock)
         if (self.outcome is None and self.started is not None
                 and self.clock - self.started > self.scenario.timeout_s):
             self.end("timeout", self.clock)
 
-    def end(self, outcome: str, stamp: float) -> None:
+    def end(self, outcome: Outcome | str, stamp: float) -> None:
         self.outcome = outcome
         self.ended = max(stamp, self.clock)
 
@@ -313,11 +324,10 @@ class RunFollower:
         return max(0.0, self.ended - (self.started or 0.0))
 
     def verdict(self) -> tuple[bool, str]:
-        if self.outcome == "failed":
-            assert self.status is not None
-            return False, self.status.reason or "failed"
-        if self.outcome != "arrived":
+        if not isinstance(self.outcome, Outcome):
             return False, self.outcome or "unknown"
+        if not self.outcome.arrived:
+            return False, self.outcome.reason or self.outcome.result.value
         position = self.metrics.position
         if position is None:
             return False, "no_pose"

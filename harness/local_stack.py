@@ -8,7 +8,6 @@ and keep what an observer would have recorded (poses, nearest laser echoes, coll
 
 from __future__ import annotations
 
-import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -16,14 +15,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from harness.local import LocalRuntime
+from operator_tools.goal_follower import GoalTracker, new_goal
 from robot_interface.messages import Collision, LaserScan, Pose
-from schemas.navigation_messages import NavigationStatus, RunTrace
+from schemas.navigation_messages import GoalRequest, NavigationStatus, RunTrace
 from simulator.engine import reset_request
 from simulator.sim_messages import MoverSpec
 
 SETTLE_S = 4.0  # s sim time: at most this long after the outcome for the trace
 TRACE_POLL_S = 0.2  # s sim time between two trace queries
-_goal_ids = itertools.count(1)
 
 
 @dataclass
@@ -67,15 +66,19 @@ def navigate(runtime: LocalRuntime, map_name: str, start: tuple[float, float, fl
 
     runtime.tap(keys.laser, on_scan)
     statuses = runtime.record(keys.schema_status("navigation"))
-    goal_id = next(_goal_ids)
-    runtime.request("navigation", "wake", goal_x=float(goal[0]), goal_y=float(goal[1]),
+    sent = new_goal(*goal)
+    tracker = GoalTracker(sent)
+    goal_id = sent.goal_id
+    runtime.tap(keys.schema_status("navigation"), tracker.on_status)
+    runtime.tap(keys.schema_result("navigation"), tracker.on_result)
+    runtime.deliver(keys.schema_goal("navigation"), GoalRequest(
+        goal=sent.name, goal_id=goal_id, goal_x=sent.x, goal_y=sent.y))
+    runtime.request("navigation", "wake", goal_x=sent.x, goal_y=sent.y,
                     goal_id=goal_id, goal_timeout_s=float(timeout_s))
 
     def outcome() -> NavigationStatus | None:
-        for status in reversed(statuses):
-            if status.goal_id == goal_id:
-                return status if status.phase in ("arrived", "failed") else None
-        return None
+        ended = tracker.outcome
+        return ended.status if ended is not None else None
 
     runtime.run_until(outcome, timeout_s + 5.0)
     status = outcome()
@@ -90,6 +93,7 @@ def navigate(runtime: LocalRuntime, map_name: str, start: tuple[float, float, fl
             break
         trace = None
         runtime.run_until(lambda: False, TRACE_POLL_S)
-    for key in (keys.pose, keys.collision, keys.laser, keys.schema_status("navigation")):
+    for key in (keys.pose, keys.collision, keys.laser, keys.schema_status("navigation"),
+                keys.schema_result("navigation")):
         runtime.taps[key].clear()
     return LocalRun(status, poses, clearances, collisions, trace, goal_id)

@@ -16,7 +16,7 @@ environment of every child). Timeouts are wall seconds; the schemas' own limits
 
 from __future__ import annotations
 
-import itertools
+import dataclasses
 import logging
 import math
 import threading
@@ -33,8 +33,14 @@ from jde_runtime.wire.codec import DropCounter, ParamValue
 from jde_runtime.wire.keys import Keys
 from jde_runtime.wire.runtime_messages import TreeReply
 from operator_tools import client
+from operator_tools.goal_follower import GoalFollower, GoalRun
 from robot_interface.messages import Collision, LaserScan, Pose
-from schemas.navigation_messages import NAVIGATION_SCHEMA, NavigationStatus, RunTrace
+from schemas.navigation_messages import (
+    NAVIGATION_SCHEMA,
+    NavigationPhase,
+    NavigationStatus,
+    RunTrace,
+)
 from simulator.sim_messages import MoverSpec, SimReply, SimReset
 
 STARTUP_S = 60.0  # s wall: first starts compile / load numba caches on a loaded machine
@@ -88,7 +94,8 @@ class StackClient:
         self.session = session
         self.keys = Keys(robot)
         self._lock = threading.Lock()
-        self._ids = itertools.count(1)
+        self.goals = GoalFollower(session, self.keys)
+        self._runs: dict[int, GoalRun] = {}  # goal_id → the goal sent with it
         self.poses: list[Pose] = []
         self.clearances: list[tuple[float, float]] = []  # (stamp s, nearest laser echo m)
         self.collisions: list[Collision] = []
@@ -114,6 +121,7 @@ class StackClient:
         for subscriber in self._subscribers:
             subscriber.undeclare()
         self._subscribers.clear()
+        self.goals.close()
 
     def _receiver(self, cls: type, into: list) -> Callable[[zenoh.Sample], None]:
         def receive(sample: zenoh.Sample) -> None:
@@ -197,24 +205,30 @@ class StackClient:
         time.sleep(0.2)  # the schemas hear the new pose too
         return reply
 
-    def send_goal(self, x: float, y: float, goal_id: int | None = None,
-                  **params: ParamValue) -> int:
-        """Wake (or modulate) Navigation with a goal (and any other Navigation parameter,
-        e.g. ``goal_timeout_s``); return its goal_id."""
-        goal_id = next(self._ids) if goal_id is None else goal_id
-        client.send_goal(self.session, self.keys, x, y, goal_id, **params)
-        return goal_id
+    def send_goal(self, x: float, y: float, **params: ParamValue) -> int:
+        """Send a new goal through the goal protocol (with any other Navigation parameter,
+        e.g. ``goal_timeout_s``); return its goal_id (its run is ``runs[goal_id]``)."""
+        run = self.goals.send(x, y, **params)
+        self._runs[run.goal_id] = run
+        return run.goal_id
+
+    def run(self, goal_id: int) -> GoalRun:
+        """The follower of a goal sent with :meth:`send_goal`."""
+        return self._runs[goal_id]
 
     def cancel(self) -> None:
         client.cancel(self.session, self.keys)
 
     def wait_outcome(self, goal_id: int, timeout: float) -> NavigationStatus:
-        """The first arrived / failed status of ``goal_id``."""
-        def outcome() -> NavigationStatus | None:
-            status = self.status(goal_id)
-            return status if status is not None and status.phase in ("arrived", "failed") \
-                else None
-        try:
-            return wait_for(outcome, timeout, f"the outcome of goal {goal_id}", interval=0.1)
-        except StackTimeout as error:
-            raise StackTimeout(f"{error}; last status: {self.status(goal_id)}") from None
+        """The status that ended goal ``goal_id`` (arrived or failed), as its follower saw
+        it end."""
+        outcome = self.run(goal_id).wait(timeout)
+        if outcome is None or outcome.status is None:
+            raise StackTimeout(f"timed out after {timeout:.1f} s waiting for the outcome of "
+                               f"goal {goal_id} ({outcome}); last status: "
+                               f"{self.status(goal_id)}")
+        if NavigationPhase(outcome.status.phase).done:
+            return outcome.status
+        # Preempted: Navigation's status moved on to the newer goal; the result ended it.
+        return dataclasses.replace(outcome.status, phase=NavigationPhase.FAILED.value,
+                                   reason=outcome.reason, message=outcome.message)

@@ -5,7 +5,6 @@ and draw the trace as the paper's Fig. 5."""
 from __future__ import annotations
 
 import contextlib
-import itertools
 import logging
 import math
 import threading
@@ -36,7 +35,6 @@ CONNECT_WAIT_S = 3.0  # s, wall: how long a tool waits for the router
 TRACE_POLL_S = 0.3  # s, wall between two trace queries while the run settles
 M = TypeVar("M", bound=Message)
 log = logging.getLogger("jde.client")
-_goal_ids = itertools.count()
 
 
 class StackError(RuntimeError):
@@ -139,16 +137,11 @@ def check_goal(x: float, y: float, occupancy: OccupancyGrid | None) -> None:
                          f"(x in [{x0:g}, {x1:g}), y in [{y0:g}, {y1:g}))")
 
 
-def new_goal_id() -> int:
-    """A goal id no earlier goal of this stack used: milliseconds since 2024, plus a
-    per-process counter (several goals in the same millisecond stay distinct)."""
-    return int((time.time() - 1.7e9) * 1000) + next(_goal_ids)
-
-
-def send_goal(session: zenoh.Session, keys: Keys, x: float, y: float, goal_id: int,
-              **params: ParamValue) -> None:
+def wake_navigation(session: zenoh.Session, keys: Keys, x: float, y: float, goal_id: int,
+                    **params: ParamValue) -> None:
     """Wake (or modulate) Navigation with a destination (and any other of its parameters,
-    e.g. ``goal_timeout_s``), as the operator."""
+    e.g. ``goal_timeout_s``), as the operator: the wake of a goal, whose protocol
+    (``operator_tools.goal_follower``) names it first."""
     params.update(goal_x=float(x), goal_y=float(y), goal_id=int(goal_id))
     session.put(keys.runtime_request, ActivationRequest(
         requester=OPERATOR, target=NAVIGATION, action="wake", params=params).encode())

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import queue
 import sys
 import threading
 import time
@@ -37,10 +36,10 @@ from operator_tools.command_line import (
     finite,
     positive,
 )
+from operator_tools.goal_follower import ACCEPT_WAIT_S, Feedback, GoalFollower, GoalRun, Outcome
 from operator_tools.teleop import cmd_teleop
-from schemas.navigation_messages import NavigationStatus
+from schemas.navigation_messages import NavigationStatus, RunResult
 
-ACCEPT_WAIT_S = 5.0  # s, wall: Navigation must report the new goal within this
 PLAN_WAIT_S = 15.0  # s, wall: without --wait, how long to wait for the plan's verdict
 SILENCE_S = 3.0  # s, wall without any status while waiting → check that Navigation lives
 ASLEEP_WAIT_S = 5.0  # s, wall: Navigation asleep without ending the goal → the goal was lost
@@ -126,58 +125,56 @@ def cmd_goal(args: argparse.Namespace, settings: ZenohSettings) -> int:
     with client.connect(settings) as session:
         client.require_navigation(session, keys, settings.router)
         client.check_goal(args.x, args.y, client.grid(session, keys))
-        statuses: queue.Queue[NavigationStatus] = queue.Queue()
-        with client.subscribe_status(session, keys, statuses.put):
-            goal_id = client.new_goal_id()
-            client.send_goal(session, keys, args.x, args.y, goal_id)
+        with GoalFollower(session, keys) as follower:
+            run = follower.send(args.x, args.y)
             progress = Progress(sys.stdout)
-            first = _next_status(statuses, goal_id, ACCEPT_WAIT_S)
-            if first is None:
-                raise Failure("Navigation did not take the goal (no status for it within "
-                              f"{ACCEPT_WAIT_S:g} s)")
+            first = _next_feedback(run, ACCEPT_WAIT_S + 0.5)
+            if first is None or run.status is None:  # rejected: Navigation never answered
+                raise Failure(run.outcome.message if run.outcome else "no answer")
             if not args.wait:
                 # Past planning, a goal in an obstacle or out of reach has been refused.
                 deadline = time.monotonic() + PLAN_WAIT_S
-                while first.phase == "planning" and time.monotonic() < deadline:
-                    first = _next_status(statuses, goal_id, deadline - time.monotonic()) or first
-                if first.phase == "failed":
+                while isinstance(first, Feedback) and first.status.phase == "planning" \
+                        and time.monotonic() < deadline:
+                    first = _next_feedback(run, deadline - time.monotonic()) or first
+                if isinstance(first, Outcome) and not first.arrived:
                     raise Failure(_reason(first))
-                print(f"goal {goal_id} accepted: {first.phase} towards "
+                assert run.status is not None
+                print(f"goal {run.goal.name} accepted: {run.status.phase} towards "
                       f"({args.x:g}, {args.y:g}); follow with `jde-ctl goal ... --wait` or "
                       f"`jde-ctl status`")
                 return EXIT_OK
-            return _follow(session, keys, settings, statuses, first, goal_id, args, progress)
+            return _follow(session, keys, settings, run, args, progress)
 
 
-def _next_status(statuses: queue.Queue[NavigationStatus], goal_id: int,
-                 wait_s: float) -> NavigationStatus | None:
+def _next_feedback(run: GoalRun, wait_s: float) -> Feedback | Outcome | None:
+    """The goal's next feedback or its outcome within ``wait_s`` (None: nothing came)."""
     deadline = time.monotonic() + wait_s
     while (left := deadline - time.monotonic()) > 0:
-        try:
-            status = statuses.get(timeout=left)
-        except queue.Empty:
-            return None
-        if status.goal_id == goal_id:
-            return status
+        event = run.next_event(min(left, 0.5))
+        if isinstance(event, (Feedback, Outcome)):
+            return event
     return None
 
 
-def _follow(session: zenoh.Session, keys: Keys, settings: ZenohSettings,
-            statuses: queue.Queue[NavigationStatus], status: NavigationStatus, goal_id: int,
+def _follow(session: zenoh.Session, keys: Keys, settings: ZenohSettings, run: GoalRun,
             args: argparse.Namespace, progress: Progress) -> int:
     stop = stop_on_signals()
     deadline = time.monotonic() + args.timeout if args.timeout else math.inf
     down_since: float | None = None  # Navigation or the runtime went away (a restart?)
     asleep_since: float | None = None  # Navigation alive but asleep (re-woken after a restart?)
+    assert run.status is not None
+    status = run.status
     progress.show(status)
     while True:
-        if status.phase == "arrived":
-            progress.done(f"arrived at ({args.x:g}, {args.y:g}) in {status.elapsed_s:.1f} s "
-                          "(sim time)")
-            return EXIT_OK
-        if status.phase == "failed":
+        outcome = run.outcome
+        if outcome is not None:
             progress.done("")
-            raise Failure(_reason(status))
+            if outcome.arrived:
+                print(f"arrived at ({args.x:g}, {args.y:g}) in {outcome.elapsed_s:.1f} s "
+                      "(sim time)")
+                return EXIT_OK
+            raise Failure(_reason(outcome))
         wait = min(SILENCE_S, deadline - time.monotonic())
         if stop.is_set():
             progress.done("")
@@ -188,8 +185,9 @@ def _follow(session: zenoh.Session, keys: Keys, settings: ZenohSettings,
             raise Failure(f"timeout: not there after {args.timeout:g} s "
                           f"({status.distance_left:.1f} m left; the goal stays active, "
                           "`jde-ctl cancel` stops it)", EXIT_TIMEOUT)
-        following = _next_status(statuses, goal_id, min(wait, 0.5))
-        if following is not None:
+        event = _next_feedback(run, min(wait, 0.5))
+        if isinstance(event, Feedback):
+            following = event.status
             if down_since is not None or asleep_since is not None:
                 progress.note("navigation restarted, resuming")
                 down_since = asleep_since = None
@@ -198,6 +196,8 @@ def _follow(session: zenoh.Session, keys: Keys, settings: ZenohSettings,
                               "resuming")
             status = following
             progress.show(status)
+            continue
+        if event is not None:
             continue
         # Only a status of this goal counts as news: a silent Navigation is looked at.
         if stop.is_set() or progress.silent_for() <= SILENCE_S:
@@ -236,18 +236,23 @@ def _navigation_trouble(session: zenoh.Session, keys: Keys, settings: ZenohSetti
     return ""
 
 
-def _reason(status: NavigationStatus) -> str:
+def _reason(outcome: Outcome) -> str:
     words = {"unreachable": "the destination is unreachable",
              "goal_in_obstacle": "the destination is inside an obstacle",
              "goal_outside_map": "the destination is outside the map",
              "start_in_obstacle": "the robot is inside an obstacle",
              "stuck": "the robot is stuck", "timeout": "Navigation gave up (timeout)",
-             "no_map": "Navigation has no map", "cancelled": "cancelled",
+             "no_map": "Navigation has no map",
              "no_pose": "Navigation has no robot pose",
              "simulator_restarted": "the simulator restarted (its world began again: the "
                                     "robot's pose and time from the start)"}
-    text = words.get(status.reason, status.reason or f"navigation {status.phase}")
-    return f"failed: {text}" + (f" ({status.message})" if status.message else "")
+    if outcome.result is RunResult.CANCELLED:
+        return "cancelled" + (f" ({outcome.message})" if outcome.message else "")
+    if outcome.result is RunResult.PREEMPTED:
+        return "preempted by a newer goal" + (f" ({outcome.message})" if outcome.message else "")
+    text = words.get(outcome.reason, outcome.reason or outcome.message)
+    detail = f" ({outcome.message})" if outcome.message and outcome.message != text else ""
+    return f"{outcome.result}: {text}{detail}"
 
 
 class Progress:

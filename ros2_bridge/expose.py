@@ -38,13 +38,14 @@ from jde_runtime.wire.keys import Keys
 from jde_runtime.wire.runtime_messages import Clock, TreeReply
 from operator_tools import client
 from operator_tools.command_line import OneLineParser
+from operator_tools.goal_follower import new_goal, put_goal
 from robot_interface.messages import LaserScan, OccupancyGrid, Pose
 from ros2_bridge import conversions as conv
 from ros2_bridge import outbound
 from ros2_bridge import ros as rosmod
 from ros2_bridge.lifetime import run_node
 from ros2_bridge.robot_args import split_ros_args
-from schemas.navigation_messages import GradientField, NavigationStatus
+from schemas.navigation_messages import GradientField, NavigationPhase, NavigationStatus
 from schemas.rectangle import security_sizes
 from simulator.sim_messages import MoverStates
 
@@ -111,7 +112,6 @@ class Expose:
         self.tree: TreeReply | None = None
         self.status: NavigationStatus | None = None
         self.movers: MoverStates | None = None
-        self.goal_id = 0
         self._lock = threading.Lock()  # grid and tree: set by the poller, read by the executor
         self._decoders = {keys.laser: (LaserScan, self._on_scan), keys.pose: (Pose, self._on_pose),
                           keys.clock: (Clock, self._on_clock),
@@ -249,7 +249,8 @@ class Expose:
                                                              tree, self.status))
         status = self.status
         goal = ((status.goal_x, status.goal_y) if status is not None
-                and status.phase not in ("idle", "arrived", "failed") else None)
+                and status.phase != NavigationPhase.IDLE
+                and not NavigationPhase(status.phase).done else None)
         self.pub["markers"].publish(outbound.markers(
             self.ros, self.frames, now, rectangle=self._rectangle(tree), movers=self.movers,
             goal=goal))
@@ -279,9 +280,9 @@ class Expose:
         except ValueError as error:  # BadInput included
             self.refused.drop(self.p["goal_topic"], str(error))
             return
-        self.goal_id = client.new_goal_id()
-        client.send_goal(self.session, self.keys, x, y, self.goal_id)
-        log.info("goal %d from %s: navigating to (%.2f, %.2f)", self.goal_id,
+        goal = new_goal(x, y)
+        put_goal(self.session, self.keys, goal)
+        log.info("goal %s from %s: navigating to (%.2f, %.2f)", goal.name,
                  self.p["goal_topic"], x, y)
 
     def _on_cancel(self, _msg: Any) -> None:

@@ -15,6 +15,12 @@ stuck, timeout, no_map, cancelled, simulator_restarted) and records each run as 
 
 Phases of a run: planning → driving → arrived | failed. Arrival makes the preconditions
 false, so the runtime sleeps the subtree and stops the motors; so does a failure.
+
+The goal's protocol (operator_tools.goal_follower follows it): the operator puts a
+GoalRequest (the goal's uuid and its tag, the goal_id of the wake) right before the wake;
+Navigation's status carries the uuid and ``accepted`` once the goal passed its checks on the
+map (feedback: distance left, speed, who drives), and each goal ends with one GoalResult
+(arrived, failed with its reason, rejected, cancelled, or preempted by a newer goal).
 """
 
 from __future__ import annotations
@@ -37,14 +43,20 @@ from schemas.field_input import Field
 from schemas.navigation_messages import (
     FAILURE_REASONS,
     GRADIENT_STIMULUS,
+    FailureReason,
+    GoalRequest,
+    GoalResult,
     GradientField,
+    NavigationPhase,
     NavigationStatus,
     RunTrace,
+    run_result,
 )
 from schemas.trace import TraceRecorder, write_trace
 
 GOAL_PARAMS = ("goal_x", "goal_y", "goal_id")
-DONE = ("arrived", "failed")
+DONE = (NavigationPhase.ARRIVED, NavigationPhase.FAILED)
+GOAL_NAMES = 64  # goal requests remembered (tag → uuid) until their wake arrives
 MAP_ATTEMPTS = 3  # failed map queries before the goal fails with no_map
 POSE_HISTORY = 256  # poses kept between two iterations (20 Hz pose, 0.2 s period: 4)
 REWAKE_S = 1.0  # s sim time before a wake request that did not take effect is repeated
@@ -58,8 +70,10 @@ class Run:
     goal_id: int
     goal: tuple[float, float]  # m, world
     started: float  # s sim time
-    phase: str = "planning"
-    reason: str = ""
+    name: str = ""  # the goal's uuid, from its GoalRequest ("" until heard)
+    phase: NavigationPhase = NavigationPhase.PLANNING
+    reason: str = FailureReason.NONE
+    accepted: bool = False  # the goal passed its checks on the map (it is not rejected)
     message: str = ""
     ended: float | None = None  # s sim time of the outcome
     map_failures: int = 0
@@ -123,6 +137,11 @@ class Navigation(Schema):
         self._pose = self.ctx.subscribe(keys.pose, Pose, history=POSE_HISTORY)
         self._gradient = self.ctx.subscribe(keys.stimulus(GRADIENT_STIMULUS), GradientField)
         self._status_key = keys.schema_status(self.ctx.name)
+        self._result_key = keys.schema_result(self.ctx.name)
+        self._requests = self.ctx.subscribe(keys.schema_goal(self.ctx.name), GoalRequest,
+                                            history=GOAL_NAMES)
+        self._names_of: dict[int, str] = {}  # goal tag → uuid of the requests heard
+        self._results: list[GoalResult] = []  # ended goals' results, sent after their status
         self._run: Run | None = None
         self._trace: RunTrace | None = None
         self._last_now = 0.0  # s, schema clock at the latest iteration
@@ -145,24 +164,39 @@ class Navigation(Schema):
 
     def on_wake(self) -> None:
         run, goal_id = self._run, int(self.params["goal_id"])
-        if run is None or run.goal_id != goal_id or run.reason == "cancelled":
+        if run is None or run.goal_id != goal_id or run.reason == FailureReason.CANCELLED:
             self._new_goal()
 
     def _new_goal(self) -> None:
         previous = self._run
         if previous is not None:
             if previous.phase not in DONE:
-                self._finish(previous, "failed", "cancelled", "superseded by a new goal")
+                self._finish(previous, NavigationPhase.FAILED, FailureReason.PREEMPTED,
+                             "superseded by a new goal")
             if not previous.written:
                 self._write(previous)
+            self._send_results()  # the status is the new goal's from now on
         goal_id = int(self.params["goal_id"])
         goal = (float(self.params["goal_x"]), float(self.params["goal_y"]))
         now = self.ctx.now()
         self._run = (Run(goal_id, goal, now, best_at=now, fields_seen=self._gradient.count)
                      if goal_id >= 1 else None)
         if self._run is not None:
+            self._name(self._run)
             self.ctx.log.info("goal %d: (%.2f, %.2f)", goal_id, *goal)
             self._check_simulator(None)  # note the simulator run the goal starts in
+
+    def _name(self, run: Run) -> None:
+        """The uuid of the run's goal, once its request has been heard. A Navigation that
+        restarted has its goal back from the runtime but never heard its request: its
+        status and result carry the tag alone."""
+        if run.name:
+            return
+        for request in self._requests.drain():
+            self._names_of[request.goal_id] = request.goal
+            while len(self._names_of) > GOAL_NAMES:
+                del self._names_of[next(iter(self._names_of))]
+        run.name = self._names_of.get(run.goal_id, "")
 
     def required_children(self) -> list[str]:
         return self._driving()  # never drive on with one of them dead or hung
@@ -183,7 +217,7 @@ class Navigation(Schema):
         run.started = run.best_at = now
         run.best_distance = math.inf
         run.recorder.mark_break()
-        run.phase, run.map_checked, run.map_failures = "planning", False, 0
+        run.phase, run.map_checked, run.map_failures = NavigationPhase.PLANNING, False, 0
         run.planner_asked, run.gradient, run.field = None, None, None
         run.fields_seen = self._gradient.count
         run.planning_since = time.monotonic()
@@ -195,10 +229,12 @@ class Navigation(Schema):
         if run is None:
             return
         if run.phase not in DONE:
-            self._finish(run, "failed", "cancelled", "navigation put to sleep")
+            self._finish(run, NavigationPhase.FAILED, FailureReason.CANCELLED,
+                         "navigation put to sleep")
             self._publish_status(run, self._pose.value, self.ctx.now())
         if not run.written:
             self._write(run)
+        self._send_results()
 
     # --- JDE hooks ------------------------------------------------------------------------
     def preconditions(self) -> bool:
@@ -207,7 +243,7 @@ class Navigation(Schema):
             return False
         if math.hypot(run.goal[0] - pose.x, run.goal[1] - pose.y) <= float(
                 self.params["proximity_threshold"]):
-            self._finish(run, "arrived", "", "")
+            self._finish(run, NavigationPhase.ARRIVED, FailureReason.NONE, "")
             return False
         return True
 
@@ -216,17 +252,18 @@ class Navigation(Schema):
         self._last_now = now
         self._check_simulator(run)
         if run is not None:
+            self._name(run)
             if not run.written:
                 for sample in self._pose.drain():
                     if sample.stamp >= run.started:  # not the poses from before the goal
                         run.recorder.add(sample)
             if run.phase not in DONE and run.elapsed(now) > float(
                     self.params["goal_timeout_s"]):
-                self._finish(run, "failed", "timeout",
+                self._finish(run, NavigationPhase.FAILED, FailureReason.TIMEOUT,
                              f"not reached within {self.params['goal_timeout_s']} s")
-            if self.ctx.active and run.phase == "planning":
+            if self.ctx.active and run.phase is NavigationPhase.PLANNING:
                 self._plan(run, now)
-            elif self.ctx.active and run.phase == "driving" and pose is not None:
+            elif self.ctx.active and run.phase is NavigationPhase.DRIVING and pose is not None:
                 self._drive(run, pose, now)
             if run.phase in DONE and not run.written and self._settled(run, pose, now):
                 self._write(run)
@@ -249,7 +286,7 @@ class Navigation(Schema):
             if self.ctx.child_state(driver) is not SchemaState.SLEPT:
                 self.ctx.sleep(driver)
         if time.monotonic() - run.planning_since > float(self.params["plan_timeout_s"]):
-            self._finish(run, "failed", "timeout",
+            self._finish(run, NavigationPhase.FAILED, FailureReason.TIMEOUT,
                          f"no distance field within {self.params['plan_timeout_s']} s (wall)")
             return
         if not run.map_checked and not self._check_map(run):
@@ -267,13 +304,14 @@ class Navigation(Schema):
         run.gradient = message
         self.ctx.sleep(planner)
         if message.status != "ok":
-            self._finish(run, "failed", failure_reason(message.status), message.message)
+            self._finish(run, NavigationPhase.FAILED, failure_reason(message.status),
+                         message.message)
             return
         run.field = Field.from_message(message)
         run.route_m = path_length(run.field.route)
         for driver in self._driving():
             self.ctx.wake(driver, goal_id=run.goal_id)
-        run.phase, run.message = "driving", message.message
+        run.phase, run.message = NavigationPhase.DRIVING, message.message
         run.best_at = now
         pose = self._pose.value
         if pose is not None:
@@ -287,14 +325,15 @@ class Navigation(Schema):
         if grid is None:
             run.map_failures += 1
             if run.map_failures >= MAP_ATTEMPTS:
-                self._finish(run, "failed", "no_map", "the map query got no reply")
+                self._finish(run, NavigationPhase.FAILED, FailureReason.NO_MAP,
+                             "the map query got no reply")
             return False
         problem = goal_problem(grid, run.goal)
         if problem:
-            self._finish(run, "failed", problem,
+            self._finish(run, NavigationPhase.FAILED, problem,
                          f"goal ({run.goal[0]:.2f}, {run.goal[1]:.2f}) m on map {grid.name}")
             return False
-        run.map_checked = True
+        run.map_checked = run.accepted = True
         return True
 
     def _drive(self, run: Run, pose: Pose, now: float) -> None:
@@ -321,7 +360,7 @@ class Navigation(Schema):
         if left < run.best_distance - float(self.params["stuck_progress"]):
             run.best_distance, run.best_at = left, now
         elif now - run.best_at > float(self.params["stuck_timeout_s"]):
-            self._finish(run, "failed", "stuck",
+            self._finish(run, NavigationPhase.FAILED, FailureReason.STUCK,
                          f"{left:.2f} m left, no progress for {now - run.best_at:.1f} s")
 
     def _follow_revisions(self, run: Run, pose: Pose, now: float) -> None:
@@ -343,16 +382,22 @@ class Navigation(Schema):
             return
         if (run is not None and run.phase not in DONE and self._reset_from_run is not None
                 and 0 <= clock.run <= self._reset_from_run):
-            self._finish(run, "failed", "simulator_restarted",
+            self._finish(run, NavigationPhase.FAILED, FailureReason.SIMULATOR_RESTARTED,
                          "the simulator started again: its world (time, the robot's pose) "
                          "began anew")
         self._reset_from_run = None
         self._last_sim_run = clock.run
 
-    def _finish(self, run: Run, phase: str, reason: str, message: str) -> None:
+    def _finish(self, run: Run, phase: NavigationPhase, reason: str, message: str) -> None:
+        """End the run: its outcome, and the goal's one GoalResult."""
         run.phase, run.reason, run.message = phase, reason, message
         run.ended = self.ctx.now()
         self.ctx.log.info("goal %d: %s %s %s", run.goal_id, phase, reason, message)
+        self._name(run)
+        self._results.append(GoalResult(
+            goal=run.name, goal_id=run.goal_id, result=run_result(phase, reason).value,
+            reason=reason, message=message[:1000], elapsed_s=run.elapsed(run.ended),
+            stamp=run.ended))
 
     def _settled(self, run: Run, pose: Pose | None, now: float) -> bool:
         """The robot has stopped after the outcome (so the trace shows any overshoot)."""
@@ -387,13 +432,22 @@ class Navigation(Schema):
         else:
             left = -1.0
             if pose is not None:
-                left = 0.0 if run.phase == "arrived" else distance_left(
+                left = 0.0 if run.phase is NavigationPhase.ARRIVED else distance_left(
                     run.field, pose.x, pose.y, run.goal)
             end = run.ended if run.ended is not None else now
             status = NavigationStatus(
-                goal_id=run.goal_id, phase=run.phase, reason=run.reason,
+                goal_id=run.goal_id, goal=run.name, accepted=run.accepted, phase=run.phase,
+                reason=run.reason,
                 message=run.message[:1000], goal_x=run.goal[0], goal_y=run.goal[1],
                 distance_left=left, speed=pose.v if pose else 0.0,
                 in_control=self._in_control(), stamp=now,
                 elapsed_s=run.elapsed(end), route_m=run.route_m)
         self.ctx.publish(self._status_key, status)
+        self._send_results()
+
+    def _send_results(self) -> None:
+        """Each ended goal's one result, after the status that shows the end (a follower
+        reads the run's last feedback before its result)."""
+        for result in self._results:
+            self.ctx.publish(self._result_key, result)
+        self._results.clear()

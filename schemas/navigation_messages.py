@@ -5,6 +5,7 @@ run trace. Keys come from :class:`jde_runtime.wire.keys.Keys` (``stimulus``, ``s
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import StrEnum
 
 import numpy as np
 
@@ -66,15 +67,147 @@ class GradientField(Message):
             raise ValueError(f"route of {len(self.route)} bytes is not N×2 float32")
 
 
-NAVIGATION_PHASES = ["idle", "planning", "driving", "arrived", "failed"]
-FAILURE_REASONS = ["", "unreachable", "goal_in_obstacle", "goal_outside_map",
-                   "start_in_obstacle", "stuck", "timeout", "no_map", "cancelled", "no_pose",
-                   "start_outside_map", "simulator_restarted"]
+class NavigationPhase(StrEnum):
+    """Where Navigation's current goal stands (NavigationStatus.phase)."""
+
+    IDLE = "idle"
+    """No goal (or goal id 0): nothing to do."""
+
+    PLANNING = "planning"
+    """The goal is being checked against the map and its distance field built; the robot
+    is held still."""
+
+    DRIVING = "driving"
+    """The field is built: the drivers compete for the motors towards the goal."""
+
+    ARRIVED = "arrived"
+    """The robot came within ``proximity_threshold`` of the goal: the run ended well."""
+
+    FAILED = "failed"
+    """The run ended without arriving; the reason (a FailureReason) says why."""
+
+    @property
+    def done(self) -> bool:
+        """The run has ended (arrived or failed)."""
+        return self in (NavigationPhase.ARRIVED, NavigationPhase.FAILED)
+
+
+class FailureReason(StrEnum):
+    """Why a run failed (NavigationStatus.reason, RunTrace.reason); "" while it has not."""
+
+    NONE = ""
+    """Not failed."""
+    UNREACHABLE = "unreachable"
+    """The planner found no way from the robot to the goal."""
+    GOAL_IN_OBSTACLE = "goal_in_obstacle"
+    """The destination is on an occupied or unknown cell of the map."""
+    GOAL_OUTSIDE_MAP = "goal_outside_map"
+    """The destination is outside the map."""
+    START_IN_OBSTACLE = "start_in_obstacle"
+    """The robot stands on a cell the planner deems blocked."""
+    START_OUTSIDE_MAP = "start_outside_map"
+    """The robot is outside the map."""
+    STUCK = "stuck"
+    """The distance left did not fall for ``stuck_timeout_s`` (recovery included)."""
+    TIMEOUT = "timeout"
+    """Not reached within ``goal_timeout_s`` (or no field within ``plan_timeout_s``)."""
+    NO_MAP = "no_map"
+    """The map query got no reply."""
+    CANCELLED = "cancelled"
+    """The operator put Navigation to sleep (``jde-ctl cancel``)."""
+    PREEMPTED = "preempted"
+    """A newer goal replaced this one before it ended."""
+    NO_POSE = "no_pose"
+    """The robot's pose never came."""
+    SIMULATOR_RESTARTED = "simulator_restarted"
+    """The simulator process started again: its world began anew."""
+
+
+class RunResult(StrEnum):
+    """How a goal ended, for the operator (GoalResult.result): one per goal."""
+
+    ARRIVED = "arrived"
+    """The robot reached the goal."""
+    FAILED = "failed"
+    """Accepted, then failed; the FailureReason says why."""
+    REJECTED = "rejected"
+    """Never accepted: the destination is outside the map or in an obstacle, Navigation is
+    not there, or it did not take the goal."""
+    CANCELLED = "cancelled"
+    """The operator cancelled it."""
+    PREEMPTED = "preempted"
+    """A newer goal replaced it."""
+
+
+REJECTIONS = (FailureReason.GOAL_OUTSIDE_MAP, FailureReason.GOAL_IN_OBSTACLE)
+"""Failures found before the goal is accepted: the goal itself is impossible."""
+
+
+def run_result(phase: str, reason: str) -> RunResult:
+    """The operator's result of a run that ended in ``phase`` with ``reason``."""
+    if phase == NavigationPhase.ARRIVED:
+        return RunResult.ARRIVED
+    if reason in REJECTIONS:
+        return RunResult.REJECTED
+    if reason == FailureReason.CANCELLED:
+        return RunResult.CANCELLED
+    if reason == FailureReason.PREEMPTED:
+        return RunResult.PREEMPTED
+    return RunResult.FAILED
+
+
+def goal_tag(goal: str) -> int:
+    """The goal id the modulation carries for the goal named by uuid ``goal``: its first 36
+    bits plus one (1..2^36, exact in the wire's floats, within the declared range). The
+    schemas tell one goal's fields from the previous one's by it."""
+    return int(goal[:9], 16) + 1
+
+
+NAVIGATION_PHASES = [phase.value for phase in NavigationPhase]
+FAILURE_REASONS = [reason.value for reason in FailureReason]
+GOAL_UUID_CHARS = 32  # uuid4 as 32 lowercase hex digits
+
+
+@dataclass(frozen=True)
+class GoalRequest(Message):
+    """The operator's goal, put on ``schema/navigation/goal`` right before the wake that
+    carries it (goal_x, goal_y and goal_id, the tag the schemas tell fields apart by): it
+    names the goal by a uuid4 that Navigation's status and result then carry."""
+
+    goal: str = checked_field(max_len=GOAL_UUID_CHARS)  # uuid4, 32 hex digits
+    goal_id: int = checked_field(**COUNT)  # the modulation's tag of this goal (goal_tag)
+    goal_x: float = checked_field(0.0, **COORD)  # m
+    goal_y: float = checked_field(0.0, **COORD)
+
+    def check(self) -> None:
+        if len(self.goal) != GOAL_UUID_CHARS or self.goal.strip("0123456789abcdef"):
+            raise ValueError(f"goal {self.goal!r} is not a uuid4 in 32 hex digits")
+        if self.goal_id != goal_tag(self.goal):
+            raise ValueError(f"goal_id {self.goal_id} is not the tag of goal {self.goal}")
+
+
+@dataclass(frozen=True)
+class GoalResult(Message):
+    """How one goal ended, published once by Navigation on ``schema/navigation/result``."""
+
+    goal: str = checked_field("", max_len=GOAL_UUID_CHARS)  # "" when Navigation never heard
+    #                                                         the request (it restarted)
+    goal_id: int = checked_field(0, **COUNT)
+    result: str = checked_field(RunResult.FAILED.value, choices=[r.value for r in RunResult])
+    reason: str = checked_field("", choices=FAILURE_REASONS)
+    message: str = checked_field("", max_len=1000)
+    elapsed_s: float = checked_field(0.0, **STAMP)  # s sim time on the goal
+    stamp: float = checked_field(0.0, **STAMP)  # s sim time of the outcome
 
 
 @dataclass(frozen=True)
 class NavigationStatus(Message):
+    """Navigation's feedback, every iteration: its goal's phase, distance left, speed and the
+    schema driving."""
+
     goal_id: int = checked_field(0, **COUNT)
+    goal: str = checked_field("", max_len=GOAL_UUID_CHARS)  # the goal's uuid ("" unknown)
+    accepted: bool = False  # the goal passed its checks (map, destination): it is run
     phase: str = checked_field("idle", choices=NAVIGATION_PHASES)
     reason: str = checked_field("", choices=FAILURE_REASONS)
     message: str = checked_field("", max_len=1000)

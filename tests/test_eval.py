@@ -18,6 +18,7 @@ from evaluation.stack_evaluation import RunFollower
 from jde_runtime.security.credentials import create
 from jde_runtime.wire.runtime_messages import Clock
 from navigation.run_metrics import RunMetrics
+from operator_tools.goal_follower import new_goal
 from robot_interface.messages import Pose
 from simulator.scenario import load_scenarios
 from supervisor.supervision import Supervisor
@@ -107,7 +108,7 @@ def test_a_simulator_restarted_during_a_run_ends_it_with_that_reason(tmp_path):
 
     def follower() -> RunFollower:
         run = RunFollower(scenario, run=2, metrics=RunMetrics(robot_radius=0.25))
-        run.goal_id = 1
+        run.follow(new_goal(*scenario.goal))
         run.feed("clock", Clock(stamp=0.0, run=1))  # the previous run's last clock
         run.feed("clock", Clock(stamp=0.1, run=2))
         run.feed("pose", Pose(stamp=0.1, x=1.0, y=0.0, controller="follow-gradient"))

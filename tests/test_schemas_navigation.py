@@ -4,6 +4,7 @@ failures and the trace."""
 from __future__ import annotations
 
 import dataclasses
+import uuid
 
 import numpy as np
 import pytest
@@ -17,7 +18,14 @@ from robot_interface.messages import OccupancyGrid, Pose
 from schemas.body import planner_params
 from schemas.build_gradient import build_field
 from schemas.navigation import Navigation
-from schemas.navigation_messages import GRADIENT_STIMULUS, GradientField, NavigationStatus
+from schemas.navigation_messages import (
+    GRADIENT_STIMULUS,
+    GoalRequest,
+    GoalResult,
+    GradientField,
+    NavigationStatus,
+    goal_tag,
+)
 from schemas.trace import read_trace
 from tests.schema_fakes import FakeContext, make_schema, modulate, step, wake
 
@@ -276,7 +284,7 @@ def test_cancel_and_new_goal(nav, field_ok, tmp_path):
     assert ("sleep", "follow-gradient", {}) in ctx.requests
     assert ctx.requests[-1] == ("wake", "build-gradient",
                                 {"goal_x": 3.0, "goal_y": 7.0, "goal_id": 2})
-    assert read_trace(next(tmp_path.glob("*goal1.npz"))).reason == "cancelled"
+    assert read_trace(next(tmp_path.glob("*goal1.npz"))).reason == "preempted"
     ctx.transition(SchemaState.SLEPT)
     schema.on_sleep()  # jde-ctl cancel
     status = statuses(ctx)[-1]
@@ -334,3 +342,46 @@ def test_a_restarted_simulator_fails_the_goal_where_a_reset_replans(nav, field_o
     status = statuses(ctx)[-1]
     assert (status.phase, status.reason) == ("failed", "simulator_restarted")
     assert "simulator started again" in status.message
+
+
+def results(ctx: FakeContext) -> list[GoalResult]:
+    return ctx.of_key(ctx.keys.schema_result("navigation"))
+
+
+def request(ctx: FakeContext, name: str, x: float, y: float) -> int:
+    ctx.feed(ctx.keys.schema_goal("navigation"),
+             GoalRequest(goal=name, goal_id=goal_tag(name), goal_x=x, goal_y=y))
+    return goal_tag(name)
+
+
+def test_the_goal_protocol_names_accepts_and_ends_each_goal_once(nav, field_ok):
+    schema, ctx = nav
+    first = "0" * 9 + uuid.uuid4().hex[9:]  # tag 1: the goal field_ok was built for
+    assert request(ctx, first, *GOAL) == 1
+    to_driving(schema, ctx, field_ok)
+    assert (statuses(ctx)[-1].goal, statuses(ctx)[-1].accepted) == (first, True)
+    assert results(ctx) == []  # running: no result yet
+    second = uuid.uuid4().hex
+    modulate(schema, goal_x=3.0, goal_y=7.0, goal_id=request(ctx, second, 3.0, 7.0))
+    [preempted] = results(ctx)
+    assert (preempted.goal, preempted.goal_id, preempted.result, preempted.reason) == (
+        first, 1, "preempted", "preempted")
+    step(schema, ctx, 0.2)
+    assert (statuses(ctx)[-1].goal, statuses(ctx)[-1].accepted) == (second, True)
+    ctx.transition(SchemaState.SLEPT)
+    schema.on_sleep()  # jde-ctl cancel
+    assert [(r.goal, r.result) for r in results(ctx)] == [(first, "preempted"),
+                                                         (second, "cancelled")]
+    # The run's last status (its feedback) goes out before its result.
+    keys = [key for key, _ in ctx.published]
+    assert keys[-2:] == [ctx.keys.schema_status("navigation"),
+                         ctx.keys.schema_result("navigation")]
+    third = uuid.uuid4().hex  # inside the box obstacle: refused on the map, never accepted
+    wake(schema, ctx, SchemaState.CHECKING, goal_x=3.0, goal_y=5.5,
+         goal_id=request(ctx, third, 3.0, 5.5))
+    step(schema, ctx, 0.2)
+    ctx.transition(SchemaState.ACTIVE)
+    step(schema, ctx, 0.2)
+    assert (results(ctx)[-1].goal, results(ctx)[-1].result, results(ctx)[-1].reason) == (
+        third, "rejected", "goal_in_obstacle")
+    assert not statuses(ctx)[-1].accepted and len(results(ctx)) == 3

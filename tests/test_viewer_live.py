@@ -154,7 +154,7 @@ def test_a_recording_reads_back_and_replays_the_run_and_its_trace(live: Live,
     recorder = live.processes.start("record", "viewer.record", "--out", str(out))
     live.wait_log("record", "recording robot")
     goal = live.far_goal()
-    goal_id = live.stack.send_goal(*goal, goal_id=int(os.getpid() * 1000 + 7))
+    goal_id = live.stack.send_goal(*goal)
     assert live.stack.wait_outcome(goal_id, ARRIVE_S).phase == "arrived"
     original = live.stack.trace(goal_id, timeout=30.0)
     assert live.processes.stop(recorder, timeout=20.0) == 0

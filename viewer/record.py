@@ -42,7 +42,12 @@ from jde_runtime.wire.codec import MalformedMessage
 from jde_runtime.wire.keys import Keys
 from operator_tools.command_line import OneLineParser, positive
 from robot_interface import messages as robot_messages
-from schemas.navigation_messages import GradientField, NavigationStatus, RunTrace
+from schemas.navigation_messages import (
+    GradientField,
+    NavigationPhase,
+    NavigationStatus,
+    RunTrace,
+)
 from simulator.sim_messages import MoverStates, SimStats
 from viewer.foxglove_out import FoxgloveOut
 from viewer.recording import ALIVE_KIND, INFO, REPLY_KIND, SAMPLE
@@ -55,7 +60,6 @@ FLUSH_S = 1.0  # s wall: the current chunk is closed (written for good) this oft
 TREE_PERIOD_S = 1.0  # s wall between tree queries
 TRACE_WAIT_S = 30.0  # s wall: how long a finished run's trace is waited for
 THROTTLED_S = 0.1  # s wall between /obstacles and /sim messages
-DONE = ("arrived", "failed")
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
 
@@ -187,7 +191,8 @@ class Writer(threading.Thread):
             if status.goal_id and status.goal_id != self.goal_id:
                 self.goal_id = status.goal_id
                 self.trail.clear()
-            if status.phase in DONE and status.goal_id and status.goal_id not in self.traced:
+            if NavigationPhase(status.phase).done and status.goal_id \
+                    and status.goal_id not in self.traced:
                 self.finished_goal = status.goal_id
             out.navigation(status, wall)
         elif key.startswith(f"{keys.prefix}/state/"):
@@ -204,7 +209,7 @@ class Writer(threading.Thread):
             out.field(GradientField.decode(raw), wall)
         elif key == keys.schema_trace(NAVIGATION):
             trace = RunTrace.decode(raw)
-            if trace.phase in DONE:
+            if NavigationPhase(trace.phase).done:
                 self.traced.add(trace.goal_id)
             if trace.goal_id == self.finished_goal:
                 self.finished_goal = None

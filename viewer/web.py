@@ -47,6 +47,7 @@ from jde_runtime.wire.keys import Keys
 from jde_runtime.wire.runtime_messages import TreeReply
 from operator_tools import client
 from operator_tools.command_line import OneLineParser, port_number, positive
+from operator_tools.goal_follower import new_goal, put_goal
 from robot_interface.messages import OccupancyGrid
 from schemas.navigation_messages import GradientField
 from viewer import render
@@ -166,10 +167,10 @@ class Viewer:
         if tree is not None and not any(info.name == client.NAVIGATION and info.alive
                                         for info in tree.schemas):
             return {"type": "error", "message": "the navigation schema is not running"}
-        goal_id = client.new_goal_id()
-        client.send_goal(session, self.keys, x, y, goal_id)
-        log.info("goal %d sent from the page: (%.2f, %.2f)", goal_id, x, y)
-        return {"type": "goal_sent", "goal_id": goal_id, "x": x, "y": y}
+        goal = new_goal(x, y)
+        put_goal(session, self.keys, goal)
+        log.info("goal %s sent from the page: (%.2f, %.2f)", goal.name, x, y)
+        return {"type": "goal_sent", "goal_id": goal.goal_id, "goal": goal.name, "x": x, "y": y}
 
     def cancel(self) -> dict[str, Any]:
         session = self.source.session

@@ -10,11 +10,11 @@ writes, who reads and who answers. Roles:
   commands schemas; it subscribes to the schemas' reports, motors and requests.
 * ``sim``: the only one that publishes sensors, the clock and the map (and answers it).
 * one role per schema (every schema a plugin registers, e.g. ``navigation``, or any other
-  name a users file lists): only its own ``schema/<name>/...`` keys, its stimuli, its
-  liveliness token, its queryables; it reads sensors, states, stimuli and the map.
+  name a users file lists): only its own ``schema/<name>/...`` keys (it reads its goal
+  requests and publishes its results), its stimuli, its liveliness token, its queryables; it reads sensors, states, stimuli and the map.
 * ``operator``: activation requests on the operator key (the runtime checks that they speak for
-  the operator, and that their target is a root), the intruder's motors, status and tree
-  queries; it reads everything.
+  the operator, and that their target is a root), goal requests (``schema/*/goal``), the
+  intruder's motors, status and tree queries; it reads everything.
 * ``evaluator`` (:data:`SIM_CONTROL_ROLE`, used by ``jde-eval`` and ``jde up`` itself): the
   operator's rights plus the simulator's reset/configure query.
 * ``observer``: subscribes and queries, nothing else.
@@ -88,15 +88,18 @@ def grant(role: str) -> Grant:
         return Grant(subscribe=(ALL,), query=readers)
     if role in (OPERATOR_ROLE, SIM_CONTROL_ROLE):
         control = (k.sim_control, k.sim_resume) if role == SIM_CONTROL_ROLE else ()
-        return Grant(put=(k.runtime_request, k.intruder_motors), subscribe=(ALL,),
+        return Grant(put=(k.runtime_request, k.any_schema("goal"), k.intruder_motors),
+                     subscribe=(ALL,),
                      query=readers + control)
     name = check_name(role, "schema role")
     declared = declaration(name)
     stimuli = tuple(k.stimulus(s) for s in (declared.stimuli if declared else ()))
     return Grant(
         put=(k.schema_report(name), k.schema_motors(name), k.schema_status(name),
-             k.schema_hello(name), k.schema_request(name), k.schema_iterated(name), *stimuli),
+             k.schema_result(name), k.schema_hello(name), k.schema_request(name),
+             k.schema_iterated(name), *stimuli),
         subscribe=(k.schema_command(name), k.schema_refused(name), k.schema_iterate(name),
+                   k.schema_goal(name),
                    k.any_state, k.clock, k.laser, k.pose, k.collision, k.intruder_pose,
                    k.any_stimulus, k.any_schema("status")),
         serve=(k.schema_describe(name), k.schema_arbitrate(name), k.schema_trace(name),

@@ -35,7 +35,7 @@ def size_limits(k: Keys) -> list[dict[str, Any]]:
                k.pose, k.collision, k.step_grant,
                *(k.any_schema(kind) for kind in ("report", "motors", "hello", "iterated",
                                                  "command", "refused", "iterate",
-                                                 "arbitrate"))]
+                                                 "arbitrate", "goal", "result"))]
     sensors = [k.laser, k.movers, k.intruder_pose, k.sim_stats, k.sim_control, k.sim_resume,
                k.sim_describe, k.any_schema("describe"), k.any_schema("status")]
     return [{"id": "control", "flows": ["ingress"], "messages": _MESSAGES,

@@ -68,6 +68,14 @@ class Keys:
         """A schema's own progress output (e.g. :class:`NavigationStatus`)."""
         return f"{self.prefix}/schema/{check_name(name)}/status"
 
+    def schema_goal(self, name: str) -> str:
+        """The operator's goal requests to a root schema (e.g. a ``GoalRequest``)."""
+        return f"{self.prefix}/schema/{check_name(name)}/goal"
+
+    def schema_result(self, name: str) -> str:
+        """A schema's one result per goal (e.g. a ``GoalResult``)."""
+        return f"{self.prefix}/schema/{check_name(name)}/result"
+
     def schema_trace(self, name: str) -> str:
         """Queryable on a schema that records runs: replies a :class:`RunTrace`."""
         return f"{self.prefix}/schema/{check_name(name)}/trace"
