@@ -129,16 +129,16 @@ def cmd_goal(args: argparse.Namespace, settings: ZenohSettings) -> int:
             run = follower.send(args.x, args.y)
             progress = Progress(sys.stdout)
             first = _next_feedback(run, ACCEPT_WAIT_S + 0.5)
-            if first is None or run.status is None:  # rejected: Navigation never answered
-                raise Failure(run.outcome.message if run.outcome else "no answer")
+            if first is None or run.status is None:  # ended before any status of it
+                raise Failure(_reason(run.outcome) if run.outcome else "no answer")
             if not args.wait:
                 # Past planning, a goal in an obstacle or out of reach has been refused.
                 deadline = time.monotonic() + PLAN_WAIT_S
                 while isinstance(first, Feedback) and first.status.phase == "planning" \
                         and time.monotonic() < deadline:
                     first = _next_feedback(run, deadline - time.monotonic()) or first
-                if isinstance(first, Outcome) and not first.arrived:
-                    raise Failure(_reason(first))
+                if run.outcome is not None and not run.outcome.arrived:
+                    raise Failure(_reason(run.outcome))
                 assert run.status is not None
                 print(f"goal {run.goal.name} accepted: {run.status.phase} towards "
                       f"({args.x:g}, {args.y:g}); follow with `jde-ctl goal ... --wait` or "

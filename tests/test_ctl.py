@@ -167,6 +167,52 @@ def test_goal_cancel_and_trace_on_the_stack(stack: StackClient, router_endpoint,
     wait_until(lambda: abs(stack.last_pose().v) < 0.05, 10, what="the robot stopped")
 
 
+def test_a_second_goal_preempts_the_first_and_a_cancel_ends_it(processes: Processes, client,
+                                                               robot, router_endpoint):
+    """Three jde-ctl processes: the first follows its goal until a second's goal preempts it
+    (at 1x real time, so that a run outlasts a jde-ctl's start), a third cancels that one."""
+    start_stack(processes, "small", rate=1.0)
+    env = dict(os.environ, JDE_ROUTER=router_endpoint, JDE_ROBOT=robot, PYTHONPATH=str(REPO))
+
+    def waiting_goal(x: str, y: str) -> subprocess.Popen[str]:
+        return subprocess.Popen([sys.executable, "-m", "operator_tools.ctl", "goal", x, y,
+                                 "--wait"], cwd=REPO, env=env, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True)
+
+    with StackClient(client, robot) as stack:
+        stack.wait_ready()
+        stack.reset((1.0, 7.0, 0.0))
+
+        def driving_to(mark: dict[str, int], x: float, y: float) -> None:
+            wait_until(lambda: any(s.phase == "driving" and (s.goal_x, s.goal_y) == (x, y)
+                                   and len(s.goal) == 32 for s in stack.since(mark, "statuses")),
+                       60, what=f"the run to ({x:g}, {y:g}) driving")
+
+        first = second = None
+        try:
+            mark = stack.mark()
+            first = waiting_goal("9.0", "1.0")
+            driving_to(mark, 9.0, 1.0)
+            assert first.poll() is None  # positive control: it follows its goal
+            mark = stack.mark()
+            second = waiting_goal("8.5", "6.5")
+            _, stderr = first.communicate(timeout=60)
+            assert first.returncode == 1 and "preempted by a newer goal" in stderr, stderr
+            driving_to(mark, 8.5, 6.5)
+            assert second.poll() is None
+            cancel = run_ctl(router_endpoint, robot, "cancel")
+            assert cancel.returncode == 0 and "cancelled" in cancel.stdout
+            _, stderr = second.communicate(timeout=30)
+            assert second.returncode == 1, stderr
+            assert "cancelled" in stderr and "preempted" not in stderr, stderr
+        finally:
+            for waiting in (first, second):
+                if waiting is not None and waiting.poll() is None:
+                    waiting.kill()
+                    waiting.wait(5)
+        wait_until(lambda: abs(stack.last_pose().v) < 0.05, 10, what="the robot stopped")
+
+
 def test_teleop_from_a_script_drives_the_intruder(stack: StackClient, client, router_endpoint,
                                                   robot):
     poses: list[Pose] = []

@@ -11,7 +11,8 @@ writes, who reads and who answers. Roles:
 * ``sim``: the only one that publishes sensors, the clock and the map (and answers it).
 * one role per schema (every schema a plugin registers, e.g. ``navigation``, or any other
   name a users file lists): only its own ``schema/<name>/...`` keys (it reads its goal
-  requests and publishes its results), its stimuli, its liveliness token, its queryables; it reads sensors, states, stimuli and the map.
+  requests and publishes its results), its stimuli, its liveliness token, its queryables;
+  it reads sensors, states, stimuli and the map.
 * ``operator``: activation requests on the operator key (the runtime checks that they speak for
   the operator, and that their target is a root), goal requests (``schema/*/goal``), the
   intruder's motors, status and tree queries; it reads everything.
