@@ -129,8 +129,14 @@ def cmd_goal(args: argparse.Namespace, settings: ZenohSettings) -> int:
             run = follower.send(args.x, args.y)
             progress = Progress(sys.stdout)
             first = _next_feedback(run, ACCEPT_WAIT_S + 0.5)
-            if first is None or run.status is None:  # ended before any status of it
-                raise Failure(_reason(run.outcome) if run.outcome else "no answer")
+            outcome = run.outcome
+            if first is None or outcome is None and run.status is None:
+                raise Failure("no answer from Navigation")
+            if run.status is None:  # it ended before any status of it (already there?)
+                if not outcome.arrived:
+                    raise Failure(_reason(outcome))
+                print(f"arrived at ({args.x:g}, {args.y:g})")
+                return EXIT_OK
             if not args.wait:
                 # Past planning, a goal in an obstacle or out of reach has been refused.
                 deadline = time.monotonic() + PLAN_WAIT_S

@@ -231,6 +231,7 @@ class Navigation(Schema):
         if run.phase not in DONE:
             self._finish(run, NavigationPhase.FAILED, FailureReason.CANCELLED,
                          "navigation put to sleep")
+        if self._results:  # the run's last status before its result (arrival: no iteration)
             self._publish_status(run, self._pose.value, self.ctx.now())
         if not run.written:
             self._write(run)
