@@ -10,13 +10,13 @@ import queue
 import threading
 import time
 from collections.abc import Callable
-from typing import Any
 
 from jde_runtime.core.arbitration_memory import ArbitrationMemory
 from jde_runtime.core.hierarchy import Hierarchy
 from jde_runtime.core.states import SchemaKind, SchemaState
 from jde_runtime.security.identity import Owner, SchemaHello
 from jde_runtime.security.ownership import Ownership
+from jde_runtime.transport.runtime_events import Describe, RuntimeEvent
 from jde_runtime.wire.keys import OPERATOR
 
 log = logging.getLogger("jde.runtime")
@@ -32,7 +32,7 @@ class RollCall:
     """The worker's handlers of the ``alive``, ``hello`` and ``describe`` events."""
 
     def __init__(self, ownership: Ownership, hierarchy: Hierarchy,
-                 arbitrations: ArbitrationMemory, events: queue.Queue[tuple[Any, ...]],
+                 arbitrations: ArbitrationMemory, events: queue.Queue[RuntimeEvent],
                  schema_now: Callable[[], float], describe_timeout: float) -> None:
         self._ownership = ownership
         self._owners = ownership.schemas
@@ -74,8 +74,7 @@ class RollCall:
             if attempt + 1 == DESCRIBE_ATTEMPTS:
                 log.error("schema %s holds a liveliness token but has not described itself; "
                           "asking again after %g s, then less and less often", name, delay)
-        timer = threading.Timer(delay, self._events.put,
-                                args=(("describe", name, attempt + 1),))
+        timer = threading.Timer(delay, self._events.put, args=(Describe(name, attempt + 1),))
         timer.daemon = True
         timer.start()
 

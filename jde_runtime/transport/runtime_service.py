@@ -38,6 +38,21 @@ from jde_runtime.transport.dispatch import Dispatcher, decode_sample
 from jde_runtime.transport.motor_gate import MotorGate
 from jde_runtime.transport.publishers import Publishers
 from jde_runtime.transport.roll_call import RollCall
+from jde_runtime.transport.runtime_events import (
+    Alive,
+    ClockHeard,
+    Describe,
+    Hello,
+    Iterated,
+    Motors,
+    Report,
+    Request,
+    RuntimeEvent,
+    SimAlive,
+    Stop,
+    TreeAsked,
+    said_by,
+)
 from jde_runtime.transport.tree import TreeAnswers, tree_reply
 from jde_runtime.transport.zenoh_session import (
     ZenohSettings,
@@ -75,7 +90,7 @@ class RuntimeService:
         self._stale_min_wall = float(settings["stale_min_wall_s"])
         self._stale_check = float(settings["stale_check_s"])
         self._sim_now: float | None = None  # latest sim clock stamp (None: no simulator)
-        self._events: queue.Queue[tuple[Any, ...]] = queue.Queue()
+        self._events: queue.Queue[RuntimeEvent] = queue.Queue()
         self._drops = DropCounter(log)
         # A parent retries a wake until the child is back: one line per kind every 5 s.
         self._refused = DropCounter(log, what="refused request")
@@ -137,7 +152,7 @@ class RuntimeService:
                  " in lockstep" if self._lockstep is not None else "")
 
     def stop(self) -> None:
-        self._events.put(("stop",))
+        self._events.put(Stop())
         self._gate.stop()
         self._worker.join(timeout=2.0)
         self._entities.close()
@@ -148,7 +163,7 @@ class RuntimeService:
         if name is None:
             self._drops.drop(str(sample.key_expr), "not a schema liveliness key")
             return
-        self._events.put(("alive", name, sample.kind == zenoh.SampleKind.PUT, 0))
+        self._events.put(Alive(name, sample.kind == zenoh.SampleKind.PUT))
 
     def _genuine(self, name: str, message: Signed, key: str) -> bool:
         """Whether ``message`` comes from the process that owns ``name`` (its MAC and sequence
@@ -166,7 +181,7 @@ class RuntimeService:
                 self._drops.drop(key, f"report names {report.name!r}")
                 return
             if self._genuine(report.name, signed(sample), key):
-                self._events.put(("report", report))
+                self._events.put(Report(report))
 
     def _on_request(self, sample: zenoh.Sample) -> None:
         key = str(sample.key_expr)
@@ -181,7 +196,7 @@ class RuntimeService:
                                       f"the key of {speaks_for or 'the operator'!r}")
             return
         if speaks_for == OPERATOR or self._genuine(speaks_for, signed(sample), key):
-            self._events.put(("request", request))
+            self._events.put(Request(request))
 
     def _on_motors(self, sample: zenoh.Sample) -> None:
         key = str(sample.key_expr)
@@ -189,7 +204,7 @@ class RuntimeService:
         name = self._keys.schema_of(key)
         if command is not None and name is not None:
             if self._lockstep is not None:  # after the report that came before it
-                self._events.put(("motors", name, command, signed(sample)))
+                self._events.put(Motors(name, command, signed(sample)))
             else:
                 self._gate.submit(name, command, signed(sample))
 
@@ -197,14 +212,14 @@ class RuntimeService:
         key = str(sample.key_expr)
         hello = decode_sample(SchemaHello, sample, self._drops)
         if hello is not None and self._keys.schema_of(key) == hello.name:
-            self._events.put(("hello", hello))
+            self._events.put(Hello(hello))
 
     def _on_sim_alive(self, sample: zenoh.Sample) -> None:
-        self._events.put(("sim", sample.kind == zenoh.SampleKind.PUT))
+        self._events.put(SimAlive(sample.kind == zenoh.SampleKind.PUT))
 
     def _on_tree_query(self, query: zenoh.Query) -> None:
         if self._tree.park(query):
-            self._events.put(("tree",))
+            self._events.put(TreeAsked())
 
     def _on_clock(self, sample: zenoh.Sample) -> None:
         clock = decode_sample(Clock, sample, self._drops)
@@ -213,47 +228,55 @@ class RuntimeService:
             self._lease.check(clock.stamp, wait=False)  # at every clock (20 ms resolution)
             if self._lockstep is not None and (clock.held or clock.run != self._clock_run):
                 self._clock_run = clock.run
-                self._events.put(("clock", clock))
+                self._events.put(ClockHeard(clock))
 
     def _on_iterated(self, sample: zenoh.Sample) -> None:
         key = str(sample.key_expr)
         done = decode_sample(IterationDone, sample, self._drops)
         if (done is not None and self._keys.schema_of(key) == done.name
                 and self._genuine(done.name, signed(sample), key)):
-            self._events.put(("iterated", done))
+            self._events.put(Iterated(done))
 
     # --- worker -----------------------------------------------------------------------------
-    def _handle(self, event: tuple[Any, ...]) -> None:
-        kind = event[0]
+    def _handle(self, event: RuntimeEvent) -> None:
         lockstep = self._lockstep
-        if lockstep is not None and kind in ("report", "request", "motors"):
-            source = event[1] if kind == "motors" else (
-                event[1].name if kind == "report" else event[1].requester)
-            if lockstep.holds_back(source):  # until its round ends (jde_runtime.core.lockstep)
-                lockstep.keep(source, event)
-                return
-        self._handlers[kind](*event[1:])
+        source = said_by(event)
+        if lockstep is not None and source is not None and lockstep.holds_back(source):
+            lockstep.keep(source, event)  # until its round ends (jde_runtime.core.lockstep)
+            return
+        self._dispatch(event)
+
+    def _dispatch(self, event: RuntimeEvent) -> None:
+        match event:
+            case Alive(name, alive):
+                self._roll_call.alive(name, alive, 0)
+            case Describe(name, attempt):
+                self._roll_call.describe(name, attempt)
+            case Hello(hello):
+                self._roll_call.hello(hello)
+            case Report(report):
+                self._handle_report(report)
+            case Request(request):
+                self._handle_request(request)
+            case SimAlive(alive):
+                self._ownership.sim_changed(alive)
+            case TreeAsked():
+                self._handle_tree()
+            case Motors(name, command, message):
+                self._gate.forward(name, command, message)
+            case ClockHeard(clock):
+                self._handle_clock(clock)
+            case Iterated(done):
+                self._handle_iterated(done)
 
     def _run(self) -> None:
-        self._handlers = {
-            "alive": self._roll_call.alive,
-            "describe": self._roll_call.describe,
-            "hello": self._roll_call.hello,
-            "report": self._handle_report,
-            "request": self._handle_request,
-            "sim": self._ownership.sim_changed,
-            "tree": self._handle_tree,
-            "motors": self._gate.forward,
-            "clock": self._handle_clock,
-            "iterated": self._handle_iterated,
-        }
         next_check = time.monotonic()
         while True:
             try:
                 event = self._events.get(timeout=self._stale_check)
             except queue.Empty:
                 event = None
-            if event is not None and event[0] == "stop":
+            if isinstance(event, Stop):
                 return
             try:
                 if event is not None:
@@ -269,7 +292,7 @@ class RuntimeService:
                     self._hierarchy.check_stale(self._schema_now(), time.time(),
                                                 self._stale_periods, self._stale_min_wall)
             except Exception:  # one bad event must not stop the runtime
-                log.exception("error while handling %s", event[0] if event else "a check")
+                log.exception("error while handling %s", event or "a check")
 
     def _schema_now(self) -> float:
         """The schemas' clock as the runtime hears it: the simulator's, else wall time."""
@@ -303,9 +326,9 @@ class RuntimeService:
                   " held" if clock.held else "")
         self._lockstep.clock(clock.run, clock.stamp, clock.held)
 
-    def _replay(self, event: tuple[Any, ...]) -> None:
+    def _replay(self, event: RuntimeEvent) -> None:
         """An event kept back during a lockstep round, handled at its end."""
-        self._handlers[event[0]](*event[1:])
+        self._dispatch(event)
 
     def _handle_iterated(self, done: IterationDone) -> None:
         assert self._lockstep is not None
