@@ -81,13 +81,13 @@ class ProcessSpec:
 class Child:
     """A running child process and the tail of its output."""
 
-    def __init__(self, spec: ProcessSpec, process: Process) -> None:
+    def __init__(self, spec: ProcessSpec, process: Process, started: float) -> None:
         self.spec = spec
         self.process = process
         self.tail: deque[str] = deque(maxlen=TAIL_LINES)
         self.reader: threading.Thread | None = None
         self.reported = False
-        self.started = time.monotonic()
+        self.started = started  # s, the supervisor's clock
 
     @property
     def name(self) -> str:
@@ -107,13 +107,16 @@ class Supervisor:
     ``output``: where prefixed lines go (None = nowhere, e.g. headless ``jde-eval``);
     ``log_dir``: also write each child's raw output to ``NAME.log`` there; ``cwd``: the
     children's working directory (default: ours, so relative paths such as Navigation's
-    ``trace_dir`` are the user's); the repository is put on their PYTHONPATH.
+    ``trace_dir`` are the user's); the repository is put on their PYTHONPATH. ``clock``
+    times the restarts' backoff, the stable period and the give-up window (a test's own).
     """
 
     def __init__(self, specs: list[ProcessSpec], *, output: IO[str] | None = sys.stdout,
                  log_dir: Path | None = None, env: dict[str, str] | None = None,
-                 cwd: Path | None = None, preload: tuple[str, ...] = ()) -> None:
+                 cwd: Path | None = None, preload: tuple[str, ...] = (),
+                 clock: Callable[[], float] = time.monotonic) -> None:
         self.specs = specs
+        self._clock = clock
         self.preload = preload  # the zygote's ``module:function`` calls (supervisor.zygote)
         self.cwd = cwd
         self.output = output
@@ -160,7 +163,7 @@ class Supervisor:
     def _spawn(self, spec: ProcessSpec) -> Child:
         process = self.launcher.launch(spec.name, spec.module, spec.args, self.environment(),
                                        dict(spec.env), self.cwd)
-        child = Child(spec, process)
+        child = Child(spec, process, self._clock())
         child.reader = threading.Thread(target=self._relay, args=(child,),
                                         name=f"relay-{child.name}", daemon=True)
         child.reader.start()
@@ -256,7 +259,7 @@ class Supervisor:
             self.launcher.revive()  # the zygote alone: every child runs on
         self.launcher.notice_ready()
         dead = self.newly_dead()
-        now = time.monotonic()
+        now = self._clock()
         for child in dead:
             if on_death is not None:
                 on_death(child)
@@ -305,7 +308,7 @@ class Supervisor:
         while not stop.is_set():
             self.supervise(on_death)
             due = min((at for at, _spec in self._due.values()), default=math.inf)
-            self.launcher.exited.wait(max(0.0, min(period, due - time.monotonic())))
+            self.launcher.exited.wait(max(0.0, min(period, due - self._clock())))
             self.launcher.exited.clear()
 
     # --- stop -----------------------------------------------------------------------------
