@@ -5,17 +5,14 @@ real-time priority."""
 
 from __future__ import annotations
 
-import contextlib
 import os
-import subprocess
-import sys
 import time
-from pathlib import Path
 
 import pytest
 
 from harness.up_process import Up, alive
 from schemas import SCHEMAS
+from tests.proc_threads import NICE, POLICY, realtime_granted, thread_stats
 
 pytestmark = pytest.mark.slow
 
@@ -32,22 +29,8 @@ ZENOH_OWN = "Watchdog "
 
 
 def threads(pid: int) -> list[tuple[int, int]]:
-    """(niceness, policy) of every thread of ``pid`` but Zenoh's watchdogs: fields 19 and 41
-    of each task's stat (policy 0 = SCHED_OTHER, 1 = SCHED_FIFO)."""
-    values = []
-    for task in Path(f"/proc/{pid}/task").iterdir():
-        with contextlib.suppress(OSError):
-            if (task / "comm").read_text().startswith(ZENOH_OWN):
-                continue
-            fields = (task / "stat").read_text().rsplit(")", 1)[1].split()
-            values.append((int(fields[16]), int(fields[38])))
-    return values
-
-
-def realtime_granted() -> bool:
-    probe = subprocess.run([sys.executable, "-c", "import os; os.sched_setscheduler("
-                            "0, os.SCHED_FIFO, os.sched_param(1))"], capture_output=True)
-    return probe.returncode == 0
+    """(niceness, policy) of every thread of ``pid`` but Zenoh's watchdogs."""
+    return [(int(fields[NICE]), int(fields[POLICY])) for fields in thread_stats(pid, ZENOH_OWN)]
 
 
 def test_a_driving_stack_keeps_its_cpu_policy(tmp_path, robot):

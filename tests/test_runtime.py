@@ -2,11 +2,8 @@
 
 from __future__ import annotations
 
-import contextlib
 import os
 import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -16,6 +13,7 @@ from harness.observer import Observer
 from jde_runtime.wire.keys import Keys
 from jde_runtime.wire.runtime_messages import SchemaDescription
 from tests.conftest import Processes, wait_until
+from tests.proc_threads import NICE, POLICY, RT_PRIORITY, realtime_granted, thread_stats
 
 TOYS = "harness.toy_schemas"
 PERIOD = "period=0.05"
@@ -191,12 +189,8 @@ def test_perceptive_schema_is_only_slept_or_active(processes, observer, tmp_path
 
 
 def thread_niceness(pid: int) -> list[int]:
-    """The niceness of every thread of ``pid`` (field 19 of each task's stat)."""
-    values = []
-    for task in Path(f"/proc/{pid}/task").iterdir():
-        with contextlib.suppress(OSError):
-            values.append(int((task / "stat").read_text().rsplit(")", 1)[1].split()[16]))
-    return values
+    """The niceness of every thread of ``pid``."""
+    return [int(fields[NICE]) for fields in thread_stats(pid)]
 
 
 def test_a_schema_started_with_nice_yields_in_every_thread(processes, observer):
@@ -214,21 +208,8 @@ def test_a_schema_started_with_nice_yields_in_every_thread(processes, observer):
 
 
 def thread_scheduling(pid: int) -> set[tuple[int, int]]:
-    """(real-time priority, policy) of every thread of ``pid`` (fields 40 and 41 of each
-    task's stat; policy 0 = SCHED_OTHER, 1 = SCHED_FIFO)."""
-    values = set()
-    for task in Path(f"/proc/{pid}/task").iterdir():
-        with contextlib.suppress(OSError):
-            fields = (task / "stat").read_text().rsplit(")", 1)[1].split()
-            values.add((int(fields[37]), int(fields[38])))
-    return values
-
-
-def realtime_granted() -> bool:
-    """Whether a process started here may take a real-time priority (CAP_SYS_NICE)."""
-    probe = subprocess.run([sys.executable, "-c", "import os; os.sched_setscheduler("
-                            "0, os.SCHED_FIFO, os.sched_param(1))"], capture_output=True)
-    return probe.returncode == 0
+    """(real-time priority, policy) of every thread of ``pid``."""
+    return {(int(fields[RT_PRIORITY]), int(fields[POLICY])) for fields in thread_stats(pid)}
 
 
 def test_a_driver_takes_its_realtime_priority_only_while_active(processes, observer,
