@@ -4,10 +4,10 @@ live in their own modules (``view``, ``record``, ``replay``, ``secrets``, ``ros2
 
 from __future__ import annotations
 
-import importlib
 import sys
 
 from bringup import up
+from operator_tools.command_line import commands_usage, run_command
 
 COMMANDS = {
     "view": ("viewer.web", "live web page of the robot (and Foxglove with --foxglove)"),
@@ -21,17 +21,15 @@ COMMANDS = {
 
 
 def usage() -> str:
-    lines = ["usage: jde COMMAND [options]  (jde COMMAND --help for each)", "", "commands:",
-             "  up       start the whole stack locally (runtime, simulator, schemas)"]
-    lines += [f"  {name:<8} {text}" for name, (_, text) in COMMANDS.items()]
-    return "\n".join(lines)
+    return commands_usage("jde", COMMANDS,
+                          "  up       start the whole stack locally (runtime, simulator, schemas)")
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    if argv and argv[0] in COMMANDS:
-        module = importlib.import_module(COMMANDS[argv[0]][0])
-        return module.main(argv[1:])
+    code = run_command(COMMANDS, argv)
+    if code is not None:
+        return code
     if not argv or argv[0] in ("-h", "--help"):
         print(usage(), file=sys.stdout if argv else sys.stderr)
         return 0 if argv else 2

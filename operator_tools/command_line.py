@@ -4,7 +4,9 @@ jde-eval): bad input is one line on stderr and exit status 2, never a traceback.
 from __future__ import annotations
 
 import argparse
+import importlib
 import math
+from collections.abc import Mapping
 from typing import NoReturn
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_TIMEOUT = 0, 1, 2, 3
@@ -18,6 +20,26 @@ class Failure(Exception):
     def __init__(self, message: str, code: int = EXIT_FAILED) -> None:
         super().__init__(message)
         self.code = code
+
+
+Commands = Mapping[str, tuple[str, str]]
+"""A program's subcommands: name → (module with ``main(argv) -> int``, one-line help)."""
+
+
+def commands_usage(prog: str, commands: Commands, *first: str) -> str:
+    """The usage of a program of subcommands: one line each, after the ``first`` lines."""
+    lines = [f"usage: {prog} COMMAND [options]  ({prog} COMMAND --help for each)", "",
+             "commands:", *first]
+    lines += [f"  {name:<8} {text}" for name, (_module, text) in commands.items()]
+    return "\n".join(lines)
+
+
+def run_command(commands: Commands, argv: list[str]) -> int | None:
+    """The exit status of subcommand ``argv[0]`` run on the rest (its module imported only
+    now); None when ``argv[0]`` is none of ``commands``."""
+    if argv and argv[0] in commands:
+        return importlib.import_module(commands[argv[0]][0]).main(argv[1:])
+    return None
 
 
 class OneLineParser(argparse.ArgumentParser):

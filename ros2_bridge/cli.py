@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-import importlib
 import sys
+
+from operator_tools.command_line import commands_usage, run_command
 
 COMMANDS = {
     "robot": ("ros2_bridge.robot", "drive a ROS 2 robot (/scan, /odom, /map → stack → /cmd_vel)"),
@@ -12,16 +13,14 @@ COMMANDS = {
 
 
 def usage() -> str:
-    lines = ["usage: jde ros2 COMMAND [options]  (jde ros2 COMMAND --help for each)", "",
-             "commands:"]
-    lines += [f"  {name:<8} {text}" for name, (_module, text) in COMMANDS.items()]
-    return "\n".join(lines)
+    return commands_usage("jde ros2", COMMANDS)
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    if argv and argv[0] in COMMANDS:
-        return importlib.import_module(COMMANDS[argv[0]][0]).main(argv[1:])
+    code = run_command(COMMANDS, argv)
+    if code is not None:
+        return code
     if argv and argv[0] in ("-h", "--help"):
         print(usage())
         return 0

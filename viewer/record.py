@@ -30,12 +30,9 @@ import msgpack
 import zenoh
 from foxglove import Channel, Context, Schema
 
-from jde_runtime.config import params as parameters
-from jde_runtime.plumbing.process import setup_logging, stop_on_signals
 from jde_runtime.transport.zenoh_session import (
     ZenohSettings,
     add_zenoh_arguments,
-    settings_from_args,
 )
 from jde_runtime.wire import runtime_messages as protocol
 from jde_runtime.wire.codec import MalformedMessage
@@ -47,7 +44,7 @@ from simulator.sim_messages import MoverStates, SimStats
 from viewer.foxglove_out import FoxgloveOut
 from viewer.recording import ALIVE_KIND, INFO, REPLY_KIND, SAMPLE
 from viewer.source import Poller, Source, query_raw
-from viewer.state import Trail, checked_live_arguments, schema_rows, security_rectangle
+from viewer.state import Trail, schema_rows, security_rectangle, start_live
 from viewer.topics import ALIVE, NAVIGATION, RAW_ENCODING, REPLY, message_type
 
 log = logging.getLogger("jde.record")
@@ -385,19 +382,19 @@ def check_output(path: Path, force: bool = False) -> None:
         raise ValueError(f"no directory {path.parent} for {path.name}")
 
 
+def prepare_output(args: argparse.Namespace) -> None:
+    """``--out`` numbered when asked (``--numbered``, unless ``--force``), and writable."""
+    if args.numbered and not args.force:
+        args.out = numbered(args.out)
+    check_output(args.out, args.force)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    try:
-        body = checked_live_arguments(args)
-        if args.numbered and not args.force:
-            args.out = numbered(args.out)
-        check_output(args.out, args.force)
-        settings = settings_from_args(args)
-    except (ValueError, parameters.ParameterError) as error:
-        print(f"jde record: error: {error}", file=sys.stderr)
+    started = start_live("jde record", args, prepare_output)
+    if started is None:
         return EXIT_USAGE
-    setup_logging("jde.record", args.verbose)
-    stop = stop_on_signals()
+    body, settings, stop = started
     began = time.monotonic()
     try:
         recorder = Recorder(settings, args.out, stop, body, overwrite=args.force)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import functools
 import math
+import sys
 import threading
 import time
 from collections.abc import Callable, Mapping
@@ -20,7 +21,8 @@ from typing import Any, TypeVar
 
 from jde_runtime.config import params as parameters
 from jde_runtime.config.robot_body import RobotSpec
-from jde_runtime.transport.zenoh_session import check_endpoint
+from jde_runtime.plumbing.process import setup_logging, stop_on_signals
+from jde_runtime.transport.zenoh_session import ZenohSettings, check_endpoint, settings_from_args
 from jde_runtime.wire.codec import MalformedMessage, Message
 from jde_runtime.wire.keys import Keys, check_name
 from jde_runtime.wire.runtime_messages import Clock, IterationReport, StateChange, TreeReply
@@ -63,6 +65,24 @@ def checked_live_arguments(args: argparse.Namespace) -> tuple[float, float]:
     check_endpoint(args.router)
     check_name(args.robot, "robot name")
     return radii(args.params)
+
+
+def start_live(program: str, args: argparse.Namespace,
+               check: Callable[[argparse.Namespace], None] = lambda args: None,
+               ) -> tuple[tuple[float, float], ZenohSettings, threading.Event] | None:
+    """The start jde view and jde record share: the arguments of
+    :func:`checked_live_arguments` and those ``check`` checks, the Zenoh settings, logging
+    and the stop event SIGINT / SIGTERM set. Returns the radii, the settings and that event;
+    None, having printed the one-line error, for bad input."""
+    try:
+        sizes = checked_live_arguments(args)
+        check(args)
+        settings = settings_from_args(args)
+    except (ValueError, parameters.ParameterError) as error:
+        print(f"{program}: error: {error}", file=sys.stderr)
+        return None
+    setup_logging(program.replace(" ", "."), args.verbose)
+    return sizes, settings, stop_on_signals()
 
 
 class Trail:

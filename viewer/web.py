@@ -33,14 +33,11 @@ from websockets.asyncio.server import ServerConnection, serve
 from websockets.datastructures import Headers
 from websockets.http11 import Request, Response
 
-from jde_runtime.config import params as parameters
-from jde_runtime.plumbing.process import setup_logging, stop_on_signals
 from jde_runtime.security.exposure import check_listen_host
 from jde_runtime.security.identity import ReplyGate
 from jde_runtime.transport.zenoh_session import (
     ZenohSettings,
     add_zenoh_arguments,
-    settings_from_args,
 )
 from jde_runtime.wire.codec import MalformedMessage
 from jde_runtime.wire.keys import Keys
@@ -51,7 +48,7 @@ from robot_interface.messages import OccupancyGrid
 from schemas.navigation_messages import GradientField
 from viewer import render
 from viewer.source import Poller, Source, query_raw
-from viewer.state import LiveState, checked_live_arguments
+from viewer.state import LiveState, start_live
 from viewer.topics import live_keys
 
 log = logging.getLogger("jde.view")
@@ -299,15 +296,11 @@ def url_for(host: str, port: int) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    try:
-        sizes = checked_live_arguments(args)
-        check_listen_host(args.host, args.insecure)
-        settings = settings_from_args(args)
-    except (ValueError, parameters.ParameterError) as error:
-        print(f"jde view: error: {error}", file=sys.stderr)
+    started = start_live("jde view", args, lambda args: check_listen_host(args.host,
+                                                                          args.insecure))
+    if started is None:
         return EXIT_USAGE
-    setup_logging("jde.view", args.verbose)
-    stop = stop_on_signals()
+    sizes, settings, stop = started
     viewer = Viewer(settings, stop)
     bridge = None
     if args.foxglove:
