@@ -7,6 +7,7 @@ The VFF kill runs in the default set; the others are `slow` (CI runs them)."""
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import os
 import signal
@@ -19,12 +20,14 @@ from collections.abc import Iterator
 import pytest
 import zenoh
 
-from harness.observer import Observer
 from harness.stack import StackClient
 from harness.up_process import REPO, Up, alive
+from jde_runtime.config.params import load_all
+from jde_runtime.config.robot_body import ROBOT_NODE, RobotSpec
 from jde_runtime.transport.zenoh_session import ZenohSettings, make_config
+from jde_runtime.wire.codec import MalformedMessage
 from jde_runtime.wire.keys import Keys
-from operator_tools import client as operator
+from jde_runtime.wire.runtime_messages import StateChange
 from robot_interface.messages import Pose
 from tests.conftest import wait_until
 
@@ -36,44 +39,61 @@ DRIVERS = ("follow-gradient", "vff", "give-way", "recovery")  # schemas that dri
 
 
 class Poses:
-    """Every pose with its arrival time (time.time(), as the Observer's events)."""
+    """Every pose, and every state change, in the order they arrived on ONE subscriber: the
+    runtime hosts the router, so a state change it publishes is on the test's link before any
+    pose the simulator sends after it (one link, FIFO); the arrival index is that order."""
 
     def __init__(self, session: zenoh.Session, keys: Keys) -> None:
-        self.samples: list[tuple[float, Pose]] = []
+        self.samples: list[Pose | StateChange] = []
         self._lock = threading.Lock()
-        self._subscriber = operator.subscribe(session, keys.pose, Pose, self._add)
+        self._keys = keys
+        self._subscriber = session.declare_subscriber(keys.everything, self._receive)
 
-    def _add(self, pose: Pose) -> None:
-        with self._lock:
-            self.samples.append((time.time(), pose))
+    def _receive(self, sample: zenoh.Sample) -> None:
+        key = str(sample.key_expr)
+        if key == self._keys.pose:
+            message_type: type[Pose | StateChange] = Pose
+        elif key.startswith(self._keys.any_state[:-1]):
+            message_type = StateChange
+        else:
+            return
+        with contextlib.suppress(MalformedMessage):
+            message = message_type.decode(sample.payload.to_bytes())
+            with self._lock:
+                self.samples.append(message)
 
-    def between(self, start: float, end: float) -> list[Pose]:
+    def mark(self) -> int:
         with self._lock:
-            return [pose for wall, pose in self.samples if start <= wall <= end]
+            return len(self.samples)
 
-    def since(self, start: float) -> list[tuple[float, Pose]]:
+    def close(self) -> None:
+        self._subscriber.undeclare()
+
+    def since(self, mark: int) -> list[Pose | StateChange]:
         with self._lock:
-            return [(wall, pose) for wall, pose in self.samples if wall >= start]
+            return self.samples[mark:]
+
+    def poses_since(self, mark: int) -> list[Pose]:
+        return [s for s in self.since(mark) if isinstance(s, Pose)]
 
     def last(self) -> Pose:
         with self._lock:
-            return self.samples[-1][1]
+            return next(s for s in reversed(self.samples) if isinstance(s, Pose))
 
 
 @pytest.fixture
-def stack(tmp_path, robot) -> Iterator[tuple[Up, StackClient, Observer, Poses]]:
+def stack(tmp_path, robot) -> Iterator[tuple[Up, StackClient, Poses]]:
     up = Up(tmp_path, robot, map_name="office", rate=RATE)
     try:
         up.wait_ready()
         with zenoh.open(make_config(ZenohSettings(router=up.router))) as session:
             keys = Keys(robot)
             with StackClient(session, robot) as client:
-                observer = Observer(session, robot)
                 poses = Poses(session, keys)
                 client.wait_ready()
                 client.reset(START)
-                yield up, client, observer, poses
-                observer.close()
+                yield up, client, poses
+                poses.close()
     finally:
         up.kill_everything()
 
@@ -91,47 +111,74 @@ def assert_arrived(client: StackClient, goal_id: int) -> None:
     assert client.collisions == []
 
 
-def states_after(observer: Observer, name: str, since: int) -> list[tuple[float, str]]:
-    return [(e.wall, str(e.value)) for e in observer.since(since)
-            if e.kind == "state" and e.name == name]
+ROBOT = RobotSpec.from_section(load_all()[ROBOT_NODE])  # the body the stack's simulator has
+STEP_S = load_all()["simulator"]["dt"]  # s sim time, the physics step
+
+
+def braked_by(first_held: Pose) -> float:
+    """The sim stamp by which the robot is at rest, braking at ``robot.brake`` from the speed
+    the first held pose shows (the simulator decelerates at that rate; a step of slack)."""
+    assert abs(first_held.v) <= ROBOT.max_speed + 0.01, first_held
+    return first_held.stamp + abs(first_held.v) / ROBOT.brake + 2 * STEP_S
+
+
+def wait_for_stamp(poses: Poses, mark: int, stamp: float, what: str) -> list[Pose]:
+    """The poses since ``mark`` once one of them is stamped ``stamp`` or later."""
+    return wait_until(lambda: (got := poses.poses_since(mark)) and got[-1].stamp >= stamp and got,
+                      30, interval=0.05, what=what)
+
+
+def assert_braking(held: list[Pose], must_rest: bool) -> None:
+    """Held poses only slow down, and are at rest from the braking time on (when they last
+    that long; they must when ``must_rest``)."""
+    speeds = [round(abs(p.v), 3) for p in held]
+    assert all(b <= a + 0.01 for a, b in itertools.pairwise(speeds)), speeds  # braking only
+    braked = braked_by(held[0])
+    at_rest = [p for p in held if p.stamp > braked]
+    assert at_rest or not must_rest, f"no held pose after the braking time {braked:.2f}"
+    assert max((abs(p.v) for p in at_rest), default=0.0) < 0.05, speeds
 
 
 def test_a_killed_vff_holds_the_robot_still_until_it_is_back(stack):
-    up, client, observer, poses = stack
+    up, client, poses = stack
     goal_id = drive_until_moving(client, poses)
-    mark = observer.mark()
+    mark = poses.mark()
     old = up.pids()["vff"]
-    killed_at = time.time()
     os.kill(old, signal.SIGKILL)
     new = up.wait_restart("vff", 1)
     assert new != old and alive(new)
-    # Back: the runtime put the dead one to sleep, knows the new one and Navigation has woken
-    # it (the old one's own changes may still arrive after the kill: they come before).
-    def woken_again() -> float | None:
-        events = states_after(observer, "vff", mark)
-        dead_at = next((wall for wall, state in events if state == "SLEPT"), None)
-        return next((wall for wall, state in events if dead_at is not None
-                     and wall >= dead_at and state != "SLEPT"), None)
 
-    back_at = wait_until(woken_again, 30, interval=0.1, what="vff woken again")
-    # From the runtime's stop on (it hears the death within milliseconds) no driver's
-    # command is applied until VFF is back: after the kill, the poses (in arrival order, a
-    # few from before it may arrive late) are the driver's, then the runtime's, braking
-    # (1.8 m/s to rest takes 0.72 s of sim time) and at rest once braked, then a driver's
-    # again only once VFF was woken. A restart can beat the braking.
-    after = poses.since(killed_at)
-    first_held = next((i for i, (_, p) in enumerate(after) if p.controller not in DRIVERS),
-                      None)
+    # Back: the runtime put the dead one to sleep (SLEPT), then Navigation has woken the new
+    # one (the old one's own changes may still arrive after the kill: they come before). The
+    # index is in the one stream of poses and state changes, so "before" is the stack's order.
+    def woken_again() -> int | None:
+        after = poses.since(mark)
+        vff = [(i, s.state) for i, s in enumerate(after)
+               if isinstance(s, StateChange) and s.name == "vff"]
+        dead = next((i for i, state in vff if state == "SLEPT"), None)
+        return next((i for i, state in vff if dead is not None and i > dead
+                     and state != "SLEPT"), None)
+
+    back = wait_until(woken_again, 30, interval=0.1, what="vff woken again")
+    # From the runtime's stop on (it hears the death within milliseconds) no driver's command
+    # is applied until VFF is back: after the kill, the poses (a few from before it may arrive
+    # late) are the driver's, then the runtime's, braking at robot.brake and at rest once
+    # braked, then a driver's again only after VFF's wake in the stream. A restart can beat
+    # the braking, so the rest is checked on a held run long enough to reach it when it is.
+    after = poses.since(mark)
+    first_held = next((i for i, s in enumerate(after) if isinstance(s, Pose)
+                       and s.controller not in DRIVERS), None)
     assert first_held is not None, "the robot was never held while vff was down"
-    held = list(itertools.takewhile(lambda sample: sample[1].controller not in DRIVERS,
-                                    after[first_held:]))
-    driving_again = after[first_held + len(held):]
-    assert not driving_again or driving_again[0][0] >= back_at - 0.05, "driven before vff was back"
-    speeds = [abs(p.v) for _, p in held]
-    assert all(b <= a + 0.01 for a, b in itertools.pairwise(speeds)), speeds  # braking only
-    braked = held[0][1].stamp + 0.72
-    assert max((abs(p.v) for _, p in held if p.stamp > braked), default=0.0) < 0.05, speeds
+    held_run = list(itertools.takewhile(
+        lambda s: not isinstance(s, Pose) or s.controller not in DRIVERS, after[first_held:]))
+    held = [s for s in held_run if isinstance(s, Pose)]
+    driving_again = first_held + len(held_run)
+    assert driving_again >= len(after) or driving_again > back, "driven before vff was back"
+    assert_braking(held, must_rest=False)
+    # Positive control: the same run goes on, driven again, and arrives.
     assert_arrived(client, goal_id)
+    assert any(isinstance(s, Pose) and s.controller in DRIVERS
+               for s in poses.since(mark)[driving_again:]), "never driven again"
 
 
 @pytest.mark.slow
@@ -139,7 +186,7 @@ def test_a_killed_vff_holds_the_robot_still_until_it_is_back(stack):
                                   "runtime"])
 def test_a_killed_process_is_restarted_and_the_goal_arrives(stack, name):
     """The runtime hosts the router: its restart cuts everybody off, and the goal survives."""
-    up, client, _, poses = stack
+    up, client, poses = stack
     goal_id = drive_until_moving(client, poses)
     os.kill(up.pids()[name], signal.SIGKILL)
     up.wait_restart(name, 1)
@@ -148,7 +195,7 @@ def test_a_killed_process_is_restarted_and_the_goal_arrives(stack, name):
 
 @pytest.mark.slow
 def test_jde_ctl_follows_the_goal_through_a_navigation_restart(stack):
-    up, client, _, poses = stack
+    up, client, poses = stack
     env = dict(os.environ, PYTHONPATH=str(REPO), JDE_ROUTER=up.router, JDE_ROBOT=up.robot)
     ctl = subprocess.Popen([sys.executable, "-m", "operator_tools.ctl", "goal", str(GOAL[0]),
                             str(GOAL[1]), "--wait", "--timeout", str(OUTCOME_WAIT_S)],
@@ -167,7 +214,7 @@ def test_jde_ctl_follows_the_goal_through_a_navigation_restart(stack):
 
 @pytest.mark.slow
 def test_a_restarted_simulator_ends_the_goal_with_that_reason_not_a_teleported_arrival(stack):
-    up, client, _, poses = stack
+    up, client, poses = stack
     goal_id = drive_until_moving(client, poses)
     os.kill(up.pids()["sim"], signal.SIGKILL)
     up.wait_restart("sim", 1)
@@ -180,27 +227,37 @@ def test_a_restarted_simulator_ends_the_goal_with_that_reason_not_a_teleported_a
 
 @pytest.mark.slow
 def test_a_stopped_motor_owner_goes_stale_and_the_robot_stops(stack):
-    up, client, observer, poses = stack
+    up, client, poses = stack
     goal_id = drive_until_moving(client, poses, metres=2.0)
     pid = up.pids()["follow-gradient"]
+    mark = poses.mark()
     os.kill(pid, signal.SIGSTOP)
-    stopped_at = time.time()
     try:
-        # Its command lease holds the motors within 2 periods (tests/test_motor_lease.py);
-        # STALE after 5 periods of sim time and 1 s of wall time.
+        # Its command lease holds the motors within 2 periods (tests/test_motor_lease.py): the
+        # runtime's stop is applied, and the robot brakes at robot.brake to rest.
+        held_from = wait_until(
+            lambda: next((p for p in poses.poses_since(mark) if p.controller == "runtime"), None),
+            10, interval=0.05, what="the runtime's stop applied")
+        # STALE after 5 periods of sim time and 1 s of wall time: the runtime says so.
         tree = wait_until(lambda: (t := client.tree()) and "STALE" in t.motors_held and t, 10,
                           interval=0.1, what="the motors held for a STALE owner")
         assert "follow-gradient" in tree.motors_held
         assert {s.name: s.stale for s in tree.schemas}["follow-gradient"]
-        time.sleep(max(0.0, stopped_at + 2.2 - time.time()))
-        # Silent ≥ 1 s wall → STALE; braking from 1.8 m/s takes 0.36 s at ×2.
-        held = poses.between(stopped_at + 1.6, time.time())
-        assert held and max(abs(p.v) for p in held) < 0.05
+        # Still at rest a second of sim time after STALE was seen, nobody driving meanwhile.
+        stale_seen = poses.last().stamp
+        later = wait_for_stamp(poses, mark, max(stale_seen + 1.0, braked_by(held_from)),
+                               "a second of sim time after STALE")
+        held = [p for p in later if p.stamp >= held_from.stamp]
+        assert all(p.controller == "runtime" for p in held), {p.controller for p in held}
+        assert_braking(held, must_rest=True)
     finally:
         os.kill(pid, signal.SIGCONT)  # within the 3 s lease: the same process goes on
+    # Positive control: no longer STALE, the owner drives again and the goal arrives.
     wait_until(lambda: (t := client.tree()) and not t.motors_held, 10, interval=0.1,
                what="no longer STALE")
     assert_arrived(client, goal_id)
+    assert any(p.controller == "follow-gradient" and p.stamp > stale_seen
+               for p in poses.poses_since(mark)), "the owner never drove again"
 
 
 @pytest.mark.slow
