@@ -12,6 +12,8 @@ import numpy as np
 import pytest
 import zenoh
 
+from jde_runtime.config.params import load_all
+from jde_runtime.config.robot_body import ROBOT_NODE, RobotSpec
 from jde_runtime.wire import runtime_messages as protocol
 from jde_runtime.wire.keys import Keys
 from maps import OccupancyMap, load_map
@@ -151,9 +153,16 @@ def test_sensors_motors_and_bad_payloads(processes, recorder, client, robot) -> 
     stats = wait_until(lambda: (s := recorder.last(keys.sim_stats)) and
                        s.command_latency_samples > 0 and s, 5.0, what="latency SimStats")
     assert 0.0 < stats.command_latency_p50_ms <= stats.command_latency_p99_ms < 1000.0
-    # Watchdog: commands stop → the robot brakes to a stop.
-    time.sleep(1.5)
-    assert abs(recorder.last(keys.pose).v) < 1e-6
+    # Watchdog: commands stop → after watchdog_s of sim time the robot brakes to a stop at
+    # robot.brake (the positive control: it was moving).
+    moving = recorder.last(keys.pose)
+    assert moving.v > 0.4, moving
+    sim = load_all()["simulator"]
+    braked = moving.stamp + sim["watchdog_s"] + moving.v / RobotSpec.from_section(
+        load_all()[ROBOT_NODE]).brake + 2 * sim["dt"]
+    stopped = wait_until(lambda: (p := recorder.last(keys.pose)).stamp > braked and p, 10.0,
+                         what="a pose after the watchdog's stop")
+    assert abs(stopped.v) < 1e-6, stopped
 
 
 def test_map_and_control_queryables(processes, recorder, client, robot) -> None:
