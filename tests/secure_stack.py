@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 
 import zenoh
@@ -21,6 +21,7 @@ from jde_runtime.transport.zenoh_session import ZenohSettings, make_config, open
 from jde_runtime.wire.keys import Keys
 from jde_runtime.wire.runtime_messages import MotorCommand, TreeReply
 from robot_interface.messages import Pose
+from schemas import SCHEMAS
 from tests.conftest import wait_until
 
 ROBOT = "robot"
@@ -161,3 +162,20 @@ def start_toy_hierarchy(secure: SecureStack, directory: Path, kids: tuple[str, .
         secure.start(kid, "jde_runtime.transport.schema_cli", kid, "--class", f"{TOYS}:ToyChild",
                      "--clock", "wall", "--param", "period=0.05",
                      "--param", f"ready_file={ready}", *speed, role=kid)
+
+
+def start_navigation_stack(secure: SecureStack, rate: float, alive_within_s: float,
+                           schema_args: Mapping[str, tuple[str, ...]] | None = None) -> None:
+    """The runtime, the simulator (small map, at ``rate``) and every registered schema (with
+    its ``schema_args``), each under its own role; returns once the runtime knows them all
+    alive (the test fails after ``alive_within_s``)."""
+    secure.start_runtime()
+    secure.start("sim", "simulator.sim_service", "--map", "small", "--rate", f"{rate:g}",
+                 role="sim")
+    for name in SCHEMAS:
+        secure.start(name, "jde_runtime.transport.schema_cli", name, "--clock", "sim",
+                     *(schema_args or {}).get(name, ()), role=name)
+    observer = secure.session("observer")
+    wait_until(lambda: (t := tree(observer, secure.keys)) is not None
+               and set(SCHEMAS) <= {s.name for s in t.schemas if s.alive}, alive_within_s,
+               interval=0.2, what="every schema alive in the secure stack")

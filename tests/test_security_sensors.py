@@ -18,10 +18,9 @@ import zenoh
 from jde_runtime.security.sensor_signing import SensorSigner, SensorVerifier
 from jde_runtime.wire.keys import Keys
 from robot_interface.messages import Pose
-from schemas import SCHEMAS
 from simulator.sim_messages import SimReply, SimReset
 from tests.conftest import REPO, wait_until
-from tests.secure_stack import SecureStack, tree
+from tests.secure_stack import SecureStack, start_navigation_stack
 
 START = (1.5, 1.5, 0.0)  # small map, west room
 GOAL = (8.0, 4.0)  # east room, through the door
@@ -32,15 +31,7 @@ ROGUE = "rogue"  # the controller field of the forged poses: the test tells them
 def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[SecureStack]:
     secure = SecureStack(tmp_path_factory.mktemp("secure-sensors"))
     try:
-        secure.start_runtime()
-        secure.start("sim", "simulator.sim_service", "--map", "small", "--rate", "3", role="sim")
-        for name in SCHEMAS:
-            secure.start(name, "jde_runtime.transport.schema_cli", name, "--clock", "sim",
-                         role=name)
-        observer = secure.session("observer")
-        wait_until(lambda: (t := tree(observer, secure.keys)) is not None
-                   and set(SCHEMAS) <= {s.name for s in t.schemas if s.alive}, 180,
-                   interval=0.2, what="every schema alive in the secure stack")
+        start_navigation_stack(secure, rate=3, alive_within_s=180)
         yield secure
     finally:
         secure.close()

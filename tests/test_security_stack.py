@@ -20,7 +20,6 @@ from jde_runtime.transport.zenoh_session import ZenohSettings
 from jde_runtime.wire.keys import OPERATOR
 from jde_runtime.wire.runtime_messages import ActivationRequest, StateChange
 from robot_interface.messages import OccupancyGrid
-from schemas import SCHEMAS
 from simulator.sim_messages import SimReply, SimReset
 from tests.conftest import REPO, wait_until
 from tests.secure_stack import (
@@ -29,6 +28,7 @@ from tests.secure_stack import (
     counting_queryable,
     drive_for,
     moved,
+    start_navigation_stack,
     tree,
 )
 
@@ -41,16 +41,8 @@ def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[SecureStack]:
     root = tmp_path_factory.mktemp("secure-stack")
     secure = SecureStack(root)
     try:
-        secure.start_runtime()
-        secure.start("sim", "simulator.sim_service", "--map", "small", "--rate", "5", role="sim")
-        for name in SCHEMAS:
-            traces = ["--param", f"trace_dir={root / 'traces'}"] if name == "navigation" else []
-            secure.start(name, "jde_runtime.transport.schema_cli", name, "--clock", "sim", *traces,
-                         role=name)
-        observer = secure.session("observer")
-        wait_until(lambda: (t := tree(observer, secure.keys)) is not None
-                   and set(SCHEMAS) <= {s.name for s in t.schemas if s.alive}, 60,
-                   interval=0.2, what="every schema alive in the secure stack")
+        start_navigation_stack(secure, rate=5, alive_within_s=60, schema_args={
+            "navigation": ("--param", f"trace_dir={root / 'traces'}")})
         yield secure
     finally:
         secure.close()
