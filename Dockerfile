@@ -24,7 +24,8 @@ RUN if ls /src/build/app/jde_nav-*.whl >/dev/null 2>&1; then \
     else \
         /opt/jde/bin/pip install --no-cache-dir --no-deps /src; \
     fi \
- && mkdir -p /opt/jde/docker && cp /src/docker/router.py /src/docker/healthcheck.py /opt/jde/docker/ \
+ && mkdir -p /opt/jde/docker && cp /src/docker/router.py /src/docker/healthcheck.py /src/docker/entrypoint.py \
+    /opt/jde/docker/ \
  && NUMBA_CACHE_DIR=/opt/jde/numba-cache /opt/jde/bin/python /src/docker/warm_numba.py
 
 FROM ${BASE_IMAGE}
@@ -40,5 +41,8 @@ WORKDIR /var/lib/jde
 # traces/ exists in the image so a named volume mounted there starts owned by jde.
 RUN useradd --system --home-dir /var/lib/jde jde \
  && mkdir -p /var/lib/jde/traces && chown -R jde /var/lib/jde /opt/jde/numba-cache
-USER jde
+# The container starts as root only for docker/entrypoint.py, which copies the Compose secrets
+# (/run/secrets/, readable by root alone) to 0600 files owned by jde and runs every command as
+# jde: no service ever runs as root, no password is ever in an environment.
+ENTRYPOINT ["/opt/jde/bin/python", "/opt/jde/docker/entrypoint.py"]
 CMD ["jde-runtime", "--help"]

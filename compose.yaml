@@ -5,12 +5,15 @@
 #   jde secrets secrets                    # (or: python -m bringup.jde secrets secrets)
 #   docker compose up -d --build          (or Debian's docker-compose v1.29: docker-compose -f
 #                                           compose.yaml up -d --build)
-#   set -a; . secrets/operator.env; set +a
+#   export JDE_ZENOH_CREDENTIALS=secrets/operator.env       # the operator's file, by path
 #   jde-ctl --router tcp/127.0.0.1:7447 goal 3 2 --wait     # from the host, as the operator
 #
-# Each service gets its role's env file (JDE_ZENOH_USER/JDE_ZENOH_PASSWORD); the router gets
-# the users on one line (router.env: a bind-mounted 0600 file of the host's user could not be
-# read by the containers' user) plus the observer's credentials for its health check.
+# No password is in any environment: each service gets its role's file as a Compose secret
+# (credentials.env; the router: the users file and, for its health check, the observer's),
+# which the image's entrypoint (docker/entrypoint.py) copies to a 0600 file of user jde under
+# /run/jde (a tmpfs) before it runs the service as jde; the service is told only the path
+# (JDE_ZENOH_CREDENTIALS, JDE_ZENOH_USERS). On the host, likewise:
+#   JDE_ZENOH_CREDENTIALS=secrets/operator.env jde-ctl --router tcp/127.0.0.1:7447 status
 # TLS: scripts/make-certs.sh certs, then JDE_SCHEME=tls JDE_TLS_DIR=./certs docker compose up
 # (the tools then use tls/127.0.0.1:7447 with --tls-ca certs/ca.pem).
 #
@@ -29,9 +32,13 @@
 x-jde: &jde
   image: ${JDE_IMAGE:-jde-nav:latest}
   restart: unless-stopped
-  environment:
+  environment: &environment
     JDE_ROUTER: ${JDE_SCHEME:-tcp}/router:7447
     JDE_ROBOT: ${JDE_ROBOT:-robot}
+    JDE_ZENOH_CREDENTIALS: /run/jde/credentials.env
+  # The private copies of the secrets (docker/entrypoint.py): in memory, never on a disk.
+  tmpfs:
+    - /run/jde
   init: true
   depends_on:
     router:
@@ -45,15 +52,22 @@ services:
       args:
         BASE_IMAGE: ${JDE_BASE_IMAGE:-python:3.11-slim-bookworm}
     command: ["python", "/opt/jde/docker/router.py", "--router", "${JDE_SCHEME:-tcp}/0.0.0.0:7447"]
+    environment:
+      <<: *environment
+      JDE_ZENOH_USERS: /run/jde/users.txt
+    secrets:
+      - source: users
+        target: users.txt
+      - source: observer
+        target: credentials.env
     env_file:
-      - ${JDE_SECRETS:-./secrets}/router.env
-      - ${JDE_SECRETS:-./secrets}/observer.env
       - ${JDE_TLS_DIR:-./docker/no-tls}/router.env
     ports:
       - "${JDE_ROUTER_BIND:-127.0.0.1}:${JDE_ROUTER_PORT:-7447}:7447"
     depends_on: []
     healthcheck:
-      test: ["CMD", "python", "/opt/jde/docker/healthcheck.py", "router"]
+      test: ["CMD", "python", "/opt/jde/docker/entrypoint.py", "python",
+             "/opt/jde/docker/healthcheck.py", "router"]
       interval: ${JDE_HEALTH_INTERVAL:-10s}
       timeout: 5s
       retries: 3
@@ -62,11 +76,14 @@ services:
   runtime:
     <<: *jde
     env_file:
-      - ${JDE_SECRETS:-./secrets}/runtime.env
       - ${JDE_TLS_DIR:-./docker/no-tls}/client.env
+    secrets:
+      - source: runtime
+        target: credentials.env
     command: ["jde-runtime", "--external-router"]
     healthcheck:
-      test: ["CMD", "python", "/opt/jde/docker/healthcheck.py", "runtime"]
+      test: ["CMD", "python", "/opt/jde/docker/entrypoint.py", "python",
+             "/opt/jde/docker/healthcheck.py", "runtime"]
       interval: ${JDE_HEALTH_INTERVAL:-10s}
       timeout: 5s
       retries: 3
@@ -75,11 +92,14 @@ services:
   sim:
     <<: *jde
     env_file:
-      - ${JDE_SECRETS:-./secrets}/sim.env
       - ${JDE_TLS_DIR:-./docker/no-tls}/client.env
+    secrets:
+      - source: sim
+        target: credentials.env
     command: ["jde-sim", "--map", "${JDE_MAP:-office}", "--rate", "${JDE_RATE:-1}"]
     healthcheck:
-      test: ["CMD", "python", "/opt/jde/docker/healthcheck.py", "sim"]
+      test: ["CMD", "python", "/opt/jde/docker/entrypoint.py", "python",
+             "/opt/jde/docker/healthcheck.py", "sim"]
       interval: ${JDE_HEALTH_INTERVAL:-10s}
       timeout: 5s
       retries: 3
@@ -88,13 +108,16 @@ services:
   navigation:
     <<: *jde
     env_file:
-      - ${JDE_SECRETS:-./secrets}/navigation.env
       - ${JDE_TLS_DIR:-./docker/no-tls}/client.env
+    secrets:
+      - source: navigation
+        target: credentials.env
     command: ["jde-schema", "navigation", "--clock", "sim"]
     volumes:
       - traces:/var/lib/jde/traces
     healthcheck:
-      test: ["CMD", "python", "/opt/jde/docker/healthcheck.py", "schema", "navigation"]
+      test: ["CMD", "python", "/opt/jde/docker/entrypoint.py", "python",
+             "/opt/jde/docker/healthcheck.py", "schema", "navigation"]
       interval: ${JDE_HEALTH_INTERVAL:-10s}
       timeout: 5s
       retries: 3
@@ -103,11 +126,14 @@ services:
   build-gradient:
     <<: *jde
     env_file:
-      - ${JDE_SECRETS:-./secrets}/build-gradient.env
       - ${JDE_TLS_DIR:-./docker/no-tls}/client.env
+    secrets:
+      - source: build-gradient
+        target: credentials.env
     command: ["jde-schema", "build-gradient", "--clock", "sim"]
     healthcheck:
-      test: ["CMD", "python", "/opt/jde/docker/healthcheck.py", "schema", "build-gradient"]
+      test: ["CMD", "python", "/opt/jde/docker/entrypoint.py", "python",
+             "/opt/jde/docker/healthcheck.py", "schema", "build-gradient"]
       interval: ${JDE_HEALTH_INTERVAL:-10s}
       timeout: 5s
       retries: 3
@@ -116,11 +142,14 @@ services:
   follow-gradient:
     <<: *jde
     env_file:
-      - ${JDE_SECRETS:-./secrets}/follow-gradient.env
       - ${JDE_TLS_DIR:-./docker/no-tls}/client.env
+    secrets:
+      - source: follow-gradient
+        target: credentials.env
     command: ["jde-schema", "follow-gradient", "--clock", "sim"]
     healthcheck:
-      test: ["CMD", "python", "/opt/jde/docker/healthcheck.py", "schema", "follow-gradient"]
+      test: ["CMD", "python", "/opt/jde/docker/entrypoint.py", "python",
+             "/opt/jde/docker/healthcheck.py", "schema", "follow-gradient"]
       interval: ${JDE_HEALTH_INTERVAL:-10s}
       timeout: 5s
       retries: 3
@@ -129,11 +158,14 @@ services:
   vff:
     <<: *jde
     env_file:
-      - ${JDE_SECRETS:-./secrets}/vff.env
       - ${JDE_TLS_DIR:-./docker/no-tls}/client.env
+    secrets:
+      - source: vff
+        target: credentials.env
     command: ["jde-schema", "vff", "--clock", "sim"]
     healthcheck:
-      test: ["CMD", "python", "/opt/jde/docker/healthcheck.py", "schema", "vff"]
+      test: ["CMD", "python", "/opt/jde/docker/entrypoint.py", "python",
+             "/opt/jde/docker/healthcheck.py", "schema", "vff"]
       interval: ${JDE_HEALTH_INTERVAL:-10s}
       timeout: 5s
       retries: 3
@@ -142,11 +174,14 @@ services:
   obstacles:
     <<: *jde
     env_file:
-      - ${JDE_SECRETS:-./secrets}/obstacles.env
       - ${JDE_TLS_DIR:-./docker/no-tls}/client.env
+    secrets:
+      - source: obstacles
+        target: credentials.env
     command: ["jde-schema", "obstacles", "--clock", "sim"]
     healthcheck:
-      test: ["CMD", "python", "/opt/jde/docker/healthcheck.py", "schema", "obstacles"]
+      test: ["CMD", "python", "/opt/jde/docker/entrypoint.py", "python",
+             "/opt/jde/docker/healthcheck.py", "schema", "obstacles"]
       interval: ${JDE_HEALTH_INTERVAL:-10s}
       timeout: 5s
       retries: 3
@@ -155,11 +190,14 @@ services:
   give-way:
     <<: *jde
     env_file:
-      - ${JDE_SECRETS:-./secrets}/give-way.env
       - ${JDE_TLS_DIR:-./docker/no-tls}/client.env
+    secrets:
+      - source: give-way
+        target: credentials.env
     command: ["jde-schema", "give-way", "--clock", "sim"]
     healthcheck:
-      test: ["CMD", "python", "/opt/jde/docker/healthcheck.py", "schema", "give-way"]
+      test: ["CMD", "python", "/opt/jde/docker/entrypoint.py", "python",
+             "/opt/jde/docker/healthcheck.py", "schema", "give-way"]
       interval: ${JDE_HEALTH_INTERVAL:-10s}
       timeout: 5s
       retries: 3
@@ -168,11 +206,14 @@ services:
   recovery:
     <<: *jde
     env_file:
-      - ${JDE_SECRETS:-./secrets}/recovery.env
       - ${JDE_TLS_DIR:-./docker/no-tls}/client.env
+    secrets:
+      - source: recovery
+        target: credentials.env
     command: ["jde-schema", "recovery", "--clock", "sim"]
     healthcheck:
-      test: ["CMD", "python", "/opt/jde/docker/healthcheck.py", "schema", "recovery"]
+      test: ["CMD", "python", "/opt/jde/docker/entrypoint.py", "python",
+             "/opt/jde/docker/healthcheck.py", "schema", "recovery"]
       interval: ${JDE_HEALTH_INTERVAL:-10s}
       timeout: 5s
       retries: 3
@@ -180,3 +221,28 @@ services:
 
 volumes:
   traces:
+
+# File secrets (jde secrets DIR): bind mounts readable by root only, see docker/entrypoint.py.
+secrets:
+  users:
+    file: ${JDE_SECRETS:-./secrets}/users.txt
+  observer:
+    file: ${JDE_SECRETS:-./secrets}/observer.env
+  runtime:
+    file: ${JDE_SECRETS:-./secrets}/runtime.env
+  sim:
+    file: ${JDE_SECRETS:-./secrets}/sim.env
+  navigation:
+    file: ${JDE_SECRETS:-./secrets}/navigation.env
+  build-gradient:
+    file: ${JDE_SECRETS:-./secrets}/build-gradient.env
+  follow-gradient:
+    file: ${JDE_SECRETS:-./secrets}/follow-gradient.env
+  vff:
+    file: ${JDE_SECRETS:-./secrets}/vff.env
+  obstacles:
+    file: ${JDE_SECRETS:-./secrets}/obstacles.env
+  give-way:
+    file: ${JDE_SECRETS:-./secrets}/give-way.env
+  recovery:
+    file: ${JDE_SECRETS:-./secrets}/recovery.env

@@ -9,7 +9,8 @@
 #      (docker-compose up -d, authentication + role ACL) on a free loopback port,
 #   6. waits until every service is healthy, checks that a client without credentials is
 #      refused, sends a goal with jde-ctl as the operator from the host through the published
-#      router port and checks that it is reached (exit 0),
+#      router port and checks that it is reached (exit 0), and that no process of any container
+#      has a password in its environment (/proc/PID/environ) while its 0600 file holds it,
 #   7. tears everything down (containers, network, volume, our image; the build stage stays
 #      as the next build's cache, the dependencies' layer above all) and prints timings.
 #
@@ -151,11 +152,12 @@ echo "   real-time priority refused in $refusals process(es), each at the normal
 step "goal ${goal[*]} from the host"
 router="tcp/127.0.0.1:$port"
 ctl=("$work/venv/bin/jde-ctl")
-as_role() {  # run a command with a role's credentials from the secrets directory
+as_role() {  # run a command with a role's credentials file (by path, as the containers do)
     local role="$1"; shift
-    ( set -a; . "$work/secrets/$role.env"; set +a; "$@" )
+    JDE_ZENOH_CREDENTIALS="$work/secrets/$role.env" "$@"
 }
-if timeout 30 env -u JDE_ZENOH_USER -u JDE_ZENOH_PASSWORD "${ctl[@]}" status \
+if timeout 30 env -u JDE_ZENOH_USER -u JDE_ZENOH_PASSWORD -u JDE_ZENOH_CREDENTIALS \
+        "${ctl[@]}" status \
         --router "$router" >/dev/null 2>&1; then
     echo "verify.sh: a client without credentials was let in" >&2; exit 1
 fi
@@ -163,6 +165,76 @@ as_role operator timeout "$((goal_timeout + 30))" "${ctl[@]}" goal "${goal[@]}" 
     --timeout "$goal_timeout" --router "$router"
 done_step "goal reached (unauthenticated client refused)"
 
+step "no password in the environment of any container process"
+# Every generated password, as fixed strings for grep (in the private work directory).
+grep -h '^JDE_ZENOH_PASSWORD=' "$work"/secrets/*.env | cut -d= -f2- >"$work/passwords"
+(( $(wc -l <"$work/passwords") >= ${#services[@]} )) || {
+    echo "verify.sh: fewer passwords in the secrets than services" >&2; exit 1; }
+for service in "${services[@]}"; do
+    case "$service" in
+        router) program=router.py ;;
+        runtime) program=jde-runtime ;;
+        sim) program=jde-sim ;;
+        *) program=jde-schema ;;
+    esac
+    # Each process of the container but this shell: "== PID OWNER CMDLINE", then its environ.
+    dump="$(compose exec -T "$service" sh -c 'for p in /proc/[0-9]*; do
+        [ "${p#/proc/}" = $$ ] && continue
+        printf "== %s %s %s\n" "${p#/proc/}" "$(stat -c %U "$p")" "$(tr "\0" " " <"$p/cmdline")"
+        tr "\0" "\n" <"$p/environ"; echo; done 2>/dev/null')"
+    if grep -qF -f "$work/passwords" <<<"$dump"; then
+        echo "verify.sh: a password is in the environment of a process of $service" >&2; exit 1
+    fi
+    # Controls: the service's own process (running as jde) was read, and its environment
+    # names the credentials file, which holds a password the same grep finds.
+    awk -v program="$program" '/^== /{ours = index($0, program) > 0 && $3 == "jde"; next}
+        ours && /^JDE_ZENOH_CREDENTIALS=\/run\/jde\/credentials.env$/{found = 1}
+        END{exit !found}' <<<"$dump" || {
+        echo "verify.sh: $service: no $program process of user jde with JDE_ZENOH_CREDENTIALS" \
+            "in its environment (was /proc read?)" >&2; exit 1; }
+    file="$(compose exec -T "$service" sh -c \
+        'stat -c "%a %U" /run/jde/credentials.env; cat /run/jde/credentials.env')"
+    [[ "$(head -1 <<<"$file")" == "600 jde" ]] && grep -qF -f "$work/passwords" <<<"$file" || {
+        echo "verify.sh: $service: /run/jde/credentials.env is not jde's 0600 password file" >&2
+        exit 1; }
+done
+done_step "no password in any environment (${#services[@]} containers; each one's file holds it)"
+
 step "status"
 as_role observer timeout 30 "${ctl[@]}" status --router "$router" || true
-done_step "status"
+done_step "no password in the environment of any container process"
+# Every generated password, as fixed strings for grep (in the private work directory).
+grep -h '^JDE_ZENOH_PASSWORD=' "$work"/secrets/*.env | cut -d= -f2- >"$work/passwords"
+(( $(wc -l <"$work/passwords") >= ${#services[@]} )) || {
+    echo "verify.sh: fewer passwords in the secrets than services" >&2; exit 1; }
+for service in "${services[@]}"; do
+    case "$service" in
+        router) program=router.py ;;
+        runtime) program=jde-runtime ;;
+        sim) program=jde-sim ;;
+        *) program=jde-schema ;;
+    esac
+    # Each process of the container but this shell: "== PID OWNER CMDLINE", then its environ.
+    dump="$(compose exec -T "$service" sh -c 'for p in /proc/[0-9]*; do
+        [ "${p#/proc/}" = $$ ] && continue
+        printf "== %s %s %s\n" "${p#/proc/}" "$(stat -c %U "$p")" "$(tr "\0" " " <"$p/cmdline")"
+        tr "\0" "\n" <"$p/environ"; echo; done 2>/dev/null')"
+    if grep -qF -f "$work/passwords" <<<"$dump"; then
+        echo "verify.sh: a password is in the environment of a process of $service" >&2; exit 1
+    fi
+    # Controls: the service's own process (running as jde) was read, and its environment
+    # names the credentials file, which holds a password the same grep finds.
+    awk -v program="$program" '/^== /{ours = index($0, program) > 0 && $3 == "jde"; next}
+        ours && /^JDE_ZENOH_CREDENTIALS=\/run\/jde\/credentials.env$/{found = 1}
+        END{exit !found}' <<<"$dump" || {
+        echo "verify.sh: $service: no $program process of user jde with JDE_ZENOH_CREDENTIALS" \
+            "in its environment (was /proc read?)" >&2; exit 1; }
+    file="$(compose exec -T "$service" sh -c \
+        'stat -c "%a %U" /run/jde/credentials.env; cat /run/jde/credentials.env')"
+    [[ "$(head -1 <<<"$file")" == "600 jde" ]] && grep -qF -f "$work/passwords" <<<"$file" || {
+        echo "verify.sh: $service: /run/jde/credentials.env is not jde's 0600 password file" >&2
+        exit 1; }
+done
+done_step "no password in any environment (${#services[@]} containers; each one's file holds it)"
+
+step "status"

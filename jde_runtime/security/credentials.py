@@ -2,11 +2,9 @@
 
 ``jde secrets DIR`` (:func:`create`) writes, in a directory of mode 0700:
 
-* ``<role>.env`` for every role: ``JDE_ZENOH_USER=<role>`` and ``JDE_ZENOH_PASSWORD=…``
-  (usable by ``source``/``set -a`` and as a Compose ``env_file``);
+* ``<role>.env`` for every role: ``JDE_ZENOH_USER=<role>`` and ``JDE_ZENOH_PASSWORD=…``, read
+  by path (``JDE_ZENOH_CREDENTIALS``; a Compose secret is the same file, docker/entrypoint.py);
 * ``users.txt``: the router's ``user:password`` dictionary (``JDE_ZENOH_USERS``);
-* ``router.env``: the same dictionary on one line (``JDE_ZENOH_USERS_DATA``), for a router in a
-  container, which cannot read a 0600 file of the host's user through a bind mount;
 * ``router.json5``: a complete ``zenohd`` configuration (user/password, the ACL of
   :mod:`jde_runtime.security.acl`, the message size limit) for those who run Eclipse's router.
 
@@ -29,7 +27,7 @@ from pathlib import Path
 from jde_runtime.security import acl
 from jde_runtime.wire.keys import check_name
 
-USERS_FILE, ROUTER_ENV, ROUTER_CONFIG = "users.txt", "router.env", "router.json5"
+USERS_FILE, ROUTER_CONFIG = "users.txt", "router.json5"
 
 
 class InsecureFile(ValueError):
@@ -84,7 +82,7 @@ life (root and the same user read it); a path to a private file says nothing."""
 
 def process_credentials() -> tuple[str | None, str | None]:
     """(user, password) of this process: from the file ``JDE_ZENOH_CREDENTIALS`` names, else
-    ``JDE_ZENOH_USER`` / ``JDE_ZENOH_PASSWORD`` (a user's shell, a container's env file)."""
+    ``JDE_ZENOH_USER`` / ``JDE_ZENOH_PASSWORD`` (a user's shell)."""
     path = os.environ.get(CREDENTIALS_ENV)
     if path:
         values = read_env_file(path)
@@ -156,8 +154,6 @@ def create(directory: str | os.PathLike[str], extra_schemas: tuple[str, ...] = (
                               f"JDE_ZENOH_USER={role}\nJDE_ZENOH_PASSWORD={passwords[role]}\n"))
     users = "".join(f"{role}:{passwords[role]}\n" for role in roles)
     written.append(_write(directory / USERS_FILE, users))
-    written.append(_write(directory / ROUTER_ENV, "JDE_ZENOH_USERS_DATA="
-                          + " ".join(f"{r}:{p}" for r, p in passwords.items()) + "\n"))
     zenohd = {
         "mode": "router",
         "listen": {"endpoints": ["tcp/0.0.0.0:7447"]},

@@ -4,9 +4,8 @@ the message size limit and TLS.
 Sources (each program's environment, or the flags of :func:`add_tls_arguments`):
 
 * ``JDE_ZENOH_USER`` / ``JDE_ZENOH_PASSWORD``: this process's role and password;
-* a router's users: ``JDE_ZENOH_USERS`` (a ``user:password`` file, mode 0600) or
-  ``JDE_ZENOH_USERS_DATA`` (the same pairs on one line, space separated: the form a container
-  gets through an env file). A router with users also enforces the ACL of
+* a router's users: ``JDE_ZENOH_USERS`` (a ``user:password`` file, mode 0600; never the
+  passwords themselves in an environment). A router with users also enforces the ACL of
   :mod:`jde_runtime.security.acl` for exactly those usernames (deny by default);
 * TLS (``tls/HOST:PORT`` endpoints): ``JDE_TLS_CA`` (the CA that signed the router's
   certificate; a router with ``JDE_TLS_MTLS=1`` also checks clients against it),
@@ -17,13 +16,10 @@ Sources (each program's environment, or the flags of :func:`add_tls_arguments`):
 from __future__ import annotations
 
 import argparse
-import atexit
 import base64
 import binascii
 import json
 import os
-import shutil
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -33,9 +29,6 @@ from jde_runtime.security import acl
 from jde_runtime.security.credentials import check_private, parse_users
 from jde_runtime.transport import limits
 from jde_runtime.wire.keys import Keys
-
-_private_dir: Path | None = None
-
 
 @dataclass(frozen=True)
 class TlsFiles:
@@ -85,14 +78,8 @@ def tls_from(args: argparse.Namespace | None = None) -> TlsFiles:
 
 
 def users_file_from_env() -> str | None:
-    """The router's users file: JDE_ZENOH_USERS, or JDE_ZENOH_USERS_DATA written privately."""
-    path = os.environ.get("JDE_ZENOH_USERS")
-    if path:
-        return path
-    data = os.environ.get("JDE_ZENOH_USERS_DATA", "").split()
-    if not data:
-        return None
-    return str(_private_file("users.txt", "".join(pair + "\n" for pair in data).encode()))
+    """The router's users file (JDE_ZENOH_USERS), if any."""
+    return os.environ.get("JDE_ZENOH_USERS") or None
 
 
 def apply(config: zenoh.Config, *, endpoint: str, host_router: bool, user: str | None,
@@ -162,17 +149,3 @@ def _base64_env(env: str) -> str | None:
     except (binascii.Error, ValueError):
         raise ValueError(f"{env} is not base64") from None
     return data
-
-
-def _private_file(name: str, data: bytes) -> Path:
-    """``data`` in a file of a per-process 0700 directory (removed at exit): Zenoh reads the
-    users dictionary from a path only."""
-    global _private_dir
-    if _private_dir is None:
-        _private_dir = Path(tempfile.mkdtemp(prefix="jde-secrets-"))
-        atexit.register(shutil.rmtree, _private_dir, True)
-    path = _private_dir / name
-    descriptor = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
-    with os.fdopen(descriptor, "wb") as handle:
-        handle.write(data)
-    return path
