@@ -1,7 +1,7 @@
 """``jde secrets DIR``: one credential per role, the router's users and its ACL.
 
-Writes DIR (mode 0700) with ``<role>.env`` for every role, ``users.txt`` and ``router.json5`` (see :mod:`jde_runtime.security.credentials`). Then ``jde up --secrets DIR`` runs
-every
+Writes DIR (mode 0700) with ``<role>.env`` for every role, ``users.txt`` and ``router.json5``
+(see :mod:`jde_runtime.security.credentials`). Then ``jde up --secrets DIR`` runs every
 process under its own role, and ``docker compose`` takes the same files as its secrets.
 
 Exit status: 0 written, 2 bad input (nothing written).

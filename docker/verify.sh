@@ -177,11 +177,16 @@ for service in "${services[@]}"; do
         sim) program=jde-sim ;;
         *) program=jde-schema ;;
     esac
-    # Each process of the container but this shell: "== PID OWNER CMDLINE", then its environ.
-    dump="$(compose exec -T "$service" sh -c 'for p in /proc/[0-9]*; do
-        [ "${p#/proc/}" = $$ ] && continue
-        printf "== %s %s %s\n" "${p#/proc/}" "$(stat -c %U "$p")" "$(tr "\0" " " <"$p/cmdline")"
-        tr "\0" "\n" <"$p/environ"; echo; done 2>/dev/null')"
+    # Each process of the container but this shell: "== PID OWNER CMDLINE", then its environ,
+    # read once as root and once as jde: without CAP_SYS_PTRACE (not granted by the engines)
+    # root cannot read the environ of jde's processes, only of its own.
+    dump="$(for user in root jde; do
+        compose exec -T --user "$user" "$service" sh -c 'for p in /proc/[0-9]*; do
+            [ "${p#/proc/}" = $$ ] && continue
+            printf "== %s %s %s\n" "${p#/proc/}" "$(stat -c %U "$p")" \
+                "$(tr "\0" " " <"$p/cmdline")"
+            tr "\0" "\n" <"$p/environ"; echo; done 2>/dev/null'
+    done)"
     if grep -qF -f "$work/passwords" <<<"$dump"; then
         echo "verify.sh: a password is in the environment of a process of $service" >&2; exit 1
     fi
@@ -192,7 +197,7 @@ for service in "${services[@]}"; do
         END{exit !found}' <<<"$dump" || {
         echo "verify.sh: $service: no $program process of user jde with JDE_ZENOH_CREDENTIALS" \
             "in its environment (was /proc read?)" >&2; exit 1; }
-    file="$(compose exec -T "$service" sh -c \
+    file="$(compose exec -T --user jde "$service" sh -c \
         'stat -c "%a %U" /run/jde/credentials.env; cat /run/jde/credentials.env')"
     [[ "$(head -1 <<<"$file")" == "600 jde" ]] && grep -qF -f "$work/passwords" <<<"$file" || {
         echo "verify.sh: $service: /run/jde/credentials.env is not jde's 0600 password file" >&2
@@ -214,11 +219,16 @@ for service in "${services[@]}"; do
         sim) program=jde-sim ;;
         *) program=jde-schema ;;
     esac
-    # Each process of the container but this shell: "== PID OWNER CMDLINE", then its environ.
-    dump="$(compose exec -T "$service" sh -c 'for p in /proc/[0-9]*; do
-        [ "${p#/proc/}" = $$ ] && continue
-        printf "== %s %s %s\n" "${p#/proc/}" "$(stat -c %U "$p")" "$(tr "\0" " " <"$p/cmdline")"
-        tr "\0" "\n" <"$p/environ"; echo; done 2>/dev/null')"
+    # Each process of the container but this shell: "== PID OWNER CMDLINE", then its environ,
+    # read once as root and once as jde: without CAP_SYS_PTRACE (not granted by the engines)
+    # root cannot read the environ of jde's processes, only of its own.
+    dump="$(for user in root jde; do
+        compose exec -T --user "$user" "$service" sh -c 'for p in /proc/[0-9]*; do
+            [ "${p#/proc/}" = $$ ] && continue
+            printf "== %s %s %s\n" "${p#/proc/}" "$(stat -c %U "$p")" \
+                "$(tr "\0" " " <"$p/cmdline")"
+            tr "\0" "\n" <"$p/environ"; echo; done 2>/dev/null'
+    done)"
     if grep -qF -f "$work/passwords" <<<"$dump"; then
         echo "verify.sh: a password is in the environment of a process of $service" >&2; exit 1
     fi
@@ -229,7 +239,7 @@ for service in "${services[@]}"; do
         END{exit !found}' <<<"$dump" || {
         echo "verify.sh: $service: no $program process of user jde with JDE_ZENOH_CREDENTIALS" \
             "in its environment (was /proc read?)" >&2; exit 1; }
-    file="$(compose exec -T "$service" sh -c \
+    file="$(compose exec -T --user jde "$service" sh -c \
         'stat -c "%a %U" /run/jde/credentials.env; cat /run/jde/credentials.env')"
     [[ "$(head -1 <<<"$file")" == "600 jde" ]] && grep -qF -f "$work/passwords" <<<"$file" || {
         echo "verify.sh: $service: /run/jde/credentials.env is not jde's 0600 password file" >&2

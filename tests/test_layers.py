@@ -235,9 +235,10 @@ def test_compose_runs_the_processes_of_jde_up():
                                                         "--robot", "robot")]
         if spec.name in SCHEMAS:
             assert command[1:] == stack_args, spec.name
-            # Secure by default: each schema connects with its own role's credentials.
-            assert "${JDE_SECRETS:-./secrets}/" + f"{spec.name}.env" in compose[
-                spec.name]["env_file"], spec.name
+            # Secure by default: each schema connects with its own role's credentials
+            # (tests/test_compose_secrets.py: how they reach it).
+            assert {"source": spec.name, "target": "credentials.env"} in compose[
+                spec.name]["secrets"], spec.name
         else:
             assert set(stack_args) <= set(command[1:]), spec.name
 

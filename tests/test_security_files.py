@@ -41,8 +41,7 @@ def secrets(tmp_path: Path) -> Path:
 def test_jde_secrets_writes_private_files_per_role(secrets: Path):
     assert secrets.stat().st_mode & 0o777 == 0o700
     names = {p.name for p in secrets.iterdir()}
-    assert {f"{role}.env" for role in acl.roles()} | {"users.txt", "router.env",
-                                                     "router.json5"} == names
+    assert {f"{role}.env" for role in acl.roles()} | {"users.txt", "router.json5"} == names
     for path in secrets.iterdir():
         assert path.stat().st_mode & 0o777 == 0o600, path.name
     passwords = {role: role_environment(secrets, role)["JDE_ZENOH_PASSWORD"]

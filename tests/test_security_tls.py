@@ -112,12 +112,12 @@ def test_mutual_tls_requires_a_client_certificate(certs: Path, tmp_path: Path):
         stack.close()
 
 
-def test_compose_router_takes_users_and_certificates_from_env_files(certs: Path,
-                                                                    tmp_path: Path):
-    """docker/router.py as the Compose file runs it: users and TLS files as env data."""
+def test_compose_router_takes_users_by_file_and_certificates_as_env_data(certs: Path,
+                                                                         tmp_path: Path):
+    """docker/router.py as the Compose file runs it: the users file by path, TLS as env data."""
     stack = SecureStack(tmp_path, scheme="tls")
     try:
-        env = {**read_env_file(stack.secrets / "router.env"),
+        env = {"JDE_ZENOH_USERS": str(stack.secrets / "users.txt"),
                **read_env_file(certs / "router.env")}
         stack.processes.start("router", "docker.router", "--router", stack.endpoint, env=env)
         ca_data = read_env_file(certs / "client.env")["JDE_TLS_CA_DATA"]

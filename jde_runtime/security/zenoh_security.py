@@ -21,7 +21,6 @@ import binascii
 import json
 import os
 from dataclasses import dataclass
-from pathlib import Path
 
 import zenoh
 
@@ -29,6 +28,7 @@ from jde_runtime.security import acl
 from jde_runtime.security.credentials import check_private, parse_users
 from jde_runtime.transport import limits
 from jde_runtime.wire.keys import Keys
+
 
 @dataclass(frozen=True)
 class TlsFiles:
