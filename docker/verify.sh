@@ -207,44 +207,4 @@ done_step "no password in any environment (${#services[@]} containers; each one'
 
 step "status"
 as_role observer timeout 30 "${ctl[@]}" status --router "$router" || true
-done_step "no password in the environment of any container process"
-# Every generated password, as fixed strings for grep (in the private work directory).
-grep -h '^JDE_ZENOH_PASSWORD=' "$work"/secrets/*.env | cut -d= -f2- >"$work/passwords"
-(( $(wc -l <"$work/passwords") >= ${#services[@]} )) || {
-    echo "verify.sh: fewer passwords in the secrets than services" >&2; exit 1; }
-for service in "${services[@]}"; do
-    case "$service" in
-        router) program=router.py ;;
-        runtime) program=jde-runtime ;;
-        sim) program=jde-sim ;;
-        *) program=jde-schema ;;
-    esac
-    # Each process of the container but this shell: "== PID OWNER CMDLINE", then its environ,
-    # read once as root and once as jde: without CAP_SYS_PTRACE (not granted by the engines)
-    # root cannot read the environ of jde's processes, only of its own.
-    dump="$(for user in root jde; do
-        compose exec -T --user "$user" "$service" sh -c 'for p in /proc/[0-9]*; do
-            [ "${p#/proc/}" = $$ ] && continue
-            printf "== %s %s %s\n" "${p#/proc/}" "$(stat -c %U "$p")" \
-                "$(tr "\0" " " <"$p/cmdline")"
-            tr "\0" "\n" <"$p/environ"; echo; done 2>/dev/null'
-    done)"
-    if grep -qF -f "$work/passwords" <<<"$dump"; then
-        echo "verify.sh: a password is in the environment of a process of $service" >&2; exit 1
-    fi
-    # Controls: the service's own process (running as jde) was read, and its environment
-    # names the credentials file, which holds a password the same grep finds.
-    awk -v program="$program" '/^== /{ours = index($0, program) > 0 && $3 == "jde"; next}
-        ours && /^JDE_ZENOH_CREDENTIALS=\/run\/jde\/credentials.env$/{found = 1}
-        END{exit !found}' <<<"$dump" || {
-        echo "verify.sh: $service: no $program process of user jde with JDE_ZENOH_CREDENTIALS" \
-            "in its environment (was /proc read?)" >&2; exit 1; }
-    file="$(compose exec -T --user jde "$service" sh -c \
-        'stat -c "%a %U" /run/jde/credentials.env; cat /run/jde/credentials.env')"
-    [[ "$(head -1 <<<"$file")" == "600 jde" ]] && grep -qF -f "$work/passwords" <<<"$file" || {
-        echo "verify.sh: $service: /run/jde/credentials.env is not jde's 0600 password file" >&2
-        exit 1; }
-done
-done_step "no password in any environment (${#services[@]} containers; each one's file holds it)"
-
-step "status"
+done_step "status"
