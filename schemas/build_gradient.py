@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from jde_runtime.config.settings import SettingsOf
 from jde_runtime.core.schema import Schema
 from jde_runtime.core.states import SchemaKind
 from jde_runtime.wire.codec import pack_array
@@ -66,10 +67,7 @@ class BuildGradient(Schema):
     kind = SchemaKind.PERCEPTIVE
     node = "build-gradient"
 
-    @property
-    def settings(self) -> BuildGradientSettings:
-        """This schema's parameters, typed (modulations included)."""
-        return BuildGradientSettings.of(self.params)
+    settings = SettingsOf(BuildGradientSettings)
 
     def setup(self) -> None:
         planner_params(self.params)  # a bad parameter shows at start, not later

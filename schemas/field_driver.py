@@ -4,6 +4,7 @@ velocity; no field for the current goal yet → brake; otherwise the subclass's 
 
 from __future__ import annotations
 
+from jde_runtime.config.settings import SettingsOf
 from jde_runtime.core.schema import Schema
 from navigation import lookahead, vicinity
 from navigation.follow import brake
@@ -15,10 +16,7 @@ from schemas.navigation_parameters import DriverInputs
 class FieldDriver(Schema):
     """Subclasses implement :meth:`fresh_inputs` and :meth:`drive`."""
 
-    @property
-    def settings(self) -> DriverInputs:
-        """This schema's parameters, typed (modulations included)."""
-        return DriverInputs.of(self.params)
+    settings = SettingsOf(DriverInputs)
 
     def setup(self) -> None:
         vicinity.warm_up()  # the first iteration must not wait for numba

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from jde_runtime.config.settings import SettingsOf
 from navigation.follow import follow_gradient
 from schemas.body import follow_params
 from schemas.field_driver import FieldDriver
@@ -16,10 +17,7 @@ from schemas.navigation_parameters import FollowGradientSettings
 class FollowGradient(FieldDriver):
     node = "follow-gradient"
 
-    @property
-    def settings(self) -> FollowGradientSettings:
-        """This schema's parameters, typed (modulations included)."""
-        return FollowGradientSettings.of(self.params)
+    settings = SettingsOf(FollowGradientSettings)
 
     def setup(self) -> None:
         super().setup()

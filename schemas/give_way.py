@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from jde_runtime.config.settings import SettingsOf
 from jde_runtime.core.states import SchemaState
 from navigation.echo_filter import to_world
 from navigation.follow import field_direction
@@ -33,10 +34,7 @@ ECHO_CELL = 0.05  # m: static echoes are thinned to one per cell of this size
 class GiveWay(FieldDriver):
     node = "give-way"
 
-    @property
-    def settings(self) -> GiveWaySettings:
-        """This schema's parameters, typed (modulations included)."""
-        return GiveWaySettings.of(self.params)
+    settings = SettingsOf(GiveWaySettings)
 
     def setup(self) -> None:
         super().setup()

@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from jde_runtime.config.settings import SettingsOf
 from jde_runtime.core.schema import Schema
 from jde_runtime.core.states import SchemaState
 from jde_runtime.wire.runtime_messages import Clock
@@ -132,10 +133,7 @@ def failure_reason(status: str) -> str:
 class Navigation(Schema):
     node = "navigation"
 
-    @property
-    def settings(self) -> NavigationSettings:
-        """This schema's parameters, typed (modulations included)."""
-        return NavigationSettings.of(self.params)
+    settings = SettingsOf(NavigationSettings)
 
     def setup(self) -> None:
         keys = self.ctx.keys

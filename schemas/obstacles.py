@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from jde_runtime.config.settings import SettingsOf
 from jde_runtime.core.schema import Schema
 from jde_runtime.core.states import SchemaKind
 from navigation._params import from_mapping
@@ -51,10 +52,7 @@ class Obstacles(Schema):
     kind = SchemaKind.PERCEPTIVE
     node = "obstacles"
 
-    @property
-    def settings(self) -> ObstaclesSettings:
-        """This schema's parameters, typed (modulations included)."""
-        return ObstaclesSettings.of(self.params)
+    settings = SettingsOf(ObstaclesSettings)
 
     def setup(self) -> None:
         warm_evidence()  # the first iterations must not wait for numba

@@ -15,6 +15,7 @@ import math
 from typing import Any
 
 from jde_runtime.config.robot_body import RobotSpec
+from jde_runtime.config.settings import SettingsOf
 from navigation._params import from_mapping
 from navigation.follow import field_direction
 from navigation.grid import sample
@@ -31,10 +32,7 @@ BEHIND = 0.15  # m behind the body's middle where the field must be finite to ba
 class Recovery(FieldDriver):
     node = "recovery"
 
-    @property
-    def settings(self) -> RecoverySettings:
-        """This schema's parameters, typed (modulations included)."""
-        return RecoverySettings.of(self.params)
+    settings = SettingsOf(RecoverySettings)
 
     def setup(self) -> None:
         super().setup()

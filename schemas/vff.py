@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from jde_runtime.config.robot_body import RobotSpec
+from jde_runtime.config.settings import SettingsOf
 from jde_runtime.core.states import SchemaState
 from navigation.echo_filter import unexplained
 from navigation.echo_filter import warm_up as warm_echo_filter
@@ -43,10 +44,7 @@ IN_PLACE = 0.05  # m/s: slower than this a command turns the robot in place
 class VFF(FieldDriver):
     node = "vff"
 
-    @property
-    def settings(self) -> VffSettings:
-        """This schema's parameters, typed (modulations included)."""
-        return VffSettings.of(self.params)
+    settings = SettingsOf(VffSettings)
 
     def setup(self) -> None:
         super().setup()

@@ -27,7 +27,7 @@ import math
 import types
 import typing
 from dataclasses import dataclass
-from typing import Any, TypeVar
+from typing import Any, Generic, Protocol, TypeVar, overload
 
 META = "jde.param"  # the field metadata key of a declaration
 
@@ -153,6 +153,40 @@ class Settings:
 
 
 _LAST: dict[type, tuple[dict[str, Any], Settings]] = {}  # class → (parameters, settings)
+
+S_co = TypeVar("S_co", bound=Settings, covariant=True)  # a subclass may narrow its settings
+
+
+class HasParams(Protocol):
+    """What :class:`SettingsOf` reads: a schema's current parameters."""
+
+    @property
+    def params(self) -> typing.Mapping[str, Any]: ...
+
+
+class SettingsOf(Generic[S_co]):
+    """A schema's parameters, typed (modulations included), as a class attribute::
+
+        class FollowGradient(FieldDriver):
+            settings = SettingsOf(FollowGradientSettings)
+
+    ``self.settings`` is then ``FollowGradientSettings.of(self.params)``, and a type checker
+    sees it as a ``FollowGradientSettings`` (a subclass may narrow its parent's class)."""
+
+    def __init__(self, kind: type[S_co]) -> None:
+        self.kind = kind
+
+    @overload
+    def __get__(self, schema: None, owner: type | None = None) -> SettingsOf[S_co]: ...
+
+    @overload
+    def __get__(self, schema: HasParams, owner: type | None = None) -> S_co: ...
+
+    def __get__(self, schema: HasParams | None,
+                owner: type | None = None) -> SettingsOf[S_co] | S_co:
+        if schema is None:
+            return self
+        return self.kind.of(schema.params)
 
 
 @functools.cache
