@@ -25,20 +25,16 @@ map (feedback: distance left, speed, who drives), and each goal ends with one Go
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
-from dataclasses import dataclass
 from typing import Any
-
-import numpy as np
 
 from jde_runtime.config.settings import SettingsOf
 from jde_runtime.core.schema import Schema
 from jde_runtime.core.states import SchemaState
 from jde_runtime.wire.runtime_messages import Clock
 from maps import OccupancyMap
-from navigation.grid import inside, path_length, world_to_cell
+from navigation.grid import path_length
 from robot_interface.messages import OccupancyGrid, Pose
 from schemas.field_input import Field
 from schemas.navigation_messages import (
@@ -51,10 +47,10 @@ from schemas.navigation_messages import (
     NavigationPhase,
     NavigationStatus,
     RunTrace,
-    run_result,
 )
 from schemas.navigation_parameters import NavigationSettings
-from schemas.trace import TraceRecorder, write_trace
+from schemas.navigation_run import Run, distance_left
+from schemas.trace import write_trace
 
 GOAL_PARAMS = ("goal_x", "goal_y", "goal_id")
 DONE = (NavigationPhase.ARRIVED, NavigationPhase.FAILED)
@@ -65,41 +61,6 @@ REWAKE_S = 1.0  # s sim time before a wake request that did not take effect is r
 DRIVER_REWAKE_S = 0.2  # s sim time: the same for a driver, which the robot waits for
 
 
-@dataclass
-class Run:
-    """One goal, from its modulation to its outcome and trace."""
-
-    goal_id: int
-    goal: tuple[float, float]  # m, world
-    started: float  # s sim time
-    name: str = ""  # the goal's uuid, from its GoalRequest ("" until heard)
-    phase: NavigationPhase = NavigationPhase.PLANNING
-    reason: str = FailureReason.NONE
-    accepted: bool = False  # the goal passed its checks on the map (it is not rejected)
-    message: str = ""
-    ended: float | None = None  # s sim time of the outcome
-    map_failures: int = 0
-    map_checked: bool = False
-    planner_asked: float | None = None  # s sim time of the last wake of the planner
-    drivers_asked: float | None = None  # s sim time drivers found asleep were last woken
-    gradient: GradientField | None = None  # the planner's reply for this goal
-    field: Field | None = None  # decoded, when the reply is ok
-    route_m: float = 0.0  # m, the reference route of the first field (scores and SPL)
-    sensed_at: float | None = None  # s sim time the planner was woken to track sensed cells
-    best_distance: float = math.inf  # m, lowest distance_left by steps of stuck_progress
-    best_at: float = 0.0  # s sim time
-    recorder: TraceRecorder = dataclasses.field(default_factory=TraceRecorder)
-    written: bool = False
-    fields_seen: int = 0  # planner outputs heard before this plan was asked for (stale ones)
-    earlier_s: float = 0.0  # s sim time spent on this goal in earlier simulations
-    # Building the field costs wall time, whatever the sim rate: its timeout is in wall time.
-    planning_since: float = dataclasses.field(default_factory=time.monotonic)
-
-    def elapsed(self, now: float) -> float:
-        """s sim time on this goal so far (over every simulation it lived through)."""
-        return self.earlier_s + max(0.0, now - self.started)
-
-
 def goal_problem(grid: OccupancyGrid, goal: tuple[float, float]) -> str:
     """A failure reason when the goal is outside the map or on a blocked (occupied or
     unknown) cell, else "". The robot radius is Build-Gradient's business."""
@@ -108,21 +69,6 @@ def goal_problem(grid: OccupancyGrid, goal: tuple[float, float]) -> str:
     if not (math.isfinite(x) and math.isfinite(y)) or not occupancy.contains(x, y):
         return "goal_outside_map"
     return "goal_in_obstacle" if occupancy.blocked(x, y) else ""
-
-
-def distance_left(known: Field | None, x: float, y: float, goal: tuple[float, float]) -> float:
-    """m to the goal along the target field at (x, y) (the nearest finite value of the 5×5
-    vicinity when the robot's cell is impassable), else the straight-line distance."""
-    straight = math.hypot(goal[0] - x, goal[1] - y)
-    if known is None:
-        return straight
-    row, col = world_to_cell(x, y, known.resolution, known.origin)
-    target = known.target
-    if inside(target.shape, row, col) and math.isfinite(target[row, col]):
-        return float(target[row, col])
-    window = target[max(0, row - 2):max(0, row + 3), max(0, col - 2):max(0, col + 3)]
-    finite = window[np.isfinite(window)]
-    return float(finite.min()) if finite.size else straight
 
 
 def failure_reason(status: str) -> str:
@@ -400,10 +346,7 @@ class Navigation(Schema):
         run.ended = self.ctx.now()
         self.ctx.log.info("goal %d: %s %s %s", run.goal_id, phase, reason, message)
         self._name(run)
-        self._results.append(GoalResult(
-            goal=run.name, goal_id=run.goal_id, result=run_result(phase, reason).value,
-            reason=reason, message=message[:1000], elapsed_s=run.elapsed(run.ended),
-            stamp=run.ended))
+        self._results.append(run.result())
 
     def _settled(self, run: Run, pose: Pose | None, now: float) -> bool:
         """The robot has stopped after the outcome (so the trace shows any overshoot)."""
@@ -436,18 +379,7 @@ class Navigation(Schema):
         if run is None:
             status = NavigationStatus(stamp=now, speed=pose.v if pose else 0.0)
         else:
-            left = -1.0
-            if pose is not None:
-                left = 0.0 if run.phase is NavigationPhase.ARRIVED else distance_left(
-                    run.field, pose.x, pose.y, run.goal)
-            end = run.ended if run.ended is not None else now
-            status = NavigationStatus(
-                goal_id=run.goal_id, goal=run.name, accepted=run.accepted, phase=run.phase,
-                reason=run.reason,
-                message=run.message[:1000], goal_x=run.goal[0], goal_y=run.goal[1],
-                distance_left=left, speed=pose.v if pose else 0.0,
-                in_control=self._in_control(), stamp=now,
-                elapsed_s=run.elapsed(end), route_m=run.route_m)
+            status = run.status(pose, now, self._in_control())
         self.ctx.publish(self._status_key, status)
         self._send_results()
 

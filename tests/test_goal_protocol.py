@@ -18,8 +18,8 @@ from operator_tools.goal_follower import (
     new_goal,
     new_goal_id,
 )
-from schemas.navigation_declarations import MAX_GOAL_ID
 from schemas.navigation_messages import GoalRequest, GoalResult, NavigationStatus, goal_tag
+from schemas.navigation_parameters import MAX_GOAL_ID
 
 IDS_PER_PROCESS = 20_000
 PROCESSES = 4
