@@ -18,6 +18,7 @@ import queue
 import threading
 import time
 import uuid
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import zenoh
@@ -222,17 +223,17 @@ class GoalFollower:
         return run
 
     def _on_status(self, status: NavigationStatus) -> None:
-        with self._lock:
-            for run in self._runs:
-                with run._lock:
-                    run.feed(run.tracker.on_status(status))
-            self._runs = [run for run in self._runs if run.outcome is None]
+        self._feed(lambda tracker: tracker.on_status(status))
 
     def _on_result(self, result: GoalResult) -> None:
+        self._feed(lambda tracker: tracker.on_result(result))
+
+    def _feed(self, events_of: Callable[[GoalTracker], list[GoalEvent]]) -> None:
+        """Each followed run's events of one message; the runs that ended are let go."""
         with self._lock:
             for run in self._runs:
                 with run._lock:
-                    run.feed(run.tracker.on_result(result))
+                    run.feed(events_of(run.tracker))
             self._runs = [run for run in self._runs if run.outcome is None]
 
     def close(self) -> None:

@@ -49,12 +49,14 @@ GIVE_UP_DEATHS = 5  # deaths within GIVE_UP_WINDOW_S after which it is not resta
 GIVE_UP_WINDOW_S = 60.0
 
 
-def stop_processes(started: list[subprocess.Popen[bytes]], grace_s: float = 5.0) -> None:
-    """SIGTERM every process still running (newest first), then SIGKILL those still there
-    after ``grace_s``: nothing started outlives it."""
+def stop_processes(started: list[subprocess.Popen[bytes]], grace_s: float = 5.0,
+                   sig: signal.Signals = signal.SIGTERM) -> None:
+    """``sig`` (SIGTERM; SIGINT for a process that stops its own children on it) to every
+    process still running (newest first), then SIGKILL those still there after ``grace_s``:
+    nothing started outlives it."""
     for process in reversed(started):
         if process.poll() is None:
-            process.send_signal(signal.SIGTERM)
+            process.send_signal(sig)
     deadline = time.monotonic() + grace_s
     for process in started:
         try:

@@ -38,6 +38,7 @@ from maps import load_map  # noqa: E402
 from robot_interface.messages import LaserScan, OccupancyGrid, Pose  # noqa: E402
 from ros2_bridge import conversions as conv  # noqa: E402
 from schemas.navigation_messages import NavigationStatus  # noqa: E402
+from supervisor.supervision import stop_processes  # noqa: E402
 from tests.conftest import Processes, wait_until  # noqa: E402
 from tests.ros2_rig import latched, next_domain, reliable, ros_env, ros_node  # noqa: E402
 
@@ -209,12 +210,7 @@ def test_a_goal_from_rclpy_drives_the_stack_to_arrival(tmp_path: Path, robot: st
         finally:
             session.close()
     finally:
-        up.send_signal(signal.SIGINT)
-        try:
-            up.wait(30)
-        except subprocess.TimeoutExpired:
-            up.kill()
-            up.wait(5)
+        stop_processes([up], 30.0, signal.SIGINT)
 
 
 def test_the_tf_messages_when_tf2_msgs_is_there():

@@ -5,6 +5,7 @@ SIGKILLed, when /scan goes silent and when the bridge is stopped."""
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import math
 import signal
@@ -47,6 +48,27 @@ def start_bridge(processes: Processes, domain: int, *args: str):
 
 def driving(fake: FakeRobot, since: float) -> bool:
     return any(v != 0.0 for _t, v, _w in fake.cmd.since(since))
+
+
+@contextlib.contextmanager
+def robot_on_bridge(domain: int, keys: Keys, latest: Latest,
+                    commands: Runtime) -> Iterator[FakeRobot]:
+    """The fake ROS robot, once the bridge publishes its laser to the stack; ``commands``
+    (the stack's motor commands) closed after."""
+    try:
+        with ros_node(domain) as node:
+            fake = FakeRobot(node)
+            wait_until(lambda: keys.laser in latest.values, START_S, what="the bridge")
+            yield fake
+    finally:
+        commands.close()
+
+
+def start_driving(fake: FakeRobot, commands: Runtime, timeout: float = 20.0) -> None:
+    """Send the commands until the robot drives."""
+    commands.sending.set()
+    began = time.monotonic()
+    wait_until(lambda: driving(fake, began), timeout, what="driving")
 
 
 def test_driver_topics_become_the_stack_robot(processes: Processes, domain: int,
@@ -108,33 +130,28 @@ def test_commands_reach_cmd_vel_and_stop_when_held_or_the_lease_runs_out(
     keys = Keys(robot)
     start_bridge(processes, domain)
     runtime = Runtime(client, keys)
-    try:
-        with ros_node(domain) as node:
-            fake = FakeRobot(node)
-            wait_until(lambda: keys.laser in latest.values, START_S, what="the bridge")
-            runtime.command = (5.0, -9.0)  # beyond the robot's 2 m/s and 3 rad/s
-            runtime.sending.set()
-            began = time.monotonic()
-            wait_until(lambda: driving(fake, began), 20.0, what="a Twist from the stack")
-            _t, v, w = next(item for item in fake.cmd.since(began) if item[1] != 0.0)
-            assert (v, w) == (2.0, -3.0)
-            # The runtime holds the motors (its own stop): forwarded at once, not at the lease.
-            runtime.command = (0.0, 0.0)
-            held = time.monotonic()
-            wait_until(lambda: fake.cmd.first_stop_after(held), 5.0, what="the runtime's stop")
-            assert fake.cmd.first_stop_after(held) - held < LEASE_S
-            runtime.command = (0.4, 0.2)
-            resumed = time.monotonic()
-            wait_until(lambda: driving(fake, resumed), 5.0, what="driving again")
-            runtime.sending.clear()
-            stopped = time.monotonic()
-            wait_until(lambda: fake.cmd.first_stop_after(stopped), 5.0, what="a zero Twist")
-            assert fake.cmd.first_stop_after(stopped) - stopped <= LEASE_S + TICK_S + SLACK_S
-            time.sleep(LEASE_S)
-            last = fake.cmd.since(stopped)[-1]
-            assert last[1:] == (0.0, 0.0)
-    finally:
-        runtime.close()
+    with robot_on_bridge(domain, keys, latest, runtime) as fake:
+        runtime.command = (5.0, -9.0)  # beyond the robot's 2 m/s and 3 rad/s
+        runtime.sending.set()
+        began = time.monotonic()
+        wait_until(lambda: driving(fake, began), 20.0, what="a Twist from the stack")
+        _t, v, w = next(item for item in fake.cmd.since(began) if item[1] != 0.0)
+        assert (v, w) == (2.0, -3.0)
+        # The runtime holds the motors (its own stop): forwarded at once, not at the lease.
+        runtime.command = (0.0, 0.0)
+        held = time.monotonic()
+        wait_until(lambda: fake.cmd.first_stop_after(held), 5.0, what="the runtime's stop")
+        assert fake.cmd.first_stop_after(held) - held < LEASE_S
+        runtime.command = (0.4, 0.2)
+        resumed = time.monotonic()
+        wait_until(lambda: driving(fake, resumed), 5.0, what="driving again")
+        runtime.sending.clear()
+        stopped = time.monotonic()
+        wait_until(lambda: fake.cmd.first_stop_after(stopped), 5.0, what="a zero Twist")
+        assert fake.cmd.first_stop_after(stopped) - stopped <= LEASE_S + TICK_S + SLACK_S
+        time.sleep(LEASE_S)
+        last = fake.cmd.since(stopped)[-1]
+        assert last[1:] == (0.0, 0.0)
     assert "robot held still: no motor command" in processes.log("ros2")
 
 
@@ -146,22 +163,15 @@ def test_a_sigkilled_runtime_stops_the_robot(processes: Processes, domain: int,
                                       "--external-router")
     start_bridge(processes, domain)
     commands = Runtime(client, keys, token=False)  # the real runtime holds the token
-    try:
-        with ros_node(domain) as node:
-            fake = FakeRobot(node)
-            wait_until(lambda: keys.laser in latest.values, START_S, what="the bridge")
-            commands.sending.set()
-            began = time.monotonic()
-            wait_until(lambda: driving(fake, began), 30.0, what="driving with a runtime")
-            runtime_process.send_signal(signal.SIGKILL)
-            killed = time.monotonic()
-            wait_until(lambda: fake.cmd.first_stop_after(killed), 5.0, what="a zero Twist")
-            assert fake.cmd.first_stop_after(killed) - killed <= LEASE_S + SLACK_S
-            time.sleep(0.5)  # commands still come (on a dead runtime's key): held
-            after = fake.cmd.since(fake.cmd.first_stop_after(killed))
-            assert len(after) >= 2 and all(v == 0.0 and w == 0.0 for _t, v, w in after)
-    finally:
-        commands.close()
+    with robot_on_bridge(domain, keys, latest, commands) as fake:
+        start_driving(fake, commands, 30.0)  # through the real runtime
+        runtime_process.send_signal(signal.SIGKILL)
+        killed = time.monotonic()
+        wait_until(lambda: fake.cmd.first_stop_after(killed), 5.0, what="a zero Twist")
+        assert fake.cmd.first_stop_after(killed) - killed <= LEASE_S + SLACK_S
+        time.sleep(0.5)  # commands still come (on a dead runtime's key): held
+        after = fake.cmd.since(fake.cmd.first_stop_after(killed))
+        assert len(after) >= 2 and all(v == 0.0 and w == 0.0 for _t, v, w in after)
     assert "robot held still: the runtime is not running" in processes.log("ros2")
 
 
@@ -171,25 +181,18 @@ def test_a_silent_scan_holds_the_robot_until_it_speaks_again(
     keys = Keys(robot)
     start_bridge(processes, domain)
     runtime = Runtime(client, keys)
-    try:
-        with ros_node(domain) as node:
-            fake = FakeRobot(node)
-            wait_until(lambda: keys.laser in latest.values, START_S, what="the bridge")
-            runtime.sending.set()
-            began = time.monotonic()
-            wait_until(lambda: driving(fake, began), 20.0, what="driving")
-            fake.scanning = False
-            silent = time.monotonic()
-            wait_until(lambda: fake.cmd.first_stop_after(silent), 5.0, what="a zero Twist")
-            assert fake.cmd.first_stop_after(silent) - silent <= INPUTS_S + TICK_S + SLACK_S
-            time.sleep(0.5)
-            after = fake.cmd.since(fake.cmd.first_stop_after(silent))
-            assert len(after) >= 3 and all(v == 0.0 for _t, v, _w in after)
-            fake.scanning = True  # the positive control: it drives again
-            resumed = time.monotonic()
-            wait_until(lambda: driving(fake, resumed), 5.0, what="driving again")
-    finally:
-        runtime.close()
+    with robot_on_bridge(domain, keys, latest, runtime) as fake:
+        start_driving(fake, runtime)
+        fake.scanning = False
+        silent = time.monotonic()
+        wait_until(lambda: fake.cmd.first_stop_after(silent), 5.0, what="a zero Twist")
+        assert fake.cmd.first_stop_after(silent) - silent <= INPUTS_S + TICK_S + SLACK_S
+        time.sleep(0.5)
+        after = fake.cmd.since(fake.cmd.first_stop_after(silent))
+        assert len(after) >= 3 and all(v == 0.0 for _t, v, _w in after)
+        fake.scanning = True  # the positive control: it drives again
+        resumed = time.monotonic()
+        wait_until(lambda: driving(fake, resumed), 5.0, what="driving again")
     log = processes.log("ros2")
     assert "robot held still: the laser is silent" in log and "driven by the stack" in log
 
@@ -200,21 +203,14 @@ def test_stopping_the_bridge_sends_a_zero_twist(processes: Processes, domain: in
     keys = Keys(robot)
     bridge = start_bridge(processes, domain)
     runtime = Runtime(client, keys)
-    try:
-        with ros_node(domain) as node:
-            fake = FakeRobot(node)
-            wait_until(lambda: keys.laser in latest.values, START_S, what="the bridge")
-            runtime.sending.set()
-            began = time.monotonic()
-            wait_until(lambda: driving(fake, began), 20.0, what="driving")
-            bridge.send_signal(signal.SIGTERM)
-            stopped = time.monotonic()
-            assert bridge.wait(10.0) == 0
-            stop = wait_until(lambda: fake.cmd.first_stop_after(stopped), 3.0,
-                              what="the bridge's last zero Twist")
-            assert stop - stopped <= LEASE_S + SLACK_S
-    finally:
-        runtime.close()
+    with robot_on_bridge(domain, keys, latest, runtime) as fake:
+        start_driving(fake, runtime)
+        bridge.send_signal(signal.SIGTERM)
+        stopped = time.monotonic()
+        assert bridge.wait(10.0) == 0
+        stop = wait_until(lambda: fake.cmd.first_stop_after(stopped), 3.0,
+                          what="the bridge's last zero Twist")
+        assert stop - stopped <= LEASE_S + SLACK_S
     assert "robot stopped: the bridge is stopping" in processes.log("ros2")
 
 

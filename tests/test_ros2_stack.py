@@ -164,10 +164,6 @@ def test_the_driven_ros2_robot_is_stopped_within_the_lease(tmp_path: Path, robot
             lambda: stop_after(killed), 10.0, "a zero Twist for the dead runtime")
         assert stopped - killed <= lease + slack
     finally:
-        stack.send_signal(signal.SIGINT)
-        try:
-            stack.wait(30)
-        except subprocess.TimeoutExpired:
-            stack.kill()
+        stop_processes([stack], 30.0, signal.SIGINT)
         stop_processes([drive])
     assert "CONTACT" not in drive_log.read_text()
