@@ -9,6 +9,7 @@ import contextlib
 import importlib.util
 import math
 import signal
+import subprocess
 import time
 from collections.abc import Iterator
 
@@ -41,7 +42,7 @@ def latest(client: zenoh.Session, robot: str) -> Iterator[Latest]:
     listener.close()
 
 
-def start_bridge(processes: Processes, domain: int, *args: str):
+def start_bridge(processes: Processes, domain: int, *args: str) -> subprocess.Popen[bytes]:
     return processes.start("ros2", "ros2_bridge.robot", "--lease", str(LEASE_S),
                            "--input-timeout", str(INPUTS_S), *args, env=ros_env(domain))
 
@@ -51,15 +52,19 @@ def driving(fake: FakeRobot, since: float) -> bool:
 
 
 @contextlib.contextmanager
-def robot_on_bridge(domain: int, keys: Keys, latest: Latest,
-                    commands: Runtime) -> Iterator[FakeRobot]:
-    """The fake ROS robot, once the bridge publishes its laser to the stack; ``commands``
-    (the stack's motor commands) closed after."""
+def robot_on_bridge(processes: Processes, domain: int, client: zenoh.Session, keys: Keys,
+                    latest: Latest, *, token: bool = True,
+                    ) -> Iterator[tuple[FakeRobot, Runtime, subprocess.Popen[bytes]]]:
+    """The bridge started, the stack's motor commands (``token``: they hold the runtime's
+    token, else a real runtime does) and the fake ROS robot, once the bridge publishes its
+    laser to the stack; the commands closed after."""
+    bridge = start_bridge(processes, domain)
+    commands = Runtime(client, keys, token=token)
     try:
         with ros_node(domain) as node:
             fake = FakeRobot(node)
             wait_until(lambda: keys.laser in latest.values, START_S, what="the bridge")
-            yield fake
+            yield fake, commands, bridge
     finally:
         commands.close()
 
@@ -128,9 +133,8 @@ def test_commands_reach_cmd_vel_and_stop_when_held_or_the_lease_runs_out(
         processes: Processes, domain: int, client: zenoh.Session, robot: str,
         latest: Latest) -> None:
     keys = Keys(robot)
-    start_bridge(processes, domain)
-    runtime = Runtime(client, keys)
-    with robot_on_bridge(domain, keys, latest, runtime) as fake:
+    with robot_on_bridge(processes, domain, client, keys, latest) as (
+            fake, runtime, _bridge):
         runtime.command = (5.0, -9.0)  # beyond the robot's 2 m/s and 3 rad/s
         runtime.sending.set()
         began = time.monotonic()
@@ -161,9 +165,8 @@ def test_a_sigkilled_runtime_stops_the_robot(processes: Processes, domain: int,
     keys = Keys(robot)
     runtime_process = processes.start("runtime", "jde_runtime.transport.runtime_service",
                                       "--external-router")
-    start_bridge(processes, domain)
-    commands = Runtime(client, keys, token=False)  # the real runtime holds the token
-    with robot_on_bridge(domain, keys, latest, commands) as fake:
+    with robot_on_bridge(processes, domain, client, keys, latest, token=False) as (
+            fake, commands, _bridge):  # the real runtime holds the token
         start_driving(fake, commands, 30.0)  # through the real runtime
         runtime_process.send_signal(signal.SIGKILL)
         killed = time.monotonic()
@@ -179,9 +182,8 @@ def test_a_silent_scan_holds_the_robot_until_it_speaks_again(
         processes: Processes, domain: int, client: zenoh.Session, robot: str,
         latest: Latest) -> None:
     keys = Keys(robot)
-    start_bridge(processes, domain)
-    runtime = Runtime(client, keys)
-    with robot_on_bridge(domain, keys, latest, runtime) as fake:
+    with robot_on_bridge(processes, domain, client, keys, latest) as (
+            fake, runtime, _bridge):
         start_driving(fake, runtime)
         fake.scanning = False
         silent = time.monotonic()
@@ -201,9 +203,8 @@ def test_stopping_the_bridge_sends_a_zero_twist(processes: Processes, domain: in
                                                 client: zenoh.Session, robot: str,
                                                 latest: Latest) -> None:
     keys = Keys(robot)
-    bridge = start_bridge(processes, domain)
-    runtime = Runtime(client, keys)
-    with robot_on_bridge(domain, keys, latest, runtime) as fake:
+    with robot_on_bridge(processes, domain, client, keys, latest) as (
+            fake, runtime, bridge):
         start_driving(fake, runtime)
         bridge.send_signal(signal.SIGTERM)
         stopped = time.monotonic()
