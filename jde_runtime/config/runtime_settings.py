@@ -25,12 +25,20 @@ class EveryNode(Settings):
 class RuntimeSettings(Settings):
     """The ``runtime:`` section (jde_runtime/config/params.yaml)."""
 
-    dead_after_s: float = param(0.01, 60, "s")
-    arbitration_timeout_s: float = param(0.01, 60, "s")
-    stale_periods: float = param(1, 1000, "periods")
-    stale_min_wall_s: float = param(0.01, 3600, "s")
-    stale_check_s: float = param(0.01, 60, "s")
-    lease_periods: float = param(1, 1000, "periods")
-    lockstep_wait_s: float = param(0.05, 3600, "s")
-    tree_queries_per_s: float = param(1, 100000, "1/s")
-    realtime_priority: int = param()
+    dead_after_s: float = param(
+        0.01, 60, "s", doc="longest wait for a describe reply (no token: dead at once)")
+    arbitration_timeout_s: float = param(
+        0.01, 60, "s", doc="wall time a parent may take to arbitrate; silent, the old winner stays")
+    stale_periods: float = param(1, 1000, "periods",
+                                 doc="periods of schema time an awake schema may be silent ...")
+    stale_min_wall_s: float = param(0.01, 3600, "s", doc="... and wall time, before it is STALE")
+    stale_check_s: float = param(0.01, 60, "s",
+                                 doc="wall time between two checks for STALE schemas")
+    lease_periods: float = param(
+        1, 1000, "periods", doc="the motor owner's command lease, in its periods of schema time")
+    lockstep_wait_s: float = param(
+        0.05, 3600, "s", doc="--lockstep: wall time an iteration may take before STALE")
+    tree_queries_per_s: float = param(
+        1, 100000, "1/s", doc="tree queries answered a second per role's lane; more dropped")
+    realtime_priority: int = param(
+        doc="SCHED_FIFO priority of every thread (0 = the normal policy)")
