@@ -27,6 +27,7 @@ from sensor_msgs.msg import LaserScan
 from jde_runtime.wire.keys import Keys
 from jde_runtime.wire.runtime_messages import Clock, MotorCommand
 from robot_interface.messages import LaserScan as StackScan
+from robot_interface.messages import OccupancyGrid as StackGrid
 from robot_interface.messages import Pose
 
 _domains = itertools.count((os.getpid() % 40) * 2)
@@ -216,3 +217,11 @@ class Runtime:
         self._thread.join(timeout=2.0)
         if self.token is not None:
             self.token.undeclare()
+
+
+def served_map(client: zenoh.Session, keys: Keys) -> StackGrid | None:
+    """The map the stack serves (the bridge's, from the ROS /map), or None while none is."""
+    for reply in client.get(keys.map, timeout=2.0):
+        if reply.ok is not None:
+            return StackGrid.decode(reply.ok.payload.to_bytes())
+    return None

@@ -19,9 +19,16 @@ pytest.importorskip("rclpy", reason="the ros2 extra is not installed (pip instal
 from nav_msgs.msg import OccupancyGrid as RosGrid  # noqa: E402
 
 from jde_runtime.wire.keys import Keys  # noqa: E402
-from robot_interface.messages import OccupancyGrid  # noqa: E402
 from tests.conftest import Processes, wait_until  # noqa: E402
-from tests.ros2_rig import FakeRobot, Latest, Runtime, next_domain, ros_env, ros_node  # noqa: E402
+from tests.ros2_rig import (  # noqa: E402
+    FakeRobot,
+    Latest,
+    Runtime,
+    next_domain,
+    ros_env,
+    ros_node,
+    served_map,
+)
 
 INPUTS_S, LEASE_S = 0.5, 0.3
 HELD_WITHIN_S = INPUTS_S + LEASE_S / 4 + 0.4  # the input timeout, a tick, delivery
@@ -117,13 +124,7 @@ def test_bad_ros_inputs_are_dropped_with_a_warning_and_hold_the_robot(
             good.data = [0] * 12
             fake.map_pub.publish(good)
 
-            def served() -> OccupancyGrid | None:
-                for reply in client.get(keys.map, timeout=2.0):
-                    if reply.ok is not None:
-                        return OccupancyGrid.decode(reply.ok.payload.to_bytes())
-                return None
-
-            grid = wait_until(served, 10.0, what="the good map served")
+            grid = wait_until(lambda: served_map(client, keys), 10.0, what="the good map served")
             assert (grid.width, grid.height) == (4, 3)
             assert bridge.poll() is None  # nothing died
     finally:

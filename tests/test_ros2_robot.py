@@ -20,9 +20,16 @@ import zenoh
 pytest.importorskip("rclpy", reason="the ros2 extra is not installed (pip install -e '.[ros2]')")
 
 from jde_runtime.wire.keys import Keys  # noqa: E402
-from robot_interface.messages import OccupancyGrid  # noqa: E402
 from tests.conftest import Processes, wait_until  # noqa: E402
-from tests.ros2_rig import FakeRobot, Latest, Runtime, next_domain, ros_env, ros_node  # noqa: E402
+from tests.ros2_rig import (  # noqa: E402
+    FakeRobot,
+    Latest,
+    Runtime,
+    next_domain,
+    ros_env,
+    ros_node,
+    served_map,
+)
 
 LEASE_S, INPUTS_S = 0.3, 0.5  # the bridge's --lease and --input-timeout in these tests
 TICK_S = LEASE_S / 4  # how often the bridge checks them
@@ -112,13 +119,8 @@ def test_driver_topics_become_the_stack_robot(processes: Processes, domain: int,
         pose = latest.values[keys.pose]
         assert (pose.x, pose.y, pose.theta) == pytest.approx((2.0, 1.0, 0.3), abs=1e-6)
 
-        def served() -> OccupancyGrid | None:
-            for reply in client.get(keys.map, timeout=2.0):
-                if reply.ok is not None:
-                    return OccupancyGrid.decode(reply.ok.payload.to_bytes())
-            return None
-
-        served_grid = wait_until(served, 20.0, what="the map served from /map")
+        served_grid = wait_until(lambda: served_map(client, keys), 20.0,
+                                 what="the map served from /map")
         cells = served_grid.cells_array()
         assert (served_grid.width, served_grid.height) == (20, 10)
         assert (served_grid.origin_x, served_grid.origin_y) == (-1.0, -0.5)
