@@ -14,6 +14,7 @@ import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from typing import TypeVar
 
 import rclpy
 import zenoh
@@ -21,6 +22,7 @@ from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import OccupancyGrid, Odometry
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import LaserScan
 
@@ -30,6 +32,7 @@ from robot_interface.messages import LaserScan as StackScan
 from robot_interface.messages import OccupancyGrid as StackGrid
 from robot_interface.messages import Pose
 
+M = TypeVar("M")  # a ROS message
 _domains = itertools.count((os.getpid() % 40) * 2)
 
 
@@ -143,10 +146,7 @@ class FakeRobot:
 
     def _scan(self) -> None:
         if self.scanning:
-            msg = self.scan_message()
-            if self.scan_fault is not None:
-                self.scan_fault(msg)
-            self.scan_pub.publish(msg)
+            publish_spoiled(self.scan_pub, self.scan_message(), self.scan_fault)
 
     def odom_message(self) -> Odometry:
         msg = Odometry()
@@ -160,10 +160,14 @@ class FakeRobot:
 
     def _odom(self) -> None:
         if self.odometry:
-            msg = self.odom_message()
-            if self.odom_fault is not None:
-                self.odom_fault(msg)
-            self.odom_pub.publish(msg)
+            publish_spoiled(self.odom_pub, self.odom_message(), self.odom_fault)
+
+
+def publish_spoiled(publisher: Publisher, msg: M, fault: Callable[[M], None] | None) -> None:
+    """Publish ``msg`` after the test's ``fault`` (if any) spoiled it."""
+    if fault is not None:
+        fault(msg)
+    publisher.publish(msg)
 
 
 class Latest:
