@@ -58,10 +58,12 @@ def driving(fake: FakeRobot, since: float) -> bool:
     return any(v != 0.0 for _t, v, _w in fake.cmd.since(since))
 
 
+Bridged = tuple[FakeRobot, Runtime, subprocess.Popen[bytes]]  # robot, commands, bridge
+
+
 @contextlib.contextmanager
 def robot_on_bridge(processes: Processes, domain: int, client: zenoh.Session, keys: Keys,
-                    latest: Latest, *, token: bool = True,
-                    ) -> Iterator[tuple[FakeRobot, Runtime, subprocess.Popen[bytes]]]:
+                    latest: Latest, *, token: bool = True) -> Iterator[Bridged]:
     """The bridge started, the stack's motor commands (``token``: they hold the runtime's
     token, else a real runtime does) and the fake ROS robot, once the bridge publishes its
     laser to the stack; the commands closed after."""
@@ -74,6 +76,14 @@ def robot_on_bridge(processes: Processes, domain: int, client: zenoh.Session, ke
             yield fake, commands, bridge
     finally:
         commands.close()
+
+
+@pytest.fixture
+def bridged(processes: Processes, domain: int, client: zenoh.Session, robot: str,
+            latest: Latest) -> Iterator[Bridged]:
+    """:func:`robot_on_bridge` for a test driving through its own commands."""
+    with robot_on_bridge(processes, domain, client, Keys(robot), latest) as started:
+        yield started
 
 
 def start_driving(fake: FakeRobot, commands: Runtime, timeout: float = 20.0) -> None:
@@ -132,32 +142,29 @@ def test_driver_topics_become_the_stack_robot(processes: Processes, domain: int,
 
 
 def test_commands_reach_cmd_vel_and_stop_when_held_or_the_lease_runs_out(
-        processes: Processes, domain: int, client: zenoh.Session, robot: str,
-        latest: Latest) -> None:
-    keys = Keys(robot)
-    with robot_on_bridge(processes, domain, client, keys, latest) as (
-            fake, runtime, _bridge):
-        runtime.command = (5.0, -9.0)  # beyond the robot's 2 m/s and 3 rad/s
-        runtime.sending.set()
-        began = time.monotonic()
-        wait_until(lambda: driving(fake, began), 20.0, what="a Twist from the stack")
-        _t, v, w = next(item for item in fake.cmd.since(began) if item[1] != 0.0)
-        assert (v, w) == (2.0, -3.0)
-        # The runtime holds the motors (its own stop): forwarded at once, not at the lease.
-        runtime.command = (0.0, 0.0)
-        held = time.monotonic()
-        wait_until(lambda: fake.cmd.first_stop_after(held), 5.0, what="the runtime's stop")
-        assert fake.cmd.first_stop_after(held) - held < LEASE_S
-        runtime.command = (0.4, 0.2)
-        resumed = time.monotonic()
-        wait_until(lambda: driving(fake, resumed), 5.0, what="driving again")
-        runtime.sending.clear()
-        stopped = time.monotonic()
-        wait_until(lambda: fake.cmd.first_stop_after(stopped), 5.0, what="a zero Twist")
-        assert fake.cmd.first_stop_after(stopped) - stopped <= LEASE_S + TICK_S + SLACK_S
-        time.sleep(LEASE_S)
-        last = fake.cmd.since(stopped)[-1]
-        assert last[1:] == (0.0, 0.0)
+        processes: Processes, bridged: Bridged) -> None:
+    fake, runtime, _bridge = bridged
+    runtime.command = (5.0, -9.0)  # beyond the robot's 2 m/s and 3 rad/s
+    runtime.sending.set()
+    began = time.monotonic()
+    wait_until(lambda: driving(fake, began), 20.0, what="a Twist from the stack")
+    _t, v, w = next(item for item in fake.cmd.since(began) if item[1] != 0.0)
+    assert (v, w) == (2.0, -3.0)
+    # The runtime holds the motors (its own stop): forwarded at once, not at the lease.
+    runtime.command = (0.0, 0.0)
+    held = time.monotonic()
+    wait_until(lambda: fake.cmd.first_stop_after(held), 5.0, what="the runtime's stop")
+    assert fake.cmd.first_stop_after(held) - held < LEASE_S
+    runtime.command = (0.4, 0.2)
+    resumed = time.monotonic()
+    wait_until(lambda: driving(fake, resumed), 5.0, what="driving again")
+    runtime.sending.clear()
+    stopped = time.monotonic()
+    wait_until(lambda: fake.cmd.first_stop_after(stopped), 5.0, what="a zero Twist")
+    assert fake.cmd.first_stop_after(stopped) - stopped <= LEASE_S + TICK_S + SLACK_S
+    time.sleep(LEASE_S)
+    last = fake.cmd.since(stopped)[-1]
+    assert last[1:] == (0.0, 0.0)
     assert "robot held still: no motor command" in processes.log("ros2")
 
 
@@ -181,39 +188,32 @@ def test_a_sigkilled_runtime_stops_the_robot(processes: Processes, domain: int,
 
 
 def test_a_silent_scan_holds_the_robot_until_it_speaks_again(
-        processes: Processes, domain: int, client: zenoh.Session, robot: str,
-        latest: Latest) -> None:
-    keys = Keys(robot)
-    with robot_on_bridge(processes, domain, client, keys, latest) as (
-            fake, runtime, _bridge):
-        start_driving(fake, runtime)
-        fake.scanning = False
-        silent = time.monotonic()
-        wait_until(lambda: fake.cmd.first_stop_after(silent), 5.0, what="a zero Twist")
-        assert fake.cmd.first_stop_after(silent) - silent <= INPUTS_S + TICK_S + SLACK_S
-        time.sleep(0.5)
-        after = fake.cmd.since(fake.cmd.first_stop_after(silent))
-        assert len(after) >= 3 and all(v == 0.0 for _t, v, _w in after)
-        fake.scanning = True  # the positive control: it drives again
-        resumed = time.monotonic()
-        wait_until(lambda: driving(fake, resumed), 5.0, what="driving again")
+        processes: Processes, bridged: Bridged) -> None:
+    fake, runtime, _bridge = bridged
+    start_driving(fake, runtime)
+    fake.scanning = False
+    silent = time.monotonic()
+    wait_until(lambda: fake.cmd.first_stop_after(silent), 5.0, what="a zero Twist")
+    assert fake.cmd.first_stop_after(silent) - silent <= INPUTS_S + TICK_S + SLACK_S
+    time.sleep(0.5)
+    after = fake.cmd.since(fake.cmd.first_stop_after(silent))
+    assert len(after) >= 3 and all(v == 0.0 for _t, v, _w in after)
+    fake.scanning = True  # the positive control: it drives again
+    resumed = time.monotonic()
+    wait_until(lambda: driving(fake, resumed), 5.0, what="driving again")
     log = processes.log("ros2")
     assert "robot held still: the laser is silent" in log and "driven by the stack" in log
 
 
-def test_stopping_the_bridge_sends_a_zero_twist(processes: Processes, domain: int,
-                                                client: zenoh.Session, robot: str,
-                                                latest: Latest) -> None:
-    keys = Keys(robot)
-    with robot_on_bridge(processes, domain, client, keys, latest) as (
-            fake, runtime, bridge):
-        start_driving(fake, runtime)
-        bridge.send_signal(signal.SIGTERM)
-        stopped = time.monotonic()
-        assert bridge.wait(10.0) == 0
-        stop = wait_until(lambda: fake.cmd.first_stop_after(stopped), 3.0,
-                          what="the bridge's last zero Twist")
-        assert stop - stopped <= LEASE_S + SLACK_S
+def test_stopping_the_bridge_sends_a_zero_twist(processes: Processes, bridged: Bridged) -> None:
+    fake, runtime, bridge = bridged
+    start_driving(fake, runtime)
+    bridge.send_signal(signal.SIGTERM)
+    stopped = time.monotonic()
+    assert bridge.wait(10.0) == 0
+    stop = wait_until(lambda: fake.cmd.first_stop_after(stopped), 3.0,
+                      what="the bridge's last zero Twist")
+    assert stop - stopped <= LEASE_S + SLACK_S
     assert "robot stopped: the bridge is stopping" in processes.log("ros2")
 
 
