@@ -14,6 +14,7 @@ import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from typing import TypeVar
 
 import rclpy
 import zenoh
@@ -21,14 +22,17 @@ from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import OccupancyGrid, Odometry
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import LaserScan
 
 from jde_runtime.wire.keys import Keys
 from jde_runtime.wire.runtime_messages import Clock, MotorCommand
 from robot_interface.messages import LaserScan as StackScan
+from robot_interface.messages import OccupancyGrid as StackGrid
 from robot_interface.messages import Pose
 
+M = TypeVar("M")  # a ROS message
 _domains = itertools.count((os.getpid() % 40) * 2)
 
 
@@ -142,10 +146,7 @@ class FakeRobot:
 
     def _scan(self) -> None:
         if self.scanning:
-            msg = self.scan_message()
-            if self.scan_fault is not None:
-                self.scan_fault(msg)
-            self.scan_pub.publish(msg)
+            publish_spoiled(self.scan_pub, self.scan_message(), self.scan_fault)
 
     def odom_message(self) -> Odometry:
         msg = Odometry()
@@ -159,10 +160,14 @@ class FakeRobot:
 
     def _odom(self) -> None:
         if self.odometry:
-            msg = self.odom_message()
-            if self.odom_fault is not None:
-                self.odom_fault(msg)
-            self.odom_pub.publish(msg)
+            publish_spoiled(self.odom_pub, self.odom_message(), self.odom_fault)
+
+
+def publish_spoiled(publisher: Publisher, msg: M, fault: Callable[[M], None] | None) -> None:
+    """Publish ``msg`` after the test's ``fault`` (if any) spoiled it."""
+    if fault is not None:
+        fault(msg)
+    publisher.publish(msg)
 
 
 class Latest:
@@ -216,3 +221,11 @@ class Runtime:
         self._thread.join(timeout=2.0)
         if self.token is not None:
             self.token.undeclare()
+
+
+def served_map(client: zenoh.Session, keys: Keys) -> StackGrid | None:
+    """The map the stack serves (the bridge's, from the ROS /map), or None while none is."""
+    for reply in client.get(keys.map, timeout=2.0):
+        if reply.ok is not None:
+            return StackGrid.decode(reply.ok.payload.to_bytes())
+    return None

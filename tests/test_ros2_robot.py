@@ -5,9 +5,11 @@ SIGKILLed, when /scan goes silent and when the bridge is stopped."""
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import math
 import signal
+import subprocess
 import time
 from collections.abc import Iterator
 
@@ -18,9 +20,16 @@ import zenoh
 pytest.importorskip("rclpy", reason="the ros2 extra is not installed (pip install -e '.[ros2]')")
 
 from jde_runtime.wire.keys import Keys  # noqa: E402
-from robot_interface.messages import OccupancyGrid  # noqa: E402
 from tests.conftest import Processes, wait_until  # noqa: E402
-from tests.ros2_rig import FakeRobot, Latest, Runtime, next_domain, ros_env, ros_node  # noqa: E402
+from tests.ros2_rig import (  # noqa: E402
+    FakeRobot,
+    Latest,
+    Runtime,
+    next_domain,
+    ros_env,
+    ros_node,
+    served_map,
+)
 
 LEASE_S, INPUTS_S = 0.3, 0.5  # the bridge's --lease and --input-timeout in these tests
 TICK_S = LEASE_S / 4  # how often the bridge checks them
@@ -40,13 +49,48 @@ def latest(client: zenoh.Session, robot: str) -> Iterator[Latest]:
     listener.close()
 
 
-def start_bridge(processes: Processes, domain: int, *args: str):
+def start_bridge(processes: Processes, domain: int, *args: str) -> subprocess.Popen[bytes]:
     return processes.start("ros2", "ros2_bridge.robot", "--lease", str(LEASE_S),
                            "--input-timeout", str(INPUTS_S), *args, env=ros_env(domain))
 
 
 def driving(fake: FakeRobot, since: float) -> bool:
     return any(v != 0.0 for _t, v, _w in fake.cmd.since(since))
+
+
+Bridged = tuple[FakeRobot, Runtime, subprocess.Popen[bytes]]  # robot, commands, bridge
+
+
+@contextlib.contextmanager
+def robot_on_bridge(processes: Processes, domain: int, client: zenoh.Session, keys: Keys,
+                    latest: Latest, *, token: bool = True) -> Iterator[Bridged]:
+    """The bridge started, the stack's motor commands (``token``: they hold the runtime's
+    token, else a real runtime does) and the fake ROS robot, once the bridge publishes its
+    laser to the stack; the commands closed after."""
+    bridge = start_bridge(processes, domain)
+    commands = Runtime(client, keys, token=token)
+    try:
+        with ros_node(domain) as node:
+            fake = FakeRobot(node)
+            wait_until(lambda: keys.laser in latest.values, START_S, what="the bridge")
+            yield fake, commands, bridge
+    finally:
+        commands.close()
+
+
+@pytest.fixture
+def bridged(processes: Processes, domain: int, client: zenoh.Session, robot: str,
+            latest: Latest) -> Iterator[Bridged]:
+    """:func:`robot_on_bridge` for a test driving through its own commands."""
+    with robot_on_bridge(processes, domain, client, Keys(robot), latest) as started:
+        yield started
+
+
+def start_driving(fake: FakeRobot, commands: Runtime, timeout: float = 20.0) -> None:
+    """Send the commands until the robot drives."""
+    commands.sending.set()
+    began = time.monotonic()
+    wait_until(lambda: driving(fake, began), timeout, what="driving")
 
 
 def test_driver_topics_become_the_stack_robot(processes: Processes, domain: int,
@@ -85,13 +129,8 @@ def test_driver_topics_become_the_stack_robot(processes: Processes, domain: int,
         pose = latest.values[keys.pose]
         assert (pose.x, pose.y, pose.theta) == pytest.approx((2.0, 1.0, 0.3), abs=1e-6)
 
-        def served() -> OccupancyGrid | None:
-            for reply in client.get(keys.map, timeout=2.0):
-                if reply.ok is not None:
-                    return OccupancyGrid.decode(reply.ok.payload.to_bytes())
-            return None
-
-        served_grid = wait_until(served, 20.0, what="the map served from /map")
+        served_grid = wait_until(lambda: served_map(client, keys), 20.0,
+                                 what="the map served from /map")
         cells = served_grid.cells_array()
         assert (served_grid.width, served_grid.height) == (20, 10)
         assert (served_grid.origin_x, served_grid.origin_y) == (-1.0, -0.5)
@@ -103,38 +142,29 @@ def test_driver_topics_become_the_stack_robot(processes: Processes, domain: int,
 
 
 def test_commands_reach_cmd_vel_and_stop_when_held_or_the_lease_runs_out(
-        processes: Processes, domain: int, client: zenoh.Session, robot: str,
-        latest: Latest) -> None:
-    keys = Keys(robot)
-    start_bridge(processes, domain)
-    runtime = Runtime(client, keys)
-    try:
-        with ros_node(domain) as node:
-            fake = FakeRobot(node)
-            wait_until(lambda: keys.laser in latest.values, START_S, what="the bridge")
-            runtime.command = (5.0, -9.0)  # beyond the robot's 2 m/s and 3 rad/s
-            runtime.sending.set()
-            began = time.monotonic()
-            wait_until(lambda: driving(fake, began), 20.0, what="a Twist from the stack")
-            _t, v, w = next(item for item in fake.cmd.since(began) if item[1] != 0.0)
-            assert (v, w) == (2.0, -3.0)
-            # The runtime holds the motors (its own stop): forwarded at once, not at the lease.
-            runtime.command = (0.0, 0.0)
-            held = time.monotonic()
-            wait_until(lambda: fake.cmd.first_stop_after(held), 5.0, what="the runtime's stop")
-            assert fake.cmd.first_stop_after(held) - held < LEASE_S
-            runtime.command = (0.4, 0.2)
-            resumed = time.monotonic()
-            wait_until(lambda: driving(fake, resumed), 5.0, what="driving again")
-            runtime.sending.clear()
-            stopped = time.monotonic()
-            wait_until(lambda: fake.cmd.first_stop_after(stopped), 5.0, what="a zero Twist")
-            assert fake.cmd.first_stop_after(stopped) - stopped <= LEASE_S + TICK_S + SLACK_S
-            time.sleep(LEASE_S)
-            last = fake.cmd.since(stopped)[-1]
-            assert last[1:] == (0.0, 0.0)
-    finally:
-        runtime.close()
+        processes: Processes, bridged: Bridged) -> None:
+    fake, runtime, _bridge = bridged
+    runtime.command = (5.0, -9.0)  # beyond the robot's 2 m/s and 3 rad/s
+    runtime.sending.set()
+    began = time.monotonic()
+    wait_until(lambda: driving(fake, began), 20.0, what="a Twist from the stack")
+    _t, v, w = next(item for item in fake.cmd.since(began) if item[1] != 0.0)
+    assert (v, w) == (2.0, -3.0)
+    # The runtime holds the motors (its own stop): forwarded at once, not at the lease.
+    runtime.command = (0.0, 0.0)
+    held = time.monotonic()
+    wait_until(lambda: fake.cmd.first_stop_after(held), 5.0, what="the runtime's stop")
+    assert fake.cmd.first_stop_after(held) - held < LEASE_S
+    runtime.command = (0.4, 0.2)
+    resumed = time.monotonic()
+    wait_until(lambda: driving(fake, resumed), 5.0, what="driving again")
+    runtime.sending.clear()
+    stopped = time.monotonic()
+    wait_until(lambda: fake.cmd.first_stop_after(stopped), 5.0, what="a zero Twist")
+    assert fake.cmd.first_stop_after(stopped) - stopped <= LEASE_S + TICK_S + SLACK_S
+    time.sleep(LEASE_S)
+    last = fake.cmd.since(stopped)[-1]
+    assert last[1:] == (0.0, 0.0)
     assert "robot held still: no motor command" in processes.log("ros2")
 
 
@@ -144,77 +174,46 @@ def test_a_sigkilled_runtime_stops_the_robot(processes: Processes, domain: int,
     keys = Keys(robot)
     runtime_process = processes.start("runtime", "jde_runtime.transport.runtime_service",
                                       "--external-router")
-    start_bridge(processes, domain)
-    commands = Runtime(client, keys, token=False)  # the real runtime holds the token
-    try:
-        with ros_node(domain) as node:
-            fake = FakeRobot(node)
-            wait_until(lambda: keys.laser in latest.values, START_S, what="the bridge")
-            commands.sending.set()
-            began = time.monotonic()
-            wait_until(lambda: driving(fake, began), 30.0, what="driving with a runtime")
-            runtime_process.send_signal(signal.SIGKILL)
-            killed = time.monotonic()
-            wait_until(lambda: fake.cmd.first_stop_after(killed), 5.0, what="a zero Twist")
-            assert fake.cmd.first_stop_after(killed) - killed <= LEASE_S + SLACK_S
-            time.sleep(0.5)  # commands still come (on a dead runtime's key): held
-            after = fake.cmd.since(fake.cmd.first_stop_after(killed))
-            assert len(after) >= 2 and all(v == 0.0 and w == 0.0 for _t, v, w in after)
-    finally:
-        commands.close()
+    with robot_on_bridge(processes, domain, client, keys, latest, token=False) as (
+            fake, commands, _bridge):  # the real runtime holds the token
+        start_driving(fake, commands, 30.0)  # through the real runtime
+        runtime_process.send_signal(signal.SIGKILL)
+        killed = time.monotonic()
+        wait_until(lambda: fake.cmd.first_stop_after(killed), 5.0, what="a zero Twist")
+        assert fake.cmd.first_stop_after(killed) - killed <= LEASE_S + SLACK_S
+        time.sleep(0.5)  # commands still come (on a dead runtime's key): held
+        after = fake.cmd.since(fake.cmd.first_stop_after(killed))
+        assert len(after) >= 2 and all(v == 0.0 and w == 0.0 for _t, v, w in after)
     assert "robot held still: the runtime is not running" in processes.log("ros2")
 
 
 def test_a_silent_scan_holds_the_robot_until_it_speaks_again(
-        processes: Processes, domain: int, client: zenoh.Session, robot: str,
-        latest: Latest) -> None:
-    keys = Keys(robot)
-    start_bridge(processes, domain)
-    runtime = Runtime(client, keys)
-    try:
-        with ros_node(domain) as node:
-            fake = FakeRobot(node)
-            wait_until(lambda: keys.laser in latest.values, START_S, what="the bridge")
-            runtime.sending.set()
-            began = time.monotonic()
-            wait_until(lambda: driving(fake, began), 20.0, what="driving")
-            fake.scanning = False
-            silent = time.monotonic()
-            wait_until(lambda: fake.cmd.first_stop_after(silent), 5.0, what="a zero Twist")
-            assert fake.cmd.first_stop_after(silent) - silent <= INPUTS_S + TICK_S + SLACK_S
-            time.sleep(0.5)
-            after = fake.cmd.since(fake.cmd.first_stop_after(silent))
-            assert len(after) >= 3 and all(v == 0.0 for _t, v, _w in after)
-            fake.scanning = True  # the positive control: it drives again
-            resumed = time.monotonic()
-            wait_until(lambda: driving(fake, resumed), 5.0, what="driving again")
-    finally:
-        runtime.close()
+        processes: Processes, bridged: Bridged) -> None:
+    fake, runtime, _bridge = bridged
+    start_driving(fake, runtime)
+    fake.scanning = False
+    silent = time.monotonic()
+    wait_until(lambda: fake.cmd.first_stop_after(silent), 5.0, what="a zero Twist")
+    assert fake.cmd.first_stop_after(silent) - silent <= INPUTS_S + TICK_S + SLACK_S
+    time.sleep(0.5)
+    after = fake.cmd.since(fake.cmd.first_stop_after(silent))
+    assert len(after) >= 3 and all(v == 0.0 for _t, v, _w in after)
+    fake.scanning = True  # the positive control: it drives again
+    resumed = time.monotonic()
+    wait_until(lambda: driving(fake, resumed), 5.0, what="driving again")
     log = processes.log("ros2")
     assert "robot held still: the laser is silent" in log and "driven by the stack" in log
 
 
-def test_stopping_the_bridge_sends_a_zero_twist(processes: Processes, domain: int,
-                                                client: zenoh.Session, robot: str,
-                                                latest: Latest) -> None:
-    keys = Keys(robot)
-    bridge = start_bridge(processes, domain)
-    runtime = Runtime(client, keys)
-    try:
-        with ros_node(domain) as node:
-            fake = FakeRobot(node)
-            wait_until(lambda: keys.laser in latest.values, START_S, what="the bridge")
-            runtime.sending.set()
-            began = time.monotonic()
-            wait_until(lambda: driving(fake, began), 20.0, what="driving")
-            bridge.send_signal(signal.SIGTERM)
-            stopped = time.monotonic()
-            assert bridge.wait(10.0) == 0
-            stop = wait_until(lambda: fake.cmd.first_stop_after(stopped), 3.0,
-                              what="the bridge's last zero Twist")
-            assert stop - stopped <= LEASE_S + SLACK_S
-    finally:
-        runtime.close()
+def test_stopping_the_bridge_sends_a_zero_twist(processes: Processes, bridged: Bridged) -> None:
+    fake, runtime, bridge = bridged
+    start_driving(fake, runtime)
+    bridge.send_signal(signal.SIGTERM)
+    stopped = time.monotonic()
+    assert bridge.wait(10.0) == 0
+    stop = wait_until(lambda: fake.cmd.first_stop_after(stopped), 3.0,
+                      what="the bridge's last zero Twist")
+    assert stop - stopped <= LEASE_S + SLACK_S
     assert "robot stopped: the bridge is stopping" in processes.log("ros2")
 
 
