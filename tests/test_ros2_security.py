@@ -94,7 +94,7 @@ def test_an_observer_expose_shows_the_stack_and_sends_no_goal(tmp_path: Path) ->
     topics published, no goal taken from /goal_pose), an observer-role expose that takes goals
     anyway (on /rogue_goal: its goals are dropped by the router), and the operator's (on
     /goal_pose: its goals reach the runtime, the positive control). Goals are told apart by
-    their destination (goal ids are milliseconds: two processes may draw the same)."""
+    their destination (as a user reads them)."""
     secure = SecureStack(tmp_path)
     domain = next_domain()
     keys = secure.keys
@@ -141,7 +141,7 @@ def test_an_observer_expose_shows_the_stack_and_sends_no_goal(tmp_path: Path) ->
                     # Each says it sent the goal, after its put: the rogue's was put before
                     # the operator's goal was even published.
                     wait_until(lambda label=label, number=number: len(re.findall(
-                        r"goal \d+ from /", secure.log(label))) > number or None, 20.0,
+                        r"goal \S+ from /", secure.log(label))) > number or None, 20.0,
                         what=f"{label}'s goal {number + 1}")
                 wait_until(lambda number=number: len(requests) > number, 20.0,
                            what=f"the operator's request {number + 1}")
@@ -149,7 +149,7 @@ def test_an_observer_expose_shows_the_stack_and_sends_no_goal(tmp_path: Path) ->
     finally:
         secure.close()
     assert [r.params["goal_x"] for r in requests] == [0.25, 0.25]  # none of the rogue's 0.35
-    assert not re.search(r"goal \d+ from", secure.log("reader"))
+    assert not re.search(r"goal \S+ from", secure.log("reader"))
 
 
 def _grid():
