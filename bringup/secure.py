@@ -26,8 +26,10 @@ RUNTIME_MODULE, SIM_MODULE, SCHEMA_MODULE = ("jde_runtime.transport.runtime_serv
                                              "simulator.sim_service",
                                              "jde_runtime.transport.schema_cli")
 ROS2_ROBOT_MODULE = "ros2_bridge.robot"  # plays the simulator's part: the simulator's role
-# The live page and the ROS 2 side (rviz2's goals) send goals; other tools only read.
+# The live page and the ROS 2 side (rviz2's goals) send goals; other tools only read, and so
+# does the ROS 2 side told to take no goal: the observer's credentials are all it gets.
 TOOL_ROLES = {"viewer.web": acl.OPERATOR_ROLE, "ros2_bridge.expose": acl.OPERATOR_ROLE}
+READ_ONLY_ARG = "--no-goals"
 
 
 def check_exposure(endpoint: str, secrets_dir: str | None, insecure: bool) -> None:
@@ -43,6 +45,8 @@ def role_of(spec: ProcessSpec) -> str:
     view, the recorder) the least one that does its job."""
     if spec.module == SCHEMA_MODULE:
         return spec.name
+    if READ_ONLY_ARG in spec.args:
+        return acl.OBSERVER
     return {RUNTIME_MODULE: acl.RUNTIME, SIM_MODULE: acl.SIM, ROS2_ROBOT_MODULE: acl.SIM}.get(
         spec.module, TOOL_ROLES.get(spec.module, acl.OBSERVER))
 

@@ -96,6 +96,10 @@ def build_parser() -> argparse.ArgumentParser:
                          "/cmd_vel out) in place of the simulator, --map then being the map "
                          "served to the schemas; expose: also show the stack to ROS 2 tools "
                          "(jde ros2 expose); both may be given")
+    up.add_argument("--ros2-no-goals", action="store_true",
+                    help="with --ros2 expose: read only, take no goal or cancel from ROS "
+                         "(jde ros2 expose --no-goals); under --secrets it then runs with the "
+                         "observer role instead of the operator's")
     up.add_argument("--log-dir", metavar="DIR", type=Path,
                     help="also write each process's output to DIR/NAME.log")
     up.add_argument("--health-period", type=non_negative, default=10.0, metavar="S",
@@ -118,8 +122,10 @@ def process_specs(args: argparse.Namespace, options: StackOptions) -> list[Proce
         # Beside a ROS 2 robot its driver has /scan, /odom and the TF: the stack's go under /jde.
         beside = (("--ros-args", "-r", "__ns:=/jde", "-p", "publish_tf:=false")
                   if "robot" in args.ros2 else ())
+        read_only = (secure.READ_ONLY_ARG,) if args.ros2_no_goals else ()
         specs.append(ProcessSpec("ros2-expose", "ros2_bridge.expose",
-                                 ("--router", args.router, "--robot", args.robot) + beside))
+                                 ("--router", args.router, "--robot", args.robot) + read_only
+                                 + beside))
     if args.secrets:
         specs = secure.secure_specs(specs, args.secrets)
     return secure.tls_specs(specs, settings_from_args(args, exposure=False).tls)
@@ -163,6 +169,8 @@ def validate(args: argparse.Namespace) -> None:
         client.check_goal(*args.goal, occupancy.to_message(0))
     if args.params:
         parameters.load_all(args.params)
+    if args.ros2_no_goals and "expose" not in args.ros2:
+        raise ValueError("--ros2-no-goals needs --ros2 expose")
     if args.figure and not args.goal:
         raise ValueError("--figure needs --goal X Y")
     if args.no_sim and (args.intruder or args.scenario or args.map):

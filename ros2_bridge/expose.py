@@ -67,7 +67,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Show the stack to ROS 2 tools: /scan, /odom, /map, /plan, /diagnostics, "
                     "/markers (and /tf when tf2_msgs is installed); take goals from "
                     "/goal_pose (rviz2's 2D Goal Pose) and cancels from /goal_cancel. Under "
-                    "jde up --secrets it runs with the operator role. Arguments after "
+                    "jde up --secrets it runs with the operator role (the observer role with "
+                    "--no-goals, jde up's --ros2-no-goals). Arguments after "
                     "--ros-args go to ROS (e.g. -p map_frame:=world).",
         epilog="example: jde ros2 expose --robot robot; then rviz2, fixed frame 'map'")
     parser.add_argument("--no-goals", action="store_true",

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -30,11 +31,15 @@ from sensor_msgs.msg import LaserScan as RosScan  # noqa: E402
 from std_msgs.msg import Empty  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
+from bringup.secure import as_role  # noqa: E402
 from harness.processes import REPO, free_port  # noqa: E402
+from jde_runtime.security import acl  # noqa: E402
+from jde_runtime.security.credentials import create  # noqa: E402
 from jde_runtime.transport.zenoh_session import ZenohSettings, open_session  # noqa: E402
 from jde_runtime.wire.keys import Keys  # noqa: E402
 from jde_runtime.wire.runtime_messages import ActivationRequest  # noqa: E402
 from maps import load_map  # noqa: E402
+from operator_tools import client  # noqa: E402
 from robot_interface.messages import LaserScan, OccupancyGrid, Pose  # noqa: E402
 from ros2_bridge import conversions as conv  # noqa: E402
 from schemas.navigation_messages import NavigationStatus  # noqa: E402
@@ -42,6 +47,7 @@ from tests.conftest import Processes, wait_until  # noqa: E402
 from tests.ros2_rig import latched, next_domain, reliable, ros_env, ros_node  # noqa: E402
 
 START_S = 60.0
+GOAL = (8.5, 6.5)  # the small map's second room
 
 
 class Heard:
@@ -172,13 +178,7 @@ def test_expose_shows_the_simulated_robot_and_takes_goals(processes: Processes,
 def test_a_goal_from_rclpy_drives_the_stack_to_arrival(tmp_path: Path, robot: str) -> None:
     domain = next_domain()
     router = f"tcp/127.0.0.1:{free_port()}"
-    env = {**os.environ, **ros_env(domain), "PYTHONPATH": str(REPO)}
-    out = open(tmp_path / "up.log", "wb")  # noqa: SIM115 - closed below
-    up = subprocess.Popen([sys.executable, "-m", "bringup.jde", "up", "--ros2", "expose",
-                           "--map", "small", "--router", router, "--robot", robot,
-                           "--health-period", "0"], cwd=tmp_path, env=env, stdout=out,
-                          stderr=subprocess.STDOUT, start_new_session=True)
-    out.close()
+    up = _start_up(tmp_path, domain, router, robot)
     keys = Keys(robot)
     statuses: list[NavigationStatus] = []
     try:
@@ -209,12 +209,83 @@ def test_a_goal_from_rclpy_drives_the_stack_to_arrival(tmp_path: Path, robot: st
         finally:
             session.close()
     finally:
-        up.send_signal(signal.SIGINT)
+        _stop_up(up)
+
+
+@pytest.mark.slow
+def test_up_with_ros2_no_goals_shows_the_stack_and_takes_no_goal(tmp_path: Path,
+                                                                 robot: str) -> None:
+    """``jde up --secrets DIR --ros2 expose --ros2-no-goals``: the expose child (given the
+    observer's credentials: test_ros2_stack.py checks its spec) still publishes the stack behind
+    the ACL (/scan, and /diagnostics from the tree on its role's lane); a /goal_pose from rclpy
+    wakes nobody, while the same goal from the operator (the positive control) starts the run."""
+    secrets = tmp_path / "secrets"
+    create(secrets)
+    domain = next_domain()
+    router = f"tcp/127.0.0.1:{free_port()}"
+    up = _start_up(tmp_path, domain, router, robot, "--secrets", str(secrets), "--ros2-no-goals")
+    keys = Keys(robot)
+    phases: list[str] = []
+
+    def on_status(sample: zenoh.Sample) -> None:
+        phases.append(NavigationStatus.decode(sample.payload.to_bytes()).phase)
+
+    try:
+        observer = open_session(as_role(ZenohSettings(router=router, robot=robot),
+                                        str(secrets), acl.OBSERVER), wait_s=60.0)
+        operator = open_session(as_role(ZenohSettings(router=router, robot=robot),
+                                        str(secrets), acl.OPERATOR_ROLE), wait_s=60.0)
         try:
-            up.wait(30)
-        except subprocess.TimeoutExpired:
-            up.kill()
-            up.wait(5)
+            _status = observer.declare_subscriber(  # noqa: F841 - lives with the session
+                keys.schema_status("navigation"), on_status)
+            with ros_node(domain) as node:
+                heard = Heard(node, {topic: TOPICS[topic] for topic in ("/scan", "/diagnostics")})
+                goals = node.create_publisher(PoseStamped, "/goal_pose", reliable())
+                wait_until(lambda: heard.last("/scan") and heard.last("/diagnostics")
+                           and len(heard.last("/diagnostics")[1].status) >= 8, START_S,
+                           what="the read-only expose's /scan and every schema in /diagnostics")
+                assert goals.get_subscription_count() == 0  # nobody takes goals from ROS
+                goal = PoseStamped()
+                goal.header.frame_id = "map"
+                goal.pose.position.x, goal.pose.position.y = GOAL
+                seen = len(heard.items["/diagnostics"])
+                for _ in range(3):
+                    goals.publish(goal)
+                    time.sleep(0.2)
+                # Long enough for a taken goal to show: three more /diagnostics rounds.
+                wait_until(lambda: len(heard.items["/diagnostics"]) >= seen + 3, 30.0,
+                           what="three more /diagnostics")
+                assert all(phase == "idle" for phase in phases), phases
+                client.send_goal(operator, keys, *GOAL, client.new_goal_id())
+                wait_until(lambda: any(phase != "idle" for phase in phases), 30.0,
+                           interval=0.2, what="the operator's goal taken")
+        finally:
+            observer.close()
+            operator.close()
+    finally:
+        _stop_up(up)
+    log = (tmp_path / "up.log").read_text(errors="replace")
+    assert "read only" in log and not re.search(r"goal \d+ from /", log)  # it sent none
+
+
+def _start_up(directory: Path, domain: int, router: str, robot: str,
+              *extra: str) -> subprocess.Popen:
+    """``jde up --ros2 expose`` with jde-sim on the small map, its output in directory/up.log."""
+    env = {**os.environ, **ros_env(domain), "PYTHONPATH": str(REPO)}
+    with open(directory / "up.log", "wb") as out:
+        return subprocess.Popen([sys.executable, "-m", "bringup.jde", "up", "--ros2", "expose",
+                                 "--map", "small", "--router", router, "--robot", robot,
+                                 "--health-period", "0", *extra], cwd=directory, env=env,
+                                stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
+
+
+def _stop_up(up: subprocess.Popen) -> None:
+    up.send_signal(signal.SIGINT)
+    try:
+        up.wait(30)
+    except subprocess.TimeoutExpired:
+        up.kill()
+        up.wait(5)
 
 
 def test_the_tf_messages_when_tf2_msgs_is_there():

@@ -19,8 +19,9 @@ pytest.importorskip("rclpy", reason="the ros2 extra is not installed (pip instal
 
 from bringup import up  # noqa: E402
 from harness.processes import REPO, free_port, poll  # noqa: E402
-from jde_runtime.security.credentials import create
-from supervisor.supervision import stop_processes  # noqa: E402
+from jde_runtime.security import acl  # noqa: E402
+from jde_runtime.security.credentials import CREDENTIALS_ENV, create  # noqa: E402
+from supervisor.supervision import ProcessSpec, stop_processes  # noqa: E402
 from tests.ros2_rig import next_domain, ros_env  # noqa: E402
 
 GOAL = (8.5, 6.5)
@@ -50,6 +51,33 @@ def test_up_puts_the_exposed_topics_under_jde_beside_a_ros2_robot():
     beside = expose_args("robot", "expose")
     assert "__ns:=/jde" in beside and "publish_tf:=false" in beside
     assert "--ros-args" not in expose_args("expose")  # with jde-sim: /scan, /odom, TF
+
+
+def test_up_runs_a_read_only_expose_under_the_observer_role(tmp_path: Path, capsys) -> None:
+    """``--ros2-no-goals``: the expose child gets ``--no-goals`` (before any ROS argument) and,
+    under --secrets, the observer's credentials; without it, the operator's (the control)."""
+    create(tmp_path / "secrets")
+
+    def expose(*extra: str) -> ProcessSpec:
+        args = up.build_parser().parse_args(["up", "--map", "small", "--ros2", "robot", "--ros2",
+                                             "expose", "--secrets", str(tmp_path / "secrets"),
+                                             *extra])
+        up.validate(args)
+        options = up.StackOptions(router=args.router, robot=args.robot, map="small", sim=False,
+                                  ros2_robot=True)
+        return next(spec for spec in up.process_specs(args, options)
+                    if spec.name == "ros2-expose")
+
+    def credentials(spec: ProcessSpec) -> str:
+        return Path(dict(spec.env)[CREDENTIALS_ENV]).name
+
+    read_only, taking = expose("--ros2-no-goals"), expose()
+    assert "--no-goals" in read_only.args[:read_only.args.index("--ros-args")]
+    assert credentials(read_only) == f"{acl.OBSERVER}.env"
+    assert "--no-goals" not in taking.args and credentials(taking) == f"{acl.OPERATOR_ROLE}.env"
+    assert up.main(["up", "--ros2-no-goals"]) == up.EXIT_USAGE
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["jde up: error: --ros2-no-goals needs --ros2 expose"]
 
 
 def test_behind_a_ros2_robot_vff_iterates_on_each_scan_as_it_arrives():
