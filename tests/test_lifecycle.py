@@ -134,6 +134,25 @@ def test_data_stamped_on_the_grid_wait_for_the_clock_of_their_instant():
     assert done == [("tick", 0.1), ("tick", 0.2), ("arrival", 0.25), ("arrival", 0.33)]
 
 
+def test_after_a_late_iteration_the_grid_data_wait_for_their_clock_again():
+    """The schema's thread was late (descheduled past an instant): the overdue periodic
+    iteration is the tick's, at once, so the simulator's next scans are awaited on the grid
+    again instead of each making an iteration on arrival from then on."""
+    ctx = hosted(ready=True)
+    ctx.command(ACTIVE, {})
+    assert ctx.tick(0.0) and ctx.tick(0.1)
+    # Stalled past 0.2: scan 0.3 arrives (before clock 0.3) with the iteration of 0.2 overdue.
+    assert not ctx.arrived(0.28, stamp=0.3)
+    assert ctx.tick(0.28)  # the late tick, at once, with that scan
+    events = [("tick", 0.3, None), ("arrival", 0.38, 0.4), ("tick", 0.4, None),
+              ("arrival", 0.48, 0.5), ("tick", 0.5, None)]
+    done = [(kind, t) for kind, t, stamp in events
+            if (ctx.arrived(t, stamp) if kind == "arrival" else ctx.tick(t))]
+    assert done == [("tick", 0.3), ("tick", 0.4), ("tick", 0.5)]  # back on the grid
+    # The control: data off the grid, the periodic iteration not yet due, iterate on arrival.
+    assert ctx.arrived(0.53, stamp=0.53)
+
+
 def test_vff_iterates_on_its_scans_as_they_arrive_when_told():
     _vff, ctx = make_schema(VFF, "vff")
     assert ctx.iterates_on == set()  # the simulator's scans fall on its grid

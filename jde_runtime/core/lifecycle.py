@@ -264,6 +264,12 @@ class HostedSchema:
         period = self._period()
         if self._next_due is None or self.awaits(stamp):  # just woken: the tick, at once
             return False
+        if now + 1e-9 >= self._next_due:
+            # The periodic iteration is overdue (this thread was late, e.g. descheduled): the
+            # tick makes it at once, with these data, and stays on the grid. Made here, it
+            # would set the next one 1.5 periods from now, and a simulator's scans (stamped
+            # at the next instant, arriving before its clock) would never be awaited again.
+            return False
         self.iterate_now(now)
         self._next_due = now + ARRIVAL_GRACE * period
         return True
