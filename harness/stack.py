@@ -229,6 +229,8 @@ class StackClient:
                                f"{self.status(goal_id)}")
         if NavigationPhase(outcome.status.phase).done:
             return outcome.status
-        # Preempted: Navigation's status moved on to the newer goal; the result ended it.
-        return dataclasses.replace(outcome.status, phase=NavigationPhase.FAILED.value,
-                                   reason=outcome.reason, message=outcome.message)
+        # The result ended it before a status showed the end: it came first (status and
+        # result travel on two keys), or Navigation's status moved on to a newer goal.
+        phase = NavigationPhase.ARRIVED if outcome.arrived else NavigationPhase.FAILED
+        return dataclasses.replace(outcome.status, phase=phase.value, reason=outcome.reason,
+                                   message=outcome.message)

@@ -205,6 +205,8 @@ class Navigation(Schema):
         self._last_now = now
         self._check_simulator(run)
         if run is not None:
+            if not run.timed:
+                run.started, run.best_at, run.timed = now, now, True
             self._name(run)
             if not run.written:
                 for sample in self._pose.drain():

@@ -30,7 +30,7 @@ class Run:
 
     goal_id: int
     goal: tuple[float, float]  # m, world
-    started: float  # s sim time
+    started: float  # s sim time (set again at the run's first iteration: see ``timed``)
     name: str = ""  # the goal's uuid, from its GoalRequest ("" until heard)
     phase: NavigationPhase = NavigationPhase.PLANNING
     reason: str = FailureReason.NONE
@@ -51,6 +51,10 @@ class Run:
     written: bool = False
     fields_seen: int = 0  # planner outputs heard before this plan was asked for (stale ones)
     earlier_s: float = 0.0  # s sim time spent on this goal in earlier simulations
+    # A goal may come before Navigation has heard the stack's clock (its now() reads 0 then;
+    # a ROS robot's clock is the epoch's seconds): the run's time starts at its first
+    # iteration, which waits for the clock.
+    timed: bool = False
     # Building the field costs wall time, whatever the sim rate: its timeout is in wall time.
     planning_since: float = dataclasses.field(default_factory=time.monotonic)
 

@@ -95,7 +95,7 @@ class MotorWatch:
 
 @pytest.mark.slow
 def test_vff_stopped_in_control_is_held_by_its_command_lease(stack):  # noqa: F811
-    up, client, _, poses = stack
+    up, client, poses = stack
     bin_ = MoverSpec(name="bin", shape="circle", size=[0.3], path=[[9.0, 12.1]], speed=0.0)
     client.reset(START, movers=[bin_])  # across the route: VFF takes control before it
     watch = MotorWatch(client.session, client.keys)
@@ -103,7 +103,7 @@ def test_vff_stopped_in_control_is_held_by_its_command_lease(stack):  # noqa: F8
     wait_until(lambda: (p := poses.last()).controller == "vff" and p.v > 0.1, 60,
                interval=0.02, what="VFF in control, driving")
     pid = up.pids()["vff"]
-    before = time.time()
+    before, mark = time.time(), poses.mark()
     os.kill(pid, signal.SIGSTOP)
     stopped_at = time.time()
     try:
@@ -121,7 +121,7 @@ def test_vff_stopped_in_control_is_held_by_its_command_lease(stack):  # noqa: F8
     assert tree is not None and "vff sent no motor command" in tree.motors_held, tree
     assert not {s.name: s.stale for s in tree.schemas}["vff"]  # the lease, not STALE
     # From the stop on the base only brakes until VFF drives again.
-    braking = [p.v for _, p in poses.since(stopped_at)
+    braking = [p.v for p in poses.poses_since(mark)
                if p.stamp > held[0] + 0.05 and p.controller == "runtime"]
     assert braking and all(b <= a + 0.01 for a, b in itertools.pairwise(braking)), braking
     # Positive control: the same process, resumed, drives again and the goal arrives.
