@@ -7,6 +7,7 @@ from outside without any extra Zenoh key.
 from __future__ import annotations
 
 import os
+import time
 
 from jde_runtime.core.schema import Schema
 from jde_runtime.core.states import SchemaKind, SchemaState
@@ -45,7 +46,8 @@ class HungChild(ToyChild):
 class ToyParent(Schema):
     """Wakes the children listed in ``children`` (comma separated) while ACTIVE, re-waking
     any that fell asleep; its arbitration prefers the order of ``priority``. With
-    ``arbitration_log`` each arbitration it is asked for adds a line to that file."""
+    ``arbitration_log`` each arbitration it is asked for adds a line to that file; with
+    ``arbitration_delay_s`` it answers that late (so a faster rival's reply comes first)."""
 
     def _names(self, param: str) -> list[str]:
         return [name for name in str(self.params.get(param, "")).split(",") if name]
@@ -65,6 +67,7 @@ class ToyParent(Schema):
         if self.params.get("arbitration_log"):
             with open(self.params["arbitration_log"], "a") as log:
                 log.write(f"{','.join(ready)}|{','.join(awake)}\n")
+        time.sleep(float(self.params.get("arbitration_delay_s", 0.0)))
         for name in self._names("priority"):
             if name in ready:
                 return name

@@ -147,14 +147,17 @@ TOYS = "harness.toy_schemas"
 
 
 def start_toy_hierarchy(secure: SecureStack, directory: Path, kids: tuple[str, ...],
-                        speeds: dict[str, float] | None = None) -> None:
+                        speeds: dict[str, float] | None = None,
+                        arbitration_delay_s: float = 0.0) -> None:
     """A toy parent (its own role) whose children ``kids`` (each its own role) are READY from
-    the start, ``speeds`` their V, every schema at a 50 ms period on the wall clock."""
+    the start, ``speeds`` their V, every schema at a 50 ms period on the wall clock; the
+    parent answers each arbitration ``arbitration_delay_s`` late."""
     secure.start("parent", "jde_runtime.transport.schema_cli", "parent", "--class",
                  f"{TOYS}:ToyParent",
                  "--clock", "wall", "--param", "period=0.05",
                  "--param", f"children={','.join(kids)}", "--param",
-                 f"priority={','.join(kids)}", role="parent")
+                 f"priority={','.join(kids)}", "--param",
+                 f"arbitration_delay_s={arbitration_delay_s:g}", role="parent")
     for kid in kids:
         ready = directory / f"{kid}.ready"
         ready.touch()

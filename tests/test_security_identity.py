@@ -31,7 +31,9 @@ def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[SecureStack]:
     secure = SecureStack(root, extra_schemas=("parent", *KIDS))
     try:
         secure.start_runtime()
-        start_toy_hierarchy(secure, root, KIDS, SPEED)
+        # The parent answers 50 ms late: the instant rogue's reply always comes before it (the
+        # runtime must look at it and refuse it), the 100 ms rogue's after it.
+        start_toy_hierarchy(secure, root, KIDS, SPEED, arbitration_delay_s=0.05)
         yield secure
     finally:
         secure.close()
