@@ -11,11 +11,13 @@ answers served queries and runs the iterations, so schema hooks never run concur
 from __future__ import annotations
 
 import contextlib
+import enum
 import logging
 import queue
 import threading
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import zenoh
@@ -43,6 +45,27 @@ MAX_WAIT_S = 0.05
 ORDER_CLOCK_WAIT_S = 5.0  # s wall: lockstep, the clock of an ordered instant is this late at most
 
 
+class Signal(enum.Enum):
+    """The loop's events that carry nothing: they only wake it."""
+
+    ARRIVAL = "arrival"  # an input to iterate on arrived (its stamp: ``_arrival_stamp``)
+    TICK = "tick"  # a sim clock was heard (one pending at a time)
+    RUNTIME_LOST = "runtime lost"  # the runtime's liveliness token vanished
+
+
+@dataclass(frozen=True)
+class Serve:
+    """A query on a key the schema serves, answered on the loop's thread."""
+
+    key: str
+    query: zenoh.Query
+
+
+HostEvent = Signal | Serve | messages.SchemaCommand | messages.IterateNow
+"""What the loop handles, dispatched with ``match``; the runtime's command and its lockstep
+order are their own messages."""
+
+
 class SchemaHost(HostedSchema):
     """Hosts ``schema_type`` under ``name`` on an open Zenoh session."""
 
@@ -53,7 +76,7 @@ class SchemaHost(HostedSchema):
         self._keys = keys
         self._stop = stop
         self._clock = SchemaClock(clock_mode)
-        self._events: queue.Queue[tuple[Any, ...]] = queue.Queue()
+        self._events: queue.Queue[HostEvent] = queue.Queue()
         self._tick_pending = threading.Event()
         self._arrival = threading.Event()  # an input to iterate on arrived (not lockstep)
         self._arrival_stamp: float | None = None  # its stamp
@@ -115,7 +138,7 @@ class SchemaHost(HostedSchema):
                 if iterate_on_arrival and not self.awaits(stamp):
                     self._arrival_stamp = stamp  # the event only wakes the loop
                     self._arrival.set()
-                    self._events.put(("arrival",))
+                    self._events.put(Signal.ARRIVAL)
 
         self._inputs.add(key, receive)
         return holder
@@ -136,7 +159,7 @@ class SchemaHost(HostedSchema):
     def serve(self, key: str, reply: Callable[[], Message | None]) -> None:
         self._served[key] = reply
         self._declare(self._session.declare_queryable(
-            key, lambda query: self._events.put(("serve", key, query))))
+            key, lambda query: self._events.put(Serve(key, query))))
 
     def child_state(self, child: str) -> SchemaState:
         return self._child_states.get(child, SchemaState.SLEPT)
@@ -182,11 +205,11 @@ class SchemaHost(HostedSchema):
             self._declare(session.declare_queryable(keys.schema_arbitrate(self.name),
                                                     self._on_arbitrate))
             self._inputs.add(keys.schema_command(self.name),
-                             self._queued("command", messages.SchemaCommand))
+                             self._queued(messages.SchemaCommand))
             self._inputs.add(keys.any_state, self._on_state_change)
             self._inputs.add(keys.clock, self._on_clock)
             self._inputs.add(keys.schema_iterate(self.name),
-                             self._queued("iterate", messages.IterateNow))
+                             self._queued(messages.IterateNow))
             self._inputs.add(keys.schema_refused(self.name), self._on_refused)
             self._declare(session.liveliness().declare_subscriber(
                 keys.runtime_alive, self._on_runtime, history=True))
@@ -221,33 +244,37 @@ class SchemaHost(HostedSchema):
         due = self.seconds_to_due(self.now())
         return MAX_WAIT_S if due is None else min(MAX_WAIT_S, due)
 
-    def _handle(self, event: tuple[Any, ...]) -> None:
-        kind = event[0]
-        if kind == "command":
-            command: messages.SchemaCommand = event[1]
-            if self.suspended:
-                # State changes published while we were cut off never reached us: forget
-                # the children's states (SLEPT until heard again; a parent wakes them).
-                self._child_states.clear()
-            self._lockstep = command.lockstep
-            params = dict(command.params)
-            for name, problem in declarations.refusals(self._modulatable, params).items():
-                self.log.warning("ignored modulation: %s", problem)
-                del params[name]
-            self.command(SchemaState(command.state), params, command.seq, command.parent)
-        elif kind == "tick":
-            self._tick_pending.clear()
-        elif kind == "serve":
-            self._answer(event[1], event[2])
-        elif kind == "runtime_lost":
-            self.suspend()
-        elif kind == "iterate":
-            self._lockstep = True
-            if self._order is not None:  # superseded: the runtime gave up on it
-                self.publish(self._keys.schema_iterated(self.name), messages.IterationDone(
-                    name=self.name, run=self._order.run, stamp=self._order.stamp,
-                    iterated=False))
-            self._order, self._order_since = event[1], time.monotonic()
+    def _handle(self, event: HostEvent) -> None:
+        match event:
+            case messages.SchemaCommand():
+                self._apply(event)
+            case Signal.TICK:
+                self._tick_pending.clear()
+            case Serve(key, query):
+                self._answer(key, query)
+            case Signal.RUNTIME_LOST:
+                self.suspend()
+            case messages.IterateNow():
+                self._lockstep = True
+                if self._order is not None:  # superseded: the runtime gave up on it
+                    self.publish(self._keys.schema_iterated(self.name), messages.IterationDone(
+                        name=self.name, run=self._order.run, stamp=self._order.stamp,
+                        iterated=False))
+                self._order, self._order_since = event, time.monotonic()
+
+    def _apply(self, command: messages.SchemaCommand) -> None:
+        """The runtime's command: the state, parent and modulation (within the declared
+        ranges) it gives this schema."""
+        if self.suspended:
+            # State changes published while we were cut off never reached us: forget
+            # the children's states (SLEPT until heard again; a parent wakes them).
+            self._child_states.clear()
+        self._lockstep = command.lockstep
+        params = dict(command.params)
+        for name, problem in declarations.refusals(self._modulatable, params).items():
+            self.log.warning("ignored modulation: %s", problem)
+            del params[name]
+        self.command(SchemaState(command.state), params, command.seq, command.parent)
 
     def _maybe_iterate(self) -> None:
         now = self._follow_clock()
@@ -311,13 +338,14 @@ class SchemaHost(HostedSchema):
             query.drop()  # final now, not when the loop lets go of the event
 
     # --- Zenoh callbacks ----------------------------------------------------------------------
-    def _queued(self, kind: str, message_type: type[Message]) -> Callable[[zenoh.Sample], None]:
-        """A callback that queues every sample decoding as ``message_type`` as event ``kind``
-        (the loop's thread applies it)."""
+    def _queued(self, message_type: type[messages.SchemaCommand | messages.IterateNow]
+                ) -> Callable[[zenoh.Sample], None]:
+        """A callback that queues every sample decoding as ``message_type`` as an event (the
+        loop's thread applies it)."""
         def queue_event(sample: zenoh.Sample) -> None:
             message = decode_sample(message_type, sample, self._drops)
             if message is not None:
-                self._events.put((kind, message))
+                self._events.put(message)
         return queue_event
 
     def _on_clock(self, sample: zenoh.Sample) -> None:
@@ -327,7 +355,7 @@ class SchemaHost(HostedSchema):
         self._clock.on_clock(clock)
         if not self._tick_pending.is_set():
             self._tick_pending.set()
-            self._events.put(("tick",))
+            self._events.put(Signal.TICK)
 
     def _on_state_change(self, sample: zenoh.Sample) -> None:
         change = decode_sample(messages.StateChange, sample, self._drops)
@@ -344,7 +372,7 @@ class SchemaHost(HostedSchema):
 
     def _on_runtime(self, sample: zenoh.Sample) -> None:
         if sample.kind == zenoh.SampleKind.DELETE:
-            self._events.put(("runtime_lost",))
+            self._events.put(Signal.RUNTIME_LOST)
 
     def _on_describe(self, query: zenoh.Query) -> None:
         query.reply(self._keys.schema_describe(self.name), self._description)

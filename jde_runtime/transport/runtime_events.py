@@ -1,9 +1,16 @@
-"""What the runtime's Zenoh callbacks (and the roll call's retry timers) hand its worker: one
-small dataclass per kind of event, dispatched with ``match`` by
-:class:`jde_runtime.transport.runtime_service.RuntimeService`."""
+"""What the runtime's Zenoh callbacks (and the roll call's retry timers) hand its worker,
+dispatched with ``match`` by :class:`jde_runtime.transport.runtime_service.RuntimeService`.
+
+A message that passed its checks is its own event (its class says what it is): a schema's
+:class:`IterationReport` (from the process that owns its name), an
+:class:`ActivationRequest` (from the requester its key speaks for), a
+:class:`SchemaHello`, and in lockstep a held (or new run's) :class:`Clock` and an
+:class:`IterationDone`. What is not one message is a small dataclass, and what carries nothing
+a :class:`Signal`."""
 
 from __future__ import annotations
 
+import enum
 from dataclasses import dataclass
 
 from jde_runtime.security.authenticity import Signed
@@ -17,9 +24,11 @@ from jde_runtime.wire.runtime_messages import (
 )
 
 
-@dataclass(frozen=True)
-class Stop:
-    """The runtime stops: the worker returns."""
+class Signal(enum.Enum):
+    """The events that carry nothing."""
+
+    STOP = "stop"  # the runtime stops: the worker returns
+    TREE_ASKED = "tree asked"  # tree queries are parked: answer them all with one reply
 
 
 @dataclass(frozen=True)
@@ -39,20 +48,6 @@ class Describe:
 
 
 @dataclass(frozen=True)
-class Report:
-    """A schema's iteration report, from the process that owns its name."""
-
-    report: IterationReport
-
-
-@dataclass(frozen=True)
-class Request:
-    """An activation request (wake, sleep, modulate) from the requester its key speaks for."""
-
-    request: ActivationRequest
-
-
-@dataclass(frozen=True)
 class Motors:
     """A schema's motor command (lockstep: queued after the report that came before it)."""
 
@@ -62,50 +57,22 @@ class Motors:
 
 
 @dataclass(frozen=True)
-class Hello:
-    """A schema process announced itself under its name."""
-
-    hello: SchemaHello
-
-
-@dataclass(frozen=True)
 class SimAlive:
     """The simulator's liveliness token appeared (``alive``) or vanished."""
 
     alive: bool
 
 
-@dataclass(frozen=True)
-class TreeAsked:
-    """Tree queries are parked: answer them all with one reply."""
-
-
-@dataclass(frozen=True)
-class ClockHeard:
-    """Lockstep: a held clock, or the first of a new simulation run."""
-
-    clock: Clock
-
-
-@dataclass(frozen=True)
-class Iterated:
-    """Lockstep: a schema finished the iteration it was told to do."""
-
-    done: IterationDone
-
-
-RuntimeEvent = (Stop | Alive | Describe | Report | Request | Motors | Hello | SimAlive
-                | TreeAsked | ClockHeard | Iterated)
+RuntimeEvent = (Signal | Alive | Describe | Motors | SimAlive | IterationReport
+                | ActivationRequest | SchemaHello | Clock | IterationDone)
 
 
 def said_by(event: RuntimeEvent) -> str | None:
     """The schema (or requester) whose iteration said ``event``; None for the other events.
     Lockstep holds these back until the schema's round ends."""
     match event:
-        case Report(report):
-            return report.name
-        case Request(request):
-            return request.requester
-        case Motors(name):
+        case IterationReport(name=name) | Motors(name=name):
             return name
+        case ActivationRequest(requester=requester):
+            return requester
     return None

@@ -41,17 +41,11 @@ from jde_runtime.transport.query_budget import QueryBudget
 from jde_runtime.transport.roll_call import RollCall
 from jde_runtime.transport.runtime_events import (
     Alive,
-    ClockHeard,
     Describe,
-    Hello,
-    Iterated,
     Motors,
-    Report,
-    Request,
     RuntimeEvent,
+    Signal,
     SimAlive,
-    Stop,
-    TreeAsked,
     said_by,
 )
 from jde_runtime.transport.tree import TreeAnswers, tree_reply
@@ -156,7 +150,7 @@ class RuntimeService:
                  " in lockstep" if self._lockstep is not None else "")
 
     def stop(self) -> None:
-        self._events.put(Stop())
+        self._events.put(Signal.STOP)
         self._gate.stop()
         self._worker.join(timeout=2.0)
         self._entities.close()
@@ -185,7 +179,7 @@ class RuntimeService:
                 self._drops.drop(key, f"report names {report.name!r}")
                 return
             if self._genuine(report.name, signed(sample), key):
-                self._events.put(Report(report))
+                self._events.put(report)
 
     def _on_request(self, sample: zenoh.Sample) -> None:
         key = str(sample.key_expr)
@@ -200,7 +194,7 @@ class RuntimeService:
                                       f"the key of {speaks_for or 'the operator'!r}")
             return
         if speaks_for == OPERATOR or self._genuine(speaks_for, signed(sample), key):
-            self._events.put(Request(request))
+            self._events.put(request)
 
     def _on_motors(self, sample: zenoh.Sample) -> None:
         key = str(sample.key_expr)
@@ -216,14 +210,14 @@ class RuntimeService:
         key = str(sample.key_expr)
         hello = decode_sample(SchemaHello, sample, self._drops)
         if hello is not None and self._keys.schema_of(key) == hello.name:
-            self._events.put(Hello(hello))
+            self._events.put(hello)
 
     def _on_sim_alive(self, sample: zenoh.Sample) -> None:
         self._events.put(SimAlive(sample.kind == zenoh.SampleKind.PUT))
 
     def _on_tree_query(self, query: zenoh.Query) -> None:
         if self._tree.park(query):
-            self._events.put(TreeAsked())
+            self._events.put(Signal.TREE_ASKED)
 
     def _on_clock(self, sample: zenoh.Sample) -> None:
         clock = decode_sample(Clock, sample, self._drops)
@@ -232,14 +226,14 @@ class RuntimeService:
             self._lease.check(clock.stamp, wait=False)  # at every clock (20 ms resolution)
             if self._lockstep is not None and (clock.held or clock.run != self._clock_run):
                 self._clock_run = clock.run
-                self._events.put(ClockHeard(clock))
+                self._events.put(clock)
 
     def _on_iterated(self, sample: zenoh.Sample) -> None:
         key = str(sample.key_expr)
         done = decode_sample(IterationDone, sample, self._drops)
         if (done is not None and self._keys.schema_of(key) == done.name
                 and self._genuine(done.name, signed(sample), key)):
-            self._events.put(Iterated(done))
+            self._events.put(done)
 
     # --- worker -----------------------------------------------------------------------------
     def _handle(self, event: RuntimeEvent) -> None:
@@ -256,22 +250,22 @@ class RuntimeService:
                 self._roll_call.alive(name, alive, 0)
             case Describe(name, attempt):
                 self._roll_call.describe(name, attempt)
-            case Hello(hello):
-                self._roll_call.hello(hello)
-            case Report(report):
-                self._handle_report(report)
-            case Request(request):
-                self._handle_request(request)
+            case SchemaHello():
+                self._roll_call.hello(event)
+            case IterationReport():
+                self._handle_report(event)
+            case ActivationRequest():
+                self._handle_request(event)
             case SimAlive(alive):
                 self._ownership.sim_changed(alive)
-            case TreeAsked():
+            case Signal.TREE_ASKED:
                 self._handle_tree()
             case Motors(name, command, message):
                 self._gate.forward(name, command, message)
-            case ClockHeard(clock):
-                self._handle_clock(clock)
-            case Iterated(done):
-                self._handle_iterated(done)
+            case Clock():
+                self._handle_clock(event)
+            case IterationDone():
+                self._handle_iterated(event)
 
     def _run(self) -> None:
         next_check = time.monotonic()
@@ -280,7 +274,7 @@ class RuntimeService:
                 event = self._events.get(timeout=self._stale_check)
             except queue.Empty:
                 event = None
-            if isinstance(event, Stop):
+            if event is Signal.STOP:
                 return
             try:
                 if event is not None:
