@@ -1,5 +1,6 @@
-"""ROS 2 test rig: a DDS domain of its own per test, rclpy nodes in the test process, and the
-environment for the bridge processes (localhost-only discovery, the same domain).
+"""ROS 2 test rig: a DDS domain of its own per test, rclpy nodes in the test process, the
+environment for the bridge processes (localhost-only discovery, the same domain), and
+``jde ros2 robot`` started between a fake ROS robot and the test playing the runtime.
 
 Import it only after ``pytest.importorskip("rclpy")``: it imports rclpy at the top.
 """
@@ -9,6 +10,7 @@ from __future__ import annotations
 import itertools
 import math
 import os
+import subprocess
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -31,8 +33,12 @@ from jde_runtime.wire.runtime_messages import Clock, MotorCommand
 from robot_interface.messages import LaserScan as StackScan
 from robot_interface.messages import OccupancyGrid as StackGrid
 from robot_interface.messages import Pose
+from tests.conftest import Processes, wait_until
 
 M = TypeVar("M")  # a ROS message
+LEASE_S, INPUTS_S = 0.3, 0.5  # the bridge's --lease and --input-timeout in these tests
+TICK_S = LEASE_S / 4  # how often the bridge checks them
+START_S = 60.0  # first start: rclpy, Fast DDS discovery, Zenoh
 _domains = itertools.count((os.getpid() % 40) * 2)
 
 
@@ -229,3 +235,36 @@ def served_map(client: zenoh.Session, keys: Keys) -> StackGrid | None:
         if reply.ok is not None:
             return StackGrid.decode(reply.ok.payload.to_bytes())
     return None
+
+
+def start_bridge(processes: Processes, domain: int, *args: str) -> subprocess.Popen[bytes]:
+    """``jde ros2 robot`` in the test's DDS domain, with the tests' lease and input timeout."""
+    return processes.start("ros2", "ros2_bridge.robot", "--lease", str(LEASE_S),
+                           "--input-timeout", str(INPUTS_S), *args, env=ros_env(domain))
+
+
+def driving(fake: FakeRobot, since: float) -> bool:
+    """Whether the robot got a Twist that moves it at or after ``since``."""
+    return any(v != 0.0 for _t, v, _w in fake.cmd.since(since))
+
+
+Bridged = tuple[FakeRobot, Runtime, subprocess.Popen[bytes]]  # robot, commands, bridge
+
+
+@contextmanager
+def robot_on_bridge(processes: Processes, domain: int, client: zenoh.Session, keys: Keys, *,
+                    token: bool = True) -> Iterator[Bridged]:
+    """The bridge started, the stack's motor commands (``token``: they hold the runtime's
+    token, else a real runtime does) and the fake ROS robot, once the bridge publishes its
+    laser to the stack; the commands closed after."""
+    bridge = start_bridge(processes, domain)
+    commands = Runtime(client, keys, token=token)
+    heard = Latest(client, keys)
+    try:
+        with ros_node(domain) as node:
+            fake = FakeRobot(node)
+            wait_until(lambda: keys.laser in heard.values, START_S, what="the bridge")
+            yield fake, commands, bridge
+    finally:
+        heard.close()
+        commands.close()

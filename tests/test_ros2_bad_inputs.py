@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 
 import pytest
 import zenoh
@@ -21,17 +21,15 @@ from nav_msgs.msg import OccupancyGrid as RosGrid  # noqa: E402
 from jde_runtime.wire.keys import Keys  # noqa: E402
 from tests.conftest import Processes, wait_until  # noqa: E402
 from tests.ros2_rig import (  # noqa: E402
-    FakeRobot,
-    Latest,
-    Runtime,
+    INPUTS_S,
+    TICK_S,
+    driving,
     next_domain,
-    ros_env,
-    ros_node,
+    robot_on_bridge,
     served_map,
 )
 
-INPUTS_S, LEASE_S = 0.5, 0.3
-HELD_WITHIN_S = INPUTS_S + LEASE_S / 4 + 0.4  # the input timeout, a tick, delivery
+HELD_WITHIN_S = INPUTS_S + TICK_S + 0.4  # the input timeout, a tick, delivery
 
 
 def zero_increment(msg) -> None:
@@ -71,64 +69,44 @@ ODOM_FAULTS: list[tuple[Callable, str]] = [(nan_position, "odometry holds NaN or
                                            (inf_heading, "odometry holds NaN or inf")]
 
 
-@pytest.fixture
-def latest(client: zenoh.Session, robot: str) -> Iterator[Latest]:
-    listener = Latest(client, Keys(robot))
-    yield listener
-    listener.close()
-
-
-def moving(fake: FakeRobot, since: float) -> bool:
-    return any(v != 0.0 for _t, v, _w in fake.cmd.since(since))
-
-
 def test_bad_ros_inputs_are_dropped_with_a_warning_and_hold_the_robot(
-        processes: Processes, client: zenoh.Session, robot: str, latest: Latest) -> None:
+        processes: Processes, client: zenoh.Session, robot: str) -> None:
     keys = Keys(robot)
-    domain = next_domain()
-    bridge = processes.start("ros2", "ros2_bridge.robot", "--lease", str(LEASE_S),
-                             "--input-timeout", str(INPUTS_S), env=ros_env(domain))
-    runtime = Runtime(client, keys)
-    try:
-        with ros_node(domain) as node:
-            fake = FakeRobot(node)
-            wait_until(lambda: keys.laser in latest.values, 60.0, what="the bridge")
-            runtime.sending.set()
-            for fault, attribute in [(f, "scan_fault") for f, _ in SCAN_FAULTS] + \
-                                    [(f, "odom_fault") for f, _ in ODOM_FAULTS]:
-                began = time.monotonic()
-                wait_until(lambda began=began: moving(fake, began), 10.0,
-                           what=f"driving before {fault.__name__}")
-                setattr(fake, attribute, fault)
-                spoiled = time.monotonic()
-                stop = wait_until(lambda spoiled=spoiled: fake.cmd.first_stop_after(spoiled),
-                                  5.0, what=f"a zero Twist for {fault.__name__}")
-                assert stop - spoiled <= HELD_WITHIN_S, fault.__name__
-                time.sleep(0.3)
-                assert not moving(fake, stop), f"driven on {fault.__name__} inputs"
-                setattr(fake, attribute, None)
-            # The map: a grid whose data is not width × height is not served; a good one is.
-            bad = RosGrid()
-            bad.header.frame_id = "map"
-            bad.info.resolution, bad.info.width, bad.info.height = 0.1, 4, 3
-            bad.info.origin.orientation.w = 1.0
-            bad.data = [0] * 11
-            fake.map_pub.publish(bad)
-            wait_until(lambda: "map data has 11 cells" in processes.log("ros2"), 10.0,
-                       what="the bad map's warning")
-            replies = list(client.get(keys.map, timeout=2.0))
-            assert replies and all(reply.ok is None for reply in replies)  # no map served
-            good = RosGrid()
-            good.header.frame_id = "map"
-            good.info = bad.info
-            good.data = [0] * 12
-            fake.map_pub.publish(good)
+    with robot_on_bridge(processes, next_domain(), client, keys) as (fake, runtime, bridge):
+        runtime.sending.set()
+        for fault, attribute in [(f, "scan_fault") for f, _ in SCAN_FAULTS] + \
+                                [(f, "odom_fault") for f, _ in ODOM_FAULTS]:
+            began = time.monotonic()
+            wait_until(lambda began=began: driving(fake, began), 10.0,
+                       what=f"driving before {fault.__name__}")
+            setattr(fake, attribute, fault)
+            spoiled = time.monotonic()
+            stop = wait_until(lambda spoiled=spoiled: fake.cmd.first_stop_after(spoiled),
+                              5.0, what=f"a zero Twist for {fault.__name__}")
+            assert stop - spoiled <= HELD_WITHIN_S, fault.__name__
+            time.sleep(0.3)
+            assert not driving(fake, stop), f"driven on {fault.__name__} inputs"
+            setattr(fake, attribute, None)
+        # The map: a grid whose data is not width × height is not served; a good one is.
+        bad = RosGrid()
+        bad.header.frame_id = "map"
+        bad.info.resolution, bad.info.width, bad.info.height = 0.1, 4, 3
+        bad.info.origin.orientation.w = 1.0
+        bad.data = [0] * 11
+        fake.map_pub.publish(bad)
+        wait_until(lambda: "map data has 11 cells" in processes.log("ros2"), 10.0,
+                   what="the bad map's warning")
+        replies = list(client.get(keys.map, timeout=2.0))
+        assert replies and all(reply.ok is None for reply in replies)  # no map served
+        good = RosGrid()
+        good.header.frame_id = "map"
+        good.info = bad.info
+        good.data = [0] * 12
+        fake.map_pub.publish(good)
 
-            grid = wait_until(lambda: served_map(client, keys), 10.0, what="the good map served")
-            assert (grid.width, grid.height) == (4, 3)
-            assert bridge.poll() is None  # nothing died
-    finally:
-        runtime.close()
+        grid = wait_until(lambda: served_map(client, keys), 10.0, what="the good map served")
+        assert (grid.width, grid.height) == (4, 3)
+        assert bridge.poll() is None  # nothing died
     log = processes.log("ros2")
     for _fault, reason in SCAN_FAULTS + ODOM_FAULTS:
         assert reason in log, reason

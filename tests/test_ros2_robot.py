@@ -5,11 +5,9 @@ SIGKILLed, when /scan goes silent and when the bridge is stopped."""
 
 from __future__ import annotations
 
-import contextlib
 import importlib.util
 import math
 import signal
-import subprocess
 import time
 from collections.abc import Iterator
 
@@ -22,19 +20,23 @@ pytest.importorskip("rclpy", reason="the ros2 extra is not installed (pip instal
 from jde_runtime.wire.keys import Keys  # noqa: E402
 from tests.conftest import Processes, wait_until  # noqa: E402
 from tests.ros2_rig import (  # noqa: E402
+    INPUTS_S,
+    LEASE_S,
+    START_S,
+    TICK_S,
+    Bridged,
     FakeRobot,
     Latest,
     Runtime,
+    driving,
     next_domain,
-    ros_env,
+    robot_on_bridge,
     ros_node,
     served_map,
+    start_bridge,
 )
 
-LEASE_S, INPUTS_S = 0.3, 0.5  # the bridge's --lease and --input-timeout in these tests
-TICK_S = LEASE_S / 4  # how often the bridge checks them
 SLACK_S = 0.35  # delivery and scheduling on a loaded 2-core machine
-START_S = 60.0  # first start: rclpy, Fast DDS discovery, Zenoh
 
 
 @pytest.fixture
@@ -49,40 +51,11 @@ def latest(client: zenoh.Session, robot: str) -> Iterator[Latest]:
     listener.close()
 
 
-def start_bridge(processes: Processes, domain: int, *args: str) -> subprocess.Popen[bytes]:
-    return processes.start("ros2", "ros2_bridge.robot", "--lease", str(LEASE_S),
-                           "--input-timeout", str(INPUTS_S), *args, env=ros_env(domain))
-
-
-def driving(fake: FakeRobot, since: float) -> bool:
-    return any(v != 0.0 for _t, v, _w in fake.cmd.since(since))
-
-
-Bridged = tuple[FakeRobot, Runtime, subprocess.Popen[bytes]]  # robot, commands, bridge
-
-
-@contextlib.contextmanager
-def robot_on_bridge(processes: Processes, domain: int, client: zenoh.Session, keys: Keys,
-                    latest: Latest, *, token: bool = True) -> Iterator[Bridged]:
-    """The bridge started, the stack's motor commands (``token``: they hold the runtime's
-    token, else a real runtime does) and the fake ROS robot, once the bridge publishes its
-    laser to the stack; the commands closed after."""
-    bridge = start_bridge(processes, domain)
-    commands = Runtime(client, keys, token=token)
-    try:
-        with ros_node(domain) as node:
-            fake = FakeRobot(node)
-            wait_until(lambda: keys.laser in latest.values, START_S, what="the bridge")
-            yield fake, commands, bridge
-    finally:
-        commands.close()
-
-
 @pytest.fixture
-def bridged(processes: Processes, domain: int, client: zenoh.Session, robot: str,
-            latest: Latest) -> Iterator[Bridged]:
+def bridged(processes: Processes, domain: int, client: zenoh.Session,
+            robot: str) -> Iterator[Bridged]:
     """:func:`robot_on_bridge` for a test driving through its own commands."""
-    with robot_on_bridge(processes, domain, client, Keys(robot), latest) as started:
+    with robot_on_bridge(processes, domain, client, Keys(robot)) as started:
         yield started
 
 
@@ -169,12 +142,11 @@ def test_commands_reach_cmd_vel_and_stop_when_held_or_the_lease_runs_out(
 
 
 def test_a_sigkilled_runtime_stops_the_robot(processes: Processes, domain: int,
-                                             client: zenoh.Session, robot: str,
-                                             latest: Latest) -> None:
+                                             client: zenoh.Session, robot: str) -> None:
     keys = Keys(robot)
     runtime_process = processes.start("runtime", "jde_runtime.transport.runtime_service",
                                       "--external-router")
-    with robot_on_bridge(processes, domain, client, keys, latest, token=False) as (
+    with robot_on_bridge(processes, domain, client, keys, token=False) as (
             fake, commands, _bridge):  # the real runtime holds the token
         start_driving(fake, commands, 30.0)  # through the real runtime
         runtime_process.send_signal(signal.SIGKILL)
