@@ -124,9 +124,8 @@ def summary(outcomes: list[Outcome]) -> dict[str, float]:
 def run_all(worlds: list[BarnWorld], radius: float, delay: float, maps: Path,
             overrides: dict[str, list[str]] | None = None, verbose: bool = True,
             no_map: bool = False, footprint: list[list[float]] | None = None) -> list[Outcome]:
-    nodes = {name: list(values) for name, values in (overrides or {}).items()}
-    nodes.setdefault("navigation", []).insert(0, f"trace_dir={maps / 'traces'}")
-    runtime = LocalRuntime.registered(overrides=nodes, robot=robot_section(radius, footprint),
+    runtime = LocalRuntime.registered(overrides=overrides, traces=maps / "traces",
+                                      robot=robot_section(radius, footprint),
                                       command_delay_s=delay)
     outcomes = []
     for world in worlds:

@@ -146,8 +146,7 @@ class Local:
     def __init__(self, overrides: list[str], delay: float) -> None:
         self.logs = Path(tempfile.mkdtemp(prefix="jde-bench-local-"))
         self.runtime = LocalRuntime.registered(
-            overrides={"navigation": [f"trace_dir={self.logs / 'traces'}"],
-                       "follow-gradient": overrides, "vff": overrides},
+            overrides={"follow-gradient": overrides, "vff": overrides}, traces=self.logs / "traces",
             command_delay_s=delay)
 
     def run(self, scenario: Scenario, robot_radius: float) -> Result:

@@ -118,9 +118,8 @@ def run_local(path: Path, overrides: dict[str, list[str]] | None = None) -> list
     from simulator.scenario import load_scenarios
 
     scenario_set = load_scenarios(path)
-    nodes = {name: list(values) for name, values in (overrides or {}).items()}
-    nodes.setdefault("navigation", []).insert(0, f"trace_dir={path.parent / 'traces'}")
-    runtime = LocalRuntime.registered(overrides=nodes, robot=scenario_set.robot)
+    runtime = LocalRuntime.registered(overrides=overrides, traces=path.parent / "traces",
+                                      robot=scenario_set.robot)
     records = []
     for scenario in scenario_set.scenarios:
         began = time.perf_counter()

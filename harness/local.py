@@ -22,6 +22,7 @@ from __future__ import annotations
 import logging
 from collections import deque
 from collections.abc import Callable, Iterable, Mapping
+from pathlib import Path
 from typing import Any
 
 from jde_runtime.config.params import apply_overrides, modulation_merger, node_params
@@ -121,13 +122,16 @@ class LocalRuntime:
 
     @classmethod
     def registered(cls, overrides: Mapping[str, Iterable[str]] | None = None,
-                   robot: Mapping[str, float] | None = None,
+                   robot: Mapping[str, float] | None = None, traces: Path | None = None,
                    **kwargs: Any) -> LocalRuntime:
         """Every registered schema (the stack's list) with its parameters plus
         ``overrides`` (schema name → ``key=value`` list); ``robot``: a ``robot:`` section
         (radius, speeds, accelerations) for the simulator and every schema, as a scenario
-        file's gives the whole stack."""
-        overrides = overrides or {}
+        file's gives the whole stack; ``traces``: Navigation's trace_dir (an override of it
+        still wins)."""
+        overrides = {name: list(values) for name, values in (overrides or {}).items()}
+        if traces is not None:
+            overrides.setdefault(NAVIGATION_SCHEMA, []).insert(0, f"trace_dir={traces}")
         body = robot_overrides(robot or {})
         if body and "sim_config" not in kwargs:
             kwargs["sim_config"] = SimConfig.from_params(

@@ -185,8 +185,7 @@ def test_the_speed_guard_keeps_the_polygon_off_the_echoes():
 def test_a_polygon_robot_reaches_its_goal_without_contact(tmp_path):
     """The Jackal from office room N1 to N2 through the 0.95 m passage between them: its
     0.42 m width passes with room to spare on each side, and nothing is touched."""
-    runtime = LocalRuntime.registered(overrides={"navigation": [f"trace_dir={tmp_path}"]},
-                                      robot={"footprint": JACKAL})
+    runtime = LocalRuntime.registered(traces=tmp_path, robot={"footprint": JACKAL})
     assert runtime.sim.config.robot.footprint == tuple(map(tuple, JACKAL))
     goal = (9.5, 19.475)
     run = navigate(runtime, "office", (6.5, 19.475, 0.0), goal, timeout_s=60.0)

@@ -95,7 +95,7 @@ def test_a_perceptive_schema_is_active_once_woken():
 
 
 def test_navigation_arrives_on_the_small_map(tmp_path):
-    runtime = LocalRuntime.registered(overrides={"navigation": [f"trace_dir={tmp_path}"]})
+    runtime = LocalRuntime.registered(traces=tmp_path)
     run = navigate(runtime, "small", (1.5, 1.5, 0.0), (8.0, 4.0), timeout_s=60.0)
     assert (run.status.phase, run.status.reason) == ("arrived", ""), run.status
     last = run.poses[-1]

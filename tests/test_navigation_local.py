@@ -26,8 +26,7 @@ NARROW = (6.5, 19.475), (9.5, 19.475)  # N1 → N2 through the 0.95 m passage
 @pytest.fixture(scope="module")
 def runtimes(tmp_path_factory):
     traces = tmp_path_factory.mktemp("traces")
-    return {delay: LocalRuntime.registered(overrides={"navigation": [f"trace_dir={traces}"]},
-                                           command_delay_s=delay)
+    return {delay: LocalRuntime.registered(traces=traces, command_delay_s=delay)
             for delay in (0.0, 0.03)}
 
 
@@ -60,8 +59,7 @@ def test_an_unexpected_bin_is_passed_with_a_real_margin(tmp_path, delay):
     """The bin of tests/test_navigation_stack.py across the route: VFF detours as soon as it
     blocks the way and keeps the body at least 0.12 m off it, up to twice the transport's
     command delay."""
-    runtime = LocalRuntime.registered(overrides={"navigation": [f"trace_dir={tmp_path}"]},
-                                      command_delay_s=delay)
+    runtime = LocalRuntime.registered(traces=tmp_path, command_delay_s=delay)
     bin_xy, radius = (7.0, 12.1), 0.3
     run = navigate(runtime, "office", (2.0, 12.25, 0.0), (14.0, 12.25), 90.0,
                    [MoverSpec(name="bin", shape="circle", size=[radius], path=[list(bin_xy)],

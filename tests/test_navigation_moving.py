@@ -40,8 +40,7 @@ def cases() -> list:
 @pytest.fixture(scope="module")
 def runtime(tmp_path_factory):
     traces = tmp_path_factory.mktemp("traces")
-    return LocalRuntime.registered(overrides={"navigation": [f"trace_dir={traces}"]},
-                                   command_delay_s=0.03)
+    return LocalRuntime.registered(traces=traces, command_delay_s=0.03)
 
 
 @pytest.mark.parametrize(("scenario", "radius"), cases())

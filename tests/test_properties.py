@@ -290,8 +290,7 @@ def local_program() -> st.SearchStrategy:
 @given(program=local_program())
 def test_the_in_process_loop_takes_any_request_reset_and_sensor_message(program, tmp_path,
                                                                         hook_failures):
-    runtime = LocalRuntime.registered(overrides={"navigation": [
-        f"trace_dir={Path(tmp_path) / 'traces'}"]})
+    runtime = LocalRuntime.registered(traces=Path(tmp_path) / "traces")
     runtime.reset(reset_request("small", (1.5, 1.5, 0.0)))
     for operation in program:
         kind = operation[0]

@@ -112,8 +112,7 @@ def test_a_bigger_robot_does_not_take_the_narrow_passage(tmp_path):
     0.55 m inflated) is planned round by the corridor, with the body it is simulated with."""
     paths = {}
     for radius in (0.25, 0.45):
-        runtime = LocalRuntime.registered(
-            overrides={"navigation": [f"trace_dir={tmp_path}"]}, robot={"radius": radius})
+        runtime = LocalRuntime.registered(traces=tmp_path, robot={"radius": radius})
         assert runtime.sim.config.robot.radius == radius
         assert runtime.hosted["vff"].schema.params["robot.radius"] == radius
         run = navigate(runtime, "office", (6.5, 19.475, 0.0), (9.5, 19.475), 90.0)
