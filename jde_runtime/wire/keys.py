@@ -6,6 +6,7 @@ All keys live under ``jde/<robot>/``, so several robots can share one router.
 from __future__ import annotations
 
 import re
+from collections.abc import Callable
 
 ROOT = "jde"
 NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]{0,63}$")
@@ -18,6 +19,19 @@ def check_name(name: str, what: str = "name") -> str:
     if not isinstance(name, str) or not NAME_PATTERN.match(name):
         raise ValueError(f"invalid {what} {name!r}: use letters, digits, '-' or '_' (max 64)")
     return name
+
+
+def _key(path: str, doc: str | None = None) -> property:
+    """A key of the robot's namespace, ``jde/<robot>/<path>``, read as an attribute."""
+    return property(lambda keys: f"{keys.prefix}/{path}", doc=doc)
+
+
+def _schema_key(leaf: str, doc: str) -> Callable[[Keys, str], str]:
+    """The method giving schema ``name``'s key ``jde/<robot>/schema/<name>/<leaf>``."""
+    def key(keys: Keys, name: str) -> str:
+        return f"{keys.prefix}/schema/{check_name(name)}/{leaf}"
+    key.__name__, key.__doc__ = f"schema_{leaf}", doc
+    return key
 
 
 class Keys:
@@ -41,55 +55,41 @@ class Keys:
         return f"{self.prefix}/**"
 
     # --- schema processes <-> runtime -------------------------------------------------
-    def schema_alive(self, name: str) -> str:
-        """Liveliness token held by a schema process while it runs."""
-        return f"{self.prefix}/schema/{check_name(name)}/alive"
+    schema_alive = _schema_key("alive", "Liveliness token held by a schema process while it runs.")
+    schema_describe = _schema_key(
+        "describe", "Queryable on a schema process: replies a :class:`SchemaDescription`.")
+    schema_command = _schema_key(
+        "command", "Runtime → schema: :class:`SchemaCommand` (state and modulation).")
+    schema_report = _schema_key(
+        "report", "Schema → runtime: :class:`IterationReport` after every iteration.")
+    schema_arbitrate = _schema_key(
+        "arbitrate", "Queryable on a parent: :class:`ArbitrationRequest` → "
+        ":class:`ArbitrationReply`.")
+    schema_motors = _schema_key(
+        "motors", "Schema → runtime: :class:`MotorCommand`, forwarded only for the motor owner.")
+    schema_status = _schema_key(
+        "status", "A schema's own progress output (e.g. :class:`NavigationStatus`).")
+    schema_goal = _schema_key(
+        "goal", "The operator's goal requests to a root schema (e.g. a ``GoalRequest``).")
+    schema_result = _schema_key("result", "A schema's one result per goal (e.g. a ``GoalResult``).")
+    schema_trace = _schema_key(
+        "trace", "Queryable on a schema that records runs: replies a :class:`RunTrace`.")
+    schema_hello = _schema_key(
+        "hello", "Schema → runtime, once at start: "
+        ":class:`~jde_runtime.security.identity.SchemaHello` (a second process under a live name "
+        "holds no new liveliness token: this reveals it).")
+    schema_refused = _schema_key(
+        "refused", "Runtime → schema: :class:`~jde_runtime.security.identity.SchemaRefusal` (an "
+        "impostor exits).")
+    schema_iterate = _schema_key(
+        "iterate", "Lockstep, runtime → schema: :class:`IterateNow` (iterate at this sim instant).")
+    schema_iterated = _schema_key(
+        "iterated", "Lockstep, schema → runtime: :class:`IterationDone`, after the iteration's "
+        "outputs.")
 
-    def schema_describe(self, name: str) -> str:
-        """Queryable on a schema process: replies a :class:`SchemaDescription`."""
-        return f"{self.prefix}/schema/{check_name(name)}/describe"
-
-    def schema_command(self, name: str) -> str:
-        """Runtime → schema: :class:`SchemaCommand` (state and modulation)."""
-        return f"{self.prefix}/schema/{check_name(name)}/command"
-
-    def schema_report(self, name: str) -> str:
-        """Schema → runtime: :class:`IterationReport` after every iteration."""
-        return f"{self.prefix}/schema/{check_name(name)}/report"
-
-    def schema_arbitrate(self, name: str) -> str:
-        """Queryable on a parent: :class:`ArbitrationRequest` → :class:`ArbitrationReply`."""
-        return f"{self.prefix}/schema/{check_name(name)}/arbitrate"
-
-    def schema_motors(self, name: str) -> str:
-        """Schema → runtime: :class:`MotorCommand`, forwarded only for the motor owner."""
-        return f"{self.prefix}/schema/{check_name(name)}/motors"
-
-    def schema_status(self, name: str) -> str:
-        """A schema's own progress output (e.g. :class:`NavigationStatus`)."""
-        return f"{self.prefix}/schema/{check_name(name)}/status"
-
-    def schema_goal(self, name: str) -> str:
-        """The operator's goal requests to a root schema (e.g. a ``GoalRequest``)."""
-        return f"{self.prefix}/schema/{check_name(name)}/goal"
-
-    def schema_result(self, name: str) -> str:
-        """A schema's one result per goal (e.g. a ``GoalResult``)."""
-        return f"{self.prefix}/schema/{check_name(name)}/result"
-
-    def schema_trace(self, name: str) -> str:
-        """Queryable on a schema that records runs: replies a :class:`RunTrace`."""
-        return f"{self.prefix}/schema/{check_name(name)}/trace"
-
-    def schema_hello(self, name: str) -> str:
-        """Schema → runtime, once at start: :class:`~jde_runtime.security.identity.SchemaHello` (a
-        second process under a live name holds no new liveliness token: this reveals it)."""
-        return f"{self.prefix}/schema/{check_name(name)}/hello"
-
-    def schema_refused(self, name: str) -> str:
-        """Runtime → schema: :class:`~jde_runtime.security.identity.SchemaRefusal` (an
-        impostor exits)."""
-        return f"{self.prefix}/schema/{check_name(name)}/refused"
+    any_schema_alive = _key("schema/*/alive")
+    any_schema_report = _key("schema/*/report")
+    any_schema_motors = _key("schema/*/motors")
 
     def schema_request(self, name: str) -> str:
         """Schema ``name`` → runtime: its :class:`ActivationRequest` (one key per requester,
@@ -99,26 +99,6 @@ class Keys:
     def any_schema(self, leaf: str) -> str:
         """``.../schema/*/<leaf>``: one leaf key of every schema."""
         return f"{self.prefix}/schema/*/{leaf}"
-
-    def schema_iterate(self, name: str) -> str:
-        """Lockstep, runtime → schema: :class:`IterateNow` (iterate at this sim instant)."""
-        return f"{self.prefix}/schema/{check_name(name)}/iterate"
-
-    def schema_iterated(self, name: str) -> str:
-        """Lockstep, schema → runtime: :class:`IterationDone`, after the iteration's outputs."""
-        return f"{self.prefix}/schema/{check_name(name)}/iterated"
-
-    @property
-    def any_schema_alive(self) -> str:
-        return f"{self.prefix}/schema/*/alive"
-
-    @property
-    def any_schema_report(self) -> str:
-        return f"{self.prefix}/schema/*/report"
-
-    @property
-    def any_schema_motors(self) -> str:
-        return f"{self.prefix}/schema/*/motors"
 
     def schema_of(self, key: str) -> str | None:
         """The schema name in a ``.../schema/<name>/...`` key of this robot, else None."""
@@ -131,25 +111,19 @@ class Keys:
         """A perceptive schema's stimulus (published, and queryable for the latest one)."""
         return f"{self.prefix}/stimulus/{check_name(name)}"
 
-    @property
-    def any_stimulus(self) -> str:
-        return f"{self.prefix}/stimulus/*"
+    any_stimulus = _key("stimulus/*")
 
     # --- runtime service ------------------------------------------------------------------
-    @property
-    def runtime_alive(self) -> str:
-        return f"{self.prefix}/runtime/alive"
-
-    @property
-    def runtime_request(self) -> str:
-        """Operator → runtime: :class:`ActivationRequest` (wake, sleep, modulate) with
-        requester "" (schemas use :meth:`schema_request`)."""
-        return f"{self.prefix}/runtime/request"
-
-    @property
-    def any_runtime_request(self) -> str:
-        """The operator's request key and every schema's (``runtime/request/**``)."""
-        return f"{self.prefix}/runtime/request/**"
+    runtime_alive = _key("runtime/alive")
+    runtime_request = _key(
+        "runtime/request", "Operator → runtime: :class:`ActivationRequest` (wake, sleep, modulate) "
+        "with requester \"\" (schemas use :meth:`schema_request`).")
+    any_runtime_request = _key(
+        "runtime/request/**", "The operator's request key and every schema's "
+        "(``runtime/request/**``).")
+    runtime_tree = _key("runtime/tree", "Queryable on the runtime: replies a :class:`TreeReply`.")
+    any_state = _key("state/*")
+    motors = _key("motors", "Runtime → simulator/robot: the gated :class:`MotorCommand` stream.")
 
     def requester_of(self, key: str) -> str | None:
         """The requester a request key speaks for: OPERATOR ("") for :attr:`runtime_request`,
@@ -159,11 +133,6 @@ class Keys:
             return OPERATOR
         head, _, name = key.rpartition("/")
         return name if head == self.runtime_request and NAME_PATTERN.match(name) else None
-
-    @property
-    def runtime_tree(self) -> str:
-        """Queryable on the runtime: replies a :class:`TreeReply`."""
-        return f"{self.prefix}/runtime/tree"
 
     def tree_of(self, role: str) -> str:
         """``role``'s own lane of the tree (jde_runtime/transport/query_budget.py)."""
@@ -179,78 +148,30 @@ class Keys:
         """Runtime → all: :class:`StateChange` of one schema."""
         return f"{self.prefix}/state/{check_name(name)}"
 
-    @property
-    def any_state(self) -> str:
-        return f"{self.prefix}/state/*"
-
-    @property
-    def motors(self) -> str:
-        """Runtime → simulator/robot: the gated :class:`MotorCommand` stream."""
-        return f"{self.prefix}/motors"
-
     # --- simulator ------------------------------------------------------------------------
-    @property
-    def laser(self) -> str:
-        return f"{self.prefix}/sensors/laser"
-
-    @property
-    def pose(self) -> str:
-        return f"{self.prefix}/sensors/pose"
-
-    @property
-    def clock(self) -> str:
-        return f"{self.prefix}/sim/clock"
-
-    @property
-    def collision(self) -> str:
-        return f"{self.prefix}/sim/collision"
-
-    @property
-    def sim_control(self) -> str:
-        """Queryable on the simulator: :class:`SimReset` → :class:`SimReply`."""
-        return f"{self.prefix}/sim/control"
-
-    @property
-    def sim_resume(self) -> str:
-        """Queryable on the simulator: ``SimResume`` → ``SimReply`` (end a paused reset)."""
-        return f"{self.prefix}/sim/resume"
-
-    @property
-    def step_grant(self) -> str:
-        """Lockstep, runtime → simulator: :class:`StepGrant` (how far the world may go)."""
-        return f"{self.prefix}/motors/grant"
-
-    @property
-    def sim_alive(self) -> str:
-        return f"{self.prefix}/sim/alive"
-
-    @property
-    def sim_describe(self) -> str:
-        """Queryable on the simulator: replies a
-        :class:`~jde_runtime.security.identity.ServiceDescription`
-        (the runtime learns which process serves the map)."""
-        return f"{self.prefix}/sim/describe"
-
-    @property
-    def map(self) -> str:
-        """Queryable on the simulator: replies the current :class:`OccupancyGrid`."""
-        return f"{self.prefix}/map"
-
-    @property
-    def intruder_motors(self) -> str:
-        """The teleoperated intruder robot's :class:`MotorCommand` input."""
-        return f"{self.prefix}/intruder/motors"
-
-    @property
-    def intruder_pose(self) -> str:
-        return f"{self.prefix}/intruder/pose"
-
-    @property
-    def movers(self) -> str:
-        """Simulator → all: :class:`MoverStates`, where the moving obstacles are (viewers)."""
-        return f"{self.prefix}/sim/movers"
-
-    @property
-    def sim_stats(self) -> str:
-        """Simulator → all: :class:`SimStats` (latency and rate figures), every second."""
-        return f"{self.prefix}/sim/stats"
+    laser = _key("sensors/laser")
+    pose = _key("sensors/pose")
+    clock = _key("sim/clock")
+    collision = _key("sim/collision")
+    sim_control = _key(
+        "sim/control", "Queryable on the simulator: :class:`SimReset` → :class:`SimReply`.")
+    sim_resume = _key(
+        "sim/resume", "Queryable on the simulator: ``SimResume`` → ``SimReply`` (end a paused "
+        "reset).")
+    step_grant = _key(
+        "motors/grant", "Lockstep, runtime → simulator: :class:`StepGrant` (how far the world may "
+        "go).")
+    sim_alive = _key("sim/alive")
+    sim_describe = _key(
+        "sim/describe", "Queryable on the simulator: replies a "
+        ":class:`~jde_runtime.security.identity.ServiceDescription` (the runtime learns which "
+        "process serves the map).")
+    map = _key("map", "Queryable on the simulator: replies the current :class:`OccupancyGrid`.")
+    intruder_motors = _key(
+        "intruder/motors", "The teleoperated intruder robot's :class:`MotorCommand` input.")
+    intruder_pose = _key("intruder/pose")
+    movers = _key(
+        "sim/movers", "Simulator → all: :class:`MoverStates`, where the moving obstacles are "
+        "(viewers).")
+    sim_stats = _key(
+        "sim/stats", "Simulator → all: :class:`SimStats` (latency and rate figures), every second.")
