@@ -6,11 +6,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from jde_runtime.config.runtime_settings import LockstepParty
 from jde_runtime.config.settings import Settings, param
 
 
 @dataclass(frozen=True)
-class SimulatorSettings(Settings):
+class SimulatorSettings(LockstepParty):
     """The ``simulator:`` section."""
 
     dt: float = param(0.0001, 0.05, "s", doc="physics step, sim time")
@@ -33,8 +34,6 @@ class SimulatorSettings(Settings):
     stats_period_s: float = param(0.01, 3600, "s", doc="wall time between SimStats")
     latency_window: int = param(1, 1000000, "samples",
                                 doc="samples in the command latency percentiles")
-    lockstep_wait_s: float = param(
-        0.05, 3600, "s", doc="--lockstep: wall time held without a grant before going on alone")
     realtime_priority: int = param(
         doc="SCHED_FIFO priority of every thread, at --rate 1 or slower (0 = normal policy)")
 

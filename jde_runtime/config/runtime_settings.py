@@ -22,7 +22,17 @@ class EveryNode(Settings):
 
 
 @dataclass(frozen=True)
-class RuntimeSettings(Settings):
+class LockstepParty(Settings):
+    """What both sides of lockstep (jde_runtime.core.lockstep) declare: the runtime, which
+    schedules every iteration, and the simulator, which steps only as far as it grants."""
+
+    lockstep_wait_s: float = param(
+        0.05, 3600, "s", doc="--lockstep: wall time waited for the other side (the runtime: an "
+        "iteration, then the schema is STALE; the simulator: a grant, then it goes on alone)")
+
+
+@dataclass(frozen=True)
+class RuntimeSettings(LockstepParty):
     """The ``runtime:`` section (jde_runtime/config/params.yaml)."""
 
     dead_after_s: float = param(
@@ -36,8 +46,6 @@ class RuntimeSettings(Settings):
                                  doc="wall time between two checks for STALE schemas")
     lease_periods: float = param(
         1, 1000, "periods", doc="the motor owner's command lease, in its periods of schema time")
-    lockstep_wait_s: float = param(
-        0.05, 3600, "s", doc="--lockstep: wall time an iteration may take before STALE")
     tree_queries_per_s: float = param(
         1, 100000, "1/s", doc="tree queries answered a second per role's lane; more dropped")
     realtime_priority: int = param(

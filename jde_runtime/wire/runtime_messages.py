@@ -117,11 +117,20 @@ class ActivationRequest(Message):
 
 
 @dataclass(frozen=True)
-class StateChange(Message):
+class SchemaPlace(Message):
+    """Where a schema stands in the tree: its state, kind and parent (the fields
+    :class:`StateChange` and :class:`SchemaInfo` share)."""
+
     name: str
     state: str = checked_field(choices=_STATES)
     kind: str = checked_field(choices=_KINDS)
     parent: str = ""
+
+
+@dataclass(frozen=True)
+class StateChange(SchemaPlace):
+    """Runtime → all: a schema's new place, as the runtime decided it."""
+
     reason: str = ""
     wall_time: float = checked_field(0.0, **WALL)  # s, time.time() at the runtime's decision
     seq: int = checked_field(0, **COUNT)
@@ -140,11 +149,9 @@ class ArbitrationReply(Message):
 
 
 @dataclass(frozen=True)
-class SchemaInfo(Message):
-    name: str
-    kind: str = checked_field(choices=_KINDS)
-    state: str = checked_field(choices=_STATES)
-    parent: str = ""
+class SchemaInfo(SchemaPlace):
+    """One schema of the runtime's tree (a :class:`TreeReply`): its place and how it runs."""
+
     period: float = checked_field(0.0, low=0.0, high=3600.0)  # s
     alive: bool = True
     iterations: int = checked_field(0, **COUNT)
