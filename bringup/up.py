@@ -23,7 +23,7 @@ from pathlib import Path
 
 import zenoh
 
-from bringup import secure, viewing
+from bringup import ros2_parts, secure, viewing
 from bringup.composition import PRELOAD, SCHEMAS, StackOptions, stack_specs
 from jde_runtime.config import params as parameters
 from jde_runtime.plumbing.process import setup_logging, stop_on_signals
@@ -53,7 +53,6 @@ READY_WAIT_S = 120.0  # s, wall: first start compiles numba kernels; report what
 TRACE_WAIT_S = 5.0  # s, wall: Navigation settles the run, then serves its trace
 EXIT_OK, EXIT_DIED, EXIT_USAGE = 0, 1, 2
 EXIT_FAILED = 1  # --once: the run did not arrive
-ROS2_PARTS = ("robot", "expose")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -91,16 +90,7 @@ def build_parser() -> argparse.ArgumentParser:
                          "robot arrived, 1 if it failed)")
     up.add_argument("--no-sim", action="store_true",
                     help="do not start the simulator (e.g. a real robot publishes the sensors)")
-    up.add_argument("--ros2", action="append", choices=ROS2_PARTS, default=[],
-                    metavar="robot|expose",
-                    help="robot: drive a ROS 2 robot (jde ros2 robot: /scan, /odom, /map in, "
-                         "/cmd_vel out) in place of the simulator, --map then being the map "
-                         "served to the schemas; expose: also show the stack to ROS 2 tools "
-                         "(jde ros2 expose); both may be given")
-    up.add_argument("--ros2-no-goals", action="store_true",
-                    help="with --ros2 expose: read only, take no goal or cancel from ROS "
-                         "(jde ros2 expose --no-goals); under --secrets it then runs with the "
-                         "observer role instead of the operator's")
+    ros2_parts.add_up_arguments(up)
     up.add_argument("--log-dir", metavar="DIR", type=Path,
                     help="also write each process's output to DIR/NAME.log")
     up.add_argument("--health-period", type=non_negative, default=10.0, metavar="S",
@@ -118,15 +108,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def process_specs(args: argparse.Namespace, options: StackOptions) -> list[ProcessSpec]:
     """The children, each with its role's credentials and the TLS files when asked for."""
-    specs = stack_specs(options) + viewing.extra_specs(args)
-    if "expose" in args.ros2:
-        # Beside a ROS 2 robot its driver has /scan, /odom and the TF: the stack's go under /jde.
-        beside = (("--ros-args", "-r", "__ns:=/jde", "-p", "publish_tf:=false")
-                  if "robot" in args.ros2 else ())
-        read_only = (secure.READ_ONLY_ARG,) if args.ros2_no_goals else ()
-        specs.append(ProcessSpec("ros2-expose", "ros2_bridge.expose",
-                                 ("--router", args.router, "--robot", args.robot) + read_only
-                                 + beside))
+    specs = stack_specs(options) + viewing.extra_specs(args) + ros2_parts.extra_specs(args)
     if args.secrets:
         specs = secure.secure_specs(specs, args.secrets)
     return secure.tls_specs(specs, settings_from_args(args, exposure=False).tls)
@@ -153,25 +135,14 @@ def validate(args: argparse.Namespace) -> None:
                     else scenarios.scenarios[0])
     if args.map:
         resolve_map_path(args.map)
-    ros2_robot = "robot" in args.ros2
-    if ros2_robot:
-        excluded = [flag for flag, given in (("--no-sim", args.no_sim),
-                                             ("--rate", args.rate is not None),
-                                             ("--lockstep", args.lockstep),
-                                             ("--scenario", args.scenario),
-                                             ("--intruder", args.intruder)) if given]
-        if excluded:
-            raise ValueError(f"--ros2 robot (a ROS 2 robot in place of the simulator) excludes "
-                             f"{', '.join(excluded)}")
-    if args.goal and not args.no_sim and (args.map or not ros2_robot):
+    ros2_parts.validate_up(args)
+    if args.goal and not args.no_sim and (args.map or not ros2_parts.drives_robot(args)):
         # The simulator's map is known here: a goal outside it is a usage error, found before
         # anything starts (the watcher checks again against the map the simulator serves).
         occupancy = load_map(args.map or (scenario.map_path if scenario else "office"))
         client.check_goal(*args.goal, occupancy.to_message(0))
     if args.params:
         parameters.load_all(args.params)
-    if args.ros2_no_goals and "expose" not in args.ros2:
-        raise ValueError("--ros2-no-goals needs --ros2 expose")
     if args.figure and not args.goal:
         raise ValueError("--figure needs --goal X Y")
     if args.no_sim and (args.intruder or args.scenario or args.map):
@@ -183,7 +154,7 @@ def validate(args: argparse.Namespace) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    ros2_robot = "robot" in args.ros2
+    ros2_robot = ros2_parts.drives_robot(args)
     try:
         validate(args)
         if args.rate is None and not ros2_robot:
