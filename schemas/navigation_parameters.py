@@ -45,6 +45,13 @@ class Scheduled(Settings):
 
 
 @dataclass(frozen=True)
+class MapReader(Settings):
+    """What a schema that asks for the map has (Navigation, Build-Gradient)."""
+
+    map_timeout_s: float = param(0.01, 600, "s")  # one reply of the map query
+
+
+@dataclass(frozen=True)
 class DriverInputs(Scheduled, GoalId):
     """What every driver along the field has (schemas/field_driver.py)."""
 
@@ -75,7 +82,7 @@ class Steering(DriverInputs):
 
 
 @dataclass(frozen=True)
-class NavigationSettings(Scheduled, GoalPlace):
+class NavigationSettings(Scheduled, GoalPlace, MapReader):
     """The ``navigation:`` section."""
 
     proximity_threshold: float = param(0.01, 100, "m")
@@ -84,7 +91,6 @@ class NavigationSettings(Scheduled, GoalPlace):
     replan_after_s: float = param(0.1, 1000000000, "s")
     goal_timeout_s: float = param(1, 86400, "s", modulated=True)
     plan_timeout_s: float = param(0.1, 3600, "s")
-    map_timeout_s: float = param(0.01, 600, "s")
     planner: str = param()
     drivers: str = param()
     perception: str = param()
@@ -96,10 +102,9 @@ class NavigationSettings(Scheduled, GoalPlace):
 
 
 @dataclass(frozen=True)
-class BuildGradientSettings(Scheduled, GoalPlace):
+class BuildGradientSettings(Scheduled, GoalPlace, MapReader):
     """The ``build-gradient:`` section."""
 
-    map_timeout_s: float = param(0.01, 600, "s")
     inflation_margin: float = param(0, 10, "m")
     obstacle_influence: float = param(0.001, 100, "m")
     obstacle_peak: float = param(0, 100, "m")
