@@ -45,7 +45,7 @@ MAX_WAIT_S = 0.05
 ORDER_CLOCK_WAIT_S = 5.0  # s wall: lockstep, the clock of an ordered instant is this late at most
 
 
-class Signal(enum.Enum):
+class HostSignal(enum.Enum):
     """The loop's events that carry nothing: they only wake it."""
 
     ARRIVAL = "arrival"  # an input to iterate on arrived (its stamp: ``_arrival_stamp``)
@@ -61,7 +61,7 @@ class Serve:
     query: zenoh.Query
 
 
-HostEvent = Signal | Serve | messages.SchemaCommand | messages.IterateNow
+HostEvent = HostSignal | Serve | messages.SchemaCommand | messages.IterateNow
 """What the loop handles, dispatched with ``match``; the runtime's command and its lockstep
 order are their own messages."""
 
@@ -138,7 +138,7 @@ class SchemaHost(HostedSchema):
                 if iterate_on_arrival and not self.awaits(stamp):
                     self._arrival_stamp = stamp  # the event only wakes the loop
                     self._arrival.set()
-                    self._events.put(Signal.ARRIVAL)
+                    self._events.put(HostSignal.ARRIVAL)
 
         self._inputs.add(key, receive)
         return holder
@@ -248,19 +248,25 @@ class SchemaHost(HostedSchema):
         match event:
             case messages.SchemaCommand():
                 self._apply(event)
-            case Signal.TICK:
+            case HostSignal.TICK:
                 self._tick_pending.clear()
             case Serve(key, query):
                 self._answer(key, query)
-            case Signal.RUNTIME_LOST:
+            case HostSignal.RUNTIME_LOST:
                 self.suspend()
             case messages.IterateNow():
-                self._lockstep = True
-                if self._order is not None:  # superseded: the runtime gave up on it
-                    self.publish(self._keys.schema_iterated(self.name), messages.IterationDone(
-                        name=self.name, run=self._order.run, stamp=self._order.stamp,
-                        iterated=False))
-                self._order, self._order_since = event, time.monotonic()
+                self._take_order(event)
+            case HostSignal.ARRIVAL:
+                pass  # it only woke the loop: the iteration on the arrival comes next
+
+    def _take_order(self, order: messages.IterateNow) -> None:
+        """Lockstep: the runtime's order to iterate at an instant (done when the clock is
+        there: :meth:`_iterate_when_told`)."""
+        self._lockstep = True
+        if self._order is not None:  # superseded: the runtime gave up on it
+            self.publish(self._keys.schema_iterated(self.name), messages.IterationDone(
+                name=self.name, run=self._order.run, stamp=self._order.stamp, iterated=False))
+        self._order, self._order_since = order, time.monotonic()
 
     def _apply(self, command: messages.SchemaCommand) -> None:
         """The runtime's command: the state, parent and modulation (within the declared
@@ -355,7 +361,7 @@ class SchemaHost(HostedSchema):
         self._clock.on_clock(clock)
         if not self._tick_pending.is_set():
             self._tick_pending.set()
-            self._events.put(Signal.TICK)
+            self._events.put(HostSignal.TICK)
 
     def _on_state_change(self, sample: zenoh.Sample) -> None:
         change = decode_sample(messages.StateChange, sample, self._drops)
@@ -372,7 +378,7 @@ class SchemaHost(HostedSchema):
 
     def _on_runtime(self, sample: zenoh.Sample) -> None:
         if sample.kind == zenoh.SampleKind.DELETE:
-            self._events.put(Signal.RUNTIME_LOST)
+            self._events.put(HostSignal.RUNTIME_LOST)
 
     def _on_describe(self, query: zenoh.Query) -> None:
         query.reply(self._keys.schema_describe(self.name), self._description)

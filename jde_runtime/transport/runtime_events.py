@@ -6,7 +6,7 @@ A message that passed its checks is its own event (its class says what it is): a
 :class:`ActivationRequest` (from the requester its key speaks for), a
 :class:`SchemaHello`, and in lockstep a held (or new run's) :class:`Clock` and an
 :class:`IterationDone`. What is not one message is a small dataclass, and what carries nothing
-a :class:`Signal`."""
+a :class:`RuntimeSignal`."""
 
 from __future__ import annotations
 
@@ -24,7 +24,7 @@ from jde_runtime.wire.runtime_messages import (
 )
 
 
-class Signal(enum.Enum):
+class RuntimeSignal(enum.Enum):
     """The events that carry nothing."""
 
     STOP = "stop"  # the runtime stops: the worker returns
@@ -63,7 +63,7 @@ class SimAlive:
     alive: bool
 
 
-RuntimeEvent = (Signal | Alive | Describe | Motors | SimAlive | IterationReport
+RuntimeEvent = (RuntimeSignal | Alive | Describe | Motors | SimAlive | IterationReport
                 | ActivationRequest | SchemaHello | Clock | IterationDone)
 
 

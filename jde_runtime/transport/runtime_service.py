@@ -44,7 +44,7 @@ from jde_runtime.transport.runtime_events import (
     Describe,
     Motors,
     RuntimeEvent,
-    Signal,
+    RuntimeSignal,
     SimAlive,
     said_by,
 )
@@ -150,7 +150,7 @@ class RuntimeService:
                  " in lockstep" if self._lockstep is not None else "")
 
     def stop(self) -> None:
-        self._events.put(Signal.STOP)
+        self._events.put(RuntimeSignal.STOP)
         self._gate.stop()
         self._worker.join(timeout=2.0)
         self._entities.close()
@@ -217,7 +217,7 @@ class RuntimeService:
 
     def _on_tree_query(self, query: zenoh.Query) -> None:
         if self._tree.park(query):
-            self._events.put(Signal.TREE_ASKED)
+            self._events.put(RuntimeSignal.TREE_ASKED)
 
     def _on_clock(self, sample: zenoh.Sample) -> None:
         clock = decode_sample(Clock, sample, self._drops)
@@ -258,7 +258,7 @@ class RuntimeService:
                 self._handle_request(event)
             case SimAlive(alive):
                 self._ownership.sim_changed(alive)
-            case Signal.TREE_ASKED:
+            case RuntimeSignal.TREE_ASKED:
                 self._handle_tree()
             case Motors(name, command, message):
                 self._gate.forward(name, command, message)
@@ -274,7 +274,7 @@ class RuntimeService:
                 event = self._events.get(timeout=self._stale_check)
             except queue.Empty:
                 event = None
-            if event is Signal.STOP:
+            if event is RuntimeSignal.STOP:
                 return
             try:
                 if event is not None:
