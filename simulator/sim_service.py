@@ -1,9 +1,11 @@
-"""jde-sim: the simulator process. Zenoh plumbing around :class:`simulator.engine.Simulation`.
+"""The 2-D robot simulator (jde-sim): publishes laser, pose and the sim clock over Zenoh and
+drives a differential-drive robot from motor commands.
 
-Publishes Clock, Pose, LaserScan, Collision, intruder Pose, MoverStates and SimStats;
-subscribes to the robot's and the intruder's MotorCommand; answers the map and sim-control
-queryables; holds the ``sim_alive`` liveliness token. Zenoh callbacks only enqueue: the
-simulation thread (the main thread) applies commands, serves requests and replies to queries.
+Zenoh plumbing around :class:`simulator.engine.Simulation`: it publishes Clock, Pose, LaserScan,
+Collision, intruder Pose, MoverStates and SimStats; subscribes to the robot's and the intruder's
+MotorCommand; answers the map and sim-control queryables; holds the ``sim_alive`` liveliness
+token. Zenoh callbacks only enqueue: the simulation thread (the main thread) applies commands,
+serves requests and replies to queries.
 """
 
 from __future__ import annotations
@@ -72,10 +74,7 @@ class MotorInbox:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="jde-sim",
-        description="2-D robot simulator: publishes laser, pose and the sim clock over Zenoh "
-                    "and drives a differential-drive robot from motor commands.")
+    parser = argparse.ArgumentParser(prog="jde-sim", description=__doc__.split("\n\n")[0])
     add_world_arguments(parser)
     add_maps_argument(parser)
     parser.add_argument("--pose", type=float, nargs=3, metavar=("X", "Y", "THETA"),

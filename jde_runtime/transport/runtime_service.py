@@ -1,8 +1,10 @@
-"""jde-runtime: tracks every schema process, routes activation and runs action selection.
+"""The JDE runtime (jde-runtime): tracks schema processes over Zenoh liveliness, routes
+wake/sleep/modulation from parents to children, runs the per-level action selection and gates
+motor commands. By default it hosts the Zenoh router on --router's endpoint (no separate
+binary); --external-router makes it a client of a running router (e.g. zenohd) instead.
 
 One worker thread owns the :class:`~jde_runtime.core.hierarchy.Hierarchy`; Zenoh callbacks only
-queue what they hear. By default the runtime hosts the Zenoh router itself (no separate
-binary); ``--external-router`` makes it a client of a running ``zenohd`` instead.
+queue what they hear.
 """
 
 from __future__ import annotations
@@ -397,12 +399,7 @@ class RuntimeService:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="jde-runtime",
-        description="The JDE runtime: tracks schema processes over Zenoh liveliness, routes "
-                    "wake/sleep/modulation from parents to children, runs the per-level "
-                    "action selection and gates motor commands. By default it hosts the "
-                    "Zenoh router on --router's endpoint.")
+    parser = argparse.ArgumentParser(prog="jde-runtime", description=__doc__.split("\n\n")[0])
     add_zenoh_arguments(parser)
     parser.add_argument("--external-router", action="store_true",
                         help="connect to an existing router (e.g. zenohd) instead of hosting it")

@@ -1,4 +1,6 @@
-"""jde-schema: start one schema as its own process (the normal way, and for debugging)."""
+"""Run one JDE schema as its own process (jde-schema: the normal way, and for debugging). It
+announces itself to the runtime over Zenoh, stays SLEPT until its parent (or jde-ctl) wakes it,
+and iterates every `period` seconds of sim time while awake."""
 
 from __future__ import annotations
 
@@ -22,13 +24,9 @@ from jde_runtime.wire.keys import Keys, check_name
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="jde-schema",
-        description="Run one JDE schema as its own process. It announces itself to the "
-                    "runtime over Zenoh, stays SLEPT until its parent (or jde-ctl) wakes it, "
-                    "and iterates every `period` seconds of sim time while awake. Exit "
-                    f"status {EXIT_REFUSED}: the runtime refused it (another live process "
-                    "owns NAME).",
-        epilog=f"registered schemas: {', '.join(registered_schemas())}")
+        prog="jde-schema", description=__doc__,
+        epilog=f"Exit status {EXIT_REFUSED}: the runtime refused it (another live process owns "
+               f"NAME). Registered schemas: {', '.join(registered_schemas())}")
     parser.add_argument("name", help="schema name (a registered one, or any name with --class)")
     parser.add_argument("--class", dest="schema_class", metavar="MODULE:CLASS",
                         help="schema class to run under NAME (default: the registered one)")
