@@ -4,7 +4,9 @@ and what the supervisor's zygote preloads for them."""
 
 from __future__ import annotations
 
+import argparse
 import importlib
+import os
 from dataclasses import dataclass, field, replace
 
 from jde_runtime.config.params import load_all
@@ -14,7 +16,6 @@ from jde_runtime.security.vouching import EXIT_REFUSED
 from simulator.scenario import read_robot
 from supervisor.supervision import ProcessSpec
 
-SCHEMAS = tuple(registered_schemas())
 PRELOAD = "bringup.composition:preload"
 """The zygote's call for the stack (see :mod:`supervisor.zygote`)."""
 
@@ -53,6 +54,20 @@ class StackOptions:
     body: dict[str, float] = field(default_factory=dict)
     """The robot for every process (a ``robot:`` section: radius, speeds, accelerations);
     empty: the ``robot:`` of ``scenario`` when given, else the parameters' own."""
+
+
+def add_stack_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of a program that starts whole stacks (``jde up``, ``jde-eval``), passed on
+    to every process of them: --params, --secrets (every process under its role; the program
+    itself as the evaluator, the role that may reset the simulator) and -v."""
+    parser.add_argument("--params", metavar="FILE", default=os.environ.get("JDE_PARAMS"),
+                        help="parameter YAML keyed by node, for every process (env JDE_PARAMS)")
+    parser.add_argument("--secrets", metavar="DIR", default=os.environ.get("JDE_SECRETS"),
+                        help="secure mode: run every process under its own role with the "
+                             "credentials `jde secrets DIR` made, the router with their users "
+                             "and the role ACL, and this program as the evaluator (the role "
+                             "that may reset the simulator; env JDE_SECRETS)")
+    parser.add_argument("-v", "--verbose", action="store_true", help="debug logging everywhere")
 
 
 def robot_section(options: StackOptions) -> dict[str, float]:

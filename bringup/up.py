@@ -24,7 +24,7 @@ from pathlib import Path
 import zenoh
 
 from bringup import ros2_parts, secure, viewing
-from bringup.composition import PRELOAD, SCHEMAS, StackOptions, stack_specs
+from bringup.composition import PRELOAD, SCHEMAS, StackOptions, add_stack_arguments, stack_specs
 from jde_runtime.config import params as parameters
 from jde_runtime.plumbing.process import setup_logging, stop_on_signals
 from jde_runtime.security import acl
@@ -95,13 +95,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="also write each process's output to DIR/NAME.log")
     up.add_argument("--health-period", type=non_negative, default=10.0, metavar="S",
                     help="seconds between health lines (0 = none; default %(default)s)")
-    up.add_argument("--params", metavar="FILE", default=os.environ.get("JDE_PARAMS"),
-                    help="parameter YAML keyed by node, for every process (env JDE_PARAMS)")
-    up.add_argument("--secrets", metavar="DIR", default=os.environ.get("JDE_SECRETS"),
-                    help="secure mode: run every process under its own role with the "
-                         "credentials `jde secrets DIR` made, and the router with their users "
-                         "and the role ACL (env JDE_SECRETS)")
-    up.add_argument("-v", "--verbose", action="store_true", help="debug logging everywhere")
+    add_stack_arguments(up)
     viewing.add_up_arguments(up)
     return parser
 

@@ -36,13 +36,13 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import os
 import sys
 import threading
 from pathlib import Path
 from typing import Any
 
 from bringup import secure
+from bringup.composition import add_stack_arguments
 from evaluation import worker_pool
 from evaluation.outcome import EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, ProgressBar
 from evaluation.private_stack import StackPlan
@@ -101,16 +101,10 @@ def build_parser() -> argparse.ArgumentParser:
                         help="router endpoint for the private stack (default: a free "
                              "loopback port)")
     parser.add_argument("--robot", default="eval", help="robot name (default %(default)s)")
-    parser.add_argument("--params", metavar="FILE", default=os.environ.get("JDE_PARAMS"),
-                        help="parameter YAML keyed by node (env JDE_PARAMS)")
     parser.add_argument("--log-dir", metavar="DIR", type=Path,
                         help="keep every process's output in DIR/NAME.log (default: a "
                              "temporary directory, shown when something fails)")
-    parser.add_argument("--secrets", metavar="DIR", default=os.environ.get("JDE_SECRETS"),
-                        help="run the private stack securely: each process under its role "
-                             "from `jde secrets DIR`, jde-eval itself as the evaluator (the "
-                             "role that may reset the simulator; env JDE_SECRETS)")
-    parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+    add_stack_arguments(parser)
     return parser
 
 
