@@ -20,6 +20,10 @@ import numpy as np
 
 from navigation.grid import Origin, world_to_cell
 
+ESCAPE_M = 0.5  # m: from an impassable cell the walk starts at the nearest finite cell this
+#                 close (the inflation round an obstacle the laser found next to the robot
+#                 can cover the robot's cell and more than the 5×5 window round it)
+
 
 class Lookahead(NamedTuple):
     x: float  # m, world: the end of the walk (a cell centre)
@@ -38,8 +42,8 @@ def warm_up() -> None:
     read_only = field.copy()
     read_only.flags.writeable = False
     for grid in (field, read_only):
-        _walk(grid, 2, 2, 3.0)
-        _path(grid, 2, 2, 3.0)
+        _walk(grid, 2, 2, 3.0, 3)
+        _path(grid, 2, 2, 3.0, 3)
 
 
 def walk_path(field: np.ndarray, resolution: float, origin: Origin, x: float, y: float,
@@ -52,7 +56,7 @@ def walk_path(field: np.ndarray, resolution: float, origin: Origin, x: float, y:
     start = np.array([[x, y]])
     if not (0 <= row < h and 0 <= col < w):
         return start
-    cells = _path(field, row, col, max(1.0, distance / resolution))
+    cells = _path(field, row, col, max(1.0, distance / resolution), _escape(resolution))
     world = np.column_stack((origin[0] + (cells[:, 1] + 0.5) * resolution,
                              origin[1] + (cells[:, 0] + 0.5) * resolution))
     return np.vstack((start, world))
@@ -63,22 +67,31 @@ def look_ahead(field: np.ndarray, resolution: float, origin: Origin, x: float, y
     """Walk steepest descent (8 neighbours, the largest drop per cell of distance) from the
     cell of (x, y) m for ``distance`` m; None when no neighbour is lower (the goal, a local
     minimum) or the cell is outside the grid. From an impassable cell the walk starts at the
-    lowest finite cell of its 5×5 window."""
+    lowest finite cell of its 5×5 window, or without one the nearest finite cell within
+    ESCAPE_M: the way out of the inflation of an obstacle found next to the robot (without
+    it the driver braked there for good)."""
     row, col = world_to_cell(x, y, resolution, origin)
     h, w = field.shape
     if not (0 <= row < h and 0 <= col < w):
         return None
-    found, er, ec, value, turn, cells = _walk(field, row, col, max(1.0, distance / resolution))
+    found, er, ec, value, turn, cells = _walk(field, row, col, max(1.0, distance / resolution),
+                                              _escape(resolution))
     if not found:
         return None
     return Lookahead(origin[0] + (ec + 0.5) * resolution, origin[1] + (er + 0.5) * resolution,
                      value, turn / resolution, cells * resolution)
 
 
+def _escape(resolution: float) -> int:
+    """Cells of ESCAPE_M (at least the 5×5 window's 2)."""
+    return max(2, int(math.ceil(ESCAPE_M / resolution)))
+
+
 @numba.njit(cache=True)
-def _start(field, row, col):
+def _start(field, row, col, escape):
     """(found, row, col, value): the walk's first cell, ``(row, col)`` itself when finite,
-    else the lowest finite cell of its 5×5 window."""
+    else the lowest finite cell of its 5×5 window, else the nearest finite cell within
+    ``escape`` cells (the lower of equally near ones)."""
     h, w = field.shape
     here = float(field[row, col])
     if math.isfinite(here):
@@ -89,6 +102,16 @@ def _start(field, row, col):
             v = float(field[rr, cc])
             if v < best:
                 best, r, c = v, rr, cc
+    if math.isfinite(best):
+        return True, r, c, best
+    nearest = math.inf
+    for rr in range(max(0, row - escape), min(h, row + escape + 1)):
+        for cc in range(max(0, col - escape), min(w, col + escape + 1)):
+            v = float(field[rr, cc])
+            d = (rr - row) ** 2 + (cc - col) ** 2
+            if math.isfinite(v) and d <= escape * escape and (
+                    d < nearest or (d == nearest and v < best)):
+                nearest, best, r, c = d, v, rr, cc
     return math.isfinite(best), r, c, best
 
 
@@ -118,8 +141,8 @@ def _descend(field, r, c, here):
 
 
 @numba.njit(cache=True)
-def _walk(field, row, col, max_cells):
-    found, r, c, here = _start(field, row, col)
+def _walk(field, row, col, max_cells, escape):
+    found, r, c, here = _start(field, row, col, escape)
     if not found:
         return False, -1, -1, math.inf, 0.0, 0.0
     walked = 0.0
@@ -153,11 +176,11 @@ def _walk(field, row, col, max_cells):
 
 
 @numba.njit(cache=True)
-def _path(field, row, col, max_cells):
+def _path(field, row, col, max_cells, escape):
     """The cells (row, col) of the walk (as :func:`_walk`, without its start cell)."""
     out = np.empty((int(max_cells) + 8, 2), np.int64)
     n = 0
-    found, r, c, here = _start(field, row, col)
+    found, r, c, here = _start(field, row, col, escape)
     if not found:
         return out[:0]
     if r != row or c != col:  # a start moved off an impassable cell is part of the way

@@ -81,7 +81,7 @@ class NavigationSettings(Scheduled, GoalPlace):
     proximity_threshold: float = param(0.01, 100, "m")
     stuck_timeout_s: float = param(1, 3600, "s", modulated=True)
     stuck_progress: float = param(0, 1000, "m")
-    replan_after_s: float = param(0.1, 1000000000, "s")
+    replan_after_s: float = param(0, 1000000000, "s")
     goal_timeout_s: float = param(1, 86400, "s", modulated=True)
     plan_timeout_s: float = param(0.1, 3600, "s")
     map_timeout_s: float = param(0.01, 600, "s")

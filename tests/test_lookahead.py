@@ -68,6 +68,28 @@ def test_the_goal_and_impassable_starts():
     assert ahead is not None and ahead.x > 2.0
 
 
+def test_a_start_deep_in_the_inflation_of_a_found_obstacle_walks_out_of_it():
+    """An obstacle the laser found right beside the robot inflates over the robot's cell and
+    beyond its 5×5 window: the walk starts at the nearest finite cell (within ESCAPE_M), on
+    the far side from the obstacle, instead of leaving the driver braking for good."""
+    field = corridor_field(turn=False).copy()
+    rows, cols = np.indices(field.shape)
+    centre = (2.0, 2.65)  # m: a sensed cylinder just north of the robot, inflated by 0.3 m
+    cell = np.hypot((cols + 0.5) * RES - centre[0], (rows + 0.5) * RES - centre[1])
+    field[cell < 0.3] = np.inf
+    robot = (2.0, 2.5)  # 0.15 m from its centre: 3 cells deep, no finite cell in the 5×5
+    r, c = int(robot[1] / RES), int(robot[0] / RES)
+    assert np.isinf(field[r - 2:r + 3, c - 2:c + 3]).all()
+    ahead = look_ahead(field, RES, (0.0, 0.0), *robot, 1.0)
+    assert ahead is not None and ahead.y < robot[1]  # out to the south, away from it
+    path = lookahead.walk_path(field, RES, (0.0, 0.0), *robot, 1.0)
+    assert math.hypot(*(path[1] - centre)) >= 0.3 - 1e-9  # its first cell is outside
+    assert math.hypot(*(path[1] - robot)) <= lookahead.ESCAPE_M
+    # The control: beyond ESCAPE_M of any finite cell there is still no way.
+    field[cell < lookahead.ESCAPE_M + 0.3] = np.inf
+    assert look_ahead(field, RES, (0.0, 0.0), *robot, 1.0) is None
+
+
 def test_echoes_on_impassable_cells_are_explained():
     field = corridor_field(turn=False)
     pose = (1.0, 2.5, 0.0)
