@@ -216,6 +216,10 @@ class RecoverySettings(DriverInputs):
     turn_tolerance: float = param(0.001, 3.14159, "rad")
     turn_s: float = param(0.01, 600, "s")
     side_turn: float = param(0, 3.14159, "rad")
+    guard_margin: float = param(0, 10, "m")
+    guard_reaction_s: float = param(0, 10, "s")
+    memory_s: float = param(0, 600, "s")
+    memory_cell: float = param(0.001, 10, "m")
 
 
 PARAMETERS: dict[str, type[Settings]] = {

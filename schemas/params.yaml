@@ -252,3 +252,10 @@ recovery:
   turn_tolerance: 0.15         #    attempt), then side_turn rad to its left, its right, ...
   turn_s: 4.0                  # s at most turning
   side_turn: 1.2               # rad
+  guard_margin: 0.05           # m (at least robot.clearance): a turn in place is slowed or
+                               #    stopped before a corner of a polygon comes this close to an
+                               #    echo (navigation.footprint.guarded_turn, as VFF's)
+  guard_reaction_s: 0.15       # s before braking the turn starts (an iteration + transport)
+  memory_s: 3.0                # s: echoes that left the laser's view (sides, back) still count
+  memory_cell: 0.05            #    for the guard this long (the robot is stuck: they stay put);
+                               #    m, the grid of that memory

@@ -18,15 +18,12 @@ from jde_runtime.config.settings import SettingsOf
 from jde_runtime.core.states import SchemaState
 from navigation.echo_filter import unexplained
 from navigation.echo_filter import warm_up as warm_echo_filter
-from navigation.echo_memory import EchoMemory
-from navigation.echo_memory import warm_up as warm_echo_memory
 from navigation.follow import field_direction, wrap_angle
 from navigation.footprint import guarded_turn
 from navigation.footprint import warm_up as warm_footprint
 from navigation.virtual_force_field import (
     guarded_speed,
     in_security_area,
-    laser_points,
     path_blocked,
     security_at,
     vff_command,
@@ -37,6 +34,7 @@ from schemas.body import vff_params
 from schemas.field_driver import FieldDriver
 from schemas.field_input import Field
 from schemas.navigation_parameters import VffSettings
+from schemas.seen_echoes import SeenEchoes
 
 IN_PLACE = 0.05  # m/s: slower than this a command turns the robot in place
 
@@ -49,7 +47,6 @@ class VFF(FieldDriver):
     def setup(self) -> None:
         super().setup()
         warm_vff()  # the first iteration must not wait for numba
-        warm_echo_memory()
         warm_echo_filter()
         warm_footprint()
         self._configure()
@@ -62,43 +59,26 @@ class VFF(FieldDriver):
     def _configure(self) -> None:
         self._algorithm = vff_params(self.params)
         self._angular_decel = RobotSpec.from_params(self.params).angular_accel  # rad/s²
-        self._memory = EchoMemory(self._algorithm.memory_s, self._algorithm.memory_cell)
-        self._perceived_seq = -1  # seq of the scan whose echoes _perceived holds
-        self._perceived: tuple[np.ndarray, tuple[np.ndarray, np.ndarray]] | None = None
+        self._echoes = SeenEchoes(self._algorithm.memory_s, self._algorithm.memory_cell,
+                                  self._algorithm.window)
 
     def on_modulate(self, changed: dict[str, Any]) -> None:
         self._configure()
 
     def on_wake(self) -> None:
-        self._memory.clear()
-        self._perceived_seq = -1
+        self._echoes.clear()
         self._invaded_at = -math.inf
 
     def on_state(self, old: SchemaState, new: SchemaState) -> None:
         if new is not SchemaState.ACTIVE:
             self._side = 0
 
-    def _perceive(self, scan: LaserScan) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
-        """(the scan's robot-frame echoes, the remembered ones out of its view), computed once
-        per scan (preconditions and iterate use the same), after remembering its own."""
-        if scan.seq != self._perceived_seq:
-            self._perceived_seq = scan.seq
-            pose = (scan.x, scan.y, scan.theta)
-            points = laser_points(scan.ranges_array(), scan.angle_min, scan.angle_increment,
-                                  scan.range_max)
-            self._memory.add(scan.stamp, pose, points, within=self._algorithm.window)
-            angle_max = scan.angle_min + scan.angle_increment * (scan.count - 1)
-            self._perceived = (points, self._memory.out_of_view(
-                pose, scan.angle_min, angle_max, scan.angle_increment))
-        return self._perceived
-
     def preconditions(self) -> bool:
         scan = self._scan.value
         if not self.is_fresh(scan):
             return False
-        points, (hidden, _) = self._perceive(scan)
         now = self.ctx.now()
-        if self._invaded(scan, np.vstack((points, hidden))):
+        if self._invaded(scan, self._echoes.around(scan)):
             self._invaded_at = now
         return 0.0 <= now - self._invaded_at <= self._algorithm.hold_s
 
@@ -137,7 +117,7 @@ class VFF(FieldDriver):
 
     def drive(self, field: Field) -> tuple[float, float]:
         scan, pose = self._scan.value, self._pose.value
-        points, remembered = self._perceive(scan)
+        points, remembered = self._echoes.of(scan)
         unexpected = None
         if self._algorithm.ignore_mapped:
             both = np.vstack((points, remembered[0])) if len(remembered[0]) else points
@@ -152,7 +132,6 @@ class VFF(FieldDriver):
         v, w = command.v, command.w
         if v < IN_PLACE:  # a polygon turning in place sweeps its corners (its arcs are guarded)
             guard = self._algorithm.guard
-            near = np.vstack((points, remembered[0])) if len(remembered[0]) else points
-            w = guarded_turn(near, w, guard.corners, guard.margin, guard.reaction_s,
-                             self._angular_decel)
+            w = guarded_turn(self._echoes.around(scan), w, guard.corners, guard.margin,
+                             guard.reaction_s, self._angular_decel)
         return v, w

@@ -14,6 +14,7 @@ from jde_runtime.config.params import node_params
 from jde_runtime.core.states import SchemaState
 from jde_runtime.wire.codec import pack_array
 from maps import load_map
+from navigation.stall_recovery import Manoeuvre, heading_offset
 from robot_interface.messages import LaserScan, Pose
 from schemas.body import planner_params
 from schemas.build_gradient import BuildGradient, build_field
@@ -174,3 +175,44 @@ def test_give_way_is_ready_for_someone_coming_at_the_robot(field):
     tracks(TrackedObstacle(id=1, x=3.5, y=2.6, vx=-1.0, vy=0.0, radius=0.3, moving=True))
     assert schema.preconditions()  # coming at it
     assert schema.last_gap < 0.0
+
+
+JACKAL = [[0.23, 0.21], [-0.23, 0.21], [-0.23, -0.21], [0.23, -0.21]]  # m, BARN's Jackal
+
+
+def recovery_turn(field, footprint: list[list[float]] | None, seen_behind: bool) -> float:
+    """W (rad/s) of Recovery's first turning command, the robot facing east. With
+    ``seen_behind``, it faced west a moment before and saw two posts 0.30 m from its centre
+    at ±2.2 rad (behind either side, now out of the 180° view, each 0.03 m from a side):
+    whichever way it turns, a rear corner swings into one of them."""
+    body = [f"robot.footprint={footprint}"] if footprint else []
+    schema, ctx = make_schema(Recovery, "recovery", "back_off=0.0", *body)
+    ctx.feed(ctx.keys.stimulus(GRADIENT_STIMULUS), field)
+    wake(schema, ctx, SchemaState.CHECKING, goal_id=1)
+    posts = [(ROBOT[0] + 0.30 * math.cos(a), ROBOT[1] + 0.30 * math.sin(a), 0.005)
+             for a in (2.2, -2.2)]
+    west = (*ROBOT, math.pi)
+    if seen_behind:
+        ctx.feed(ctx.keys.pose, Pose(stamp=ctx.time, x=ROBOT[0], y=ROBOT[1], theta=math.pi))
+        ctx.feed(ctx.keys.laser, scan(ctx.time, 1, posts, west))
+        status(ctx, 5.0)
+        assert not step(schema, ctx, 0.1)
+    ctx.feed(ctx.keys.pose, Pose(stamp=ctx.time + 0.1, x=ROBOT[0], y=ROBOT[1]))
+    ctx.feed(ctx.keys.laser, scan(ctx.time + 0.1, 2, posts))  # they are behind: not seen
+    schema._manoeuvre = Manoeuvre(schema._algorithm, (*ROBOT, 0.0), ctx.time,
+                                  heading_offset(1, schema._algorithm))  # turn 1.2 rad off
+    wake(schema, ctx, SchemaState.ACTIVE, goal_id=1)
+    step(schema, ctx, 0.1)
+    v, w, _, _ = ctx.motors[-1]
+    assert v == 0.0
+    return w
+
+
+def test_recoverys_turn_in_place_is_guarded_for_a_polygon(field):
+    """Recovery has the laser now: a polygon's turn in place stops before a rear corner
+    swings into what it saw behind it (remembered out of the laser's view), as VFF's does."""
+    speed = node_params("recovery")["turn_speed"]
+    assert abs(recovery_turn(field, JACKAL, seen_behind=True)) < speed  # slowed or stopped
+    # The controls: what it never saw does not hold it, and a disc turns freely.
+    assert abs(recovery_turn(field, JACKAL, seen_behind=False)) == pytest.approx(speed)
+    assert abs(recovery_turn(field, None, seen_behind=True)) == pytest.approx(speed)
