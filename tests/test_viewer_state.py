@@ -4,6 +4,7 @@ points), the mover states the simulator now publishes, and the ``jde`` dispatche
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import threading
 
@@ -12,11 +13,14 @@ import pytest
 
 from bringup import jde
 from jde_runtime.config.params import node_params
+from jde_runtime.transport.host import _wire_params
 from jde_runtime.transport.zenoh_session import ZenohSettings
+from jde_runtime.wire.codec import MalformedMessage
 from jde_runtime.wire.keys import Keys
 from jde_runtime.wire.runtime_messages import (
     Clock,
     IterationReport,
+    SchemaDescription,
     SchemaInfo,
     StateChange,
     TreeReply,
@@ -176,3 +180,43 @@ def described_vff() -> dict:
     """VFF's parameters as its describe reply carries them (the scalars)."""
     return {key: value for key, value in node_params("vff").items()
             if isinstance(value, (bool, int, float, str))}
+
+
+def test_the_view_draws_the_polygon_the_stack_describes():
+    """A robot with a polygon footprint: VFF's parameters (robot.footprint a list of
+    corners) go over the describe wire (the schema host's parameters, the checked codec),
+    into the tree, and the frame carries the polygon, counter-clockwise, and a rectangle
+    sized on it; the disc, the control, stays a disc of its radius."""
+    clockwise = [[0.23, -0.21], [-0.23, -0.21], [-0.23, 0.21], [0.23, 0.21]]
+    params = {**node_params("vff"), "robot.footprint": clockwise, "robot.radius": 0.22}
+
+    def frame_of(vff_params: dict) -> dict:
+        wired = SchemaDescription(name="vff", kind="actuation", period=0.1,
+                                  params=_wire_params(vff_params)).encode()
+        described = SchemaDescription.decode(wired).params
+        tree = TreeReply(schemas=[SchemaInfo(name="vff", kind="actuation", state="READY",
+                                             period=0.1, params=described)])
+        state = LiveState(KEYS)
+        state.feed(KEYS.pose, pose(1.0, 1.0))
+        state.set_tree(TreeReply.decode(tree.encode()))
+        return render.frame_message(state.snapshot(), state.trail_since(-1, 0), (0.25, 0.25))
+
+    frame = frame_of(params)
+    assert frame["robot_footprint"] == [list(c) for c in reversed(clockwise)]  # made CCW
+    reach = node_params("vff")["security_front_reach"]
+    assert frame["security"]["front"] == pytest.approx(0.23 + reach)
+    assert frame["security"]["half_width"] == pytest.approx(
+        0.21 + node_params("vff")["security_side_margin"])
+    disc = frame_of({**node_params("vff"), "robot.radius": 0.22})
+    assert disc["robot_footprint"] == [] and disc["robot_radius"] == pytest.approx(0.22)
+    assert disc["security"]["front"] == pytest.approx(0.22 + reach)
+
+
+def test_the_describe_wire_takes_rows_of_numbers_and_nothing_deeper():
+    ok = SchemaDescription(name="vff", kind="actuation", period=0.1,
+                           params={"corners": [[0.2, 0.1], [-0.2, 0.1], [0.0, -0.1]]})
+    assert SchemaDescription.decode(ok.encode()).params["corners"][2] == [0.0, -0.1]
+    for bad in ([[[0.2]]], [["x"]], [[1e300]], [[0.0] * 65]):
+        raw = dataclasses.replace(ok, params={"corners": bad}).encode()
+        with pytest.raises(MalformedMessage):
+            SchemaDescription.decode(raw)

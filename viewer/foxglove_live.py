@@ -91,8 +91,9 @@ class FoxgloveLive(threading.Thread):
                 epoch, start, points, owners = state.trail_since(epoch, index)
                 index = start + len(points)
                 out.trail(epoch, start, points, owners, wall)
-                out.robot_shape(self.radii[0], snap.security,
-                                snap.pose.controller if snap.pose else "", wall)
+                radius, footprint = snap.body or (self.radii[0], [])
+                out.robot_shape(radius, snap.security,
+                                snap.pose.controller if snap.pose else "", wall, footprint)
                 out.obstacles(snap.movers, snap.intruder, self.radii[1], wall)
                 if snap.status is not None:
                     out.navigation(snap.status, wall)

@@ -25,6 +25,7 @@ Topics (frames: ``world``, the map's; ``base_link``, the robot's):
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -208,18 +209,27 @@ class FoxgloveOut:
                                log_time=_ns(wall))
 
     def robot_shape(self, radius: float, security: dict[str, Any] | None,
-                    controller: str, wall: float) -> None:
-        """The robot disc (coloured by who drives) and VFF's rectangle, in base_link; logged
-        only when something about them changed."""
-        key = (radius, tuple(sorted((security or {}).items())), controller)
+                    controller: str, wall: float,
+                    footprint: Sequence[Sequence[float]] = ()) -> None:
+        """The robot (coloured by who drives: its disc, or the outline of its ``footprint``
+        polygon) and VFF's rectangle, in base_link; logged only when something about them
+        changed."""
+        outline = tuple(map(tuple, footprint))
+        key = (radius, outline, tuple(sorted((security or {}).items())), controller)
         if key == self._shape_key:
             return
         self._shape_key = key
         colour = COLOURS.get(controller, COLOURS["other"]) if controller else (90, 90, 90)
-        disc = CylinderPrimitive(pose=_pose(0.0, 0.0, z=0.1),
-                                 size=Vector3(x=2 * radius, y=2 * radius, z=0.2),
-                                 bottom_scale=1.0, top_scale=1.0, color=_colour(colour, 0.9))
-        lines = []
+        cylinders, lines = [], []
+        if outline:
+            lines.append(LinePrimitive(
+                type=LinePrimitiveLineType.LineLoop, thickness=0.04,
+                points=[Point3(x=x, y=y, z=0.1) for x, y in outline],
+                color=_colour(colour, 0.9)))
+        else:
+            cylinders.append(CylinderPrimitive(
+                pose=_pose(0.0, 0.0, z=0.1), size=Vector3(x=2 * radius, y=2 * radius, z=0.2),
+                bottom_scale=1.0, top_scale=1.0, color=_colour(colour, 0.9)))
         if security is not None:
             front, back, half = security["front"], security["back"], security["half_width"]
             corners = [(-back, -half), (front, -half), (front, half), (-back, half)]
@@ -228,7 +238,7 @@ class FoxgloveOut:
                 points=[Point3(x=x, y=y, z=0.05) for x, y in corners],
                 color=_colour(COLOURS["vff"], 1.0 if security.get("invaded") else 0.6)))
         entity = SceneEntity(timestamp=_stamp(wall), frame_id=BASE, id="robot",
-                             frame_locked=True, cylinders=[disc], lines=lines)
+                             frame_locked=True, cylinders=cylinders, lines=lines)
         self.shape_channel.log(SceneUpdate(entities=[entity]), log_time=_ns(wall))
 
     def forget_shape(self) -> None:

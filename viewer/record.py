@@ -49,7 +49,7 @@ from simulator.sim_messages import MoverStates, SimStats
 from viewer.foxglove_out import FoxgloveOut
 from viewer.recording import ALIVE_KIND, INFO, REPLY_KIND, SAMPLE
 from viewer.source import Poller, Source, query_raw
-from viewer.state import Trail, schema_rows, security_rectangle, start_live
+from viewer.state import Trail, described_body, schema_rows, security_rectangle, start_live
 from viewer.topics import ALIVE, NAVIGATION, RAW_ENCODING, REPLY, message_type
 
 log = logging.getLogger("jde.record")
@@ -165,7 +165,8 @@ class Writer(threading.Thread):
             self.trail.add(pose.x, pose.y, pose.controller)
             out.pose(pose, wall)
             self.controller = pose.controller
-            out.robot_shape(self.radii[0], self._security(), pose.controller, wall)
+            radius, footprint = described_body(self._vff_params()) or (self.radii[0], [])
+            out.robot_shape(radius, self._security(), pose.controller, wall, footprint)
         elif key == keys.clock:
             clock = protocol.Clock.decode(raw)
             if self.run_id is not None and clock.run != self.run_id:
@@ -217,9 +218,16 @@ class Writer(threading.Thread):
         self.out.schemas(rows, self.tree.motor_owner if self.tree else "",
                          self.clock.stamp if self.clock else None, wall)
 
-    def _security(self) -> dict[str, Any] | None:
-        info = next((i for i in self.tree.schemas if i.name == "vff"), None) if self.tree \
+    def _vff(self) -> protocol.SchemaInfo | None:
+        return next((i for i in self.tree.schemas if i.name == "vff"), None) if self.tree \
             else None
+
+    def _vff_params(self) -> dict[str, Any]:
+        info = self._vff()
+        return dict(info.params) if info is not None else {}
+
+    def _security(self) -> dict[str, Any] | None:
+        info = self._vff()
         if info is None:
             return None
         state = self.states.get("vff")

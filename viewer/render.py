@@ -92,7 +92,8 @@ def _finite(value: float) -> float | None:
 def frame_message(snap: Snapshot, trail: tuple[int, int, list, list[str]],
                   radii: tuple[float, float]) -> dict[str, Any]:
     """One frame: clock, robot, laser, movers, intruder, security rectangle, navigation
-    status, schema tree, the new trail points. ``radii``: robot and intruder radius, m."""
+    status, schema tree, the new trail points. ``radii``: robot and intruder radius, m (the
+    robot's as the stack describes it when it does, with its polygon)."""
     epoch, start, points, owners = trail
     clock, status, stats = snap.clock, snap.status, snap.stats
     movers = []
@@ -104,12 +105,13 @@ def frame_message(snap: Snapshot, trail: tuple[int, int, list, list[str]],
     intruder = _pose(snap.intruder)
     if intruder is not None:
         intruder["radius"] = radii[1]
+    radius, footprint = snap.body or (radii[0], [])
     return {
         "type": "frame", "wall": snap.wall,
         "data_age_s": (snap.wall - snap.last_sample_wall) if snap.last_sample_wall else None,
         "clock": None if clock is None else {"stamp": clock.stamp, "rate": clock.rate,
                                              "run": clock.run},
-        "pose": _pose(snap.pose), "robot_radius": radii[0],
+        "pose": _pose(snap.pose), "robot_radius": radius, "robot_footprint": footprint,
         "laser": laser_points(snap.scan) if snap.scan is not None else [],
         "movers": movers, "intruder": intruder, "security": snap.security,
         "nav": None if status is None else {**status.to_obj(),

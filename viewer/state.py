@@ -28,7 +28,7 @@ from jde_runtime.wire.keys import Keys, check_name
 from jde_runtime.wire.runtime_messages import Clock, IterationReport, StateChange, TreeReply
 from robot_interface.messages import LaserScan, OccupancyGrid, Pose
 from schemas.navigation_messages import GradientField, NavigationStatus
-from schemas.rectangle import security_sizes
+from schemas.rectangle import described_robot, security_sizes
 from simulator.sim_messages import MoverStates, SimStats
 
 TRAIL_STEP = 0.03  # m: a pose further than this from the last trail point extends the trail
@@ -56,6 +56,19 @@ def security_rectangle(params: Mapping[str, Any], vff_state: str) -> dict[str, A
     return {"front": sizes["security_front"], "back": sizes["security_back"],
             "half_width": sizes["security_half_width"],
             "invaded": vff_state in ("READY", "ACTIVE")}
+
+
+def described_body(params: Mapping[str, Any]) -> tuple[float, list[list[float]]] | None:
+    """(radius m, corners [[x, y], ...] m in the robot frame, [] for the disc) of the robot
+    VFF's parameters describe (its describe reply: the body the stack drives, a scenario's
+    included); None without them."""
+    if not params:
+        return None
+    try:
+        robot = described_robot(params)
+    except (KeyError, TypeError, ValueError):
+        return None
+    return robot.radius, [list(corner) for corner in robot.footprint]
 
 
 def checked_live_arguments(args: argparse.Namespace) -> tuple[float, float]:
@@ -165,6 +178,11 @@ class Snapshot:
         """VFF's security rectangle to draw (:func:`security_rectangle`)."""
         return security_rectangle(self.vff_params, next(
             (row.state for row in self.tree if row.name == "vff"), ""))
+
+    @functools.cached_property
+    def body(self) -> tuple[float, list[list[float]]] | None:
+        """The robot to draw (:func:`described_body`)."""
+        return described_body(self.vff_params)
 
 
 def _decode(message_type: type[Message], raw: bytes | None) -> Any:

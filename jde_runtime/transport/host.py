@@ -361,11 +361,18 @@ class SchemaHost(HostedSchema):
 
 
 def _wire_params(params: dict[str, Any]) -> dict[str, ParamValue]:
-    """The parameters that fit a message (scalars and lists of numbers)."""
+    """The parameters that fit a message: scalars, lists of numbers and lists of such lists
+    (rows: a polygon's corners, say)."""
     result: dict[str, ParamValue] = {}
     for key, value in params.items():
         if isinstance(value, (bool, int, float, str)):
             result[key] = value
-        elif isinstance(value, list) and all(isinstance(v, (int, float)) for v in value):
+        elif _numbers(value):
             result[key] = [float(v) for v in value]
+        elif isinstance(value, (list, tuple)) and value and all(_numbers(row) for row in value):
+            result[key] = [[float(v) for v in row] for row in value]
     return result
+
+
+def _numbers(value: Any) -> bool:
+    return isinstance(value, (list, tuple)) and all(isinstance(v, (int, float)) for v in value)

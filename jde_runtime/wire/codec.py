@@ -47,7 +47,7 @@ ANGLE = {"low": -MAX_ANGLE, "high": MAX_ANGLE}
 COUNT = {"low": 0, "high": MAX_INT}
 
 Scalar = bool | int | float | str
-ParamValue = Scalar | list[float]
+ParamValue = Scalar | list[float] | list[list[float]]  # numbers, a vector, rows (a polygon)
 
 
 class MalformedMessage(ValueError):
@@ -79,11 +79,7 @@ def _check_params(value: Any, where: str) -> dict[str, ParamValue]:
         if not isinstance(key, str) or not key or len(key) > 64:
             raise MalformedMessage(f"{where}: bad parameter name {key!r}")
         if isinstance(item, list):
-            if len(item) > 64:
-                raise MalformedMessage(f"{where}.{key}: list too long")
-            for element in item:
-                _check_bounded(_check_scalar(element, float, f"{where}.{key}"),
-                               f"{where}.{key}")
+            _check_numbers(item, f"{where}.{key}", rows=True)
         elif isinstance(item, str):
             if len(item) > MAX_STR * 4:
                 raise MalformedMessage(f"{where}.{key}: string too long")
@@ -95,6 +91,17 @@ def _check_params(value: Any, where: str) -> dict[str, ParamValue]:
         else:
             raise MalformedMessage(f"{where}.{key}: unsupported parameter type")
     return value
+
+
+def _check_numbers(item: list, where: str, rows: bool) -> None:
+    """A list of at most 64 bounded numbers, or (``rows``) of such lists."""
+    if len(item) > 64:
+        raise MalformedMessage(f"{where}: list too long")
+    for element in item:
+        if rows and isinstance(element, list):
+            _check_numbers(element, where, rows=False)
+        else:
+            _check_bounded(_check_scalar(element, float, where), where)
 
 
 def _check_scalar(value: Any, kind: type, where: str) -> Any:

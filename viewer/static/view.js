@@ -260,7 +260,12 @@ function draw() {
   if (frame.pose) {
     if (frame.security) drawSecurity(frame.pose, frame.security);
     const owner = frame.pose.controller;
-    disc(frame.pose, frame.robot_radius, owner ? rgb(ownerColour(owner)) : "#455a64", "#000");
+    const fill = owner ? rgb(ownerColour(owner)) : "#455a64";
+    if (frame.robot_footprint && frame.robot_footprint.length) {
+      polygon(frame.pose, frame.robot_footprint, fill, "#000");
+    } else {
+      disc(frame.pose, frame.robot_radius, fill, "#000");
+    }
   }
 }
 
@@ -329,6 +334,27 @@ function disc(pose, radius, fill, heading) {
     ctx.lineTo(px + r * Math.cos(pose.theta), py - r * Math.sin(pose.theta));
     ctx.stroke();
   }
+}
+
+// The robot's own outline: corners [x, y] m in its frame (x ahead, y left), a heading line.
+function polygon(pose, corners, fill, heading) {
+  const [px, py] = toPx(pose.x, pose.y);
+  ctx.save();
+  ctx.translate(px, py);
+  ctx.rotate(-pose.theta);
+  ctx.fillStyle = fill;
+  ctx.beginPath();
+  corners.forEach(([x, y], i) => (i ? ctx.lineTo : ctx.moveTo).call(ctx, metres(x), -metres(y)));
+  ctx.closePath();
+  ctx.fill();
+  const front = Math.max(...corners.map(([x]) => x));
+  ctx.strokeStyle = heading;
+  ctx.lineWidth = 2;
+  ctx.beginPath();
+  ctx.moveTo(0, 0);
+  ctx.lineTo(metres(front), 0);
+  ctx.stroke();
+  ctx.restore();
 }
 
 function drawSecurity(pose, s) {
