@@ -7,7 +7,11 @@ When Navigation wakes it again for the same goal (the way is blocked by somethin
 does not hold), it keeps the field up to date with the obstacles the laser found (the
 ``sensed`` stimulus of the Obstacles schema): each change is put into the field
 incrementally (:mod:`navigation.replan`), the route redrawn from the robot, and the field
-published again with the next ``revision``. Sensed cells that clear leave the field again."""
+published again with the next ``revision``. Sensed cells that clear leave the field again.
+When the sensed obstacles close every way (at the clutter's floor too: a gap narrower than
+the inflation, or cells sensed wider than the thing), the map's own field is published
+again, and the drivers find the way through the clutter as they did before tracking (VFF
+with its guard); the next change of the sensed cells that leaves a way is followed again."""
 
 from __future__ import annotations
 
@@ -77,6 +81,7 @@ class BuildGradient(Schema):
         self._sensed = self.ctx.subscribe(self.ctx.keys.stimulus(SENSED_STIMULUS),
                                           SensedObstacles)
         self._latest: GradientField | None = None
+        self._mapped: GradientField | None = None  # the field of the map alone, as built
         self._built_for = 0  # goal_id of the published field
         self._grid: OccupancyGrid | None = None  # the map the field was built on
         self._state: FieldState | None = None  # for the updates with sensed obstacles
@@ -97,6 +102,7 @@ class BuildGradient(Schema):
     def on_clock_reset(self) -> None:
         # A new simulation: the robot is elsewhere, perhaps in another world.
         self._latest, self._built_for, self._grid, self._state = None, 0, None, None
+        self._mapped = None
 
     def on_modulate(self, changed: dict[str, Any]) -> None:
         if any(name in changed for name in GOAL_PARAMS):
@@ -127,7 +133,7 @@ class BuildGradient(Schema):
                 self._planner = params
                 if field.status not in TIGHTER_HELPS:
                     break
-        self._latest, self._say_again = field, False
+        self._latest, self._mapped, self._say_again = field, field, False
         self._built_for = goal_id
         self._grid, self._state, self._sensed_stamp = grid, None, -1.0
         self._built_at = self.ctx.now()
@@ -159,15 +165,22 @@ class BuildGradient(Schema):
                                         self.settings.replan_margin)
         if not changed:
             return
+        cells = int(state.sensed.sum())
         try:
             route = state.route((pose.x, pose.y))
         except PlanningError as error:
-            self.ctx.log.warning("goal %d: %s", latest.goal_id, error)
-            route = np.array([[pose.x, pose.y], [latest.goal_x, latest.goal_y]])
+            self.ctx.log.warning("goal %d: %s: the map's field until a way opens", latest.goal_id,
+                                 error)
             tight = planner_choices(self.params)[-1]
             if params != tight:  # the sensed obstacles closed the roomy ways: next period
                 self._planner, self._state, self._sensed_stamp = tight, None, -1.0  # the floor
-        cells = int(state.sensed.sum())
+            mapped = self._mapped if self._mapped is not None else latest
+            self._latest = dataclasses.replace(
+                mapped, revision=latest.revision + 1, sensed_cells=cells,
+                start_x=float(pose.x), start_y=float(pose.y), build_time_s=elapsed,
+                message=f"no way round {cells} sensed cells: the map's field")
+            self.ctx.publish(self._key, self._latest)
+            return
         self._latest = dataclasses.replace(
             latest, field=pack_array(state.field), target=pack_array(state.target),
             route=pack_array(route.astype(np.float32)), revision=latest.revision + 1,

@@ -24,6 +24,7 @@ from schemas.navigation_messages import (
     SENSED_STIMULUS,
     TRACKS_STIMULUS,
     NavigationStatus,
+    SensedObstacles,
     TrackedObstacle,
     TrackedObstacles,
 )
@@ -216,3 +217,44 @@ def test_recoverys_turn_in_place_is_guarded_for_a_polygon(field):
     # The controls: what it never saw does not hold it, and a disc turns freely.
     assert abs(recovery_turn(field, JACKAL, seen_behind=False)) == pytest.approx(speed)
     assert abs(recovery_turn(field, None, seen_behind=True)) == pytest.approx(speed)
+
+
+def test_sensed_cells_that_close_every_way_give_the_maps_field_back(small):
+    """A ring of sensed cells round the robot (say, cells sensed wider than the things in a
+    tight gap): no way to the goal at any inflation. Build-Gradient publishes the map's own
+    field again (not a field that is infinite at the robot, on which the drivers stood still
+    for good), and follows the sensed cells again once a way opens."""
+    schema, ctx = make_schema(BuildGradient, "build-gradient")
+    ctx.replies[ctx.keys.map] = small
+    ctx.feed(ctx.keys.pose, Pose(stamp=0.0, x=ROBOT[0], y=ROBOT[1]))
+    wake(schema, ctx, goal_x=GOAL[0], goal_y=GOAL[1], goal_id=1)
+    step(schema, ctx, 0.1)
+    [first] = ctx.of_key(ctx.keys.stimulus(GRADIENT_STIMULUS))
+    rows, cols = np.indices((first.height, first.width))
+    res = first.resolution
+    d = np.hypot(first.origin_x + (cols + 0.5) * res - ROBOT[0],
+                 first.origin_y + (rows + 0.5) * res - ROBOT[1])
+
+    def sensed(mask: np.ndarray) -> SensedObstacles:
+        return SensedObstacles(stamp=ctx.time, width=first.width, height=first.height,
+                               resolution=res, origin_x=first.origin_x,
+                               origin_y=first.origin_y,
+                               cells=np.flatnonzero(mask).astype("<i4").tobytes())
+
+    here = (int((ROBOT[1] - first.origin_y) / res), int((ROBOT[0] - first.origin_x) / res))
+    ctx.feed(ctx.keys.stimulus(SENSED_STIMULUS), sensed((d > 0.9) & (d < 1.0)))
+    step(schema, ctx, 0.1)
+    closed = ctx.of_key(ctx.keys.stimulus(GRADIENT_STIMULUS))[-1]
+    assert closed.revision == 1 and "no way" in closed.message
+    assert np.array_equal(closed.field_array(), first.field_array())  # the map's own
+    assert np.isfinite(closed.field_array()[here])
+    # The control: half the ring leaves a way round; the sensed cells are in the field.
+    ctx.time += 0.1
+    ctx.feed(ctx.keys.stimulus(SENSED_STIMULUS),
+             sensed((d > 0.9) & (d < 1.0) & (rows * res + first.origin_y < ROBOT[1])))
+    for _ in range(3):  # (the first period may rebuild at the clutter's floor)
+        step(schema, ctx, 0.1)
+    opened = ctx.of_key(ctx.keys.stimulus(GRADIENT_STIMULUS))[-1]
+    assert opened.revision > closed.revision and "no way" not in opened.message
+    assert np.isfinite(opened.field_array()[here])
+    assert not np.array_equal(opened.field_array(), first.field_array())
