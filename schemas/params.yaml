@@ -19,11 +19,11 @@ navigation:
   stuck_timeout_s: 40.0        # s sim time: failure "stuck" when distance_left has not fallen
   stuck_progress: 0.5          #    by stuck_progress m within stuck_timeout_s (Recovery tries
                                #    its turns before)
-  replan_after_s: 0.0          # s sim time without that progress before the planner is woken
+  replan_after_s: 3.0          # s sim time without that progress before the planner is woken
                                #    again to put the sensed obstacles into the field (0: as
-                               #    soon as the robot drives; without a map of the clutter
-                               #    (BARN) VFF otherwise drove round every unmapped obstacle at
-                               #    its own slow speed until the robot stalled)
+                               #    soon as the robot drives: BARN without a map 0.33-0.36 →
+                               #    0.40-0.42 score, but success 1.0 → 0.90-0.97 with contacts,
+                               #    VFF wedged in the gaps the sensed field routes through)
   goal_timeout_s: 300.0        # s sim time from the goal to failure "timeout"
   plan_timeout_s: 30.0         # s WALL time allowed to capture the map and build the field
                                #    (computing costs wall time at any sim rate)
@@ -75,9 +75,8 @@ follow-gradient:
   lookahead_m: 0.3             # m: aim at where steepest descent down the field leads after
   lookahead_s: 0.5             #    lookahead_m + lookahead_s × |V| m (navigation/lookahead.py):
                                #    the vicinity in metres, growing with the speed
-  turn_accel: 3.5              # m/s²: V through the turn ahead keeps V²·curvature below this
-                               #    (0 = off; 1.5 made BARN's field among sensed cylinders
-                               #    the slowest part of the run)
+  turn_accel: 1.5              # m/s²: V through the turn ahead keeps V²·curvature below this
+                               #    (0 = off)
   v_max: 1.8                   # m/s: top translation speed, aligned and far from the goal
   v_near: 0.2                  # m/s: translation speed at the goal (speed control on)
   w_max: 1.5                   # rad/s: largest rotation speed
@@ -88,11 +87,10 @@ follow-gradient:
                                #    angle_saturate on
   angle_saturate: 1.0          # rad
   speed_control: true          # slow down as the field value (distance to goal) falls
-  slow_distance: 1.5           # m: field value below which speed control slows the robot
-                               #    (the stop from v_max at robot.brake is 0.65 m)
+  slow_distance: 2.5           # m: field value below which speed control slows the robot
   drive_control: true          # bound the INCREASE of |V| and |W| from one iteration to the
                                #    next (slowing down is never delayed)
-  max_dv: 0.15                 # m/s per iteration (1.5 m/s² at 100 ms: robot.accel)
+  max_dv: 0.12                 # m/s per iteration (1.2 m/s² at 100 ms)
   max_dw: 0.4                  # rad/s per iteration
 
 vff:

@@ -216,7 +216,6 @@ def test_no_progress_is_stuck(nav, field_ok):
 def test_no_progress_wakes_the_planner_to_put_sensed_obstacles_in_the_field(nav, field_ok,
                                                                            small):
     schema, ctx = nav
-    schema.params["replan_after_s"] = 3.0  # the default (0) wakes it at once
     to_driving(schema, ctx, field_ok)
     ctx.children.update({name: SchemaState.CHECKING for name in DRIVING})
     wait = schema.params["replan_after_s"]
@@ -262,7 +261,6 @@ def test_progress_is_not_stuck_and_the_goal_times_out(nav, field_ok):
 
 def test_a_slept_driver_is_woken_again(nav, field_ok):
     schema, ctx = nav
-    schema.params["replan_after_s"] = 3.0  # no planner wake among the requests
     to_driving(schema, ctx, field_ok)
     ctx.children.update({name: SchemaState.CHECKING for name in DRIVING})
     ctx.children["follow-gradient"] = SchemaState.ACTIVE
