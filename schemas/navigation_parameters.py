@@ -88,7 +88,7 @@ class NavigationSettings(Scheduled, GoalPlace, MapReader):
     proximity_threshold: float = param(0.01, 100, "m")
     stuck_timeout_s: float = param(1, 3600, "s", modulated=True)
     stuck_progress: float = param(0, 1000, "m")
-    replan_after_s: float = param(0.1, 1000000000, "s")
+    replan_after_s: float = param(0, 1000000000, "s")
     goal_timeout_s: float = param(1, 86400, "s", modulated=True)
     plan_timeout_s: float = param(0.1, 3600, "s")
     planner: str = param()
@@ -221,6 +221,10 @@ class RecoverySettings(DriverInputs):
     turn_tolerance: float = param(0.001, 3.14159, "rad")
     turn_s: float = param(0.01, 600, "s")
     side_turn: float = param(0, 3.14159, "rad")
+    guard_margin: float = param(0, 10, "m")
+    guard_reaction_s: float = param(0, 10, "s")
+    memory_s: float = param(0, 600, "s")
+    memory_cell: float = param(0.001, 10, "m")
 
 
 PARAMETERS: dict[str, type[Settings]] = {

@@ -20,7 +20,10 @@ navigation:
   stuck_progress: 0.5          #    by stuck_progress m within stuck_timeout_s (Recovery tries
                                #    its turns before)
   replan_after_s: 3.0          # s sim time without that progress before the planner is woken
-                               #    again to put the sensed obstacles into the field
+                               #    again to put the sensed obstacles into the field (0: as
+                               #    soon as the robot drives: BARN without a map 0.33-0.36 →
+                               #    0.40-0.42 score, but success 1.0 → 0.90-0.97 with contacts,
+                               #    VFF wedged in the gaps the sensed field routes through)
   goal_timeout_s: 300.0        # s sim time from the goal to failure "timeout"
   plan_timeout_s: 30.0         # s WALL time allowed to capture the map and build the field
                                #    (computing costs wall time at any sim rate)
@@ -247,3 +250,10 @@ recovery:
   turn_tolerance: 0.15         #    attempt), then side_turn rad to its left, its right, ...
   turn_s: 4.0                  # s at most turning
   side_turn: 1.2               # rad
+  guard_margin: 0.05           # m (at least robot.clearance): a turn in place is slowed or
+                               #    stopped before a corner of a polygon comes this close to an
+                               #    echo (navigation.footprint.guarded_turn, as VFF's)
+  guard_reaction_s: 0.15       # s before braking the turn starts (an iteration + transport)
+  memory_s: 3.0                # s: echoes that left the laser's view (sides, back) still count
+  memory_cell: 0.05            #    for the guard this long (the robot is stuck: they stay put);
+                               #    m, the grid of that memory
