@@ -230,9 +230,11 @@ def running_stack(rate: float, schema_params: dict[str, list[str]],
         settings = secure.as_role(ZenohSettings(router=endpoint, robot=ROBOT),
                                   str(secrets) if secrets else None, OPERATOR_ROLE)
         session = connect(settings, wait_s=STARTUP_S)
-        recorder = Recorder(session, Keys(ROBOT))
+        # Secure: the operator's own lane of the tree (no other role's flood starves it).
+        keys = Keys(ROBOT, OPERATOR_ROLE if secrets is not None else None)
+        recorder = Recorder(session, keys)
         try:
-            stack = Stack(supervisor, session, Keys(ROBOT), recorder, endpoint)
+            stack = Stack(supervisor, session, keys, recorder, endpoint)
             deadline = time.monotonic() + STARTUP_S
             while absent := missing(session, stack.keys, SCHEMAS):
                 stack.check_alive()

@@ -29,9 +29,12 @@ class Event:
 
 
 class Observer:
-    def __init__(self, session: zenoh.Session, robot: str) -> None:
+    """``role``: the session's role in a secure stack, whose own lane of the tree it asks (a
+    flood of the common key by another role cannot starve it); None on the plain stack."""
+
+    def __init__(self, session: zenoh.Session, robot: str, role: str | None = None) -> None:
         self.session = session
-        self.keys = Keys(robot)
+        self.keys = Keys(robot, role)
         self.events: list[Event] = []
         self._lock = threading.Lock()
         # One subscriber for both streams keeps their relative order (one link, FIFO).
@@ -86,7 +89,7 @@ class Observer:
             requester=OPERATOR, target=target, action=action, params=params).encode())
 
     def tree(self, timeout: float = 2.0) -> TreeReply | None:
-        return client.query_one(self.session, self.keys.runtime_tree, TreeReply, timeout=timeout)
+        return client.query_one(self.session, self.keys.tree, TreeReply, timeout=timeout)
 
     def alive_schemas(self) -> set[str]:
         tree = self.tree()

@@ -88,11 +88,12 @@ class Sample:
 
 class StackClient:
     """Operator side of one robot's stack: records poses, scans, collisions and navigation
-    statuses, sends goals, resets the simulator and fetches traces."""
+    statuses, sends goals, resets the simulator and fetches traces. ``role``: the session's
+    role in a secure stack (the tree is asked on its own lane), None on the plain stack."""
 
-    def __init__(self, session: zenoh.Session, robot: str) -> None:
+    def __init__(self, session: zenoh.Session, robot: str, role: str | None = None) -> None:
         self.session = session
-        self.keys = Keys(robot)
+        self.keys = Keys(robot, role)
         self._lock = threading.Lock()
         self.goals = GoalFollower(session, self.keys)
         self._runs: dict[int, GoalRun] = {}  # goal_id → the goal sent with it
@@ -165,7 +166,7 @@ class StackClient:
         return None
 
     def tree(self, timeout: float = 2.0) -> TreeReply | None:
-        return client.query_one(self.session, self.keys.runtime_tree, TreeReply, timeout=timeout)
+        return client.query_one(self.session, self.keys.tree, TreeReply, timeout=timeout)
 
     def trace(self, goal_id: int, timeout: float = 10.0) -> RunTrace:
         """Navigation's RunTrace of ``goal_id`` (waits until it is served)."""

@@ -41,6 +41,11 @@ class SecureStack:
         self.keys = Keys(ROBOT)
         self._sessions: list[zenoh.Session] = []
 
+    def lane(self, role: str) -> Keys:
+        """The keys as ``role`` uses them: the tree asked on its role's own lane, which a
+        flood of the common key by another role cannot starve."""
+        return Keys(ROBOT, role)
+
     def env(self, role: str) -> dict[str, str]:
         return role_environment(self.secrets, role)
 
@@ -179,6 +184,6 @@ def start_navigation_stack(secure: SecureStack, rate: float, alive_within_s: flo
         secure.start(name, "jde_runtime.transport.schema_cli", name, "--clock", "sim",
                      *(schema_args or {}).get(name, ()), role=name)
     observer = secure.session("observer")
-    wait_until(lambda: (t := tree(observer, secure.keys)) is not None
+    wait_until(lambda: (t := tree(observer, secure.lane("observer"))) is not None
                and set(SCHEMAS) <= {s.name for s in t.schemas if s.alive}, alive_within_s,
                interval=0.2, what="every schema alive in the secure stack")

@@ -41,7 +41,7 @@ def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[SecureStack]:
 
 @pytest.fixture(scope="module")
 def observer(stack: SecureStack) -> Iterator[Observer]:
-    watcher = Observer(stack.session("operator"), ROBOT)
+    watcher = Observer(stack.session("operator"), ROBOT, "operator")
     try:
         wait_until(lambda: {"parent", *KIDS} <= watcher.alive_schemas(), 60, interval=0.2,
                    what="the toy schemas alive")
@@ -88,7 +88,7 @@ def test_rogue_arbitration_replies_are_ignored(stack: SecureStack, observer: Obs
 def test_same_role_rogue_cannot_report_drive_or_request(stack: SecureStack,
                                                         observer: Observer):
     keys = stack.keys
-    before = tree(observer.session, keys).refused
+    before = tree(observer.session, observer.keys).refused
     rogue_kid = stack.session("kid-a")
     rogue_parent = stack.session("parent")
     mark = observer.mark()
@@ -112,7 +112,7 @@ def test_same_role_rogue_cannot_report_drive_or_request(stack: SecureStack,
     assert SPEED["kid-a"] in forwarded  # kid-a's own commands still go through
     assert [e for e in events if e.kind == "state" and e.name == "kid-a"] == []
     assert observer.state("kid-a") == "ACTIVE"
-    assert tree(observer.session, keys).refused >= before + 30
+    assert tree(observer.session, observer.keys).refused >= before + 30
 
 
 def test_what_a_reader_sees_of_a_message_forges_nothing(stack: SecureStack, observer: Observer):

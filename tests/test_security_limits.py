@@ -10,6 +10,7 @@ there: they reach the runtime and stay in its memory.)"""
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Iterator
 
@@ -37,7 +38,7 @@ def stack(tmp_path) -> Iterator[SecureStack]:
         # A tree worth building and a worker with reports to handle, as in a real stack.
         start_toy_hierarchy(secure, tmp_path, KIDS)
         operator = secure.session("operator")
-        wait_until(lambda: (t := tree(operator, secure.keys)) is not None
+        wait_until(lambda: (t := tree(operator, secure.lane("operator"))) is not None
                    and {"parent", *KIDS} <= {s.name for s in t.schemas if s.alive}, 60,
                    interval=0.2, what="the toy schemas alive")
         operator.put(secure.keys.runtime_request, ActivationRequest(
@@ -54,9 +55,11 @@ def rss_mib(pid: int) -> float:
 
 
 def test_a_tree_query_flood_leaves_the_runtime_answering_others(stack: SecureStack):
-    """Two observers flood the tree; the operator (on its role's lane) and a schema (on its
-    own) go on asking, and the schemas go on iterating (main: "runtime does not answer",
-    Navigation STALE for a while). The floods get their role's budget, no more."""
+    """Two observers flood the common tree key; the operator (on its role's lane, as the
+    harness and the benchmarks ask) and a schema (on its own) go on asking, and the schemas
+    go on iterating (main: "runtime does not answer", Navigation STALE for a while). The
+    floods get their role's budget, no more; the control: the operator asking on the common
+    key meanwhile (what the harness did) is starved."""
     operator, kid = stack.session("operator"), stack.session(KIDS[0])
     stale: list[str] = []
     operator.declare_subscriber(stack.keys.any_state, lambda s: stale.append(
@@ -68,12 +71,22 @@ def test_a_tree_query_flood_leaves_the_runtime_answering_others(stack: SecureSta
     lanes = {"operator": (operator, Keys(ROBOT, "operator")), "schema": (kid, Keys(ROBOT, KIDS[0]))}
     answered: dict[str, list[float | bool]] = {lane: [] for lane in lanes}
     deadline = time.monotonic() + FLOOD_S
+    common: list[bool] = []  # answered or not, the operator asking on the common key
+
+    def ask_common() -> None:  # on a thread of its own: a query left unanswered waits 1 s
+        while time.monotonic() < deadline - 1.0:  # (the floods began a little earlier)
+            common.append(tree(operator, stack.keys, timeout=1.0) is not None)
+            time.sleep(0.1)
+
+    asker = threading.Thread(target=ask_common)
+    asker.start()
     while time.monotonic() < deadline:  # the legitimate queries, during the flood
         for lane, (session, keys) in lanes.items():
             started = time.monotonic()
             answered[lane].append(tree(session, keys, timeout=1.0) is not None
                                   and time.monotonic() - started)
         time.sleep(0.25)
+    asker.join()
     assert all(flood.wait(30) == 0 for flood in floods)
     counts = [stack.log(f"flood-{i}").split("queries ")[1].split()[:3] for i in range(2)]
     queries = sum(int(c[0]) for c in counts)
@@ -81,8 +94,10 @@ def test_a_tree_query_flood_leaves_the_runtime_answering_others(stack: SecureSta
     print(f"\nfloods: {queries} tree queries in {FLOOD_S:g} s, {got} answered; " + "; ".join(
         f"the {lane}'s: {sum(a is not False for a in got_)} of {len(got_)} answered, slowest "
         f"{max((a for a in got_ if a is not False), default=0):.3f} s"
-        for lane, got_ in answered.items()))
+        for lane, got_ in answered.items())
+          + f"; on the common key: {sum(common)} of {len(common)} answered")
     assert queries > 1000, "the floods did not flood"
+    assert len(common) >= 3 and sum(common) <= len(common) // 2, common  # the control
     # The observers' budget: 100 a second and a burst of 100 (params.yaml), not every query.
     assert got <= 100 * (FLOOD_S + 2) + 100, f"{got} flooding queries answered"
     for lane, got_ in answered.items():

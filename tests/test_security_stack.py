@@ -130,8 +130,8 @@ def test_operator_cannot_speak_for_navigation(stack: SecureStack):
 
 
 def test_impostor_schema_is_refused_and_logged(stack: SecureStack):
-    observer = stack.session("observer")
-    owner = next(s for s in tree(observer, stack.keys).schemas if s.name == "navigation")
+    observer, lane = stack.session("observer"), stack.lane("observer")
+    owner = next(s for s in tree(observer, lane).schemas if s.name == "navigation")
     impostor = stack.start("impostor", "jde_runtime.transport.schema_cli", "navigation", "--clock",
                            "sim",
                            role="navigation")
@@ -141,7 +141,7 @@ def test_impostor_schema_is_refused_and_logged(stack: SecureStack):
     assert "IMPOSTOR refused: a second process under the live schema name navigation" \
         in runtime_log
     assert f"owned by pid {owner.pid}" in runtime_log
-    still = next(s for s in tree(observer, stack.keys).schemas if s.name == "navigation")
+    still = next(s for s in tree(observer, lane).schemas if s.name == "navigation")
     assert still.alive and still.pid == owner.pid and still.zid == owner.zid
 
 
@@ -189,7 +189,7 @@ def test_map_replies_count_only_from_the_simulator(stack: SecureStack):
             if gate.accept(keys.map, r)]
     assert len(kept) == 1 and kept[0].name == "small"
     assert gate.rejected == len(replies) - 1
-    owners = {owner.key: owner for owner in tree(schema, keys).owners}
+    owners = {owner.key: owner for owner in tree(schema, stack.lane("navigation")).owners}
     assert owners[keys.map].name == "sim"
 
 

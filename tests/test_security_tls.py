@@ -76,7 +76,8 @@ def test_tls_router_refuses_clients_without_its_ca(certs: Path, tmp_path: Path):
             if session is not None:
                 break
         assert session is not None  # control: the right CA and password
-        wait_until(lambda: tree(session, stack.keys), 20, what="the runtime's tree over TLS")
+        wait_until(lambda: tree(session, stack.lane("operator")), 20,
+                   what="the runtime's tree over TLS")
         plain = ZenohSettings(router=good.router.replace("tls/", "tcp/"), user=good.user,
                               password=good.password)
         assert stack.try_open(plain) is None  # no TLS on a TLS port
