@@ -15,7 +15,8 @@
 # (JDE_ZENOH_CREDENTIALS, JDE_ZENOH_USERS). On the host, likewise:
 #   JDE_ZENOH_CREDENTIALS=secrets/operator.env jde-ctl --router tcp/127.0.0.1:7447 status
 # TLS: scripts/make-certs.sh certs, then JDE_SCHEME=tls JDE_TLS_DIR=./certs docker compose up
-# (the tools then use tls/127.0.0.1:7447 with --tls-ca certs/ca.pem).
+# (the tools then use tls/127.0.0.1:7447 with --tls-ca certs/ca.pem); the router's private key
+# is a secret too (certs/router.key, by path JDE_TLS_KEY), its certificates env data.
 #
 # Every process is a client of the `router` service, reached by its name on the Compose
 # network (Zenoh multicast scouting does not cross containers: endpoints are explicit). The
@@ -55,11 +56,15 @@ services:
     environment:
       <<: *environment
       JDE_ZENOH_USERS: /run/jde/users.txt
+      # Read only on a tls/ endpoint; the env file holds the (public) certificates.
+      JDE_TLS_KEY: /run/jde/tls.key
     secrets:
       - source: users
         target: users.txt
       - source: observer
         target: credentials.env
+      - source: tls-key
+        target: tls.key
     env_file:
       - ${JDE_TLS_DIR:-./docker/no-tls}/router.env
     ports:
@@ -222,8 +227,11 @@ services:
 volumes:
   traces:
 
-# File secrets (jde secrets DIR): bind mounts readable by root only, see docker/entrypoint.py.
+# File secrets (jde secrets DIR; the router's TLS key from scripts/make-certs.sh DIR, a
+# placeholder without TLS): bind mounts readable by root only, see docker/entrypoint.py.
 secrets:
+  tls-key:
+    file: ${JDE_TLS_DIR:-./docker/no-tls}/router.key
   users:
     file: ${JDE_SECRETS:-./secrets}/users.txt
   observer:

@@ -10,13 +10,16 @@
 #   6. waits until every service is healthy, checks that a client without credentials is
 #      refused, sends a goal with jde-ctl as the operator from the host through the published
 #      router port and checks that it is reached (exit 0), and that no process of any container
-#      has a password in its environment (/proc/PID/environ) while its 0600 file holds it,
+#      has a password in its environment (/proc/PID/environ) while its 0600 file holds it
+#      (with JDE_VERIFY_TLS=1: over TLS, certificates from scripts/make-certs.sh, and neither
+#      has any process the router's private key, which its 0600 file /run/jde/tls.key holds),
 #   7. tears everything down (containers, network, volume, our image; the build stage stays
 #      as the next build's cache, the dependencies' layer above all) and prints timings.
 #
 # usage: sudo docker/verify.sh        env: JDE_VERIFY_GOAL ("X Y", default "20 3" on the
 #        office map: east-west corridor, then south), JDE_VERIFY_TIMEOUT (s for the goal, default 180),
-#        JDE_VERIFY_RT=1 (also compose.rt.yaml: the real-time override), JDE_KEEP_IMAGE=1,
+#        JDE_VERIFY_RT=1 (also compose.rt.yaml: the real-time override), JDE_VERIFY_TLS=1 (the
+#        stack over TLS: tls/ links, the router's key as a Compose secret), JDE_KEEP_IMAGE=1,
 #        JDE_KEEP_DOCKERD=1, JDE_HEALTH_TIMEOUT (s, default 180), PYTHON (host interpreter for
 #        the wheels and the host venv of jde / jde-ctl, default python3).
 set -euo pipefail
@@ -37,11 +40,19 @@ t0=$SECONDS
 declare -a timings=()
 compose_files=(-f compose.yaml)
 [[ -n "${JDE_VERIFY_RT:-}" ]] && compose_files+=(-f compose.rt.yaml)
+scheme=tcp
+tls_dir="$repo/docker/no-tls"
+if [[ -n "${JDE_VERIFY_TLS:-}" ]]; then
+    scheme=tls
+    tls_dir="$work/certs"
+    # The host tools trust the stack's CA (jde-ctl reads JDE_TLS_CA).
+    export JDE_TLS_CA="$tls_dir/ca.pem"
+fi
 
 step() { echo "== $*"; step_start=$SECONDS; }
 done_step() { timings+=("$1: $((SECONDS - step_start)) s"); }
 compose() {
-    JDE_SECRETS="$work/secrets" \
+    JDE_SECRETS="$work/secrets" JDE_SCHEME="$scheme" JDE_TLS_DIR="$tls_dir" \
     JDE_IMAGE="$image" JDE_BASE_IMAGE="$base_image" JDE_ROUTER_PORT="$port" \
         JDE_HEALTH_INTERVAL=3s docker-compose -p "$project" "${compose_files[@]}" "$@"
 }
@@ -119,13 +130,14 @@ step "host tools and credentials (jde secrets)"
 "$work/venv/bin/pip" install -q --no-index --find-links build/wheels --find-links build/app \
     jde-nav
 "$work/venv/bin/jde" secrets "$work/secrets" >/dev/null
-done_step "host tools and credentials"
+[[ "$scheme" == tls ]] && scripts/make-certs.sh "$tls_dir" >/dev/null
+done_step "host tools and credentials${JDE_VERIFY_TLS:+ and certificates}"
 
 step "image $image"
 compose build -q router
 done_step "image build"
 
-step "docker-compose up (router on 127.0.0.1:$port)"
+step "docker-compose up (router on $scheme/127.0.0.1:$port)"
 compose_up=1
 compose up -d --no-build
 services=($(compose config --services))
@@ -150,7 +162,7 @@ refusals="$(compose logs --no-color 2>&1 | grep -c 'real-time priority .* refuse
 echo "   real-time priority refused in $refusals process(es), each at the normal priority"
 
 step "goal ${goal[*]} from the host"
-router="tcp/127.0.0.1:$port"
+router="$scheme/127.0.0.1:$port"
 ctl=("$work/venv/bin/jde-ctl")
 as_role() {  # run a command with a role's credentials file (by path, as the containers do)
     local role="$1"; shift
@@ -165,11 +177,17 @@ as_role operator timeout "$((goal_timeout + 30))" "${ctl[@]}" goal "${goal[@]}" 
     --timeout "$goal_timeout" --router "$router"
 done_step "goal reached (unauthenticated client refused)"
 
-step "no password in the environment of any container process"
+step "no password${JDE_VERIFY_TLS:+ nor TLS key} in the environment of any container process"
 # Every generated password, as fixed strings for grep (in the private work directory).
 grep -h '^JDE_ZENOH_PASSWORD=' "$work"/secrets/*.env | cut -d= -f2- >"$work/passwords"
 (( $(wc -l <"$work/passwords") >= ${#services[@]} )) || {
     echo "verify.sh: fewer passwords in the secrets than services" >&2; exit 1; }
+if [[ "$scheme" == tls ]]; then
+    # The router's private key as it could leak: its PEM lines, or base64 of the whole file.
+    grep -v -e '^-----' -e '^$' "$tls_dir/router.key" >"$work/tls-key"
+    base64 -w0 "$tls_dir/router.key" >>"$work/tls-key"; echo >>"$work/tls-key"
+    cat "$work/tls-key" >>"$work/passwords"
+fi
 for service in "${services[@]}"; do
     case "$service" in
         router) program=router.py ;;
@@ -202,8 +220,19 @@ for service in "${services[@]}"; do
     [[ "$(head -1 <<<"$file")" == "600 jde" ]] && grep -qF -f "$work/passwords" <<<"$file" || {
         echo "verify.sh: $service: /run/jde/credentials.env is not jde's 0600 password file" >&2
         exit 1; }
+    if [[ "$scheme" == tls && "$service" == router ]]; then
+        # Controls: the router was told its key by path, and that 0600 copy of jde holds it.
+        awk '/^== /{ours = index($0, "router.py") > 0 && $3 == "jde"; next}
+            ours && /^JDE_TLS_KEY=\/run\/jde\/tls.key$/{found = 1} END{exit !found}' \
+            <<<"$dump" || { echo "verify.sh: router.py has no JDE_TLS_KEY path" >&2; exit 1; }
+        file="$(compose exec -T --user jde router sh -c \
+            'stat -c "%a %U" /run/jde/tls.key; cat /run/jde/tls.key')"
+        [[ "$(head -1 <<<"$file")" == "600 jde" ]] && grep -qF -f "$work/tls-key" <<<"$file" || {
+            echo "verify.sh: router: /run/jde/tls.key is not jde's 0600 copy of the key" >&2
+            exit 1; }
+    fi
 done
-done_step "no password in any environment (${#services[@]} containers; each one's file holds it)"
+done_step "no password${JDE_VERIFY_TLS:+ nor TLS key} in any environment (${#services[@]} containers; each one's file holds it)"
 
 step "status"
 as_role observer timeout 30 "${ctl[@]}" status --router "$router" || true

@@ -7,12 +7,14 @@
 #                               service), localhost, 127.0.0.1, ::1 and every HOST given
 #                               (name or IP address of the router machine)
 #   DIR/client.pem, client.key  a client certificate for mutual TLS (JDE_TLS_MTLS=1)
-#   DIR/router.env, client.env  the same as JDE_TLS_*_DATA lines (base64) for Compose env_file
+#   DIR/router.env, client.env  the certificates (no key) as JDE_TLS_*_DATA lines (base64) for
+#                               Compose env_file; Compose hands the router DIR/router.key as a
+#                               file secret (compose.yaml), never through an environment
 # Private keys and env files are mode 0600, DIR 0700. Valid 825 days; rerun to renew.
 # Then: jde up --secrets S --router tls/127.0.0.1:7447 --tls-ca DIR/ca.pem \
 #           --tls-cert DIR/router.pem --tls-key DIR/router.key
 set -euo pipefail
-[[ $# -ge 1 && "$1" != -* ]] || { sed -n '2,14p' "$0" >&2; exit 2; }
+[[ $# -ge 1 && "$1" != -* ]] || { sed -n '2,16p' "$0" >&2; exit 2; }
 dir="$1"; shift
 command -v openssl >/dev/null || { echo "make-certs.sh: openssl is missing" >&2; exit 2; }
 umask 077
@@ -48,7 +50,8 @@ rm -f ca.srl
 chmod 644 ca.pem router.pem client.pem
 
 b64() { base64 -w0 "$1"; }
-printf 'JDE_TLS_CA_DATA=%s\nJDE_TLS_CERT_DATA=%s\nJDE_TLS_KEY_DATA=%s\n' \
-    "$(b64 ca.pem)" "$(b64 router.pem)" "$(b64 router.key)" > router.env
+# Public data only: a private key in an env file would sit in the router's environment.
+printf 'JDE_TLS_CA_DATA=%s\nJDE_TLS_CERT_DATA=%s\n' "$(b64 ca.pem)" "$(b64 router.pem)" \
+    > router.env
 printf 'JDE_TLS_CA_DATA=%s\n' "$(b64 ca.pem)" > client.env
 echo "certificates in $dir: ca.pem, router.pem/key ($san), client.pem/key; router.env, client.env"

@@ -4,6 +4,7 @@ only once it has dropped root. (The live containers' /proc/PID/environ: docker/v
 
 from __future__ import annotations
 
+import base64
 import os
 import pwd
 import shutil
@@ -20,6 +21,8 @@ from jde_runtime.security.credentials import CREDENTIALS_ENV, create, read_env_f
 from tests.conftest import REPO
 
 SECRETS_DIR = "${JDE_SECRETS:-./secrets}/"
+TLS_KEY = "${JDE_TLS_DIR:-./docker/no-tls}/router.key"  # the router's key: make-certs.sh's
+MAKE_CERTS = REPO / "scripts" / "make-certs.sh"
 
 
 def compose() -> dict:
@@ -32,7 +35,8 @@ def test_every_service_gets_its_role_file_as_a_secret_and_no_password_in_its_env
     written = {path.name for path in create(tmp_path / "secrets")}
     files = {name: secret["file"] for name, secret in config["secrets"].items()}
     for name, path in files.items():  # every secret is a file `jde secrets` writes
-        assert path.startswith(SECRETS_DIR) and path[len(SECRETS_DIR):] in written, name
+        assert path == TLS_KEY or (path.startswith(SECRETS_DIR)
+                                   and path[len(SECRETS_DIR):] in written), name
     for name, service in config["services"].items():
         # No env file from the secrets directory, no password-bearing variable.
         assert not [f for f in service.get("env_file", []) if f.startswith(SECRETS_DIR)], name
@@ -50,6 +54,66 @@ def test_every_service_gets_its_role_file_as_a_secret_and_no_password_in_its_env
     assert {secret["target"]: files[secret["source"]] for secret in router["secrets"]}[
         "users.txt"] == f"{SECRETS_DIR}users.txt"
     assert router["environment"]["JDE_ZENOH_USERS"] == str(entrypoint.PRIVATE / "users.txt")
+    # The router's TLS key is a secret as well, named by path (tests/test_security_tls.py runs
+    # docker/router.py so).
+    assert {secret["target"]: files[secret["source"]] for secret in router["secrets"]}[
+        "tls.key"] == TLS_KEY
+    assert router["environment"]["JDE_TLS_KEY"] == str(entrypoint.PRIVATE / "tls.key")
+    assert (REPO / "docker" / "no-tls" / "router.key").is_file()  # without TLS: a placeholder
+
+
+def key_material(directory: Path) -> list[str]:
+    """What would give a private key of ``directory`` away: each key's PEM body lines and
+    the base64 of its whole file (an env file's ``*_DATA`` form)."""
+    found = []
+    for key in directory.glob("*.key"):
+        text = key.read_text()
+        found += [line for line in text.splitlines() if line and not line.startswith("-----")]
+        found.append(base64.b64encode(key.read_bytes()).decode())
+    return found
+
+
+def test_make_certs_writes_no_private_key_into_an_env_file(tmp_path: Path):
+    certs = tmp_path / "certs"
+    subprocess.run(["bash", str(MAKE_CERTS), str(certs)], check=True, capture_output=True,
+                   timeout=60)
+    secrets = key_material(certs)
+    assert len(secrets) >= 6  # ca, router and client keys (the control: keys were found)
+    for env_file in ("router.env", "client.env"):
+        text = (certs / env_file).read_text()
+        assert not [s for s in secrets if s in text], env_file
+        assert "PRIVATE KEY" not in text and "KEY_DATA" not in text, env_file
+    # The control: the env files carry the (public) certificates, base64 as Compose reads them.
+    router = read_env_file(certs / "router.env")
+    assert base64.b64decode(router["JDE_TLS_CERT_DATA"]) == (certs / "router.pem").read_bytes()
+
+
+@pytest.mark.skipif(shutil.which("docker-compose") is None, reason="needs docker-compose")
+def test_compose_config_with_tls_has_no_private_key_in_any_environment(tmp_path: Path):
+    """The configuration Compose itself makes of compose.yaml with TLS (no engine needed):
+    the router's key is the file secret tls.key, and no service's environment holds it."""
+    certs, secrets = tmp_path / "certs", tmp_path / "secrets"
+    subprocess.run(["bash", str(MAKE_CERTS), str(certs)], check=True, capture_output=True,
+                   timeout=60)
+    create(secrets)
+    env = dict(os.environ, JDE_SCHEME="tls", JDE_TLS_DIR=str(certs), JDE_SECRETS=str(secrets))
+    result = subprocess.run(["docker-compose", "-f", "compose.yaml", "config"], cwd=REPO,
+                            env=env, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    config = yaml.safe_load(result.stdout)
+    material = key_material(certs)
+    for name, service in config["services"].items():
+        values = [str(v) for v in (service.get("environment") or {}).values()]
+        assert not [s for s in material if any(s in value for value in values)], name
+        assert not [v for v in values if "PRIVATE KEY" in v], name
+    router = config["services"]["router"]
+    # Controls: the env file was read (the certificate is there), the key goes as a secret.
+    assert base64.b64decode(router["environment"]["JDE_TLS_CERT_DATA"]) == (
+        certs / "router.pem").read_bytes()
+    assert router["environment"]["JDE_TLS_KEY"] == str(entrypoint.PRIVATE / "tls.key")
+    source = next(s["source"] for s in router["secrets"] if s["target"] == "tls.key")
+    assert Path(config["secrets"][source]["file"]) == certs / "router.key"
+    assert router["command"][-1] == "tls/0.0.0.0:7447"
 
 
 def test_the_image_starts_every_command_through_the_entrypoint():

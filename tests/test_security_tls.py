@@ -113,13 +113,14 @@ def test_mutual_tls_requires_a_client_certificate(certs: Path, tmp_path: Path):
         stack.close()
 
 
-def test_compose_router_takes_users_by_file_and_certificates_as_env_data(certs: Path,
-                                                                         tmp_path: Path):
-    """docker/router.py as the Compose file runs it: the users file by path, TLS as env data."""
+def test_compose_router_takes_users_and_key_by_file_and_certificates_as_env_data(
+        certs: Path, tmp_path: Path):
+    """docker/router.py as the Compose file runs it: the users file and the TLS key by path
+    (Compose secrets), the certificates as env data (make-certs.sh's router.env)."""
     stack = SecureStack(tmp_path, scheme="tls")
     try:
         env = {"JDE_ZENOH_USERS": str(stack.secrets / "users.txt"),
-               **read_env_file(certs / "router.env")}
+               "JDE_TLS_KEY": str(certs / "router.key"), **read_env_file(certs / "router.env")}
         stack.processes.start("router", "docker.router", "--router", stack.endpoint, env=env)
         ca_data = read_env_file(certs / "client.env")["JDE_TLS_CA_DATA"]
         base = stack.settings("operator")
