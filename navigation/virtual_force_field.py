@@ -210,22 +210,17 @@ def in_security_area(points: np.ndarray, area: SecurityArea) -> bool:
                          float(area.half_width))
 
 
-def repulsions(points: np.ndarray, angle_increment: float, params: VffParams,
-               weights: np.ndarray | None = None) -> np.ndarray:
-    """(N, 2) robot-frame repulsion of each point: −p̂ · gain / d² for points closer than
-    ``window`` (zero beyond), the gain scaled by the scan's angular step so it does not
-    depend on the laser, and by the point's weight (default 1: one beam)."""
-    points = _as_points(points)
-    weights = np.ones(len(points)) if weights is None else np.array(weights, np.float64)
-    gain = params.repulsion_gain * math.degrees(abs(angle_increment))
-    return _repulsions(points, weights, float(params.window), float(gain))
-
-
 def vff_resultant(points: np.ndarray, attraction: float | None, angle_increment: float,
                   params: VffParams, weights: np.ndarray | None = None) -> np.ndarray:
     """Force vector (robot frame): a unit attraction towards ``attraction`` (rad, robot frame;
-    None = none) plus the sum of the :func:`repulsions`."""
-    force = repulsions(points, angle_increment, params, weights).sum(axis=0)
+    None = none) plus the sum of the points' repulsions: −p̂ · gain / d² for each point closer
+    than ``window`` (none beyond), the gain scaled by the scan's angular step so it does not
+    depend on the laser, and by the point's weight (default 1: one beam)."""
+    points = _as_points(points)
+    weights = (np.ones(len(points)) if weights is None
+               else np.ascontiguousarray(weights, np.float64).ravel())
+    gain = params.repulsion_gain * math.degrees(abs(angle_increment))
+    force = _repulsion_sum(points, weights, float(params.window), float(gain))
     if attraction is not None:
         force += (math.cos(attraction), math.sin(attraction))
     return force
@@ -352,7 +347,7 @@ def warm_up() -> None:
     """Compile (or load from numba's cache) the kernels now, not in the first iteration."""
     points = laser_points(np.array([1.0, 9.0], np.float32), 0.0, 0.1, 8.0)
     in_security_area(points, SecurityArea(1.0, 0.0, 0.5))
-    _repulsions(points, np.ones(len(points)), 1.5, 1.0)
+    _repulsion_sum(points, np.ones(len(points)), 1.5, 1.0)
     path_blocked(points, 0.0, 0.5, 1.0)
     guarded_speed(points, 0.5, 0.1, SpeedGuard(0.2, 0.05, 2.0, 0.2))
     clearance_ahead(points, 0.5)
@@ -419,15 +414,16 @@ def _in_rectangle(points, front, back, half_width):
 
 
 @numba.njit(cache=True)
-def _repulsions(points, weights, window, gain):
-    forces = np.zeros_like(points)
+def _repulsion_sum(points, weights, window, gain):
+    # Summed in point order, as numpy sums the rows of the (N, 2) forces.
+    force = np.zeros(2)
     for i in range(points.shape[0]):
         d = math.hypot(points[i, 0], points[i, 1])
         if 1e-6 < d < window:
             scale = d ** 3.0
-            forces[i, 0] = -gain * weights[i] * points[i, 0] / scale  # p̂ / d²
-            forces[i, 1] = -gain * weights[i] * points[i, 1] / scale
-    return forces
+            force[0] += -gain * weights[i] * points[i, 0] / scale  # p̂ / d²
+            force[1] += -gain * weights[i] * points[i, 1] / scale
+    return force
 
 
 @numba.njit(cache=True)

@@ -25,7 +25,7 @@ from navigation.virtual_force_field import (
     in_security_area,
     laser_points,
     path_blocked,
-    repulsions,
+    vff_resultant,
 )
 from schemas.body import vff_params
 
@@ -68,14 +68,17 @@ def test_point_tests_match_their_definitions(points, heading, half_width, reach)
 
 
 @settings(max_examples=200, deadline=None)
-@given(points_st)
-def test_repulsion_of_each_point_is_its_inverse_square_push(points):
+@given(points_st, st.floats(-math.pi, math.pi))
+def test_the_resultant_is_the_attraction_plus_each_points_inverse_square_push(points, heading):
     d = np.hypot(points[:, 0], points[:, 1])
     near = (d < PARAMS.window) & (d > 1e-6)
     gain = PARAMS.repulsion_gain * math.degrees(0.02)
-    expected = np.zeros_like(points)
-    expected[near] = -gain * points[near] / d[near, None] ** 3
-    assert np.allclose(repulsions(points, 0.02, PARAMS), expected, rtol=1e-12, atol=0)
+    weights = np.linspace(0.5, 1.5, len(points))
+    pushes = np.zeros_like(points)
+    pushes[near] = -gain * weights[near, None] * points[near] / d[near, None] ** 3
+    expected = pushes.sum(axis=0) + (math.cos(heading), math.sin(heading))
+    found = vff_resultant(points, heading, 0.02, PARAMS, weights)
+    assert np.allclose(found, expected, rtol=1e-12, atol=1e-12)
 
 
 def numpy_guarded_speed(points, v, w, guard):

@@ -33,6 +33,7 @@ resume it where it was (the goal survives a runtime restart).
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 import time
@@ -306,17 +307,18 @@ class HostedSchema:
         if self.kind is SchemaKind.ACTUATION:
             holds = bool(self.call("preconditions", self.schema.preconditions))
         self.iterations += 1
-        report = IterationReport(
-            name=self.name, iteration=self.iterations, stamp=max(0.0, now),
+        # Said as it stands now, and built only when sent: after the motor command if first.
+        report = functools.partial(
+            IterationReport, name=self.name, iteration=self.iterations, stamp=max(0.0, now),
             preconditions=holds, state=self._state.value, duration_s=self.last_duration,
             seq=self.command_seq, wall_time=wall_time)
         if holds and self.active:
             # Its report changes nothing the runtime decides (the winner stays the winner),
             # so its motor command leaves first: it is what the robot waits for.
             self.call("iterate", self.schema.iterate)
-            self.send_report(report)
+            self.send_report(report())
         else:
-            self.send_report(report)
+            self.send_report(report())
             if self._state.awake:  # an in-process runtime may have decided at once
                 self.call("iterate", self.schema.iterate)
         self.last_duration = time.perf_counter() - started
