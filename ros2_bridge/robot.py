@@ -114,8 +114,7 @@ class RobotBridge:
         self._rate = (time.monotonic(), 0.0, 0.0)  # (wall, ROS s) at the last stats
         identity = ProcessIdentity()
         # It plays the simulator: its sensor data are signed the same way (sensor_signing.py).
-        self.signer = sensor_signer()
-        self.signed = frozenset((keys.clock, keys.laser, keys.pose, keys.collision))
+        self.signer = sensor_signer(keys)
         self.description = ServiceDescription(
             name="sim", instance=identity.instance, pid=identity.pid, host=identity.host,
             started=identity.started,
@@ -205,6 +204,8 @@ class RobotBridge:
             return
         self.guard.heard("laser", time.monotonic())
         self._put(self.keys.laser, scan.encode())
+        if self.signer is not None:  # its readers hold it until a signed clock lists it
+            self._publish_clock()
         put = time.perf_counter()
         self.tracker.published(scan.seq, put)
         # Per scan for benchmarks/ros2_bench.py (-v): the bridge's own work on the way in.
@@ -317,7 +318,7 @@ class RobotBridge:
         publisher = self.publishers.get(key)
         if publisher is not None:
             publisher.put(payload, attachment=self.signer.attachment(key, payload)
-                          if self.signer is not None and key in self.signed else None)
+                          if self.signer is not None else None)
 
     # --- stack → ROS ----------------------------------------------------------------------
     def _on_motors(self, sample: zenoh.Sample) -> None:

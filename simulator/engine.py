@@ -180,7 +180,7 @@ class Simulation:
                  "(%.2f, %.2f, %.2f), %d mover(s)%s", self.run, occupancy.name, occupancy.width,
                  occupancy.height, occupancy.resolution, self.world.wall_count, *pose,
                  len(request.movers), ", intruder" if intruder else "")
-        self._publish_clock()
+        self.publish_clock()
         self._publish_poses(movers_changed=True)
         return SimReply(ok=True, run=self.run, map_version=self.map_version)
 
@@ -258,7 +258,7 @@ class Simulation:
         if n % self._laser_every == 0:
             self._publish_scan()
         if self.periodic_clock and n % self._clock_every == 0:
-            self._publish_clock()
+            self.publish_clock()
 
     def scan(self) -> np.ndarray:
         """Ranges (m) seen by the robot now."""
@@ -297,7 +297,7 @@ class Simulation:
         return Pose(stamp=self.world.time, x=x, y=y, theta=_wrap(theta), v=base.v, w=base.w,
                     lateral=base.u, controller=base.source, collisions=collisions)
 
-    def _publish_clock(self) -> None:
+    def publish_clock(self) -> None:
         self._emit(self.keys.clock, Clock(stamp=self.world.time, rate=self.measured_rate,
                                           run=self.run))
 

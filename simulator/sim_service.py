@@ -135,7 +135,7 @@ def main(argv: list[str] | None = None) -> None:
         settings = settings_from_args(args)
         keys = Keys(settings.robot)
         request = _initial_request(args)
-        outlet = Outlet()
+        outlet = Outlet(keys)
         simulation = Simulation(config, keys, outlet.emit, allowed_map_dirs(args))
         reply = simulation.configure(request)
         if not reply.ok:
@@ -168,12 +168,12 @@ def main(argv: list[str] | None = None) -> None:
 class Outlet:
     """Where the simulation's messages go: Zenoh publishers once the session is up."""
 
-    def __init__(self) -> None:
+    def __init__(self, keys: Keys) -> None:
         self.publishers: dict[str, zenoh.Publisher] = {}
         self.on_publish: dict[str, Any] = {}
-        # Sensor data carry a signature the schemas check (jde_runtime/security/sensor_signing.py).
-        self.signer = sensor_signer()
-        self.signed: frozenset[str] = frozenset()
+        # Sensor data are vouched for by the signed clock that follows them, which the schemas
+        # check (jde_runtime/security/sensor_signing.py).
+        self.signer = sensor_signer(keys)
 
     def emit(self, key: str, message: Message) -> None:
         publisher = self.publishers.get(key)
@@ -181,7 +181,7 @@ class Outlet:
             return
         raw = encode(message)
         publisher.put(raw, attachment=self.signer.attachment(key, raw)
-                      if self.signer is not None and key in self.signed else None)
+                      if self.signer is not None else None)
         hook = self.on_publish.get(key)
         if hook is not None:
             hook(message)
@@ -259,7 +259,6 @@ class SimService:
                         keys.movers, keys.sim_stats):
                 self.outlet.publishers[key] = declare(session.declare_publisher(key, **options))
             entities.callback(self.outlet.publishers.clear)
-            self.outlet.signed = frozenset((keys.clock, keys.laser, keys.pose, keys.collision))
             self.outlet.on_publish[keys.laser] = self._on_scan
             # In arrival order: a grant is handled after the command forwarded before it.
             commands = Dispatcher(session, declare)
@@ -379,6 +378,10 @@ class SimService:
             return SimReply(ok=False, error=f"reset failed: {type(error).__name__}: {error}"[:1000],
                             run=max(self.sim.run, 0), map_version=self.sim.map_version)
         if reply.ok:
+            if self.outlet.signer is not None:
+                # Its readers hold the reset's poses until a clock lists them (sensor_gate.py):
+                # this one, not the next instant's, which waits for a resume when paused.
+                self.sim.publish_clock()
             self.paused = request.paused
             self._paced_by.rebase(self.sim.time)
             # Commands sent for the previous run must not drive the new one.

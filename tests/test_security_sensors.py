@@ -6,8 +6,11 @@ and so do the live view and the runtime (the clock its command lease runs on).""
 
 from __future__ import annotations
 
+import contextlib
+import logging
 import math
 import os
+import struct
 import subprocess
 import sys
 import threading
@@ -16,9 +19,17 @@ from collections.abc import Iterator
 import pytest
 import zenoh
 
-from jde_runtime.security.sensor_signing import SensorSigner, SensorVerifier
+from jde_runtime.security.sensor_gate import SensorGate
+from jde_runtime.security.sensor_signing import (
+    SensorSigner,
+    SensorVerifier,
+    sample_digest,
+    sample_seq,
+)
+from jde_runtime.transport.dispatch import Dispatcher
+from jde_runtime.transport.zenoh_session import ZenohSettings, make_config
 from jde_runtime.wire.keys import Keys
-from jde_runtime.wire.runtime_messages import Clock, MotorCommand
+from jde_runtime.wire.runtime_messages import Clock, MotorCommand, ServiceOwner, TreeReply
 from robot_interface.messages import Pose
 from simulator.sim_messages import SimReply, SimReset
 from tests.conftest import REPO, wait_until
@@ -104,17 +115,90 @@ def test_poses_forged_with_the_simulators_password_never_make_navigation_arrive(
     assert log.count(dropped) <= 1 + 150 // 5  # at most once per 5 s
 
 
-def test_a_signature_proves_the_sender_and_no_copy_replays():
-    signer, other = SensorSigner(), SensorSigner()
+def test_a_clocks_signature_proves_the_sender_and_what_it_lists_and_no_copy_replays():
+    keys = Keys("robot")
+    signer, other = SensorSigner(keys), SensorSigner(keys)
     verifier = SensorVerifier(signer.public_key)
-    first = signer.attachment("robot/pose", b"here")
-    assert verifier.check("robot/pose", b"here", first) is None  # positive control
-    assert verifier.check("robot/pose", b"here", first) is not None  # the same copy again
-    assert verifier.check("robot/pose", b"there", signer.attachment("robot/pose", b"here"))
-    assert verifier.check("robot/pose", b"x", other.attachment("robot/pose", b"x"))
-    assert verifier.check("robot/laser", b"x", signer.attachment("robot/pose", b"x"))
-    assert verifier.check("robot/pose", b"x", b"") is not None
-    assert verifier.check("robot/pose", b"y", signer.attachment("robot/pose", b"y")) is None
+    seq = signer.attachment(keys.pose, b"here")
+    assert seq is not None and sample_seq(seq) == seq
+    first = signer.attachment(keys.clock, b"tick")
+    why, listed = verifier.check_clock(keys.clock, b"tick", first)
+    assert why is None  # positive control
+    assert listed == {sample_digest(keys.pose, seq, b"here")}
+    assert sample_digest(keys.pose, seq, b"there") not in listed
+    assert sample_digest(keys.laser, seq, b"here") not in listed
+    assert verifier.check_clock(keys.clock, b"tick", first)[0] is not None  # the same again
+    assert verifier.check_clock(keys.clock, b"tock", signer.attachment(keys.clock, b"tick"))[0]
+    assert verifier.check_clock(keys.clock, b"x", other.attachment(keys.clock, b"x"))[0]
+    assert verifier.check_clock(keys.laser, b"x", signer.attachment(keys.clock, b"x"))[0]
+    assert verifier.check_clock(keys.clock, b"x", b"")[0] is not None
+    assert verifier.check_clock(keys.clock, b"y", signer.attachment(keys.clock, b"y")) == (
+        None, frozenset())  # nothing published since the last clock
+    assert signer.attachment(keys.motors, b"v") is None  # nobody checks it
+
+
+def test_a_sample_no_genuine_clock_lists_never_reaches_a_handler(
+        client: zenoh.Session, router_endpoint: str, robot: str):
+    """A reader's sensor gate between real sessions, the test playing the runtime (its tree
+    names the simulator's public key) and the simulator: a pose whose digest the next clock
+    does not list (main: a forged one with a valid-looking sequence number), a replayed
+    genuine pose, and a pose listed by a clock under another key are dropped; the genuine
+    poses reach the handler, each before the clock that lists it (positive control)."""
+    keys = Keys(robot)
+    signer, rogue = SensorSigner(keys), SensorSigner(keys)
+    tree = TreeReply(owners=[ServiceOwner(key=key, zid="0", name="sim",
+                                          public_key=signer.public_key)
+                             for key in (keys.clock, keys.laser, keys.pose, keys.collision)])
+    seen: list[tuple[str, float]] = []
+    stop = threading.Event()
+    with contextlib.ExitStack() as entities:
+        entities.callback(stop.set)
+        entities.enter_context(client.declare_queryable(
+            keys.tree, lambda query: query.reply(keys.tree, tree.encode())))
+        reader = zenoh.open(make_config(ZenohSettings(router=router_endpoint)))
+        entities.callback(reader.close)
+        gate = SensorGate(reader, keys, logging.getLogger("test.gate"), stop, closed=True)
+        inputs = Dispatcher(reader, entities.enter_context, gate.admit)
+        inputs.add(keys.pose, lambda s: seen.append(("pose", Pose.decode(
+            s.payload.to_bytes()).x)))
+        inputs.add(keys.clock, lambda s: seen.append(("clock", Clock.decode(
+            s.payload.to_bytes()).stamp)))
+        stamp = iter(range(1, 10_000))
+
+        def put(key: str, message: Pose | Clock, by: SensorSigner | None = None,
+                attachment: bytes | None = None) -> bytes:
+            raw = message.encode()
+            attachment = attachment or (by or signer).attachment(key, raw)
+            client.put(key, raw, attachment=attachment)
+            return attachment
+
+        def clock(by: SensorSigner | None = None) -> float:
+            at = float(next(stamp))
+            put(keys.clock, Clock(stamp=at), by)
+            return at
+
+        # The gate admits nothing before it knows the simulator's key: clocks until it does.
+        wait_until(lambda: clock() and seen, 10, interval=0.2,
+                   what="a genuine clock through the gate")
+        ready = clock()  # each clock before it has come by then
+        wait_until(lambda: ("clock", ready) in seen, 5, what="the clocks so far")
+        seen.clear()
+        drops = gate.drops.total
+        genuine = Pose(stamp=1.0, x=1.0)
+        copy = put(keys.pose, genuine)
+        put(keys.pose, Pose(stamp=1.0, x=66.0), attachment=struct.pack("<Q", 10**9))
+        first = clock()
+        wait_until(lambda: ("clock", first) in seen, 5, what="the clock listing the pose")
+        assert seen == [("pose", 1.0), ("clock", first)]  # the forged pose held, not admitted
+        client.put(keys.pose, genuine.encode(), attachment=copy)  # a replay
+        put(keys.pose, Pose(stamp=2.0, x=77.0), by=rogue)
+        clock(by=rogue)  # lists the rogue's pose, signed under a key the runtime never named
+        put(keys.pose, Pose(stamp=2.0, x=2.0))
+        last = [clock(), clock()]
+        wait_until(lambda: ("clock", last[-1]) in seen, 5, what="the genuine clocks")
+        assert seen[2:] == [("pose", 2.0), ("clock", last[0]), ("clock", last[1])]
+        # the forged pose, the replay, the rogue's clock and its pose
+        assert gate.drops.total == drops + 4
 
 
 def test_the_viewer_shows_the_simulators_poses_only(stack: SecureStack):

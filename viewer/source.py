@@ -75,6 +75,8 @@ class Source:
         self.session = session
         # With credentials (the secure stack) only the simulator's signed sensor data count,
         # as for the schemas (jde_runtime/security/sensor_gate.py): a rogue's poses are not shown.
+        # Its sensor samples wait for the clock that vouches for them, which the key
+        # expressions then cover (the view's keys and the recorder's everything do).
         self._sensors = SensorGate(session, self.keys, log, self.stop,
                                    closed=bool(self.settings.user))
         for key_expr in self.key_exprs:
@@ -85,8 +87,11 @@ class Source:
 
     def _sample(self, sample: zenoh.Sample) -> None:
         key = str(sample.key_expr)
-        if self._sensors is None or self._sensors.accept(key, sample):
+        if self._sensors is None:
             self.on_sample(key, sample.payload.to_bytes())
+            return
+        for admitted_key, admitted in self._sensors.admit(key, sample):
+            self.on_sample(admitted_key, admitted.payload.to_bytes())
 
     def _token(self, sample: zenoh.Sample) -> None:
         self.on_alive(str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT)

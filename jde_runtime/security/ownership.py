@@ -175,8 +175,10 @@ class Ownership:
                 verifier = self._clock_verifiers[sim.public_key] = SensorVerifier(
                     sim.public_key)
             attachment = sample.attachment
-            why = verifier.check(str(sample.key_expr), sample.payload.to_bytes(),
-                                 attachment.to_bytes() if attachment is not None else b"")
+            # The sensor samples it lists are not the runtime's: it reads the clock only.
+            why, _ = verifier.check_clock(str(sample.key_expr), sample.payload.to_bytes(),
+                                          attachment.to_bytes() if attachment is not None
+                                          else b"")
             if why is None:
                 return True
         self.forged.drop(str(sample.key_expr), why)

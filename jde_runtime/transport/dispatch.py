@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import functools
 import logging
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from typing import Any, TypeVar
 
 import zenoh
@@ -30,6 +30,9 @@ import zenoh
 from jde_runtime.wire.codec import DropCounter, Message, decode_or_drop
 
 Handler = Callable[[zenoh.Sample], None]
+# What a sample lets through, in order: e.g. itself; nothing (held or refused); or the samples
+# a clock vouches for, then the clock (a schema's sensor gate).
+Admit = Callable[[str, zenoh.Sample], Iterable[tuple[str, zenoh.Sample]]]
 M = TypeVar("M", bound=Message)
 log = logging.getLogger("jde.dispatch")
 
@@ -47,11 +50,11 @@ class Dispatcher:
     subscriber until the owner's end (e.g. an ``ExitStack``'s ``enter_context``)."""
 
     def __init__(self, session: zenoh.Session, keep: Callable[[Any], Any],
-                 accept: Callable[[str, zenoh.Sample], bool] | None = None) -> None:
+                 admit: Admit | None = None) -> None:
         self._session = session
         self._keep = keep
-        # Checked once per sample before any handler (a schema's sensor signatures).
-        self._accept = accept
+        # Asked once per sample before any handler (a schema's sensor signatures).
+        self._admit = admit
         self._handlers: dict[str, tuple[Handler, ...]] = {}
 
     def add(self, key: str, handler: Handler) -> None:
@@ -62,8 +65,13 @@ class Dispatcher:
                 functools.partial(self._deliver, key), indirect=False)))
 
     def _deliver(self, key: str, sample: zenoh.Sample) -> None:
-        if self._accept is not None and not self._accept(key, sample):
+        if self._admit is None:
+            self._handle(key, sample)
             return
+        for admitted_key, admitted in self._admit(key, sample):
+            self._handle(admitted_key, admitted)
+
+    def _handle(self, key: str, sample: zenoh.Sample) -> None:
         for handler in self._handlers[key]:
             try:
                 handler(sample)

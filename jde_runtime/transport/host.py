@@ -75,7 +75,7 @@ class SchemaHost(HostedSchema):
         # A process with credentials (the secure stack) trusts no sample before that.
         self.sensors = SensorGate(session, keys, log, stop,
                                   closed=process_credentials()[0] is not None)
-        self._inputs = Dispatcher(session, self._declare, self.sensors.accept)
+        self._inputs = Dispatcher(session, self._declare, self.sensors.admit)
         self._drops = DropCounter(log)
         # Identity (jde_runtime/security/identity.py) and declared policy
         # (jde_runtime/config/declarations.py).
