@@ -87,12 +87,23 @@ class MotorGate:
                                  f"{name} does not own the motors")
                 return True
             self.lease.renew(name, self._schema_now())
-            (self._motors if wait else self._forwarded).put(MotorCommand(
-                v=command.v, w=command.w, source=name, stamp=command.stamp,
-                seq=command.seq).encode())
+            (self._motors if wait else self._forwarded).put(self._as_forwarded(name, command,
+                                                                                message))
             return True
         finally:
             self.lock.release()
+
+    @staticmethod
+    def _as_forwarded(name: str, command: MotorCommand, message: Signed) -> bytes:
+        """The command as the motors get it: from ``name``, without the schema's MAC. The
+        received payload decoded to ``command`` with no unknown field, so when it already
+        names its sender it is what a new encoding would say (the simulator decodes both to
+        the same command), and it goes on as it came: no MotorCommand built and encoded on
+        the motor path."""
+        if command.source == name:
+            return message.payload
+        return MotorCommand(v=command.v, w=command.w, source=name, stamp=command.stamp,
+                            seq=command.seq).encode()
 
     def update_owner(self) -> None:
         """The hierarchy may have a new motor owner; called with :attr:`lock` held."""
