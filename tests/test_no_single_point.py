@@ -73,7 +73,11 @@ def test_every_process_is_found_by_its_name_and_none_outlives_a_killed_jde_up(up
     assert all(alive(pid) for pid in everything)  # positive control
     up.process.kill()
     up.process.wait(5)
-    time.sleep(5.0)
+    # Each child is sent SIGTERM and shuts down on its own; on a loaded machine the runtime's
+    # shutdown has taken more than 5 s, so the bound is 20 s (a leaked process never ends).
+    deadline = time.monotonic() + 20.0
+    while any(alive(pid) for pid in everything) and time.monotonic() < deadline:
+        time.sleep(0.2)
     left = [cmdline(pid) for pid in everything if alive(pid)]
     assert left == [], left
     assert pgrep(f"--robot {robot}( |$)") == set()
