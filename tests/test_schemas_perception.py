@@ -105,13 +105,20 @@ def test_a_bin_that_stays_is_sensed_and_clears_when_it_goes(field):
     assert not ctx.of_key(ctx.keys.stimulus(SENSED_STIMULUS))[-1].mask().any()
 
 
-def test_build_gradient_puts_sensed_cells_into_the_field_when_woken_again(small, field):
+def planner_with_first_field(small):
+    """Build-Gradient on the small map, woken for GOAL with the robot at ROBOT, and the field
+    of its first iteration."""
     schema, ctx = make_schema(BuildGradient, "build-gradient")
     ctx.replies[ctx.keys.map] = small
     ctx.feed(ctx.keys.pose, Pose(stamp=0.0, x=ROBOT[0], y=ROBOT[1]))
     wake(schema, ctx, goal_x=GOAL[0], goal_y=GOAL[1], goal_id=1)
     step(schema, ctx, 0.1)
     [first] = ctx.of_key(ctx.keys.stimulus(GRADIENT_STIMULUS))
+    return schema, ctx, first
+
+
+def test_build_gradient_puts_sensed_cells_into_the_field_when_woken_again(small, field):
+    schema, ctx, first = planner_with_first_field(small)
     assert first.revision == 0
     # Sensed cells arrive (a crate between the robot and the door), the planner is awake.
     obstacles, octx = obstacles_schema(first)
@@ -224,12 +231,7 @@ def test_sensed_cells_that_close_every_way_give_the_maps_field_back(small):
     tight gap): no way to the goal at any inflation. Build-Gradient publishes the map's own
     field again (not a field that is infinite at the robot, on which the drivers stood still
     for good), and follows the sensed cells again once a way opens."""
-    schema, ctx = make_schema(BuildGradient, "build-gradient")
-    ctx.replies[ctx.keys.map] = small
-    ctx.feed(ctx.keys.pose, Pose(stamp=0.0, x=ROBOT[0], y=ROBOT[1]))
-    wake(schema, ctx, goal_x=GOAL[0], goal_y=GOAL[1], goal_id=1)
-    step(schema, ctx, 0.1)
-    [first] = ctx.of_key(ctx.keys.stimulus(GRADIENT_STIMULUS))
+    schema, ctx, first = planner_with_first_field(small)
     rows, cols = np.indices((first.height, first.width))
     res = first.resolution
     d = np.hypot(first.origin_x + (cols + 0.5) * res - ROBOT[0],
