@@ -16,9 +16,13 @@ POLICY = 38  # field 41 (0 = SCHED_OTHER, 1 = SCHED_FIFO)
 
 def thread_stats(pid: int, skip: str | None = None) -> list[list[str]]:
     """The stat fields of every thread of ``pid`` still there, but those whose name starts
-    with ``skip``."""
+    with ``skip`` (none once the process itself is gone)."""
     stats = []
-    for task in Path(f"/proc/{pid}/task").iterdir():
+    try:
+        tasks = list(Path(f"/proc/{pid}/task").iterdir())
+    except OSError:  # the process ended since it was last seen alive
+        return stats
+    for task in tasks:
         with contextlib.suppress(OSError):
             if skip is not None and (task / "comm").read_text().startswith(skip):
                 continue
