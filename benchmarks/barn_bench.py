@@ -56,6 +56,7 @@ from benchmarks.barn_worlds import (
     write_map,
     write_scenarios,
 )
+from evaluation.records import format_run
 from harness.local import LocalRuntime
 from harness.local_stack import navigate
 from navigation.run_metrics import barn_score
@@ -134,11 +135,9 @@ def run_all(worlds: list[BarnWorld], radius: float, delay: float, maps: Path,
         if verbose:
             shares = " ".join(f"{name}={share:.2f}" for name, share in
                               sorted(outcome.shares.items()) if name not in ("", "runtime"))
-            print(f"  world {outcome.index:3d}: {'ok  ' if outcome.success else 'FAIL'} "
-                  f"{outcome.reason:14} t {outcome.time_s:5.1f} s  OT {outcome.optimal_s:4.2f} s"
-                  f"  score {outcome.score:.3f}  clearance {outcome.clearance:6.3f} m  {shares}"
-                  f"  ({outcome.wall_s:.1f} s wall)",
-                  flush=True)
+            print(format_run(f"world {outcome.index}", outcome.success, outcome.reason,
+                             outcome.time_s, outcome.score, outcome.clearance, outcome.wall_s,
+                             f"OT {outcome.optimal_s:4.2f} s") + f"  {shares}", flush=True)
     return outcomes
 
 

@@ -113,6 +113,7 @@ def write(directory: Path, seed: int, per_band: int, radius: float,
 
 
 def run_local(path: Path, overrides: dict[str, list[str]] | None = None) -> list[dict]:
+    from evaluation.records import format_run
     from harness.local import LocalRuntime
     from harness.local_eval import evaluate_local
     from simulator.scenario import load_scenarios
@@ -125,13 +126,10 @@ def run_local(path: Path, overrides: dict[str, list[str]] | None = None) -> list
         began = time.perf_counter()
         item = evaluate_local(runtime, scenario)
         records.append(item)
-        ok = item["reached"] and not item["collisions"]
-        print(f"  {item['name']:20} {'ok  ' if ok else 'FAIL'}"
-              f" {item['reason']:10} t {item['time_s']:5.1f} s  contacts {item['collisions']:2d}"
-              f" (standing {item['collisions_standing']})  clearance "
-              f"{item['min_clearance_m'] if item['min_clearance_m'] is not None else math.nan:6.3f}"
-              f"  score {item['score']:.3f}  ({time.perf_counter() - began:.1f} s wall)",
-              flush=True)
+        contacts = f"contacts {item['collisions']:2d} (standing {item['collisions_standing']})"
+        print(format_run(item["name"], item["reached"] and not item["collisions"],
+                         item["reason"], item["time_s"], item["score"], item["min_clearance_m"],
+                         time.perf_counter() - began, contacts), flush=True)
     return records
 
 

@@ -20,7 +20,7 @@ from jde_runtime.security.credentials import credentials_file
 from jde_runtime.transport.zenoh_session import ZenohSettings
 from jde_runtime.wire.keys import Keys
 from operator_tools import client
-from operator_tools.command_line import port_number
+from operator_tools.command_line import VIEW_PORT, add_foxglove_arguments, port_number
 from supervisor.supervision import REPO, ProcessSpec, stop_processes
 
 VIEW_MODULE, RECORD_MODULE = "viewer.web", "viewer.record"
@@ -32,12 +32,9 @@ STOP_WAIT_S = 20.0  # s wall: a recorder closes its file after SIGTERM within th
 def add_up_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--view", action="store_true",
                         help="also serve the live web page (jde view) and print its URL")
-    parser.add_argument("--view-port", type=port_number, default=8080, metavar="PORT",
+    parser.add_argument("--view-port", type=port_number, default=VIEW_PORT, metavar="PORT",
                         help="with --view: the page's port (default %(default)s)")
-    parser.add_argument("--foxglove", action="store_true",
-                        help="with --view: also serve Foxglove on --foxglove-port")
-    parser.add_argument("--foxglove-port", type=port_number, default=8765, metavar="PORT",
-                        help="Foxglove WebSocket port (default %(default)s)")
+    add_foxglove_arguments(parser, when="with --view: ")
     parser.add_argument("--record", metavar="RUN.mcap", type=Path,
                         help="record the whole run to RUN.mcap (jde record)")
 

@@ -63,6 +63,16 @@ def summarize(records: Iterable[dict[str, Any]], clearance_m: float) -> list[dic
     return rows
 
 
+def format_run(name: str, success: bool, reason: str, time_s: float, score: float,
+               clearance_m: float | None, wall_s: float, detail: str = "") -> str:
+    """One run as a line of a benchmark's log, as it ends: ``name``, ok or FAIL, the reason,
+    the time (sim s), ``detail``, the least clearance (m; nan when none was measured), the
+    score and the wall time the run took (s)."""
+    clearance = math.nan if clearance_m is None else clearance_m
+    return (f"  {name:20} {'ok  ' if success else 'FAIL'} {reason:14} t {time_s:5.1f} s  "
+            f"{detail}  clearance {clearance:6.3f} m  score {score:.3f}  ({wall_s:.1f} s wall)")
+
+
 def format_summary(rows: list[dict[str, Any]], clearance_m: float) -> str:
     """The summary as a table (near miss: clearance below ``clearance_m``)."""
     lines = [f"{'band':10} {'n':>3} {'reached':>7} {'success':>7} {'clean':>5} "

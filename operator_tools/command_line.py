@@ -97,3 +97,17 @@ def positive_int(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError(f"{text!r} must be >= 1")
     return value
+
+
+VIEW_PORT = 8080  # the live page's HTTP/WebSocket port (jde view, jde up --view)
+FOXGLOVE_PORT = 8765  # Foxglove's own default for a WebSocket data source
+
+
+def add_foxglove_arguments(parser: argparse.ArgumentParser, when: str = "") -> None:
+    """``--foxglove`` and ``--foxglove-port`` (``when``: the option they need, if any), as
+    ``jde view`` and ``jde up`` take them."""
+    parser.add_argument("--foxglove", action="store_true",
+                        help=f"{when}also serve the live data to Foxglove (foxglove-sdk "
+                             "WebSocket server on --foxglove-port)")
+    parser.add_argument("--foxglove-port", type=port_number, default=FOXGLOVE_PORT,
+                        metavar="PORT", help="Foxglove WebSocket port (default %(default)s)")

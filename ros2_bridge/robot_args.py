@@ -27,6 +27,17 @@ PARAMETERS: dict[str, Any] = {
 }
 
 
+TOPIC_FLAGS = (  # flag, the parameter it sets, its help
+    ("--scan", "scan_topic", "sensor_msgs/LaserScan topic"),
+    ("--odom", "odom_topic", "nav_msgs/Odometry topic"),
+    ("--cmd-vel", "cmd_vel_topic", "topic of the commands (geometry_msgs/Twist)"),
+    ("--map-topic", "map_topic", "nav_msgs/OccupancyGrid topic"),
+    ("--pose-topic", "pose_topic", "topic of a localiser's geometry_msgs/"
+                                   "PoseWithCovarianceStamped (e.g. AMCL's /amcl_pose): the pose "
+                                   "on the map, odometry in between"),
+)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(
         prog="jde ros2 robot",
@@ -39,14 +50,10 @@ def build_parser() -> argparse.ArgumentParser:
                     "the laser or odometry go silent, and when this bridge stops. Arguments "
                     "after --ros-args go to ROS (e.g. -p use_sim_time:=true).",
         epilog="example: jde ros2 robot --map office --scan /base_scan --stamped")
-    parser.add_argument("--scan", metavar="TOPIC", help="LaserScan topic (default /scan)")
-    parser.add_argument("--odom", metavar="TOPIC", help="Odometry topic (default /odom)")
-    parser.add_argument("--cmd-vel", metavar="TOPIC", help="command topic (default /cmd_vel)")
-    parser.add_argument("--map-topic", metavar="TOPIC", help="OccupancyGrid topic (default /map)")
-    parser.add_argument("--pose-topic", metavar="TOPIC",
-                        help="geometry_msgs/PoseWithCovarianceStamped of a localiser (e.g. "
-                             "AMCL's /amcl_pose): the pose on the map, odometry in between "
-                             "(default: the odometry is the pose on the map)")
+    for flag, parameter, what in TOPIC_FLAGS:
+        default = PARAMETERS[parameter] or "none: the odometry is the pose on the map"
+        parser.add_argument(flag, metavar="TOPIC", dest=parameter,
+                            help=f"{what} (default {default})")
     parser.add_argument("--stamped", action="store_true", default=None,
                         help="publish TwistStamped (Nav2's enable_stamped_cmd_vel)")
     parser.add_argument("--map", metavar="FILE",
@@ -69,10 +76,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def overrides(args: argparse.Namespace) -> dict[str, Any]:
     """The node parameters the command-line flags set (flags win over --ros-args)."""
-    given = {"scan_topic": args.scan, "odom_topic": args.odom, "cmd_vel_topic": args.cmd_vel,
-             "map_topic": args.map_topic, "pose_topic": args.pose_topic,
-             "stamped": args.stamped, "command_lease_s": args.lease,
-             "input_timeout_s": args.input_timeout}
+    given = {parameter: getattr(args, parameter) for _, parameter, _ in TOPIC_FLAGS}
+    given.update(stamped=args.stamped, command_lease_s=args.lease,
+                 input_timeout_s=args.input_timeout)
     if args.laser_offset:
         given.update(zip(("laser_x", "laser_y", "laser_yaw"), args.laser_offset, strict=True))
     return {key: value for key, value in given.items() if value is not None}

@@ -8,6 +8,9 @@ process runs under its own role, and a test opens sessions under any role, or no
 from __future__ import annotations
 
 import math
+import os
+import subprocess
+import sys
 import threading
 import time
 from collections.abc import Callable, Mapping
@@ -22,9 +25,12 @@ from jde_runtime.wire.keys import Keys
 from jde_runtime.wire.runtime_messages import MotorCommand, TreeReply
 from robot_interface.messages import Pose
 from schemas import SCHEMAS
-from tests.conftest import wait_until
+from simulator.sim_messages import SimReply, SimReset
+from tests.conftest import REPO, wait_until
 
 ROBOT = "robot"
+START = (1.5, 1.5, 0.0)  # start_navigation_stack's small map: the west room
+GOAL = (8.0, 4.0)  # the east room, through the door
 
 
 class SecureStack:
@@ -88,6 +94,25 @@ class SecureStack:
 
     def log(self, label: str) -> str:
         return self.processes.log(label)
+
+    def ctl(self, *args: str, timeout: float = 150) -> subprocess.CompletedProcess:
+        """``jde-ctl ARGS`` as the operator, run to its end (output captured)."""
+        env = dict(os.environ, PYTHONPATH=str(REPO), JDE_ROUTER=self.endpoint, JDE_ROBOT=ROBOT,
+                   **self.env("operator"))
+        return subprocess.run([sys.executable, "-m", "operator_tools.ctl", *args], cwd=REPO,
+                              env=env, capture_output=True, text=True, timeout=timeout)
+
+    def ctl_goal(self, goal: tuple[float, float] = GOAL) -> subprocess.CompletedProcess:
+        """``jde-ctl goal X Y --wait`` as the operator."""
+        return self.ctl("goal", str(goal[0]), str(goal[1]), "--wait", "--timeout", "90")
+
+    def reset(self, session: zenoh.Session, pose: tuple[float, float, float] = START,
+              ) -> list[SimReply]:
+        """The simulator's replies to a reset of the robot to ``pose`` asked by ``session``."""
+        return [SimReply.decode(r.ok.payload.to_bytes())
+                for r in session.get(self.keys.sim_control,
+                                     payload=SimReset(pose=list(pose)).encode(), timeout=3.0)
+                if r.ok is not None]
 
 
 class PoseWatch:

@@ -9,10 +9,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import math
-import os
 import struct
-import subprocess
-import sys
 import threading
 from collections.abc import Iterator
 
@@ -31,12 +28,9 @@ from jde_runtime.transport.zenoh_session import ZenohSettings, make_config
 from jde_runtime.wire.keys import Keys
 from jde_runtime.wire.runtime_messages import Clock, MotorCommand, ServiceOwner, TreeReply
 from robot_interface.messages import Pose
-from simulator.sim_messages import SimReply, SimReset
-from tests.conftest import REPO, wait_until
-from tests.secure_stack import SecureStack, start_navigation_stack
+from tests.conftest import wait_until
+from tests.secure_stack import GOAL, SecureStack, start_navigation_stack
 
-START = (1.5, 1.5, 0.0)  # small map, west room
-GOAL = (8.0, 4.0)  # east room, through the door
 ROGUE = "rogue"  # the controller field of the forged poses: the test tells them apart by it
 
 
@@ -90,7 +84,8 @@ def test_poses_forged_with_the_simulators_password_never_make_navigation_arrive(
         stack: SecureStack):
     """Main: Navigation reported "arrived" at once while the robot stood at the start."""
     keys = stack.keys
-    reset_to_start(stack)
+    replies = stack.reset(stack.session("evaluator"))
+    assert replies and replies[0].ok
     real = RealPoses(stack.session("observer"), keys)
     wait_until(lambda: len(real.captured) >= 20, 20, what="real poses to replay")
     stop = threading.Event()
@@ -98,7 +93,7 @@ def test_poses_forged_with_the_simulators_password_never_make_navigation_arrive(
                              daemon=True)
     rogue.start()
     try:
-        result = ctl_goal(stack, GOAL)
+        result = stack.ctl_goal()
         at_arrival = real.latest
     finally:
         stop.set()
@@ -236,7 +231,8 @@ def test_a_forged_clock_never_holds_the_motors(stack: SecureStack):
     would stop the base after every command of the driver (main). Only the simulator's
     signed clock counts: the goal is reached (positive control) with the lease quiet."""
     keys = stack.keys
-    reset_to_start(stack)
+    replies = stack.reset(stack.session("evaluator"))
+    assert replies and replies[0].ok
     commands: list[str] = []  # the source of each command the runtime puts to the motors
     stack.session("observer").declare_subscriber(keys.motors, lambda s: commands.append(
         MotorCommand.decode(s.payload.to_bytes()).source))
@@ -256,7 +252,7 @@ def test_a_forged_clock_never_holds_the_motors(stack: SecureStack):
     rogue = threading.Thread(target=forge_clock, daemon=True)
     rogue.start()
     try:
-        result = ctl_goal(stack, GOAL)
+        result = stack.ctl_goal()
     finally:
         stop.set()
         rogue.join(timeout=5)
@@ -270,17 +266,3 @@ def test_a_forged_clock_never_holds_the_motors(stack: SecureStack):
     assert f"dropped sensor sample on {keys.clock}" in stack.log("runtime")
 
 
-def reset_to_start(stack: SecureStack) -> None:
-    replies = [SimReply.decode(r.ok.payload.to_bytes()) for r in stack.session("evaluator").get(
-        stack.keys.sim_control, payload=SimReset(pose=list(START)).encode(), timeout=3.0)
-        if r.ok is not None]
-    assert replies and replies[0].ok
-
-
-def ctl_goal(stack: SecureStack, goal: tuple[float, float]) -> subprocess.CompletedProcess:
-    """``jde-ctl goal X Y --wait`` as the operator."""
-    env = dict(os.environ, PYTHONPATH=str(REPO), JDE_ROUTER=stack.endpoint,
-               JDE_ROBOT="robot", **stack.env("operator"))
-    return subprocess.run([sys.executable, "-m", "operator_tools.ctl", "goal", str(goal[0]),
-                           str(goal[1]), "--wait", "--timeout", "90"], cwd=REPO, env=env,
-                          capture_output=True, text=True, timeout=150)

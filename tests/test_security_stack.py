@@ -5,9 +5,6 @@ processes under their own roles, and attackers holding other roles' credentials,
 from __future__ import annotations
 
 import logging
-import os
-import subprocess
-import sys
 import threading
 from collections.abc import Iterator
 
@@ -20,9 +17,10 @@ from jde_runtime.transport.zenoh_session import ZenohSettings
 from jde_runtime.wire.keys import OPERATOR
 from jde_runtime.wire.runtime_messages import ActivationRequest, StateChange
 from robot_interface.messages import OccupancyGrid
-from simulator.sim_messages import SimReply, SimReset
-from tests.conftest import REPO, wait_until
+from tests.conftest import wait_until
 from tests.secure_stack import (
+    GOAL,
+    START,
     PoseWatch,
     SecureStack,
     counting_queryable,
@@ -31,9 +29,6 @@ from tests.secure_stack import (
     start_navigation_stack,
     tree,
 )
-
-START = (1.5, 1.5, 0.0)  # small map, west room
-GOAL = (8.0, 4.0)  # east room, through the door
 
 
 @pytest.fixture(scope="module")
@@ -46,13 +41,6 @@ def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[SecureStack]:
         yield secure
     finally:
         secure.close()
-
-
-def reset(session: zenoh.Session, stack: SecureStack, pose: tuple[float, float, float]) -> list:
-    request = SimReset(pose=list(pose)).encode()
-    return [SimReply.decode(r.ok.payload.to_bytes())
-            for r in session.get(stack.keys.sim_control, payload=request, timeout=3.0)
-            if r.ok is not None]
 
 
 def test_unauthenticated_and_wrong_password_are_refused(stack: SecureStack):
@@ -68,7 +56,7 @@ def test_unauthenticated_and_wrong_password_are_refused(stack: SecureStack):
 def test_only_the_runtime_moves_the_robot(stack: SecureStack):
     watch = PoseWatch(stack.session("observer"), stack.keys)
     evaluator = stack.session("evaluator")
-    assert reset(evaluator, stack, START)[0].ok
+    assert stack.reset(evaluator, START)[0].ok
     before = watch.after(watch.now().stamp)
     for role in ("observer", "operator", "vff"):
         attacker = stack.session(role)
@@ -87,14 +75,14 @@ def test_only_the_runtime_moves_the_robot(stack: SecureStack):
 def test_operator_cannot_reset_the_simulator(stack: SecureStack):
     watch = PoseWatch(stack.session("observer"), stack.keys)
     evaluator = stack.session("evaluator")
-    assert reset(evaluator, stack, START)[0].ok
+    assert stack.reset(evaluator, START)[0].ok
     before = watch.after(watch.now().stamp)
-    assert reset(stack.session("operator"), stack, (8.0, 4.0, 0.0)) == []  # no reply at all
+    assert stack.reset(stack.session("operator"), (8.0, 4.0, 0.0)) == []  # no reply at all
     for role in ("observer", "navigation"):
-        assert reset(stack.session(role), stack, (8.0, 4.0, 0.0)) == []
+        assert stack.reset(stack.session(role), (8.0, 4.0, 0.0)) == []
     after = watch.after(before.stamp + 1.0)
     assert moved(before, after) < 0.01
-    assert reset(evaluator, stack, (2.5, 1.5, 0.0))[0].ok  # the reserved role can
+    assert stack.reset(evaluator, (2.5, 1.5, 0.0))[0].ok  # the reserved role can
     # Poses of the old run, published just before the reset, may still be on their way.
     wait_until(lambda: abs(watch.now().x - 2.5) < 0.05, 10.0,
                what="the robot at x 2.5 after the evaluator's reset")
@@ -147,7 +135,7 @@ def test_impostor_schema_is_refused_and_logged(stack: SecureStack):
 
 def test_operator_reaches_a_goal_despite_rogue_maps(stack: SecureStack):
     evaluator = stack.session("evaluator")
-    assert reset(evaluator, stack, START)[0].ok
+    assert stack.reset(evaluator, START)[0].ok
     # Two other processes holding the simulator's credentials answer the map query with a map
     # that is all walls, one at once and one late: under "first reply" or "latest reply wins"
     # the goal would be inside an obstacle.
@@ -162,11 +150,7 @@ def test_operator_reaches_a_goal_despite_rogue_maps(stack: SecureStack):
     heard = counting_queryable(stack.session("sim"), keys.map, late)
     heard_early = counting_queryable(stack.session("sim"), keys.map,
                                      lambda query: query.reply(keys.map, walls))
-    env = dict(os.environ, PYTHONPATH=str(REPO), JDE_ROUTER=stack.endpoint, JDE_ROBOT="robot",
-               **stack.env("operator"))
-    result = subprocess.run([sys.executable, "-m", "operator_tools.ctl", "goal", str(GOAL[0]),
-                             str(GOAL[1]), "--wait", "--timeout", "90"], cwd=REPO, env=env,
-                            capture_output=True, text=True, timeout=150)
+    result = stack.ctl_goal()
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
     assert "arrived" in result.stdout
     assert len(heard) >= 2 and len(heard_early) >= 2  # Navigation and Build-Gradient asked
@@ -206,16 +190,11 @@ def test_jde_ctl_goal_checks_the_map_of_the_simulator_only(stack: SecureStack):
     heard = counting_queryable(stack.session("sim"), keys.map,
                                lambda query: query.reply(keys.map, rogue))
     counting_queryable(stack.session("sim"), keys.map, late)
-    env = dict(os.environ, PYTHONPATH=str(REPO), JDE_ROUTER=stack.endpoint, JDE_ROBOT="robot",
-               **stack.env("operator"))
     outcomes = []
     for _ in range(6):
-        result = subprocess.run([sys.executable, "-m", "operator_tools.ctl", "goal", str(GOAL[0]),
-                                 str(GOAL[1])], cwd=REPO, env=env, capture_output=True,
-                                text=True, timeout=60)
+        result = stack.ctl("goal", str(GOAL[0]), str(GOAL[1]), timeout=60)
         outcomes.append((result.returncode, result.stdout[-300:] + result.stderr[-300:]))
-    subprocess.run([sys.executable, "-m", "operator_tools.ctl", "cancel"], cwd=REPO, env=env,
-                   capture_output=True, timeout=60)
+    stack.ctl("cancel", timeout=60)
     assert len(heard) >= 6  # the rogue was asked every time
     assert all(code == 0 and "rogue" not in text for code, text in outcomes), outcomes
 

@@ -43,7 +43,13 @@ from jde_runtime.wire.codec import MalformedMessage
 from jde_runtime.wire.keys import Keys
 from jde_runtime.wire.runtime_messages import TreeReply
 from operator_tools import client
-from operator_tools.command_line import OneLineParser, port_number, positive
+from operator_tools.command_line import (
+    VIEW_PORT,
+    OneLineParser,
+    add_foxglove_arguments,
+    port_number,
+    positive,
+)
 from operator_tools.goal_follower import new_goal, put_goal
 from robot_interface.messages import OccupancyGrid
 from schemas.navigation_messages import GradientField
@@ -78,16 +84,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--host", default="127.0.0.1",
                         help="address to serve the page on (default %(default)s; 0.0.0.0 "
                              "for every interface, with --insecure: the page has no login)")
-    parser.add_argument("--port", type=port_number, default=8080,
+    parser.add_argument("--port", type=port_number, default=VIEW_PORT,
                         help="HTTP/WebSocket port (default %(default)s; 0 = any free port)")
     parser.add_argument("--fps", type=positive, default=10.0,
                         help="frames per wall second pushed to each page (default "
                              "%(default)s)")
-    parser.add_argument("--foxglove", action="store_true",
-                        help="also serve the live data to Foxglove (foxglove-sdk WebSocket "
-                             "server on --foxglove-port)")
-    parser.add_argument("--foxglove-port", type=port_number, default=8765,
-                        help="Foxglove WebSocket port (default %(default)s)")
+    add_foxglove_arguments(parser)
     parser.add_argument("--params", metavar="FILE",
                         help="parameter YAML keyed by node (robot and intruder radius)")
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")

@@ -10,6 +10,7 @@ import queue
 import threading
 import time
 from collections.abc import Callable
+from dataclasses import dataclass, field
 
 from jde_runtime.core.arbitration_memory import ArbitrationMemory
 from jde_runtime.core.hierarchy import Hierarchy
@@ -28,46 +29,42 @@ DESCRIBE_BACKOFF_S = (1.0, 30.0)  # ...then, while its token is held, slower one
 #   for good, and a token nobody stands behind must not keep the worker busy)
 
 
+@dataclass
 class RollCall:
     """The worker's handlers of the ``alive``, ``hello`` and ``describe`` events."""
 
-    def __init__(self, ownership: Ownership, hierarchy: Hierarchy,
-                 arbitrations: ArbitrationMemory, events: queue.Queue[RuntimeEvent],
-                 schema_now: Callable[[], float], describe_timeout: float) -> None:
-        self._ownership = ownership
-        self._owners = ownership.schemas
-        self._hierarchy = hierarchy
-        self._arbitrations = arbitrations
-        self._events = events
-        self._schema_now = schema_now
-        self._describe_timeout = describe_timeout
-        self._tokens: set[str] = set()  # schema names whose liveliness token is held
+    ownership: Ownership
+    hierarchy: Hierarchy
+    arbitrations: ArbitrationMemory
+    events: queue.Queue[RuntimeEvent]
+    schema_now: Callable[[], float]
+    describe_timeout: float
+    tokens: set[str] = field(default_factory=set)  # schema names whose liveliness token is held
 
     def alive(self, name: str, alive: bool, _attempt: int) -> None:
         if alive:
-            self._tokens.add(name)
+            self.tokens.add(name)
             self.describe(name, 0)
         else:
-            self._tokens.discard(name)
+            self.tokens.discard(name)
             log.warning("schema %s is gone (liveliness lost)", name)
-            self._owners.release(name)
+            self.ownership.schemas.release(name)
             self.gone(name)
 
     def gone(self, name: str) -> None:
         """``name``'s process is gone: forget its arbitration and take it out of the tree."""
-        self._arbitrations.forget(name)
-        self._hierarchy.died(name)
+        self.arbitrations.forget(name)
+        self.hierarchy.died(name)
 
     def hello(self, hello: SchemaHello) -> None:
-        owner = self._owners.get(hello.name)
+        owner = self.ownership.schemas.get(hello.name)
         if owner is None or owner.instance != hello.instance:
-            self.settle(hello.name, self._ownership.describe(hello.name,
-                                                              self._describe_timeout))
+            self.settle(hello.name, self.ownership.describe(hello.name, self.describe_timeout))
 
     def describe(self, name: str, attempt: int) -> None:
-        if attempt and (name not in self._tokens or self._owners.get(name) is not None):
+        if attempt and (name not in self.tokens or self.ownership.schemas.get(name) is not None):
             return  # a retry, but gone meanwhile or described (by a hello) meanwhile
-        found = self._ownership.describe(name, self._describe_timeout)
+        found = self.ownership.describe(name, self.describe_timeout)
         if self.settle(name, found) is not None:
             return
         if attempt + 1 < DESCRIBE_ATTEMPTS:
@@ -78,26 +75,26 @@ class RollCall:
             if attempt + 1 == DESCRIBE_ATTEMPTS:
                 log.error("schema %s holds a liveliness token but has not described itself; "
                           "asking again after %g s, then less and less often", name, delay)
-        timer = threading.Timer(delay, self._events.put, args=(Describe(name, attempt + 1),))
+        timer = threading.Timer(delay, self.events.put, args=(Describe(name, attempt + 1),))
         timer.daemon = True
         timer.start()
 
     def settle(self, name: str, candidates: list[Owner]) -> Owner | None:
         """The first process to describe itself under ``name`` owns it; a new owner is a
         (re)appearance in the hierarchy."""
-        claim = self._ownership.settle(name, candidates)
+        claim = self.ownership.settle(name, candidates)
         owner = claim.owner
         if claim.replaced is not None:  # a vouched process took the name: a restart
-            self._hierarchy.died(name)
+            self.hierarchy.died(name)
         if claim.new:
-            self._arbitrations.forget(name)
+            self.arbitrations.forget(name)
         if claim.new and owner is not None and owner.description is not None:
             description = owner.description
             log.info("schema %s (%s, period %.3f s, %s) is alive", name, description.kind,
                      description.period, owner.label())
-            self._hierarchy.heard_now(self._schema_now(), time.time())
+            self.hierarchy.heard_now(self.schema_now(), time.time())
             resume = (description.suspended and description.parent == OPERATOR
                       and SchemaState(description.state).awake)
-            self._hierarchy.appeared(name, SchemaKind(description.kind), description.period,
-                                     description.params, tuple(description.requires), resume)
+            self.hierarchy.appeared(name, SchemaKind(description.kind), description.period,
+                                    description.params, tuple(description.requires), resume)
         return owner
