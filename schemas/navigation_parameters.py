@@ -18,7 +18,7 @@ from jde_runtime.config.settings import Settings, param
 # The goal, as a parent hands it down today: a place and a goal id (a new id is a new goal,
 # even at the same place; 0 = none). Kept in this one block for the goal protocol to replace.
 GOAL_SPAN = 1.0e6  # m: goals within ±1000 km of the map origin
-MAX_GOAL_ID = 1e12  # goal ids (ms since 2024 plus a counter) within the wire's float bound
+MAX_GOAL_ID = 1e12  # goal tags (a uuid's first 36 bits plus one, ≤ 2^36): within the float bound
 
 
 @dataclass(frozen=True)

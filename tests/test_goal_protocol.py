@@ -138,8 +138,12 @@ def test_goal_ids_are_unique_across_processes_and_well_formed():
     for name in ids[:: IDS_PER_PROCESS // 10]:
         assert len(name) == 32 and uuid.UUID(hex=name).version == 4
         assert 1 <= goal_tag(name) <= MAX_GOAL_ID and float(goal_tag(name)).is_integer()
-    # The tags the modulation carries collide no more than chance in 2^36 says (none here).
-    assert len({goal_tag(name) for name in ids}) == len(ids)
+    # The tags the modulation carries (36 bits) collide no more than chance says: among 80 000
+    # uniform tags ≈ 0.05 colliding pairs are expected, more than 3 has a chance of ~1e-7 (a
+    # tag of 20 bits, or one taken from a clock, would collide thousands of times).
+    expected = len(ids) * (len(ids) - 1) / 2 / 2 ** 36
+    assert expected < 0.1
+    assert len(ids) - len({goal_tag(name) for name in ids}) <= 3
 
 
 def test_a_goal_request_must_name_its_goal_and_tag_it_right():
