@@ -139,7 +139,14 @@ class RuntimeService:
         if self._lockstep is not None:
             inputs.add(keys.any_schema("iterated"), self._on_iterated)
         inputs.add(keys.any_schema("hello"), self._on_hello)
-        inputs.add(keys.clock, self._on_clock)
+        # The clock on a thread of its own (Zenoh's indirect callback), not the Dispatcher's:
+        # when this session hosts the router, a direct callback runs on the router's thread
+        # that reads the simulator's link, before it forwards that clock to the schemas, so
+        # every schema's clock waited for this one's decode, lease check and (secure stack)
+        # signature check. Nothing the runtime hears needs ordering against the clock: what
+        # it does at an instant (lockstep's orders) follows the clock; clocks keep their order.
+        declare(session.declare_subscriber(keys.clock, zenoh.handlers.Callback(
+            self._on_clock, indirect=True)))
         declare(session.liveliness().declare_subscriber(keys.sim_alive, self._on_sim_alive,
                                                         history=True))
         for tree in (keys.runtime_tree, f"{keys.runtime_tree}/*"):  # common key, roles' lanes
