@@ -14,7 +14,7 @@ import struct
 import subprocess
 import sys
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 
 import pytest
 import zenoh
@@ -143,7 +143,9 @@ def test_a_sample_no_genuine_clock_lists_never_reaches_a_handler(
     names the simulator's public key) and the simulator: a pose whose digest the next clock
     does not list (main: a forged one with a valid-looking sequence number), a replayed
     genuine pose, and a pose listed by a clock under another key are dropped; the genuine
-    poses reach the handler, each before the clock that lists it (positive control)."""
+    poses reach the handler, each before the clock that lists it (positive control). The pose
+    handler comes in two steps: each pose is decoded as it arrives, while held, and delivered
+    only once admitted."""
     keys = Keys(robot)
     signer, rogue = SensorSigner(keys), SensorSigner(keys)
     tree = TreeReply(owners=[ServiceOwner(key=key, zid="0", name="sim",
@@ -159,8 +161,12 @@ def test_a_sample_no_genuine_clock_lists_never_reaches_a_handler(
         entities.callback(reader.close)
         gate = SensorGate(reader, keys, logging.getLogger("test.gate"), stop, closed=True)
         inputs = Dispatcher(reader, entities.enter_context, gate.admit)
-        inputs.add(keys.pose, lambda s: seen.append(("pose", Pose.decode(
-            s.payload.to_bytes()).x)))
+        def decode_pose(sample: zenoh.Sample) -> Callable[[], None]:
+            x = Pose.decode(sample.payload.to_bytes()).x
+            seen.append(("decoded", x))
+            return lambda: seen.append(("pose", x))
+
+        inputs.add_prepared(keys.pose, decode_pose)
         inputs.add(keys.clock, lambda s: seen.append(("clock", Clock.decode(
             s.payload.to_bytes()).stamp)))
         stamp = iter(range(1, 10_000))
@@ -189,14 +195,16 @@ def test_a_sample_no_genuine_clock_lists_never_reaches_a_handler(
         put(keys.pose, Pose(stamp=1.0, x=66.0), attachment=struct.pack("<Q", 10**9))
         first = clock()
         wait_until(lambda: ("clock", first) in seen, 5, what="the clock listing the pose")
-        assert seen == [("pose", 1.0), ("clock", first)]  # the forged pose held, not admitted
+        # Both decoded as they came; the forged pose held, never delivered.
+        assert seen == [("decoded", 1.0), ("decoded", 66.0), ("pose", 1.0), ("clock", first)]
         client.put(keys.pose, genuine.encode(), attachment=copy)  # a replay
         put(keys.pose, Pose(stamp=2.0, x=77.0), by=rogue)
         clock(by=rogue)  # lists the rogue's pose, signed under a key the runtime never named
         put(keys.pose, Pose(stamp=2.0, x=2.0))
         last = [clock(), clock()]
         wait_until(lambda: ("clock", last[-1]) in seen, 5, what="the genuine clocks")
-        assert seen[2:] == [("pose", 2.0), ("clock", last[0]), ("clock", last[1])]
+        assert seen[4:] == [("decoded", 1.0), ("decoded", 77.0), ("decoded", 2.0),  # replay,
+                            ("pose", 2.0), ("clock", last[0]), ("clock", last[1])]  # rogue's
         # the forged pose, the replay, the rogue's clock and its pose
         assert gate.drops.total == drops + 4
 

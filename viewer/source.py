@@ -90,7 +90,7 @@ class Source:
         if self._sensors is None:
             self.on_sample(key, sample.payload.to_bytes())
             return
-        for admitted_key, admitted in self._sensors.admit(key, sample):
+        for admitted_key, admitted in self._sensors.admit(key, sample, (key, sample)):
             self.on_sample(admitted_key, admitted.payload.to_bytes())
 
     def _token(self, sample: zenoh.Sample) -> None:

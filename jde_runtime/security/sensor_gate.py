@@ -11,6 +11,7 @@ import threading
 import time
 from collections import deque
 from dataclasses import dataclass
+from typing import Any
 
 import zenoh
 
@@ -31,26 +32,29 @@ REFRESH_S = 1.0  # s, wall: the runtime's tree is asked at most this often
 CLOCKS_WAITED = 2
 MAX_HELD = 64  # samples held at most (a flood of forged ones pushes out the oldest)
 
-Admitted = list[tuple[str, zenoh.Sample]]
+Admitted = list[Any]  # what came with each sample let through, in order
 
 
 @dataclass
 class _Held:
     key: str
     sample: zenoh.Sample
+    carried: Any  # what came with it, handed on when it is admitted
     seq: bytes
     digest: bytes
     clocks: int = 0  # verified clocks seen since it came, none listing it
 
 
 class SensorGate:
-    """``admit(key, sample)`` for the Dispatcher: the samples to hand to the handlers now, in
-    order. ``closed`` (a process with credentials: the secure stack): a clock is admitted when
-    it is signed under the key the runtime names (and no sample before that, else a rogue's
-    samples would count until the first tree fetch), and with it, first, each held sensor
-    sample it lists; a background thread refreshes the table when a sample finds it empty or
-    stale (the simulator restarted with a new key pair). Not ``closed`` (the plain loopback
-    stack): every sample is admitted unchecked, at once."""
+    """``admit(key, sample, carried)`` for the Dispatcher: what to hand to the handlers now,
+    in order, i.e. the ``carried`` given with each sample let through (the Dispatcher's: the
+    sample and its handlers' deliveries, which no handler sees before). ``closed`` (a process
+    with credentials: the secure stack): a clock is admitted when it is signed under the key
+    the runtime names (and no sample before that, else a rogue's samples would count until
+    the first tree fetch), and with it, first, each held sensor sample it lists; a background
+    thread refreshes the table when a sample finds it empty or stale (the simulator restarted
+    with a new key pair). Not ``closed`` (the plain loopback stack): every sample is admitted
+    unchecked, at once."""
 
     def __init__(self, session: zenoh.Session, keys: Keys, log: logging.Logger,
                  stop: threading.Event, closed: bool) -> None:
@@ -71,11 +75,11 @@ class SensorGate:
         self.drops = DropCounter(log, what="sensor sample")
         threading.Thread(target=self._refresher, name="sensor-owners", daemon=True).start()
 
-    def admit(self, key: str, sample: zenoh.Sample) -> Admitted:
+    def admit(self, key: str, sample: zenoh.Sample, carried: Any) -> Admitted:
         # The plain loopback stack trusts every local user (README, threat model): no check,
         # and no signature check on the motor path where nobody asked for one.
         if key not in self._sensors or not self.closed:
-            return [(key, sample)]
+            return [carried]
         verifier = self._table.get(self.clock_key)
         if verifier is None:
             self._wanted.set()
@@ -85,12 +89,13 @@ class SensorGate:
         raw = attachment.to_bytes() if attachment is not None else b""
         key_expr = str(sample.key_expr)
         if key == self.clock_key:
-            return self._on_clock(verifier, key, sample, key_expr, raw)
+            return self._on_clock(verifier, key, sample, carried, key_expr, raw)
         seq = sample_seq(raw)
         if seq is None:
             self.drops.drop(key, "no sequence number of the simulator")
             return []
-        held = _Held(key, sample, seq, sample_digest(key_expr, seq, sample.payload.to_bytes()))
+        held = _Held(key, sample, carried, seq,
+                     sample_digest(key_expr, seq, sample.payload.to_bytes()))
         with self._lock:
             if any(held.digest in digests for digests in self._listed):  # its clock came first
                 return self._fresh(verifier, held)
@@ -100,7 +105,7 @@ class SensorGate:
                 self.drops.drop(oldest.key, "no clock of the simulator lists it (held too long)")
         return []
 
-    def _on_clock(self, verifier: SensorVerifier, key: str, sample: zenoh.Sample,
+    def _on_clock(self, verifier: SensorVerifier, key: str, sample: zenoh.Sample, carried: Any,
                   key_expr: str, attachment: bytes) -> Admitted:
         why, digests = verifier.check_clock(key_expr, sample.payload.to_bytes(), attachment)
         if why is not None:
@@ -122,13 +127,13 @@ class SensorGate:
                     self._wanted.set()  # or the simulator restarted with a new key pair
                     self.drops.drop(held.key, "no clock of the simulator lists it")
             self._held = waiting
-        admitted.append((key, sample))
+        admitted.append(carried)
         return admitted
 
     def _fresh(self, verifier: SensorVerifier, held: _Held) -> Admitted:
         why = verifier.fresh(str(held.sample.key_expr), held.seq)
         if why is None:
-            return [(held.key, held.sample)]
+            return [held.carried]
         self.drops.drop(held.key, why)
         return []
 

@@ -16,6 +16,16 @@ use.
 
 A direct handler holds that network thread: it decodes and queues, and never waits (no
 query, no blocking put).
+
+A handler may come in two steps (:meth:`Dispatcher.add_prepared`): ``prepare(sample)`` as the
+sample arrives, which decodes it and changes nothing else, and the delivery it returns, run
+once the sample is admitted. A schema's sensor gate (jde_runtime/security/sensor_gate.py)
+holds each laser scan and pose until the clock after it is verified; decoded as they arrive,
+they no longer wait until that verification to be decoded one after the other, on the path of
+the iteration that waits for them (measured in the secure stack: 0.19 ms of VFF's scan →
+command). Unverified data go through the checked codec only, as every message does before its
+MAC is checked (the runtime's motor commands), and no handler sees them before they are
+admitted.
 """
 
 from __future__ import annotations
@@ -30,9 +40,14 @@ import zenoh
 from jde_runtime.wire.codec import DropCounter, Message, decode_or_drop
 
 Handler = Callable[[zenoh.Sample], None]
-# What a sample lets through, in order: e.g. itself; nothing (held or refused); or the samples
-# a clock vouches for, then the clock (a schema's sensor gate).
-Admit = Callable[[str, zenoh.Sample], Iterable[tuple[str, zenoh.Sample]]]
+Delivery = Callable[[], None]
+# A handler's first step, as the sample arrives: its delivery (None: nothing to deliver).
+Prepare = Callable[[zenoh.Sample], Delivery | None]
+Prepared = tuple[zenoh.Sample, tuple[Delivery | None, ...]]  # a sample and its deliveries
+# What a sample lets through, in order, each with what came with it (here, its deliveries):
+# e.g. itself; nothing (held or refused); or the samples a clock vouches for, then the clock
+# (a schema's sensor gate).
+Admit = Callable[[str, zenoh.Sample, Prepared], Iterable[Prepared]]
 M = TypeVar("M", bound=Message)
 log = logging.getLogger("jde.dispatch")
 
@@ -53,27 +68,50 @@ class Dispatcher:
                  admit: Admit | None = None) -> None:
         self._session = session
         self._keep = keep
-        # Asked once per sample before any handler (a schema's sensor signatures).
+        # Asked once per sample before any delivery (a schema's sensor signatures).
         self._admit = admit
-        self._handlers: dict[str, tuple[Handler, ...]] = {}
+        self._handlers: dict[str, tuple[Prepare, ...]] = {}
 
     def add(self, key: str, handler: Handler) -> None:
+        """``handler(sample)`` for each admitted sample of ``key``."""
+        self.add_prepared(key, functools.partial(_whole, handler))
+
+    def add_prepared(self, key: str, prepare: Prepare) -> None:
+        """``prepare(sample)`` as each sample of ``key`` arrives; the delivery it returns once
+        the sample is admitted."""
         known = key in self._handlers
-        self._handlers[key] = (*self._handlers.get(key, ()), handler)
+        self._handlers[key] = (*self._handlers.get(key, ()), prepare)
         if not known:
             self._keep(self._session.declare_subscriber(key, zenoh.handlers.Callback(
                 functools.partial(self._deliver, key), indirect=False)))
 
     def _deliver(self, key: str, sample: zenoh.Sample) -> None:
+        prepared = (sample, tuple(_guarded(prepare, sample) for prepare in self._handlers[key]))
         if self._admit is None:
-            self._handle(key, sample)
+            _run(prepared)
             return
-        for admitted_key, admitted in self._admit(key, sample):
-            self._handle(admitted_key, admitted)
+        for admitted in self._admit(key, sample, prepared):
+            _run(admitted)
 
-    def _handle(self, key: str, sample: zenoh.Sample) -> None:
-        for handler in self._handlers[key]:
-            try:
-                handler(sample)
-            except Exception:  # one handler's bug must not starve the others
-                log.exception("handler of %s failed", sample.key_expr)
+
+def _whole(handler: Handler, sample: zenoh.Sample) -> Delivery:
+    return functools.partial(handler, sample)
+
+
+def _guarded(prepare: Prepare, sample: zenoh.Sample) -> Delivery | None:
+    try:
+        return prepare(sample)
+    except Exception:  # one handler's bug must not starve the others
+        log.exception("handler of %s failed", sample.key_expr)
+        return None
+
+
+def _run(prepared: Prepared) -> None:
+    sample, deliveries = prepared
+    for delivery in deliveries:
+        if delivery is None:
+            continue
+        try:
+            delivery()
+        except Exception:  # one handler's bug must not starve the others
+            log.exception("handler of %s failed", sample.key_expr)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import enum
+import functools
 import logging
 import queue
 import threading
@@ -129,18 +130,21 @@ class SchemaHost(HostedSchema):
                   iterate_on_arrival: bool = False) -> Subscription[Message]:
         holder: Subscription[Message] = Subscription(history)
 
-        def receive(sample: zenoh.Sample) -> None:
-            message = decode_or_drop(message_type, sample.payload.to_bytes(), key, self._drops)
-            if message is not None:
-                holder.receive(message)
-                stamp = getattr(message, "stamp", None)
-                # Data of the next grid instant (a simulator's) wake nobody: its clock will.
-                if iterate_on_arrival and not self.awaits(stamp):
-                    self._arrival_stamp = stamp  # the event only wakes the loop
-                    self._arrival.set()
-                    self._events.put(HostSignal.ARRIVAL)
+        def receive(message: Message) -> None:
+            holder.receive(message)
+            stamp = getattr(message, "stamp", None)
+            # Data of the next grid instant (a simulator's) wake nobody: its clock will.
+            if iterate_on_arrival and not self.awaits(stamp):
+                self._arrival_stamp = stamp  # the event only wakes the loop
+                self._arrival.set()
+                self._events.put(HostSignal.ARRIVAL)
 
-        self._inputs.add(key, receive)
+        def decode(sample: zenoh.Sample) -> Callable[[], None] | None:
+            # As it arrives, also while the sensor gate holds it; received once admitted.
+            message = decode_or_drop(message_type, sample.payload.to_bytes(), key, self._drops)
+            return None if message is None else functools.partial(receive, message)
+
+        self._inputs.add_prepared(key, decode)
         return holder
 
     def query(self, key: str, message_type: type[Message], payload: Message | None = None,
