@@ -171,8 +171,9 @@ obstacles:
   persist_hits: 5              #    beam since, to be a sensed (static, unexpected) obstacle
   mover_clearance: 0.3         # m beyond a mover's radius: its cells are not sensed obstacles
   sensed_period_s: 0.3         # s sim time between two looks at what changed in the sensed cells
-  fresh_s: 1.5                 # s: an echo whose inside (fresh_depth m behind it along the
-  fresh_depth: 0.1             #    beam) a beam crossed this recently walked in
+  fresh_s: 1.5                 # s: an echo whose inside (fresh_depth m inside it, towards the
+  fresh_depth: 0.1             #    centre fitted to its cluster) a beam crossed this recently
+                               #    walked in (along the beam, a grazed post's inside is beside it)
   gap: 0.3                     # m between neighbouring unexpected echoes that splits a cluster
   min_points: 2                # echoes of a cluster
   max_extent: 1.4              # m: a longer cluster is wall-like, not a mover
