@@ -19,11 +19,11 @@ navigation:
   stuck_timeout_s: 40.0        # s sim time: failure "stuck" when distance_left has not fallen
   stuck_progress: 0.5          #    by stuck_progress m within stuck_timeout_s (Recovery tries
                                #    its turns before)
-  replan_after_s: 3.0          # s sim time without that progress before the planner is woken
+  replan_after_s: 0.0          # s sim time without that progress before the planner is woken
                                #    again to put the sensed obstacles into the field (0: as
-                               #    soon as the robot drives: BARN without a map 0.33-0.36 →
-                               #    0.40-0.42 score, but success 1.0 → 0.90-0.97 with contacts,
-                               #    VFF wedged in the gaps the sensed field routes through)
+                               #    soon as the robot drives, so Follow-Gradient, not VFF, goes
+                               #    round what the map lacks: BARN without a map 0.33-0.36 →
+                               #    0.42-0.45 score; 3 s: only once the way is found blocked)
   goal_timeout_s: 300.0        # s sim time from the goal to failure "timeout"
   plan_timeout_s: 30.0         # s WALL time allowed to capture the map and build the field
                                #    (computing costs wall time at any sim rate)

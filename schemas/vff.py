@@ -18,10 +18,13 @@ from jde_runtime.config.settings import SettingsOf
 from jde_runtime.core.states import SchemaState
 from navigation.echo_filter import unexplained
 from navigation.echo_filter import warm_up as warm_echo_filter
-from navigation.follow import field_direction, wrap_angle
+from navigation.follow import field_direction, fuzzy_drive, wrap_angle
 from navigation.footprint import guarded_turn
 from navigation.footprint import warm_up as warm_footprint
+from navigation.squeeze import squeezes
 from navigation.virtual_force_field import (
+    CONTACT_HAIR,
+    clearance_ahead,
     guarded_speed,
     in_security_area,
     path_blocked,
@@ -109,6 +112,26 @@ class VFF(FieldDriver):
         return path_blocked(points[unknown], wrap_angle(found[0] - scan.theta),
                             settings.way_half_width, area.front + settings.way_reach)
 
+    def _squeeze(self, field: Field, scan: LaserScan, points: np.ndarray,
+                 command: tuple[float, float]) -> tuple[float, float]:
+        """Through a gap the body fits (:mod:`navigation.squeeze`), the command along the
+        attraction instead of ``command`` (V, W), which turns in place."""
+        settings, pose = self._algorithm, self._pose.value
+        found = field_direction(field.field, field.resolution, field.origin, scan.x, scan.y,
+                                pose.v, settings.vicinity, settings.lookahead_m,
+                                settings.lookahead_s)
+        if found is None:
+            return command
+        attraction = wrap_angle(found[0] - scan.theta)
+        if not squeezes(points, attraction, settings.way_half_width,
+                        settings.guard.radius + CONTACT_HAIR, security_at(settings, 0.0).front):
+            return command
+        v, w = fuzzy_drive(attraction, found[1], pose.v, pose.w, settings.drive,
+                           clearance=clearance_ahead(points, settings.security.half_width),
+                           clearance_stop=settings.clearance_stop,
+                           clearance_slow=settings.clearance_slow, v_close=settings.v_close)
+        return guarded_speed(points, v, w, settings.guard), w
+
     def fresh_inputs(self) -> tuple[float, int] | None:
         scan = self._scan.value
         if not (self.is_fresh(scan) and self.is_fresh(self._pose.value)):
@@ -130,6 +153,8 @@ class VFF(FieldDriver):
                               unexpected=unexpected)
         self._side = command.side
         v, w = command.v, command.w
+        if v < IN_PLACE:
+            v, w = self._squeeze(field, scan, self._echoes.around(scan), (v, w))
         if v < IN_PLACE:  # a polygon turning in place sweeps its corners (its arcs are guarded)
             guard = self._algorithm.guard
             w = guarded_turn(self._echoes.around(scan), w, guard.corners, guard.margin,
