@@ -22,6 +22,7 @@ from navigation.follow import field_direction, fuzzy_drive, wrap_angle
 from navigation.footprint import guarded_turn
 from navigation.footprint import warm_up as warm_footprint
 from navigation.squeeze import squeezes
+from navigation.turn_commitment import TurnCommitment
 from navigation.virtual_force_field import (
     CONTACT_HAIR,
     clearance_ahead,
@@ -64,6 +65,8 @@ class VFF(FieldDriver):
         self._angular_decel = RobotSpec.from_params(self.params).angular_accel  # rad/s²
         self._echoes = SeenEchoes(self._algorithm.memory_s, self._algorithm.memory_cell,
                                   self._algorithm.window)
+        drive = self._algorithm.drive  # a turn is held about as long as a half turn takes
+        self._turn = TurnCommitment(drive.angle_ok, math.pi / drive.w_max + 1.0)
 
     def on_modulate(self, changed: dict[str, Any]) -> None:
         self._configure()
@@ -75,6 +78,7 @@ class VFF(FieldDriver):
     def on_state(self, old: SchemaState, new: SchemaState) -> None:
         if new is not SchemaState.ACTIVE:
             self._side = 0
+            self._turn.clear()
 
     def preconditions(self) -> bool:
         scan = self._scan.value
@@ -113,9 +117,10 @@ class VFF(FieldDriver):
                             settings.way_half_width, area.front + settings.way_reach)
 
     def _squeeze(self, field: Field, scan: LaserScan, points: np.ndarray,
-                 command: tuple[float, float]) -> tuple[float, float]:
-        """Through a gap the body fits (:mod:`navigation.squeeze`), the command along the
-        attraction instead of ``command`` (V, W), which turns in place."""
+                 command: tuple[float, float, float | None]
+                 ) -> tuple[float, float, float | None]:
+        """Through a gap the body fits (:mod:`navigation.squeeze`), the command (V, W,
+        direction) along the attraction instead of ``command``, which turns in place."""
         settings, pose = self._algorithm, self._pose.value
         found = field_direction(field.field, field.resolution, field.origin, scan.x, scan.y,
                                 pose.v, settings.vicinity, settings.lookahead_m,
@@ -126,7 +131,15 @@ class VFF(FieldDriver):
         if not squeezes(points, attraction, settings.way_half_width,
                         settings.guard.radius + CONTACT_HAIR, security_at(settings, 0.0).front):
             return command
-        v, w = fuzzy_drive(attraction, found[1], pose.v, pose.w, settings.drive,
+        return (*self._towards(found[0], scan, points, found[1]), found[0])
+
+    def _towards(self, direction: float, scan: LaserScan, points: np.ndarray,
+                 distance: float = math.inf) -> tuple[float, float]:
+        """(V, W) towards ``direction`` (rad, world) through the fuzzy drive, slowed by the
+        clearance ahead and the speed guard; ``distance``: the field value (m) there."""
+        settings, pose = self._algorithm, self._pose.value
+        v, w = fuzzy_drive(wrap_angle(direction - scan.theta), distance, pose.v, pose.w,
+                           settings.drive,
                            clearance=clearance_ahead(points, settings.security.half_width),
                            clearance_stop=settings.clearance_stop,
                            clearance_slow=settings.clearance_slow, v_close=settings.v_close)
@@ -152,9 +165,13 @@ class VFF(FieldDriver):
                               remembered=remembered, side=self._side, points=points,
                               unexpected=unexpected)
         self._side = command.side
-        v, w = command.v, command.w
+        v, w, direction = command.v, command.w, command.direction
         if v < IN_PLACE:
-            v, w = self._squeeze(field, scan, self._echoes.around(scan), (v, w))
+            v, w, direction = self._squeeze(field, scan, self._echoes.around(scan),
+                                            (v, w, direction))
+        held = self._turn.hold(self.ctx.now(), scan.theta, direction, v < IN_PLACE)
+        if held is not None and held != direction:  # still turning to the direction held
+            v, w = self._towards(held, scan, self._echoes.around(scan))
         if v < IN_PLACE:  # a polygon turning in place sweeps its corners (its arcs are guarded)
             guard = self._algorithm.guard
             w = guarded_turn(self._echoes.around(scan), w, guard.corners, guard.margin,
