@@ -16,10 +16,7 @@ A track is a mover after ``min_hits`` scans when it is faster than ``moving_spee
 really gone somewhere (``moving_distance`` over its window: a still thing seen from a moving
 robot wobbles, but does not travel) and ``moving_evidence`` of its scans found it where
 beams went through just before (:mod:`navigation.evidence`: it walked into free space; a
-still thing's new faces were never seen through). That is asked ``fresh_depth`` inside each
-echo, towards the centre of the circle fitted to its cluster: along the beam, an echo that
-grazes a thin post lands beside the post, where the neighbouring beams did go through, and
-static clutter passed by the robot became movers. It stays a mover for ``still_s`` after it
+still thing's new faces were never seen through). It stays a mover for ``still_s`` after it
 last was one (a person turning round stands still for a moment).
 """
 
@@ -27,7 +24,6 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -50,7 +46,6 @@ class TrackerParams:
     moving_distance: float = 0.25  # m it must have travelled over its window to move
     moving_evidence: int = 2  # scans that found it on cells just seen free
     fresh_fraction: float = 0.5  # of a cluster's echoes on such cells for one of them
-    fresh_depth: float = 0.1  # m inside an echo, towards its cluster's centre, that is asked
     still_s: float = 2.0  # s a mover stays one after it last moved
 
     def __post_init__(self) -> None:
@@ -103,22 +98,18 @@ class Track:
         return math.hypot(x1 - x0, y1 - y0) >= params.moving_distance
 
 
-SeenFree = Callable[[np.ndarray], np.ndarray]
-"""World points (N, 2) → bool (N,): a beam went through each point's cell just before."""
-
-
 def clusters(points: np.ndarray, viewpoint: tuple[float, float], params: TrackerParams,
-             seen_free: SeenFree | None = None) -> list[Cluster]:
+             fresh: np.ndarray | None = None) -> list[Cluster]:
     """The clusters of world-frame ``points`` (N, 2) in beam order, seen from ``viewpoint``
-    (x, y) m; too small or too long ones are left out. ``seen_free`` tells which of the
-    points ``fresh_depth`` inside each echo were crossed by beams just before (none without
-    it)."""
+    (x, y) m; too small or too long ones are left out. ``fresh``: bool (N,), the points on
+    cells seen free just before."""
     points = np.asarray(points, np.float64).reshape(-1, 2)
     if not len(points):
         return []
+    fresh = np.zeros(len(points), bool) if fresh is None else np.asarray(fresh, bool)
     jumps = np.flatnonzero(np.hypot(*np.diff(points, axis=0).T) > params.gap) + 1
     found = []
-    for group in np.split(points, jumps):
+    for group, new in zip(np.split(points, jumps), np.split(fresh, jumps), strict=True):
         if len(group) < params.min_points:
             continue
         extent = float(np.hypot(*(group.max(axis=0) - group.min(axis=0))))
@@ -131,20 +122,8 @@ def clusters(points: np.ndarray, viewpoint: tuple[float, float], params: Tracker
         if norm > 1e-9:
             centre = centre + ARC_CENTRE * radius * ray / norm
         centre = fit_centre(group, centre, radius)
-        fresh = 0.0 if seen_free is None else float(np.mean(
-            seen_free(inside(group, np.asarray(viewpoint, np.float64), -params.fresh_depth))
-            & seen_free(inside(group, centre, params.fresh_depth))))
-        found.append(Cluster(float(centre[0]), float(centre[1]), radius, fresh))
+        found.append(Cluster(float(centre[0]), float(centre[1]), radius, float(new.mean())))
     return found
-
-
-def inside(echoes: np.ndarray, centre: np.ndarray, depth: float) -> np.ndarray:
-    """The points ``depth`` m from each echo (N, 2) towards ``centre`` (at most at it), or
-    ``-depth`` m away from it."""
-    towards = centre - echoes
-    distance = np.hypot(towards[:, 0], towards[:, 1])
-    step = np.minimum(depth, distance) / np.maximum(distance, 1e-9)
-    return echoes + towards * step[:, None]
 
 
 def fit_centre(points: np.ndarray, guess: np.ndarray, radius: float,

@@ -113,14 +113,16 @@ class Obstacles(Schema):
                                         field.origin)
         world = to_world(points[unexpected], pose)
         grid = self._grid(field)
-        since = scan.stamp - self.settings.fresh_s
-        # Asked before this scan marks its own beams: was the space a little inside what
-        # reflected each echo (past its surface cell, which beams grazing it may have
-        # crossed) free a moment ago? Then what is there walked in.
-        found = clusters(world, (scan.x, scan.y), self._algorithm,
-                         lambda inside: grid.seen_free(inside, since))
+        # Asked before this scan marks its own beams: was the space a little behind the
+        # echo (inside what reflected it, past its surface cell, which beams grazing it may
+        # have crossed) free a moment ago? Then what is there walked in.
+        ray = world - (scan.x, scan.y)
+        ray /= np.maximum(np.hypot(ray[:, 0], ray[:, 1]), 1e-9)[:, None]
+        fresh = grid.seen_free(world + self.settings.fresh_depth * ray,
+                               scan.stamp - self.settings.fresh_s)
         grid.update(scan.stamp, pose, ranges, scan.angle_min, scan.angle_increment,
                     scan.range_max, unexpected)
+        found = clusters(world, (scan.x, scan.y), self._algorithm, fresh)
         tracks = self._tracker.update(scan.stamp, found)
         obstacles = []
         for track in tracks:

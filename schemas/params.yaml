@@ -19,11 +19,11 @@ navigation:
   stuck_timeout_s: 40.0        # s sim time: failure "stuck" when distance_left has not fallen
   stuck_progress: 0.5          #    by stuck_progress m within stuck_timeout_s (Recovery tries
                                #    its turns before)
-  replan_after_s: 0.0          # s sim time without that progress before the planner is woken
+  replan_after_s: 3.0          # s sim time without that progress before the planner is woken
                                #    again to put the sensed obstacles into the field (0: as
-                               #    soon as the robot drives, so Follow-Gradient, not VFF, goes
-                               #    round what the map lacks: BARN without a map 0.33-0.36 →
-                               #    0.42-0.45 score; 3 s: only once the way is found blocked)
+                               #    soon as the robot drives: BARN without a map 0.33-0.36 →
+                               #    0.40-0.42 score, but success 1.0 → 0.90-0.97 with contacts,
+                               #    VFF wedged in the gaps the sensed field routes through)
   goal_timeout_s: 300.0        # s sim time from the goal to failure "timeout"
   plan_timeout_s: 30.0         # s WALL time allowed to capture the map and build the field
                                #    (computing costs wall time at any sim rate)
@@ -171,9 +171,8 @@ obstacles:
   persist_hits: 5              #    beam since, to be a sensed (static, unexpected) obstacle
   mover_clearance: 0.3         # m beyond a mover's radius: its cells are not sensed obstacles
   sensed_period_s: 0.3         # s sim time between two looks at what changed in the sensed cells
-  fresh_s: 1.5                 # s: an echo whose inside (fresh_depth m inside it, towards the
-  fresh_depth: 0.1             #    centre fitted to its cluster) a beam crossed this recently
-                               #    walked in (along the beam, a grazed post's inside is beside it)
+  fresh_s: 1.5                 # s: an echo whose inside (fresh_depth m behind it along the
+  fresh_depth: 0.1             #    beam) a beam crossed this recently walked in
   gap: 0.3                     # m between neighbouring unexpected echoes that splits a cluster
   min_points: 2                # echoes of a cluster
   max_extent: 1.4              # m: a longer cluster is wall-like, not a mover

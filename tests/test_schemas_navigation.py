@@ -50,10 +50,7 @@ def field_ok(small) -> GradientField:
 
 @pytest.fixture
 def nav(small, tmp_path) -> tuple[Navigation, FakeContext]:
-    # The planner woken after a wait without progress, not at once as shipped (0 s): these
-    # tests see what comes before and after it.
-    schema, ctx = make_schema(Navigation, "navigation", f"trace_dir={tmp_path}",
-                              "replan_after_s=3.0")
+    schema, ctx = make_schema(Navigation, "navigation", f"trace_dir={tmp_path}")
     ctx.replies[ctx.keys.map] = small
     ctx.feed(ctx.keys.pose, Pose(stamp=0.0, x=START[0], y=START[1], controller=""))
     return schema, ctx

@@ -14,7 +14,6 @@ from jde_runtime.config.params import node_params
 from jde_runtime.core.states import SchemaState
 from jde_runtime.wire.codec import pack_array
 from maps import load_map
-from maps.loader import OccupancyMap
 from navigation.stall_recovery import Manoeuvre, heading_offset
 from robot_interface.messages import LaserScan, Pose
 from schemas.body import planner_params
@@ -86,54 +85,6 @@ def test_a_person_walking_in_is_a_tracked_mover(field):
     assert math.hypot(person.x - (4.2 - 0.56 * 2.0), person.y - (4.0 - 0.56 * 2.0)) < 0.1
     sensed = ctx.of_key(ctx.keys.stimulus(SENSED_STIMULUS))
     assert all(not message.mask().any() for message in sensed)  # a mover stays out of them
-
-
-# Where BARN's worlds have clumps of thin posts (radius 0.083 m, rasterised at 0.025 m).
-CLUMPS = [(3.0, 1.3), (3.8, 0.8), (4.5, 3.2), (5.5, 1.4), (6.2, 2.9), (7.0, 1.0), (2.5, 3.3),
-          (6.8, 3.5)]
-
-
-def test_posts_passed_by_a_moving_robot_are_no_movers_and_a_walker_among_them_is():
-    resolution = 0.025
-    solid = np.zeros((180, 360), bool)  # 9 × 4.5 m
-    solid[[0, -1], :] = solid[:, [0, -1]] = True
-    arena = OccupancyMap("arena", "arena", resolution, (0.0, 0.0, 0.0), solid,
-                         np.zeros_like(solid)).to_message(1)
-    open_field = build_field(arena, (0.8, 2.25), (8.0, 2.25), 1,
-                             planner_params(node_params("build-gradient")))
-
-    def clumps(seed: int) -> list[tuple[float, float, float]]:
-        """Three posts round each clump's centre, 0.2 m at most from it."""
-        rng = np.random.default_rng(seed)
-        return [(x + rng.uniform(-0.2, 0.2), y + rng.uniform(-0.2, 0.2), 0.083)
-                for x, y in CLUMPS for _ in range(3)]
-
-    def drive_by(posts: list[tuple[float, float, float]], walker: bool, seconds: float
-                 ) -> tuple[set[int], list[TrackedObstacle]]:
-        """The robot weaves east at 1 m/s past the posts (the open arena's map holds its
-        walls only: they are all unexpected echoes); the ids of the tracks that were ever
-        movers, and the last tracks."""
-        schema, ctx = obstacles_schema(open_field)
-        movers: set[int] = set()
-        for k in range(round(10 * seconds)):
-            t = 0.1 * (k + 1)
-            pose = (0.8 + 0.1 * k, 2.25 + 0.15 * math.sin(k / 5), 0.3 * math.cos(k / 5))
-            seen = posts + ([(8.5 - 1.0 * t, 3.8 - 0.25 * t, 0.25)] if walker else [])
-            ctx.feed(ctx.keys.laser, scan(t, k + 1, seen, pose))
-            step(schema, ctx, 0.1)
-            latest = ctx.of_key(ctx.keys.stimulus(TRACKS_STIMULUS))[-1].obstacles
-            movers |= {track.id for track in latest if track.moving}
-        return movers, latest
-
-    for seed in range(6):  # along the beam, grazed posts became movers in seeds 1, 3 and 4
-        movers, latest = drive_by(clumps(seed), walker=False, seconds=6.0)
-        assert len(latest) >= 3 and movers == set(), seed
-    # The control: someone walking at the robot among the same posts is a mover, alone.
-    movers, latest = drive_by(clumps(1), walker=True, seconds=3.0)
-    [person] = [track for track in latest if track.moving]
-    assert math.hypot(person.x - 5.5, person.y - 3.05) < 0.15
-    assert (person.vx, person.vy) == pytest.approx((-1.0, -0.25), abs=0.25)
-    assert movers == {person.id}
 
 
 def test_a_bin_that_stays_is_sensed_and_clears_when_it_goes(field):

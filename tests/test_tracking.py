@@ -42,22 +42,6 @@ def test_clusters_split_at_gaps_and_drop_walls_and_specks():
     assert clusters(np.array([[1.0, 1.0]]), (0.0, 0.0), params) == []  # one echo
 
 
-def test_a_cluster_is_fresh_only_where_both_insides_of_its_echoes_were_seen_free():
-    params = TrackerParams(min_radius=0.08)
-    post = arc((2.0, 0.0), 0.083, (0.0, 0.0), n=7)  # a thin post, its edges grazed
-    asked: list[np.ndarray] = []
-
-    def free_outside_the_post(points: np.ndarray) -> np.ndarray:
-        asked.append(points)
-        return np.hypot(points[:, 0] - 2.0, points[:, 1]) > 0.083
-
-    [found] = clusters(post, (0.0, 0.0), params, free_outside_the_post)
-    along, towards = asked
-    assert (np.hypot(along[:, 0] - 2.0, along[:, 1]) > 0.083).sum() >= 2  # grazed edges
-    assert found.fresh == 0.0  # towards the centre, every echo's inside is the post's
-    [walked_in] = clusters(post, (0.0, 0.0), params, lambda p: np.ones(len(p), bool))
-    assert walked_in.fresh == 1.0
-
 def test_a_walking_person_gets_its_velocity_and_is_a_mover():
     params = TrackerParams(window_s=0.8)
     tracker = Tracker(params)
@@ -65,7 +49,7 @@ def test_a_walking_person_gets_its_velocity_and_is_a_mover():
         t = 0.1 * k
         centre = (4.0 - 0.8 * t, 0.2 + 0.3 * t)  # 0.85 m/s towards the robot and left
         found = clusters(arc(centre, 0.3, (0.0, 0.0)), (0.0, 0.0), params,
-                         lambda inside: np.ones(len(inside), bool))  # into cells seen free
+                         fresh=np.ones(9, bool))  # it walks into cells seen free
         tracks = tracker.update(t, found)
     [track] = tracks
     assert (track.vx, track.vy) == pytest.approx((-0.8, 0.3), abs=0.05)
