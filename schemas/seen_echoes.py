@@ -23,6 +23,7 @@ class SeenEchoes:
         self._window = window
         self._seq = -1  # seq of the scan whose echoes _seen holds
         self._seen: tuple[np.ndarray, tuple[np.ndarray, np.ndarray]] | None = None
+        self._around: np.ndarray | None = None  # both stacked, once per scan (see around)
 
     def clear(self) -> None:
         self._memory.clear()
@@ -32,7 +33,7 @@ class SeenEchoes:
         """(the scan's robot-frame echoes (N, 2) m, (the remembered ones out of its view,
         their weights)), after remembering the scan's own."""
         if scan.seq != self._seq or self._seen is None:
-            self._seq = scan.seq
+            self._seq, self._around = scan.seq, None
             pose = (scan.x, scan.y, scan.theta)
             points = laser_points(scan.ranges_array(), scan.angle_min, scan.angle_increment,
                                   scan.range_max)
@@ -43,6 +44,9 @@ class SeenEchoes:
         return self._seen
 
     def around(self, scan: LaserScan) -> np.ndarray:
-        """Every echo round the robot, seen or remembered, robot frame (N, 2) m."""
+        """Every echo round the robot, seen or remembered, robot frame (N, 2) m: stacked once
+        per scan, for a driver's guards ask it several times in one iteration."""
         points, (hidden, _) = self.of(scan)
-        return np.vstack((points, hidden)) if len(hidden) else points
+        if self._around is None:
+            self._around = np.vstack((points, hidden)) if len(hidden) else points
+        return self._around
